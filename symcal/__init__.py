@@ -1,0 +1,13 @@
+"""symcal: kinematic calibration of serial robots from closed-loop constraints.
+
+``import symcal`` is light: it imports nothing heavy (no CasADi, OpenCV, cvxpy
+or matplotlib). Import the submodules you need::
+
+    from symcal.model import load_model
+    from symcal.campaign import campaign_from_csv
+    from symcal.identify import Identification, SolveOptions
+"""
+
+__version__ = "0.1.0"
+
+from .errors import CampaignError, InputError, ModelError, SymcalError  # noqa: F401

@@ -1,0 +1,286 @@
+"""Measurement campaigns: reading and writing the campaign CSV, with validation.
+
+The header is ``kind,group,q1,...,qn,x,y,z,length`` (DESIGN.md):
+
+- ``point`` rows: the camera saw the sphere of ``group``; ``x, y, z`` is the
+  sphere centre measured in the camera frame [mm]; ``length`` is empty.
+- ``distance`` rows: exactly two rows share a ``group``; ``length`` [mm] is
+  the gauge distance between the two sphere positions, equal on both rows.
+
+Lines starting with ``#`` and blank lines are ignored. Every error names the
+file, the line and the column.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_write
+from .errors import CampaignError
+
+__all__ = ["Campaign", "campaign_from_csv", "campaign_to_csv", "KINDS", "MIN_POINT_ROWS"]
+
+#: Measurement kinds this version understands.
+KINDS = ("point", "distance")
+#: A sphere group needs at least this many point rows (3 unknowns per sphere).
+MIN_POINT_ROWS = 3
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """Observations of one measurement campaign.
+
+    Attributes
+    ----------
+    kind : ndarray of str, shape (n_rows,)
+    group : ndarray of str, shape (n_rows,)
+    q : ndarray, shape (n_rows, n_joints), [deg]
+    xyz : ndarray, shape (n_rows, 3), [mm]
+        Sphere centre measured in the camera frame.
+    length : ndarray, shape (n_rows,), [mm]
+        Gauge length of distance rows, NaN for point rows.
+    line : ndarray of int, shape (n_rows,)
+        CSV line number of each row (1-based, the header is line 1), or the
+        1-based row index for campaigns built in memory.
+    source : str
+    """
+
+    kind: np.ndarray
+    group: np.ndarray
+    q: np.ndarray
+    xyz: np.ndarray
+    length: np.ndarray
+    line: np.ndarray
+    source: str = "<memory>"
+
+    def __post_init__(self):
+        for name in ("kind", "group", "q", "xyz", "length", "line"):
+            arr = np.array(getattr(self, name))
+            arr.setflags(write=False)
+            object.__setattr__(self, name, arr)
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.kind)
+
+    @property
+    def n_joints(self) -> int:
+        return self.q.shape[1]
+
+    @property
+    def point_rows(self) -> np.ndarray:
+        return np.flatnonzero(self.kind == "point")
+
+    @property
+    def sphere_groups(self) -> tuple[str, ...]:
+        """Point-constraint groups in order of first appearance."""
+        seen = dict.fromkeys(self.group[self.kind == "point"])
+        return tuple(seen)
+
+    @property
+    def distance_pairs(self) -> np.ndarray:
+        """Row indices of the distance pairs, shape (n_pairs, 2)."""
+        rows = np.flatnonzero(self.kind == "distance")
+        groups = dict.fromkeys(self.group[rows])
+        return np.array([rows[self.group[rows] == g] for g in groups], dtype=int).reshape(-1, 2)
+
+    @property
+    def distance_groups(self) -> tuple[str, ...]:
+        return tuple(dict.fromkeys(self.group[self.kind == "distance"]))
+
+    def subset(self, rows) -> "Campaign":
+        """A campaign with only the given row indices (line numbers are kept)."""
+        rows = np.asarray(rows, dtype=int)
+        return Campaign(self.kind[rows], self.group[rows], self.q[rows], self.xyz[rows],
+                        self.length[rows], self.line[rows], self.source)
+
+    def with_xyz(self, xyz) -> "Campaign":
+        """The same poses with other measurements (e.g. a new noise draw)."""
+        xyz = np.asarray(xyz, dtype=float)
+        if xyz.shape != self.xyz.shape:
+            raise ValueError(f"xyz must have shape {self.xyz.shape}, got {xyz.shape}")
+        return Campaign(self.kind, self.group, self.q, xyz, self.length, self.line, self.source)
+
+    def validate(self, n_joints: int | None = None) -> "Campaign":
+        """Check the structure; raise :class:`CampaignError` naming the row."""
+        validate_structure(self, n_joints)
+        return self
+
+
+def header_for(n_joints: int) -> list[str]:
+    return ["kind", "group", *[f"q{i}" for i in range(1, n_joints + 1)], "x", "y", "z", "length"]
+
+
+def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
+    file = c.source
+    if c.n_rows == 0:
+        raise CampaignError("no observations", file)
+    if n_joints is not None and c.n_joints != n_joints:
+        raise CampaignError(f"the campaign has {c.n_joints} joint columns but the model has "
+                            f"{n_joints} joints", file, 1)
+    kind_of = {}
+    for i in range(c.n_rows):
+        k, g, line = c.kind[i], c.group[i], int(c.line[i])
+        if k not in KINDS:
+            raise CampaignError(f"unknown kind {k!r} (known: {', '.join(KINDS)})", file, line, 1)
+        if kind_of.setdefault(g, k) != k:
+            raise CampaignError(f"group {g!r} is used by both {kind_of[g]} and {k} rows",
+                                file, line, 2)
+    for g in dict.fromkeys(c.group):
+        rows = np.flatnonzero(c.group == g)
+        first = int(c.line[rows[0]])
+        if kind_of[g] == "distance":
+            if len(rows) != 2:
+                raise CampaignError(f"distance group {g!r} has {len(rows)} rows; it needs "
+                                    f"exactly 2 (lines {', '.join(str(int(c.line[r])) for r in rows)})",
+                                    file, first, 2)
+            L1, L2 = c.length[rows]
+            if L1 != L2:
+                raise CampaignError(f"distance group {g!r}: length {L2} differs from {L1} "
+                                    f"on line {first}", file, int(c.line[rows[1]]), "length")
+        elif len(rows) < MIN_POINT_ROWS:
+            raise CampaignError(f"sphere group {g!r} has {len(rows)} point rows; it needs at "
+                                f"least {MIN_POINT_ROWS} to fix its 3 unknown coordinates",
+                                file, first, 2)
+
+
+def _sniff_binary(data: bytes, file: str) -> str:
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        line = data.count(b"\n", 0, nul) + 1
+        raise CampaignError("binary data (NUL byte), not a CSV text file", file, line)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise CampaignError("not UTF-8 text (binary data?)", file, line, col) from None
+
+
+def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
+    """Read and validate a campaign CSV.
+
+    Parameters
+    ----------
+    path : str or Path
+    n_joints : int, optional
+        The model's joint count; the header must then have exactly
+        ``q1..q{n_joints}``.
+
+    Raises
+    ------
+    CampaignError
+        With the file, line and column of the first problem found.
+    """
+    file = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise CampaignError("no such file", file) from None
+    except IsADirectoryError:
+        raise CampaignError("is a directory, not a CSV file", file) from None
+    text = _sniff_binary(data, file)
+    if not text.strip():
+        raise CampaignError("the file is empty", file)
+    reader = csv.reader(io.StringIO(text))
+    header, header_line = None, 0
+    rows = []
+    for fields in reader:
+        line = reader.line_num
+        if not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#"):
+            continue
+        if header is None:
+            header, header_line = [f.strip() for f in fields], line
+            _check_header(header, n_joints, file, line)
+            continue
+        rows.append((line, fields))
+    if header is None:
+        raise CampaignError("the file has no header", file)
+    if not rows:
+        raise CampaignError("no observations: the file has a header only", file, header_line)
+    nq = len(header) - 6
+    kinds, groups, q, xyz, length, lines = [], [], [], [], [], []
+    for line, fields in rows:
+        if len(fields) != len(header):
+            what = "short" if len(fields) < len(header) else "long"
+            col = min(len(fields), len(header)) + 1
+            raise CampaignError(f"row is too {what}: {len(fields)} fields, the header has "
+                                f"{len(header)}", file, line, col)
+        kind, group = fields[0].strip(), fields[1].strip()
+        if kind not in KINDS:
+            raise CampaignError(f"unknown kind {kind!r} (known: {', '.join(KINDS)})", file, line, 1)
+        if not group:
+            raise CampaignError("empty group name", file, line, 2)
+        nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
+        raw_len = fields[-1].strip()
+        if kind == "point":
+            if raw_len:
+                raise CampaignError(f"a point row has no length, got {raw_len!r}", file, line,
+                                    len(header))
+            L = math.nan
+        else:
+            if not raw_len:
+                raise CampaignError("a distance row needs its gauge length", file, line, len(header))
+            L = _number(raw_len, file, line, len(header), "length")
+            if L <= 0:
+                raise CampaignError(f"gauge length must be positive, got {L}", file, line,
+                                    len(header))
+        kinds.append(kind)
+        groups.append(group)
+        q.append(nums[:nq])
+        xyz.append(nums[nq:])
+        length.append(L)
+        lines.append(line)
+    c = Campaign(np.array(kinds), np.array(groups), np.array(q, dtype=float).reshape(-1, nq),
+                 np.array(xyz, dtype=float), np.array(length), np.array(lines), file)
+    validate_structure(c, n_joints)
+    return c
+
+
+def _check_header(header, n_joints, file, line):
+    if header[:2] != ["kind", "group"]:
+        raise CampaignError(f"the header must start with kind,group; got {','.join(header[:2])}",
+                            file, line, 1)
+    if len(header) < 7 or header[-4:] != ["x", "y", "z", "length"]:
+        raise CampaignError("the header must end with x,y,z,length; got "
+                            f"{','.join(header[-4:])}", file, line, max(1, len(header) - 3))
+    nq = len(header) - 6
+    expected = header_for(nq)
+    for j, (got, want) in enumerate(zip(header, expected), start=1):
+        if got != want:
+            raise CampaignError(f"expected column {want!r}, got {got!r}", file, line, j)
+    if n_joints is not None and nq != n_joints:
+        col = 3 + min(nq, n_joints)
+        raise CampaignError(f"the header has {nq} joint columns (q1..q{nq}) but the model has "
+                            f"{n_joints} joints", file, line, col)
+
+
+def _number(text: str, file, line, col, name) -> float:
+    s = text.strip()
+    try:
+        v = float(s)
+    except ValueError:
+        raise CampaignError(f"{name}: {text!r} is not a number", file, line, col) from None
+    if not math.isfinite(v):
+        raise CampaignError(f"{name}: {text!r} is not finite", file, line, col)
+    return v
+
+
+def _fmt(x: float) -> str:
+    return "" if math.isnan(x) else repr(float(x))
+
+
+def campaign_to_csv(c: Campaign, path) -> None:
+    """Write a campaign CSV atomically (shortest round-trip float repr)."""
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header_for(c.n_joints))
+        for i in range(c.n_rows):
+            w.writerow([c.kind[i], c.group[i], *map(_fmt, c.q[i]), *map(_fmt, c.xyz[i]),
+                        _fmt(c.length[i])])

@@ -1,0 +1,307 @@
+"""The ``symcal`` command: thin wrappers that parse arguments and call the library.
+
+Exit status: 0 on success, 1 when a solve did not converge (its result is
+still written, with ``success: false``), 2 for bad input (one line on stderr,
+no traceback, no output written).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .errors import InputError, SymcalError
+
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INPUT = 0, 1, 2
+
+
+def _floats(text: str, what: str) -> tuple:
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise InputError(f"{what}: expected at least one number")
+    return values
+
+
+def _warn(msg: str) -> None:
+    print(f"symcal: warning: {msg}", file=sys.stderr)
+
+
+def _same_file_guard(*paths):
+    """Refuse to write an output over an input."""
+    seen = {}
+    for role, p in paths:
+        if p is None:
+            continue
+        key = Path(p).resolve()
+        if key in seen:
+            raise InputError(f"{role} {p} is the same file as {seen[key]}")
+        seen[key] = role
+
+
+# -- simulate ----------------------------------------------------------------------
+def _deviations(args, model):
+    from .simulate import deviations_from_file, paper_deviations, random_deviations
+    import numpy as np
+
+    if args.deviations == "paper":
+        devs = paper_deviations()
+    elif args.deviations == "random":
+        devs = random_deviations(model, np.random.default_rng(args.seed + 7919))
+    else:
+        devs = deviations_from_file(args.deviations)
+    for name in devs:
+        if name not in model.parameter_names:
+            raise InputError(f"deviation {name!r} is not a parameter of {model.name}")
+    return devs
+
+
+def cmd_simulate(args) -> int:
+    from .campaign import campaign_to_csv
+    from .model import load_model
+    from .simulate import SimulationSettings, simulate_campaign, truth_to_json
+
+    model = load_model(args.model)
+    _same_file_guard(("--out", args.out), ("--truth", args.truth))
+    settings = SimulationSettings(
+        n_spheres=args.spheres, poses_per_sphere=args.poses_per_sphere,
+        standoffs=_floats(args.standoffs, "--standoffs"), sigma=args.sigma,
+        sigma_z=args.sigma_z, n_pairs=args.pairs, branches=args.branches, seed=args.seed)
+    campaign, truth = simulate_campaign(model, _deviations(args, model), settings)
+    campaign_to_csv(campaign, args.out)
+    truth_to_json(truth, args.truth)
+    n_point = int((campaign.kind == "point").sum())
+    print(f"wrote {args.out}: {n_point} point rows on {len(campaign.sphere_groups)} spheres, "
+          f"{len(campaign.distance_pairs)} distance pairs; truth in {args.truth}")
+    return EXIT_OK
+
+
+# -- solve -------------------------------------------------------------------------
+def _solve_model(args):
+    from .model import bounds_from_specs, bounds_from_toml, load_model
+
+    model = load_model(args.model)
+    if args.bounds:
+        model = bounds_from_toml(args.bounds, model)
+    if args.bound:
+        model = model.with_bounds(bounds_from_specs(args.bound, model))
+    return model
+
+
+def format_parameter_table(result, truth: dict | None = None) -> str:
+    rows = [f"{'parameter':<10}{'nominal':>11}{'deviation':>12}{'std':>10}"
+            + (f"{'true':>11}{'error/std':>11}" if truth else "") + "  unit  note"]
+    for name, p in result.parameters.items():
+        std = p["std"]
+        line = (f"{name:<10}{p['nominal']:>11.4f}{p['deviation']:>+12.5f}"
+                f"{(f'{std:.5f}' if std is not None else 'n/a'):>10}")
+        if truth:
+            t = truth.get(name, 0.0)
+            z = (p["deviation"] - t) / std if std else float("nan")
+            line += f"{t:>+11.5f}{z:>+11.2f}"
+        line += f"  {p['unit']:<4}  {'AT BOUND' if p['at_bound'] else ''}"
+        rows.append(line.rstrip())
+    return "\n".join(rows)
+
+
+def _summary(result) -> str:
+    r, a, s = result.residuals, result.analysis, result.solver
+    parts = [f"success: {result.success} ({result.status}), {s['iterations']} iterations, "
+             f"solve {s['solve_time_s']:.3f} s (build {s['build_time_s']:.3f} s)"]
+    rms = ", ".join(f"{k} {r[k + '_rms_mm']:.4f} mm" for k in ("point", "distance")
+                    if r.get(k + "_rms_mm") is not None)
+    parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
+                 + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
+    parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
+                 f"{a['condition_number']:.3g}, posterior sigma factor {a['sigma_posterior']:.3f}")
+    return "\n".join(parts)
+
+
+def cmd_solve(args) -> int:
+    from .campaign import campaign_from_csv
+    from .identify import Identification, SolveOptions
+    from .model import model_to_toml
+
+    _same_file_guard(("--data", args.data), ("--out", args.out), ("--model-out", args.model_out),
+                     ("--model", args.model if Path(args.model).exists() else None))
+    model = _solve_model(args)
+    campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
+    options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
+                           bounded=not args.no_bounds, reject_outliers=not args.no_reject,
+                           hessian=args.hessian)
+    result = Identification(model, campaign).solve(options)
+    result.to_json(args.out)
+    if not args.quiet:
+        print(format_parameter_table(result))
+        print(_summary(result))
+    for w in result.warnings:
+        _warn(w)
+    if not result.success:
+        _warn(f"not converged: {args.out} has success: false; no calibrated model written")
+        return EXIT_NOT_CONVERGED
+    if args.model_out:
+        calibrated = model.with_deviations(result.deviations(), name=f"{model.name} (calibrated)")
+        model_to_toml(calibrated, args.model_out,
+                      header=f"Calibrated by symcal from {args.data} (result {args.out}).\n"
+                             f"Nominal model: {model.source}. Values in mm and deg.")
+    print(f"wrote {args.out}" + (f" and {args.model_out}" if args.model_out else ""))
+    return EXIT_OK
+
+
+# -- verify ------------------------------------------------------------------------
+def format_verification(before: dict, after: dict) -> str:
+    rows = [f"{'protocol':<34}{'before':>12}{'after':>12}"]
+    for key, label in (("gauge", "gauge moves"), ("configuration", "configuration scatter")):
+        for stat in ("mean_mm", "max_mm"):
+            rows.append(f"{label + ' ' + stat.split('_')[0] + ' [mm]':<34}"
+                        f"{before[key][stat]:>12.4f}{after[key][stat]:>12.4f}")
+    rows.append(f"({after['gauge']['n']} gauge moves of 80-440 mm; "
+                f"{after['configuration']['n_poses']} poses in every reachable branch)")
+    return "\n".join(rows)
+
+
+def _verify(model, deviations: dict, truth_devs: dict, settings):
+    from .verify import verify_parameters
+
+    p_true = model.with_deviations(truth_devs).nominal_vector()
+    before = verify_parameters(model, model.nominal_vector(), p_true, settings)
+    after = verify_parameters(model, model.with_deviations(deviations).nominal_vector(), p_true,
+                              settings)
+    return before, after
+
+
+def cmd_verify(args) -> int:
+    from .model import load_model
+    from .result import result_from_json
+    from .simulate import truth_from_json
+    from .verify import VerifySettings
+    from ._io import atomic_write
+
+    model = load_model(args.model)
+    result = result_from_json(args.result)
+    truth = truth_from_json(args.truth)
+    for name in list(result.parameters) + list(truth.deviations):
+        model.index(name)
+    if not result.success:
+        _warn(f"{args.result} did not converge (status {result.status}); verifying it anyway")
+    settings = VerifySettings(n_moves=args.moves, n_poses=args.poses, seed=args.seed)
+    before, after = _verify(model, result.deviations(), truth.deviations, settings)
+    print(format_verification(before, after))
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump({"before": before, "after": after}, fh, indent=2)
+    return EXIT_OK
+
+
+# -- demo --------------------------------------------------------------------------
+def cmd_demo(args) -> int:
+    from .campaign import campaign_to_csv
+    from .identify import Identification, SolveOptions
+    from .model import load_model, model_to_toml
+    from .simulate import SimulationSettings, simulate_campaign, truth_to_json
+    from .verify import VerifySettings
+    from ._io import atomic_write
+
+    out = Path(args.out)
+    model = load_model("tx60")
+    print(f"symcal demo: {model.name}, the paper's setting (4 spheres x 50 poses at stand-offs "
+          "150/200 mm, 10 gauge pairs, sigma 0.02 mm)")
+    campaign, truth = simulate_campaign(model, None, SimulationSettings(seed=args.seed))
+    campaign_to_csv(campaign, out / "campaign.csv")
+    truth_to_json(truth, out / "truth.json")
+    result = Identification(model, campaign).solve(SolveOptions())
+    result.to_json(out / "result.json")
+    print()
+    print(format_parameter_table(result, truth.deviations))
+    print(_summary(result))
+    for w in result.warnings:
+        _warn(w)
+    if result.success:
+        model_to_toml(model.with_deviations(result.deviations(), name=f"{model.name} (calibrated)"),
+                      out / "tx60-calibrated.toml", header="Calibrated by symcal demo.")
+    before, after = _verify(model, result.deviations(), truth.deviations, VerifySettings())
+    with atomic_write(out / "verify.json") as fh:
+        json.dump({"before": before, "after": after}, fh, indent=2)
+    print()
+    print(format_verification(before, after))
+    print(f"\nfiles in {out}/: campaign.csv truth.json result.json verify.json"
+          + (" tx60-calibrated.toml" if result.success else ""))
+    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+
+
+# -- parser ------------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="symcal", description=__doc__.split("\n")[0])
+    p.add_argument("--version", action="version", version="symcal 0.1.0")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    s = sub.add_parser("simulate", help="draw a synthetic campaign with known truth")
+    s.add_argument("--model", required=True, help="model TOML, or a built-in name (tx60)")
+    s.add_argument("--out", required=True, help="campaign CSV to write")
+    s.add_argument("--truth", required=True, help="truth JSON to write")
+    s.add_argument("--deviations", default="paper",
+                   help="'paper' (Table 2, default), 'random' (drawn with --seed) or a JSON file")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--spheres", type=int, default=4)
+    s.add_argument("--poses-per-sphere", type=int, default=50)
+    s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
+    s.add_argument("--sigma", type=float, default=0.02, help="centring noise on x, y [mm]")
+    s.add_argument("--sigma-z", type=float, default=0.05, help="noise on z [mm]")
+    s.add_argument("--pairs", type=int, default=10, help="distance pairs")
+    s.add_argument("--branches", choices=("random", "home"), default="random")
+    s.set_defaults(func=cmd_simulate)
+
+    s = sub.add_parser("solve", help="identify the parameters from a campaign")
+    s.add_argument("--model", required=True)
+    s.add_argument("--data", required=True, help="campaign CSV")
+    s.add_argument("--out", required=True, help="result JSON to write")
+    s.add_argument("--bound", action="append", metavar="NAME=LO:HI",
+                   help="deviation bound, e.g. a2=-3:3 (repeatable)")
+    s.add_argument("--bounds", metavar="FILE", help="TOML file with a [bounds] table")
+    s.add_argument("--no-bounds", action="store_true",
+                   help="no bounds at all (reproduces the paper's unbounded behaviour)")
+    s.add_argument("--sigma", type=float, default=0.02, help="point-row sigma [mm]")
+    s.add_argument("--sigma-distance", type=float, default=None,
+                   help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
+    s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
+    s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
+    s.add_argument("--model-out", help="write the calibrated model TOML here")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_solve)
+
+    s = sub.add_parser("verify", help="the paper's verification protocols, in simulation")
+    s.add_argument("--model", required=True)
+    s.add_argument("--result", required=True)
+    s.add_argument("--truth", required=True)
+    s.add_argument("--moves", type=int, default=50)
+    s.add_argument("--poses", type=int, default=10)
+    s.add_argument("--seed", type=int, default=12345)
+    s.add_argument("--json", help="write the figures as JSON here")
+    s.set_defaults(func=cmd_verify)
+
+    s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
+    s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")
+    s.add_argument("--seed", type=int, default=0)
+    s.set_defaults(func=cmd_demo)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except SymcalError as exc:
+        print(f"symcal: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except KeyboardInterrupt:
+        print("symcal: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

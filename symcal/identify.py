@@ -1,0 +1,456 @@
+"""Parameter identification: one NLP built once, solved with IPOPT under bounds.
+
+``Identification(model, campaign).solve(options) -> Result``.
+
+Decision variables are the deviations of the identified parameters (lengths
+in mm, angles in mrad, so that all are of order 0.1-10) and the offsets of
+the sphere centres from their initial guess (mm). Every datum (joint angles,
+measurements, gauge lengths, per-row weights) enters as an NLP parameter: the
+solver is built once, and new noise draws, rejected rows or other sigmas only
+change parameter values. Observations of one kind are evaluated through
+``Function.map``, so memory grows linearly with the number of rows.
+
+The objective is ``0.5 * sum(w_i^2 r_i^2)`` with ``w_i = 1 / sigma_kind`` for a
+kept row and 0 for a rejected one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import casadi as ca
+import numpy as np
+
+from . import analysis
+from .campaign import MIN_POINT_ROWS, Campaign
+from .chain import DEG, Chain
+from .constraints import distance_residual_function, point_residual_function
+from .errors import InputError
+from .model import RobotModel
+from .result import Result
+
+__all__ = ["SolveOptions", "Identification", "identify", "DEFAULT_IPOPT"]
+
+#: IPOPT options used unless the caller overrides them (merged {**defaults, **user}).
+DEFAULT_IPOPT = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-10,
+    "acceptable_tol": 1e-8,
+    "acceptable_iter": 5,
+    "max_iter": 300,
+    # The start (nominal parameters, Fig. 7 sphere centres) is close to the
+    # optimum and the bounds are far from it: a small monotone barrier
+    # converges in about 7 iterations instead of 16.
+    "mu_strategy": "monotone",
+    "mu_init": 1e-6,
+    "bound_relax_factor": 0.0,
+}
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """Settings of one identification.
+
+    Attributes
+    ----------
+    sigma_point : float, [mm]
+        Standard deviation of the measured x and y of a point row.
+    sigma_distance : float or None, [mm]
+        Standard deviation of a distance residual; ``sqrt(2) * sigma_point``
+        (two independent centrings across the gauge line) by default.
+    bounded : bool
+        Apply the model's deviation bounds (False reproduces the paper's
+        unbounded behaviour, including the Fig. 8 collapse).
+    reject_outliers : bool
+        Reject rows whose residual is improbably large (see `outlier_alpha`).
+    outlier_alpha : float
+        A row is rejected when its squared, scaled residual exceeds the
+        chi-square quantile ``1 - outlier_alpha`` (2 dof for a point row, 1 for
+        a distance pair). The scale is the larger of the robust scale
+        ``sqrt(median(r^2) / median(chi2_dof))`` and the prior sigma.
+    max_rounds : int
+        Solve-reject rounds at most.
+    hessian : {"gauss-newton", "exact"}
+        Hessian of the Lagrangian handed to IPOPT. Both come from CasADi's
+        algorithmic differentiation; ``"gauss-newton"`` is ``J^T J`` of the
+        weighted residuals (it drops ``sum r_k Hess(r_k)``, negligible at
+        residuals of the size of the noise) and is about four times faster per
+        solve; ``"exact"`` is the full second derivative.
+    ipopt : dict
+        IPOPT options merged over :data:`DEFAULT_IPOPT`.
+    """
+
+    sigma_point: float = 0.02
+    sigma_distance: float | None = None
+    bounded: bool = True
+    reject_outliers: bool = True
+    outlier_alpha: float = 1e-4
+    max_rounds: int = 3
+    hessian: str = "gauss-newton"
+    ipopt: dict = field(default_factory=dict)
+
+    @property
+    def sigma_distance_value(self) -> float:
+        return math.sqrt(2.0) * self.sigma_point if self.sigma_distance is None else self.sigma_distance
+
+    def check(self):
+        if not self.sigma_point > 0 or not self.sigma_distance_value > 0:
+            raise InputError("sigma_point and sigma_distance must be positive")
+        if not 0 < self.outlier_alpha < 1:
+            raise InputError(f"outlier_alpha must be in (0, 1), got {self.outlier_alpha}")
+        if self.hessian not in ("gauss-newton", "exact"):
+            raise InputError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
+        if self.max_rounds < 1:
+            raise InputError("max_rounds must be >= 1")
+
+
+def _closest_point_of_lines(o1, d1, o2, d2):
+    """Midpoint of the common perpendicular of two lines (the paper's Fig. 7)."""
+    w = o1 - o2
+    a, b, c = d1 @ d1, d1 @ d2, d2 @ d2
+    d, e = d1 @ w, d2 @ w
+    den = a * c - b * b
+    if den < 1e-12:
+        return 0.5 * (o1 + o2)
+    s = (b * e - c * d) / den
+    t = (a * e - b * d) / den
+    return 0.5 * ((o1 + s * d1) + (o2 + t * d2))
+
+
+def initial_sphere_centres(chain: Chain, campaign: Campaign, p_file=None) -> np.ndarray:
+    """Initial sphere centres [mm], shape (n_groups, 3).
+
+    For each group, the two optical axes (shifted by the measured centring
+    error) that are furthest from parallel are intersected in the least-squares
+    sense: the midpoint of their common perpendicular.
+    """
+    out = []
+    for g in campaign.sphere_groups:
+        rows = np.flatnonzero((campaign.group == g) & (campaign.kind == "point"))
+        rows = rows[:: max(1, len(rows) // 100)]
+        T = chain.tool_pose(campaign.q[rows], p_file)
+        xy0 = np.column_stack([campaign.xyz[rows, :2], np.zeros(len(rows))])
+        o = np.einsum("nij,nj->ni", T[:, :3, :3], xy0) + T[:, :3, 3]
+        d = T[:, :3, 2]
+        cross = np.linalg.norm(np.cross(d[:, None, :], d[None, :, :]), axis=-1)
+        i, j = np.unravel_index(np.argmax(cross), cross.shape)
+        out.append(_closest_point_of_lines(o[i], d[i], o[j], d[j]))
+    return np.array(out).reshape(-1, 3)
+
+
+class Identification:
+    """The identification problem for one model and one campaign structure.
+
+    Parameters
+    ----------
+    model : RobotModel
+        Nominal model; its ``identified`` parameters are estimated and its
+        bounds apply when ``SolveOptions.bounded``.
+    campaign : Campaign
+    bounds : dict, optional
+        ``{name: (lower, upper)}`` deviation overrides [mm or deg].
+
+    Notes
+    -----
+    Construction builds the CasADi NLP and the IPOPT solver once; every
+    :meth:`solve` reuses them. A solve never changes its inputs.
+    """
+
+    def __init__(self, model: RobotModel, campaign: Campaign, bounds: dict | None = None):
+        t0 = time.perf_counter()
+        if bounds:
+            model = model.with_bounds(bounds)
+        if not model.identified:
+            raise InputError(f"{model.source}: the model identifies no parameter "
+                             "(every 'identify' list is empty)")
+        campaign.validate(model.n_joints)
+        self.model, self.campaign = model, campaign
+        self.chain = chain = Chain(model)
+        self.names = model.identified
+        idx = model.identified_index
+        nid = len(idx)
+        is_angle = np.array([model.is_angle(n) for n in self.names])
+        #: multiply a decision variable by this to get the internal deviation [mm, rad]
+        self.x_to_internal = np.where(is_angle, 1e-3, 1.0)
+        #: multiply a decision variable by this to get the file deviation [mm, deg]
+        self.x_to_file = np.where(is_angle, 1e-3 / DEG, 1.0)
+
+        self.point_rows = campaign.point_rows
+        self.pairs = campaign.distance_pairs
+        self.groups = campaign.sphere_groups
+        G, Np, Nd = len(self.groups), len(self.point_rows), len(self.pairs)
+        gidx = {g: k for k, g in enumerate(self.groups)}
+        self.point_group = np.array([gidx[g] for g in campaign.group[self.point_rows]], dtype=int)
+        self.nx = nid + 3 * G
+        n = model.n_joints
+
+        x = ca.MX.sym("x", self.nx)
+        p_nom = ca.DM(chain.p_nominal)
+        S = np.zeros((chain.n_params, nid))
+        S[idx, np.arange(nid)] = self.x_to_internal
+        p_full = p_nom + ca.mtimes(ca.DM(S), x[:nid])
+        # NLP parameters: the data.
+        self._layout = {}
+        pars = []
+
+        def par(name, rows, cols):
+            sym = ca.MX.sym(name, rows, cols)
+            self._layout[name] = (rows, cols)
+            pars.append(sym)
+            return sym
+
+        residuals = []
+        if Np:
+            Qp, Yp = par("Qp", n, Np), par("Yp", 3, Np)
+            Wp, C0 = par("Wp", 1, Np), par("C0", 3, G)
+            C = C0 + ca.reshape(x[nid:], 3, G)
+            Crow = C[:, self.point_group.tolist()]
+            Rp = point_residual_function(chain).map(Np)(Qp, Yp, p_full, Crow)
+            residuals.append(ca.vec(Rp * ca.repmat(Wp, 2, 1)))
+        if Nd:
+            Q1, Y1 = par("Q1", n, Nd), par("Y1", 3, Nd)
+            Q2, Y2 = par("Q2", n, Nd), par("Y2", 3, Nd)
+            L, Wd = par("L", 1, Nd), par("Wd", 1, Nd)
+            Rd = distance_residual_function(chain).map(Nd)(Q1, Y1, Q2, Y2, L, p_full)
+            residuals.append(ca.vec(Rd * Wd))
+        P = ca.vertcat(*[ca.vec(s) for s in pars])
+        # Expand the mapped residuals once into SX: fast to evaluate and to
+        # differentiate; the graph grows linearly with the rows.
+        r_fun = ca.Function("weighted_residuals", [x, P], [ca.vertcat(*residuals)],
+                            ["x", "P"], ["r"]).expand()
+        xs, Ps = ca.SX.sym("x", self.nx), ca.SX.sym("P", P.shape[0])
+        r = r_fun(xs, Ps)
+        self.n_residuals = r.shape[0]
+        self._residual_fun = r_fun
+        self._jac_fun = ca.Function("residual_jacobian", [xs, Ps], [ca.jacobian(r, xs)],
+                                    ["x", "P"], ["J"])
+        # Gauss-Newton Hessian J^T J: J from AD, the product done numerically.
+        xm, Pm = ca.MX.sym("x", self.nx), ca.MX.sym("P", P.shape[0])
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
+        Jm = self._jac_fun(xm, Pm)
+        self._gn_hessian = ca.Function(
+            "nlp_hess_l", [xm, Pm, lam_f, lam_g], [ca.triu(lam_f * ca.mtimes(Jm.T, Jm))],
+            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
+        self._nlp = {"x": xs, "p": Ps, "f": 0.5 * ca.sumsqr(r)}
+        self._solvers = {}
+        self.build_time = time.perf_counter() - t0
+
+    # -- data -> parameter vector ------------------------------------------------
+    def _parameter_vector(self, xyz, keep, options: SolveOptions, C0) -> np.ndarray:
+        c = self.campaign
+        parts = []
+        pr, pairs = self.point_rows, self.pairs
+        if len(pr):
+            parts += [np.radians(c.q[pr]).T, xyz[pr].T,
+                      (keep[pr] / options.sigma_point)[None, :], C0.T]
+        if len(pairs):
+            a, b = pairs[:, 0], pairs[:, 1]
+            wd = (keep[a] & keep[b]) / options.sigma_distance_value
+            parts += [np.radians(c.q[a]).T, xyz[a].T, np.radians(c.q[b]).T, xyz[b].T,
+                      c.length[a][None, :], wd[None, :]]
+        return np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
+
+    def _solver(self, ipopt: dict, hessian: str):
+        key = (hessian, tuple(sorted((k, repr(v)) for k, v in ipopt.items())))
+        if key not in self._solvers:
+            opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
+            if hessian == "gauss-newton":
+                opts["hess_lag"] = self._gn_hessian
+            self._solvers[key] = ca.nlpsol("symcal_identification", "ipopt", self._nlp, opts)
+        return self._solvers[key]
+
+    def bounds(self, options: SolveOptions):
+        """Bounds on the decision vector (deviations scaled, sphere offsets free)."""
+        lbx = np.full(self.nx, -np.inf)
+        ubx = np.full(self.nx, np.inf)
+        if options.bounded:
+            lo, hi = self.model.bounds()
+            lbx[: len(self.names)] = lo / self.x_to_file
+            ubx[: len(self.names)] = hi / self.x_to_file
+        return lbx, ubx
+
+    # -- residual statistics -----------------------------------------------------
+    def _row_residuals(self, x, Pvec):
+        """Unweighted-by-mask residual norms per point row and per pair [in sigmas]."""
+        r = np.asarray(self._residual_fun(x, Pvec)).ravel()
+        Np = len(self.point_rows)
+        return r[: 2 * Np].reshape(Np, 2), r[2 * Np:]
+
+    def _reject(self, x, xyz, keep, options):
+        """Rows to reject given the current solution (indices into the campaign)."""
+        from scipy.stats import chi2
+
+        ones = np.ones(self.campaign.n_rows, bool)
+        rp, rd = self._row_residuals(x, self._parameter_vector(xyz, ones, options, self._C0))
+        new = []
+        for stat, dof, rows in ((np.sum(rp ** 2, axis=1), 2, self.point_rows[:, None]),
+                                (rd ** 2, 1, self.pairs)):
+            if len(stat) == 0:
+                continue
+            kept = np.all(keep[rows], axis=1)
+            if kept.sum() < 5:
+                continue
+            robust = np.median(stat[kept]) / chi2.median(dof)
+            scale = max(robust, 1.0)  # in units of the prior sigma
+            bad = np.flatnonzero(kept & (stat / scale > chi2.isf(options.outlier_alpha, dof)))
+            new += [int(i) for b in bad for i in np.atleast_1d(rows[b])]
+        # Never leave a sphere group with too few rows.
+        out = []
+        remaining = {g: int(np.sum(keep[self.point_rows][self.point_group == k]))
+                     for k, g in enumerate(self.groups)}
+        for i in sorted(new):
+            if self.campaign.kind[i] == "point":
+                g = self.campaign.group[i]
+                if remaining[g] <= MIN_POINT_ROWS:
+                    continue
+                remaining[g] -= 1
+            out.append(i)
+        return out
+
+    # -- solve -----------------------------------------------------------------
+    def solve(self, options: SolveOptions | None = None, xyz=None, x0=None) -> Result:
+        """Identify the parameters.
+
+        Parameters
+        ----------
+        options : SolveOptions, optional
+        xyz : ndarray, shape (n_rows, 3), [mm], optional
+            Measurements to use instead of the campaign's (same poses), e.g.
+            a new noise draw in a Monte-Carlo study.
+        x0 : ndarray, optional
+            Initial decision vector (zeros: nominal parameters, initial spheres).
+
+        Returns
+        -------
+        Result
+            ``success`` is False, with IPOPT's status, when IPOPT did not
+            converge; the values are then not a calibration.
+        """
+        options = options or SolveOptions()
+        options.check()
+        c = self.campaign
+        xyz = c.xyz if xyz is None else np.asarray(xyz, float)
+        if xyz.shape != c.xyz.shape:
+            raise InputError(f"xyz must have shape {c.xyz.shape}, got {xyz.shape}")
+        t0 = time.perf_counter()
+        campaign_now = c.with_xyz(xyz)
+        self._C0 = initial_sphere_centres(self.chain, campaign_now)
+        ipopt = {**DEFAULT_IPOPT, **options.ipopt}
+        solver = self._solver(ipopt, options.hessian)
+        lbx, ubx = self.bounds(options)
+        x = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).copy()
+        x = np.clip(x, lbx, ubx)
+        keep = np.ones(c.n_rows, bool)
+        rejected: list[int] = []
+        iterations, rounds = 0, 0
+        for rounds in range(1, options.max_rounds + 1):
+            Pvec = self._parameter_vector(xyz, keep, options, self._C0)
+            sol = solver(x0=x, p=Pvec, lbx=lbx, ubx=ubx)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+            x = np.asarray(sol["x"]).ravel()
+            if not stats["success"] or not options.reject_outliers:
+                break
+            new = self._reject(x, xyz, keep, options)
+            if not new:
+                break
+            keep[new] = False
+            rejected += new
+        solve_time = time.perf_counter() - t0
+        Pvec = self._parameter_vector(xyz, keep, options, self._C0)
+        return self._result(x, Pvec, keep, rejected, stats, options, solve_time, iterations,
+                            rounds, lbx, ubx, np.asarray(sol["lam_x"]).ravel())
+
+    def jacobian(self, x, xyz=None, options=None, keep=None) -> np.ndarray:
+        """Weighted residual Jacobian, shape (n_residuals, nx), in decision units."""
+        options = options or SolveOptions()
+        c = self.campaign
+        xyz = c.xyz if xyz is None else xyz
+        keep = np.ones(c.n_rows, bool) if keep is None else keep
+        if not hasattr(self, "_C0"):
+            self._C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
+        return np.asarray(self._jac_fun(x, self._parameter_vector(xyz, keep, options, self._C0)))
+
+    def _result(self, x, Pvec, keep, rejected, stats, options, solve_time, iterations, rounds,
+                lbx, ubx, lam_x):
+        model, c = self.model, self.campaign
+        nid = len(self.names)
+        dev = x[:nid] * self.x_to_file
+        lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
+        width = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+        at_bound = options.bounded & ((dev - lo < 1e-6 * width) | (hi - dev < 1e-6 * width))
+        centres = self._C0 + x[nid:].reshape(-1, 3)
+        # Residual statistics, in mm.
+        r = np.asarray(self._residual_fun(x, Pvec)).ravel()
+        Np = len(self.point_rows)
+        rp = r[: 2 * Np].reshape(Np, 2) * options.sigma_point
+        rd = r[2 * Np:] * options.sigma_distance_value
+        kp = keep[self.point_rows]
+        kd = np.all(keep[self.pairs], axis=1) if len(self.pairs) else np.zeros(0, bool)
+        residuals = {
+            "point_rms_mm": float(np.sqrt(np.mean(rp[kp] ** 2))) if kp.any() else None,
+            "distance_rms_mm": float(np.sqrt(np.mean(rd[kd] ** 2))) if kd.any() else None,
+            "rows_used": int(keep.sum()),
+            "rows_rejected": int((~keep).sum()),
+            "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep)),
+        }
+        # Covariance from the weighted Jacobian, free parameters only.
+        J = np.asarray(self._jac_fun(x, Pvec))
+        J_file = J.copy()
+        J_file[:, :nid] /= self.x_to_file  # columns per mm / per deg
+        free = np.concatenate([~at_bound, np.ones(self.nx - nid, bool)])
+        m_used = 2 * int(kp.sum()) + int(kd.sum())
+        ana = analysis.solve_figures(J_file, list(self.names), free, n_identified=nid,
+                                     rss=float(r @ r), n_used=m_used)
+        warnings = list(ana["warnings"])
+        if len(self.pairs) == 0 or not kd.any():
+            warnings.insert(0, "no distance constraint: the global length scale (mainly a2 and "
+                            "d4) is not identifiable from point constraints alone; the lengths "
+                            "are held only by the bounds" if options.bounded else
+                            "no distance constraint and no bounds: the length scale is free and "
+                            "the solution can collapse towards zero length (the paper's Fig. 8)")
+        if at_bound.any():
+            warnings.append("parameters at a bound (not identified by the data; the bound "
+                            "decides): " + ", ".join(np.array(self.names)[at_bound]))
+        parameters = {}
+        for k, name in enumerate(self.names):
+            nominal = model.value(name)
+            parameters[name] = {
+                "nominal": nominal,
+                "identified": nominal + float(dev[k]),
+                "deviation": float(dev[k]),
+                "std": ana["std"].get(name),
+                "lower": float(lo[k]) if np.isfinite(lo[k]) else None,
+                "upper": float(hi[k]) if np.isfinite(hi[k]) else None,
+                "at_bound": bool(at_bound[k]),
+                "unit": model.unit(name),
+            }
+        success = bool(stats["success"])
+        if not success:
+            warnings.insert(0, f"IPOPT did not converge ({stats['return_status']}): these "
+                            "values are not a calibration")
+        return Result(
+            success=success,
+            status=str(stats["return_status"]),
+            parameters=parameters,
+            spheres={g: centres[k].tolist() for k, g in enumerate(self.groups)},
+            residuals=residuals,
+            analysis={k: v for k, v in ana.items() if k not in ("std", "warnings")},
+            warnings=warnings,
+            solver={"iterations": iterations, "rounds": rounds, "build_time_s": self.build_time,
+                    "solve_time_s": solve_time, "bounded": options.bounded, "hessian": options.hessian,
+                    "sigma_point_mm": options.sigma_point,
+                    "sigma_distance_mm": options.sigma_distance_value},
+            model=model.name,
+            campaign=c.source,
+            x=x.tolist(),
+        )
+
+
+def identify(model: RobotModel, campaign: Campaign, options: SolveOptions | None = None,
+             bounds: dict | None = None) -> Result:
+    """Build and solve in one call: ``Identification(model, campaign, bounds).solve(options)``."""
+    return Identification(model, campaign, bounds).solve(options)

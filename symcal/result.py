@@ -1,0 +1,113 @@
+"""The frozen result of an identification, with JSON in and out."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ._io import atomic_write
+from .errors import InputError
+
+__all__ = ["Result", "result_from_json"]
+
+
+def _clean(obj):
+    """JSON-safe copy: NaN and inf become None, numpy scalars become floats."""
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if hasattr(obj, "item") and not isinstance(obj, (str, bytes)):
+        obj = obj.item()
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj
+
+
+@dataclass(frozen=True)
+class Result:
+    """Outcome of :meth:`symcal.identify.Identification.solve`.
+
+    Attributes
+    ----------
+    success : bool
+        IPOPT converged. When False the values are *not* a calibration.
+    status : str
+        IPOPT's own return status.
+    parameters : dict
+        ``{name: {nominal, identified, deviation, std, lower, upper, at_bound, unit}}``
+        in mm or deg.
+    spheres : dict
+        ``{group: [x, y, z]}`` identified sphere centres, base frame [mm].
+    residuals : dict
+        RMS per kind [mm], rows used and rejected, rejected CSV line numbers.
+    analysis : dict
+        Rank, condition number and the other figures of the solve's Jacobian.
+    warnings : list of str
+    solver : dict
+        Iterations, timings [s], the sigmas and whether bounds were applied.
+    model, campaign : str
+    x : list of float
+        The decision vector (for warm starts).
+    """
+
+    success: bool
+    status: str
+    parameters: dict
+    spheres: dict
+    residuals: dict
+    analysis: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+    solver: dict = field(default_factory=dict)
+    model: str = ""
+    campaign: str = ""
+    x: list = field(default_factory=list)
+
+    def deviations(self) -> dict:
+        """``{name: identified deviation}`` [mm or deg]."""
+        return {k: v["deviation"] for k, v in self.parameters.items()}
+
+    def std(self) -> dict:
+        return {k: v["std"] for k, v in self.parameters.items()}
+
+    def to_dict(self) -> dict:
+        return _clean({
+            "success": self.success, "status": self.status, "model": self.model,
+            "campaign": self.campaign, "parameters": self.parameters, "spheres": self.spheres,
+            "residuals": self.residuals, "analysis": self.analysis, "warnings": self.warnings,
+            "solver": self.solver, "x": self.x,
+        })
+
+    def to_json(self, path) -> None:
+        """Write atomically: a failure never leaves a partial file."""
+        text = json.dumps(self.to_dict(), indent=2, allow_nan=False)
+        with atomic_write(path) as fh:
+            fh.write(text + "\n")
+
+
+def result_from_json(path) -> Result:
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: not a symcal result JSON ({exc})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: not a symcal result JSON (expected an object)")
+    for key in ("success", "status", "parameters"):
+        if key not in data:
+            raise InputError(f"{path}: missing key {key!r}; not a symcal result")
+    params = data["parameters"]
+    if not isinstance(params, dict):
+        raise InputError(f"{path}: 'parameters' must be an object")
+    for name, entry in params.items():
+        if not isinstance(entry, dict) or not isinstance(entry.get("deviation"), (int, float)):
+            raise InputError(f"{path}: parameters.{name}.deviation: expected a number")
+    return Result(success=bool(data["success"]), status=str(data["status"]), parameters=params,
+                  spheres=data.get("spheres", {}), residuals=data.get("residuals", {}),
+                  analysis=data.get("analysis", {}), warnings=data.get("warnings", []),
+                  solver=data.get("solver", {}), model=data.get("model", ""),
+                  campaign=data.get("campaign", ""), x=data.get("x", []))

@@ -1,0 +1,346 @@
+"""Synthetic campaigns with known truth (the paper's Sec. 3.6 simulation measurement).
+
+A true robot is the nominal model plus deviations. For each sphere, the camera
+looks at it from varied tilt, azimuth and roll at the chosen stand-offs; each
+camera pose is reached by inverse kinematics on the *true* parameters, and the
+sphere centre is then measured in the true camera frame with Gaussian
+centring noise. Distance pairs place the sphere at two points a gauge length
+apart, seen with the same camera orientation, the line between them
+perpendicular to the optical axis (Sec. 3.4).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ._io import atomic_write
+from .campaign import Campaign
+from .chain import Chain
+from .errors import InputError
+from .ik import IK
+from .model import RobotModel
+
+__all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
+           "random_deviations", "deviations_from_file", "truth_to_json", "truth_from_json",
+           "camera_frames_looking_at"]
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How a synthetic campaign is drawn.
+
+    Attributes
+    ----------
+    n_spheres : int
+        Number of sphere positions (point-constraint groups ``S1..``).
+    poses_per_sphere : int
+        Point rows per sphere.
+    standoffs : tuple of float, [mm]
+        Camera-to-sphere distances, used in turn (the paper's two focal lengths).
+    sigma : float, [mm]
+        Standard deviation of the centring noise on x and y.
+    sigma_z : float, [mm]
+        Standard deviation of the noise on z (the stand-off measurement).
+    n_pairs : int
+        Distance pairs (groups ``D1..``).
+    gauge_range : tuple of float, [mm]
+        Gauge lengths are drawn uniformly from this range.
+    max_tilt : float, [deg]
+        Largest angle between the optical axis and the downward vertical.
+    sphere_box : tuple of 3 (low, high) pairs, [mm]
+        Region of the base frame where spheres and distance starts are drawn.
+    min_sphere_spacing : float, [mm]
+    q_home : tuple of float, [deg]
+        With ``branches="home"``, the reachable IK branch closest to this pose
+        is used.
+    branches : {"random", "home"}
+        ``"random"`` draws each pose's branch among the reachable ones, so the
+        campaign sees the robot in several joint configurations (shoulder,
+        elbow, wrist), as the paper's verification does.
+    seed : int
+    """
+
+    n_spheres: int = 4
+    poses_per_sphere: int = 50
+    standoffs: tuple = (150.0, 200.0)
+    sigma: float = 0.02
+    sigma_z: float = 0.05
+    n_pairs: int = 10
+    gauge_range: tuple = (80.0, 440.0)
+    max_tilt: float = 40.0
+    sphere_box: tuple = ((300.0, 550.0), (-350.0, 350.0), (-350.0, -50.0))
+    min_sphere_spacing: float = 150.0
+    q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
+    branches: str = "random"
+    seed: int = 0
+
+    def check(self):
+        for name in ("n_spheres", "poses_per_sphere", "n_pairs"):
+            if getattr(self, name) < 0:
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.n_spheres > 0 and self.poses_per_sphere < 3:
+            raise InputError("poses_per_sphere must be >= 3 (3 unknowns per sphere)")
+        if not self.standoffs or any(h <= 0 for h in self.standoffs):
+            raise InputError(f"standoffs must be positive, got {self.standoffs}")
+        if self.sigma < 0 or self.sigma_z < 0:
+            raise InputError("sigma and sigma_z must be >= 0")
+        lo, hi = self.gauge_range
+        if not 0 < lo <= hi:
+            raise InputError(f"gauge_range must be 0 < low <= high, got {self.gauge_range}")
+        if self.branches not in ("random", "home"):
+            raise InputError(f"branches must be 'random' or 'home', got {self.branches!r}")
+        if self.n_spheres + self.n_pairs == 0:
+            raise InputError("nothing to simulate: no spheres and no distance pairs")
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The ground truth of a simulated campaign.
+
+    Attributes
+    ----------
+    model_name : str
+    deviations : dict
+        ``{name: deviation}`` [mm or deg] from the nominal model.
+    spheres : dict
+        ``{group: [x, y, z]}`` sphere centres in the base frame [mm].
+    settings : dict
+        The :class:`SimulationSettings` used.
+    """
+
+    model_name: str
+    deviations: dict
+    spheres: dict
+    settings: dict = field(default_factory=dict)
+
+    def parameters(self, model: RobotModel) -> np.ndarray:
+        """The true full parameter vector [mm, deg]."""
+        return model.with_deviations(self.deviations).nominal_vector()
+
+
+def paper_deviations() -> dict:
+    """The TX60 deviations of the paper's Table 2 (plus illustrative tool values)."""
+    return deviations_from_file(Path(__file__).with_name("models") / "tx60_table2.json")
+
+
+def deviations_from_file(path) -> dict:
+    """``{name: deviation}`` from a JSON file with a ``deviations`` table (a truth file works)."""
+    path = Path(path)
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise InputError(f"{path}: not a JSON deviations file ({exc})") from None
+    devs = data.get("deviations") if isinstance(data, dict) else None
+    if not isinstance(devs, dict):
+        raise InputError(f"{path}: expected a JSON object with a 'deviations' table")
+    out = {}
+    for k, v in devs.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise InputError(f"{path}: deviations.{k}: expected a finite number, got {v!r}")
+        out[k] = float(v)
+    return out
+
+
+def random_deviations(model: RobotModel, rng, length_sd: float = 0.3,
+                      angle_sd: float = 0.05) -> dict:
+    """Gaussian deviations [mm, deg] for every identified parameter, inside the bounds."""
+    lo, hi = model.bounds()
+    out = {}
+    for name, a, b in zip(model.identified, lo, hi):
+        sd = angle_sd if model.is_angle(name) else length_sd
+        out[name] = float(np.clip(rng.normal(0.0, sd), 0.5 * a, 0.5 * b))
+    return out
+
+
+def camera_frames_looking_at(points, standoff, tilt_deg, azimuth_deg, roll_deg):
+    """Camera frames whose optical axis (z) passes through `points`.
+
+    Parameters
+    ----------
+    points : ndarray, shape (m, 3), [mm]
+    standoff, tilt_deg, azimuth_deg, roll_deg : ndarray, shape (m,)
+        Distance along the axis [mm]; angle of the axis from the downward
+        vertical, its azimuth and the roll about it [deg].
+
+    Returns
+    -------
+    T : ndarray, shape (m, 4, 4)
+    """
+    t, a, r = (np.radians(np.asarray(v, dtype=float)) for v in (tilt_deg, azimuth_deg, roll_deg))
+    z = np.stack([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), -np.cos(t)], axis=-1)
+    ref = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
+    x0 = ref - np.sum(ref * z, axis=-1, keepdims=True) * z
+    x0 /= np.linalg.norm(x0, axis=-1, keepdims=True)
+    y0 = np.cross(z, x0)
+    x = np.cos(r)[:, None] * x0 + np.sin(r)[:, None] * y0
+    y = np.cross(z, x)
+    T = np.zeros(z.shape[:-1] + (4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, y, z
+    T[:, :3, 3] = np.asarray(points, float) - np.asarray(standoff, float)[:, None] * z
+    T[:, 3, 3] = 1.0
+    return T
+
+
+class _Sampler:
+    def __init__(self, model, p_true, settings: SimulationSettings, rng):
+        self.model, self.s, self.rng = model, settings, rng
+        self.chain = Chain(model)
+        self.ik = IK(self.chain)
+        self.p_true = p_true
+
+    def reach(self, T, same_branch=False):
+        """q [deg] (m, n) reaching the tool frames T on the true robot, NaN if none.
+
+        With `same_branch`, every frame uses one branch (the first that reaches
+        them all), as a distance pair does.
+        """
+        res = self.ik.solve(T, self.p_true, frame="tool", q_ref_deg=self.s.q_home)
+        if self.s.branches == "home":
+            d = np.where(res.ok, np.linalg.norm(res.q - np.asarray(self.s.q_home), axis=2), np.inf)
+        else:
+            d = np.where(res.ok, self.rng.uniform(0, 1, res.ok.shape), np.inf)
+        if same_branch:
+            d = np.where(np.all(res.ok, axis=0, keepdims=True), d.sum(0, keepdims=True), np.inf)
+            d = np.broadcast_to(d, res.ok.shape)
+        best = np.argmin(d, axis=1)
+        q = res.q[np.arange(len(T)), best]
+        q[~np.isfinite(d[np.arange(len(T)), best])] = np.nan
+        return q
+
+    def orientations(self, m, max_tilt):
+        s = self.s
+        tilt = np.degrees(np.arccos(1 - self.rng.uniform(0, 1, m) * (1 - np.cos(np.radians(max_tilt)))))
+        az = self.rng.uniform(0, 360, m)
+        roll = self.rng.uniform(-90, 90, m)
+        return tilt, az, roll
+
+    def point_in_box(self, m):
+        box = np.array(self.s.sphere_box, dtype=float)
+        return self.rng.uniform(box[:, 0], box[:, 1], (m, 3))
+
+
+def simulate_campaign(model: RobotModel, deviations: dict | None = None,
+                      settings: SimulationSettings | None = None):
+    """Draw a synthetic campaign.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal model.
+    deviations : dict, optional
+        ``{name: deviation}`` [mm or deg] of the true robot; the paper's
+        Table 2 by default.
+    settings : SimulationSettings, optional
+
+    Returns
+    -------
+    campaign : Campaign
+    truth : Truth
+    """
+    s = settings or SimulationSettings()
+    s.check()
+    deviations = paper_deviations() if deviations is None else dict(deviations)
+    for name in deviations:
+        model.index(name)
+    true_model = model.with_deviations(deviations)
+    p_true = true_model.nominal_vector()
+    rng = np.random.default_rng(s.seed)
+    sm = _Sampler(model, p_true, s, rng)
+    chain = sm.chain
+
+    kinds, groups, qs, xyz, lengths = [], [], [], [], []
+    spheres = {}
+    # -- sphere positions: reachable from most directions -----------------------
+    centres = []
+    for _ in range(2000):
+        if len(centres) == s.n_spheres:
+            break
+        c = sm.point_in_box(1)[0]
+        if any(np.linalg.norm(c - o) < s.min_sphere_spacing for o in centres):
+            continue
+        tilt, az, roll = sm.orientations(16, s.max_tilt)
+        T = camera_frames_looking_at(np.repeat(c[None], 16, 0), np.full(16, max(s.standoffs)),
+                                     tilt, az, roll)
+        if np.mean(np.isfinite(sm.reach(T)[:, 0])) >= 0.75:
+            centres.append(c)
+    if len(centres) < s.n_spheres:
+        raise InputError(f"could place only {len(centres)} of {s.n_spheres} reachable spheres "
+                         f"in the box {s.sphere_box}")
+    for k, c in enumerate(centres, start=1):
+        g = f"S{k}"
+        spheres[g] = c.tolist()
+        got = 0
+        for _ in range(50):
+            need = s.poses_per_sphere - got
+            if need == 0:
+                break
+            m = 2 * need + 4
+            tilt, az, roll = sm.orientations(m, s.max_tilt)
+            h = np.array([s.standoffs[(got + i) % len(s.standoffs)] for i in range(m)])
+            T = camera_frames_looking_at(np.repeat(c[None], m, 0), h, tilt, az, roll)
+            q = sm.reach(T)
+            for i in np.flatnonzero(np.isfinite(q[:, 0]))[:need]:
+                kinds.append("point"), groups.append(g), qs.append(q[i]), lengths.append(np.nan)
+                xyz.append(c)
+                got += 1
+        if got < s.poses_per_sphere:
+            raise InputError(f"sphere {g}: only {got} of {s.poses_per_sphere} poses reachable")
+    # -- distance pairs ------------------------------------------------------------
+    for k in range(1, s.n_pairs + 1):
+        for _ in range(500):
+            P1 = sm.point_in_box(1)[0]
+            tilt, az, roll = sm.orientations(1, min(s.max_tilt, 25.0))
+            L = rng.uniform(*s.gauge_range)
+            T1 = camera_frames_looking_at(P1[None], [s.standoffs[0]], tilt, az, roll)
+            zc = T1[0, :3, 2]
+            v = rng.normal(size=3)
+            v -= v.dot(zc) * zc
+            P2 = P1 + L * v / np.linalg.norm(v)
+            T2 = T1.copy()
+            T2[0, :3, 3] += P2 - P1
+            q = sm.reach(np.concatenate([T1, T2]), same_branch=True)
+            if np.all(np.isfinite(q)):
+                break
+        else:
+            raise InputError(f"could not find a reachable distance pair D{k}")
+        for qi, P in zip(q, (P1, P2)):
+            kinds.append("distance"), groups.append(f"D{k}"), qs.append(qi), lengths.append(L)
+            xyz.append(P)
+    # -- measure: the sphere in the true camera frame, plus noise -----------------
+    qs = np.array(qs)
+    P_base = np.array(xyz)
+    T = chain.tool_pose(qs, p_true)
+    meas = np.einsum("nji,nj->ni", T[:, :3, :3], P_base - T[:, :3, 3])
+    n = len(qs)
+    noise = np.column_stack([rng.normal(0, s.sigma, n), rng.normal(0, s.sigma, n),
+                             rng.normal(0, s.sigma_z, n)])
+    campaign = Campaign(np.array(kinds), np.array(groups), qs, meas + noise, np.array(lengths),
+                        np.arange(2, n + 2), "<simulated>")
+    campaign.validate(model.n_joints)
+    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()}, spheres,
+                  {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
+    return campaign, truth
+
+
+def truth_to_json(truth: Truth, path) -> None:
+    data = {"model": truth.model_name, "deviations": truth.deviations,
+            "spheres": truth.spheres, "settings": truth.settings}
+    with atomic_write(path) as fh:
+        json.dump(data, fh, indent=2)
+        fh.write("\n")
+
+
+def truth_from_json(path) -> Truth:
+    path = Path(path)
+    devs = deviations_from_file(path)
+    data = json.loads(path.read_text(encoding="utf-8"))
+    spheres = data.get("spheres", {})
+    if not isinstance(spheres, dict):
+        raise InputError(f"{path}: 'spheres' must be a table")
+    return Truth(str(data.get("model", "")), devs, spheres, data.get("settings", {}))
