@@ -31,15 +31,18 @@ from .errors import InputError
 from .model import RobotModel
 from .result import Result
 
-__all__ = ["SolveOptions", "Identification", "identify", "DEFAULT_IPOPT"]
+__all__ = ["SolveOptions", "Identification", "identify", "DEFAULT_IPOPT", "AT_BOUND_RTOL"]
+
+#: A deviation closer than this fraction of its bound range to a bound is "at" it.
+AT_BOUND_RTOL = 1e-3
 
 #: IPOPT options used unless the caller overrides them (merged {**defaults, **user}).
 DEFAULT_IPOPT = {
     "print_level": 0,
     "sb": "yes",
-    "tol": 1e-10,
-    "acceptable_tol": 1e-8,
-    "acceptable_iter": 5,
+    "tol": 1e-9,
+    "acceptable_tol": 1e-7,
+    "acceptable_iter": 3,
     "max_iter": 300,
     # The start (nominal parameters, Fig. 7 sphere centres) is close to the
     # optimum and the bounds are far from it: a small monotone barrier
@@ -344,7 +347,6 @@ class Identification:
         x = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).copy()
         x = np.clip(x, lbx, ubx)
         keep = np.ones(c.n_rows, bool)
-        rejected: list[int] = []
         iterations, rounds = 0, 0
         for rounds in range(1, options.max_rounds + 1):
             Pvec = self._parameter_vector(xyz, keep, options, self._C0)
@@ -358,11 +360,56 @@ class Identification:
             if not new:
                 break
             keep[new] = False
-            rejected += new
-        solve_time = time.perf_counter() - t0
         Pvec = self._parameter_vector(xyz, keep, options, self._C0)
-        return self._result(x, Pvec, keep, rejected, stats, options, solve_time, iterations,
-                            rounds, lbx, ubx, np.asarray(sol["lam_x"]).ravel())
+        if options.bounded and stats["success"]:
+            polished = self._polish_flat_directions(x, Pvec, lbx, ubx)
+            if polished is not None:
+                sol = solver(x0=polished, p=Pvec, lbx=lbx, ubx=ubx)
+                if solver.stats()["success"]:
+                    stats = solver.stats()
+                    iterations += int(stats.get("iter_count", 0))
+                    x = np.asarray(sol["x"]).ravel()
+        solve_time = time.perf_counter() - t0
+        return self._result(x, Pvec, keep, stats, options, solve_time, iterations, rounds)
+
+    def _polish_flat_directions(self, x, Pvec, lbx, ubx):
+        """Minimise exactly along directions the data barely see.
+
+        IPOPT stops once the gradient is at its noise floor; along a direction
+        whose singular value is below ``analysis.RANK_RTOL`` (e.g. the length
+        scale of a point-only campaign) that leaves the iterate wherever it
+        happened to be. A bounded line search along each such direction moves
+        it to the true minimiser on the segment inside the bounds, often a
+        bound (which is then flagged). Returns None when there is no such
+        direction.
+        """
+        from scipy.optimize import minimize_scalar
+
+        J = np.asarray(self._jac_fun(x, Pvec))
+        Js, scale = analysis.scale_columns(J, "norm")
+        s, rank, _, Vt = analysis.spectrum(Js)
+        if rank == len(s):
+            return None
+
+        def cost(z):
+            r = np.asarray(self._residual_fun(z, Pvec)).ravel()
+            return 0.5 * float(r @ r)
+
+        x = x.copy()
+        for i in range(rank, len(s)):
+            v = Vt[i] * scale
+            v /= np.max(np.abs(v))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t_up = np.where(v > 0, (ubx - x) / v, np.where(v < 0, (lbx - x) / v, np.inf))
+                t_lo = np.where(v > 0, (lbx - x) / v, np.where(v < 0, (ubx - x) / v, -np.inf))
+            a, b = float(np.max(t_lo)), float(np.min(t_up))
+            if not (np.isfinite(a) and np.isfinite(b)) or b - a <= 0:
+                continue
+            best = minimize_scalar(lambda t: cost(x + t * v), bounds=(a, b), method="bounded",
+                                   options={"xatol": 1e-9 * (b - a)})
+            if best.fun <= cost(x):
+                x = np.clip(x + best.x * v, lbx, ubx)
+        return x
 
     def jacobian(self, x, xyz=None, options=None, keep=None) -> np.ndarray:
         """Weighted residual Jacobian, shape (n_residuals, nx), in decision units."""
@@ -374,22 +421,40 @@ class Identification:
             self._C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
         return np.asarray(self._jac_fun(x, self._parameter_vector(xyz, keep, options, self._C0)))
 
-    def _result(self, x, Pvec, keep, rejected, stats, options, solve_time, iterations, rounds,
-                lbx, ubx, lam_x):
+    def _result(self, x, Pvec, keep, stats, options, solve_time, iterations, rounds):
         model, c = self.model, self.campaign
         nid = len(self.names)
         dev = x[:nid] * self.x_to_file
         lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
-        width = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
-        at_bound = options.bounded & ((dev - lo < 1e-6 * width) | (hi - dev < 1e-6 * width))
-        centres = self._C0 + x[nid:].reshape(-1, 3)
-        # Residual statistics, in mm.
+        # Covariance needs the weighted Jacobian in file units (per mm, per deg).
+        J = np.asarray(self._jac_fun(x, Pvec))
+        J_file = J.copy()
+        J_file[:, :nid] /= self.x_to_file
         r = np.asarray(self._residual_fun(x, Pvec)).ravel()
         Np = len(self.point_rows)
-        rp = r[: 2 * Np].reshape(Np, 2) * options.sigma_point
-        rd = r[2 * Np:] * options.sigma_distance_value
         kp = keep[self.point_rows]
         kd = np.all(keep[self.pairs], axis=1) if len(self.pairs) else np.zeros(0, bool)
+        m_used = 2 * int(kp.sum()) + int(kd.sum())
+        nuisance = np.ones(self.nx - nid, bool)
+        # A parameter is at a bound when the bound, not the data, holds it:
+        # within AT_BOUND_RTOL of the range, or within 5% of the range and
+        # closer than 3 of its bound-free standard deviations (an interior-point
+        # iterate stops short of an active bound along a flat direction).
+        dist = np.minimum(dev - lo, hi - dev)
+        width = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+        at_bound = np.zeros(nid, bool)
+        free_fig = None
+        if options.bounded:
+            free_fig = analysis.solve_figures(J_file, list(self.names),
+                                              np.concatenate([np.ones(nid, bool), nuisance]),
+                                              nid, float(r @ r), m_used)
+            std_free = np.array([np.inf if free_fig["std"][n] is None else free_fig["std"][n]
+                                 for n in self.names])
+            at_bound = (dist < AT_BOUND_RTOL * width) | ((dist < 0.05 * width) & (dist < 3 * std_free))
+        centres = self._C0 + x[nid:].reshape(-1, 3)
+        # Residual statistics, in mm.
+        rp = r[: 2 * Np].reshape(Np, 2) * options.sigma_point
+        rd = r[2 * Np:] * options.sigma_distance_value
         residuals = {
             "point_rms_mm": float(np.sqrt(np.mean(rp[kp] ** 2))) if kp.any() else None,
             "distance_rms_mm": float(np.sqrt(np.mean(rd[kd] ** 2))) if kd.any() else None,
@@ -397,15 +462,14 @@ class Identification:
             "rows_rejected": int((~keep).sum()),
             "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep)),
         }
-        # Covariance from the weighted Jacobian, free parameters only.
-        J = np.asarray(self._jac_fun(x, Pvec))
-        J_file = J.copy()
-        J_file[:, :nid] /= self.x_to_file  # columns per mm / per deg
-        free = np.concatenate([~at_bound, np.ones(self.nx - nid, bool)])
-        m_used = 2 * int(kp.sum()) + int(kd.sum())
+        free = np.concatenate([~at_bound, nuisance])
         ana = analysis.solve_figures(J_file, list(self.names), free, n_identified=nid,
                                      rss=float(r @ r), n_used=m_used)
         warnings = list(ana["warnings"])
+        if free_fig is not None and free_fig["rank"] < free_fig["n_parameters"]:
+            warnings = list(free_fig["warnings"]) + warnings
+            ana["rank_all_parameters"] = free_fig["rank"]
+            ana["unidentifiable"] = free_fig["unidentifiable"]
         if len(self.pairs) == 0 or not kd.any():
             warnings.insert(0, "no distance constraint: the global length scale (mainly a2 and "
                             "d4) is not identifiable from point constraints alone; the lengths "

@@ -26,7 +26,7 @@ from .model import RobotModel
 
 __all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
            "random_deviations", "deviations_from_file", "truth_to_json", "truth_from_json",
-           "camera_frames_looking_at"]
+           "camera_frames_looking_at", "add_noise"]
 
 
 @dataclass(frozen=True)
@@ -344,3 +344,15 @@ def truth_from_json(path) -> Truth:
     if not isinstance(spheres, dict):
         raise InputError(f"{path}: 'spheres' must be a table")
     return Truth(str(data.get("model", "")), devs, spheres, data.get("settings", {}))
+
+
+def add_noise(campaign: Campaign, sigma: float, sigma_z: float, rng) -> np.ndarray:
+    """Measurements of `campaign` plus fresh Gaussian noise, shape (n_rows, 3), [mm].
+
+    With a noise-free campaign this draws a new noisy measurement on the same
+    poses (a Monte-Carlo trial).
+    """
+    n = campaign.n_rows
+    noise = np.column_stack([rng.normal(0, sigma, n), rng.normal(0, sigma, n),
+                             rng.normal(0, sigma_z, n)])
+    return campaign.xyz + noise
