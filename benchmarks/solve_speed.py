@@ -13,11 +13,15 @@ of several runs; the printed ratio is baseline time / symcal time.
 from __future__ import annotations
 
 import argparse
+import os
+import tempfile
+import time
 
 import numpy as np
 from scipy.optimize import least_squares
 
 from _common import NumpyResiduals, median_time
+from symcal import rowfuns
 from symcal.identify import Identification, SolveOptions
 from symcal.model import load_model
 from symcal.simulate import SimulationSettings, simulate_campaign
@@ -35,6 +39,15 @@ def main(argv=None):
           f"{len(campaign.distance_pairs)} distance pairs), {len(model.identified)} parameters "
           f"+ {3 * len(campaign.sphere_groups)} sphere coordinates")
 
+    with tempfile.TemporaryDirectory() as cold:  # a cold compile cache, measured once
+        os.environ["SYMCAL_CACHE"] = cold
+        rowfuns._memo.clear()
+        t0 = time.perf_counter()
+        Identification(model, campaign)
+        t_cold = time.perf_counter() - t0
+        del os.environ["SYMCAL_CACHE"]
+        rowfuns._memo.clear()
+    Identification(model, campaign)
     t_build, ident = median_time(lambda: Identification(model, campaign), 3)
     opts = SolveOptions(reject_outliers=False)
     ident.solve(opts)  # creates the IPOPT instance once
@@ -50,16 +63,17 @@ def main(argv=None):
     for label, per_pose in (("scipy LM + FD, numpy per pose (paper)", True),
                             ("scipy LM + FD, numpy vectorised", False)):
         fun = NumpyResiduals(ident, per_pose=per_pose)
-        assert np.allclose(fun(x_ipopt), np.asarray(ident._residual_fun(x_ipopt, ident._parameter_vector(
-            campaign.xyz, np.ones(campaign.n_rows, bool), opts, fun.C0))).ravel(), atol=1e-8)
-        reps = max(1, args.repeats // 2) if per_pose else args.repeats
+        # The baseline's residuals are symcal's, to round-off.
+        assert np.allclose(fun(x_ipopt), ident.weighted_residuals(x_ipopt), rtol=0, atol=1e-8)
+        reps = 1 if per_pose else args.repeats  # the per-pose baseline takes about a minute
         t, sol = median_time(lambda: least_squares(fun, np.zeros(ident.nx), method="lm",
                                                    jac="2-point", xtol=1e-12, ftol=1e-12), reps)
         dx = np.max(np.abs((sol.x - x_ipopt)[: len(model.identified)] * ident.x_to_file))
         base[label] = t
         rows.append((label + f" (|dev - symcal| <= {dx:.1e})", t, sol.nfev))
 
-    print(f"\nsymcal build (once per campaign structure): {t_build:.3f} s")
+    print(f"\nsymcal build (once per campaign structure): {t_build:.3f} s; with a cold compile "
+          f"cache (once per model and machine): {t_cold:.2f} s")
     print(f"{'method':<66}{'median [s]':>12}{'iter/nfev':>10}")
     for label, t, it in rows:
         print(f"{label:<66}{t:>12.4f}{it:>10}")

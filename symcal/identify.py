@@ -26,10 +26,10 @@ import numpy as np
 from . import analysis
 from .campaign import MIN_POINT_ROWS, Campaign
 from .chain import DEG, Chain
-from .constraints import distance_residual_function, point_residual_function
 from .errors import InputError
 from .model import RobotModel
 from .result import Result
+from .rowfuns import row_functions
 
 __all__ = ["SolveOptions", "Identification", "identify", "DEFAULT_IPOPT", "AT_BOUND_RTOL"]
 
@@ -155,14 +155,17 @@ class Identification:
     campaign : Campaign
     bounds : dict, optional
         ``{name: (lower, upper)}`` deviation overrides [mm or deg].
+    compiled : bool
+        Run the row functions as compiled C (see :mod:`symcal.rowfuns`).
 
     Notes
     -----
-    Construction builds the CasADi NLP and the IPOPT solver once; every
-    :meth:`solve` reuses them. A solve never changes its inputs.
+    Construction builds the CasADi NLP once; every :meth:`solve` reuses it and
+    only changes parameter values. A solve never changes its inputs.
     """
 
-    def __init__(self, model: RobotModel, campaign: Campaign, bounds: dict | None = None):
+    def __init__(self, model: RobotModel, campaign: Campaign, bounds: dict | None = None,
+                 compiled: bool = True):
         t0 = time.perf_counter()
         if bounds:
             model = model.with_bounds(bounds)
@@ -171,99 +174,176 @@ class Identification:
                              "(every 'identify' list is empty)")
         campaign.validate(model.n_joints)
         self.model, self.campaign = model, campaign
-        self.chain = chain = Chain(model)
+        self.chain = Chain(model)
         self.names = model.identified
-        idx = model.identified_index
-        nid = len(idx)
+        nid = self.nid = len(self.names)
         is_angle = np.array([model.is_angle(n) for n in self.names])
         #: multiply a decision variable by this to get the internal deviation [mm, rad]
         self.x_to_internal = np.where(is_angle, 1e-3, 1.0)
         #: multiply a decision variable by this to get the file deviation [mm, deg]
         self.x_to_file = np.where(is_angle, 1e-3 / DEG, 1.0)
+        self.rows = row_functions(self.chain, self.x_to_internal, compiled)
 
         self.point_rows = campaign.point_rows
         self.pairs = campaign.distance_pairs
         self.groups = campaign.sphere_groups
-        G, Np, Nd = len(self.groups), len(self.point_rows), len(self.pairs)
         gidx = {g: k for k, g in enumerate(self.groups)}
         self.point_group = np.array([gidx[g] for g in campaign.group[self.point_rows]], dtype=int)
-        self.nx = nid + 3 * G
-        n = model.n_joints
+        #: campaign row indices of each sphere group's point rows
+        self.group_rows = [self.point_rows[self.point_group == k] for k in range(len(self.groups))]
+        self.nx = nid + 3 * len(self.groups)
+        self._build()
+        self._solvers = {}
+        self.build_time = time.perf_counter() - t0
 
+    # -- NLP ---------------------------------------------------------------------
+    def _build(self):
+        """Symbolic objective, gradient and Hessians over mapped row functions."""
+        n, nid, G = self.model.n_joints, self.nid, len(self.groups)
         x = ca.MX.sym("x", self.nx)
-        p_nom = ca.DM(chain.p_nominal)
-        S = np.zeros((chain.n_params, nid))
-        S[idx, np.arange(nid)] = self.x_to_internal
-        p_full = p_nom + ca.mtimes(ca.DM(S), x[:nid])
-        # NLP parameters: the data.
-        self._layout = {}
+        d = x[:nid]
         pars = []
 
         def par(name, rows, cols):
             sym = ca.MX.sym(name, rows, cols)
-            self._layout[name] = (rows, cols)
             pars.append(sym)
             return sym
 
-        residuals = []
-        if Np:
-            Qp, Yp = par("Qp", n, Np), par("Yp", 3, Np)
-            Wp, C0 = par("Wp", 1, Np), par("C0", 3, G)
-            C = C0 + ca.reshape(x[nid:], 3, G)
-            Crow = C[:, self.point_group.tolist()]
-            Rp = point_residual_function(chain).map(Np)(Qp, Yp, p_full, Crow)
-            residuals.append(ca.vec(Rp * ca.repmat(Wp, 2, 1)))
+        C0 = par("C0", 3, G)
+        calls = []  # (kind, mapped inputs, sphere index or None, count)
+        for k, rows in enumerate(self.group_rows):
+            m = len(rows)
+            ins = [par(f"Q{k}", n, m), par(f"Y{k}", 3, m), d, C0[:, k] + x[nid + 3 * k: nid + 3 * k + 3],
+                   par(f"W{k}", 1, m)]
+            calls.append(("point", ins, k, m))
+        Nd = len(self.pairs)
         if Nd:
-            Q1, Y1 = par("Q1", n, Nd), par("Y1", 3, Nd)
-            Q2, Y2 = par("Q2", n, Nd), par("Y2", 3, Nd)
-            L, Wd = par("L", 1, Nd), par("Wd", 1, Nd)
-            Rd = distance_residual_function(chain).map(Nd)(Q1, Y1, Q2, Y2, L, p_full)
-            residuals.append(ca.vec(Rd * Wd))
+            ins = [par("Q1", n, Nd), par("Y1", 3, Nd), par("Q2", n, Nd), par("Y2", 3, Nd),
+                   par("L", 1, Nd), d, par("Wd", 1, Nd)]
+            calls.append(("distance", ins, None, Nd))
         P = ca.vertcat(*[ca.vec(s) for s in pars])
-        # Expand the mapped residuals once into SX: fast to evaluate and to
-        # differentiate; the graph grows linearly with the rows.
-        r_fun = ca.Function("weighted_residuals", [x, P], [ca.vertcat(*residuals)],
-                            ["x", "P"], ["r"]).expand()
-        xs, Ps = ca.SX.sym("x", self.nx), ca.SX.sym("P", P.shape[0])
-        r = r_fun(xs, Ps)
-        self.n_residuals = r.shape[0]
-        self._residual_fun = r_fun
-        self._jac_fun = ca.Function("residual_jacobian", [xs, Ps], [ca.jacobian(r, xs)],
-                                    ["x", "P"], ["J"])
-        # Gauss-Newton Hessian J^T J: J from AD, the product done numerically.
-        xm, Pm = ca.MX.sym("x", self.nx), ca.MX.sym("P", P.shape[0])
-        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
-        Jm = self._jac_fun(xm, Pm)
-        self._gn_hessian = ca.Function(
-            "nlp_hess_l", [xm, Pm, lam_f, lam_g], [ca.triu(lam_f * ca.mtimes(Jm.T, Jm))],
-            ["x", "p", "lam_f", "lam_g"], ["hess_gamma_x_x"])
-        self._nlp = {"x": xs, "p": Ps, "f": 0.5 * ca.sumsqr(r)}
-        self._solvers = {}
-        self.build_time = time.perf_counter() - t0
+        self._n_p = P.shape[0]
 
-    # -- data -> parameter vector ------------------------------------------------
-    def _parameter_vector(self, xyz, keep, options: SolveOptions, C0) -> np.ndarray:
-        c = self.campaign
-        parts = []
-        pr, pairs = self.point_rows, self.pairs
-        if len(pr):
-            parts += [np.radians(c.q[pr]).T, xyz[pr].T,
-                      (keep[pr] / options.sigma_point)[None, :], C0.T]
-        if len(pairs):
-            a, b = pairs[:, 0], pairs[:, 1]
-            wd = (keep[a] & keep[b]) / options.sigma_distance_value
-            parts += [np.radians(c.q[a]).T, xyz[a].T, np.radians(c.q[b]).T, xyz[b].T,
-                      c.length[a][None, :], wd[None, :]]
-        return np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
+        def summed(kind, key, ins, m):
+            f = getattr(self.rows, kind)[key] if key != "fgh_exact" else self.rows.exact(kind)
+            n_out = f.n_out()
+            return f.map(m, [False] * f.n_in(), [True] * n_out)(*ins)
+
+        def assemble(key):
+            """Sum the mapped row outputs into f, the gradient and the Hessian."""
+            f_tot, g_d, H_dd = 0, ca.MX.zeros(nid), ca.MX.zeros(nid, nid)
+            g_c, H_dc, H_cc = [], [], []
+            for kind, ins, k, m in calls:
+                out = summed(kind, key, ins, m)
+                out = list(out) if isinstance(out, (list, tuple)) else [out]
+                f_tot = f_tot + out[0]
+                if len(out) > 1:
+                    g_d += out[1][:nid]
+                    if k is not None:
+                        g_c.append(out[1][nid:])
+                if len(out) > 2:
+                    H_dd += out[2][:nid, :nid]
+                    if k is not None:
+                        H_dc.append(out[2][:nid, nid:])
+                        H_cc.append(out[2][nid:, nid:])
+            grad = ca.vertcat(g_d, *g_c)
+            blocks = [[H_dd] + H_dc]
+            for k in range(G):
+                blocks.append([H_dc[k].T] + [H_cc[k] if j == k else ca.MX(3, 3) for j in range(G)]
+                              if H_dc else [])
+            return f_tot, grad, ca.blockcat(blocks) if H_dc or G == 0 else None
+
+        f, _, _ = assemble("f")
+        _, grad, _ = assemble("fg")
+        lam_f, lam_g = ca.MX.sym("lam_f"), ca.MX.sym("lam_g", 0)
+        self._fun_f = ca.Function("nlp", [x, P], [f, ca.MX(0, 1)], ["x", "p"], ["f", "g"])
+        self._fun_grad = ca.Function("nlp_grad_f", [x, P], [f, grad], ["x", "p"], ["f", "grad"])
+        self._jac_g = ca.Function("nlp_jac_g", [x, P], [ca.MX(0, 1), ca.MX(0, self.nx)],
+                                  ["x", "p"], ["g", "jac_g"])
+        self._hess, self._hess_built = {}, {}
+        for key, name in (("fgh", "gauss-newton"), ("fgh_exact", "exact")):
+            self._hess[name] = (lambda key=key: ca.Function(
+                "nlp_hess_l", [x, P, lam_f, lam_g], [ca.triu(lam_f * assemble(key)[2])],
+                ["x", "p", "lam_f", "lam_g"], ["hess"]))
 
     def _solver(self, ipopt: dict, hessian: str):
         key = (hessian, tuple(sorted((k, repr(v)) for k, v in ipopt.items())))
         if key not in self._solvers:
-            opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False}
-            if hessian == "gauss-newton":
-                opts["hess_lag"] = self._gn_hessian
-            self._solvers[key] = ca.nlpsol("symcal_identification", "ipopt", self._nlp, opts)
+            if hessian not in self._hess_built:
+                self._hess_built[hessian] = self._hess[hessian]()
+            hess = self._hess_built[hessian]
+            opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
+                    "grad_f": self._fun_grad, "hess_lag": hess, "jac_g": self._jac_g}
+            self._solvers[key] = ca.nlpsol("symcal_identification", "ipopt", self._fun_f, opts)
         return self._solvers[key]
+
+    # -- data -------------------------------------------------------------------
+    def _data(self, xyz, keep, options: SolveOptions, C0):
+        """Numeric inputs of every mapped call, and the flat NLP parameter vector."""
+        c = self.campaign
+        groups = []
+        for rows in self.group_rows:
+            groups.append((np.radians(c.q[rows]).T, xyz[rows].T,
+                           (keep[rows] / options.sigma_point)[None, :]))
+        dist = None
+        if len(self.pairs):
+            a, b = self.pairs[:, 0], self.pairs[:, 1]
+            wd = (keep[a] & keep[b]) / options.sigma_distance_value
+            dist = (np.radians(c.q[a]).T, xyz[a].T, np.radians(c.q[b]).T, xyz[b].T,
+                    c.length[a][None, :], wd[None, :])
+        parts = [C0.T] + [a for g in groups for a in g] + (list(dist) if dist else [])
+        P = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
+        return {"groups": groups, "distance": dist, "C0": C0, "P": P}
+
+    def residuals_and_jacobian(self, x, data):
+        """Weighted residuals and their Jacobian in decision units.
+
+        Returns
+        -------
+        r_point : ndarray, shape (n_point_rows, 2)
+            In campaign point-row order.
+        r_dist : ndarray, shape (n_pairs,)
+        J : ndarray, shape (2 n_point_rows + n_pairs, nx)
+            Rows: the point rows (x then y) in campaign order, then the pairs.
+        """
+        nid = self.nid
+        d = x[:nid]
+        Np = len(self.point_rows)
+        pos = {int(r): i for i, r in enumerate(self.point_rows)}
+        r_point = np.zeros((Np, 2))
+        J = np.zeros((2 * Np + len(self.pairs), self.nx))
+        f = self.rows.point["rj"]
+        for k, (rows, (Q, Y, W)) in enumerate(zip(self.group_rows, data["groups"])):
+            m = len(rows)
+            ck = data["C0"][k] + x[nid + 3 * k: nid + 3 * k + 3]
+            r, Jk = f.map(m)(Q, Y, d, ck, W)
+            r = np.asarray(r).T  # (m, 2)
+            Jk = np.asarray(Jk).reshape(2, m, nid + 3).transpose(1, 0, 2)
+            at = np.array([pos[int(i)] for i in rows])
+            r_point[at] = r
+            for comp in range(2):
+                J[2 * at + comp, :nid] = Jk[:, comp, :nid]
+                J[2 * at + comp, nid + 3 * k: nid + 3 * k + 3] = Jk[:, comp, nid:]
+        r_dist = np.zeros(len(self.pairs))
+        if data["distance"] is not None:
+            Q1, Y1, Q2, Y2, L, Wd = data["distance"]
+            r, Jd = self.rows.distance["rj"].map(len(self.pairs))(Q1, Y1, Q2, Y2, L, d, Wd)
+            r_dist = np.asarray(r).ravel()
+            J[2 * Np:, :nid] = np.asarray(Jd).reshape(len(self.pairs), nid)
+        return r_point, r_dist, J
+
+    def weighted_residuals(self, x, xyz=None, options: SolveOptions | None = None):
+        """Stacked weighted residuals at decision vector `x` (all rows kept).
+
+        Point rows (x then y) in campaign order, then the distance pairs; the
+        sphere centres start from :func:`initial_sphere_centres` of `xyz`.
+        """
+        options = options or SolveOptions()
+        xyz = self.campaign.xyz if xyz is None else np.asarray(xyz, float)
+        C0 = initial_sphere_centres(self.chain, self.campaign.with_xyz(xyz))
+        data = self._data(xyz, np.ones(self.campaign.n_rows, bool), options, C0)
+        rp, rd, _ = self.residuals_and_jacobian(np.asarray(x, float), data)
+        return np.concatenate([rp.ravel(), rd])
 
     def bounds(self, options: SolveOptions):
         """Bounds on the decision vector (deviations scaled, sphere offsets free)."""
@@ -271,23 +351,17 @@ class Identification:
         ubx = np.full(self.nx, np.inf)
         if options.bounded:
             lo, hi = self.model.bounds()
-            lbx[: len(self.names)] = lo / self.x_to_file
-            ubx[: len(self.names)] = hi / self.x_to_file
+            lbx[: self.nid] = lo / self.x_to_file
+            ubx[: self.nid] = hi / self.x_to_file
         return lbx, ubx
 
-    # -- residual statistics -----------------------------------------------------
-    def _row_residuals(self, x, Pvec):
-        """Unweighted-by-mask residual norms per point row and per pair [in sigmas]."""
-        r = np.asarray(self._residual_fun(x, Pvec)).ravel()
-        Np = len(self.point_rows)
-        return r[: 2 * Np].reshape(Np, 2), r[2 * Np:]
-
+    # -- outliers ----------------------------------------------------------------
     def _reject(self, x, xyz, keep, options):
         """Rows to reject given the current solution (indices into the campaign)."""
-        from scipy.stats import chi2
+        from scipy.special import chdtri  # chi-square inverse survival; scipy.stats imports slowly
 
         ones = np.ones(self.campaign.n_rows, bool)
-        rp, rd = self._row_residuals(x, self._parameter_vector(xyz, ones, options, self._C0))
+        rp, rd, _ = self.residuals_and_jacobian(x, self._data(xyz, ones, options, self._C0))
         new = []
         for stat, dof, rows in ((np.sum(rp ** 2, axis=1), 2, self.point_rows[:, None]),
                                 (rd ** 2, 1, self.pairs)):
@@ -296,14 +370,13 @@ class Identification:
             kept = np.all(keep[rows], axis=1)
             if kept.sum() < 5:
                 continue
-            robust = np.median(stat[kept]) / chi2.median(dof)
+            robust = np.median(stat[kept]) / chdtri(dof, 0.5)
             scale = max(robust, 1.0)  # in units of the prior sigma
-            bad = np.flatnonzero(kept & (stat / scale > chi2.isf(options.outlier_alpha, dof)))
+            bad = np.flatnonzero(kept & (stat / scale > chdtri(dof, options.outlier_alpha)))
             new += [int(i) for b in bad for i in np.atleast_1d(rows[b])]
         # Never leave a sphere group with too few rows.
         out = []
-        remaining = {g: int(np.sum(keep[self.point_rows][self.point_group == k]))
-                     for k, g in enumerate(self.groups)}
+        remaining = {g: int(np.sum(keep[rows])) for g, rows in zip(self.groups, self.group_rows)}
         for i in sorted(new):
             if self.campaign.kind[i] == "point":
                 g = self.campaign.group[i]
@@ -339,18 +412,16 @@ class Identification:
         if xyz.shape != c.xyz.shape:
             raise InputError(f"xyz must have shape {c.xyz.shape}, got {xyz.shape}")
         t0 = time.perf_counter()
-        campaign_now = c.with_xyz(xyz)
-        self._C0 = initial_sphere_centres(self.chain, campaign_now)
-        ipopt = {**DEFAULT_IPOPT, **options.ipopt}
-        solver = self._solver(ipopt, options.hessian)
+        self._C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
+        solver = self._solver({**DEFAULT_IPOPT, **options.ipopt}, options.hessian)
         lbx, ubx = self.bounds(options)
         x = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).copy()
         x = np.clip(x, lbx, ubx)
         keep = np.ones(c.n_rows, bool)
         iterations, rounds = 0, 0
         for rounds in range(1, options.max_rounds + 1):
-            Pvec = self._parameter_vector(xyz, keep, options, self._C0)
-            sol = solver(x0=x, p=Pvec, lbx=lbx, ubx=ubx)
+            data = self._data(xyz, keep, options, self._C0)
+            sol = solver(x0=x, p=data["P"], lbx=lbx, ubx=ubx)
             stats = solver.stats()
             iterations += int(stats.get("iter_count", 0))
             x = np.asarray(sol["x"]).ravel()
@@ -360,19 +431,22 @@ class Identification:
             if not new:
                 break
             keep[new] = False
-        Pvec = self._parameter_vector(xyz, keep, options, self._C0)
+        data = self._data(xyz, keep, options, self._C0)
         if options.bounded and stats["success"]:
-            polished = self._polish_flat_directions(x, Pvec, lbx, ubx)
+            polished = self._polish_flat_directions(x, data, lbx, ubx)
             if polished is not None:
-                sol = solver(x0=polished, p=Pvec, lbx=lbx, ubx=ubx)
+                sol = solver(x0=polished, p=data["P"], lbx=lbx, ubx=ubx)
                 if solver.stats()["success"]:
                     stats = solver.stats()
                     iterations += int(stats.get("iter_count", 0))
                     x = np.asarray(sol["x"]).ravel()
         solve_time = time.perf_counter() - t0
-        return self._result(x, Pvec, keep, stats, options, solve_time, iterations, rounds)
+        return self._result(x, data, keep, stats, options, solve_time, iterations, rounds)
 
-    def _polish_flat_directions(self, x, Pvec, lbx, ubx):
+    def _cost(self, x, data) -> float:
+        return float(self._fun_f(x, data["P"])[0])
+
+    def _polish_flat_directions(self, x, data, lbx, ubx):
         """Minimise exactly along directions the data barely see.
 
         IPOPT stops once the gradient is at its noise floor; along a direction
@@ -385,16 +459,11 @@ class Identification:
         """
         from scipy.optimize import minimize_scalar
 
-        J = np.asarray(self._jac_fun(x, Pvec))
+        _, _, J = self.residuals_and_jacobian(x, data)
         Js, scale = analysis.scale_columns(J, "norm")
         s, rank, _, Vt = analysis.spectrum(Js)
         if rank == len(s):
             return None
-
-        def cost(z):
-            r = np.asarray(self._residual_fun(z, Pvec)).ravel()
-            return 0.5 * float(r @ r)
-
         x = x.copy()
         for i in range(rank, len(s)):
             v = Vt[i] * scale
@@ -405,33 +474,22 @@ class Identification:
             a, b = float(np.max(t_lo)), float(np.min(t_up))
             if not (np.isfinite(a) and np.isfinite(b)) or b - a <= 0:
                 continue
-            best = minimize_scalar(lambda t: cost(x + t * v), bounds=(a, b), method="bounded",
-                                   options={"xatol": 1e-9 * (b - a)})
-            if best.fun <= cost(x):
+            best = minimize_scalar(lambda t: self._cost(x + t * v, data), bounds=(a, b),
+                                   method="bounded", options={"xatol": 1e-9 * (b - a)})
+            if best.fun <= self._cost(x, data):
                 x = np.clip(x + best.x * v, lbx, ubx)
         return x
 
-    def jacobian(self, x, xyz=None, options=None, keep=None) -> np.ndarray:
-        """Weighted residual Jacobian, shape (n_residuals, nx), in decision units."""
-        options = options or SolveOptions()
-        c = self.campaign
-        xyz = c.xyz if xyz is None else xyz
-        keep = np.ones(c.n_rows, bool) if keep is None else keep
-        if not hasattr(self, "_C0"):
-            self._C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
-        return np.asarray(self._jac_fun(x, self._parameter_vector(xyz, keep, options, self._C0)))
-
-    def _result(self, x, Pvec, keep, stats, options, solve_time, iterations, rounds):
+    def _result(self, x, data, keep, stats, options, solve_time, iterations, rounds):
         model, c = self.model, self.campaign
-        nid = len(self.names)
+        nid = self.nid
         dev = x[:nid] * self.x_to_file
         lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
-        # Covariance needs the weighted Jacobian in file units (per mm, per deg).
-        J = np.asarray(self._jac_fun(x, Pvec))
+        rp_w, rd_w, J = self.residuals_and_jacobian(x, data)
+        # Covariance needs the Jacobian in file units (per mm, per deg).
         J_file = J.copy()
         J_file[:, :nid] /= self.x_to_file
-        r = np.asarray(self._residual_fun(x, Pvec)).ravel()
-        Np = len(self.point_rows)
+        rss = float(np.sum(rp_w ** 2) + np.sum(rd_w ** 2))
         kp = keep[self.point_rows]
         kd = np.all(keep[self.pairs], axis=1) if len(self.pairs) else np.zeros(0, bool)
         m_used = 2 * int(kp.sum()) + int(kd.sum())
@@ -447,14 +505,14 @@ class Identification:
         if options.bounded:
             free_fig = analysis.solve_figures(J_file, list(self.names),
                                               np.concatenate([np.ones(nid, bool), nuisance]),
-                                              nid, float(r @ r), m_used)
+                                              nid, rss, m_used)
             std_free = np.array([np.inf if free_fig["std"][n] is None else free_fig["std"][n]
                                  for n in self.names])
             at_bound = (dist < AT_BOUND_RTOL * width) | ((dist < 0.05 * width) & (dist < 3 * std_free))
         centres = self._C0 + x[nid:].reshape(-1, 3)
         # Residual statistics, in mm.
-        rp = r[: 2 * Np].reshape(Np, 2) * options.sigma_point
-        rd = r[2 * Np:] * options.sigma_distance_value
+        rp = rp_w * options.sigma_point
+        rd = rd_w * options.sigma_distance_value
         residuals = {
             "point_rms_mm": float(np.sqrt(np.mean(rp[kp] ** 2))) if kp.any() else None,
             "distance_rms_mm": float(np.sqrt(np.mean(rd[kd] ** 2))) if kd.any() else None,
@@ -462,15 +520,14 @@ class Identification:
             "rows_rejected": int((~keep).sum()),
             "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep)),
         }
-        free = np.concatenate([~at_bound, nuisance])
-        ana = analysis.solve_figures(J_file, list(self.names), free, n_identified=nid,
-                                     rss=float(r @ r), n_used=m_used)
+        ana = analysis.solve_figures(J_file, list(self.names), np.concatenate([~at_bound, nuisance]),
+                                     n_identified=nid, rss=rss, n_used=m_used)
         warnings = list(ana["warnings"])
         if free_fig is not None and free_fig["rank"] < free_fig["n_parameters"]:
             warnings = list(free_fig["warnings"]) + warnings
             ana["rank_all_parameters"] = free_fig["rank"]
             ana["unidentifiable"] = free_fig["unidentifiable"]
-        if len(self.pairs) == 0 or not kd.any():
+        if not kd.any():
             warnings.insert(0, "no distance constraint: the global length scale (mainly a2 and "
                             "d4) is not identifiable from point constraints alone; the lengths "
                             "are held only by the bounds" if options.bounded else
@@ -505,7 +562,8 @@ class Identification:
             analysis={k: v for k, v in ana.items() if k not in ("std", "warnings")},
             warnings=warnings,
             solver={"iterations": iterations, "rounds": rounds, "build_time_s": self.build_time,
-                    "solve_time_s": solve_time, "bounded": options.bounded, "hessian": options.hessian,
+                    "solve_time_s": solve_time, "bounded": options.bounded,
+                    "hessian": options.hessian, "compiled": self.rows.compiled,
                     "sigma_point_mm": options.sigma_point,
                     "sigma_distance_mm": options.sigma_distance_value},
             model=model.name,
