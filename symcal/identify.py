@@ -191,7 +191,10 @@ class Identification:
         self.point_group = np.array([gidx[g] for g in campaign.group[self.point_rows]], dtype=int)
         #: campaign row indices of each sphere group's point rows
         self.group_rows = [self.point_rows[self.point_group == k] for k in range(len(self.groups))]
+        #: position of each group's rows among the point rows
+        self._point_pos = [np.searchsorted(self.point_rows, rows) for rows in self.group_rows]
         self.nx = nid + 3 * len(self.groups)
+        self._maps = {}
         self._build()
         self._solvers = {}
         self.build_time = time.perf_counter() - t0
@@ -309,17 +312,15 @@ class Identification:
         nid = self.nid
         d = x[:nid]
         Np = len(self.point_rows)
-        pos = {int(r): i for i, r in enumerate(self.point_rows)}
         r_point = np.zeros((Np, 2))
         J = np.zeros((2 * Np + len(self.pairs), self.nx))
-        f = self.rows.point["rj"]
         for k, (rows, (Q, Y, W)) in enumerate(zip(self.group_rows, data["groups"])):
             m = len(rows)
             ck = data["C0"][k] + x[nid + 3 * k: nid + 3 * k + 3]
-            r, Jk = f.map(m)(Q, Y, d, ck, W)
-            r = np.asarray(r).T  # (m, 2)
-            Jk = np.asarray(Jk).reshape(2, m, nid + 3).transpose(1, 0, 2)
-            at = np.array([pos[int(i)] for i in rows])
+            r, Jk = self._mapped("point", m)(Q, Y, d, ck, W)
+            r = r.full().T  # (m, 2)
+            Jk = Jk.full().reshape(2, m, nid + 3).transpose(1, 0, 2)
+            at = self._point_pos[k]
             r_point[at] = r
             for comp in range(2):
                 J[2 * at + comp, :nid] = Jk[:, comp, :nid]
@@ -327,10 +328,16 @@ class Identification:
         r_dist = np.zeros(len(self.pairs))
         if data["distance"] is not None:
             Q1, Y1, Q2, Y2, L, Wd = data["distance"]
-            r, Jd = self.rows.distance["rj"].map(len(self.pairs))(Q1, Y1, Q2, Y2, L, d, Wd)
-            r_dist = np.asarray(r).ravel()
-            J[2 * Np:, :nid] = np.asarray(Jd).reshape(len(self.pairs), nid)
+            r, Jd = self._mapped("distance", len(self.pairs))(Q1, Y1, Q2, Y2, L, d, Wd)
+            r_dist = r.full().ravel()
+            J[2 * Np:, :nid] = Jd.full().reshape(len(self.pairs), nid)
         return r_point, r_dist, J
+
+    def _mapped(self, kind, m):
+        key = (kind, m)
+        if key not in self._maps:
+            self._maps[key] = getattr(self.rows, kind)["rj"].map(m)
+        return self._maps[key]
 
     def weighted_residuals(self, x, xyz=None, options: SolveOptions | None = None):
         """Stacked weighted residuals at decision vector `x` (all rows kept).
