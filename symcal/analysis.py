@@ -26,12 +26,19 @@ resolve.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
-__all__ = ["RANK_RTOL", "eliminate_nuisance", "scale_columns", "spectrum", "solve_figures",
-           "null_directions"]
+__all__ = ["RANK_RTOL", "WEAK_RTOL", "eliminate_nuisance", "scale_columns", "spectrum",
+           "solve_figures", "null_directions", "observability_indices", "base_parameters",
+           "describe_direction", "AnalysisSettings", "analyze_campaign", "format_analysis"]
 
 RANK_RTOL = 1e-4
+#: A column whose norm is below this fraction of the largest is treated as zero.
+ZERO_COLUMN_RTOL = 1e-9
+#: Directions with ``RANK_RTOL < s_i / s_max < WEAK_RTOL`` are reported as weak.
+WEAK_RTOL = 1e-2
 
 
 def eliminate_nuisance(J: np.ndarray, n_robot: int) -> np.ndarray:
@@ -64,12 +71,17 @@ def scale_columns(J: np.ndarray, mode: str = "norm", ranges=None):
         ``J_scaled = J * scale``.
     """
     if mode == "norm":
+        # A column that is zero to round-off (e.g. theta1 once the free sphere
+        # centres are eliminated) stays zero instead of becoming unit noise.
         norms = np.linalg.norm(J, axis=0)
-        scale = np.where(norms > 0, 1.0 / np.where(norms > 0, norms, 1.0), 0.0)
+        live = norms > ZERO_COLUMN_RTOL * (norms.max() if norms.size else 0.0)
+        scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
     elif mode == "range":
         if ranges is None:
             raise ValueError("scaling 'range' needs the expected deviation ranges")
-        scale = np.asarray(ranges, dtype=float)
+        norms = np.linalg.norm(J, axis=0)
+        live = norms > ZERO_COLUMN_RTOL * (norms.max() if norms.size else 0.0)
+        scale = np.where(live, np.asarray(ranges, dtype=float), 0.0)
     else:
         raise ValueError(f"unknown column scaling {mode!r}: use 'norm' or 'range'")
     return J * scale, scale
@@ -90,7 +102,7 @@ def spectrum(Js: np.ndarray, rtol: float = RANK_RTOL):
     return s, rank, cond, Vt
 
 
-def null_directions(s, Vt, rank, names, scale=None, top=8):
+def null_directions(s, Vt, rank, names, scale=None, top=None):
     """Directions beyond the numerical rank, as ``{name: weight}`` sorted by |weight|."""
     out = []
     for i in range(rank, len(s)):
@@ -100,9 +112,9 @@ def null_directions(s, Vt, rank, names, scale=None, top=8):
             v = v / np.linalg.norm(v)
         if v[np.argmax(np.abs(v))] < 0:
             v = -v
-        order = np.argsort(-np.abs(v))
+        order = np.argsort(-np.abs(v))[:top]
         out.append({"singular_value": float(s[i]),
-                    "direction": {names[j]: float(v[j]) for j in order[:top]}})
+                    "direction": {names[j]: float(v[j]) for j in order}})
     return out
 
 
@@ -161,3 +173,366 @@ def solve_figures(J_file: np.ndarray, names, free, n_identified: int, rss: float
     return {"n_parameters": nr, "rank": rank, "condition_number": cond,
             "singular_values": [float(v) for v in s], "sigma_posterior": sigma_post,
             "unidentifiable": unident, "std": std, "warnings": warnings}
+
+
+# -- observability indices ------------------------------------------------------------
+def observability_indices(s, m: int) -> dict:
+    """The five classical observability indices from the singular values of J.
+
+    Parameters
+    ----------
+    s : array_like, shape (n,)
+        Singular values of the (scaled) identification Jacobian, which has
+        ``m`` rows and ``n`` columns (not of ``J^T J``).
+    m : int
+        Number of residuals (rows of J).
+
+    Returns
+    -------
+    dict
+        ``O1``: Borm & Menq (1991), ``(s_1 s_2 ... s_n)^(1/n) / sqrt(m)``, the
+        geometric mean of the singular values per measurement (volume of the
+        output ellipsoid); scales like J.
+        ``O2``: Driels & Pathre (1990), ``s_min / s_max``, the inverse condition
+        number; invariant to a global scale of J.
+        ``O3``: Nahvi & Hollerbach (1996), ``s_min``, the minimum singular value.
+        ``O4``: Nahvi & Hollerbach (1996), noise amplification index,
+        ``s_min^2 / s_max``.
+        ``O5``: Sun & Hollerbach (2008), ``1 / sum(1 / s_i)``, the reciprocal
+        of the sum of the error-ellipsoid semi-axes (A-optimality).
+        All are 0 when J is rank deficient (s_min = 0).
+    """
+    s = np.asarray(s, dtype=float)
+    n = len(s)
+    if n == 0 or s[0] <= 0:
+        return {f"O{k}": 0.0 for k in range(1, 6)}
+    smin, smax = float(s[-1]), float(s[0])
+    with np.errstate(divide="ignore"):
+        o1 = float(np.exp(np.mean(np.log(s)))) / np.sqrt(m) if smin > 0 else 0.0
+        o5 = float(1.0 / np.sum(1.0 / s)) if smin > 0 else 0.0
+    return {"O1": o1, "O2": smin / smax, "O3": smin, "O4": smin ** 2 / smax, "O5": o5}
+
+
+# -- base parameters -----------------------------------------------------------------
+#: Preference order of parameter kinds when choosing which of two equivalent
+#: parameters is kept: lengths and angles of the DH core first, beta last, so
+#: the conventional choice comes out (d2 redundant for parallel joints 2 and 3,
+#: beta redundant elsewhere).
+KIND_PREFERENCE = ("theta", "a", "alpha", "d", "beta")
+
+
+def _preference_order(names):
+    import re
+    def key(i):
+        kind, idx = re.match(r"^([a-z]+)(\d+)$", names[i]).groups()
+        return (KIND_PREFERENCE.index(kind), -int(idx))  # most preferred first
+    return sorted(range(len(names)), key=key)
+
+
+def base_parameters(Jr: np.ndarray, names, rtol: float = RANK_RTOL):
+    """An identifiable (base) set of parameters and the regrouping of the others.
+
+    Parameters
+    ----------
+    Jr : ndarray, shape (m, n)
+        Robot-parameter Jacobian with the nuisance parameters eliminated, in
+        parameter units (per mm, per deg).
+    names : list of str
+
+    Returns
+    -------
+    dict
+        ``base``: names of a maximal identifiable set; ``redundant``:
+        ``{name: {base_name: coefficient}}``: the effect of a unit change of
+        ``name`` equals that of the listed combination of base parameters
+        (base unit per unit of ``name``), empty for a parameter with no effect
+        at all; ``fit_residual``: ``{name: relative residual}`` of that
+        regrouping (0 for an exact dependency, small for a near one such as
+        the length scale of a point-only campaign); ``qr_rank`` and
+        ``qr_order``: the rank and pivot order of QR with column pivoting
+        (``scipy.linalg.qr(..., pivoting=True)``) on the unit-norm columns.
+
+    Notes
+    -----
+    The number of redundant parameters is the dimension ``k`` of the
+    numerical null space (singular values below ``rtol * s_max``). Which ones
+    are called redundant follows the convention of :data:`KIND_PREFERENCE`:
+    going from the least preferred parameter (``beta``, then ``d``, ..., and
+    within a kind from joint 1 up), a parameter is marked redundant when it
+    takes part in the null space (in parameter units its weight in some null
+    vector is at least half that vector's largest) and is independent of the
+    rows already chosen. With
+    ``k`` chosen, the null space is expressible through them, so the remaining
+    parameters form a base set. This gives d2 (parallel joints 2 and 3), beta
+    elsewhere, and theta1, d1 when the sphere centres are free.
+    """
+    from scipy.linalg import qr
+
+    names = list(names)
+    n = len(names)
+    Js, scale = scale_columns(Jr, "norm")
+    if Js.size == 0 or not np.any(Js):
+        return {"base": [], "redundant": {nm: {} for nm in names}, "fit_residual": {},
+                "qr_rank": 0, "qr_order": []}
+    _, R, piv = qr(Js, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    qr_rank = int(np.sum(d > rtol * d[0]))
+    s, rank, _, Vt = spectrum(Js, rtol)
+    N = Vt[rank:].T  # (n, k) null basis in scaled coordinates
+    k = N.shape[1]
+    # Participation of each parameter in the null space, in parameter units
+    # (each null vector normalised), for the eligibility test.
+    Np = N * np.where(scale > 0, scale, 1.0)[:, None]
+    Np /= np.maximum(np.abs(Np).max(axis=0, keepdims=True), 1e-300)
+    weight = np.abs(Np).max(axis=1) if k else np.zeros(n)
+    red = []
+    for threshold in (0.5, 0.1, 0.0):  # relax only if the conventional pass falls short
+        for j in reversed(_preference_order(names)):
+            if len(red) == k:
+                break
+            if j in red or weight[j] < threshold or (threshold == 0.0 and weight[j] == 0):
+                continue
+            if np.linalg.matrix_rank(N[red + [j]], tol=1e-8) == len(red) + 1:
+                red.append(j)
+    chosen = [j for j in range(n) if j not in red]
+    redundant, fit = {}, {}
+    B = Jr[:, chosen]
+    for j in sorted(red):
+        col = Jr[:, j]
+        if np.linalg.norm(col) <= ZERO_COLUMN_RTOL * np.abs(Jr).max() * np.sqrt(len(col)):
+            redundant[names[j]] = {}
+            fit[names[j]] = 0.0
+            continue
+        coef, *_ = np.linalg.lstsq(B, col, rcond=None)
+        contrib = np.abs(coef) * np.linalg.norm(B, axis=0)
+        order = np.argsort(-contrib)
+        keep = contrib > 1e-6 * np.linalg.norm(col)
+        redundant[names[j]] = {names[chosen[i]]: float(coef[i]) for i in order if keep[i]}
+        fit[names[j]] = float(np.linalg.norm(B @ coef - col) / np.linalg.norm(col))
+    return {"base": [names[j] for j in chosen], "redundant": redundant, "fit_residual": fit,
+            "qr_rank": qr_rank, "qr_order": [names[j] for j in piv]}
+
+
+def describe_direction(direction: dict, model) -> str:
+    """Words for an unidentifiable direction ``{name: weight}`` (weights of a unit vector)."""
+    names = list(direction)
+    w = np.array([direction[n] for n in names])
+    lengths = np.array([0.0 if model.is_angle(n) else model.value(n) for n in names])
+    if np.linalg.norm(lengths) > 0:
+        cos = abs(w @ lengths) / (np.linalg.norm(w) * np.linalg.norm(lengths))
+        if cos > 0.9:
+            return ("a global length scale: all lengths (and the sphere positions) growing in "
+                    "proportion; only a known distance fixes it")
+    top = np.argsort(-np.abs(w))
+    if abs(w[top[0]]) > 0.95:
+        return f"{names[top[0]]} alone: it has (almost) no effect on the measurements"
+    parts = " and ".join(names[i] for i in top[:3] if abs(w[i]) > 0.2)
+    return f"a trade-off between {parts}: the data cannot tell them apart"
+
+
+# -- the whole analysis ------------------------------------------------------------------
+@dataclass(frozen=True)
+class AnalysisSettings:
+    """Settings of :func:`analyze_campaign`.
+
+    Attributes
+    ----------
+    sigma : float or None, [mm]
+        Point-row sigma (distance rows use ``sqrt(2) sigma``). None: 0.02 mm at
+        the nominal parameters, or the solve's posterior ``sigma * sqrt(RSS /
+        (n - r))`` when a result is given.
+    scaling : {"norm", "range"}
+        Column scaling of the singular values, rank and observability indices.
+    length_range, angle_range : float, [mm], [deg]
+        Expected deviation ranges used by ``scaling="range"``.
+    n_poses : int
+        Random poses (inside the joint limits) for the predicted tool-position
+        uncertainty.
+    seed : int
+    """
+
+    sigma: float | None = None
+    scaling: str = "norm"
+    length_range: float = 1.0
+    angle_range: float = 0.1
+    n_poses: int = 500
+    seed: int = 0
+
+
+def _tool_position_jacobian(chain, q_deg, p_file, idx, x_to_file_unit):
+    """d(tool position)/d(identified parameter) [mm per mm or per deg], shape (m, 3, nid)."""
+    import casadi as ca
+
+    key = "_pos_jac"
+    if not hasattr(chain, key):
+        T = chain.tool_sx
+        setattr(chain, key, ca.Function("tool_position_jacobian", [chain.q_sym, chain.p_sym],
+                                        [ca.jacobian(T[:3, 3], chain.p_sym)]))
+    f = getattr(chain, key)
+    q = np.radians(np.atleast_2d(q_deg))
+    out = np.asarray(f.map(len(q))(q.T, chain.internal(p_file)))  # 3 x (np * m)
+    J = out.reshape(3, len(q), chain.n_params).transpose(1, 0, 2)[:, :, idx]
+    return J * x_to_file_unit
+
+
+def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | None = None):
+    """Identifiability of `model`'s parameters from `campaign`.
+
+    Parameters
+    ----------
+    model : RobotModel
+    campaign : Campaign
+    result : Result, optional
+        Evaluate at its identified parameters and spheres (otherwise at the
+        nominal parameters and the initial sphere centres); parameters it
+        holds at a bound are left out of the covariance.
+    settings : AnalysisSettings, optional
+
+    Returns
+    -------
+    dict
+        ``n_parameters, rank, condition_number, singular_values,
+        unidentifiable, weak, base_parameters, observability, std,
+        correlation, correlated_pairs, tool_position_std``, and the settings
+        used. Directions are ``{name: weight}`` in parameter units, sorted by
+        |weight|, each with a sentence in ``meaning``.
+    """
+    from .errors import InputError
+    from .identify import Identification, SolveOptions, initial_sphere_centres
+
+    st = settings or AnalysisSettings()
+    if st.scaling not in ("norm", "range"):
+        raise InputError(f"scaling must be 'norm' or 'range', got {st.scaling!r}")
+    ident = Identification(model, campaign)
+    names, nid = list(ident.names), ident.nid
+    sigma = st.sigma
+    at_bound = np.zeros(nid, bool)
+    if result is not None:
+        missing = [n for n in names if n not in result.parameters]
+        if missing:
+            raise InputError(f"the result has no value for {', '.join(missing)}: it was not "
+                             "solved with this model")
+        unknown = [g for g in ident.groups if g not in result.spheres]
+        if unknown:
+            raise InputError(f"the result has no sphere {', '.join(unknown)}: it was not solved "
+                             "on this campaign")
+        dev = np.array([result.parameters[n]["deviation"] for n in names])
+        at_bound = np.array([bool(result.parameters[n].get("at_bound")) for n in names])
+        C0 = np.array([result.spheres[g] for g in ident.groups], dtype=float).reshape(-1, 3)
+        x = np.concatenate([dev / ident.x_to_file, np.zeros(3 * len(ident.groups))])
+        if sigma is None:
+            post = result.analysis.get("sigma_posterior")
+            sigma = result.solver.get("sigma_point_mm", 0.02) * (post if post else 1.0)
+    else:
+        C0 = initial_sphere_centres(ident.chain, campaign)
+        x = np.zeros(ident.nx)
+        dev = np.zeros(nid)
+    sigma = 0.02 if sigma is None else float(sigma)
+    if not sigma > 0:
+        raise InputError(f"sigma must be positive, got {sigma}")
+    opts = SolveOptions(sigma_point=sigma)
+    data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), opts, C0)
+    _, _, J = ident.residuals_and_jacobian(x, data)
+    J_file = J.copy()
+    J_file[:, :nid] /= ident.x_to_file
+    m = J.shape[0]
+    Jr = eliminate_nuisance(J_file, nid)
+    if not np.any(Jr):
+        raise InputError("rank 0: the campaign does not see any identified parameter "
+                         "(every Jacobian column is zero)")
+    ranges = np.array([st.angle_range if model.is_angle(n) else st.length_range for n in names])
+    Js, scale = scale_columns(Jr, st.scaling, ranges)
+    s, rank, cond, Vt = spectrum(Js)
+    unident = null_directions(s, Vt, rank, names, scale)
+    weak_idx = [i for i in range(rank) if s[i] < WEAK_RTOL * s[0]]
+    weak = [null_directions(s, Vt, i, names, scale)[0] for i in weak_idx]
+    for d in unident + weak:
+        d["meaning"] = describe_direction(d["direction"], model)
+    base = base_parameters(Jr, names)
+    obs = observability_indices(s, m)
+    # Covariance on the identifiable subspace of the free parameters.
+    free = ~at_bound
+    fnames = [n for n, f in zip(names, free) if f]
+    Jf = Jr[:, free]
+    Jfs, fscale = scale_columns(Jf, "norm")
+    sf, rf, _, Vtf = spectrum(Jfs)
+    inv = np.where(np.arange(len(sf)) < rf, 1.0 / np.where(sf > 0, sf, 1.0) ** 2, 0.0)
+    cov = ((Vtf.T * inv) @ Vtf) * np.outer(fscale, fscale)
+    in_null = np.zeros(len(fnames), bool)
+    for i in range(rf, len(sf)):
+        in_null |= np.abs(Vtf[i]) > 0.05
+    std_f = np.sqrt(np.clip(np.diag(cov), 0, None))
+    std = {n: None for n in names}
+    for k, n in enumerate(fnames):
+        std[n] = None if in_null[k] else float(std_f[k])
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std_f, std_f)
+    corr[in_null] = np.nan
+    corr[:, in_null] = np.nan
+    pairs = []
+    for i in range(len(fnames)):
+        for j in range(i + 1, len(fnames)):
+            if np.isfinite(corr[i, j]) and abs(corr[i, j]) > 0.9:
+                pairs.append({"a": fnames[i], "b": fnames[j], "rho": float(corr[i, j])})
+    pairs.sort(key=lambda p: -abs(p["rho"]))
+    # Predicted tool-position uncertainty over random poses inside the joint limits.
+    rng = np.random.default_rng(st.seed)
+    lim = model.limits
+    q = rng.uniform(lim[:, 0], lim[:, 1], (st.n_poses, model.n_joints))
+    p_file = model.with_deviations(dict(zip(names, dev))).nominal_vector()
+    unit = np.where([model.is_angle(n) for n in names], np.pi / 180.0, 1.0)
+    Jp = _tool_position_jacobian(ident.chain, q, p_file, model.identified_index, unit)[:, :, free]
+    Jp[:, :, in_null] = 0.0
+    pos_var = np.einsum("mij,jk,mik->m", Jp, cov, Jp)
+    pos_std = np.sqrt(np.clip(pos_var, 0, None))
+    return {
+        "n_parameters": nid, "rank": rank, "condition_number": cond,
+        "singular_values": [float(v) for v in s],
+        "unidentifiable": unident, "weak": weak,
+        "base_parameters": base,
+        "observability": obs,
+        "std": std,
+        "correlation": {"names": fnames, "matrix": np.where(np.isfinite(corr), corr, None).tolist()},
+        "correlated_pairs": pairs,
+        "tool_position_std": {"rms_mm": float(np.sqrt(np.mean(pos_std ** 2))),
+                              "max_mm": float(np.max(pos_std)), "n_poses": st.n_poses,
+                              "note": "over the identifiable subspace; unidentifiable "
+                                      "directions excluded" if unident else ""},
+        "at_bound_excluded": [n for n, a in zip(names, at_bound) if a],
+        "settings": {"sigma_mm": sigma, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
+                     "weak_rtol": WEAK_RTOL, "evaluated_at": "result" if result else "nominal",
+                     "rows": int(campaign.n_rows), "residuals": int(m)},
+    }
+
+
+def format_analysis(a: dict, units: dict | None = None) -> str:
+    """A readable terminal report of :func:`analyze_campaign`'s output."""
+    out = [f"identifiability of {a['n_parameters']} parameters from {a['settings']['rows']} rows "
+           f"({a['settings']['residuals']} residuals), sigma {a['settings']['sigma_mm']:.4g} mm, "
+           f"scaling '{a['settings']['scaling']}', at {a['settings']['evaluated_at']} parameters",
+           f"rank {a['rank']} of {a['n_parameters']} (tolerance {a['settings']['rank_rtol']:g} "
+           f"x s_max), condition number {a['condition_number']:.4g}",
+           "observability: " + ", ".join(f"{k} {v:.4g}" for k, v in a["observability"].items())]
+    for title, dirs in (("unidentifiable", a["unidentifiable"]), ("weak", a["weak"])):
+        for d in dirs:
+            w = ", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:6])
+            out.append(f"{title} direction (s = {d['singular_value']:.3g}): {w}")
+            out.append(f"    {d['meaning']}")
+    b = a["base_parameters"]
+    out.append(f"base parameters ({len(b['base'])}): {' '.join(b['base'])}")
+    for name, combo in b["redundant"].items():
+        expr = " ".join(f"{c:+.4g}*{k}" for k, c in combo.items()) if combo else "no effect"
+        out.append(f"    {name} = {expr}")
+    out.append(f"{'parameter':<10}{'std':>12}")
+    for name, sd in a["std"].items():
+        u = (units or {}).get(name, "")
+        out.append(f"{name:<10}{(f'{sd:.5f}' if sd is not None else 'n/a'):>12} {u}")
+    if a["correlated_pairs"]:
+        out.append("correlated pairs (|rho| > 0.9): " + ", ".join(
+            f"{p['a']}/{p['b']} {p['rho']:+.3f}" for p in a["correlated_pairs"]))
+    else:
+        out.append("correlated pairs (|rho| > 0.9): none")
+    t = a["tool_position_std"]
+    out.append(f"predicted tool-position std over {t['n_poses']} random poses: rms "
+               f"{t['rms_mm']:.4f} mm, max {t['max_mm']:.4f} mm")
+    return "\n".join(out)

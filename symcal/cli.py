@@ -197,6 +197,38 @@ def cmd_verify(args) -> int:
     return EXIT_OK
 
 
+# -- analyze -----------------------------------------------------------------------
+def cmd_analyze(args) -> int:
+    from .analysis import AnalysisSettings, analyze_campaign, format_analysis
+    from .campaign import campaign_from_csv
+    from .model import load_model
+    from .result import _clean, result_from_json
+    from ._io import atomic_write
+
+    _same_file_guard(("--data", args.data), ("--json", args.json), ("--plot", args.plot),
+                     ("--result", args.result))
+    model = load_model(args.model)
+    campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
+    result = result_from_json(args.result) if args.result else None
+    a = analyze_campaign(model, campaign, result,
+                         AnalysisSettings(sigma=args.sigma, scaling=args.scaling))
+    print(format_analysis(a, {n: model.unit(n) for n in model.identified}))
+    if a["rank"] < a["n_parameters"]:
+        _warn(f"rank deficient: {a['n_parameters'] - a['rank']} direction(s) cannot be "
+              "identified from this campaign (see 'unidentifiable' above)")
+    if args.json:
+        text = json.dumps(_clean(a), indent=2, allow_nan=False)
+        with atomic_write(args.json) as fh:
+            fh.write(text + "\n")
+    if args.plot:
+        from .plots import analysis_figure
+        analysis_figure(a, args.plot)
+    written = [p for p in (args.json, args.plot) if p]
+    if written:
+        print("wrote " + " and ".join(written))
+    return EXIT_OK
+
+
 # -- demo --------------------------------------------------------------------------
 def cmd_demo(args) -> int:
     from .campaign import campaign_to_csv
@@ -283,6 +315,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="write the figures as JSON here")
     s.set_defaults(func=cmd_verify)
 
+    s = sub.add_parser("analyze", help="identifiability: rank, null space, base parameters, "
+                                       "observability, predicted std")
+    s.add_argument("--model", required=True)
+    s.add_argument("--data", required=True, help="campaign CSV")
+    s.add_argument("--result", help="evaluate at this result's parameters (default: nominal)")
+    s.add_argument("--sigma", type=float, default=None,
+                   help="point sigma [mm] (default 0.02, or the result's posterior sigma)")
+    s.add_argument("--scaling", choices=("norm", "range"), default="norm",
+                   help="column scaling: unit norm (default) or expected deviation ranges")
+    s.add_argument("--json", help="write the figures as JSON here")
+    s.add_argument("--plot", help="write the singular values and correlations as a PNG here")
+    s.set_defaults(func=cmd_analyze)
+
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")
     s.add_argument("--seed", type=int, default=0)
@@ -298,6 +343,9 @@ def main(argv=None) -> int:
     except SymcalError as exc:
         print(f"symcal: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    except BrokenPipeError:  # e.g. `symcal analyze ... | head`
+        sys.stderr.close()
+        return EXIT_OK
     except KeyboardInterrupt:
         print("symcal: interrupted", file=sys.stderr)
         return 130
