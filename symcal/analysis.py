@@ -437,7 +437,7 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
     J_file[:, :nid] /= ident.x_to_file
     m = J.shape[0]
     Jr = eliminate_nuisance(J_file, nid)
-    if not np.any(Jr):
+    if np.abs(Jr).max() <= ZERO_COLUMN_RTOL * max(np.abs(J_file).max(), 1e-300):
         raise InputError("rank 0: the campaign does not see any identified parameter "
                          "(every Jacobian column is zero)")
     ranges = np.array([st.angle_range if model.is_angle(n) else st.length_range for n in names])
