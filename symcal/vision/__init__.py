@@ -1,0 +1,8 @@
+"""Sphere measurement from images (OpenCV is imported only inside this subpackage).
+
+- :mod:`symcal.vision.camera`: the camera file (OpenCV calibration output).
+- :mod:`symcal.vision.render`: an exact synthetic renderer, independent of the detector.
+- :mod:`symcal.vision.detect`: silhouette detection, sub-pixel edges, robust conic,
+  and the exact 3D centre from the silhouette cone.
+- :mod:`symcal.vision.measure`: batches of images to CSV, joins with poses, centring.
+"""

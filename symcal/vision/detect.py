@@ -1,0 +1,351 @@
+"""Sphere detection and its exact 3D centre from the silhouette cone.
+
+Pipeline for one image:
+
+1. **Blob**: Otsu threshold on a downsampled copy, connected components,
+   the candidate chosen by size, contrast and circularity. Both polarities
+   (bright sphere on dark, dark on bright) are tried.
+2. **Edges**: radial intensity profiles from the coarse centre, sampled at
+   full resolution with bilinear interpolation; on each, the sub-pixel point
+   where the intensity crosses halfway between the local sphere and
+   background levels.
+3. **Undistortion** of the edge points with the camera's distortion
+   (``cv2.undistortPoints``) into normalized image coordinates.
+4. **Robust conic**: an algebraic conic fit, refined by rejecting points whose
+   Sampson distance exceeds 3.5 robust standard deviations, repeated.
+5. **Centre**: the conic is the cone of rays tangent to the sphere,
+   ``Q ~ c c^T - (|c|^2 - R^2) I``. Its eigenvector with the eigenvalue of
+   the odd sign is the direction of the centre ``c``; the ratio of the
+   eigenvalues gives ``|c|^2 = R^2 (1 - lambda_double / lambda_single)``.
+   This is exact under perspective, off axis too.
+
+The *naive* estimate reported beside it back-projects the centre of the
+fitted ellipse, at the distance given by its semi-minor axis: off the optical
+axis the ellipse centre is not the image of the sphere centre, and the naive
+estimate shows that bias.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera
+
+__all__ = ["Measurement", "DetectSettings", "measure_sphere", "centre_from_conic",
+           "fit_conic_robust", "naive_centre"]
+
+
+@dataclass(frozen=True)
+class DetectSettings:
+    """Detection settings.
+
+    Attributes
+    ----------
+    n_rays : int
+        Radial profiles (edge points) around the silhouette.
+    z_range : tuple of float, [mm]
+        Plausible stand-offs; a blob whose apparent size implies a distance
+        outside is rejected as "wrong apparent size".
+    min_contrast : float, [grey levels]
+    min_circularity : float
+        ``4 pi area / perimeter^2`` of the coarse blob (1 for a disc).
+    saturation_fraction : float
+        Reject when more than this fraction of the sphere's pixels is at 0 or 255.
+    border_margin : float, [px]
+        The silhouette must stay this far inside the image.
+    """
+
+    n_rays: int = 720
+    z_range: tuple = (30.0, 2000.0)
+    min_contrast: float = 20.0
+    min_circularity: float = 0.75
+    saturation_fraction: float = 0.2
+    border_margin: float = 3.0
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """The sphere seen in one image.
+
+    Attributes
+    ----------
+    status : str
+        ``"ok"`` or what went wrong (``"no sphere"``, ``"cut by border"``, ...).
+    xyz : ndarray, shape (3,), [mm]
+        Sphere centre in the camera frame (NaN unless ok).
+    naive_xyz : ndarray, shape (3,), [mm]
+        The ellipse-centre estimate (biased off axis).
+    edge_rms_px : float
+        RMS distance of the kept edge points to the fitted conic [px].
+    n_edge : int
+        Edge points kept by the robust fit.
+    ellipse : dict
+        Centre, axes [px] of the fitted silhouette, for plots.
+    """
+
+    status: str
+    xyz: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    naive_xyz: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    edge_rms_px: float = float("nan")
+    n_edge: int = 0
+    ellipse: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "ok"
+
+
+# -- geometry -------------------------------------------------------------------------
+def _conic_matrix(a):
+    A, B, C, D, E, F = a
+    return np.array([[A, B / 2, D / 2], [B / 2, C, E / 2], [D / 2, E / 2, F]])
+
+
+def _sampson(a, x, y):
+    A, B, C, D, E, F = a
+    val = A * x * x + B * x * y + C * y * y + D * x + E * y + F
+    gx, gy = 2 * A * x + B * y + D, B * x + 2 * C * y + E
+    return val / np.sqrt(gx * gx + gy * gy + 1e-300)
+
+
+def _fit_conic(x, y):
+    # Normalise for conditioning, then the smallest right singular vector.
+    mx, my = x.mean(), y.mean()
+    s = np.sqrt(np.mean((x - mx) ** 2 + (y - my) ** 2)) + 1e-300
+    u, v = (x - mx) / s, (y - my) / s
+    M = np.column_stack([u * u, u * v, v * v, u, v, np.ones_like(u)])
+    a = np.linalg.svd(M, full_matrices=False)[2][-1]
+    # Undo the normalisation: substitute u = (x - mx)/s, v = (y - my)/s.
+    T = np.array([[1 / s, 0, -mx / s], [0, 1 / s, -my / s], [0, 0, 1.0]])
+    Q = T.T @ _conic_matrix(a) @ T
+    return np.array([Q[0, 0], 2 * Q[0, 1], Q[1, 1], 2 * Q[0, 2], 2 * Q[1, 2], Q[2, 2]])
+
+
+def fit_conic_robust(x, y, rounds: int = 4, k: float = 3.5):
+    """Conic through points, rejecting outliers by their Sampson distance.
+
+    Returns
+    -------
+    a : ndarray, shape (6,)
+        ``A x^2 + B xy + C y^2 + D x + E y + F = 0``.
+    keep : ndarray of bool
+    """
+    keep = np.ones(len(x), bool)
+    a = _fit_conic(x, y)
+    for _ in range(rounds):
+        d = np.abs(_sampson(a, x, y))
+        scale = 1.4826 * np.median(d[keep]) + 1e-15
+        new = d <= k * scale
+        if new.sum() < 6:
+            break
+        if np.array_equal(new, keep):
+            break
+        keep = new
+        a = _fit_conic(x[keep], y[keep])
+    return a, keep
+
+
+def centre_from_conic(a, radius_mm: float):
+    """Sphere centre [mm] from its silhouette conic in normalized coordinates.
+
+    Parameters
+    ----------
+    a : array_like, shape (6,)
+        Conic ``A x^2 + B xy + C y^2 + D x + E y + F = 0`` in normalized
+        (undistorted, ``K^-1``) image coordinates.
+    radius_mm : float
+
+    Returns
+    -------
+    c : ndarray, shape (3,), or None when the conic is not a sphere's cone.
+    """
+    Q = _conic_matrix(np.asarray(a, float))
+    w, V = np.linalg.eigh(Q)
+    signs = np.sign(w)
+    if abs(signs.sum()) != 1 or np.any(signs == 0):
+        return None  # not a real ellipse cone
+    odd = int(np.flatnonzero(signs != np.sign(signs.sum()))[0])
+    others = [i for i in range(3) if i != odd]
+    lam1, lam2 = w[odd], np.mean(w[others])
+    ratio = 1.0 - lam2 / lam1
+    if ratio <= 1.0:
+        return None
+    d = radius_mm * np.sqrt(ratio)
+    e = V[:, odd]
+    if e[2] < 0:
+        e = -e
+    return d * e
+
+
+def _ellipse_params(a):
+    """Centre and semi-axes of a conic (normalized units)."""
+    A, B, C, D, E, F = a
+    M = np.array([[A, B / 2], [B / 2, C]])
+    centre = np.linalg.solve(M, -0.5 * np.array([D, E]))
+    Fc = F + 0.5 * (D * centre[0] + E * centre[1])
+    w = np.linalg.eigvalsh(M)
+    axes = np.sqrt(np.abs(-Fc / w))
+    return centre, np.sort(axes)[::-1]
+
+
+def naive_centre(a, radius_mm: float):
+    """The ellipse-centre estimate: the back-projected centre at the distance of the
+    semi-minor axis (as if the sphere were on the optical axis)."""
+    centre, axes = _ellipse_params(a)
+    alpha = np.arctan(axes[1])  # half-angle of the cone if it were on axis
+    d = radius_mm / np.sin(alpha)
+    ray = np.array([centre[0], centre[1], 1.0])
+    return d * ray / np.linalg.norm(ray), centre, axes
+
+
+# -- image processing -----------------------------------------------------------------
+def _candidates(img, camera: Camera, radius_mm, settings: DetectSettings):
+    import cv2
+
+    H, W = img.shape
+    scale = max(1, int(np.ceil(max(H, W) / 640)))
+    small = cv2.resize(img, (W // scale, H // scale), interpolation=cv2.INTER_AREA)
+    t, _ = cv2.threshold(small, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
+    f = camera.f
+    r_min = f * radius_mm / settings.z_range[1] / scale
+    r_max = f * radius_mm / settings.z_range[0] / scale
+    out = []
+    for polarity, mask in (("bright", small > t), ("dark", small <= t)):
+        n, labels, stats, cents = cv2.connectedComponentsWithStats(mask.astype(np.uint8), 8)
+        for i in range(1, n):
+            x0, y0, w, h, area = stats[i]
+            if area < 20:
+                continue
+            r_eq = np.sqrt(area / np.pi)
+            comp = (labels[y0:y0 + h, x0:x0 + w] == i).astype(np.uint8)
+            contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+            perim = max(cv2.arcLength(contours[0], True), 1.0)
+            circ = 4 * np.pi * area / perim ** 2
+            touches = x0 <= 0 or y0 <= 0 or x0 + w >= small.shape[1] or y0 + h >= small.shape[0]
+            inside = small[labels == i].astype(float)
+            ring = cv2.dilate(comp, np.ones((5, 5), np.uint8), iterations=2) - comp
+            outside = small[y0:y0 + h, x0:x0 + w][ring > 0].astype(float)
+            contrast = abs(inside.mean() - outside.mean()) if outside.size else 0.0
+            out.append({"polarity": polarity, "area": area, "r": r_eq * scale,
+                        "centre": (cents[i] + 0.5) * scale - 0.5, "circularity": circ,
+                        "touches": touches, "contrast": contrast, "r_ok": r_min <= r_eq <= r_max,
+                        "bbox_full": (x0 * scale, y0 * scale, w * scale, h * scale),
+                        "fill": area / float(w * h)})
+    return out
+
+
+def _choose(cands, settings: DetectSettings):
+    good = [c for c in cands if c["circularity"] >= settings.min_circularity
+            and c["contrast"] >= settings.min_contrast and c["fill"] > 0.6]
+    # The background of one polarity is a big non-circular component; discs only.
+    if not good:
+        return None, "no sphere"
+    sized = [c for c in good if c["r_ok"]]
+    if not sized:
+        return None, "wrong apparent size"
+    full = [c for c in sized if not c["touches"]]
+    if not full:
+        return None, "cut by border"
+    # Two discs of comparable size and the same polarity: ambiguous.
+    full.sort(key=lambda c: -c["area"])
+    same = [c for c in full if c["polarity"] == full[0]["polarity"]]
+    if len(same) > 1 and same[1]["area"] > 0.25 * same[0]["area"]:
+        return None, "two spheres"
+    return full[0], "ok"
+
+
+def _bilinear(img, u, v):
+    H, W = img.shape
+    u = np.clip(u, 0, W - 1.001)
+    v = np.clip(v, 0, H - 1.001)
+    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    du, dv = u - u0, v - v0
+    I = img.astype(np.float32)
+    return ((1 - du) * (1 - dv) * I[v0, u0] + du * (1 - dv) * I[v0, u0 + 1]
+            + (1 - du) * dv * I[v0 + 1, u0] + du * dv * I[v0 + 1, u0 + 1])
+
+
+def _edge_points(img, centre, r, n_rays):
+    """Sub-pixel edge points on radial profiles: the half-level crossing."""
+    th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    span = max(8.0, 0.12 * r)
+    t = np.arange(-span, span + 0.25, 0.25)  # samples along the ray, px
+    rr = r + t[None, :]
+    u = centre[0] + rr * np.cos(th)[:, None]
+    v = centre[1] + rr * np.sin(th)[:, None]
+    prof = _bilinear(img, u, v)  # (n_rays, n_samples)
+    k = max(3, len(t) // 8)
+    inner = np.median(prof[:, :k], axis=1)
+    outer = np.median(prof[:, -k:], axis=1)
+    half = 0.5 * (inner + outer)
+    sgn = np.sign(inner - outer)[:, None]
+    above = (prof - half[:, None]) * sgn > 0  # True on the sphere side
+    # last sample on the sphere side before the first background sample from outside in
+    idx = np.full(n_rays, -1)
+    for i in range(n_rays):
+        cross = np.flatnonzero(above[i, :-1] & ~above[i, 1:])
+        if len(cross):
+            idx[i] = cross[np.argmin(np.abs(t[cross]))]
+    ok = idx >= 0
+    i = np.flatnonzero(ok)
+    j = idx[ok]
+    p0, p1 = prof[i, j], prof[i, j + 1]
+    frac = (half[i] - p0) / np.where(p1 != p0, p1 - p0, 1.0)
+    r_edge = r + t[j] + frac * (t[1] - t[0])
+    xs = centre[0] + r_edge * np.cos(th[i])
+    ys = centre[1] + r_edge * np.sin(th[i])
+    contrast = np.abs(inner - outer)[i]
+    return xs, ys, contrast
+
+
+def measure_sphere(img, camera: Camera, diameter_mm: float,
+                   settings: DetectSettings | None = None) -> Measurement:
+    """Detect the sphere in `img` and return its centre in the camera frame.
+
+    Never raises for a bad image: the status says what went wrong.
+    """
+    import cv2
+
+    st = settings or DetectSettings()
+    if img is None:
+        return Measurement("unreadable image")
+    img = np.asarray(img)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        img = cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    if img.shape != (camera.height, camera.width):
+        return Measurement(f"image is {img.shape[1]}x{img.shape[0]}, the camera file says "
+                           f"{camera.width}x{camera.height}")
+    R = 0.5 * diameter_mm
+    blob, status = _choose(_candidates(img, camera, R, st), st)
+    if blob is None:
+        return Measurement(status)
+    xs, ys, contrast = _edge_points(img, blob["centre"], blob["r"], st.n_rays)
+    if len(xs) < 20:
+        return Measurement("no edge")
+    H, W = img.shape
+    if (xs.min() < st.border_margin or ys.min() < st.border_margin
+            or xs.max() > W - 1 - st.border_margin or ys.max() > H - 1 - st.border_margin):
+        return Measurement("cut by border")
+    # Saturation: a clipped sphere's edge profile is flattened.
+    x0, y0, w, h = blob["bbox_full"]
+    roi = img[max(y0, 0):y0 + h, max(x0, 0):x0 + w]
+    if np.mean((roi == 255) | (roi == 0)) > st.saturation_fraction:
+        return Measurement("saturated")
+    pts = np.column_stack([xs, ys]).astype(np.float64).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+    und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
+    a, keep = fit_conic_robust(und[:, 0], und[:, 1])
+    c = centre_from_conic(a, R)
+    if c is None:
+        return Measurement("no sphere (edge is not an ellipse)")
+    rms = float(np.sqrt(np.mean(_sampson(a, und[keep, 0], und[keep, 1]) ** 2)) * camera.f)
+    naive, e_centre, axes = naive_centre(a, R)
+    ellipse = {"centre_px": (camera.K[:2, :2] @ e_centre + camera.K[:2, 2]).tolist(),
+               "axes_px": (axes * camera.f).tolist()}
+    if not (st.z_range[0] <= c[2] <= st.z_range[1]):
+        return Measurement("wrong apparent size", edge_rms_px=rms, n_edge=int(keep.sum()))
+    return Measurement("ok", c, naive, rms, int(keep.sum()), ellipse)
