@@ -1,8 +1,9 @@
 """The ``symcal`` command: thin wrappers that parse arguments and call the library.
 
 Exit status: 0 on success, 1 when a solve did not converge (its result is
-still written, with ``success: false``), 2 for bad input (one line on stderr,
-no traceback, no output written).
+still written, with ``success: false``) or when ``measure`` could not measure
+some image (the others are still written), 2 for bad input (one line on
+stderr, no traceback, no output written).
 """
 
 from __future__ import annotations
@@ -229,6 +230,39 @@ def cmd_analyze(args) -> int:
     return EXIT_OK
 
 
+# -- measure -----------------------------------------------------------------------
+def cmd_measure(args) -> int:
+    from .campaign import campaign_to_csv
+    from .vision.camera import camera_from_file
+    from .vision.detect import DetectSettings
+    from .vision.measure import (campaign_from_measurements, measure_images,
+                                 measurements_to_csv, read_poses)
+
+    if not args.diameter > 0:
+        raise InputError(f"--diameter must be positive, got {args.diameter}")
+    _same_file_guard(("--out", args.out), ("--poses", args.poses),
+                     ("--camera", args.camera), *[("image", p) for p in args.images])
+    camera = camera_from_file(args.camera)
+    poses = read_poses(args.poses) if args.poses else None
+    results = measure_images(args.images, camera, args.diameter, DetectSettings())
+    failed = [(n, m) for n, m in results if not m.ok]
+    for n, m in failed:
+        _warn(f"{n}: {m.status}")
+    if poses is None:
+        measurements_to_csv(results, args.out)
+        what = "measurements"
+    else:
+        campaign, missing = campaign_from_measurements(results, poses, source=args.out)
+        for n in missing:
+            _warn(f"{n}: no row in {args.poses}")
+        campaign_to_csv(campaign, args.out)
+        failed += [(n, None) for n in missing]
+        what = f"a campaign of {campaign.n_rows} rows"
+    print(f"measured {len(results) - len([f for f in failed if f[1] is not None])} of "
+          f"{len(results)} images; wrote {what} to {args.out}")
+    return EXIT_NOT_CONVERGED if failed else EXIT_OK
+
+
 # -- demo --------------------------------------------------------------------------
 def cmd_demo(args) -> int:
     from .campaign import campaign_to_csv
@@ -327,6 +361,15 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", help="write the figures as JSON here")
     s.add_argument("--plot", help="write the singular values and correlations as a PNG here")
     s.set_defaults(func=cmd_analyze)
+
+    s = sub.add_parser("measure", help="sphere centres from images (OpenCV)")
+    s.add_argument("--camera", required=True, help="OpenCV calibration file (YAML or JSON)")
+    s.add_argument("--diameter", type=float, required=True, help="sphere diameter [mm]")
+    s.add_argument("images", nargs="+", metavar="IMAGE")
+    s.add_argument("--out", required=True,
+                   help="measurement CSV, or with --poses the campaign CSV for symcal solve")
+    s.add_argument("--poses", help="CSV image,kind,group,q1..qn,length to join the images to")
+    s.set_defaults(func=cmd_measure)
 
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")

@@ -1,0 +1,167 @@
+"""Batches of images to measurement CSVs and campaigns, and the centring helper."""
+
+from __future__ import annotations
+
+import csv
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write
+from ..campaign import Campaign, campaign_to_csv
+from ..errors import CampaignError
+from .camera import Camera
+from .detect import DetectSettings, Measurement, measure_sphere
+
+__all__ = ["measure_images", "measurements_to_csv", "campaign_from_measurements",
+           "read_poses", "centring_motion", "MEASUREMENT_COLUMNS"]
+
+MEASUREMENT_COLUMNS = ["image", "x", "y", "z", "edge_rms_px", "status", "n_edge",
+                       "naive_x", "naive_y", "naive_z"]
+
+
+def _read(path):
+    import cv2
+
+    try:
+        data = np.fromfile(str(path), dtype=np.uint8)
+    except OSError:
+        return None
+    if data.size == 0:
+        return None
+    return cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+
+
+def measure_images(paths, camera: Camera, diameter_mm: float,
+                   settings: DetectSettings | None = None, progress: bool | None = None):
+    """Measure every image; never raises for a bad one.
+
+    Returns
+    -------
+    list of (str, Measurement)
+    """
+    from tqdm import tqdm
+
+    out = []
+    for p in tqdm(list(paths), desc="measuring", unit="image", disable=progress is False
+                  if progress is not None else None, leave=False):
+        img = _read(p)
+        m = Measurement("unreadable image") if img is None else measure_sphere(
+            img, camera, diameter_mm, settings)
+        out.append((str(p), m))
+    return out
+
+
+def _f(v):
+    return "" if not math.isfinite(v) else repr(float(v))
+
+
+def measurements_to_csv(results, path) -> None:
+    """Write ``image,x,y,z,edge_rms_px,status,n_edge,naive_x,naive_y,naive_z`` atomically."""
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(MEASUREMENT_COLUMNS)
+        for name, m in results:
+            w.writerow([name, *map(_f, m.xyz), _f(m.edge_rms_px), m.status, m.n_edge,
+                        *map(_f, m.naive_xyz)])
+
+
+def read_poses(path, n_joints: int | None = None):
+    """Read ``image,kind,group,q1..qn,length``; returns ``{image: (kind, group, q, length, line)}``."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CampaignError("no such file", str(path)) from None
+    except UnicodeDecodeError:
+        raise CampaignError("not UTF-8 text", str(path)) from None
+    rows = list(csv.reader(text.splitlines()))
+    rows = [(i + 1, r) for i, r in enumerate(rows) if r and not r[0].startswith("#")]
+    if not rows:
+        raise CampaignError("the file is empty", str(path))
+    line, header = rows[0]
+    header = [h.strip() for h in header]
+    nq = len(header) - 4
+    expected = ["image", "kind", "group", *[f"q{i}" for i in range(1, nq + 1)], "length"]
+    if nq < 1 or header != expected:
+        raise CampaignError(f"expected the header {','.join(expected if nq >= 1 else ['image', 'kind', 'group', 'q1', '...', 'length'])}",
+                            str(path), line, 1)
+    if n_joints is not None and nq != n_joints:
+        raise CampaignError(f"{nq} joint columns but the model has {n_joints} joints",
+                            str(path), line)
+    out = {}
+    for line, r in rows[1:]:
+        if len(r) != len(header):
+            raise CampaignError(f"expected {len(header)} fields, got {len(r)}", str(path), line,
+                                min(len(r), len(header)) + 1)
+        try:
+            q = [float(v) for v in r[3:3 + nq]]
+        except ValueError:
+            bad = next(j for j, v in enumerate(r[3:3 + nq]) if not _isfloat(v))
+            raise CampaignError(f"{header[3 + bad]}: {r[3 + bad]!r} is not a number", str(path),
+                                line, 4 + bad) from None
+        if not all(math.isfinite(v) for v in q):
+            raise CampaignError("joint angles must be finite", str(path), line)
+        L = r[-1].strip()
+        out[Path(r[0].strip()).name] = (r[1].strip(), r[2].strip(), q,
+                                        float(L) if L else math.nan, line)
+    return out
+
+
+def _isfloat(v):
+    try:
+        float(v)
+        return True
+    except ValueError:
+        return False
+
+
+def campaign_from_measurements(results, poses: dict, source: str = "<measured>") -> tuple:
+    """Join measurements to poses by image file name.
+
+    Returns
+    -------
+    campaign : Campaign
+        Only the images measured ``ok`` that have a pose.
+    missing : list of str
+        Images with no pose row.
+    """
+    kinds, groups, q, xyz, L, lines, missing = [], [], [], [], [], [], []
+    for name, m in results:
+        key = Path(name).name
+        if key not in poses:
+            missing.append(name)
+            continue
+        if not m.ok:
+            continue
+        k, g, qq, length, line = poses[key]
+        kinds.append(k), groups.append(g), q.append(qq), xyz.append(m.xyz), L.append(length)
+        lines.append(line)
+    if not kinds:
+        raise CampaignError("no image was measured and matched to a pose", source)
+    c = Campaign(np.array(kinds), np.array(groups), np.array(q), np.array(xyz), np.array(L),
+                 np.array(lines), source)
+    return c, missing
+
+
+def centring_motion(xyz, standoff: float) -> np.ndarray:
+    """The camera-frame translation that puts the sphere on the optical axis at `standoff`.
+
+    Moving the camera by ``t`` (in its own frame, without rotating) changes the
+    sphere's camera-frame position from ``xyz`` to ``xyz - t``; with
+    ``t = (x, y, z - standoff)`` that is ``(0, 0, standoff)``: the paper's
+    centring loop (Sec. 3.3) in one step.
+
+    Parameters
+    ----------
+    xyz : array_like, shape (3,), [mm]
+    standoff : float, [mm]
+
+    Returns
+    -------
+    t : ndarray, shape (3,), [mm]
+    """
+    x, y, z = np.asarray(xyz, dtype=float)
+    return np.array([x, y, z - float(standoff)])
