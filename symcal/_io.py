@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "read_json"]
 
 
 @contextlib.contextmanager
@@ -32,3 +32,23 @@ def atomic_write(path, mode: str = "w", newline: str | None = None):
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def read_json(path, what: str):
+    """Parse a JSON file; an error names the file, and the line and column if malformed."""
+    import json
+
+    from .errors import InputError
+
+    path = Path(path)
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise InputError(f"{path}: is a directory, not {what}") from None
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text, not {what}") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"{path}, line {exc.lineno}, column {exc.colno}: not {what} "
+                         f"({exc.msg})") from None

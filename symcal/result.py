@@ -7,7 +7,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ._io import atomic_write
+from ._io import atomic_write, read_json
 from .errors import InputError
 
 __all__ = ["Result", "result_from_json"]
@@ -89,12 +89,7 @@ class Result:
 
 def result_from_json(path) -> Result:
     path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: not a symcal result JSON ({exc})") from None
+    data = read_json(path, "a symcal result JSON")
     if not isinstance(data, dict):
         raise InputError(f"{path}: not a symcal result JSON (expected an object)")
     for key in ("success", "status", "parameters"):

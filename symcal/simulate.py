@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ._io import atomic_write
+from ._io import atomic_write, read_json
 from .campaign import Campaign
 from .chain import Chain
 from .errors import InputError
@@ -129,13 +129,10 @@ def paper_deviations() -> dict:
 
 def deviations_from_file(path) -> dict:
     """``{name: deviation}`` from a JSON file with a ``deviations`` table (a truth file works)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{path}: no such file") from None
-    except (UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: not a JSON deviations file ({exc})") from None
+    return _deviations_from_data(read_json(path, "a JSON deviations file"), Path(path))
+
+
+def _deviations_from_data(data, path) -> dict:
     devs = data.get("deviations") if isinstance(data, dict) else None
     if not isinstance(devs, dict):
         raise InputError(f"{path}: expected a JSON object with a 'deviations' table")
@@ -338,8 +335,8 @@ def truth_to_json(truth: Truth, path) -> None:
 
 def truth_from_json(path) -> Truth:
     path = Path(path)
-    devs = deviations_from_file(path)
-    data = json.loads(path.read_text(encoding="utf-8"))
+    data = read_json(path, "a symcal truth JSON")
+    devs = _deviations_from_data(data, path)
     spheres = data.get("spheres", {})
     if not isinstance(spheres, dict):
         raise InputError(f"{path}: 'spheres' must be a table")
