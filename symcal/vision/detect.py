@@ -6,9 +6,8 @@ Pipeline for one image:
    the candidate chosen by size, contrast and circularity. Both polarities
    (bright sphere on dark, dark on bright) are tried.
 2. **Edges**: radial intensity profiles from the coarse centre, sampled at
-   full resolution with bilinear interpolation; on each, the sub-pixel point
-   where the intensity crosses halfway between the local sphere and
-   background levels.
+   full resolution with bilinear interpolation; on each, the half-level
+   crossing, refined by the first-moment (area) estimator around it.
 3. **Undistortion** of the edge points with the camera's distortion
    (``cv2.undistortPoints``) into normalized image coordinates.
 4. **Robust conic**: an algebraic conic fit, refined by rejecting points whose
@@ -57,7 +56,7 @@ class DetectSettings:
         The silhouette must stay this far inside the image.
     """
 
-    n_rays: int = 720
+    n_rays: int = 2880
     z_range: tuple = (30.0, 2000.0)
     min_contrast: float = 20.0
     min_circularity: float = 0.75
@@ -116,7 +115,7 @@ def _fit_conic(x, y):
     s = np.sqrt(np.mean((x - mx) ** 2 + (y - my) ** 2)) + 1e-300
     u, v = (x - mx) / s, (y - my) / s
     M = np.column_stack([u * u, u * v, v * v, u, v, np.ones_like(u)])
-    a = np.linalg.svd(M, full_matrices=False)[2][-1]
+    a = np.linalg.eigh(M.T @ M)[1][:, 0]  # smallest right singular vector of M
     # Undo the normalisation: substitute u = (x - mx)/s, v = (y - my)/s.
     T = np.array([[1 / s, 0, -mx / s], [0, 1 / s, -my / s], [0, 0, 1.0]])
     Q = T.T @ _conic_matrix(a) @ T
@@ -256,48 +255,67 @@ def _choose(cands, settings: DetectSettings):
     return full[0], "ok"
 
 
-def _bilinear(img, u, v):
-    H, W = img.shape
+def _bilinear(I, u, v):
+    """Bilinear samples of the float image `I` at (u, v) (exact weights, unlike cv2.remap's
+    5-bit fixed point)."""
+    H, W = I.shape
     u = np.clip(u, 0, W - 1.001)
     v = np.clip(v, 0, H - 1.001)
-    u0, v0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    u0, v0 = u.astype(np.intp), v.astype(np.intp)
     du, dv = u - u0, v - v0
-    I = img.astype(np.float32)
-    return ((1 - du) * (1 - dv) * I[v0, u0] + du * (1 - dv) * I[v0, u0 + 1]
-            + (1 - du) * dv * I[v0 + 1, u0] + du * dv * I[v0 + 1, u0 + 1])
+    flat = I.ravel()
+    idx = v0 * W + u0
+    top = flat[idx] + du * (flat[idx + 1] - flat[idx])
+    bot = flat[idx + W] + du * (flat[idx + W + 1] - flat[idx + W])
+    return top + dv * (bot - top)
 
 
-def _edge_points(img, centre, r, n_rays):
-    """Sub-pixel edge points on radial profiles: the half-level crossing."""
+def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
+    """Sub-pixel edge points on radial profiles.
+
+    On each ray from the coarse centre, the half-level crossing nearest the
+    coarse radius locates the edge to a pixel or so; it is then refined by the
+    first-moment (area) estimator in a window of +-`half_window` px around it:
+    for a step blurred by any symmetric kernel, ``t0 = a + integral of
+    (I - outer) / (inner - outer)`` over ``[a, b]``. That estimator is
+    insensitive to where the samples fall, so the pixel-locking of a single
+    interpolated crossing (about 0.05 px per point) is halved and averages out.
+    """
     th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
-    span = max(8.0, 0.12 * r)
-    t = np.arange(-span, span + 0.25, 0.25)  # samples along the ray, px
-    rr = r + t[None, :]
-    u = centre[0] + rr * np.cos(th)[:, None]
-    v = centre[1] + rr * np.sin(th)[:, None]
-    prof = _bilinear(img, u, v)  # (n_rays, n_samples)
+    c, s = np.cos(th), np.sin(th)
+    span = max(8.0, 0.08 * r)
+    dt = 0.5
+    t = np.arange(-span, span + dt, dt)  # samples along the ray, px
+    # Work on a float copy of the region around the sphere only.
+    H, W = img.shape
+    m = int(r + span + half_window + 4)
+    x0, y0 = max(int(centre[0]) - m, 0), max(int(centre[1]) - m, 0)
+    x1, y1 = min(int(centre[0]) + m + 2, W), min(int(centre[1]) + m + 2, H)
+    I = img[y0:y1, x0:x1].astype(np.float64)
+    cx, cy = centre[0] - x0, centre[1] - y0
+    prof = _bilinear(I, cx + (r + t)[None, :] * c[:, None], cy + (r + t)[None, :] * s[:, None])
     k = max(3, len(t) // 8)
     inner = np.median(prof[:, :k], axis=1)
     outer = np.median(prof[:, -k:], axis=1)
     half = 0.5 * (inner + outer)
-    sgn = np.sign(inner - outer)[:, None]
-    above = (prof - half[:, None]) * sgn > 0  # True on the sphere side
-    # last sample on the sphere side before the first background sample from outside in
-    idx = np.full(n_rays, -1)
-    for i in range(n_rays):
-        cross = np.flatnonzero(above[i, :-1] & ~above[i, 1:])
-        if len(cross):
-            idx[i] = cross[np.argmin(np.abs(t[cross]))]
-    ok = idx >= 0
-    i = np.flatnonzero(ok)
-    j = idx[ok]
+    above = (prof - half[:, None]) * np.sign(inner - outer)[:, None] > 0  # sphere side
+    cross = above[:, :-1] & ~above[:, 1:]
+    dist = np.where(cross, np.abs(t[:-1])[None, :], np.inf)
+    j = np.argmin(dist, axis=1)
+    i = np.flatnonzero(np.isfinite(dist[np.arange(n_rays), j]))
+    j = j[i]
     p0, p1 = prof[i, j], prof[i, j + 1]
     frac = (half[i] - p0) / np.where(p1 != p0, p1 - p0, 1.0)
-    r_edge = r + t[j] + frac * (t[1] - t[0])
-    xs = centre[0] + r_edge * np.cos(th[i])
-    ys = centre[1] + r_edge * np.sin(th[i])
-    contrast = np.abs(inner - outer)[i]
-    return xs, ys, contrast
+    r0 = r + t[j] + frac * dt
+    # First-moment refinement around the crossing.
+    tw = np.arange(-half_window, half_window + 1e-9, 0.25)
+    rr = r0[:, None] + tw[None, :]
+    pw = _bilinear(I, cx + rr * c[i, None], cy + rr * s[i, None])
+    level = (pw - outer[i, None]) / (inner - outer)[i, None]
+    r_edge = r0 - half_window + np.trapezoid(level, tw, axis=1)
+    xs = centre[0] + r_edge * c[i]
+    ys = centre[1] + r_edge * s[i]
+    return xs, ys, np.abs(inner - outer)[i]
 
 
 def measure_sphere(img, camera: Camera, diameter_mm: float,

@@ -62,7 +62,7 @@ def _inside(u, v, camera: Camera, c, R):
 
 def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool = True,
                   foreground: float = 200.0, background: float = 30.0, noise_sigma: float = 0.0,
-                  blur_sigma: float = 0.0, supersample: int = 4, rng=None,
+                  blur_sigma: float = 0.0, supersample: int = 8, rng=None,
                   clutter: bool = False) -> np.ndarray:
     """The 8-bit image of a sphere seen by `camera`.
 
