@@ -1,0 +1,55 @@
+"""Fig. 8: without bounds, a point-only identification collapses towards zero length.
+
+Point-only campaign (no gauge distances): the IPOPT iterates are followed by
+re-solving with an increasing iteration limit. Without bounds a2 and d4 run to
+zero (the paper's "special solution"); with symcal's default bounds they stop
+at the bound, flagged.
+
+    python studies/fig08_collapse.py [--seed 0] [--out paper_figures]
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from _common import parse, pyplot
+from symcal.identify import Identification, SolveOptions
+from symcal.model import load_model
+from symcal.plots import save_figure
+from symcal.simulate import SimulationSettings, simulate_campaign
+
+
+def main(argv=None):
+    args = parse(__doc__, argv, iterations=(int, 60, "largest iteration limit"))
+    model = load_model("tx60")
+    campaign, truth = simulate_campaign(model, None, SimulationSettings(n_pairs=0, seed=args.seed))
+    ident = Identification(model, campaign)
+    path = {"unbounded": [], "bounded": []}
+    for k in range(0, args.iterations + 1, 2):
+        for label, bounded in (("unbounded", False), ("bounded", True)):
+            r = ident.solve(SolveOptions(bounded=bounded, reject_outliers=False,
+                                         ipopt={"max_iter": k}))
+            path[label].append((k, r.parameters["a2"]["identified"], r.parameters["d4"]["identified"]))
+    final = {lab: ident.solve(SolveOptions(bounded=b)) for lab, b in (("unbounded", False), ("bounded", True))}
+    plt = pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, style in (("unbounded", "-"), ("bounded", "--")):
+        it = [p[0] for p in path[label]]
+        ax.plot(it, [p[1] for p in path[label]], style, color="C0", label=f"a2, {label}")
+        ax.plot(it, [p[2] for p in path[label]], style, color="C1", label=f"d4, {label}")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xlabel("IPOPT iteration limit")
+    ax.set_ylabel("identified length [mm]")
+    ax.set_title("point constraints only: the zero-length collapse (Fig. 8) and the bounds")
+    ax.legend(fontsize=8)
+    save_figure(fig, Path(args.out) / "fig08_collapse.png")
+    for label, r in final.items():
+        print(f"{label}: success {r.success} ({r.status}); a2 {r.parameters['a2']['identified']:.3f} mm, "
+              f"d4 {r.parameters['d4']['identified']:.3f} mm, at bound: "
+              f"{[n for n, p in r.parameters.items() if p['at_bound']]}")
+    (Path(args.out) / "fig08_collapse.json").write_text(json.dumps(path, indent=1))
+
+
+if __name__ == "__main__":
+    main()
