@@ -31,7 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["RANK_RTOL", "WEAK_RTOL", "eliminate_nuisance", "scale_columns", "spectrum",
-           "solve_figures", "null_directions", "observability_indices", "base_parameters",
+           "solve_figures", "covariance", "null_directions", "observability_indices", "base_parameters",
            "describe_direction", "AnalysisSettings", "analyze_campaign", "format_analysis"]
 
 RANK_RTOL = 1e-4
@@ -118,6 +118,35 @@ def null_directions(s, Vt, rank, names, scale=None, top=None):
     return out
 
 
+def covariance(Jr: np.ndarray, rtol: float = RANK_RTOL):
+    """Covariance of the parameters on the identifiable subspace.
+
+    Parameters
+    ----------
+    Jr : ndarray, shape (m, n)
+        Weighted Jacobian of the parameters (nuisance eliminated), so that the
+        covariance is ``(Jr^T Jr)^+`` in the parameters' units squared.
+
+    Returns
+    -------
+    cov : ndarray, shape (n, n)
+        The pseudo-inverse truncated at the numerical rank (scaled columns).
+    in_null : ndarray of bool, shape (n,)
+        Parameters that take part (|weight| > 0.05) in an unidentifiable
+        direction: their variance is not defined, only that of combinations.
+    spec : tuple
+        ``(s, rank, cond, Vt, scale)`` of the unit-norm scaled Jacobian.
+    """
+    Js, scale = scale_columns(Jr, "norm")
+    s, rank, cond, Vt = spectrum(Js, rtol)
+    inv_s2 = np.where(np.arange(len(s)) < rank, 1.0 / np.where(s > 0, s, 1.0) ** 2, 0.0)
+    cov = ((Vt.T * inv_s2) @ Vt) * np.outer(scale, scale)
+    in_null = np.zeros(Jr.shape[1], bool)
+    for i in range(rank, len(s)):
+        in_null |= np.abs(Vt[i]) > 0.05
+    return cov, in_null, (s, rank, cond, Vt, scale)
+
+
 def solve_figures(J_file: np.ndarray, names, free, n_identified: int, rss: float, n_used: int):
     """Rank, condition number and standard deviations at a solution.
 
@@ -147,24 +176,16 @@ def solve_figures(J_file: np.ndarray, names, free, n_identified: int, rss: float
     nr = int(free_r.sum())
     fnames = [n for n, f in zip(names, free_r) if f]
     Jr = eliminate_nuisance(J, nr)
-    Js, scale = scale_columns(Jr, "norm")
-    s, rank, cond, Vt = spectrum(Js)
+    cov, in_null, (s, rank, cond, Vt, scale) = covariance(Jr)
     n_nuis = J.shape[1] - nr
     dof = n_used - rank - n_nuis
     sigma_post = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
+    cov = cov * (sigma_post ** 2 if np.isfinite(sigma_post) else 1.0)
     std = {n: None for n in names}
     warnings = []
     unident = null_directions(s, Vt, rank, fnames, scale)
-    if nr:
-        # Covariance on the identifiable subspace: pinv of the scaled information.
-        inv_s2 = np.where(np.arange(len(s)) < rank, 1.0 / np.where(s > 0, s, 1.0) ** 2, 0.0)
-        cov_s = (Vt.T * inv_s2) @ Vt
-        cov = cov_s * np.outer(scale, scale) * (sigma_post ** 2 if np.isfinite(sigma_post) else 1.0)
-        weak = np.zeros(nr, bool)
-        for i in range(rank, len(s)):
-            weak |= np.abs(Vt[i]) > 0.05
-        for k, n in enumerate(fnames):
-            std[n] = None if weak[k] else float(np.sqrt(max(cov[k, k], 0.0)))
+    for k, n in enumerate(fnames):
+        std[n] = None if in_null[k] else float(np.sqrt(max(cov[k, k], 0.0)))
     if rank < nr:
         desc = "; ".join(", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:4])
                          for d in unident)
@@ -359,22 +380,6 @@ class AnalysisSettings:
     seed: int = 0
 
 
-def _tool_position_jacobian(chain, q_deg, p_file, idx, x_to_file_unit):
-    """d(tool position)/d(identified parameter) [mm per mm or per deg], shape (m, 3, nid)."""
-    import casadi as ca
-
-    key = "_pos_jac"
-    if not hasattr(chain, key):
-        T = chain.tool_sx
-        setattr(chain, key, ca.Function("tool_position_jacobian", [chain.q_sym, chain.p_sym],
-                                        [ca.jacobian(T[:3, 3], chain.p_sym)]))
-    f = getattr(chain, key)
-    q = np.radians(np.atleast_2d(q_deg))
-    out = np.asarray(f.map(len(q))(q.T, chain.internal(p_file)))  # 3 x (np * m)
-    J = out.reshape(3, len(q), chain.n_params).transpose(1, 0, 2)[:, :, idx]
-    return J * x_to_file_unit
-
-
 def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | None = None):
     """Identifiability of `model`'s parameters from `campaign`.
 
@@ -453,14 +458,7 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
     # Covariance on the identifiable subspace of the free parameters.
     free = ~at_bound
     fnames = [n for n, f in zip(names, free) if f]
-    Jf = Jr[:, free]
-    Jfs, fscale = scale_columns(Jf, "norm")
-    sf, rf, _, Vtf = spectrum(Jfs)
-    inv = np.where(np.arange(len(sf)) < rf, 1.0 / np.where(sf > 0, sf, 1.0) ** 2, 0.0)
-    cov = ((Vtf.T * inv) @ Vtf) * np.outer(fscale, fscale)
-    in_null = np.zeros(len(fnames), bool)
-    for i in range(rf, len(sf)):
-        in_null |= np.abs(Vtf[i]) > 0.05
+    cov, in_null, _ = covariance(Jr[:, free])
     std_f = np.sqrt(np.clip(np.diag(cov), 0, None))
     std = {n: None for n in names}
     for k, n in enumerate(fnames):
@@ -481,7 +479,8 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
     q = rng.uniform(lim[:, 0], lim[:, 1], (st.n_poses, model.n_joints))
     p_file = model.with_deviations(dict(zip(names, dev))).nominal_vector()
     unit = np.where([model.is_angle(n) for n in names], np.pi / 180.0, 1.0)
-    Jp = _tool_position_jacobian(ident.chain, q, p_file, model.identified_index, unit)[:, :, free]
+    Jp = ident.chain.tool_position_jacobian(q, p_file)[:, :, model.identified_index] * unit
+    Jp = Jp[:, :, free]
     Jp[:, :, in_null] = 0.0
     pos_var = np.einsum("mij,jk,mik->m", Jp, cov, Jp)
     pos_std = np.sqrt(np.clip(pos_var, 0, None))

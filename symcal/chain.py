@@ -126,3 +126,19 @@ class Chain:
     def flange_pose(self, q_deg, p_file=None) -> np.ndarray:
         """Flange frames for many poses; see :meth:`tool_pose`."""
         return self._evaluate(self.fk_flange, q_deg, p_file)
+
+    def tool_position_jacobian(self, q_deg, p_file=None) -> np.ndarray:
+        """d(tool origin)/d(parameters) for many poses.
+
+        Returns
+        -------
+        J : ndarray, shape (n_poses, 3, 5 (n_joints + 1)), [mm per mm or per rad]
+        """
+        if not hasattr(self, "_pos_jac"):
+            self._pos_jac = ca.Function("tool_position_jacobian", [self.q_sym, self.p_sym],
+                                        [ca.jacobian(self.tool_sx[:3, 3], self.p_sym)],
+                                        ["q", "p"], ["J"])
+        q = np.atleast_2d(np.asarray(q_deg, dtype=float)) * DEG
+        p = self.p_nominal if p_file is None else self.internal(p_file)
+        out = np.asarray(self._pos_jac.map(len(q))(q.T, p))  # 3 x (n_params * n_poses)
+        return out.reshape(3, len(q), self.n_params).transpose(1, 0, 2)

@@ -363,12 +363,12 @@ class Identification:
         return lbx, ubx
 
     # -- outliers ----------------------------------------------------------------
-    def _reject(self, x, xyz, keep, options):
+    def _reject(self, x, xyz, keep, options, C0):
         """Rows to reject given the current solution (indices into the campaign)."""
         from scipy.special import chdtri  # chi-square inverse survival; scipy.stats imports slowly
 
         ones = np.ones(self.campaign.n_rows, bool)
-        rp, rd, _ = self.residuals_and_jacobian(x, self._data(xyz, ones, options, self._C0))
+        rp, rd, _ = self.residuals_and_jacobian(x, self._data(xyz, ones, options, C0))
         new = []
         for stat, dof, rows in ((np.sum(rp ** 2, axis=1), 2, self.point_rows[:, None]),
                                 (rd ** 2, 1, self.pairs)):
@@ -419,7 +419,7 @@ class Identification:
         if xyz.shape != c.xyz.shape:
             raise InputError(f"xyz must have shape {c.xyz.shape}, got {xyz.shape}")
         t0 = time.perf_counter()
-        self._C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
+        C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
         solver = self._solver({**DEFAULT_IPOPT, **options.ipopt}, options.hessian)
         lbx, ubx = self.bounds(options)
         x = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).copy()
@@ -427,18 +427,18 @@ class Identification:
         keep = np.ones(c.n_rows, bool)
         iterations, rounds = 0, 0
         for rounds in range(1, options.max_rounds + 1):
-            data = self._data(xyz, keep, options, self._C0)
+            data = self._data(xyz, keep, options, C0)
             sol = solver(x0=x, p=data["P"], lbx=lbx, ubx=ubx)
             stats = solver.stats()
             iterations += int(stats.get("iter_count", 0))
             x = np.asarray(sol["x"]).ravel()
             if not stats["success"] or not options.reject_outliers:
                 break
-            new = self._reject(x, xyz, keep, options)
+            new = self._reject(x, xyz, keep, options, C0)
             if not new:
                 break
             keep[new] = False
-        data = self._data(xyz, keep, options, self._C0)
+        data = self._data(xyz, keep, options, C0)
         if options.bounded and stats["success"]:
             polished = self._polish_flat_directions(x, data, lbx, ubx)
             if polished is not None:
@@ -516,7 +516,7 @@ class Identification:
             std_free = np.array([np.inf if free_fig["std"][n] is None else free_fig["std"][n]
                                  for n in self.names])
             at_bound = (dist < AT_BOUND_RTOL * width) | ((dist < 0.05 * width) & (dist < 3 * std_free))
-        centres = self._C0 + x[nid:].reshape(-1, 3)
+        centres = data["C0"] + x[nid:].reshape(-1, 3)
         # Residual statistics, in mm.
         rp = rp_w * options.sigma_point
         rd = rd_w * options.sigma_distance_value
