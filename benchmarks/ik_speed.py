@@ -11,7 +11,6 @@ several runs, in refined (converged) branch solutions per second.
 from __future__ import annotations
 
 import argparse
-import time
 
 import numpy as np
 from scipy.optimize import least_squares

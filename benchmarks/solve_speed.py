@@ -66,7 +66,7 @@ def main(argv=None):
         # The baseline's residuals are symcal's, to round-off.
         assert np.allclose(fun(x_ipopt), ident.weighted_residuals(x_ipopt), rtol=0, atol=1e-8)
         reps = 1 if per_pose else args.repeats  # the per-pose baseline takes about a minute
-        t, sol = median_time(lambda: least_squares(fun, np.zeros(ident.nx), method="lm",
+        t, sol = median_time(lambda fun=fun: least_squares(fun, np.zeros(ident.nx), method="lm",
                                                    jac="2-point", xtol=1e-12, ftol=1e-12), reps)
         dx = np.max(np.abs((sol.x - x_ipopt)[: len(model.identified)] * ident.x_to_file))
         base[label] = t

@@ -87,6 +87,8 @@ class Chain:
         self.q_sym, self.p_sym = q, p
         self.flange_sx, self.tool_sx = flange, tool
         self.fk_flange = ca.Function("fk_flange", [q, p], [flange], ["q", "p"], ["T"])
+        self.tool_link = ca.Function("tool_link", [p], [transform_from_mdh_sx(
+            0, *[p[5 * n + k] for k in range(5)])], ["p"], ["T"])
         self.fk_tool = ca.Function("fk_tool", [q, p], [tool], ["q", "p"], ["T"])
         self.p_nominal = params_to_internal(model.nominal_vector(), n + 1)
 
@@ -126,6 +128,11 @@ class Chain:
     def flange_pose(self, q_deg, p_file=None) -> np.ndarray:
         """Flange frames for many poses; see :meth:`tool_pose`."""
         return self._evaluate(self.fk_flange, q_deg, p_file)
+
+    def tool_transform(self, p_file=None) -> np.ndarray:
+        """The fixed flange-to-tool transform, shape (4, 4), [mm]."""
+        p = self.p_nominal if p_file is None else self.internal(p_file)
+        return np.asarray(self.tool_link(p))
 
     def tool_position_jacobian(self, q_deg, p_file=None) -> np.ndarray:
         """d(tool origin)/d(parameters) for many poses.

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
@@ -481,7 +481,7 @@ class Identification:
             a, b = float(np.max(t_lo)), float(np.min(t_up))
             if not (np.isfinite(a) and np.isfinite(b)) or b - a <= 0:
                 continue
-            best = minimize_scalar(lambda t: self._cost(x + t * v, data), bounds=(a, b),
+            best = minimize_scalar(lambda t, x=x, v=v: self._cost(x + t * v, data), bounds=(a, b),
                                    method="bounded", options={"xatol": 1e-9 * (b - a)})
             if best.fun <= self._cost(x, data):
                 x = np.clip(x + best.x * v, lbx, ubx)

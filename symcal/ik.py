@@ -29,7 +29,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .chain import DEG, Chain
+from .chain import Chain
 from .errors import ModelError
 
 __all__ = ["IK", "IKResult", "BRANCHES", "pose_error"]
@@ -296,10 +296,7 @@ class IK:
         N = T_target.shape[0]
         p_full = self.chain.model.nominal_vector() if p_file is None else np.asarray(p_file, float)
         if frame == "tool":
-            p_int = self.chain.internal(p_full).reshape(7, 5)
-            from .reference import link_transforms
-            T_tool = link_transforms(np.zeros(1), *p_int[6])[0]
-            T_flange = T_target @ np.linalg.inv(T_tool)
+            T_flange = T_target @ np.linalg.inv(self.chain.tool_transform(p_full))
         else:
             T_flange = T_target
         q_ref = np.zeros(6) if q_ref_deg is None else np.radians(q_ref_deg)

@@ -135,7 +135,7 @@ class RowFunctions:
             # The f functions need their Jacobian in the library: the NLP's own
             # derivative machinery asks for it once at construction.
             funcs += [self.point["f"].jacobian(), self.distance["f"].jacobian()]
-            self._load(funcs, self._tag, list(self.point) + [])
+            self._load(funcs, self._tag, list(self.point))
 
     def _load(self, funcs, tag, keys):
         try:

@@ -211,7 +211,6 @@ class _Sampler:
         return q
 
     def orientations(self, m, max_tilt):
-        s = self.s
         tilt = np.degrees(np.arccos(1 - self.rng.uniform(0, 1, m) * (1 - np.cos(np.radians(max_tilt)))))
         az = self.rng.uniform(0, 360, m)
         roll = self.rng.uniform(-90, 90, m)

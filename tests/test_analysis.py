@@ -6,7 +6,7 @@ import pytest
 from symcal.analysis import (AnalysisSettings, analyze_campaign, base_parameters,
                              eliminate_nuisance, observability_indices, scale_columns, spectrum)
 from symcal.cli import main
-from symcal.errors import CampaignError, InputError
+from symcal.errors import InputError
 from symcal.identify import Identification
 from symcal.simulate import SimulationSettings, add_noise, simulate_campaign
 

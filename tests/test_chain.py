@@ -35,3 +35,10 @@ def test_beta_is_hayati_rotation_about_y(model, chain):
     assert np.linalg.norm(T1[:3, 3] - T0[:3, 3]) > 0.1  # beta2 moves the flange
     R_ref = fk_numpy(np.radians(q), chain.internal(p2), tool=False)[0]
     np.testing.assert_allclose(T1, R_ref, atol=1e-12)
+
+
+def test_tool_is_flange_times_tool_link(model, chain, rng):
+    q = rng.uniform(-150, 150, (10, 6))
+    p = model.nominal_vector() + rng.normal(0, 0.3, 35)
+    np.testing.assert_allclose(chain.tool_pose(q, p), chain.flange_pose(q, p) @ chain.tool_transform(p),
+                               atol=1e-10)

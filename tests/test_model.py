@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from symcal.errors import InputError, ModelError
-from symcal.model import (bounds_from_specs, bounds_from_toml, load_model, model_from_toml,
+from symcal.model import (bounds_from_specs, bounds_from_toml, model_from_toml,
                           model_to_toml)
 
 TX60_IDENTIFIED = ("a1 alpha1 theta2 a2 alpha2 beta2 theta3 d3 a3 alpha3 theta4 d4 a4 alpha4 "

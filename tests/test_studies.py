@@ -1,7 +1,6 @@
 """The studies stay runnable through the public API (small settings)."""
 
 import importlib
-import sys
 from pathlib import Path
 
 import pytest

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from .._io import atomic_write
-from ..campaign import Campaign, campaign_to_csv
+from ..campaign import Campaign
 from ..errors import CampaignError
 from .camera import Camera
 from .detect import DetectSettings, Measurement, measure_sphere
