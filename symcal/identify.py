@@ -225,7 +225,6 @@ class Identification:
                    par("L", 1, Nd), d, par("Wd", 1, Nd)]
             calls.append(("distance", ins, None, Nd))
         P = ca.vertcat(*[ca.vec(s) for s in pars])
-        self._n_p = P.shape[0]
 
         def summed(kind, key, ins, m):
             f = getattr(self.rows, kind)[key] if key != "fgh_exact" else self.rows.exact(kind)
@@ -250,11 +249,12 @@ class Identification:
                         H_dc.append(out[2][:nid, nid:])
                         H_cc.append(out[2][nid:, nid:])
             grad = ca.vertcat(g_d, *g_c)
-            blocks = [[H_dd] + H_dc]
-            for k in range(G):
-                blocks.append([H_dc[k].T] + [H_cc[k] if j == k else ca.MX(3, 3) for j in range(G)]
-                              if H_dc else [])
-            return f_tot, grad, ca.blockcat(blocks) if H_dc or G == 0 else None
+            if not key.startswith("fgh"):
+                return f_tot, grad, None
+            # Robot block, robot-sphere blocks, block-diagonal sphere blocks.
+            blocks = [[H_dd] + H_dc] + [[H_dc[k].T] + [H_cc[k] if j == k else ca.MX(3, 3)
+                                                       for j in range(G)] for k in range(G)]
+            return f_tot, grad, ca.blockcat(blocks)
 
         f, _, _ = assemble("f")
         _, grad, _ = assemble("fg")
