@@ -18,11 +18,12 @@ only) against white Gaussian noise of the same rms.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+
+from _common import parse
 
 from symcal.identify import Identification, SolveOptions
 from symcal.model import load_model
@@ -66,11 +67,7 @@ def compare(title, ident, truth, a, b, opts, labels):
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="paper_figures")
-    ap.add_argument("--noise", type=float, default=2.0, help="image noise [grey levels]")
-    args = ap.parse_args(argv)
+    args = parse(__doc__, argv, noise=(float, 2.0, "image noise [grey levels]"))
     model = load_model("tx60")
     cam = Camera.ideal(dist=(-0.08, 0.04, 0.0008, -0.0006))
     rng = np.random.default_rng(args.seed)

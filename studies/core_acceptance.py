@@ -8,11 +8,12 @@ analysis, and writes them as JSON to ``--out``.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+
+from _common import parse
 
 from symcal.analysis import AnalysisSettings, analyze_campaign
 from symcal.identify import Identification, SolveOptions
@@ -22,11 +23,7 @@ from symcal.verify import verify_parameters
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--draws", type=int, default=200)
-    ap.add_argument("--out", default="paper_figures")
-    args = ap.parse_args(argv)
+    args = parse(__doc__, argv, draws=(int, 200, "Monte Carlo draws"))
     from tqdm import tqdm
 
     model = load_model("tx60")

@@ -10,11 +10,12 @@ and plots the naive bias against the off-axis distance.
 
 from __future__ import annotations
 
-import argparse
 import json
 from pathlib import Path
 
 import numpy as np
+
+from _common import parse
 
 from symcal.vision.camera import Camera
 from symcal.vision.detect import measure_sphere
@@ -24,11 +25,7 @@ D = 25.4
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--images", type=int, default=40)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default="paper_figures")
-    args = ap.parse_args(argv)
+    args = parse(__doc__, argv, images=(int, 40, "images per lens"))
     from tqdm import tqdm
 
     rng = np.random.default_rng(args.seed)

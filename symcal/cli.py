@@ -128,14 +128,22 @@ def cmd_solve(args) -> int:
     from .model import model_to_toml
 
     _same_file_guard(("--data", args.data), ("--out", args.out), ("--model-out", args.model_out),
+                     ("--plot", args.plot),
                      ("--model", args.model if Path(args.model).exists() else None))
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
                            hessian=args.hessian)
-    result = Identification(model, campaign).solve(options)
+    problem = Identification(model, campaign)
+    result = problem.solve(options)
     result.to_json(args.out)
+    if args.plot:
+        from .plots import solve_figure
+        r = problem.weighted_residuals(result.x, options=options)
+        n_point = 2 * len(problem.point_rows)
+        solve_figure(result, r[:n_point].reshape(-1, 2) * options.sigma_point,
+                     r[n_point:] * options.sigma_distance_value, args.plot)
     if not args.quiet:
         print(format_parameter_table(result))
         print(_summary(result))
@@ -336,6 +344,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here")
+    s.add_argument("--plot", help="write the deviations (with 2-std bars) and residuals as a PNG")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_solve)
 

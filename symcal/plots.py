@@ -6,7 +6,7 @@ import numpy as np
 
 from ._io import atomic_write
 
-__all__ = ["plot_singular_values", "plot_correlation", "analysis_figure", "save_figure"]
+__all__ = ["plot_singular_values", "plot_correlation", "analysis_figure", "solve_figure", "save_figure"]
 
 
 def _plt():
@@ -73,5 +73,45 @@ def analysis_figure(analysis: dict, path) -> None:
     plot_singular_values(a1, analysis)
     im = plot_correlation(a2, analysis)
     fig.colorbar(im, ax=a2, fraction=0.046, pad=0.04)
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def solve_figure(result, point_residuals_mm, distance_residuals_mm, path) -> None:
+    """Identified deviations with 2-std bars, and the residual distributions.
+
+    Parameters
+    ----------
+    result : Result
+    point_residuals_mm : ndarray, shape (n_point_rows, 2), [mm]
+    distance_residuals_mm : ndarray, shape (n_pairs,), [mm]
+    """
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 4.8), gridspec_kw={"width_ratios": [2, 1]})
+    names = list(result.parameters)
+    dev = np.array([result.parameters[n]["deviation"] for n in names])
+    std = np.array([np.nan if result.parameters[n]["std"] is None else result.parameters[n]["std"]
+                    for n in names])
+    at = np.array([result.parameters[n]["at_bound"] for n in names])
+    x = np.arange(len(names))
+    a1.errorbar(x[~at], dev[~at], yerr=2 * std[~at], fmt="o", ms=4, capsize=3,
+                label="identified deviation ± 2 std")
+    if at.any():
+        a1.plot(x[at], dev[at], "rs", label="at a bound")
+    a1.axhline(0, color="k", lw=0.5)
+    a1.set_xticks(x, [f"{n} [{result.parameters[n]['unit']}]" for n in names], rotation=90, fontsize=8)
+    a1.set_ylabel("deviation from nominal")
+    a1.set_title(f"success: {result.success} ({result.status})")
+    a1.legend(fontsize=8)
+    a1.grid(True, alpha=0.3)
+    r = np.asarray(point_residuals_mm).ravel()
+    a2.hist(r * 1000, bins=40, alpha=0.7, label=f"point x, y (rms {np.sqrt(np.mean(r ** 2)) * 1000:.1f} um)")
+    d = np.asarray(distance_residuals_mm)
+    if d.size:
+        a2.hist(d * 1000, bins=max(5, d.size // 2), alpha=0.7,
+                label=f"distance (rms {np.sqrt(np.mean(d ** 2)) * 1000:.1f} um)")
+    a2.set_xlabel("residual [um]")
+    a2.set_ylabel("rows")
+    a2.legend(fontsize=8)
     save_figure(fig, path)
     plt.close(fig)

@@ -40,8 +40,10 @@ def test_simulate_options(tmp_path):
 def test_solve_verify_and_model_out(sim, tmp_path, capsys):
     out, mod = tmp_path / "r.json", tmp_path / "cal.toml"
     code = main(["solve", "--model", "models/tx60.toml", "--data", str(sim / "c.csv"),
-                 "--out", str(out), "--model-out", str(mod), "--bound", "a2=-3:3"])
+                 "--out", str(out), "--model-out", str(mod), "--bound", "a2=-3:3",
+                 "--plot", str(tmp_path / "solve.png")])
     assert code == 0
+    assert (tmp_path / "solve.png").read_bytes()[:4] == b"\x89PNG"
     r = json.loads(out.read_text())
     assert list(r)[:2] == ["success", "status"] and r["success"] is True
     p = r["parameters"]["a2"]
