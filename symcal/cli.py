@@ -203,6 +203,9 @@ def cmd_verify(args) -> int:
     if args.json:
         with atomic_write(args.json) as fh:
             json.dump({"before": before, "after": after}, fh, indent=2)
+    if args.plot:
+        from .plots import verify_figure
+        verify_figure(before, after, args.plot)
     return EXIT_OK
 
 
@@ -356,6 +359,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--poses", type=int, default=10)
     s.add_argument("--seed", type=int, default=12345)
     s.add_argument("--json", help="write the figures as JSON here")
+    s.add_argument("--plot", help="write before/after errors as a PNG here")
     s.set_defaults(func=cmd_verify)
 
     s = sub.add_parser("analyze", help="identifiability: rank, null space, base parameters, "

@@ -6,7 +6,8 @@ import numpy as np
 
 from ._io import atomic_write
 
-__all__ = ["plot_singular_values", "plot_correlation", "analysis_figure", "solve_figure", "save_figure"]
+__all__ = ["plot_singular_values", "plot_correlation", "analysis_figure", "solve_figure", "verify_figure",
+           "save_figure"]
 
 
 def _plt():
@@ -113,5 +114,30 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path) -> Non
     a2.set_xlabel("residual [um]")
     a2.set_ylabel("rows")
     a2.legend(fontsize=8)
+    save_figure(fig, path)
+    plt.close(fig)
+
+
+def verify_figure(before: dict, after: dict, path) -> None:
+    """Gauge-move errors and configuration scatter, before and after calibration."""
+    plt = _plt()
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
+    for label, v, c in (("before (nominal)", before, "C3"), ("after (calibrated)", after, "C0")):
+        e = np.abs(np.asarray(v["gauge"]["errors_mm"]))
+        a1.plot(v["gauge"]["lengths_mm"], e, "o", ms=4, color=c,
+                label=f"{label}: mean {e.mean():.3f} mm")
+        p = np.asarray(v["configuration"]["per_pose_mm"])
+        a2.bar(np.arange(len(p)) + (0.2 if c == "C0" else -0.2), p, 0.4, color=c,
+               label=f"{label}: mean {p.mean():.3f} mm")
+    for ax in (a1, a2):
+        ax.set_yscale("log")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8)
+    a1.set_xlabel("gauge length [mm]")
+    a1.set_ylabel("|distance error| [mm]")
+    a1.set_title("gauge moves (Fig. 13)")
+    a2.set_xlabel("test pose")
+    a2.set_ylabel("mean distance from centroid [mm]")
+    a2.set_title("one pose in every IK branch (Fig. 14)")
     save_figure(fig, path)
     plt.close(fig)

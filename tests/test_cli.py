@@ -56,7 +56,9 @@ def test_solve_verify_and_model_out(sim, tmp_path, capsys):
     assert abs(cal.value("a2") - p["identified"]) < 1e-12
     capsys.readouterr()
     assert main(["verify", "--model", "tx60", "--result", str(out), "--truth",
-                 str(sim / "t.json"), "--json", str(tmp_path / "v.json")]) == 0
+                 str(sim / "t.json"), "--json", str(tmp_path / "v.json"),
+                 "--plot", str(tmp_path / "v.png")]) == 0
+    assert (tmp_path / "v.png").read_bytes()[:4] == b"\x89PNG"
     text = capsys.readouterr().out
     assert "gauge moves mean" in text and "configuration scatter mean" in text
     v = json.loads((tmp_path / "v.json").read_text())
