@@ -251,11 +251,16 @@ def cmd_measure(args) -> int:
 
     if not args.diameter > 0:
         raise InputError(f"--diameter must be positive, got {args.diameter}")
-    _same_file_guard(("--out", args.out), ("--poses", args.poses),
-                     ("--camera", args.camera), *[("image", p) for p in args.images])
+    inputs = {Path(p).resolve() for p in [args.camera, *args.images] + ([args.poses] if args.poses else [])}
+    if Path(args.out).resolve() in inputs:
+        raise InputError(f"--out {args.out} is one of the input files")
+    lo, hi = _floats(args.standoff_range.replace(":", ","), "--standoff-range")[:2] \
+        if args.standoff_range.count(":") == 1 else (None, None)
+    if lo is None or not 0 < lo < hi:
+        raise InputError(f"--standoff-range: expected LOW:HIGH in mm, got {args.standoff_range!r}")
     camera = camera_from_file(args.camera)
     poses = read_poses(args.poses) if args.poses else None
-    results = measure_images(args.images, camera, args.diameter, DetectSettings())
+    results = measure_images(args.images, camera, args.diameter, DetectSettings(z_range=(lo, hi)))
     failed = [(n, m) for n, m in results if not m.ok]
     for n, m in failed:
         _warn(f"{n}: {m.status}")
@@ -263,15 +268,16 @@ def cmd_measure(args) -> int:
         measurements_to_csv(results, args.out)
         what = "measurements"
     else:
-        campaign, missing = campaign_from_measurements(results, poses, source=args.out)
+        campaign, missing, dropped = campaign_from_measurements(results, poses, source=args.out)
         for n in missing:
             _warn(f"{n}: no row in {args.poses}")
+        for g, why in dropped.items():
+            _warn(f"group {g} left out of the campaign: {why}")
         campaign_to_csv(campaign, args.out)
-        failed += [(n, None) for n in missing]
         what = f"a campaign of {campaign.n_rows} rows"
-    print(f"measured {len(results) - len([f for f in failed if f[1] is not None])} of "
-          f"{len(results)} images; wrote {what} to {args.out}")
-    return EXIT_NOT_CONVERGED if failed else EXIT_OK
+    n_ok = len(results) - len(failed)
+    print(f"measured {n_ok} of {len(results)} images; wrote {what} to {args.out}")
+    return EXIT_NOT_CONVERGED if failed or (poses is not None and (missing or dropped)) else EXIT_OK
 
 
 # -- demo --------------------------------------------------------------------------
@@ -382,6 +388,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True,
                    help="measurement CSV, or with --poses the campaign CSV for symcal solve")
     s.add_argument("--poses", help="CSV image,kind,group,q1..qn,length to join the images to")
+    s.add_argument("--standoff-range", default="30:2000", metavar="LOW:HIGH",
+                   help="plausible stand-offs [mm]; other apparent sizes are rejected")
     s.set_defaults(func=cmd_measure)
 
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")

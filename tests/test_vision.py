@@ -157,6 +157,17 @@ def test_cli_measure_batch_with_bad_images(tmp_path, camera_file, capsys):
     from symcal.campaign import campaign_from_csv
     c = campaign_from_csv(camp, n_joints=6)
     assert c.n_rows == 3 and list(c.q[:, 0]) == [0.0, 1.0, 2.0]
+    # A distance pair whose second image failed is left out, with a warning and exit 1.
+    with poses.open("a") as fh:
+        fh.write(f"{names[0].name.replace('good0', 'pairA')},distance,D1,0,0,0,0,0,0,100\n")
+        fh.write("blank.png,distance,D1,1,1,1,1,1,1,100\n")
+    (tmp_path / "pairA.png").write_bytes(names[0].read_bytes())
+    capsys.readouterr()
+    code = main(["measure", "--camera", str(camera_file), "--diameter", "25.4", *map(str, names),
+                 str(tmp_path / "pairA.png"), str(blank), "--poses", str(poses), "--out", str(camp)])
+    assert code == 1
+    assert "group D1 left out of the campaign: 1 of its 2 images measured" in capsys.readouterr().err
+    assert campaign_from_csv(camp, n_joints=6).n_rows == 3
 
 
 def test_camera_file_errors(tmp_path):

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write
-from ..campaign import Campaign
+from ..campaign import MIN_POINT_ROWS, Campaign
 from ..errors import CampaignError
 from .camera import Camera
 from .detect import DetectSettings, Measurement, measure_sphere
@@ -123,9 +123,12 @@ def campaign_from_measurements(results, poses: dict, source: str = "<measured>")
     Returns
     -------
     campaign : Campaign
-        Only the images measured ``ok`` that have a pose.
+        Only the images measured ``ok`` that have a pose, and only complete
+        groups (a distance pair with both rows, a sphere with at least 3).
     missing : list of str
         Images with no pose row.
+    dropped : dict
+        ``{group: reason}`` of groups left out because images failed.
     """
     kinds, groups, q, xyz, L, lines, missing = [], [], [], [], [], [], []
     for name, m in results:
@@ -138,11 +141,24 @@ def campaign_from_measurements(results, poses: dict, source: str = "<measured>")
         k, g, qq, length, line = poses[key]
         kinds.append(k), groups.append(g), q.append(qq), xyz.append(m.xyz), L.append(length)
         lines.append(line)
-    if not kinds:
-        raise CampaignError("no image was measured and matched to a pose", source)
-    c = Campaign(np.array(kinds), np.array(groups), np.array(q), np.array(xyz), np.array(L),
-                 np.array(lines), source)
-    return c, missing
+    kinds, groups = np.array(kinds), np.array(groups)
+    dropped = {}
+    keep = np.ones(len(kinds), bool)
+    for g in dict.fromkeys(groups):
+        rows = groups == g
+        k = kinds[rows][0]
+        if k == "distance" and rows.sum() != 2:
+            dropped[g] = f"{rows.sum()} of its 2 images measured"
+        elif k == "point" and rows.sum() < MIN_POINT_ROWS:
+            dropped[g] = f"only {rows.sum()} images measured (needs {MIN_POINT_ROWS})"
+        else:
+            continue
+        keep &= ~rows
+    if not keep.any():
+        raise CampaignError("no complete group was measured and matched to a pose", source)
+    c = Campaign(kinds[keep], groups[keep], np.array(q)[keep], np.array(xyz)[keep],
+                 np.array(L)[keep], np.array(lines)[keep], source)
+    return c.validate(), missing, dropped
 
 
 def centring_motion(xyz, standoff: float) -> np.ndarray:
