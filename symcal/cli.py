@@ -174,12 +174,15 @@ def format_verification(before: dict, after: dict) -> str:
 
 
 def _verify(model, deviations: dict, truth_devs: dict, settings):
+    from .chain import Chain
+    from .ik import IK
     from .verify import verify_parameters
 
+    ik = IK(Chain(model))
     p_true = model.with_deviations(truth_devs).nominal_vector()
-    before = verify_parameters(model, model.nominal_vector(), p_true, settings)
+    before = verify_parameters(model, model.nominal_vector(), p_true, settings, ik)
     after = verify_parameters(model, model.with_deviations(deviations).nominal_vector(), p_true,
-                              settings)
+                              settings, ik)
     return before, after
 
 

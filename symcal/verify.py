@@ -72,7 +72,15 @@ def _closest_branch(res, q_home):
     return res.q[idx, best], np.isfinite(d[idx, best])
 
 
-def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None):
+def _ik_for(model, ik):
+    if ik is not None:
+        return ik.chain, ik
+    chain = Chain(model)
+    return chain, IK(chain)
+
+
+def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
+                ik: IK | None = None):
     """Distance errors of gauge moves commanded with `p_test`, executed on `p_true`.
 
     Parameters
@@ -86,8 +94,7 @@ def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | No
     """
     s = settings or VerifySettings()
     rng = np.random.default_rng(s.seed)
-    chain = Chain(model)
-    ik = IK(chain)
+    chain, ik = _ik_for(model, ik)
     box = np.array(s.box, dtype=float)
     errors, lengths = [], []
     for _ in range(20):
@@ -115,7 +122,7 @@ def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | No
 
 
 def configuration_scatter(model: RobotModel, p_test, p_true,
-                          settings: VerifySettings | None = None):
+                          settings: VerifySettings | None = None, ik: IK | None = None):
     """Scatter of one tool pose reached in every branch (the paper's Fig. 14).
 
     Returns
@@ -126,8 +133,7 @@ def configuration_scatter(model: RobotModel, p_test, p_true,
     """
     s = settings or VerifySettings()
     rng = np.random.default_rng(s.seed + 1)
-    chain = Chain(model)
-    ik = IK(chain)
+    chain, ik = _ik_for(model, ik)
     box = np.array(s.box, dtype=float)
     per_pose, branches = [], []
     for _ in range(50):
@@ -150,7 +156,12 @@ def configuration_scatter(model: RobotModel, p_test, p_true,
             "branches": branches, "per_pose_mm": v.tolist()}
 
 
-def verify_parameters(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None):
-    """Both protocols for one parameter vector; see :func:`gauge_moves`."""
-    return {"gauge": gauge_moves(model, p_test, p_true, settings),
-            "configuration": configuration_scatter(model, p_test, p_true, settings)}
+def verify_parameters(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
+                      ik: IK | None = None):
+    """Both protocols for one parameter vector; see :func:`gauge_moves`.
+
+    Pass `ik` (built once for `model`) to reuse it across calls.
+    """
+    _, ik = _ik_for(model, ik)
+    return {"gauge": gauge_moves(model, p_test, p_true, settings, ik),
+            "configuration": configuration_scatter(model, p_test, p_true, settings, ik)}
