@@ -90,10 +90,6 @@ class Campaign:
         groups = dict.fromkeys(self.group[rows])
         return np.array([rows[self.group[rows] == g] for g in groups], dtype=int).reshape(-1, 2)
 
-    @property
-    def distance_groups(self) -> tuple[str, ...]:
-        return tuple(dict.fromkeys(self.group[self.kind == "distance"]))
-
     def subset(self, rows) -> "Campaign":
         """A campaign with only the given row indices (line numbers are kept)."""
         rows = np.asarray(rows, dtype=int)

@@ -27,6 +27,15 @@ def test_round_trip(tmp_path, noisy_campaign):
     assert back.line[0] == 2
 
 
+def test_subset_keeps_line_numbers(noisy_campaign):
+    c = noisy_campaign[0]
+    rows = c.point_rows[::10]
+    s = c.subset(rows)
+    np.testing.assert_array_equal(s.line, c.line[rows])
+    np.testing.assert_array_equal(s.q, c.q[rows])
+    assert set(s.kind) == {"point"} and s.n_rows == len(rows)
+
+
 def test_comments_and_blank_lines(tmp_path):
     lines = good_lines()
     lines.insert(1, "# a comment")
