@@ -31,169 +31,14 @@ from dataclasses import dataclass
 import numpy as np
 
 __all__ = ["RANK_RTOL", "WEAK_RTOL", "eliminate_nuisance", "scale_columns", "spectrum",
-           "solve_figures", "covariance", "null_directions", "observability_indices", "base_parameters",
-           "describe_direction", "AnalysisSettings", "analyze_campaign", "format_analysis"]
+           "decompose", "solve_figures", "covariance", "null_directions", "observability_indices",
+           "base_parameters", "describe_direction", "AnalysisSettings", "analyze_campaign",
+           "format_analysis"]
 
-RANK_RTOL = 1e-4
-#: A column whose norm is below this fraction of the largest is treated as zero.
-ZERO_COLUMN_RTOL = 1e-9
-#: Directions with ``RANK_RTOL < s_i / s_max < WEAK_RTOL`` are reported as weak.
-WEAK_RTOL = 1e-2
-
-
-def eliminate_nuisance(J: np.ndarray, n_robot: int) -> np.ndarray:
-    """Project the first `n_robot` columns onto the complement of the others.
-
-    Parameters
-    ----------
-    J : ndarray, shape (m, n_robot + n_nuisance)
-
-    Returns
-    -------
-    J_r : ndarray, shape (m, n_robot)
-    """
-    Jr, Jc = J[:, :n_robot], J[:, n_robot:]
-    if Jc.shape[1] == 0:
-        return Jr.copy()
-    Q, R = np.linalg.qr(Jc)
-    keep = np.abs(np.diag(R)) > 1e-12 * max(1.0, np.abs(R).max())
-    Q = Q[:, keep]
-    return Jr - Q @ (Q.T @ Jr)
-
-
-def scale_columns(J: np.ndarray, mode: str = "norm", ranges=None):
-    """Scaled Jacobian and the scale of each column.
-
-    Returns
-    -------
-    J_scaled : ndarray
-    scale : ndarray, shape (n,)
-        ``J_scaled = J * scale``.
-    """
-    if mode == "norm":
-        # A column that is zero to round-off (e.g. theta1 once the free sphere
-        # centres are eliminated) stays zero instead of becoming unit noise.
-        norms = np.linalg.norm(J, axis=0)
-        live = norms > ZERO_COLUMN_RTOL * (norms.max() if norms.size else 0.0)
-        scale = np.where(live, 1.0 / np.where(live, norms, 1.0), 0.0)
-    elif mode == "range":
-        if ranges is None:
-            raise ValueError("scaling 'range' needs the expected deviation ranges")
-        norms = np.linalg.norm(J, axis=0)
-        live = norms > ZERO_COLUMN_RTOL * (norms.max() if norms.size else 0.0)
-        scale = np.where(live, np.asarray(ranges, dtype=float), 0.0)
-    else:
-        raise ValueError(f"unknown column scaling {mode!r}: use 'norm' or 'range'")
-    return J * scale, scale
-
-
-def spectrum(Js: np.ndarray, rtol: float = RANK_RTOL):
-    """Singular values, numerical rank, condition number and right singular vectors."""
-    if Js.size == 0 or not np.any(Js):
-        n = Js.shape[1]
-        return np.zeros(min(Js.shape)), 0, np.inf, np.eye(n)
-    U, s, Vt = np.linalg.svd(Js, full_matrices=False)
-    n = Js.shape[1]
-    if len(s) < n:  # fewer residuals than parameters
-        s = np.concatenate([s, np.zeros(n - len(s))])
-        _, _, Vt = np.linalg.svd(np.vstack([Js, np.zeros((n - Js.shape[0], n))]))
-    rank = int(np.sum(s > rtol * s[0]))
-    cond = float(s[0] / s[rank - 1]) if rank else np.inf
-    return s, rank, cond, Vt
-
-
-def null_directions(s, Vt, rank, names, scale=None, top=None):
-    """Directions beyond the numerical rank, as ``{name: weight}`` sorted by |weight|."""
-    out = []
-    for i in range(rank, len(s)):
-        v = Vt[i]
-        if scale is not None:  # back to parameter units, then normalise
-            v = v * scale
-            v = v / np.linalg.norm(v)
-        if v[np.argmax(np.abs(v))] < 0:
-            v = -v
-        order = np.argsort(-np.abs(v))[:top]
-        out.append({"singular_value": float(s[i]),
-                    "direction": {names[j]: float(v[j]) for j in order}})
-    return out
-
-
-def covariance(Jr: np.ndarray, rtol: float = RANK_RTOL):
-    """Covariance of the parameters on the identifiable subspace.
-
-    Parameters
-    ----------
-    Jr : ndarray, shape (m, n)
-        Weighted Jacobian of the parameters (nuisance eliminated), so that the
-        covariance is ``(Jr^T Jr)^+`` in the parameters' units squared.
-
-    Returns
-    -------
-    cov : ndarray, shape (n, n)
-        The pseudo-inverse truncated at the numerical rank (scaled columns).
-    in_null : ndarray of bool, shape (n,)
-        Parameters that take part (|weight| > 0.05) in an unidentifiable
-        direction: their variance is not defined, only that of combinations.
-    spec : tuple
-        ``(s, rank, cond, Vt, scale)`` of the unit-norm scaled Jacobian.
-    """
-    Js, scale = scale_columns(Jr, "norm")
-    s, rank, cond, Vt = spectrum(Js, rtol)
-    inv_s2 = np.where(np.arange(len(s)) < rank, 1.0 / np.where(s > 0, s, 1.0) ** 2, 0.0)
-    cov = ((Vt.T * inv_s2) @ Vt) * np.outer(scale, scale)
-    in_null = np.zeros(Jr.shape[1], bool)
-    for i in range(rank, len(s)):
-        in_null |= np.abs(Vt[i]) > 0.05
-    return cov, in_null, (s, rank, cond, Vt, scale)
-
-
-def solve_figures(J_file: np.ndarray, names, free, n_identified: int, rss: float, n_used: int):
-    """Rank, condition number and standard deviations at a solution.
-
-    Parameters
-    ----------
-    J_file : ndarray, shape (m, n_identified + n_nuisance)
-        Jacobian of the weighted residuals [1/mm, 1/deg for robot columns].
-    names : list of str
-        The identified parameter names.
-    free : ndarray of bool, shape (n_identified + n_nuisance,)
-        Columns not held at a bound.
-    rss : float
-        Weighted residual sum of squares at the solution.
-    n_used : int
-        Number of residuals actually used (rejected rows excluded).
-
-    Returns
-    -------
-    dict
-        ``n_parameters, rank, condition_number, singular_values,
-        sigma_posterior, unidentifiable, std ({name: float or None}), warnings``.
-    """
-    names = list(names)
-    free_r = np.asarray(free[:n_identified], bool)
-    cols = np.concatenate([np.flatnonzero(free_r), n_identified + np.flatnonzero(free[n_identified:])])
-    J = J_file[:, cols]
-    nr = int(free_r.sum())
-    fnames = [n for n, f in zip(names, free_r) if f]
-    Jr = eliminate_nuisance(J, nr)
-    cov, in_null, (s, rank, cond, Vt, scale) = covariance(Jr)
-    n_nuis = J.shape[1] - nr
-    dof = n_used - rank - n_nuis
-    sigma_post = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
-    cov = cov * (sigma_post ** 2 if np.isfinite(sigma_post) else 1.0)
-    std = {n: None for n in names}
-    warnings = []
-    unident = null_directions(s, Vt, rank, fnames, scale)
-    for k, n in enumerate(fnames):
-        std[n] = None if in_null[k] else float(np.sqrt(max(cov[k, k], 0.0)))
-    if rank < nr:
-        desc = "; ".join(", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:4])
-                         for d in unident)
-        warnings.append(f"rank deficient: rank {rank} of {nr} free parameters; "
-                        f"unidentifiable direction(s): {desc}")
-    return {"n_parameters": nr, "rank": rank, "condition_number": cond,
-            "singular_values": [float(v) for v in s], "sigma_posterior": sigma_post,
-            "unidentifiable": unident, "std": std, "warnings": warnings}
+from .information import (NULL_PARTICIPATION, RANK_RTOL, WEAK_RTOL, ZERO_COLUMN_RTOL,  # noqa: F401
+                          covariance, decompose, describe_null, eliminate_nuisance,
+                          null_directions, scale_columns, solve_figures, spectrum,
+                          tool_position_std, weak_directions)
 
 
 # -- observability indices ------------------------------------------------------------
@@ -334,9 +179,12 @@ def base_parameters(Jr: np.ndarray, names, rtol: float = RANK_RTOL):
             "qr_rank": qr_rank, "qr_order": [names[j] for j in piv]}
 
 
-def describe_direction(direction: dict, model) -> str:
+def describe_direction(direction: dict, model, not_seen: bool = False) -> str:
     """Words for an unidentifiable direction ``{name: weight}`` (weights of a unit vector)."""
     names = list(direction)
+    if not_seen or len(names) == 1:
+        return (f"{names[0]}: not seen by this campaign (its Jacobian column is zero once the "
+                "free sphere or socket centres are estimated)")
     w = np.array([direction[n] for n in names])
     lengths = np.array([0.0 if model.is_angle(n) else model.value(n) for n in names])
     if np.linalg.norm(lengths) > 0:
@@ -347,8 +195,8 @@ def describe_direction(direction: dict, model) -> str:
     top = np.argsort(-np.abs(w))
     if abs(w[top[0]]) > 0.95:
         return f"{names[top[0]]} alone: it has (almost) no effect on the measurements"
-    parts = " and ".join(names[i] for i in top[:3] if abs(w[i]) > 0.2)
-    return f"a trade-off between {parts}: the data cannot tell them apart"
+    parts = [names[i] for i in top[:3] if abs(w[i]) > 0.2] or [names[i] for i in top[:2]]
+    return f"a trade-off between {' and '.join(parts)}: the data cannot tell them apart"
 
 
 # -- the whole analysis ------------------------------------------------------------------
@@ -446,19 +294,19 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         raise InputError("rank 0: the campaign does not see any identified parameter "
                          "(every Jacobian column is zero)")
     ranges = np.array([st.angle_range if model.is_angle(n) else st.length_range for n in names])
-    Js, scale = scale_columns(Jr, st.scaling, ranges)
-    s, rank, cond, Vt = spectrum(Js)
-    unident = null_directions(s, Vt, rank, names, scale)
-    weak_idx = [i for i in range(rank) if s[i] < WEAK_RTOL * s[0]]
-    weak = [null_directions(s, Vt, i, names, scale)[0] for i in weak_idx]
+    dec = decompose(Jr, mode=st.scaling, ranges=ranges)
+    s, rank, cond = dec.s, dec.rank, dec.cond
+    unident = null_directions(dec, names)
+    weak = weak_directions(dec, names)
     for d in unident + weak:
-        d["meaning"] = describe_direction(d["direction"], model)
+        d["meaning"] = describe_direction(d["direction"], model, d["not_seen"])
     base = base_parameters(Jr, names)
     obs = observability_indices(s, m)
     # Covariance on the identifiable subspace of the free parameters.
     free = ~at_bound
     fnames = [n for n, f in zip(names, free) if f]
-    cov, in_null, _ = covariance(Jr[:, free])
+    cov, fdec = covariance(Jr[:, free])
+    in_null = fdec.in_null
     std_f = np.sqrt(np.clip(np.diag(cov), 0, None))
     std = {n: None for n in names}
     for k, n in enumerate(fnames):
@@ -473,17 +321,21 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
             if np.isfinite(corr[i, j]) and abs(corr[i, j]) > 0.9:
                 pairs.append({"a": fnames[i], "b": fnames[j], "rho": float(corr[i, j])})
     pairs.sort(key=lambda p: -abs(p["rho"]))
-    # Predicted tool-position uncertainty over random poses inside the joint limits.
+    # Predicted tool-position uncertainty over random poses inside the joint limits:
+    # unbounded (None) where an unidentifiable direction moves the tool.
     rng = np.random.default_rng(st.seed)
     lim = model.limits
     q = rng.uniform(lim[:, 0], lim[:, 1], (st.n_poses, model.n_joints))
     p_file = model.with_deviations(dict(zip(names, dev))).nominal_vector()
     unit = np.where([model.is_angle(n) for n in names], np.pi / 180.0, 1.0)
     Jp = ident.chain.tool_position_jacobian(q, p_file)[:, :, model.identified_index] * unit
-    Jp = Jp[:, :, free]
-    Jp[:, :, in_null] = 0.0
-    pos_var = np.einsum("mij,jk,mik->m", Jp, cov, Jp)
-    pos_std = np.sqrt(np.clip(pos_var, 0, None))
+    pos_std = tool_position_std(Jp[:, :, free], cov, fdec)
+    bounded = np.isfinite(pos_std)
+    tool = {"rms_mm": float(np.sqrt(np.mean(pos_std ** 2))) if bounded.all() else None,
+            "max_mm": float(np.max(pos_std)) if bounded.all() else None,
+            "n_poses": st.n_poses, "n_unbounded": int((~bounded).sum()),
+            "note": (f"unbounded at {int((~bounded).sum())} of {st.n_poses} poses: an "
+                     "unidentifiable direction moves the tool" if not bounded.all() else "")}
     return {
         "n_parameters": nid, "rank": rank, "condition_number": cond,
         "singular_values": [float(v) for v in s],
@@ -493,10 +345,7 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         "std": std,
         "correlation": {"names": fnames, "matrix": np.where(np.isfinite(corr), corr, None).tolist()},
         "correlated_pairs": pairs,
-        "tool_position_std": {"rms_mm": float(np.sqrt(np.mean(pos_std ** 2))),
-                              "max_mm": float(np.max(pos_std)), "n_poses": st.n_poses,
-                              "note": "over the identifiable subspace; unidentifiable "
-                                      "directions excluded" if unident else ""},
+        "tool_position_std": tool,
         "at_bound_excluded": [n for n, a in zip(names, at_bound) if a],
         "settings": {"sigma_mm": sigma, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
                      "weak_rtol": WEAK_RTOL, "evaluated_at": "result" if result else "nominal",
@@ -514,6 +363,9 @@ def format_analysis(a: dict, units: dict | None = None) -> str:
            "observability: " + ", ".join(f"{k} {v:.4g}" for k, v in a["observability"].items())]
     for title, dirs in (("unidentifiable", a["unidentifiable"]), ("weak", a["weak"])):
         for d in dirs:
+            if d.get("not_seen"):
+                out.append(f"{title}: {d['meaning']}")
+                continue
             w = ", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:6])
             out.append(f"{title} direction (s = {d['singular_value']:.3g}): {w}")
             out.append(f"    {d['meaning']}")
@@ -532,6 +384,10 @@ def format_analysis(a: dict, units: dict | None = None) -> str:
     else:
         out.append("correlated pairs (|rho| > 0.9): none")
     t = a["tool_position_std"]
-    out.append(f"predicted tool-position std over {t['n_poses']} random poses: rms "
-               f"{t['rms_mm']:.4f} mm, max {t['max_mm']:.4f} mm")
+    if t["rms_mm"] is None:
+        out.append(f"predicted tool-position std over {t['n_poses']} random poses: unbounded "
+                   f"({t['note']})")
+    else:
+        out.append(f"predicted tool-position std over {t['n_poses']} random poses: rms "
+                   f"{t['rms_mm']:.4f} mm, max {t['max_mm']:.4f} mm")
     return "\n".join(out)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import analysis
+from . import information
 from .campaign import MIN_POINT_ROWS, Campaign
 from .chain import DEG, Chain
 from .errors import InputError
@@ -457,7 +457,7 @@ class Identification:
         """Minimise exactly along directions the data barely see.
 
         IPOPT stops once the gradient is at its noise floor; along a direction
-        whose singular value is below ``analysis.RANK_RTOL`` (e.g. the length
+        whose singular value is below ``information.RANK_RTOL`` (e.g. the length
         scale of a point-only campaign) that leaves the iterate wherever it
         happened to be. A bounded line search along each such direction moves
         it to the true minimiser on the segment inside the bounds, often a
@@ -467,14 +467,12 @@ class Identification:
         from scipy.optimize import minimize_scalar
 
         _, _, J = self.residuals_and_jacobian(x, data)
-        Js, scale = analysis.scale_columns(J, "norm")
-        s, rank, _, Vt = analysis.spectrum(Js)
-        if rank == len(s):
+        dec = information.decompose(J)
+        if dec.null.shape[1] == 0:
             return None
         x = x.copy()
-        for i in range(rank, len(s)):
-            v = Vt[i] * scale
-            v /= np.max(np.abs(v))
+        for i in range(dec.null.shape[1]):
+            v = dec.null[:, i] / np.max(np.abs(dec.null[:, i]))
             with np.errstate(divide="ignore", invalid="ignore"):
                 t_up = np.where(v > 0, (ubx - x) / v, np.where(v < 0, (lbx - x) / v, np.inf))
                 t_lo = np.where(v > 0, (lbx - x) / v, np.where(v < 0, (ubx - x) / v, -np.inf))
@@ -510,7 +508,7 @@ class Identification:
         at_bound = np.zeros(nid, bool)
         free_fig = None
         if options.bounded:
-            free_fig = analysis.solve_figures(J_file, list(self.names),
+            free_fig = information.solve_figures(J_file, list(self.names),
                                               np.concatenate([np.ones(nid, bool), nuisance]),
                                               nid, rss, m_used)
             std_free = np.array([np.inf if free_fig["std"][n] is None else free_fig["std"][n]
@@ -527,7 +525,7 @@ class Identification:
             "rows_rejected": int((~keep).sum()),
             "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep)),
         }
-        ana = analysis.solve_figures(J_file, list(self.names), np.concatenate([~at_bound, nuisance]),
+        ana = information.solve_figures(J_file, list(self.names), np.concatenate([~at_bound, nuisance]),
                                      n_identified=nid, rss=rss, n_used=m_used)
         warnings = list(ana["warnings"])
         if free_fig is not None and free_fig["rank"] < free_fig["n_parameters"]:
