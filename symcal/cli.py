@@ -119,13 +119,32 @@ def _summary(result) -> str:
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
     parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
                  f"{a['condition_number']:.3g}, posterior sigma factor {a['sigma_posterior']:.3f}")
+    parts.append(f"verdict: {result.verdict}: {result.verdict_reason}")
     return "\n".join(parts)
+
+
+def _write_calibrated(model, result, path, header: str, force: bool) -> bool:
+    """Write the calibrated model only for the verdict ``calibrated``, or with --force."""
+    from .model import model_to_toml
+
+    if path is None:
+        return False
+    if not result.calibrated and not force:
+        _warn(f"verdict {result.verdict!r}: no calibrated model written to {path} "
+              "(--force writes it anyway)")
+        return False
+    if not result.calibrated:
+        header = (f"FORCED: the verdict of this solve is {result.verdict!r}, not a calibration: "
+                  f"{result.verdict_reason}\n" + header)
+        _warn(f"--force: writing {path} although the verdict is {result.verdict!r}")
+    model_to_toml(model.with_deviations(result.deviations(), name=f"{model.name} (calibrated)"),
+                  path, header=header)
+    return True
 
 
 def cmd_solve(args) -> int:
     from .campaign import campaign_from_csv
     from .identify import Identification, SolveOptions
-    from .model import model_to_toml
 
     _same_file_guard(("--data", args.data), ("--out", args.out), ("--model-out", args.model_out),
                      ("--plot", args.plot),
@@ -134,7 +153,7 @@ def cmd_solve(args) -> int:
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
-                           hessian=args.hessian)
+                           hessian=args.hessian, max_sigma_factor=args.max_sigma_factor)
     problem = Identification(model, campaign)
     result = problem.solve(options)
     result.to_json(args.out)
@@ -149,15 +168,13 @@ def cmd_solve(args) -> int:
         print(_summary(result))
     for w in result.warnings:
         _warn(w)
-    if not result.success:
-        _warn(f"not converged: {args.out} has success: false; no calibrated model written")
+    wrote = _write_calibrated(model, result, args.model_out,
+                              f"Calibrated by symcal from {args.data} (result {args.out}).\n"
+                              f"Nominal model: {model.source}. Values in mm and deg.", args.force)
+    print(f"wrote {args.out}" + (f" and {args.model_out}" if wrote else ""))
+    if not result.calibrated:
+        _warn(f"verdict: {result.verdict}: {result.verdict_reason}")
         return EXIT_NOT_CONVERGED
-    if args.model_out:
-        calibrated = model.with_deviations(result.deviations(), name=f"{model.name} (calibrated)")
-        model_to_toml(calibrated, args.model_out,
-                      header=f"Calibrated by symcal from {args.data} (result {args.out}).\n"
-                             f"Nominal model: {model.source}. Values in mm and deg.")
-    print(f"wrote {args.out}" + (f" and {args.model_out}" if args.model_out else ""))
     return EXIT_OK
 
 
@@ -287,7 +304,7 @@ def cmd_measure(args) -> int:
 def cmd_demo(args) -> int:
     from .campaign import campaign_to_csv
     from .identify import Identification, SolveOptions
-    from .model import load_model, model_to_toml
+    from .model import load_model
     from .simulate import SimulationSettings, simulate_campaign, truth_to_json
     from .verify import VerifySettings
     from ._io import atomic_write
@@ -306,17 +323,16 @@ def cmd_demo(args) -> int:
     print(_summary(result))
     for w in result.warnings:
         _warn(w)
-    if result.success:
-        model_to_toml(model.with_deviations(result.deviations(), name=f"{model.name} (calibrated)"),
-                      out / "tx60-calibrated.toml", header="Calibrated by symcal demo.")
+    wrote = _write_calibrated(model, result, out / "tx60-calibrated.toml",
+                              "Calibrated by symcal demo.", force=False)
     before, after = _verify(model, result.deviations(), truth.deviations, VerifySettings())
     with atomic_write(out / "verify.json") as fh:
         json.dump({"before": before, "after": after}, fh, indent=2)
     print()
     print(format_verification(before, after))
     print(f"\nfiles in {out}/: campaign.csv truth.json result.json verify.json"
-          + (" tx60-calibrated.toml" if result.success else ""))
-    return EXIT_OK if result.success else EXIT_NOT_CONVERGED
+          + (" tx60-calibrated.toml" if wrote else ""))
+    return EXIT_OK if result.calibrated else EXIT_NOT_CONVERGED
 
 
 # -- parser ------------------------------------------------------------------------
@@ -355,7 +371,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
-    s.add_argument("--model-out", help="write the calibrated model TOML here")
+    s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "
+                   "verdict 'calibrated', unless --force)")
+    s.add_argument("--force", action="store_true",
+                   help="write --model-out whatever the verdict (the file then says so)")
+    s.add_argument("--max-sigma-factor", type=float, default=3.0,
+                   help="verdict 'poor fit' above this posterior sigma factor sqrt(chi2/dof) "
+                        "(default 3)")
     s.add_argument("--plot", help="write the deviations (with 2-std bars) and residuals as a PNG")
     s.add_argument("--quiet", action="store_true")
     s.set_defaults(func=cmd_solve)

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from . import information
+from . import checks, information
 from .campaign import MIN_POINT_ROWS, Campaign
 from .chain import DEG, Chain
 from .errors import InputError
@@ -31,7 +31,11 @@ from .model import RobotModel
 from .result import Result
 from .rowfuns import row_functions
 
-__all__ = ["SolveOptions", "Identification", "identify", "DEFAULT_IPOPT", "AT_BOUND_RTOL"]
+__all__ = ["SolveOptions", "Identification", "identify", "DEFAULT_IPOPT", "AT_BOUND_RTOL",
+           "VERDICTS", "verdict_of"]
+
+#: The verdicts of a solve, from worst to best. Only ``calibrated`` is a calibration.
+VERDICTS = ("not converged", "not identifiable", "poor fit", "calibrated")
 
 #: A deviation closer than this fraction of its bound range to a bound is "at" it.
 AT_BOUND_RTOL = 1e-3
@@ -84,6 +88,11 @@ class SolveOptions:
         solve; ``"exact"`` is the full second derivative.
     ipopt : dict
         IPOPT options merged over :data:`DEFAULT_IPOPT`.
+    max_sigma_factor : float
+        The verdict is ``poor fit`` when the posterior sigma factor
+        ``sqrt(chi^2 / dof)`` exceeds this: the residuals are this many times
+        larger than the sigmas say, so the model, the data or the sigmas are
+        wrong (see :data:`VERDICTS`).
     """
 
     sigma_point: float = 0.02
@@ -94,6 +103,7 @@ class SolveOptions:
     max_rounds: int = 3
     hessian: str = "gauss-newton"
     ipopt: dict = field(default_factory=dict)
+    max_sigma_factor: float = 3.0
 
     @property
     def sigma_distance_value(self) -> float:
@@ -108,6 +118,8 @@ class SolveOptions:
             raise InputError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
         if self.max_rounds < 1:
             raise InputError("max_rounds must be >= 1")
+        if not self.max_sigma_factor > 0:
+            raise InputError(f"max_sigma_factor must be positive, got {self.max_sigma_factor}")
 
 
 def _closest_point_of_lines(o1, d1, o2, d2):
@@ -142,6 +154,42 @@ def initial_sphere_centres(chain: Chain, campaign: Campaign, p_file=None) -> np.
         i, j = np.unravel_index(np.argmax(cross), cross.shape)
         out.append(_closest_point_of_lines(o[i], d[i], o[j], d[j]))
     return np.array(out).reshape(-1, 3)
+
+
+def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifiable: str,
+               has_scale: bool, bounded: bool, sigma_factor: float, max_sigma_factor: float,
+               n_at_bound: int, n_identified: int, hints: list) -> tuple[str, str]:
+    """The verdict of a solve and a sentence of reason.
+
+    ``not converged``: IPOPT did not converge. ``not identifiable``: the
+    Jacobian of the parameters is rank deficient, or nothing fixes the length
+    scale (no distance constraint and no bounds). ``poor fit``: the posterior
+    sigma factor exceeds `max_sigma_factor`, or bounds hold most identified
+    parameters. ``calibrated`` otherwise. Likely unit mistakes (`hints`) are
+    appended to the reason of any verdict but ``calibrated``.
+    """
+    cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
+    if not success:
+        return "not converged", f"IPOPT stopped with status {status}.{cause}"
+    if not has_scale and not bounded:
+        return "not identifiable", ("no distance constraint and no bounds: the global length "
+                                    f"scale is free (the paper's Fig. 8 collapse).{cause}")
+    if rank < n_free:
+        return "not identifiable", (f"rank {rank} of {n_free}: the campaign cannot tell apart "
+                                    f"{unidentifiable}.{cause}")
+    if not np.isfinite(sigma_factor):
+        return "poor fit", f"no residual degrees of freedom left to judge the fit.{cause}"
+    if sigma_factor > max_sigma_factor:
+        return "poor fit", (f"the posterior sigma factor sqrt(chi2/dof) is {sigma_factor:.3g}, "
+                            f"above {max_sigma_factor:g}: the residuals are {sigma_factor:.3g} "
+                            "times what the sigmas allow, so the model, the data or the sigmas "
+                            f"are wrong.{cause}")
+    if n_at_bound > n_identified / 2:
+        return "poor fit", (f"{n_at_bound} of {n_identified} identified parameters are held by "
+                            f"their bounds, not by the data.{cause}")
+    return "calibrated", (f"converged, full rank ({rank} of {n_free}), posterior sigma factor "
+                          f"{sigma_factor:.3g} (at most {max_sigma_factor:g}), {n_at_bound} "
+                          "parameter(s) at a bound.")
 
 
 class Identification:
@@ -194,6 +242,8 @@ class Identification:
         #: position of each group's rows among the point rows
         self._point_pos = [np.searchsorted(self.point_rows, rows) for rows in self.group_rows]
         self.nx = nid + 3 * len(self.groups)
+        #: residuals of the whole campaign (2 per point row, 1 per distance pair)
+        self.n_residuals = 2 * len(self.point_rows) + len(self.pairs)
         self._maps = {}
         self._build()
         self._solvers = {}
@@ -420,7 +470,10 @@ class Identification:
             raise InputError(f"xyz must have shape {c.xyz.shape}, got {xyz.shape}")
         t0 = time.perf_counter()
         C0 = initial_sphere_centres(self.chain, c.with_xyz(xyz))
-        solver = self._solver({**DEFAULT_IPOPT, **options.ipopt}, options.hessian)
+        # The objective is a sum over residuals: scaled by their number, IPOPT's
+        # tolerances become relative and do not depend on the campaign size.
+        scaling = {"obj_scaling_factor": 1.0 / max(1, self.n_residuals)}
+        solver = self._solver({**DEFAULT_IPOPT, **scaling, **options.ipopt}, options.hessian)
         lbx, ubx = self.bounds(options)
         x = np.zeros(self.nx) if x0 is None else np.asarray(x0, float).copy()
         x = np.clip(x, lbx, ubx)
@@ -558,19 +611,32 @@ class Identification:
         if not success:
             warnings.insert(0, f"IPOPT did not converge ({stats['return_status']}): these "
                             "values are not a calibration")
+        warnings += checks.campaign_warnings(model, c)
+        whole = free_fig if free_fig is not None else ana
+        verdict, reason = verdict_of(
+            success=success, status=str(stats["return_status"]), rank=whole["rank"],
+            n_free=whole["n_parameters"],
+            unidentifiable=information.describe_null(whole["unidentifiable"]),
+            has_scale=bool(kd.any()), bounded=options.bounded,
+            sigma_factor=ana["sigma_posterior"], max_sigma_factor=options.max_sigma_factor,
+            n_at_bound=int(at_bound.sum()), n_identified=nid,
+            hints=checks.likely_unit_mistakes(model, c))
         return Result(
             success=success,
             status=str(stats["return_status"]),
+            verdict=verdict,
+            verdict_reason=reason,
             parameters=parameters,
             spheres={g: centres[k].tolist() for k, g in enumerate(self.groups)},
             residuals=residuals,
             analysis={k: v for k, v in ana.items() if k not in ("std", "warnings")},
-            warnings=warnings,
+            warnings=list(dict.fromkeys(warnings)),
             solver={"iterations": iterations, "rounds": rounds, "build_time_s": self.build_time,
                     "solve_time_s": solve_time, "bounded": options.bounded,
                     "hessian": options.hessian, "compiled": self.rows.compiled,
                     "sigma_point_mm": options.sigma_point,
-                    "sigma_distance_mm": options.sigma_distance_value},
+                    "sigma_distance_mm": options.sigma_distance_value,
+                    "max_sigma_factor": options.max_sigma_factor},
             model=model.name,
             campaign=c.source,
             x=x.tolist(),

@@ -115,7 +115,7 @@ def spectrum(Js: np.ndarray, rtol: float = RANK_RTOL):
         return np.zeros(n), 0, np.inf, np.eye(n)
     if Js.shape[0] < n:  # fewer residuals than parameters
         Js = np.vstack([Js, np.zeros((n - Js.shape[0], n))])
-    _, s, Vt = np.linalg.svd(Js, full_matrices=True)
+    _, s, Vt = np.linalg.svd(Js, full_matrices=False)
     s = s[:n]
     rank = int(np.sum(s > rtol * s[0]))
     cond = float(s[0] / s[rank - 1]) if rank else np.inf

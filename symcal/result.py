@@ -36,6 +36,11 @@ class Result:
         IPOPT converged. When False the values are *not* a calibration.
     status : str
         IPOPT's own return status.
+    verdict : str
+        ``calibrated``, ``poor fit``, ``not identifiable`` or ``not converged``
+        (:data:`symcal.identify.VERDICTS`). Only ``calibrated`` is a calibration.
+    verdict_reason : str
+        One sentence saying why, naming likely unit mistakes.
     parameters : dict
         ``{name: {nominal, identified, deviation, std, lower, upper, at_bound, unit}}``
         in mm or deg.
@@ -58,12 +63,19 @@ class Result:
     parameters: dict
     spheres: dict
     residuals: dict
+    verdict: str = "not converged"
+    verdict_reason: str = ""
     analysis: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
     solver: dict = field(default_factory=dict)
     model: str = ""
     campaign: str = ""
     x: list = field(default_factory=list)
+
+    @property
+    def calibrated(self) -> bool:
+        """True only for the verdict ``calibrated``."""
+        return self.verdict == "calibrated"
 
     def deviations(self) -> dict:
         """``{name: identified deviation}`` [mm or deg]."""
@@ -74,7 +86,8 @@ class Result:
 
     def to_dict(self) -> dict:
         return _clean({
-            "success": self.success, "status": self.status, "model": self.model,
+            "success": self.success, "status": self.status, "verdict": self.verdict,
+            "verdict_reason": self.verdict_reason, "model": self.model,
             "campaign": self.campaign, "parameters": self.parameters, "spheres": self.spheres,
             "residuals": self.residuals, "analysis": self.analysis, "warnings": self.warnings,
             "solver": self.solver, "x": self.x,
@@ -101,7 +114,11 @@ def result_from_json(path) -> Result:
     for name, entry in params.items():
         if not isinstance(entry, dict) or not isinstance(entry.get("deviation"), (int, float)):
             raise InputError(f"{path}: parameters.{name}.deviation: expected a number")
-    return Result(success=bool(data["success"]), status=str(data["status"]), parameters=params,
+    verdict = data.get("verdict", "calibrated" if data["success"] is True else "not converged")
+    if not isinstance(verdict, str):
+        raise InputError(f"{path}: 'verdict' must be a string")
+    return Result(success=data["success"] is True, status=str(data["status"]), parameters=params,
+                  verdict=verdict, verdict_reason=str(data.get("verdict_reason", "")),
                   spheres=data.get("spheres", {}), residuals=data.get("residuals", {}),
                   analysis=data.get("analysis", {}), warnings=data.get("warnings", []),
                   solver=data.get("solver", {}), model=data.get("model", ""),

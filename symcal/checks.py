@@ -1,0 +1,85 @@
+"""Plausibility checks on a campaign: likely unit mistakes and suspicious but parseable rows.
+
+Nothing here refuses input (the readers do that); these checks name what is
+probably wrong so that a poor fit comes with its likely cause, and warn about
+rows that would silently distort the result.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["likely_unit_mistakes", "campaign_warnings"]
+
+#: Joint angles that all lie within this bound [deg] look like radians.
+RADIANS_BOUND = np.pi + 1e-6
+#: Camera stand-offs whose median is below this [mm] look like metres.
+METRES_STANDOFF = 5.0
+
+
+def _lines(c, rows, most: int = 5) -> str:
+    lines = [str(int(c.line[i])) for i in rows[:most]]
+    more = f" and {len(rows) - most} more" if len(rows) > most else ""
+    return ", ".join(lines) + more
+
+
+def likely_unit_mistakes(model, campaign) -> list[str]:
+    """Sentences naming the unit mistakes the campaign's numbers suggest (empty if none).
+
+    - every joint angle within +-pi while the model's limits are wider: radians;
+    - camera stand-offs (z of point and distance rows) with a median of a few
+      units: metres;
+    - contact rows with a tool offset of a few thousandths: metres.
+    """
+    out = []
+    q = np.asarray(campaign.q, float)
+    span = np.max(np.abs(model.limits), axis=1)
+    moving = np.ptp(q, axis=0) > 0
+    if q.size and np.all(np.abs(q) <= RADIANS_BOUND) and np.any(span[moving] > 2 * RADIANS_BOUND):
+        out.append(f"every joint angle lies within +-{np.pi:.2f} although the joint limits reach "
+                   f"+-{span.max():g} deg: radians? symcal reads joint angles in degrees")
+    cam = np.isin(campaign.kind, ("point", "distance"))
+    if cam.any():
+        z = np.median(campaign.xyz[cam, 2])
+        if 0 < abs(z) < METRES_STANDOFF:
+            out.append(f"the camera stand-offs (z) have a median of {z:.4g}: metres? symcal "
+                       "reads positions in mm")
+    return out
+
+
+def campaign_warnings(model, campaign) -> list[str]:
+    """Warnings about suspicious but parseable rows.
+
+    - duplicated rows (identical kind, group, joints and measurement): they
+      count twice and shrink the standard deviations;
+    - joint angles outside the model's limits;
+    - a stand-off (z) <= 0 on a camera row: the sphere would be behind the camera.
+    """
+    out = []
+    c = campaign
+    key = np.column_stack([c.q, c.xyz]).round(12)
+    seen: dict = {}
+    dup = []
+    for i in range(c.n_rows):
+        k = (str(c.kind[i]), str(c.group[i]), key[i].tobytes())
+        if k in seen:
+            dup.append(i)
+        else:
+            seen[k] = i
+    if dup:
+        out.append(f"{len(dup)} duplicated row(s) (lines {_lines(c, dup)}): a repeated row "
+                   "counts twice and makes the standard deviations too small")
+    lo, hi = model.limits[:, 0], model.limits[:, 1]
+    if c.q.shape[1] == model.n_joints:
+        outside = np.flatnonzero(np.any((c.q < lo - 1e-9) | (c.q > hi + 1e-9), axis=1))
+        if len(outside):
+            i = outside[0]
+            j = int(np.flatnonzero((c.q[i] < lo - 1e-9) | (c.q[i] > hi + 1e-9))[0])
+            out.append(f"{len(outside)} row(s) outside the joint limits (lines {_lines(c, outside)});"
+                       f" e.g. line {int(c.line[i])}: q{j + 1} = {float(c.q[i, j]):g} deg, limits "
+                       f"[{float(lo[j]):g}, {float(hi[j]):g}]")
+    cam = np.flatnonzero(np.isin(c.kind, ("point", "distance")) & (c.xyz[:, 2] <= 0))
+    if len(cam):
+        out.append(f"{len(cam)} camera row(s) with a stand-off z <= 0 (lines {_lines(c, cam)}): "
+                   "the sphere would be behind the camera")
+    return out
