@@ -169,11 +169,14 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
     appended to the reason of any verdict but ``calibrated``.
     """
     cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
-    if not success:
-        return "not converged", f"IPOPT stopped with status {status}.{cause}"
     if not has_scale and not bounded:
+        stopped = "" if success else f" IPOPT stopped with status {status}."
         return "not identifiable", ("no distance constraint and no bounds: the global length "
-                                    f"scale is free (the paper's Fig. 8 collapse).{cause}")
+                                    f"scale is free (the paper's Fig. 8 collapse).{stopped}{cause}")
+    if not success:
+        deficient = (f" The campaign is also rank deficient ({rank} of {n_free}: "
+                     f"{unidentifiable})." if rank < n_free else "")
+        return "not converged", f"IPOPT stopped with status {status}.{deficient}{cause}"
     if rank < n_free:
         return "not identifiable", (f"rank {rank} of {n_free}: the campaign cannot tell apart "
                                     f"{unidentifiable}.{cause}")
