@@ -23,6 +23,7 @@ Each of the up to eight branches is labelled ``shoulder-elbow-wrist``:
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 from dataclasses import dataclass
 
@@ -107,6 +108,9 @@ class IK:
     chain : Chain
     rotation_weight : float, [mm/rad]
         Weight of rotation errors against position errors in the refinement.
+    compiled : bool
+        Run the refinement's residual and Jacobian as compiled C (cached per
+        model, see :mod:`symcal.rowfuns`).
 
     Raises
     ------
@@ -114,7 +118,7 @@ class IK:
         If the nominal model does not have the geometry of the closed form.
     """
 
-    def __init__(self, chain: Chain, rotation_weight: float = 100.0):
+    def __init__(self, chain: Chain, rotation_weight: float = 100.0, compiled: bool = True):
         self.chain = chain
         model = chain.model
         if model.n_joints != 6:
@@ -143,8 +147,14 @@ class IK:
         self._limits = np.radians(model.limits)
         q, p = chain.q_sym, chain.p_sym
         Tt = ca.SX.sym("T_target", 4, 4)
-        self._newton = {name: self._newton_function(T, q, p, Tt, name)
-                        for name, T in (("tool", chain.tool_sx), ("flange", chain.flange_sx))}
+        funs = [self._newton_function(T, q, p, Tt, name)
+                for name, T in (("tool", chain.tool_sx), ("flange", chain.flange_sx))]
+        if compiled:
+            from .rowfuns import compiled_functions
+            digest = hashlib.sha256(model.nominal.tobytes()).hexdigest()[:12]
+            funs = compiled_functions(funs, f"ik_{model.n_joints}j_{digest}")
+        self._newton = dict(zip(("tool", "flange"), funs))
+        self._maps: dict = {}
 
     def _newton_function(self, T, q, p, Tt, name):
         R, Rt = T[:3, :3], Tt[:3, :3]
@@ -247,29 +257,86 @@ class IK:
         if m == 0:
             return q, np.zeros(0, bool)
         p = self.chain.p_nominal if p_file is None else self.chain.internal(p_file)
-        fun = self._newton[frame].map(m)
-        Tt = np.concatenate(list(T_target), axis=1)  # 4 x 4m
         converged = np.zeros(m, bool)
         finite = np.all(np.isfinite(q), axis=1)
         q[~finite] = 0.0
+        active = np.flatnonzero(finite)
         for _ in range(max_iter):
-            e, J = fun(q.T, p, Tt)
-            e = np.asarray(e).T  # (m, 6)
-            J = np.asarray(J).reshape(6, m, 6).transpose(1, 0, 2)  # (m, 6, 6)
+            if not len(active):
+                break
+            e, J = self._evaluate(frame, q[active], p, T_target[active])
             err = np.max(np.abs(e), axis=1)
-            converged = err < tol
-            if np.all(converged | ~finite):
+            done = err < tol
+            converged[active[done]] = True
+            active, e, J = active[~done], e[~done], J[~done]
+            if not len(active):
                 break
             JT = np.swapaxes(J, 1, 2)
-            H = JT @ J + 1e-12 * np.eye(6)
+            H = JT @ J + 1e-12 * np.eye(J.shape[2])
             dq = np.linalg.solve(H, -(JT @ e[..., None]))[..., 0]
-            dq[converged] = 0.0
             # Guard against wild first steps near singularities.
             scale = np.minimum(1.0, 0.5 / np.maximum(np.max(np.abs(dq), axis=1), 1e-300))
-            q += dq * scale[:, None]
+            q[active] += dq * scale[:, None]
         converged &= finite
         q[~finite] = np.nan
         return np.degrees(q), converged
+
+    def _evaluate(self, frame, q, p, T_target):
+        """Residual (m, 6) and Jacobian (m, 6, n) of the refinement at `q` [rad]."""
+        m = len(q)
+        size = 1 << max(0, int(np.ceil(np.log2(m))))  # a few cached map sizes
+        if (frame, size) not in self._maps:
+            self._maps[(frame, size)] = self._newton[frame].map(size)
+        pad = size - m
+        Q = np.vstack([q, np.zeros((pad, q.shape[1]))]) if pad else q
+        Tt = T_target if not pad else np.concatenate([T_target, np.repeat(np.eye(4)[None], pad, 0)])
+        e, J = self._maps[(frame, size)](Q.T, p, Tt.transpose(1, 0, 2).reshape(4, -1))
+        n = q.shape[1]
+        e = np.asarray(e).T[:m]
+        J = np.asarray(J).reshape(6, size, n).transpose(1, 0, 2)[:m]
+        return e, J
+
+    def solve_chosen(self, T_target, pick, p_file=None, frame: str = "tool", q_ref_deg=None):
+        """One branch per target, chosen before refinement: 8 times less work than :meth:`solve`.
+
+        Parameters
+        ----------
+        T_target : ndarray, shape (n_targets, 4, 4), [mm]
+        pick : callable
+            ``pick(q_nominal, usable) -> index``: `q_nominal` (n_targets, 8, 6)
+            [deg] are the nominal closed-form branches, `usable` (n_targets, 8)
+            marks those inside the joint limits; it returns the branch to refine
+            for every target, shape (n_targets,), -1 for none.
+        p_file, frame, q_ref_deg
+            As in :meth:`solve`.
+
+        Returns
+        -------
+        q : ndarray, shape (n_targets, 6), [deg]
+            NaN where the chosen branch failed (or none was chosen).
+        ok : ndarray of bool, shape (n_targets,)
+        """
+        T_target = np.asarray(T_target, dtype=float).reshape(-1, 4, 4)
+        N = T_target.shape[0]
+        p_full = self.chain.model.nominal_vector() if p_file is None else np.asarray(p_file, float)
+        T_flange = (T_target @ np.linalg.inv(self.chain.tool_transform(p_full))
+                    if frame == "tool" else T_target)
+        q_ref = np.zeros(6) if q_ref_deg is None else np.radians(q_ref_deg)
+        q0 = self.nominal_flange(T_flange)
+        usable = np.all(np.isfinite(self._fit_limits(q0, q_ref)), axis=2)
+        idx = np.asarray(pick(np.degrees(q0), usable), dtype=int)
+        todo = idx >= 0
+        q = np.full((N, 6), np.nan)
+        ok = np.zeros(N, bool)
+        if np.any(todo):
+            start = np.degrees(q0[np.flatnonzero(todo), idx[todo]])
+            qr, conv = self.refine(start, T_target[todo], p_full, frame)
+            q_rad = self._fit_limits(np.radians(_wrap_deg(qr)), q_ref)
+            good = conv & np.all(np.isfinite(q_rad), axis=1)
+            rows = np.flatnonzero(todo)[good]
+            q[rows] = np.degrees(q_rad[good])
+            ok[rows] = True
+        return q, ok
 
     def solve(self, T_target, p_file=None, frame: str = "tool", q_ref_deg=None) -> IKResult:
         """Every branch for each target, refined on the actual parameters.

@@ -34,7 +34,7 @@ import numpy as np
 
 from .constraints import distance_residual_function, point_residual_function
 
-__all__ = ["RowFunctions", "row_functions", "cache_dir"]
+__all__ = ["RowFunctions", "row_functions", "cache_dir", "compiled_functions"]
 
 _CFLAGS = ["-O2", "-shared", "-fPIC"]
 _memo: dict = {}
@@ -77,6 +77,21 @@ def _compile(functions: list, tag: str) -> Path:
                        capture_output=True, timeout=600)
         os.replace(tmp_so, so)  # atomic: concurrent builds agree
     return so
+
+
+def compiled_functions(functions: list, tag: str) -> list:
+    """`functions` as compiled C (cached like the row functions), or unchanged without a compiler.
+
+    A failure to compile warns once and returns the SX functions: the same
+    numbers, slower.
+    """
+    try:
+        so = _compile(functions, tag)
+    except (OSError, subprocess.SubprocessError, RuntimeError) as exc:
+        warnings.warn(f"symcal: compiling {tag} failed ({exc}); using CasADi's SX virtual "
+                      "machine (same results, slower)", RuntimeWarning, stacklevel=2)
+        return list(functions)
+    return [ca.external(f.name(), str(so)) for f in functions]
 
 
 class RowFunctions:

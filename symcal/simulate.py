@@ -21,7 +21,7 @@ from ._io import atomic_write, read_json
 from .campaign import Campaign
 from .chain import Chain
 from .errors import InputError
-from .ik import IK
+from .ik import IK, _wrap_deg
 from .model import RobotModel
 
 __all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
@@ -197,6 +197,8 @@ class _Sampler:
         With `same_branch`, every frame uses one branch (the first that reaches
         them all), as a distance pair does.
         """
+        if not same_branch:
+            return self._reach_one_branch(T)
         res = self.ik.solve(T, self.p_true, frame="tool", q_ref_deg=self.s.q_home)
         if self.s.branches == "home":
             d = np.where(res.ok, np.linalg.norm(res.q - np.asarray(self.s.q_home), axis=2), np.inf)
@@ -208,6 +210,22 @@ class _Sampler:
         best = np.argmin(d, axis=1)
         q = res.q[np.arange(len(T)), best]
         q[~np.isfinite(d[np.arange(len(T)), best])] = np.nan
+        return q
+
+    def _reach_one_branch(self, T):
+        """Like :meth:`reach`, refining only the branch drawn for each target."""
+        home = np.asarray(self.s.q_home)
+
+        def pick(q_nominal, usable):
+            if self.s.branches == "home":
+                d = np.linalg.norm(_wrap_deg(q_nominal - home), axis=2)
+            else:
+                d = self.rng.uniform(0, 1, usable.shape)
+            d = np.where(usable, d, np.inf)
+            best = np.argmin(d, axis=1)
+            return np.where(np.isfinite(d[np.arange(len(d)), best]), best, -1)
+
+        q, _ = self.ik.solve_chosen(T, pick, self.p_true, frame="tool", q_ref_deg=self.s.q_home)
         return q
 
     def orientations(self, m, max_tilt):
