@@ -1,13 +1,14 @@
-"""Scaling: time and peak memory of build + solve for 200, 2,000 and 20,000 rows.
+"""Scaling: time and peak memory of simulate, build and the default solve for 200 to 200,000 rows.
 
 Each size is simulated in one process and read back from its CSV, built and
 solved in a fresh one, so the peak resident memory is that of the
 identification alone; the memory figure is that peak minus the peak of a
 process that read and solved a 40-row campaign (the interpreter, CasADi and IPOPT themselves).
-Times are medians of several solves. The growth factors printed at the end
-must stay near 10x per 10x rows (linear) or below.
+The solve uses the default options (outlier rejection on, bounds on), as
+``symcal solve`` does. Times are medians of several solves. The growth
+factors printed at the end must stay near 10x per 10x rows (linear) or below.
 
-    python benchmarks/scaling.py [--sizes 200,2000,20000] [--repeats 3]
+    python benchmarks/scaling.py [--sizes 200,2000,20000,200000] [--repeats 3]
 """
 
 from __future__ import annotations
@@ -46,11 +47,12 @@ def solve_child(path: str, repeats: int) -> dict:
     t0 = time.perf_counter()
     ident = Identification(model, campaign)
     t_build = time.perf_counter() - t0
-    opts = SolveOptions(reject_outliers=False)
+    opts = SolveOptions()
     t_solve, res = median_time(lambda: ident.solve(opts), repeats)
     rss_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return {"rows": int(campaign.n_rows), "build_s": t_build, "solve_s": t_solve,
             "iterations": res.solver["iterations"], "success": res.success,
+            "verdict": res.verdict, "rejected": res.residuals["rows_rejected"],
             "peak_rss_mb": rss_kb / 1024}
 
 
@@ -62,7 +64,7 @@ def run(*args):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--sizes", default="200,2000,20000")
+    ap.add_argument("--sizes", default="200,2000,20000,200000")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--simulate-child", nargs=2, metavar=("ROWS", "CSV"), help=argparse.SUPPRESS)
     ap.add_argument("--solve-child", metavar="CSV", help=argparse.SUPPRESS)
@@ -90,7 +92,8 @@ def main(argv=None):
         r["memory_mb"] = max(r["peak_rss_mb"] - base["peak_rss_mb"], 0.0)
         results.append(r)
         print(f"{r['rows']:>7}{r['build_s']:>11.3f}{r['solve_s']:>11.3f}{r['iterations']:>6}"
-              f"{r['memory_mb']:>13.1f}{r['simulate_s']:>14.1f}   success={r['success']}")
+              f"{r['memory_mb']:>13.1f}{r['simulate_s']:>14.1f}   success={r['success']} "
+              f"verdict={r['verdict']!r} rejected={r['rejected']}")
     for a, b in zip(results, results[1:]):
         k = b["rows"] / a["rows"]
         print(f"{a['rows']} -> {b['rows']} rows (x{k:.0f}): solve time x{b['solve_s'] / a['solve_s']:.1f}, "

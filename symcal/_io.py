@@ -10,18 +10,25 @@ from pathlib import Path
 __all__ = ["atomic_write", "read_json"]
 
 
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 @contextlib.contextmanager
 def atomic_write(path, mode: str = "w", newline: str | None = None):
     """Open a temporary file beside `path`; on success rename it over `path`.
 
     On any exception the temporary file is removed and `path` is left as it
     was, so a failed run never leaves a half-written file nor overwrites a good
-    one.
+    one. The file gets the usual permissions (``0666`` less the umask).
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        os.fchmod(fd, 0o666 & ~_umask())  # mkstemp creates 0600; outputs follow the umask
         kwargs = {} if "b" in mode else {"encoding": "utf-8", "newline": newline}
         with os.fdopen(fd, mode, **kwargs) as fh:
             yield fh

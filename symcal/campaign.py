@@ -122,13 +122,13 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
                             f"{n_joints} joints", file, 1)
     kind_of = {}
     for i in range(c.n_rows):
-        k, g, line = c.kind[i], c.group[i], int(c.line[i])
+        k, g, line = str(c.kind[i]), str(c.group[i]), int(c.line[i])
         if k not in KINDS:
             raise CampaignError(f"unknown kind {k!r} (known: {', '.join(KINDS)})", file, line, 1)
         if kind_of.setdefault(g, k) != k:
             raise CampaignError(f"group {g!r} is used by both {kind_of[g]} and {k} rows",
                                 file, line, 2)
-    for g in dict.fromkeys(c.group):
+    for g in map(str, dict.fromkeys(c.group)):
         rows = np.flatnonzero(c.group == g)
         first = int(c.line[rows[0]])
         if kind_of[g] == "distance":
@@ -136,7 +136,7 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
                 raise CampaignError(f"distance group {g!r} has {len(rows)} rows; it needs "
                                     f"exactly 2 (lines {', '.join(str(int(c.line[r])) for r in rows)})",
                                     file, first, 2)
-            L1, L2 = c.length[rows]
+            L1, L2 = (float(v) for v in c.length[rows])
             if L1 != L2:
                 raise CampaignError(f"distance group {g!r}: length {L2} differs from {L1} "
                                     f"on line {first}", file, int(c.line[rows[1]]), "length")

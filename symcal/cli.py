@@ -72,6 +72,12 @@ def cmd_simulate(args) -> int:
         n_spheres=args.spheres, poses_per_sphere=args.poses_per_sphere,
         standoffs=_floats(args.standoffs, "--standoffs"), sigma=args.sigma,
         sigma_z=args.sigma_z, n_pairs=args.pairs, branches=args.branches, seed=args.seed)
+    if args.spheres == 0:
+        _warn("--spheres 0: no point constraints; distance pairs alone leave most parameters "
+              "unidentifiable (run symcal analyze on the result)")
+    elif args.pairs == 0:
+        _warn("--pairs 0: no distance constraint; the global length scale will not be "
+              "identifiable (the paper's Fig. 8)")
     campaign, truth = simulate_campaign(model, _deviations(args, model), settings)
     campaign_to_csv(campaign, args.out)
     truth_to_json(truth, args.truth)
@@ -245,6 +251,9 @@ def cmd_analyze(args) -> int:
     a = analyze_campaign(model, campaign, result,
                          AnalysisSettings(sigma=args.sigma, scaling=args.scaling))
     print(format_analysis(a, {n: model.unit(n) for n in model.identified}))
+    from .checks import campaign_warnings, likely_unit_mistakes
+    for w in likely_unit_mistakes(model, campaign) + campaign_warnings(model, campaign):
+        _warn(w)
     if a["rank"] < a["n_parameters"]:
         _warn(f"rank deficient: {a['n_parameters'] - a['rank']} direction(s) cannot be "
               "identified from this campaign (see 'unidentifiable' above)")
@@ -310,6 +319,9 @@ def cmd_demo(args) -> int:
     from ._io import atomic_write
 
     out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out {out}: exists and is not a folder (the demo writes several "
+                         "files into a folder)")
     model = load_model("tx60")
     print(f"symcal demo: {model.name}, the paper's setting (4 spheres x 50 poses at stand-offs "
           "150/200 mm, 10 gauge pairs, sigma 0.02 mm)")

@@ -12,6 +12,7 @@ The parameter vector of a model with ``n`` joints holds, for each of the
 
 from __future__ import annotations
 
+import json
 import math
 import re
 import tomllib
@@ -32,6 +33,7 @@ __all__ = [
     "load_model",
     "bounds_from_specs",
     "builtin_model_path",
+    "builtin_models",
     "bounds_from_toml",
 ]
 
@@ -308,7 +310,15 @@ def load_model(spec) -> RobotModel:
     path = Path(spec)
     if not path.exists() and builtin_model_path(str(spec)) is not None:
         path = builtin_model_path(str(spec))
+    if not path.exists():
+        raise ModelError(f"no such file, and not a built-in model (built-in: "
+                         f"{', '.join(builtin_models())})", str(spec))
     return model_from_toml(path)
+
+
+def builtin_models() -> list[str]:
+    """Names of the models shipped with symcal."""
+    return sorted(p.stem for p in Path(__file__).with_name("models").glob("*.toml"))
 
 
 def _fmt(x: float) -> str:
@@ -318,7 +328,7 @@ def _fmt(x: float) -> str:
 def model_to_toml(model: RobotModel, path, header: str = "") -> None:
     """Write `model` as TOML (atomically), with `header` as leading comments."""
     lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
-    lines += [f"name = {model.name!r}".replace("'", '"'),
+    lines += [f"name = {json.dumps(model.name)}",
               'units = { length = "mm", angle = "deg" }', ""]
     n = model.n_joints
     ident = set(model.identified)
@@ -341,30 +351,30 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
         fh.write("\n".join(lines) + "\n")
 
 
-_BOUND_RE = re.compile(r"^\s*([A-Za-z]+[0-9]+)\s*=\s*([-+0-9.eE]+)\s*:\s*([-+0-9.eE]+)\s*$")
-
-
 def bounds_from_specs(specs, model: RobotModel) -> dict:
     """Parse ``["a2=-3:3", ...]`` into ``{name: (lower, upper)}`` deviation bounds.
 
     Raises
     ------
     InputError
-        Naming the offending specification.
+        Naming the offending specification, and for an unknown name the
+        parameters the model identifies.
     """
     out = {}
     for spec in specs or []:
-        m = _BOUND_RE.match(spec)
-        if not m:
+        name, eq, rng = (part.strip() for part in spec.partition("="))
+        lo_text, colon, hi_text = rng.partition(":")
+        if not eq or not colon or not name:
             raise InputError(f"--bound {spec!r}: expected NAME=LOWER:UPPER, e.g. a2=-3:3")
-        name = m.group(1)
+        if name not in model.identified:
+            known = f"names are theta|d|a|alpha|beta followed by 1..{model.n_joints + 1}; " \
+                if not _NAME_RE.match(name) else ""
+            raise InputError(f"--bound {spec!r}: {name!r} is not a parameter this model "
+                             f"identifies ({known}identified: {' '.join(model.identified)})")
         try:
-            lo, hi = float(m.group(2)), float(m.group(3))
+            lo, hi = float(lo_text), float(hi_text)
         except ValueError:
             raise InputError(f"--bound {spec!r}: LOWER and UPPER must be numbers") from None
-        model.index(name)
-        if name not in model.identified:
-            raise InputError(f"--bound {spec!r}: {name} is not identified by this model")
         if not (math.isfinite(lo) and math.isfinite(hi)) or not lo <= 0.0 <= hi or lo == hi:
             raise InputError(f"--bound {spec!r}: need LOWER <= 0 <= UPPER (deviation from nominal)")
         out[name] = (lo, hi)

@@ -33,8 +33,11 @@ def test_bounds_defaults_and_overrides(model):
 
 
 @pytest.mark.parametrize("spec, match", [
-    ("a2=3:-3", "LOWER <= 0 <= UPPER"), ("a2", "NAME=LOWER:UPPER"), ("d2=-1:1", "not identified"),
-    ("zz9=-1:1", "unknown parameter"), ("a2=-1:x", "NAME=LOWER:UPPER")])
+    ("a2=3:-3", "LOWER <= 0 <= UPPER"), ("a2", "NAME=LOWER:UPPER"),
+    ("d2=-1:1", "'d2' is not a parameter this model identifies \\(identified: a1 alpha1"),
+    ("zz=1:2", "'zz' is not a parameter .*names are theta.d.a.alpha.beta followed by 1..7; "
+               "identified: a1"),
+    ("zz9=-1:1", "not a parameter"), ("a2=-1:x", "must be numbers")])
 def test_bad_bound_specs(model, spec, match):
     with pytest.raises(InputError, match=match):
         bounds_from_specs([spec], model)
@@ -105,3 +108,17 @@ def test_import_symcal_is_light():
             "'scipy') if m in sys.modules]; print(','.join(bad))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == ""
+
+
+def test_unknown_model_lists_the_builtins():
+    from symcal.errors import ModelError
+    from symcal.model import load_model
+    with pytest.raises(ModelError, match=r"tx70: no such file, and not a built-in model \(built-in: tx60"):
+        load_model("tx70")
+
+
+def test_model_name_with_quotes_round_trips(model, tmp_path):
+    from dataclasses import replace
+    m = replace(model, name='Robot "A" \\ 2')
+    model_to_toml(m, tmp_path / "q.toml")
+    assert model_from_toml(tmp_path / "q.toml").name == 'Robot "A" \\ 2'

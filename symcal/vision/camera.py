@@ -48,59 +48,132 @@ class Camera:
         return cls(K, np.array(dist, float), int(width), int(height))
 
 
+CAMERA_KEYS = ("camera_matrix", "distortion_coefficients", "image_width", "image_height")
+
+
 def camera_from_file(path) -> Camera:
     """Read ``camera_matrix``, ``distortion_coefficients``, ``image_width`` and
-    ``image_height`` with ``cv2.FileStorage`` (YAML or JSON).
+    ``image_height`` from OpenCV's calibration output.
+
+    YAML is read with ``cv2.FileStorage``. JSON is read with :mod:`json` and
+    takes either OpenCV's own layout (``{"type_id": "opencv-matrix", "rows",
+    "cols", "dt", "data"}``) or plain nested lists.
 
     Raises
     ------
     InputError
-        Naming the file and the missing or malformed key.
+        Naming the file and the missing or malformed key (for JSON, also the
+        line and column of a syntax error).
     """
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such camera file")
+    if not path.is_file():
+        raise InputError(f"{path}: not a file (a camera file is OpenCV YAML or JSON)")
+    try:
+        data = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the camera file ({exc.strerror})") from None
+    if not data.strip():
+        raise InputError(f"{path}: the camera file is empty")
+    if b"\x00" in data:
+        raise InputError(f"{path}: binary data (NUL byte), not an OpenCV YAML or JSON camera file")
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start}), not a camera file") from None
+    values = _read_json_camera(path) if text.lstrip().startswith("{") else _read_yaml_camera(path)
+    return _camera_from_values(values, path)
+
+
+def _read_json_camera(path) -> dict:
+    from .._io import read_json
+
+    data = read_json(path, "a camera JSON file")
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a JSON object with the keys {', '.join(CAMERA_KEYS)}")
+    out = {}
+    for key in CAMERA_KEYS:
+        if key not in data:
+            raise InputError(f"{path}: missing key {key!r} (a camera file has "
+                             f"{', '.join(CAMERA_KEYS)})")
+        v = data[key]
+        if isinstance(v, dict):  # OpenCV's FileStorage JSON layout
+            if not isinstance(v.get("data"), list):
+                raise InputError(f"{path}: {key}: expected an opencv-matrix with a 'data' list")
+            v = v["data"]
+        out[key] = _as_array(v, path, key)
+    return out
+
+
+def _as_array(v, path, key) -> np.ndarray:
+    try:
+        a = np.asarray(v, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(f"{path}: {key}: expected numbers, got {_short(v)}") from None
+    return a
+
+
+def _short(v) -> str:
+    text = repr(v)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _read_yaml_camera(path) -> dict:
     import cv2
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such camera file")
     try:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise InputError(f"{path}: not an OpenCV calibration file ({exc.err.strip()})") from None
-    if not fs.isOpened():
-        raise InputError(f"{path}: not an OpenCV calibration file")
+    except Exception as exc:  # cv2.error, or SystemError wrapping it on some malformed files
+        inner = exc if hasattr(exc, "err") else (exc.__cause__ or exc.__context__)
+        why = str(getattr(inner, "err", "") or "").strip()
+        raise InputError(f"{path}: not an OpenCV calibration file (malformed YAML"
+                         + (f": {why[:100]}" if why else "") + ")") from None
     try:
-        def mat(key, shape=None):
-            node = fs.getNode(key)
-            if node.empty():
-                raise InputError(f"{path}: missing key {key!r}")
-            m = node.mat()
-            if m is None:
+        if not fs.isOpened():
+            raise InputError(f"{path}: not an OpenCV calibration file")
+        out = {}
+        for key in CAMERA_KEYS:
+            try:
+                node = fs.getNode(key)
+                if node.empty() or node.isNone():
+                    raise InputError(f"{path}: missing key {key!r} (a camera file has "
+                                     f"{', '.join(CAMERA_KEYS)})")
+                v = node.mat() if key in ("camera_matrix", "distortion_coefficients") else node.real()
+            except InputError:
+                raise
+            except Exception:  # noqa: BLE001 - cv2 raises several types on malformed nodes
+                raise InputError(f"{path}: {key}: malformed value") from None
+            if v is None:
                 raise InputError(f"{path}: {key}: expected a matrix")
-            m = np.asarray(m, dtype=float)
-            if shape and m.size != int(np.prod(shape)):
-                raise InputError(f"{path}: {key}: expected {shape}, got shape {m.shape}")
-            return m
-
-        def integer(key):
-            node = fs.getNode(key)
-            if node.empty():
-                raise InputError(f"{path}: missing key {key!r}")
-            v = node.real()
-            if not v > 0 or v != int(v):
-                raise InputError(f"{path}: {key}: expected a positive integer, got {v}")
-            return int(v)
-
-        K = mat("camera_matrix", (3, 3)).reshape(3, 3)
-        dist = mat("distortion_coefficients").ravel()
-        w, h = integer("image_width"), integer("image_height")
+            out[key] = np.asarray(v, dtype=float)
+        return out
     finally:
         fs.release()
-    if not (K[0, 0] > 0 and K[1, 1] > 0 and np.all(np.isfinite(K)) and np.all(np.isfinite(dist))):
+
+
+def _camera_from_values(values: dict, path) -> Camera:
+    K = values["camera_matrix"]
+    if K.size != 9:
+        raise InputError(f"{path}: camera_matrix: expected 3x3, got {K.size} values")
+    K = K.reshape(3, 3)
+    dist = values["distortion_coefficients"].ravel()
+    size = {}
+    for key in ("image_width", "image_height"):
+        v = values[key]
+        if v.size != 1 or not np.isfinite(v).all() or not float(v.ravel()[0]) > 0 \
+                or float(v.ravel()[0]) != int(float(v.ravel()[0])):
+            raise InputError(f"{path}: {key}: expected a positive integer, got "
+                             f"{_short(v.tolist())}")
+        size[key] = int(float(v.ravel()[0]))
+    if not (np.all(np.isfinite(K)) and K[0, 0] > 0 and K[1, 1] > 0):
         raise InputError(f"{path}: camera_matrix: focal lengths must be positive and finite")
+    if not np.all(np.isfinite(dist)):
+        raise InputError(f"{path}: distortion_coefficients: expected finite numbers")
     if dist.size not in (4, 5, 8, 12, 14):
         raise InputError(f"{path}: distortion_coefficients: expected 4, 5, 8, 12 or 14 values, "
                          f"got {dist.size}")
-    return Camera(K, dist, w, h)
+    return Camera(K, dist, size["image_width"], size["image_height"])
 
 
 def camera_to_file(camera: Camera, path) -> None:

@@ -22,15 +22,22 @@ MEASUREMENT_COLUMNS = ["image", "x", "y", "z", "edge_rms_px", "status", "n_edge"
 
 
 def _read(path):
+    """The image as grey levels, or a status string saying why it cannot be read."""
     import cv2
 
+    p = Path(path)
+    if not p.exists():
+        return "missing file"
+    if not p.is_file():
+        return "not a file"
     try:
-        data = np.fromfile(str(path), dtype=np.uint8)
+        data = np.fromfile(str(p), dtype=np.uint8)
     except OSError:
-        return None
+        return "unreadable image"
     if data.size == 0:
-        return None
-    return cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+        return "empty file"
+    img = cv2.imdecode(data, cv2.IMREAD_GRAYSCALE)
+    return "unreadable image" if img is None else img
 
 
 def measure_images(paths, camera: Camera, diameter_mm: float,
@@ -47,7 +54,7 @@ def measure_images(paths, camera: Camera, diameter_mm: float,
     for p in tqdm(list(paths), desc="measuring", unit="image", disable=progress is False
                   if progress is not None else None, leave=False):
         img = _read(p)
-        m = Measurement("unreadable image") if img is None else measure_sphere(
+        m = Measurement(img) if isinstance(img, str) else measure_sphere(
             img, camera, diameter_mm, settings)
         out.append((str(p), m))
     return out
