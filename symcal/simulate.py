@@ -191,26 +191,27 @@ class _Sampler:
         self.ik = IK(self.chain)
         self.p_true = p_true
 
-    def reach(self, T, same_branch=False):
-        """q [deg] (m, n) reaching the tool frames T on the true robot, NaN if none.
+    def reach(self, T):
+        """q [deg] (m, n) reaching the tool frames T on the true robot, NaN if none."""
+        return self._reach_one_branch(T)
 
-        With `same_branch`, every frame uses one branch (the first that reaches
-        them all), as a distance pair does.
-        """
-        if not same_branch:
-            return self._reach_one_branch(T)
-        res = self.ik.solve(T, self.p_true, frame="tool", q_ref_deg=self.s.q_home)
+    def reach_pairs(self, T1, T2):
+        """q [deg] reaching T1[i] and T2[i] in one common branch (NaN where none does)."""
+        m = len(T1)
+        res = self.ik.solve(np.concatenate([T1, T2]), self.p_true, frame="tool",
+                            q_ref_deg=self.s.q_home)
+        both = res.ok[:m] & res.ok[m:]
         if self.s.branches == "home":
-            d = np.where(res.ok, np.linalg.norm(res.q - np.asarray(self.s.q_home), axis=2), np.inf)
+            home = np.asarray(self.s.q_home)
+            d = (np.linalg.norm(res.q[:m] - home, axis=2) + np.linalg.norm(res.q[m:] - home, axis=2))
         else:
-            d = np.where(res.ok, self.rng.uniform(0, 1, res.ok.shape), np.inf)
-        if same_branch:
-            d = np.where(np.all(res.ok, axis=0, keepdims=True), d.sum(0, keepdims=True), np.inf)
-            d = np.broadcast_to(d, res.ok.shape)
+            d = self.rng.uniform(0, 1, both.shape)
+        d = np.where(both, d, np.inf)
         best = np.argmin(d, axis=1)
-        q = res.q[np.arange(len(T)), best]
-        q[~np.isfinite(d[np.arange(len(T)), best])] = np.nan
-        return q
+        found = np.isfinite(d[np.arange(m), best])
+        q1 = np.where(found[:, None], res.q[np.arange(m), best], np.nan)
+        q2 = np.where(found[:, None], res.q[m + np.arange(m), best], np.nan)
+        return q1, q2
 
     def _reach_one_branch(self, T):
         """Like :meth:`reach`, refining only the branch drawn for each target."""
@@ -305,27 +306,31 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
                 got += 1
         if got < s.poses_per_sphere:
             raise InputError(f"sphere {g}: only {got} of {s.poses_per_sphere} poses reachable")
-    # -- distance pairs ------------------------------------------------------------
-    for k in range(1, s.n_pairs + 1):
-        for _ in range(500):
-            P1 = sm.point_in_box(1)[0]
-            tilt, az, roll = sm.orientations(1, min(s.max_tilt, 25.0))
-            L = rng.uniform(*s.gauge_range)
-            T1 = camera_frames_looking_at(P1[None], [s.standoffs[0]], tilt, az, roll)
-            zc = T1[0, :3, 2]
-            v = rng.normal(size=3)
-            v -= v.dot(zc) * zc
-            P2 = P1 + L * v / np.linalg.norm(v)
-            T2 = T1.copy()
-            T2[0, :3, 3] += P2 - P1
-            q = sm.reach(np.concatenate([T1, T2]), same_branch=True)
-            if np.all(np.isfinite(q)):
-                break
-        else:
-            raise InputError(f"could not find a reachable distance pair D{k}")
-        for qi, P in zip(q, (P1, P2)):
-            kinds.append("distance"), groups.append(f"D{k}"), qs.append(qi), lengths.append(L)
-            xyz.append(P)
+    # -- distance pairs, drawn in batches --------------------------------------------
+    got = 0
+    for _ in range(50):
+        need = s.n_pairs - got
+        if need == 0:
+            break
+        m = 2 * need + 8
+        P1 = sm.point_in_box(m)
+        tilt, az, roll = sm.orientations(m, min(s.max_tilt, 25.0))
+        L = rng.uniform(*s.gauge_range, m)
+        T1 = camera_frames_looking_at(P1, np.full(m, s.standoffs[0]), tilt, az, roll)
+        zc = T1[:, :3, 2]
+        v = rng.normal(size=(m, 3))
+        v -= np.sum(v * zc, axis=1, keepdims=True) * zc
+        P2 = P1 + L[:, None] * v / np.linalg.norm(v, axis=1, keepdims=True)
+        T2 = T1.copy()
+        T2[:, :3, 3] += P2 - P1
+        q1, q2 = sm.reach_pairs(T1, T2)
+        for i in np.flatnonzero(np.all(np.isfinite(q1), axis=1))[:need]:
+            got += 1
+            for qi, P in ((q1[i], P1[i]), (q2[i], P2[i])):
+                kinds.append("distance"), groups.append(f"D{got}"), qs.append(qi)
+                lengths.append(L[i]), xyz.append(P)
+    if got < s.n_pairs:
+        raise InputError(f"could find only {got} of {s.n_pairs} reachable distance pairs")
     # -- measure: the sphere in the true camera frame, plus noise -----------------
     qs = np.array(qs)
     P_base = np.array(xyz)
