@@ -24,7 +24,8 @@ import numpy as np
 from ._io import atomic_write
 from .errors import CampaignError
 
-__all__ = ["Campaign", "campaign_from_csv", "campaign_to_csv", "KINDS", "MIN_POINT_ROWS"]
+__all__ = ["Campaign", "campaign_from_csv", "campaign_to_csv", "csv_rows", "KINDS",
+           "MIN_POINT_ROWS"]
 
 #: Measurement kinds this version understands.
 KINDS = ("point", "distance")
@@ -124,24 +125,24 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
     for i in range(c.n_rows):
         k, g, line = str(c.kind[i]), str(c.group[i]), int(c.line[i])
         if k not in KINDS:
-            raise CampaignError(f"unknown kind {k!r} (known: {', '.join(KINDS)})", file, line, 1)
+            raise CampaignError(f"unknown kind {_show(k)} (known: {', '.join(KINDS)})", file, line, 1)
         if kind_of.setdefault(g, k) != k:
-            raise CampaignError(f"group {g!r} is used by both {kind_of[g]} and {k} rows",
+            raise CampaignError(f"group {_show(g)} is used by both {kind_of[g]} and {k} rows",
                                 file, line, 2)
     for g in map(str, dict.fromkeys(c.group)):
         rows = np.flatnonzero(c.group == g)
         first = int(c.line[rows[0]])
         if kind_of[g] == "distance":
             if len(rows) != 2:
-                raise CampaignError(f"distance group {g!r} has {len(rows)} rows; it needs "
+                raise CampaignError(f"distance group {_show(g)} has {len(rows)} rows; it needs "
                                     f"exactly 2 (lines {', '.join(str(int(c.line[r])) for r in rows)})",
                                     file, first, 2)
             L1, L2 = (float(v) for v in c.length[rows])
             if L1 != L2:
-                raise CampaignError(f"distance group {g!r}: length {L2} differs from {L1} "
+                raise CampaignError(f"distance group {_show(g)}: length {L2} differs from {L1} "
                                     f"on line {first}", file, int(c.line[rows[1]]), "length")
         elif len(rows) < MIN_POINT_ROWS:
-            raise CampaignError(f"sphere group {g!r} has {len(rows)} point rows; it needs at "
+            raise CampaignError(f"sphere group {_show(g)} has {len(rows)} point rows; it needs at "
                                 f"least {MIN_POINT_ROWS} to fix its 3 unknown coordinates",
                                 file, first, 2)
 
@@ -157,6 +158,39 @@ def _sniff_binary(data: bytes, file: str) -> str:
         line = data.count(b"\n", 0, exc.start) + 1
         col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
         raise CampaignError("not UTF-8 text (binary data?)", file, line, col) from None
+
+
+def csv_rows(path) -> list:
+    """The rows of a CSV text file as ``[(line, fields)]``, without comments and blank lines.
+
+    Raises
+    ------
+    CampaignError
+        For a missing file, a folder, binary or non-UTF-8 data, an empty file
+        or malformed CSV, with the file and the line.
+    """
+    file = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise CampaignError("no such file", file) from None
+    except IsADirectoryError:
+        raise CampaignError("is a directory, not a CSV file", file) from None
+    except OSError as exc:
+        raise CampaignError(f"cannot read the file ({exc.strerror})", file) from None
+    text = _sniff_binary(data, file)
+    if not text.strip():
+        raise CampaignError("the file is empty", file)
+    reader = csv.reader(io.StringIO(text, newline=None))
+    out = []
+    try:
+        for fields in reader:
+            if not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#"):
+                continue
+            out.append((reader.line_num, fields))
+    except csv.Error as exc:
+        raise CampaignError(f"malformed CSV ({exc})", file, reader.line_num + 1) from None
+    return out
 
 
 def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
@@ -175,22 +209,9 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
         With the file, line and column of the first problem found.
     """
     file = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise CampaignError("no such file", file) from None
-    except IsADirectoryError:
-        raise CampaignError("is a directory, not a CSV file", file) from None
-    text = _sniff_binary(data, file)
-    if not text.strip():
-        raise CampaignError("the file is empty", file)
-    reader = csv.reader(io.StringIO(text))
     header, header_line = None, 0
     rows = []
-    for fields in reader:
-        line = reader.line_num
-        if not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#"):
-            continue
+    for line, fields in csv_rows(path):
         if header is None:
             header, header_line = [f.strip() for f in fields], line
             _check_header(header, n_joints, file, line)
@@ -210,14 +231,15 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
                                 f"{len(header)}", file, line, col)
         kind, group = fields[0].strip(), fields[1].strip()
         if kind not in KINDS:
-            raise CampaignError(f"unknown kind {kind!r} (known: {', '.join(KINDS)})", file, line, 1)
+            raise CampaignError(f"unknown kind {_show(kind)} (known: {', '.join(KINDS)})", file,
+                                line, 1)
         if not group:
             raise CampaignError("empty group name", file, line, 2)
         nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
         raw_len = fields[-1].strip()
         if kind == "point":
             if raw_len:
-                raise CampaignError(f"a point row has no length, got {raw_len!r}", file, line,
+                raise CampaignError(f"a point row has no length, got {_show(raw_len)}", file, line,
                                     len(header))
             L = math.nan
         else:
@@ -239,18 +261,24 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
     return c
 
 
+def _show(text: str, most: int = 40) -> str:
+    """A user's text for a message: quoted, escaped, and cut to `most` characters."""
+    text = str(text)
+    return repr(text if len(text) <= most else text[:most - 3] + "...")
+
+
 def _check_header(header, n_joints, file, line):
     if header[:2] != ["kind", "group"]:
-        raise CampaignError(f"the header must start with kind,group; got {','.join(header[:2])}",
-                            file, line, 1)
+        raise CampaignError(f"the header must start with kind,group; got "
+                            f"{_show(','.join(header[:2]))}", file, line, 1)
     if len(header) < 7 or header[-4:] != ["x", "y", "z", "length"]:
         raise CampaignError("the header must end with x,y,z,length; got "
-                            f"{','.join(header[-4:])}", file, line, max(1, len(header) - 3))
+                            f"{_show(','.join(header[-4:]))}", file, line, max(1, len(header) - 3))
     nq = len(header) - 6
     expected = header_for(nq)
     for j, (got, want) in enumerate(zip(header, expected), start=1):
         if got != want:
-            raise CampaignError(f"expected column {want!r}, got {got!r}", file, line, j)
+            raise CampaignError(f"expected column {want!r}, got {_show(got)}", file, line, j)
     if n_joints is not None and nq != n_joints:
         col = 3 + min(nq, n_joints)
         raise CampaignError(f"the header has {nq} joint columns (q1..q{nq}) but the model has "
@@ -262,9 +290,9 @@ def _number(text: str, file, line, col, name) -> float:
     try:
         v = float(s)
     except ValueError:
-        raise CampaignError(f"{name}: {text!r} is not a number", file, line, col) from None
+        raise CampaignError(f"{name}: {_show(text)} is not a number", file, line, col) from None
     if not math.isfinite(v):
-        raise CampaignError(f"{name}: {text!r} is not finite", file, line, col)
+        raise CampaignError(f"{name}: {_show(text)} is not finite", file, line, col)
     return v
 
 

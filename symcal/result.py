@@ -111,9 +111,25 @@ def result_from_json(path) -> Result:
     params = data["parameters"]
     if not isinstance(params, dict):
         raise InputError(f"{path}: 'parameters' must be an object")
+    def number(v):
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
     for name, entry in params.items():
-        if not isinstance(entry, dict) or not isinstance(entry.get("deviation"), (int, float)):
-            raise InputError(f"{path}: parameters.{name}.deviation: expected a number")
+        if not isinstance(entry, dict) or not number(entry.get("deviation")):
+            raise InputError(f"{path}: parameters.{name}.deviation: expected a finite number")
+        if entry.get("std") is not None and not number(entry["std"]):
+            raise InputError(f"{path}: parameters.{name}.std: expected a number or null")
+    spheres = data.get("spheres", {})
+    if not isinstance(spheres, dict) or not all(
+            isinstance(v, list) and len(v) == 3 and all(number(x) for x in v)
+            for v in spheres.values()):
+        raise InputError(f"{path}: 'spheres' must map each group to [x, y, z] in mm")
+    for key, kind in (("residuals", dict), ("analysis", dict), ("solver", dict),
+                      ("warnings", list)):
+        if not isinstance(data.get(key, kind()), kind):
+            raise InputError(f"{path}: {key!r} must be a JSON {'object' if kind is dict else 'list'}")
+    if not isinstance(data["success"], bool):
+        raise InputError(f"{path}: 'success' must be true or false")
     verdict = data.get("verdict", "calibrated" if data["success"] is True else "not converged")
     if not isinstance(verdict, str):
         raise InputError(f"{path}: 'verdict' must be a string")

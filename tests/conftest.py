@@ -1,5 +1,11 @@
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, settings
+
+# `pytest --hypothesis-profile=fuzz`: 1,000 examples for every property test
+# that does not fix its own count (the reader fuzzing in test_fuzz.py).
+settings.register_profile("fuzz", max_examples=1000, deadline=None,
+                          suppress_health_check=[HealthCheck.too_slow])
 
 from symcal.model import load_model
 from symcal.simulate import SimulationSettings, simulate_campaign

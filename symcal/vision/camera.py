@@ -55,9 +55,9 @@ def camera_from_file(path) -> Camera:
     """Read ``camera_matrix``, ``distortion_coefficients``, ``image_width`` and
     ``image_height`` from OpenCV's calibration output.
 
-    YAML is read with ``cv2.FileStorage``. JSON is read with :mod:`json` and
-    takes either OpenCV's own layout (``{"type_id": "opencv-matrix", "rows",
-    "cols", "dt", "data"}``) or plain nested lists.
+    YAML (OpenCV's FileStorage layout) is read with PyYAML, JSON with
+    :mod:`json`; both take OpenCV's matrix layout (``rows, cols, dt, data``)
+    or plain (nested) lists.
 
     Raises
     ------
@@ -82,34 +82,21 @@ def camera_from_file(path) -> Camera:
         text = data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not UTF-8 text (byte {exc.start}), not a camera file") from None
-    values = _read_json_camera(path) if text.lstrip().startswith("{") else _read_yaml_camera(path)
+    values = (_read_json_camera(path) if text.lstrip().startswith("{")
+              else _read_yaml_camera(path, text))
     return _camera_from_values(values, path)
 
 
 def _read_json_camera(path) -> dict:
     from .._io import read_json
 
-    data = read_json(path, "a camera JSON file")
-    if not isinstance(data, dict):
-        raise InputError(f"{path}: expected a JSON object with the keys {', '.join(CAMERA_KEYS)}")
-    out = {}
-    for key in CAMERA_KEYS:
-        if key not in data:
-            raise InputError(f"{path}: missing key {key!r} (a camera file has "
-                             f"{', '.join(CAMERA_KEYS)})")
-        v = data[key]
-        if isinstance(v, dict):  # OpenCV's FileStorage JSON layout
-            if not isinstance(v.get("data"), list):
-                raise InputError(f"{path}: {key}: expected an opencv-matrix with a 'data' list")
-            v = v["data"]
-        out[key] = _as_array(v, path, key)
-    return out
+    return _values_from_mapping(read_json(path, "a camera JSON file"), path)
 
 
 def _as_array(v, path, key) -> np.ndarray:
     try:
         a = np.asarray(v, dtype=float)
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{path}: {key}: expected numbers, got {_short(v)}") from None
     return a
 
@@ -119,37 +106,57 @@ def _short(v) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def _read_yaml_camera(path) -> dict:
-    import cv2
+def _read_yaml_camera(path, text: str) -> dict:
+    """OpenCV's FileStorage YAML, parsed with PyYAML.
 
+    ``cv2.FileStorage`` itself aborts the process on some malformed files, so
+    it never sees user input: the ``%YAML:1.0`` directive is dropped and the
+    ``!!opencv-matrix`` tag read as a plain mapping.
+    """
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def matrix(loader, node):
+        return loader.construct_mapping(node, deep=True) if isinstance(node, yaml.MappingNode) \
+            else loader.construct_object(node)
+
+    for tag in ("tag:yaml.org,2002:opencv-matrix", "tag:yaml.org,2002:opencv-nd-matrix"):
+        Loader.add_constructor(tag, matrix)
+    lines = text.splitlines()
+    if lines and lines[0].startswith("%YAML"):
+        lines[0] = ""  # OpenCV writes "%YAML:1.0", which is not a valid directive
     try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except Exception as exc:  # cv2.error, or SystemError wrapping it on some malformed files
-        inner = exc if hasattr(exc, "err") else (exc.__cause__ or exc.__context__)
-        why = str(getattr(inner, "err", "") or "").strip()
-        raise InputError(f"{path}: not an OpenCV calibration file (malformed YAML"
-                         + (f": {why[:100]}" if why else "") + ")") from None
-    try:
-        if not fs.isOpened():
-            raise InputError(f"{path}: not an OpenCV calibration file")
-        out = {}
-        for key in CAMERA_KEYS:
-            try:
-                node = fs.getNode(key)
-                if node.empty() or node.isNone():
-                    raise InputError(f"{path}: missing key {key!r} (a camera file has "
-                                     f"{', '.join(CAMERA_KEYS)})")
-                v = node.mat() if key in ("camera_matrix", "distortion_coefficients") else node.real()
-            except InputError:
-                raise
-            except Exception:  # noqa: BLE001 - cv2 raises several types on malformed nodes
-                raise InputError(f"{path}: {key}: malformed value") from None
-            if v is None:
-                raise InputError(f"{path}: {key}: expected a matrix")
-            out[key] = np.asarray(v, dtype=float)
-        return out
-    finally:
-        fs.release()
+        data = yaml.load("\n".join(lines), Loader=Loader)  # noqa: S506 - SafeLoader subclass
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f", line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(exc, "problem", None) or "malformed YAML"
+        raise InputError(f"{path}{where}: not an OpenCV calibration file ({problem})") from None
+    except (ValueError, TypeError, RecursionError) as exc:
+        raise InputError(f"{path}: not an OpenCV calibration file ({type(exc).__name__})") from None
+    return _values_from_mapping(data, path)
+
+
+def _values_from_mapping(data, path) -> dict:
+    """The four camera keys from a parsed YAML or JSON document, as arrays."""
+    if not isinstance(data, dict):
+        raise InputError(f"{path}: expected a mapping with the keys {', '.join(CAMERA_KEYS)}")
+    out = {}
+    for key in CAMERA_KEYS:
+        if key not in data:
+            raise InputError(f"{path}: missing key {key!r} (a camera file has "
+                             f"{', '.join(CAMERA_KEYS)})")
+        v = data[key]
+        if isinstance(v, dict):  # an opencv-matrix: rows, cols, dt, data
+            if not isinstance(v.get("data"), list):
+                raise InputError(f"{path}: {key}: expected an opencv-matrix with a 'data' list")
+            v = v["data"]
+        if isinstance(v, bool) or (isinstance(v, list) and any(isinstance(x, bool) for x in v)):
+            raise InputError(f"{path}: {key}: expected numbers, got {_short(v)}")
+        out[key] = _as_array(v, path, key)
+    return out
 
 
 def _camera_from_values(values: dict, path) -> Camera:

@@ -76,17 +76,12 @@ def measurements_to_csv(results, path) -> None:
 
 def read_poses(path, n_joints: int | None = None):
     """Read ``image,kind,group,q1..qn,length``; returns ``{image: (kind, group, q, length, line)}``."""
+    from ..campaign import _show, csv_rows
+
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CampaignError("no such file", str(path)) from None
-    except UnicodeDecodeError:
-        raise CampaignError("not UTF-8 text", str(path)) from None
-    rows = list(csv.reader(text.splitlines()))
-    rows = [(i + 1, r) for i, r in enumerate(rows) if r and not r[0].startswith("#")]
+    rows = csv_rows(path)
     if not rows:
-        raise CampaignError("the file is empty", str(path))
+        raise CampaignError("no header and no rows (only blank or comment lines)", str(path))
     line, header = rows[0]
     header = [h.strip() for h in header]
     nq = len(header) - 4
@@ -106,13 +101,17 @@ def read_poses(path, n_joints: int | None = None):
             q = [float(v) for v in r[3:3 + nq]]
         except ValueError:
             bad = next(j for j, v in enumerate(r[3:3 + nq]) if not _isfloat(v))
-            raise CampaignError(f"{header[3 + bad]}: {r[3 + bad]!r} is not a number", str(path),
+            raise CampaignError(f"{header[3 + bad]}: {_show(r[3 + bad])} is not a number", str(path),
                                 line, 4 + bad) from None
         if not all(math.isfinite(v) for v in q):
             raise CampaignError("joint angles must be finite", str(path), line)
         L = r[-1].strip()
-        out[Path(r[0].strip()).name] = (r[1].strip(), r[2].strip(), q,
-                                        float(L) if L else math.nan, line)
+        try:
+            length = float(L) if L else math.nan
+        except ValueError:
+            raise CampaignError(f"length: {_show(L)} is not a number", str(path), line,
+                                len(header)) from None
+        out[Path(r[0].strip()).name] = (r[1].strip(), r[2].strip(), q, length, line)
     return out
 
 
