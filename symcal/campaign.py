@@ -88,8 +88,10 @@ class Campaign:
     def distance_pairs(self) -> np.ndarray:
         """Row indices of the distance pairs, shape (n_pairs, 2)."""
         rows = np.flatnonzero(self.kind == "distance")
-        groups = dict.fromkeys(self.group[rows])
-        return np.array([rows[self.group[rows] == g] for g in groups], dtype=int).reshape(-1, 2)
+        _, first, inverse = np.unique(self.group[rows], return_index=True, return_inverse=True)
+        order = np.argsort(np.argsort(first))[inverse]  # group rank by first appearance
+        rows = rows[np.lexsort((rows, order))]
+        return rows.reshape(-1, 2) if len(rows) % 2 == 0 else rows[: len(rows) // 2 * 2].reshape(-1, 2)
 
     def subset(self, rows) -> "Campaign":
         """A campaign with only the given row indices (line numbers are kept)."""
@@ -121,30 +123,41 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
     if n_joints is not None and c.n_joints != n_joints:
         raise CampaignError(f"the campaign has {c.n_joints} joint columns but the model has "
                             f"{n_joints} joints", file, 1)
-    kind_of = {}
-    for i in range(c.n_rows):
-        k, g, line = str(c.kind[i]), str(c.group[i]), int(c.line[i])
-        if k not in KINDS:
-            raise CampaignError(f"unknown kind {_show(k)} (known: {', '.join(KINDS)})", file, line, 1)
-        if kind_of.setdefault(g, k) != k:
-            raise CampaignError(f"group {_show(g)} is used by both {kind_of[g]} and {k} rows",
-                                file, line, 2)
-    for g in map(str, dict.fromkeys(c.group)):
-        rows = np.flatnonzero(c.group == g)
-        first = int(c.line[rows[0]])
-        if kind_of[g] == "distance":
-            if len(rows) != 2:
-                raise CampaignError(f"distance group {_show(g)} has {len(rows)} rows; it needs "
+    bad_kind = np.flatnonzero(~np.isin(c.kind, KINDS))
+    if len(bad_kind):
+        i = bad_kind[0]
+        raise CampaignError(f"unknown kind {_show(c.kind[i])} (known: {', '.join(KINDS)})", file,
+                            int(c.line[i]), 1)
+    names, first, inverse, counts = np.unique(c.group, return_index=True, return_inverse=True,
+                                              return_counts=True)
+    kinds = c.kind[first]
+    mixed = np.flatnonzero(c.kind != kinds[inverse])
+    if len(mixed):
+        i = mixed[0]
+        g = str(c.group[i])
+        raise CampaignError(f"group {_show(g)} is used by both {kinds[inverse[i]]} and "
+                            f"{c.kind[i]} rows", file, int(c.line[i]), 2)
+    for k in np.argsort(first):  # groups in order of first appearance
+        g, n_rows, line0 = str(names[k]), int(counts[k]), int(c.line[first[k]])
+        if kinds[k] == "distance":
+            if n_rows != 2:
+                rows = np.flatnonzero(inverse == k)
+                raise CampaignError(f"distance group {_show(g)} has {n_rows} rows; it needs "
                                     f"exactly 2 (lines {', '.join(str(int(c.line[r])) for r in rows)})",
-                                    file, first, 2)
-            L1, L2 = (float(v) for v in c.length[rows])
-            if L1 != L2:
-                raise CampaignError(f"distance group {_show(g)}: length {L2} differs from {L1} "
-                                    f"on line {first}", file, int(c.line[rows[1]]), "length")
-        elif len(rows) < MIN_POINT_ROWS:
-            raise CampaignError(f"sphere group {_show(g)} has {len(rows)} point rows; it needs at "
+                                    file, line0, 2)
+        elif n_rows < MIN_POINT_ROWS:
+            raise CampaignError(f"sphere group {_show(g)} has {n_rows} point rows; it needs at "
                                 f"least {MIN_POINT_ROWS} to fix its 3 unknown coordinates",
-                                file, first, 2)
+                                file, line0, 2)
+    pairs = c.distance_pairs
+    if len(pairs):
+        L1, L2 = c.length[pairs[:, 0]], c.length[pairs[:, 1]]
+        differ = np.flatnonzero(L1 != L2)
+        if len(differ):
+            a, b = pairs[differ[0]]
+            raise CampaignError(f"distance group {_show(str(c.group[a]))}: length "
+                                f"{float(c.length[b])} differs from {float(c.length[a])} on line "
+                                f"{int(c.line[a])}", file, int(c.line[b]), "length")
 
 
 def _sniff_binary(data: bytes, file: str) -> str:
