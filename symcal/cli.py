@@ -309,6 +309,32 @@ def cmd_measure(args) -> int:
     return EXIT_NOT_CONVERGED if failed or (poses is not None and (missing or dropped)) else EXIT_OK
 
 
+# -- camera calibrate -------------------------------------------------------------
+def cmd_camera_calibrate(args) -> int:
+    from .vision.calibrate import board_from_spec, calibrate_camera, write_camera_file
+
+    board = board_from_spec(args.board)
+    if Path(args.out).resolve() in {Path(p).resolve() for p in args.images}:
+        raise InputError(f"--out {args.out} is one of the input images")
+    if Path(args.out).suffix.lower() not in (".yaml", ".yml", ".json", ".xml"):
+        raise InputError(f"--out {args.out}: use .yaml, .json or .xml (OpenCV FileStorage)")
+    r = calibrate_camera(args.images, board, k3=args.k3)
+    for why in r.failed:
+        _warn(why)
+    K, d = r.camera.K, r.camera.dist
+    print(f"{len(r.per_view_rms_px)} of {len(args.images)} views used; reprojection RMS "
+          f"{r.rms_px:.4f} px (worst view {max(r.per_view_rms_px.values()):.4f} px)")
+    print(f"fx {K[0, 0]:.3f}  fy {K[1, 1]:.3f}  cx {K[0, 2]:.3f}  cy {K[1, 2]:.3f} px; "
+          f"distortion {' '.join(f'{v:+.5g}' for v in d)}")
+    if r.rms_px > 1.0:
+        _warn(f"reprojection RMS {r.rms_px:.2f} px is high: check the board spec "
+              f"({args.board}: inner corners and square size) and the focus")
+    write_camera_file(r.camera, args.out, comment=f"symcal camera calibrate, board {args.board}, "
+                      f"{len(r.per_view_rms_px)} views, RMS {r.rms_px:.4f} px")
+    print(f"wrote {args.out}")
+    return EXIT_NOT_CONVERGED if r.failed else EXIT_OK
+
+
 # -- demo --------------------------------------------------------------------------
 def cmd_demo(args) -> int:
     from .campaign import campaign_to_csv
@@ -428,6 +454,17 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--standoff-range", default="30:2000", metavar="LOW:HIGH",
                    help="plausible stand-offs [mm]; other apparent sizes are rejected")
     s.set_defaults(func=cmd_measure)
+
+    s = sub.add_parser("camera", help="camera tools: calibrate from chessboard views")
+    csub = s.add_subparsers(dest="camera_command", required=True)
+    s = csub.add_parser("calibrate", help="intrinsics and distortion from chessboard images "
+                                          "(OpenCV), written as OpenCV's FileStorage file")
+    s.add_argument("--board", required=True, metavar="chessboard:COLSxROWS:SQUARE_MM",
+                   help="inner-corner counts and square size, e.g. chessboard:9x6:25")
+    s.add_argument("images", nargs="+", metavar="IMAGE")
+    s.add_argument("--out", required=True, help="camera file to write (.yaml or .json)")
+    s.add_argument("--k3", action="store_true", help="also estimate the radial term k3")
+    s.set_defaults(func=cmd_camera_calibrate)
 
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")
