@@ -64,7 +64,9 @@ def main(argv=None):
                             ("scipy LM + FD, numpy vectorised", False)):
         fun = NumpyResiduals(ident, per_pose=per_pose)
         # The baseline's residuals are symcal's, to round-off.
-        assert np.allclose(fun(x_ipopt), ident.weighted_residuals(x_ipopt), rtol=0, atol=1e-8)
+        w = ident.weighted_residuals(x_ipopt)
+        assert np.allclose(fun(x_ipopt), np.concatenate([w["point"].ravel(), w["distance"]]),
+                           rtol=0, atol=1e-8)
         reps = 1 if per_pose else args.repeats  # the per-pose baseline takes about a minute
         t, sol = median_time(lambda fun=fun: least_squares(fun, np.zeros(ident.nx), method="lm",
                                                    jac="2-point", xtol=1e-12, ftol=1e-12), reps)

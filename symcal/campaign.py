@@ -6,6 +6,12 @@ The header is ``kind,group,q1,...,qn,x,y,z,length`` (DESIGN.md):
   sphere centre measured in the camera frame [mm]; ``length`` is empty.
 - ``distance`` rows: exactly two rows share a ``group``; ``length`` [mm] is
   the gauge distance between the two sphere positions, equal on both rows.
+- ``contact`` rows: the tool point (a ball centre) sat in the fixed socket of
+  ``group``; ``x, y, z`` is an extra offset of the contact point in the tool
+  frame [mm] (normally 0, 0, 0); ``length`` is empty.
+- ``spacing`` rows: the known distance ``length`` [mm] between the centres of
+  two sockets, named in ``group`` as ``A~B`` (two contact groups); the joint
+  and x, y, z fields are empty.
 
 Lines starting with ``#`` and blank lines are ignored. Every error names the
 file, the line and the column.
@@ -25,12 +31,18 @@ from ._io import atomic_write
 from .errors import CampaignError
 
 __all__ = ["Campaign", "campaign_from_csv", "campaign_to_csv", "csv_rows", "KINDS",
-           "MIN_POINT_ROWS"]
+           "POSE_KINDS", "SPACING_SEP", "MIN_POINT_ROWS", "MIN_CONTACT_ROWS"]
 
 #: Measurement kinds this version understands.
-KINDS = ("point", "distance")
+KINDS = ("point", "distance", "contact", "spacing")
+#: Kinds whose rows carry joint angles (a spacing row carries none).
+POSE_KINDS = ("point", "distance", "contact")
+#: Separator of the two contact groups a spacing row joins: ``front/0~front/1``.
+SPACING_SEP = "~"
 #: A sphere group needs at least this many point rows (3 unknowns per sphere).
 MIN_POINT_ROWS = 3
+#: A socket group needs at least this many contact rows (3 residuals each).
+MIN_CONTACT_ROWS = 2
 
 
 @dataclass(frozen=True)
@@ -81,8 +93,40 @@ class Campaign:
     @property
     def sphere_groups(self) -> tuple[str, ...]:
         """Point-constraint groups in order of first appearance."""
-        seen = dict.fromkeys(self.group[self.kind == "point"])
-        return tuple(seen)
+        return tuple(map(str, dict.fromkeys(self.group[self.kind == "point"])))
+
+    @property
+    def contact_groups(self) -> tuple[str, ...]:
+        """Contact (socket) groups in order of first appearance."""
+        return tuple(map(str, dict.fromkeys(self.group[self.kind == "contact"])))
+
+    @property
+    def centre_groups(self) -> tuple[tuple[str, str], ...]:
+        """Every group with a free centre, ``(kind, group)``: spheres first, then sockets."""
+        return tuple(("point", g) for g in self.sphere_groups) + \
+            tuple(("contact", g) for g in self.contact_groups)
+
+    @property
+    def spacing_rows(self) -> np.ndarray:
+        return np.flatnonzero(self.kind == "spacing")
+
+    def spacing_pairs(self) -> list:
+        """``[(row, group_a, group_b, length)]`` of the spacing rows."""
+        out = []
+        for i in self.spacing_rows:
+            a, _, b = str(self.group[i]).partition(SPACING_SEP)
+            out.append((int(i), a, b, float(self.length[i])))
+        return out
+
+    @property
+    def has_length_reference(self) -> bool:
+        """A distance pair or a socket spacing fixes the global length scale."""
+        return bool(np.any(self.kind == "distance") or np.any(self.kind == "spacing"))
+
+    @property
+    def pose_rows(self) -> np.ndarray:
+        """Rows that carry joint angles."""
+        return np.flatnonzero(self.kind != "spacing")
 
     @property
     def distance_pairs(self) -> np.ndarray:
@@ -128,27 +172,46 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
         i = bad_kind[0]
         raise CampaignError(f"unknown kind {_show(c.kind[i])} (known: {', '.join(KINDS)})", file,
                             int(c.line[i]), 1)
-    names, first, inverse, counts = np.unique(c.group, return_index=True, return_inverse=True,
+    grouped = c.kind != "spacing"
+    if not grouped.any():
+        raise CampaignError("no observations with joint angles (only spacing rows)", file)
+    c_group, c_kind, c_line = c.group[grouped], c.kind[grouped], c.line[grouped]
+    names, first, inverse, counts = np.unique(c_group, return_index=True, return_inverse=True,
                                               return_counts=True)
-    kinds = c.kind[first]
-    mixed = np.flatnonzero(c.kind != kinds[inverse])
+    kinds = c_kind[first]
+    mixed = np.flatnonzero(c_kind != kinds[inverse])
     if len(mixed):
         i = mixed[0]
-        g = str(c.group[i])
+        g = str(c_group[i])
         raise CampaignError(f"group {_show(g)} is used by both {kinds[inverse[i]]} and "
-                            f"{c.kind[i]} rows", file, int(c.line[i]), 2)
+                            f"{c_kind[i]} rows", file, int(c_line[i]), 2)
     for k in np.argsort(first):  # groups in order of first appearance
-        g, n_rows, line0 = str(names[k]), int(counts[k]), int(c.line[first[k]])
+        g, n_rows, line0 = str(names[k]), int(counts[k]), int(c_line[first[k]])
         if kinds[k] == "distance":
             if n_rows != 2:
                 rows = np.flatnonzero(inverse == k)
                 raise CampaignError(f"distance group {_show(g)} has {n_rows} rows; it needs "
-                                    f"exactly 2 (lines {', '.join(str(int(c.line[r])) for r in rows)})",
+                                    f"exactly 2 (lines {', '.join(str(int(c_line[r])) for r in rows)})",
                                     file, line0, 2)
-        elif n_rows < MIN_POINT_ROWS:
+        elif kinds[k] == "point" and n_rows < MIN_POINT_ROWS:
             raise CampaignError(f"sphere group {_show(g)} has {n_rows} point rows; it needs at "
                                 f"least {MIN_POINT_ROWS} to fix its 3 unknown coordinates",
                                 file, line0, 2)
+        elif kinds[k] == "contact" and n_rows < MIN_CONTACT_ROWS:
+            raise CampaignError(f"socket group {_show(g)} has {n_rows} contact rows; it needs at "
+                                f"least {MIN_CONTACT_ROWS}", file, line0, 2)
+    contact = set(c.contact_groups)
+    for i, a, b, L in c.spacing_pairs():
+        line = int(c.line[i])
+        if not a or not b or a == b:
+            raise CampaignError(f"a spacing row names two different socket groups as "
+                                f"A{SPACING_SEP}B, got {_show(str(c.group[i]))}", file, line, 2)
+        for g in (a, b):
+            if g not in contact:
+                raise CampaignError(f"spacing {_show(str(c.group[i]))}: {_show(g)} is not a "
+                                    "contact group of this campaign", file, line, 2)
+        if not (np.isfinite(L) and L > 0):
+            raise CampaignError(f"spacing length must be positive, got {L}", file, line, "length")
     pairs = c.distance_pairs
     if len(pairs):
         L1, L2 = c.length[pairs[:, 0]], c.length[pairs[:, 1]]
@@ -248,19 +311,27 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
                                 line, 1)
         if not group:
             raise CampaignError("empty group name", file, line, 2)
-        nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
         raw_len = fields[-1].strip()
-        if kind == "point":
+        if kind == "spacing":
+            for j in range(2, 2 + nq + 3):
+                if fields[j].strip():
+                    raise CampaignError(f"a spacing row has no {header[j]}, got "
+                                        f"{_show(fields[j])}", file, line, j + 1)
+            nums = [math.nan] * (nq + 3)
+        else:
+            nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
+        if kind in ("point", "contact"):
             if raw_len:
-                raise CampaignError(f"a point row has no length, got {_show(raw_len)}", file, line,
-                                    len(header))
+                raise CampaignError(f"a {kind} row has no length, got {_show(raw_len)}", file,
+                                    line, len(header))
             L = math.nan
         else:
             if not raw_len:
-                raise CampaignError("a distance row needs its gauge length", file, line, len(header))
+                raise CampaignError(f"a {kind} row needs its length (mm)", file, line,
+                                    len(header))
             L = _number(raw_len, file, line, len(header), "length")
             if L <= 0:
-                raise CampaignError(f"gauge length must be positive, got {L}", file, line,
+                raise CampaignError(f"the length must be positive, got {L}", file, line,
                                     len(header))
         kinds.append(kind)
         groups.append(group)
@@ -313,9 +384,15 @@ def _fmt(x: float) -> str:
     return "" if math.isnan(x) else repr(float(x))
 
 
-def campaign_to_csv(c: Campaign, path) -> None:
-    """Write a campaign CSV atomically (shortest round-trip float repr)."""
+def campaign_to_csv(c: Campaign, path, comments=()) -> None:
+    """Write a campaign CSV atomically (shortest round-trip float repr).
+
+    `comments` are written first, each as a ``#`` line.
+    """
     with atomic_write(path, newline="") as fh:
+        for text in comments:
+            for line in str(text).splitlines() or [""]:
+                fh.write(f"# {line}".rstrip() + "\n")
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header_for(c.n_joints))
         for i in range(c.n_rows):

@@ -79,7 +79,7 @@ class Chain:
         self.n_params = 5 * (n + 1)
         q = ca.SX.sym("q", n)
         p = ca.SX.sym("p", self.n_params)
-        T = ca.SX.eye(4)
+        T = ca.SX(ca.DM(model.base))
         for i in range(n):
             T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
         flange = T

@@ -32,7 +32,7 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
     - contact rows with a tool offset of a few thousandths: metres.
     """
     out = []
-    q = np.asarray(campaign.q, float)
+    q = np.asarray(campaign.q, float)[campaign.pose_rows]
     span = np.max(np.abs(model.limits), axis=1)
     moving = np.ptp(q, axis=0) > 0
     if q.size and np.all(np.abs(q) <= RADIANS_BOUND) and np.any(span[moving] > 2 * RADIANS_BOUND):
@@ -57,7 +57,7 @@ def campaign_warnings(model, campaign) -> list[str]:
     """
     out = []
     c = campaign
-    key = np.column_stack([c.q, c.xyz]).round(12)
+    key = np.nan_to_num(np.column_stack([c.q, c.xyz]), nan=1e300).round(12)
     seen: dict = {}
     dup = []
     for i in range(c.n_rows):

@@ -166,9 +166,9 @@ def cmd_solve(args) -> int:
     if args.plot:
         from .plots import solve_figure
         r = problem.weighted_residuals(result.x, options=options)
-        n_point = 2 * len(problem.point_rows)
-        solve_figure(result, r[:n_point].reshape(-1, 2) * options.sigma_point,
-                     r[n_point:] * options.sigma_distance_value, args.plot)
+        solve_figure(result, r["point"] * options.sigma_point,
+                     r["distance"] * options.sigma_distance_value, args.plot,
+                     contact_residuals_mm=r["contact"] * options.sigma_contact)
     if not args.quiet:
         print(format_parameter_table(result))
         print(_summary(result))

@@ -8,6 +8,9 @@ All take the full internal parameter vector ``p`` [mm, rad] and joint angles
   paper's Eq. 7. The stand-off z is not used.
 - ``distance(q1, y1, q2, y2, L, p) -> r`` (1,): ``L - |T1 y1 - T2 y2|``,
   the paper's Eq. 10.
+- ``contact(q, y, p, c) -> r`` (3,): the contact point ``T y`` (``y`` an
+  offset in the tool frame, normally 0) minus the socket centre ``c``, in
+  the base frame.
 """
 
 from __future__ import annotations
@@ -16,7 +19,8 @@ import casadi as ca
 
 from .chain import Chain
 
-__all__ = ["point_residual_function", "distance_residual_function", "sphere_in_base"]
+__all__ = ["point_residual_function", "distance_residual_function", "contact_residual_function",
+           "sphere_in_base"]
 
 
 def sphere_in_base(T, y):
@@ -47,3 +51,12 @@ def distance_residual_function(chain: Chain) -> ca.Function:
     r = L - ca.norm_2(P1 - P2)
     return ca.Function("distance_residual", [q1, y1, q2, y2, L, p], [r],
                        ["q1", "y1", "q2", "y2", "L", "p"], ["r"])
+
+
+def contact_residual_function(chain: Chain) -> ca.Function:
+    q = ca.SX.sym("q", chain.n_joints)
+    p = ca.SX.sym("p", chain.n_params)
+    y = ca.SX.sym("y", 3)
+    c = ca.SX.sym("c", 3)
+    r = sphere_in_base(chain.fk_tool(q, p), y) - c
+    return ca.Function("contact_residual", [q, y, p, c], [r], ["q", "y", "p", "c"], ["r"])

@@ -24,7 +24,7 @@ import casadi as ca
 import numpy as np
 
 from . import checks, information
-from .campaign import MIN_POINT_ROWS, Campaign
+from .campaign import MIN_CONTACT_ROWS, MIN_POINT_ROWS, Campaign
 from .chain import DEG, Chain
 from .errors import InputError
 from .model import RobotModel
@@ -68,6 +68,14 @@ class SolveOptions:
     sigma_distance : float or None, [mm]
         Standard deviation of a distance residual; ``sqrt(2) * sigma_point``
         (two independent centrings across the gauge line) by default.
+    sigma_contact : float, [mm]
+        Standard deviation of each coordinate of a contact row (a ball seated
+        in a socket by hand: the seating repeatability plus the arm's
+        unmodelled errors). 0.1 mm suits the public MUKCa Panda data, whose
+        best held-out fits leave 0.2-0.35 mm RMS in 3-D.
+    sigma_spacing : float, [mm]
+        Standard deviation of a socket spacing (the plate's manufacturing
+        tolerance).
     bounded : bool
         Apply the model's deviation bounds (False reproduces the paper's
         unbounded behaviour, including the Fig. 8 collapse).
@@ -97,6 +105,8 @@ class SolveOptions:
 
     sigma_point: float = 0.02
     sigma_distance: float | None = None
+    sigma_contact: float = 0.1
+    sigma_spacing: float = 0.05
     bounded: bool = True
     reject_outliers: bool = True
     outlier_alpha: float = 1e-4
@@ -110,8 +120,11 @@ class SolveOptions:
         return math.sqrt(2.0) * self.sigma_point if self.sigma_distance is None else self.sigma_distance
 
     def check(self):
-        if not self.sigma_point > 0 or not self.sigma_distance_value > 0:
-            raise InputError("sigma_point and sigma_distance must be positive")
+        for name in ("sigma_point", "sigma_contact", "sigma_spacing"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.sigma_distance_value > 0:
+            raise InputError("sigma_distance must be positive")
         if not 0 < self.outlier_alpha < 1:
             raise InputError(f"outlier_alpha must be in (0, 1), got {self.outlier_alpha}")
         if self.hessian not in ("gauss-newton", "exact"):
@@ -136,15 +149,22 @@ def _closest_point_of_lines(o1, d1, o2, d2):
 
 
 def initial_sphere_centres(chain: Chain, campaign: Campaign, p_file=None) -> np.ndarray:
-    """Initial sphere centres [mm], shape (n_groups, 3).
+    """Initial centres [mm] of every free-centre group, shape (n_groups, 3).
 
-    For each group, the two optical axes (shifted by the measured centring
-    error) that are furthest from parallel are intersected in the least-squares
-    sense: the midpoint of their common perpendicular.
+    Groups come in the order of :attr:`Campaign.centre_groups`. For a sphere,
+    the two optical axes (shifted by the measured centring error) that are
+    furthest from parallel are intersected in the least-squares sense: the
+    midpoint of their common perpendicular (the paper's Fig. 7). For a
+    socket, the mean contact point of its rows.
     """
     out = []
-    for g in campaign.sphere_groups:
-        rows = np.flatnonzero((campaign.group == g) & (campaign.kind == "point"))
+    for kind, g in campaign.centre_groups:
+        rows = np.flatnonzero((campaign.group == g) & (campaign.kind == kind))
+        if kind == "contact":
+            T = chain.tool_pose(campaign.q[rows], p_file)
+            P = np.einsum("nij,nj->ni", T[:, :3, :3], campaign.xyz[rows]) + T[:, :3, 3]
+            out.append(P.mean(axis=0))
+            continue
         rows = rows[:: max(1, len(rows) // 100)]
         T = chain.tool_pose(campaign.q[rows], p_file)
         xy0 = np.column_stack([campaign.xyz[rows, :2], np.zeros(len(rows))])
@@ -154,6 +174,10 @@ def initial_sphere_centres(chain: Chain, campaign: Campaign, p_file=None) -> np.
         i, j = np.unravel_index(np.argmax(cross), cross.shape)
         out.append(_closest_point_of_lines(o[i], d[i], o[j], d[j]))
     return np.array(out).reshape(-1, 3)
+
+
+#: Residuals per row of each kind with a free centre.
+_DIM = {"point": 2, "contact": 3}
 
 
 def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifiable: str,
@@ -236,17 +260,29 @@ class Identification:
         self.rows = row_functions(self.chain, self.x_to_internal, compiled)
 
         self.point_rows = campaign.point_rows
+        self.contact_rows = np.flatnonzero(campaign.kind == "contact")
         self.pairs = campaign.distance_pairs
-        self.groups = campaign.sphere_groups
+        self.spacings = campaign.spacing_pairs()
+        self.centre_groups = campaign.centre_groups
+        self.groups = tuple(g for _, g in self.centre_groups)
+        self.group_kind = tuple(k for k, _ in self.centre_groups)
         gidx = {g: k for k, g in enumerate(self.groups)}
-        self.point_group = np.array([gidx[g] for g in campaign.group[self.point_rows]], dtype=int)
-        #: campaign row indices of each sphere group's point rows
-        self.group_rows = [self.point_rows[self.point_group == k] for k in range(len(self.groups))]
-        #: position of each group's rows among the point rows
-        self._point_pos = [np.searchsorted(self.point_rows, rows) for rows in self.group_rows]
+        #: campaign row indices of each group's rows
+        self.group_rows = [np.flatnonzero((campaign.group == g) & (campaign.kind == k))
+                           for k, g in self.centre_groups]
+        rows_of = {"point": self.point_rows, "contact": self.contact_rows}
+        #: position of each group's rows among the rows of its kind
+        self._pos = [np.searchsorted(rows_of[k], rows)
+                     for k, rows in zip(self.group_kind, self.group_rows)]
+        self._spacing_idx = [(i, gidx[a], gidx[b], L) for i, a, b, L in self.spacings]
         self.nx = nid + 3 * len(self.groups)
-        #: residuals of the whole campaign (2 per point row, 1 per distance pair)
-        self.n_residuals = 2 * len(self.point_rows) + len(self.pairs)
+        #: residuals of the whole campaign, rows of J in this order: point rows
+        #: (x, y), contact rows (x, y, z), distance pairs, spacings
+        self.n_residuals = (2 * len(self.point_rows) + 3 * len(self.contact_rows)
+                            + len(self.pairs) + len(self.spacings))
+        self._row0 = {"point": 0, "contact": 2 * len(self.point_rows),
+                      "distance": 2 * len(self.point_rows) + 3 * len(self.contact_rows)}
+        self._row0["spacing"] = self._row0["distance"] + len(self.pairs)
         self._maps = {}
         self._build()
         self._solvers = {}
@@ -266,17 +302,25 @@ class Identification:
             return sym
 
         C0 = par("C0", 3, G)
-        calls = []  # (kind, mapped inputs, sphere index or None, count)
-        for k, rows in enumerate(self.group_rows):
+        calls = []  # (kind, mapped inputs, centre index or None, count)
+        for k, (kind, rows) in enumerate(zip(self.group_kind, self.group_rows)):
             m = len(rows)
             ins = [par(f"Q{k}", n, m), par(f"Y{k}", 3, m), d, C0[:, k] + x[nid + 3 * k: nid + 3 * k + 3],
                    par(f"W{k}", 1, m)]
-            calls.append(("point", ins, k, m))
+            calls.append((kind, ins, k, m))
         Nd = len(self.pairs)
         if Nd:
             ins = [par("Q1", n, Nd), par("Y1", 3, Nd), par("Q2", n, Nd), par("Y2", 3, Nd),
                    par("L", 1, Nd), d, par("Wd", 1, Nd)]
             calls.append(("distance", ins, None, Nd))
+        Ns = len(self._spacing_idx)
+        r_spacing = None
+        if Ns:
+            Ls, Ws = par("Ls", 1, Ns), par("Ws", 1, Ns)
+            centre = [C0[:, k] + x[nid + 3 * k: nid + 3 * k + 3] for k in range(G)]
+            r_spacing = ca.vertcat(*[Ws[j] * (Ls[j] - ca.norm_2(centre[a] - centre[b]))
+                                     for j, (_, a, b, _) in enumerate(self._spacing_idx)])
+            J_spacing = ca.jacobian(r_spacing, x)
         P = ca.vertcat(*[ca.vec(s) for s in pars])
 
         def summed(kind, key, ins, m):
@@ -302,12 +346,18 @@ class Identification:
                         H_dc.append(out[2][:nid, nid:])
                         H_cc.append(out[2][nid:, nid:])
             grad = ca.vertcat(g_d, *g_c)
+            if r_spacing is not None:
+                f_tot = f_tot + 0.5 * ca.sumsqr(r_spacing)
+                grad = grad + ca.mtimes(J_spacing.T, r_spacing)
             if not key.startswith("fgh"):
                 return f_tot, grad, None
-            # Robot block, robot-sphere blocks, block-diagonal sphere blocks.
+            # Robot block, robot-centre blocks, block-diagonal centre blocks.
             blocks = [[H_dd] + H_dc] + [[H_dc[k].T] + [H_cc[k] if j == k else ca.MX(3, 3)
                                                        for j in range(G)] for k in range(G)]
-            return f_tot, grad, ca.blockcat(blocks)
+            H = ca.blockcat(blocks)
+            if r_spacing is not None:  # couples the two centres of every spacing
+                H = H + ca.mtimes(J_spacing.T, J_spacing)
+            return f_tot, grad, H
 
         f, _, _ = assemble("f")
         _, grad, _ = assemble("fg")
@@ -334,57 +384,87 @@ class Identification:
         return self._solvers[key]
 
     # -- data -------------------------------------------------------------------
+    def _sigma(self, kind, options: SolveOptions) -> float:
+        return {"point": options.sigma_point, "contact": options.sigma_contact,
+                "distance": options.sigma_distance_value, "spacing": options.sigma_spacing}[kind]
+
     def _data(self, xyz, keep, options: SolveOptions, C0):
         """Numeric inputs of every mapped call, and the flat NLP parameter vector."""
         c = self.campaign
         groups = []
-        for rows in self.group_rows:
+        for kind, rows in zip(self.group_kind, self.group_rows):
             groups.append((np.radians(c.q[rows]).T, xyz[rows].T,
-                           (keep[rows] / options.sigma_point)[None, :]))
+                           (keep[rows] / self._sigma(kind, options))[None, :]))
         dist = None
         if len(self.pairs):
             a, b = self.pairs[:, 0], self.pairs[:, 1]
             wd = (keep[a] & keep[b]) / options.sigma_distance_value
             dist = (np.radians(c.q[a]).T, xyz[a].T, np.radians(c.q[b]).T, xyz[b].T,
                     c.length[a][None, :], wd[None, :])
-        parts = [C0.T] + [a for g in groups for a in g] + (list(dist) if dist else [])
+        spacing = None
+        if self._spacing_idx:
+            rows = np.array([i for i, *_ in self._spacing_idx])
+            spacing = (c.length[rows][None, :], (keep[rows] / options.sigma_spacing)[None, :])
+        parts = [C0.T] + [a for g in groups for a in g] + (list(dist) if dist else []) \
+            + (list(spacing) if spacing else [])
         P = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
-        return {"groups": groups, "distance": dist, "C0": C0, "P": P}
+        return {"groups": groups, "distance": dist, "spacing": spacing, "C0": C0, "P": P}
 
-    def residuals_and_jacobian(self, x, data):
-        """Weighted residuals and their Jacobian in decision units.
+    def evaluate(self, x, data):
+        """Weighted residuals of every kind and their Jacobian in decision units.
 
         Returns
         -------
-        r_point : ndarray, shape (n_point_rows, 2)
-            In campaign point-row order.
-        r_dist : ndarray, shape (n_pairs,)
-        J : ndarray, shape (2 n_point_rows + n_pairs, nx)
-            Rows: the point rows (x then y) in campaign order, then the pairs.
+        res : dict
+            ``point`` (n_point_rows, 2) and ``contact`` (n_contact_rows, 3) in
+            campaign order, ``distance`` (n_pairs,), ``spacing`` (n_spacings,).
+        J : ndarray, shape (n_residuals, nx)
+            Rows: point rows (x then y), contact rows (x, y, z), the distance
+            pairs, the spacings.
         """
         nid = self.nid
         d = x[:nid]
-        Np = len(self.point_rows)
-        r_point = np.zeros((Np, 2))
-        J = np.zeros((2 * Np + len(self.pairs), self.nx))
-        for k, (rows, (Q, Y, W)) in enumerate(zip(self.group_rows, data["groups"])):
-            m = len(rows)
+        res = {"point": np.zeros((len(self.point_rows), 2)),
+               "contact": np.zeros((len(self.contact_rows), 3)),
+               "distance": np.zeros(len(self.pairs)), "spacing": np.zeros(len(self.spacings))}
+        J = np.zeros((self.n_residuals, self.nx))
+        for k, (kind, rows, (Q, Y, W)) in enumerate(zip(self.group_kind, self.group_rows,
+                                                        data["groups"])):
+            m, dim = len(rows), _DIM[kind]
             ck = data["C0"][k] + x[nid + 3 * k: nid + 3 * k + 3]
-            r, Jk = self._mapped("point", m)(Q, Y, d, ck, W)
-            r = r.full().T  # (m, 2)
-            Jk = Jk.full().reshape(2, m, nid + 3).transpose(1, 0, 2)
-            at = self._point_pos[k]
-            r_point[at] = r
-            for comp in range(2):
-                J[2 * at + comp, :nid] = Jk[:, comp, :nid]
-                J[2 * at + comp, nid + 3 * k: nid + 3 * k + 3] = Jk[:, comp, nid:]
-        r_dist = np.zeros(len(self.pairs))
+            r, Jk = self._mapped(kind, m)(Q, Y, d, ck, W)
+            r = r.full().T  # (m, dim)
+            Jk = Jk.full().reshape(dim, m, nid + 3).transpose(1, 0, 2)
+            at = self._pos[k]
+            res[kind][at] = r
+            base = self._row0[kind]
+            for comp in range(dim):
+                J[base + dim * at + comp, :nid] = Jk[:, comp, :nid]
+                J[base + dim * at + comp, nid + 3 * k: nid + 3 * k + 3] = Jk[:, comp, nid:]
         if data["distance"] is not None:
             Q1, Y1, Q2, Y2, L, Wd = data["distance"]
             r, Jd = self._mapped("distance", len(self.pairs))(Q1, Y1, Q2, Y2, L, d, Wd)
-            r_dist = r.full().ravel()
-            J[2 * Np:, :nid] = Jd.full().reshape(len(self.pairs), nid)
-        return r_point, r_dist, J
+            res["distance"] = r.full().ravel()
+            row0 = self._row0["distance"]
+            J[row0: row0 + len(self.pairs), :nid] = Jd.full().reshape(len(self.pairs), nid)
+        if data["spacing"] is not None:
+            Ls, Ws = (np.ravel(a) for a in data["spacing"])
+            row0 = self._row0["spacing"]
+            for j, (_, a, b, _) in enumerate(self._spacing_idx):
+                ca_ = data["C0"][a] + x[nid + 3 * a: nid + 3 * a + 3]
+                cb_ = data["C0"][b] + x[nid + 3 * b: nid + 3 * b + 3]
+                diff = ca_ - cb_
+                dist = np.linalg.norm(diff)
+                res["spacing"][j] = Ws[j] * (Ls[j] - dist)
+                u = diff / max(dist, 1e-300)
+                J[row0 + j, nid + 3 * a: nid + 3 * a + 3] = -Ws[j] * u
+                J[row0 + j, nid + 3 * b: nid + 3 * b + 3] = Ws[j] * u
+        return res, J
+
+    def residuals_and_jacobian(self, x, data):
+        """``(point residuals (n, 2), distance residuals (n_pairs,), J)``; see :meth:`evaluate`."""
+        res, J = self.evaluate(x, data)
+        return res["point"], res["distance"], J
 
     def _mapped(self, kind, m):
         key = (kind, m)
@@ -392,18 +472,17 @@ class Identification:
             self._maps[key] = getattr(self.rows, kind)["rj"].map(m)
         return self._maps[key]
 
-    def weighted_residuals(self, x, xyz=None, options: SolveOptions | None = None):
-        """Stacked weighted residuals at decision vector `x` (all rows kept).
+    def weighted_residuals(self, x, xyz=None, options: SolveOptions | None = None) -> dict:
+        """Weighted residuals of every kind at decision vector `x` (all rows kept).
 
-        Point rows (x then y) in campaign order, then the distance pairs; the
-        sphere centres start from :func:`initial_sphere_centres` of `xyz`.
+        The centres start from :func:`initial_sphere_centres` of `xyz`.
+        Returns the ``res`` dict of :meth:`evaluate`.
         """
         options = options or SolveOptions()
         xyz = self.campaign.xyz if xyz is None else np.asarray(xyz, float)
         C0 = initial_sphere_centres(self.chain, self.campaign.with_xyz(xyz))
         data = self._data(xyz, np.ones(self.campaign.n_rows, bool), options, C0)
-        rp, rd, _ = self.residuals_and_jacobian(np.asarray(x, float), data)
-        return np.concatenate([rp.ravel(), rd])
+        return self.evaluate(np.asarray(x, float), data)[0]
 
     def bounds(self, options: SolveOptions):
         """Bounds on the decision vector (deviations scaled, sphere offsets free)."""
@@ -421,10 +500,12 @@ class Identification:
         from scipy.special import chdtri  # chi-square inverse survival; scipy.stats imports slowly
 
         ones = np.ones(self.campaign.n_rows, bool)
-        rp, rd, _ = self.residuals_and_jacobian(x, self._data(xyz, ones, options, C0))
+        res, _ = self.evaluate(x, self._data(xyz, ones, options, C0))
         new = []
-        for stat, dof, rows in ((np.sum(rp ** 2, axis=1), 2, self.point_rows[:, None]),
-                                (rd ** 2, 1, self.pairs)):
+        for stat, dof, rows in ((np.sum(res["point"] ** 2, axis=1), 2, self.point_rows[:, None]),
+                                (np.sum(res["contact"] ** 2, axis=1), 3,
+                                 self.contact_rows[:, None]),
+                                (res["distance"] ** 2, 1, self.pairs)):
             if len(stat) == 0:
                 continue
             kept = np.all(keep[rows], axis=1)
@@ -434,13 +515,15 @@ class Identification:
             scale = max(robust, 1.0)  # in units of the prior sigma
             bad = np.flatnonzero(kept & (stat / scale > chdtri(dof, options.outlier_alpha)))
             new += [int(i) for b in bad for i in np.atleast_1d(rows[b])]
-        # Never leave a sphere group with too few rows.
+        # Never leave a sphere or socket group with too few rows.
         out = []
+        least = {"point": MIN_POINT_ROWS, "contact": MIN_CONTACT_ROWS + 1}
         remaining = {g: int(np.sum(keep[rows])) for g, rows in zip(self.groups, self.group_rows)}
         for i in sorted(new):
-            if self.campaign.kind[i] == "point":
+            kind = self.campaign.kind[i]
+            if kind in least:
                 g = self.campaign.group[i]
-                if remaining[g] <= MIN_POINT_ROWS:
+                if remaining[g] <= least[kind]:
                     continue
                 remaining[g] -= 1
             out.append(i)
@@ -546,14 +629,18 @@ class Identification:
         nid = self.nid
         dev = x[:nid] * self.x_to_file
         lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
-        rp_w, rd_w, J = self.residuals_and_jacobian(x, data)
+        res_w, J = self.evaluate(x, data)
         # Covariance needs the Jacobian in file units (per mm, per deg).
         J_file = J.copy()
         J_file[:, :nid] /= self.x_to_file
-        rss = float(np.sum(rp_w ** 2) + np.sum(rd_w ** 2))
-        kp = keep[self.point_rows]
-        kd = np.all(keep[self.pairs], axis=1) if len(self.pairs) else np.zeros(0, bool)
-        m_used = 2 * int(kp.sum()) + int(kd.sum())
+        rss = float(sum(np.sum(v ** 2) for v in res_w.values()))
+        kept = {"point": keep[self.point_rows], "contact": keep[self.contact_rows],
+                "distance": (np.all(keep[self.pairs], axis=1) if len(self.pairs)
+                             else np.zeros(0, bool)),
+                "spacing": keep[self.campaign.spacing_rows]}
+        kd = kept["distance"]
+        m_used = (2 * int(kept["point"].sum()) + 3 * int(kept["contact"].sum())
+                  + int(kd.sum()) + int(kept["spacing"].sum()))
         nuisance = np.ones(self.nx - nid, bool)
         # A parameter is at a bound when the bound, not the data, holds it:
         # within AT_BOUND_RTOL of the range, or within 5% of the range and
@@ -571,16 +658,20 @@ class Identification:
                                  for n in self.names])
             at_bound = (dist < AT_BOUND_RTOL * width) | ((dist < 0.05 * width) & (dist < 3 * std_free))
         centres = data["C0"] + x[nid:].reshape(-1, 3)
-        # Residual statistics, in mm.
-        rp = rp_w * options.sigma_point
-        rd = rd_w * options.sigma_distance_value
-        residuals = {
-            "point_rms_mm": float(np.sqrt(np.mean(rp[kp] ** 2))) if kp.any() else None,
-            "distance_rms_mm": float(np.sqrt(np.mean(rd[kd] ** 2))) if kd.any() else None,
+        # Residual statistics, in mm: point rows per coordinate (x, y); contact
+        # rows the 3-D distance to the socket centre (MUKCa's "consistency").
+        residuals = {}
+        for kind in ("point", "distance", "contact", "spacing"):
+            r = res_w[kind] * self._sigma(kind, options)
+            k = kept[kind]
+            sq = np.sum(r ** 2, axis=1) if kind == "contact" else (
+                np.mean(r ** 2, axis=1) if r.ndim == 2 else r ** 2)
+            residuals[f"{kind}_rms_mm"] = float(np.sqrt(np.mean(sq[k]))) if k.any() else None
+        residuals.update({
             "rows_used": int(keep.sum()),
             "rows_rejected": int((~keep).sum()),
             "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep)),
-        }
+        })
         ana = information.solve_figures(J_file, list(self.names), np.concatenate([~at_bound, nuisance]),
                                      n_identified=nid, rss=rss, n_used=m_used)
         warnings = list(ana["warnings"])
@@ -588,7 +679,8 @@ class Identification:
             warnings = list(free_fig["warnings"]) + warnings
             ana["rank_all_parameters"] = free_fig["rank"]
             ana["unidentifiable"] = free_fig["unidentifiable"]
-        if not kd.any():
+        has_scale = bool(kd.any() or kept["spacing"].any())
+        if not has_scale:
             warnings.insert(0, "no distance constraint: the global length scale (mainly a2 and "
                             "d4) is not identifiable from point constraints alone; the lengths "
                             "are held only by the bounds" if options.bounded else
@@ -620,7 +712,7 @@ class Identification:
             success=success, status=str(stats["return_status"]), rank=whole["rank"],
             n_free=whole["n_parameters"],
             unidentifiable=information.describe_null(whole["unidentifiable"]),
-            has_scale=bool(kd.any()), bounded=options.bounded,
+            has_scale=has_scale, bounded=options.bounded,
             sigma_factor=ana["sigma_posterior"], max_sigma_factor=options.max_sigma_factor,
             n_at_bound=int(at_bound.sum()), n_identified=nid,
             hints=checks.likely_unit_mistakes(model, c))
@@ -639,6 +731,8 @@ class Identification:
                     "hessian": options.hessian, "compiled": self.rows.compiled,
                     "sigma_point_mm": options.sigma_point,
                     "sigma_distance_mm": options.sigma_distance_value,
+                    "sigma_contact_mm": options.sigma_contact,
+                    "sigma_spacing_mm": options.sigma_spacing,
                     "max_sigma_factor": options.max_sigma_factor},
             model=model.name,
             campaign=c.source,

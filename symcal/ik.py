@@ -151,7 +151,7 @@ class IK:
                 for name, T in (("tool", chain.tool_sx), ("flange", chain.flange_sx))]
         if compiled:
             from .rowfuns import compiled_functions
-            digest = hashlib.sha256(model.nominal.tobytes()).hexdigest()[:12]
+            digest = hashlib.sha256(model.kinematic_key).hexdigest()[:12]
             funs = compiled_functions(funs, f"ik_{model.n_joints}j_{digest}")
         self._newton = dict(zip(("tool", "flange"), funs))
         self._maps: dict = {}
@@ -321,6 +321,7 @@ class IK:
         p_full = self.chain.model.nominal_vector() if p_file is None else np.asarray(p_file, float)
         T_flange = (T_target @ np.linalg.inv(self.chain.tool_transform(p_full))
                     if frame == "tool" else T_target)
+        T_flange = np.linalg.inv(self.chain.model.base) @ T_flange
         q_ref = np.zeros(6) if q_ref_deg is None else np.radians(q_ref_deg)
         q0 = self.nominal_flange(T_flange)
         usable = np.all(np.isfinite(self._fit_limits(q0, q_ref)), axis=2)
@@ -366,6 +367,7 @@ class IK:
             T_flange = T_target @ np.linalg.inv(self.chain.tool_transform(p_full))
         else:
             T_flange = T_target
+        T_flange = np.linalg.inv(self.chain.model.base) @ T_flange
         q_ref = np.zeros(6) if q_ref_deg is None else np.radians(q_ref_deg)
         q0 = self.nominal_flange(T_flange)  # (N, 8, 6)
         status = np.where(np.any(np.isnan(q0), axis=2), 1, 0)

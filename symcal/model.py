@@ -35,6 +35,8 @@ __all__ = [
     "builtin_model_path",
     "builtin_models",
     "bounds_from_toml",
+    "rotation_from_rpy",
+    "rpy_from_rotation",
 ]
 
 #: The five MDH parameter kinds of one frame, in vector order.
@@ -43,7 +45,7 @@ ANGLE_KINDS = frozenset({"theta", "alpha", "beta"})
 _NAME_RE = re.compile(r"^(theta|d|a|alpha|beta)([1-9][0-9]*)$")
 _LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
 _TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify"}
-_TOP_KEYS = {"name", "units", "link", "tool", "bounds"}
+_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds"}
 
 
 def builtin_model_path(name: str) -> Path | None:
@@ -74,6 +76,10 @@ class RobotModel:
         the default for that parameter.
     source : str
         Where the model came from (a path or ``"<dict>"``).
+    base : ndarray, shape (4, 4), [mm]
+        Fixed transform from the robot's base frame to the first MDH frame
+        (whose z axis is joint 1). Identity by default. It is never
+        identified: free sphere or socket centres absorb it.
     """
 
     name: str
@@ -83,14 +89,23 @@ class RobotModel:
     default_bounds: tuple[float, float] = (5.0, 2.0)
     bound_overrides: dict = field(default_factory=dict)
     source: str = "<dict>"
+    base: np.ndarray = field(default_factory=lambda: np.eye(4))
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)
         nominal.setflags(write=False)
         limits = np.array(self.limits, dtype=float)
         limits.setflags(write=False)
+        base = np.array(self.base, dtype=float).reshape(4, 4)
+        base.setflags(write=False)
         object.__setattr__(self, "nominal", nominal)
         object.__setattr__(self, "limits", limits)
+        object.__setattr__(self, "base", base)
+
+    @property
+    def kinematic_key(self) -> bytes:
+        """Bytes that identify the kinematics (nominal values and base), for caches."""
+        return self.nominal.tobytes() + self.base.tobytes()
 
     # -- names ---------------------------------------------------------------
     @property
@@ -216,6 +231,53 @@ def _frame(table, keys, file, where):
     return values, ident
 
 
+def rotation_from_rpy(rpy_rad) -> np.ndarray:
+    """URDF roll-pitch-yaw: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
+    r, p, y = rpy_rad
+    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
+    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                     [-sp, cp * sr, cp * cr]])
+
+
+def rpy_from_rotation(R) -> np.ndarray:
+    """Inverse of :func:`rotation_from_rpy` [rad]; at pitch +-90 deg roll is set to 0."""
+    R = np.asarray(R, float)
+    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
+    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:
+        return np.array([0.0, pitch, np.arctan2(-R[0, 1], R[1, 1])])
+    return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
+
+
+def _base_from_table(table, file) -> np.ndarray:
+    T = np.eye(4)
+    if table is None:
+        return T
+    _check_keys(table, {"xyz", "rpy", "matrix"}, file, "base")
+    if "matrix" in table:
+        M = table["matrix"]
+        if not (isinstance(M, list) and len(M) == 4 and all(isinstance(r, list) and len(r) == 4
+                                                            for r in M)):
+            raise ModelError("expected a 4x4 list of rows", file, "base.matrix")
+        T = np.array([[_number(v, file, "base.matrix") for v in r] for r in M])
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0 \
+                or not np.allclose(T[3], [0, 0, 0, 1]):
+            raise ModelError("not a rigid transform (rotation part not orthonormal, or last "
+                             "row not 0 0 0 1)", file, "base.matrix")
+        return T
+    for key in ("xyz", "rpy"):
+        v = table.get(key, [0.0, 0.0, 0.0])
+        if not isinstance(v, list) or len(v) != 3:
+            raise ModelError("expected three numbers", file, f"base.{key}")
+        table_v = [_number(x, file, f"base.{key}") for x in v]
+        if key == "xyz":
+            T[:3, 3] = table_v
+        else:
+            T[:3, :3] = rotation_from_rpy(np.radians(table_v))
+    return T
+
+
 def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     """Build a :class:`RobotModel` from the parsed TOML structure, checking every key."""
     file = source
@@ -227,6 +289,7 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     _check_keys(units, {"length", "angle"}, file, "units")
     if units.get("length", "mm") != "mm" or units.get("angle", "deg") != "deg":
         raise ModelError("symcal models are in mm and deg", file, "units")
+    base = _base_from_table(data.get("base"), file)
     links = data.get("link")
     if not isinstance(links, list) or not links:
         raise ModelError("expected at least one [[link]] table", file, "link")
@@ -260,7 +323,7 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
         if w <= 0:
             raise ModelError("expected a positive half-width", file, key)
     model = RobotModel(name=name, nominal=np.array(rows), limits=np.array(limits),
-                       identified=(), default_bounds=default, source=source)
+                       identified=(), default_bounds=default, source=source, base=base)
     model = model.with_identified(identified)
     overrides = {}
     per = bounds.get("parameter", {})
@@ -332,6 +395,11 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
               'units = { length = "mm", angle = "deg" }', ""]
     n = model.n_joints
     ident = set(model.identified)
+    if not np.allclose(model.base, np.eye(4), atol=0, rtol=0):
+        lines += ["# base frame -> first MDH frame (z = joint 1 axis), never identified",
+                  "[base]", "matrix = ["]
+        lines += [f"    [{', '.join(_fmt(v) for v in row)}]," for row in model.base]
+        lines += ["]", ""]
     for i in range(n + 1):
         lines.append("[[link]]" if i < n else "[tool]")
         for k, v in zip(KINDS, model.nominal[i]):

@@ -78,7 +78,8 @@ def analysis_figure(analysis: dict, path) -> None:
     plt.close(fig)
 
 
-def solve_figure(result, point_residuals_mm, distance_residuals_mm, path) -> None:
+def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
+                 contact_residuals_mm=None) -> None:
     """Identified deviations with 2-std bars, and the residual distributions.
 
     Parameters
@@ -86,6 +87,7 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path) -> Non
     result : Result
     point_residuals_mm : ndarray, shape (n_point_rows, 2), [mm]
     distance_residuals_mm : ndarray, shape (n_pairs,), [mm]
+    contact_residuals_mm : ndarray, shape (n_contact_rows, 3), [mm], optional
     """
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 4.8), gridspec_kw={"width_ratios": [2, 1]})
@@ -106,12 +108,19 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path) -> Non
     a1.legend(fontsize=8)
     a1.grid(True, alpha=0.3)
     r = np.asarray(point_residuals_mm).ravel()
-    a2.hist(r * 1000, bins=40, alpha=0.7, label=f"point x, y (rms {np.sqrt(np.mean(r ** 2)) * 1000:.1f} um)")
+    if r.size:
+        a2.hist(r * 1000, bins=40, alpha=0.7,
+                label=f"point x, y (rms {np.sqrt(np.mean(r ** 2)) * 1000:.1f} µm)")
     d = np.asarray(distance_residuals_mm)
     if d.size:
         a2.hist(d * 1000, bins=max(5, d.size // 2), alpha=0.7,
-                label=f"distance (rms {np.sqrt(np.mean(d ** 2)) * 1000:.1f} um)")
-    a2.set_xlabel("residual [um]")
+                label=f"distance (rms {np.sqrt(np.mean(d ** 2)) * 1000:.1f} µm)")
+    cr = np.zeros((0, 3)) if contact_residuals_mm is None else np.asarray(contact_residuals_mm)
+    if cr.size:
+        e = np.linalg.norm(cr, axis=1)
+        a2.hist(e * 1000, bins=40, alpha=0.7,
+                label=f"contact |r| (rms {np.sqrt(np.mean(e ** 2)) * 1000:.0f} µm)")
+    a2.set_xlabel("residual [µm]")
     a2.set_ylabel("rows")
     a2.legend(fontsize=8)
     save_figure(fig, path)

@@ -32,9 +32,13 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .constraints import distance_residual_function, point_residual_function
+from .constraints import (contact_residual_function, distance_residual_function,
+                          point_residual_function)
 
-__all__ = ["RowFunctions", "row_functions", "cache_dir", "compiled_functions"]
+__all__ = ["RowFunctions", "row_functions", "cache_dir", "compiled_functions", "KINDS"]
+
+#: The measurement kinds that have row functions.
+KINDS = ("point", "distance", "contact")
 
 _CFLAGS = ["-O2", "-shared", "-fPIC"]
 _memo: dict = {}
@@ -107,7 +111,7 @@ class RowFunctions:
 
     Attributes
     ----------
-    point, distance : dict
+    point, distance, contact : dict
         ``{"f", "fg", "fgh", "rj"}`` -> casadi.Function (``"fgh_exact"``
         on demand through :meth:`exact`).
     compiled : bool
@@ -128,11 +132,13 @@ class RowFunctions:
         q2, y2, L = ca.SX.sym("q2", n), ca.SX.sym("y2", 3), ca.SX.sym("L")
         rp = w * point_residual_function(chain)(q, y, p, c)
         rd = w * distance_residual_function(chain)(q, y, q2, y2, L, p)
+        rc = w * contact_residual_function(chain)(q, y, p, c)
         self._sym = {
             "point": ([q, y, d, c, w], ["q", "y", "d", "c", "w"], rp, ca.vertcat(d, c)),
             "distance": ([q, y, q2, y2, L, d, w], ["q1", "y1", "q2", "y2", "L", "d", "w"], rd, d),
+            "contact": ([q, y, d, c, w], ["q", "y", "d", "c", "w"], rc, ca.vertcat(d, c)),
         }
-        self.point, self.distance = {}, {}
+        self.point, self.distance, self.contact = {}, {}, {}
         for kind, (ins, names, r, z) in self._sym.items():
             J = ca.jacobian(r, z)
             f = 0.5 * ca.sumsqr(r)
@@ -146,10 +152,10 @@ class RowFunctions:
         self.compiled = False
         self._tag = f"rows_{model.n_joints}j_{nid}p"
         if compiled:
-            funcs = [f for kind in ("point", "distance") for f in getattr(self, kind).values()]
+            funcs = [f for kind in KINDS for f in getattr(self, kind).values()]
             # The f functions need their Jacobian in the library: the NLP's own
             # derivative machinery asks for it once at construction.
-            funcs += [self.point["f"].jacobian(), self.distance["f"].jacobian()]
+            funcs += [getattr(self, kind)["f"].jacobian() for kind in KINDS]
             self._load(funcs, self._tag, list(self.point))
 
     def _load(self, funcs, tag, keys):
@@ -159,7 +165,7 @@ class RowFunctions:
             warnings.warn(f"symcal: compiling the row functions failed ({exc}); using CasADi's "
                           "SX virtual machine (same results, slower)", RuntimeWarning, stacklevel=3)
             return False
-        for kind in ("point", "distance"):
+        for kind in KINDS:
             table = getattr(self, kind)
             for k in keys:
                 if k in table:
@@ -177,7 +183,7 @@ class RowFunctions:
                 getattr(self, k)["fgh_exact"] = ca.Function(f"{k}_fgh_exact", ins, [f, g, H],
                                                             names, ["f", "g", "H"])
             if self.compiled:
-                self._load([self.point["fgh_exact"], self.distance["fgh_exact"]],
+                self._load([getattr(self, k)["fgh_exact"] for k in KINDS],
                            self._tag + "_exact", ["fgh_exact"])
         return table["fgh_exact"]
 
@@ -185,7 +191,7 @@ class RowFunctions:
 def row_functions(chain, x_to_internal, compiled: bool = True) -> RowFunctions:
     """Row functions for `chain`'s model, memoised by the model's kinematic content."""
     m = chain.model
-    key = (m.nominal.tobytes(), m.identified, tuple(np.asarray(x_to_internal).tolist()), compiled)
+    key = (m.kinematic_key, m.identified, tuple(np.asarray(x_to_internal).tolist()), compiled)
     if key not in _memo:
         _memo[key] = RowFunctions(chain, x_to_internal, compiled)
     return _memo[key]
