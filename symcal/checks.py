@@ -57,7 +57,8 @@ def campaign_warnings(model, campaign) -> list[str]:
     """
     out = []
     c = campaign
-    key = np.nan_to_num(np.column_stack([c.q, c.xyz]), nan=1e300).round(12)
+    vals = np.column_stack([c.q, c.xyz])
+    key = np.column_stack([np.nan_to_num(vals, nan=0.0).round(12), np.isnan(vals)])
     seen: dict = {}
     dup = []
     for i in range(c.n_rows):

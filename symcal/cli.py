@@ -159,7 +159,8 @@ def cmd_solve(args) -> int:
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
-                           hessian=args.hessian, max_sigma_factor=args.max_sigma_factor)
+                           hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
+                           sigma_contact=args.sigma_contact, sigma_spacing=args.sigma_spacing)
     problem = Identification(model, campaign)
     result = problem.solve(options)
     result.to_json(args.out)
@@ -407,6 +408,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sigma", type=float, default=0.02, help="point-row sigma [mm]")
     s.add_argument("--sigma-distance", type=float, default=None,
                    help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
+    s.add_argument("--sigma-contact", type=float, default=0.1,
+                   help="contact-row sigma per coordinate [mm] (default 0.1)")
+    s.add_argument("--sigma-spacing", type=float, default=0.05,
+                   help="socket-spacing sigma [mm] (default 0.05)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "
@@ -465,6 +470,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", required=True, help="camera file to write (.yaml or .json)")
     s.add_argument("--k3", action="store_true", help="also estimate the radial term k3")
     s.set_defaults(func=cmd_camera_calibrate)
+
+    from .cli_real import add_parsers
+    add_parsers(sub)
 
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")

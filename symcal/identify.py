@@ -348,7 +348,8 @@ class Identification:
             grad = ca.vertcat(g_d, *g_c)
             if r_spacing is not None:
                 f_tot = f_tot + 0.5 * ca.sumsqr(r_spacing)
-                grad = grad + ca.mtimes(J_spacing.T, r_spacing)
+                if key != "f":
+                    grad = grad + ca.mtimes(J_spacing.T, r_spacing)
             if not key.startswith("fgh"):
                 return f_tot, grad, None
             # Robot block, robot-centre blocks, block-diagonal centre blocks.

@@ -1,0 +1,1 @@
+"""Adapters that turn other people's data into symcal campaigns."""

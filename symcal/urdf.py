@@ -1,0 +1,454 @@
+"""URDF -> MDH model, exactly: the revolute chain between a base link and a tip link.
+
+The joint axes at q = 0 are taken from the URDF (parsed with ``yourdfpy``),
+and each consecutive pair becomes one MDH transform
+``Rz(theta + q) Tz(d) Tx(a) Rx(alpha) Ry(beta)`` (DESIGN.md):
+
+- axes that are not (near-)parallel: classic DH along their common normal,
+  ``beta = 0``;
+- (near-)parallel axes, within :data:`PARALLEL_DEG`: Hayati's form, ``d = 0``
+  and the small tilt in ``alpha`` and ``beta``, so that a tiny misalignment
+  does not throw the common normal far away.
+
+The transform from the base link to the first MDH frame (z along joint 1)
+goes into the model's fixed ``base``. The tip becomes the tool:
+
+- ``tool="point"`` (a ball or probe tip): the last frame is parallel to the
+  last joint, and the tip's offset from it is ``(a_n, a_{n+1}, d_n + d_{n+1})``
+  in Cartesian form (tool ``theta = 90``), so no polar singularity arises for
+  a tip on the flange axis. Its orientation is not modelled;
+- ``tool="frame"`` (a camera or any 6-D tool): the last frame's z is the
+  tool's z, and the tool is ``Rz(theta) Tz(d)`` from it.
+
+Fixed joints fold into their neighbours; side branches (fingers) are not on
+the chain and are ignored. A continuous joint is a revolute joint with the
+limits [-360, 360] deg. Prismatic, floating and planar joints, and mimic
+joints on the chain, are refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InputError
+from .model import KINDS, RobotModel
+
+__all__ = ["UrdfChain", "chain_from_urdf", "model_from_urdf", "PARALLEL_DEG", "urdf_fk"]
+
+#: Consecutive joint axes closer to parallel than this use the beta form.
+PARALLEL_DEG = 5.0
+M_TO_MM = 1000.0
+
+
+@dataclass(frozen=True)
+class UrdfChain:
+    """The kinematic chain read from a URDF.
+
+    Attributes
+    ----------
+    joints : list of str
+        The revolute joints from base to tip.
+    origins : ndarray, shape (n + 1, 4, 4), [mm]
+        ``origins[i]``: the fixed transform from the child link of joint i
+        (the base link for i = 0) to the next joint's frame, fixed joints
+        folded in; ``origins[n]`` ends at the tip.
+    axes : ndarray, shape (n, 3)
+        Unit joint axes in their joint frames.
+    limits : ndarray, shape (n, 2), [deg]
+    base, tip : str
+    source : str
+    """
+
+    joints: list
+    origins: np.ndarray
+    axes: np.ndarray
+    limits: np.ndarray
+    base: str
+    tip: str
+    source: str
+
+    def fk(self, q_deg) -> np.ndarray:
+        """Tip frames in the base link, shape (m, 4, 4), [mm] (plain numpy, for checks)."""
+        q = np.radians(np.atleast_2d(q_deg))
+        out = np.empty((len(q), 4, 4))
+        for k, qk in enumerate(q):
+            T = self.origins[0].copy()
+            for i, axis in enumerate(self.axes):
+                T = T @ _axis_rotation(axis, qk[i]) @ self.origins[i + 1]
+            out[k] = T
+        return out
+
+
+def _axis_rotation(axis, angle) -> np.ndarray:
+    x, y, z = axis
+    c, s = np.cos(angle), np.sin(angle)
+    C = 1 - c
+    T = np.eye(4)
+    T[:3, :3] = [[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+                 [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+                 [z * x * C - y * s, z * y * C + x * s, c + z * z * C]]
+    return T
+
+
+def _load(path):
+    """Parse a URDF with yourdfpy; every failure is an InputError naming the file."""
+    import yourdfpy
+
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(f"{path}: no such URDF file")
+    try:
+        text = path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
+    from lxml import etree
+
+    try:
+        etree.fromstring(text)
+    except etree.XMLSyntaxError as exc:
+        line, col = exc.position if exc.position else (None, None)
+        where = f", line {line}, column {col}" if line else ""
+        raise InputError(f"{path}{where}: malformed XML ({exc.msg})") from None
+    except ValueError as exc:  # e.g. an encoding declaration in a str
+        raise InputError(f"{path}: malformed XML ({exc})") from None
+    try:
+        return yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False,
+                                  build_collision_scene_graph=False, load_collision_meshes=False)
+    except Exception as exc:  # noqa: BLE001 - yourdfpy raises many types on bad input
+        raise InputError(f"{path}: not a valid URDF ({type(exc).__name__}: "
+                         f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+
+
+def _origin(joint) -> np.ndarray:
+    T = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        raise InputError(f"joint {joint.name!r}: malformed origin")
+    T = T.copy()
+    T[:3, 3] *= M_TO_MM
+    return T
+
+
+def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
+    """The revolute chain from `base` (the URDF root by default) to the link `tip`.
+
+    Raises
+    ------
+    InputError
+        For a missing tip or base link, a base that is not an ancestor of the
+        tip, or an unsupported joint (prismatic, floating, planar, mimic) on
+        the chain.
+    """
+    urdf = _load(path)
+    robot = urdf.robot
+    links = [link.name for link in robot.links]
+    if tip not in links:
+        raise InputError(f"{path}: no link {tip!r} (links: {', '.join(links)})")
+    parent_joint = {j.child: j for j in robot.joints}
+    roots = [name for name in links if name not in parent_joint]
+    base = base or (roots[0] if roots else links[0])
+    if base not in links:
+        raise InputError(f"{path}: no link {base!r} (links: {', '.join(links)})")
+    path_joints = []
+    link = tip
+    while link != base:
+        if link not in parent_joint:
+            raise InputError(f"{path}: link {base!r} is not on the path from the root to {tip!r}")
+        j = parent_joint[link]
+        path_joints.append(j)
+        link = j.parent
+        if len(path_joints) > len(robot.joints):
+            raise InputError(f"{path}: the joints form a loop")
+    path_joints.reverse()
+    origins, axes, limits, names = [np.eye(4)], [], [], []
+    for j in path_joints:
+        if j.mimic is not None:
+            raise InputError(f"{path}: joint {j.name!r} mimics {j.mimic.joint!r}: mimic joints "
+                             "on the chain are not supported")
+        if j.type == "fixed":
+            origins[-1] = origins[-1] @ _origin(j)
+            continue
+        if j.type not in ("revolute", "continuous"):
+            raise InputError(f"{path}: joint {j.name!r} is {j.type}: symcal models revolute "
+                             "chains only (prismatic, floating and planar joints are not supported)")
+        origins[-1] = origins[-1] @ _origin(j)
+        axis = np.array([0.0, 0.0, 1.0] if j.axis is None else j.axis, dtype=float)
+        norm = np.linalg.norm(axis)
+        if not np.isfinite(norm) or norm < 1e-12:
+            raise InputError(f"{path}: joint {j.name!r}: zero or malformed axis")
+        axes.append(axis / norm)
+        if j.type == "continuous" or j.limit is None or j.limit.lower is None \
+                or j.limit.upper is None:
+            lim = (-360.0, 360.0)
+        else:
+            lim = (np.degrees(float(j.limit.lower)), np.degrees(float(j.limit.upper)))
+            if not lim[0] < lim[1]:
+                raise InputError(f"{path}: joint {j.name!r}: lower limit {lim[0]:g} deg is not "
+                                 f"below the upper {lim[1]:g} deg")
+        limits.append(lim)
+        names.append(j.name)
+        origins.append(np.eye(4))
+    if not names:
+        raise InputError(f"{path}: no revolute joint between {base!r} and {tip!r}")
+    return UrdfChain(names, np.array(origins), np.array(axes), np.array(limits), base, tip,
+                     str(path))
+
+
+# -- MDH from axes ---------------------------------------------------------------------
+def _unit(v):
+    return v / np.linalg.norm(v)
+
+
+def _mdh_step(F, o_next, z_next, parallel_deg):
+    """One MDH transform from frame F (4x4, z = this joint's axis) to the frame whose z is
+    the line (o_next, z_next). Returns (theta, d, a, alpha, beta) [rad, mm] and the new frame.
+    """
+    R, o = F[:3, :3], F[:3, 3]
+    x0, z0 = R[:, 0], R[:, 2]
+    cross = np.cross(z0, z_next)
+    sin_ang = np.linalg.norm(cross)
+    angle = np.degrees(np.arctan2(sin_ang, abs(z0 @ z_next)))
+    if angle > parallel_deg:
+        # Classic DH along the common normal of the two (skew or intersecting) lines.
+        x1 = cross / sin_ang
+        w = o_next - o
+        # Feet of the common normal: o + t z0 and o_next + s z_next.
+        b = z0 @ z_next
+        den = 1 - b * b
+        t = ((w @ z0) - b * (w @ z_next)) / den
+        s = (b * (w @ z0) - (w @ z_next)) / den
+        p, q = o + t * z0, o_next + s * z_next
+        d, a = t, (q - p) @ x1
+        theta = np.arctan2(np.cross(x0, x1) @ z0, x0 @ x1)
+        alpha = np.arctan2(np.cross(z0, z_next) @ x1, z0 @ z_next)
+        beta = 0.0
+    else:
+        # Hayati: d = 0, the next origin where the next axis meets the plane
+        # through o perpendicular to z0.
+        den = z_next @ z0
+        s = ((o - o_next) @ z0) / den
+        q = o_next + s * z_next
+        v = q - o
+        a = np.linalg.norm(v)
+        if a > 1e-9:
+            x1 = v / a
+            theta = np.arctan2(np.cross(x0, x1) @ z0, x0 @ x1)
+        else:
+            a, theta = 0.0, 0.0
+        d = 0.0
+        Rt = R @ _rz(theta)[:3, :3]
+        wv = Rt.T @ z_next
+        beta = np.arcsin(np.clip(wv[0], -1, 1))
+        alpha = np.arctan2(-wv[1], wv[2])
+    T = _mdh(theta, d, a, alpha, beta)
+    return (theta, d, a, alpha, beta), F @ T
+
+
+def _rz(t):
+    T = np.eye(4)
+    T[:2, :2] = [[np.cos(t), -np.sin(t)], [np.sin(t), np.cos(t)]]
+    return T
+
+
+def _mdh(theta, d, a, alpha, beta):
+    ct, st, ca, sa, cb, sb = (np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha),
+                              np.cos(beta), np.sin(beta))
+    T = np.eye(4)
+    T[:3, :3] = [[ct * cb - st * sa * sb, -st * ca, ct * sb + st * sa * cb],
+                 [st * cb + ct * sa * sb, ct * ca, st * sb - ct * sa * cb],
+                 [-ca * sb, sa, ca * cb]]
+    T[:3, 3] = [a * ct, a * st, d]
+    return T
+
+
+def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point",
+                    name: str | None = None, parallel_deg: float = PARALLEL_DEG):
+    """An exact MDH model of the URDF chain from `base` to `tip`.
+
+    Parameters
+    ----------
+    path : str or Path
+    tip, base : str
+        Link names; `base` is the URDF root by default.
+    tool : {"point", "frame"}
+    name : str, optional
+    parallel_deg : float, [deg]
+
+    Returns
+    -------
+    model : RobotModel
+        With every candidate parameter marked (see :func:`candidate_parameters`);
+        :func:`symcal.importers.identifiable.select_identified` narrows them.
+    chain : UrdfChain
+    """
+    if tool not in ("point", "frame"):
+        raise InputError(f"--tool must be 'point' or 'frame', got {tool!r}")
+    ch = chain_from_urdf(path, tip, base)
+    n = len(ch.joints)
+    # Joint frames and axes at q = 0, in the base link.
+    T = ch.origins[0].copy()
+    axes_o, axes_z = [], []
+    for i in range(n):
+        axes_o.append(T[:3, 3].copy())
+        axes_z.append(_unit(T[:3, :3] @ ch.axes[i]))
+        T = T @ ch.origins[i + 1]
+    T_tip = T
+    # Frame 0: z along joint 1, origin the point of axis 1 closest to the base origin.
+    z0 = axes_z[0]
+    o0 = axes_o[0] - (axes_o[0] @ z0) * z0
+    ref = np.array([1.0, 0, 0]) if abs(z0[0]) < 0.9 else np.array([0, 1.0, 0])
+    x0 = _unit(ref - (ref @ z0) * z0)
+    F = np.eye(4)
+    F[:3, :3] = np.column_stack([x0, np.cross(z0, x0), z0])
+    F[:3, 3] = o0
+    base_T = F.copy()
+    rows = []
+    for i in range(n - 1):
+        p, F = _mdh_step(F, axes_o[i + 1], axes_z[i + 1], parallel_deg)
+        rows.append(p)
+    if tool == "frame":
+        p, F = _mdh_step(F, T_tip[:3, 3], T_tip[:3, 2], parallel_deg)
+        rows.append(p)
+        rel = np.linalg.inv(F) @ T_tip  # Rz(theta) Tz(d)
+        rows.append((np.arctan2(rel[1, 0], rel[0, 0]), rel[2, 3], 0.0, 0.0, 0.0))
+    else:
+        v = F[:3, :3].T @ (T_tip[:3, 3] - F[:3, 3])  # tip in frame n-1
+        rows.append((0.0, v[2], v[0], 0.0, 0.0))
+        rows.append((np.pi / 2, 0.0, v[1], 0.0, 0.0))
+    nominal = np.array(rows, dtype=float)
+    nominal[:, [0, 3, 4]] = np.degrees(nominal[:, [0, 3, 4]])
+    nominal = np.where(np.abs(nominal) < 1e-12, 0.0, nominal)
+    model = RobotModel(name=name or f"{Path(path).stem} ({ch.base} -> {ch.tip})",
+                       nominal=nominal, limits=ch.limits, identified=(),
+                       source=str(path), base=base_T)
+    return model.with_identified(candidate_parameters(model, tool)), ch
+
+
+def candidate_parameters(model: RobotModel, tool: str) -> list:
+    """Every parameter that can matter for the tool kind, before the base-parameter choice.
+
+    All five of every joint frame but the last; for the last joint frame and the
+    tool, only what the tool kind can see: the Cartesian tip offset
+    ``a_n, a_{n+1}, d_{n+1}`` for a point, or the last joint frame and the
+    tool's ``theta, d`` for a frame. ``beta`` is a candidate only for
+    (near-)parallel consecutive axes (elsewhere it is redundant), and ``d``
+    only elsewhere.
+    """
+    n = model.n_joints
+    out = []
+    for i in range(1, n):
+        parallel = abs(model.nominal[i - 1, 3]) < PARALLEL_DEG or \
+            abs(abs(model.nominal[i - 1, 3]) - 180) < PARALLEL_DEG
+        for k in KINDS:
+            if (k == "beta" and not parallel) or (k == "d" and parallel and model.nominal[i - 1, 1] == 0
+                                                  and i > 1):
+                continue
+            out.append(f"{k}{i}")
+    if tool == "point":
+        out += [f"a{n}", f"a{n + 1}", f"d{n + 1}"]
+    else:
+        out += [f"{k}{n}" for k in ("theta", "d", "a", "alpha")] + [f"theta{n + 1}", f"d{n + 1}"]
+    return out
+
+
+def urdf_fk(path, tip: str, q_deg, base: str | None = None) -> np.ndarray:
+    """Tip frames [mm] from yourdfpy's own forward kinematics (an independent check).
+
+    Parameters
+    ----------
+    q_deg : ndarray, shape (m, n), [deg]
+        Angles of the chain's revolute joints, base to tip.
+    """
+    import yourdfpy
+
+    ch = chain_from_urdf(path, tip, base)
+    urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
+                              build_collision_scene_graph=False, load_collision_meshes=False)
+    out = []
+    for q in np.radians(np.atleast_2d(q_deg)):
+        cfg = dict(zip(ch.joints, q))
+        urdf.update_cfg(cfg)
+        T = np.array(urdf.get_transform(tip, ch.base), dtype=float)
+        T[:3, 3] *= M_TO_MM
+        out.append(T)
+    return np.array(out)
+
+
+def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: int = 30,
+                               spacing: float = 50.0, seed: int = 0):
+    """A noise-free contact campaign of `model`: `n_positions` plates with two sockets
+    `spacing` mm apart, `rows` configurations per socket (numerical IK inside the limits).
+    """
+    from .campaign import Campaign
+    from .chain import Chain
+    from .numik import NumericalIK
+
+    rng = np.random.default_rng(seed)
+    chain = Chain(model)
+    nik = NumericalIK(chain)
+    lim = model.limits
+    kinds, groups, qs, lengths = [], [], [], []
+    made = 0
+    for _ in range(20 * n_positions):
+        if made == n_positions:
+            break
+        q0 = rng.uniform(lim[:, 0] * 0.8, lim[:, 1] * 0.8, (1, model.n_joints))
+        c0 = chain.tool_pose(q0)[0, :3, 3]
+        u = rng.normal(size=3)
+        u[2] = 0.0
+        c1 = c0 + spacing * u / max(np.linalg.norm(u), 1e-9)
+        sockets = []
+        for c in (c0, c1):
+            T = np.repeat(np.eye(4)[None], rows, 0)
+            T[:, :3, 3] = c
+            seeds = np.clip(q0 + rng.normal(0, 25.0, (rows, model.n_joints)), lim[:, 0], lim[:, 1])
+            q, ok = nik.refine(seeds, T)
+            if ok.sum() < rows // 2:
+                break
+            sockets.append(q[ok])
+        if len(sockets) < 2:
+            continue
+        made += 1
+        for h, q in enumerate(sockets):
+            for qi in q:
+                kinds.append("contact"), groups.append(f"P{made}/{h}"), qs.append(qi)
+                lengths.append(np.nan)
+        kinds.append("spacing"), groups.append(f"P{made}/0~P{made}/1")
+        qs.append(np.full(model.n_joints, np.nan)), lengths.append(spacing)
+    if made < 2:
+        raise InputError("could not build a synthetic contact campaign for this model "
+                         "(numerical IK found too few configurations)")
+    n = len(kinds)
+    xyz = np.where(np.array(kinds)[:, None] == "spacing", np.nan, 0.0) * np.ones((n, 3))
+    return Campaign(np.array(kinds), np.array(groups), np.array(qs), xyz, np.array(lengths),
+                    np.arange(2, n + 2), "<synthetic contact campaign>").validate(model.n_joints)
+
+
+def select_identified(model: RobotModel, campaign=None) -> tuple:
+    """The base parameters of `model`'s marked set for a contact + spacing campaign.
+
+    The marked parameters are ranked and regrouped the way ``symcal analyze``
+    chooses base parameters (pivoted QR of the whitened Jacobian with the
+    socket centres eliminated); the redundant ones are unmarked.
+
+    Returns
+    -------
+    model : RobotModel
+        Identifying only the base parameters.
+    base : dict
+        :func:`symcal.analysis.base_parameters` output.
+    """
+    from .analysis import base_parameters
+    from .identify import Identification, SolveOptions, initial_sphere_centres
+    from .information import eliminate_nuisance
+
+    campaign = campaign if campaign is not None else synthetic_contact_campaign(model)
+    ident = Identification(model, campaign)
+    C0 = initial_sphere_centres(ident.chain, campaign)
+    data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), SolveOptions(), C0)
+    _, J = ident.evaluate(np.zeros(ident.nx), data)
+    J[:, :ident.nid] /= ident.x_to_file
+    b = base_parameters(eliminate_nuisance(J, ident.nid), list(ident.names))
+    return model.with_identified(b["base"]), b
