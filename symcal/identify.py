@@ -86,6 +86,11 @@ class SolveOptions:
         chi-square quantile ``1 - outlier_alpha`` (2 dof for a point row, 1 for
         a distance pair). The scale is the larger of the robust scale
         ``sqrt(median(r^2) / median(chi2_dof))`` and the prior sigma.
+    outlier_alpha_contact : float
+        The same for contact rows (3 dof), against the robust scale of their
+        own socket. Smaller, because hand-guided contacts carry large,
+        configuration-dependent errors that are not outliers; a ball that left
+        its socket (1-2 mm) is still found.
     max_rounds : int
         Solve-reject rounds at most.
     hessian : {"gauss-newton", "exact"}
@@ -110,6 +115,7 @@ class SolveOptions:
     bounded: bool = True
     reject_outliers: bool = True
     outlier_alpha: float = 1e-4
+    outlier_alpha_contact: float = 1e-8
     max_rounds: int = 3
     hessian: str = "gauss-newton"
     ipopt: dict = field(default_factory=dict)
@@ -125,8 +131,9 @@ class SolveOptions:
                 raise InputError(f"{name} must be positive, got {getattr(self, name)}")
         if not self.sigma_distance_value > 0:
             raise InputError("sigma_distance must be positive")
-        if not 0 < self.outlier_alpha < 1:
-            raise InputError(f"outlier_alpha must be in (0, 1), got {self.outlier_alpha}")
+        for name in ("outlier_alpha", "outlier_alpha_contact"):
+            if not 0 < getattr(self, name) < 1:
+                raise InputError(f"{name} must be in (0, 1), got {getattr(self, name)}")
         if self.hessian not in ("gauss-newton", "exact"):
             raise InputError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
         if self.max_rounds < 1:
@@ -313,6 +320,10 @@ class Identification:
             ins = [par("Q1", n, Nd), par("Y1", 3, Nd), par("Q2", n, Nd), par("Y2", 3, Nd),
                    par("L", 1, Nd), d, par("Wd", 1, Nd)]
             calls.append(("distance", ins, None, Nd))
+        w2 = None
+        if self.model.prior:
+            sd = np.array([self.model.prior.get(nm, np.inf) for nm in self.names])
+            w2 = ca.DM((self.x_to_file / sd) ** 2)
         Ns = len(self._spacing_idx)
         r_spacing = None
         if Ns:
@@ -346,6 +357,10 @@ class Identification:
                         H_dc.append(out[2][:nid, nid:])
                         H_cc.append(out[2][nid:, nid:])
             grad = ca.vertcat(g_d, *g_c)
+            if w2 is not None:  # the model's Gaussian prior on the deviations
+                f_tot = f_tot + 0.5 * ca.dot(w2, d * d)
+                if key != "f":
+                    grad = grad + ca.vertcat(w2 * d, ca.DM.zeros(self.nx - nid))
             if r_spacing is not None:
                 f_tot = f_tot + 0.5 * ca.sumsqr(r_spacing)
                 if key != "f":
@@ -358,6 +373,8 @@ class Identification:
             H = ca.blockcat(blocks)
             if r_spacing is not None:  # couples the two centres of every spacing
                 H = H + ca.mtimes(J_spacing.T, J_spacing)
+            if w2 is not None:
+                H = H + ca.diag(ca.vertcat(w2, ca.DM.zeros(self.nx - nid)))
             return f_tot, grad, H
 
         f, _, _ = assemble("f")
@@ -503,10 +520,14 @@ class Identification:
         ones = np.ones(self.campaign.n_rows, bool)
         res, _ = self.evaluate(x, self._data(xyz, ones, options, C0))
         new = []
-        for stat, dof, rows in ((np.sum(res["point"] ** 2, axis=1), 2, self.point_rows[:, None]),
-                                (np.sum(res["contact"] ** 2, axis=1), 3,
-                                 self.contact_rows[:, None]),
-                                (res["distance"] ** 2, 1, self.pairs)):
+        # Sphere and socket rows are judged against the robust scale of their own
+        # group (some sockets are seated less repeatably than others), distance
+        # pairs against all pairs.
+        alpha = {"point": options.outlier_alpha, "contact": options.outlier_alpha_contact}
+        stats = [(np.sum(res[k][self._pos[g]] ** 2, axis=1), _DIM[k], rows[:, None], alpha[k])
+                 for g, (k, rows) in enumerate(zip(self.group_kind, self.group_rows))]
+        stats.append((res["distance"] ** 2, 1, self.pairs, options.outlier_alpha))
+        for stat, dof, rows, a in stats:
             if len(stat) == 0:
                 continue
             kept = np.all(keep[rows], axis=1)
@@ -514,7 +535,7 @@ class Identification:
                 continue
             robust = np.median(stat[kept]) / chdtri(dof, 0.5)
             scale = max(robust, 1.0)  # in units of the prior sigma
-            bad = np.flatnonzero(kept & (stat / scale > chdtri(dof, options.outlier_alpha)))
+            bad = np.flatnonzero(kept & (stat / scale > chdtri(dof, a)))
             new += [int(i) for b in bad for i in np.atleast_1d(rows[b])]
         # Never leave a sphere or socket group with too few rows.
         out = []

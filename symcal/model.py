@@ -45,7 +45,7 @@ ANGLE_KINDS = frozenset({"theta", "alpha", "beta"})
 _NAME_RE = re.compile(r"^(theta|d|a|alpha|beta)([1-9][0-9]*)$")
 _LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
 _TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify"}
-_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds"}
+_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior"}
 
 
 def builtin_model_path(name: str) -> Path | None:
@@ -80,6 +80,12 @@ class RobotModel:
         Fixed transform from the robot's base frame to the first MDH frame
         (whose z axis is joint 1). Identity by default. It is never
         identified: free sphere or socket centres absorb it.
+    prior : dict
+        ``{name: sd}`` [mm or deg]: a Gaussian prior on the deviation of that
+        parameter (what manufacturing tolerances make plausible). The solve
+        adds ``(deviation / sd)^2 / 2`` to its objective: a MAP estimate that
+        keeps weakly seen directions near nominal. Empty by default; the
+        reported standard deviations are those of the data alone.
     """
 
     name: str
@@ -90,6 +96,7 @@ class RobotModel:
     bound_overrides: dict = field(default_factory=dict)
     source: str = "<dict>"
     base: np.ndarray = field(default_factory=lambda: np.eye(4))
+    prior: dict = field(default_factory=dict)
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)
@@ -329,6 +336,7 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     per = bounds.get("parameter", {})
     if not isinstance(per, dict):
         raise ModelError("expected a table {name = [lower, upper]}", file, "bounds.parameter")
+    prior = _prior_from_table(data.get("prior"), model, file)
     for pname, pair in per.items():
         key = f"bounds.parameter.{pname}"
         if pname not in model.identified:
@@ -339,7 +347,34 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
         if not lo <= 0.0 <= hi or lo == hi:
             raise ModelError(f"bounds [{lo}, {hi}] must enclose 0 (the nominal value)", file, key)
         overrides[pname] = (lo, hi)
-    return replace(model, bound_overrides=overrides)
+    return replace(model, bound_overrides=overrides, prior=prior)
+
+
+def _prior_from_table(table, model, file) -> dict:
+    """``[prior]``: ``length``/``angle`` sd for every identified parameter, ``parameter``
+    overrides (``name = sd``, or 0 for no prior on it)."""
+    if table is None:
+        return {}
+    _check_keys(table, {"length", "angle", "parameter"}, file, "prior")
+    out = {}
+    for name in model.identified:
+        key = "angle" if model.is_angle(name) else "length"
+        if key in table:
+            out[name] = _number(table[key], file, f"prior.{key}")
+    per = table.get("parameter", {})
+    if not isinstance(per, dict):
+        raise ModelError("expected a table {name = sd}", file, "prior.parameter")
+    for name, sd in per.items():
+        if name not in model.identified:
+            raise ModelError("not an identified parameter of this model", file,
+                             f"prior.parameter.{name}")
+        out[name] = _number(sd, file, f"prior.parameter.{name}")
+    for name, sd in list(out.items()):
+        if sd < 0:
+            raise ModelError("a prior sd must be positive (or 0 for none)", file, "prior")
+        if sd == 0:
+            del out[name]
+    return out
 
 
 def model_from_toml(path) -> RobotModel:
@@ -415,6 +450,11 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
     if model.bound_overrides:
         lines += ["", "[bounds.parameter]"]
         lines += [f"{k} = [{_fmt(lo)}, {_fmt(hi)}]" for k, (lo, hi) in model.bound_overrides.items()]
+    prior = {k: v for k, v in model.prior.items() if k in model.identified}
+    if prior:
+        lines += ["", "# Gaussian prior sd of the deviations [mm or deg] (a MAP solve)",
+                  "[prior.parameter]"]
+        lines += [f"{k} = {_fmt(v)}" for k, v in prior.items()]
     with atomic_write(path) as fh:
         fh.write("\n".join(lines) + "\n")
 

@@ -28,7 +28,7 @@ joints on the chain, are refused.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +40,11 @@ __all__ = ["UrdfChain", "chain_from_urdf", "model_from_urdf", "PARALLEL_DEG", "u
 
 #: Consecutive joint axes closer to parallel than this use the beta form.
 PARALLEL_DEG = 5.0
+#: Deviation bound [mm] of the tool offsets of an imported model.
+TOOL_BOUND_MM = 25.0
+#: Prior sd of the arm's deviations in an imported model [mm] and [deg]
+#: (manufacturing tolerances; chosen on held-out MUKCa rows, see the study).
+PRIOR_LENGTH_MM, PRIOR_ANGLE_DEG = 0.3, 0.15
 M_TO_MM = 1000.0
 
 
@@ -323,7 +328,17 @@ def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point"
     model = RobotModel(name=name or f"{Path(path).stem} ({ch.base} -> {ch.tip})",
                        nominal=nominal, limits=ch.limits, identified=(),
                        source=str(path), base=base_T)
-    return model.with_identified(candidate_parameters(model, tool)), ch
+    model = model.with_identified(candidate_parameters(model, tool))
+    # A tool is the least known part of a cell (a ball screwed on by hand):
+    # its offsets get wider bounds than the arm's.
+    tool_offsets = [f"a{n}", f"a{n + 1}", f"d{n + 1}"] if tool == "point" else [f"d{n + 1}"]
+    model = model.with_bounds({p: (-TOOL_BOUND_MM, TOOL_BOUND_MM) for p in tool_offsets
+                               if p in model.identified})
+    # The arm's deviations get a prior of the size of manufacturing tolerances;
+    # the tool's offsets none.
+    prior = {p: PRIOR_ANGLE_DEG if model.is_angle(p) else PRIOR_LENGTH_MM
+             for p in model.identified if p not in tool_offsets}
+    return replace(model, prior=prior), ch
 
 
 def candidate_parameters(model: RobotModel, tool: str) -> list:
@@ -451,4 +466,6 @@ def select_identified(model: RobotModel, campaign=None) -> tuple:
     _, J = ident.evaluate(np.zeros(ident.nx), data)
     J[:, :ident.nid] /= ident.x_to_file
     b = base_parameters(eliminate_nuisance(J, ident.nid), list(ident.names))
-    return model.with_identified(b["base"]), b
+    bounds = {k: v for k, v in model.bound_overrides.items() if k in b["base"]}
+    prior = {k: v for k, v in model.prior.items() if k in b["base"]}
+    return replace(model.with_identified(b["base"]), bound_overrides=bounds, prior=prior), b
