@@ -173,15 +173,19 @@ def plot(results, path):
                 rows = results[r]["split"] if proto == "split" else [results[r].get("fit_on")]
                 rows = [row for row in rows if row]
                 vals.append(_mean(rows, who, "consistency_mm") if rows else np.nan)
-            ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, color=colour,
-                   label="authors' calibrated URDF" if who == "authors" else "symcal (default solve)")
+            bars = ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, color=colour,
+                          label="authors' calibrated URDF" if who == "authors"
+                          else "symcal (default solve)")
+            ax.bar_label(bars, fmt="%.3f", fontsize=7, padding=2)
         ax.set_xticks(x, robots)
         ax.set_ylabel("held-out consistency RMS [mm]")
         ax.set_title("70/30 split of every socket (mean of seeds)" if proto == "split"
-                     else "fit on the authors' position, test on the others")
+                     else "fit on the authors' position, test on the others", fontsize=10)
         ax.grid(True, axis="y", alpha=0.3)
-        ax.legend(fontsize=8, loc="upper left")
-    fig.tight_layout()
+        ax.set_ylim(0, ax.get_ylim()[1] * 1.12)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=2, fontsize=9, frameon=False)
+    fig.tight_layout(rect=(0, 0, 1, 0.93))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

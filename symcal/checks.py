@@ -34,9 +34,11 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
     out = []
     q = np.asarray(campaign.q, float)[campaign.pose_rows]
     span = np.max(np.abs(model.limits), axis=1)
-    moving = np.ptp(q, axis=0) > 0
-    if q.size and np.all(np.abs(q) <= RADIANS_BOUND) and np.any(span[moving] > 2 * RADIANS_BOUND):
-        out.append(f"every joint angle lies within +-{np.pi:.2f} although the joint limits reach "
+    moving = np.ptp(q, axis=0) > 0 if q.size else np.zeros(len(span), bool)
+    # Angles that all fit inside the joint limits read as radians.
+    bound = max(RADIANS_BOUND, float(np.radians(span.max())) + 1e-6)
+    if q.size and np.all(np.abs(q) <= bound) and np.any(span[moving] > 2 * bound):
+        out.append(f"every joint angle lies within +-{bound:.2f} although the joint limits reach "
                    f"+-{span.max():g} deg: radians? symcal reads joint angles in degrees")
     cam = np.isin(campaign.kind, ("point", "distance"))
     if cam.any():

@@ -116,21 +116,22 @@ def _load(path):
     except etree.XMLSyntaxError as exc:
         line, col = exc.position if exc.position else (None, None)
         where = f", line {line}, column {col}" if line else ""
-        raise InputError(f"{path}{where}: malformed XML ({exc.msg})") from None
+        msg = " ".join(str(exc.msg).split())[:150]
+        raise InputError(f"{path}{where}: malformed XML ({msg})") from None
     except ValueError as exc:  # e.g. an encoding declaration in a str
-        raise InputError(f"{path}: malformed XML ({exc})") from None
+        raise InputError(f"{path}: malformed XML ({' '.join(str(exc).split())[:150]})") from None
     try:
         return yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
     except Exception as exc:  # noqa: BLE001 - yourdfpy raises many types on bad input
-        raise InputError(f"{path}: not a valid URDF ({type(exc).__name__}: "
-                         f"{str(exc).splitlines()[0][:120] if str(exc) else ''})") from None
+        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
+        raise InputError(f"{path}: not a valid URDF ({type(exc).__name__}: {first})") from None
 
 
-def _origin(joint) -> np.ndarray:
+def _origin(joint, path) -> np.ndarray:
     T = np.eye(4) if joint.origin is None else np.array(joint.origin, dtype=float)
     if T.shape != (4, 4) or not np.all(np.isfinite(T)):
-        raise InputError(f"joint {joint.name!r}: malformed origin")
+        raise InputError(f"{path}: joint {joint.name!r}: malformed origin")
     T = T.copy()
     T[:3, 3] *= M_TO_MM
     return T
@@ -173,12 +174,12 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
             raise InputError(f"{path}: joint {j.name!r} mimics {j.mimic.joint!r}: mimic joints "
                              "on the chain are not supported")
         if j.type == "fixed":
-            origins[-1] = origins[-1] @ _origin(j)
+            origins[-1] = origins[-1] @ _origin(j, path)
             continue
         if j.type not in ("revolute", "continuous"):
             raise InputError(f"{path}: joint {j.name!r} is {j.type}: symcal models revolute "
                              "chains only (prismatic, floating and planar joints are not supported)")
-        origins[-1] = origins[-1] @ _origin(j)
+        origins[-1] = origins[-1] @ _origin(j, path)
         axis = np.array([0.0, 0.0, 1.0] if j.axis is None else j.axis, dtype=float)
         norm = np.linalg.norm(axis)
         if not np.isfinite(norm) or norm < 1e-12:

@@ -157,3 +157,50 @@ def test_fuzz_camera_json(valid):
 def test_fuzz_poses_csv(valid):
     from symcal.vision.measure import read_poses
     _fuzz(valid["poses"], ".csv", read_poses)
+
+
+# -- the readers of real-robot data ------------------------------------------------------
+_MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
+needs_data = pytest.mark.skipif(not _MUKCA.is_dir(), reason="../shared/data/mukca not present")
+
+
+@needs_data
+def test_fuzz_urdf():
+    from symcal.urdf import model_from_urdf
+    valid = (_MUKCA / "urdf" / "panda.urdf").read_bytes()
+    _fuzz(valid, ".urdf", lambda p: model_from_urdf(p, "ball_link"))
+
+
+@needs_data
+def test_fuzz_mukca_hole_file():
+    import shutil
+
+    from symcal.importers.mukca import campaign_from_mukca
+    folder = _TMP / "mukca_robot"
+    if not folder.exists():
+        shutil.copytree(_MUKCA / "data" / "panda_7", folder)
+    valid = (folder / "front" / "hole_0.csv").read_bytes()
+
+    @settings(suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow],
+              deadline=None)
+    @given(_inputs(valid))
+    def run(data):
+        (folder / "front" / "hole_0.csv").write_bytes(data)
+        try:
+            campaign_from_mukca(folder)
+        except SymcalError as exc:
+            assert "np." not in str(exc) and "\n" not in str(exc).strip()
+    try:
+        run()
+    finally:
+        (folder / "front" / "hole_0.csv").write_bytes(valid)
+
+
+def test_fuzz_contact_campaign():
+    from symcal.campaign import campaign_from_csv
+    valid = (b"# a contact campaign\nkind,group,q1,q2,q3,x,y,z,length\n"
+             b"contact,P/0,1,2,3,0,0,0,\ncontact,P/0,4,5,6,0,0,0,\n"
+             b"contact,P/1,1,2,3,0,0,0,\ncontact,P/1,7,8,9,0,0,0,\n"
+             b"spacing,P/0~P/1,,,,,,,50\n")
+    assert campaign_from_csv(_file(valid, ".csv"), 3).n_rows == 5
+    _fuzz(valid, ".csv", lambda p: campaign_from_csv(p, n_joints=3))
