@@ -52,6 +52,39 @@ def cmd_urdf_import(args) -> int:
     return EXIT_OK
 
 
+def cmd_urdf_export(args) -> int:
+    import numpy as np
+
+    from .chain import Chain
+    from .model import load_model
+    from .urdf import export_urdf, model_from_urdf, urdf_fk
+
+    for role, p in (("--urdf", args.urdf), ("--model", args.model)):
+        if Path(args.out).resolve() == Path(p).resolve():
+            raise InputError(f"--out {args.out} is the same file as {role}")
+    calibrated = load_model(args.model)
+    nominal, ch = model_from_urdf(args.urdf, args.tip, args.base, tool=args.tool)
+    if calibrated.n_joints != nominal.n_joints:
+        raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
+                         f"{ch.base} -> {ch.tip} of {args.urdf} has {nominal.n_joints}")
+    dev = calibrated.nominal - nominal.nominal
+    dev[:, [0, 3, 4]] = (dev[:, [0, 3, 4]] + 180.0) % 360.0 - 180.0
+    if np.abs(dev[:, [1, 2]]).max() > 50 or np.abs(dev[:, [0, 3, 4]]).max() > 10:
+        raise InputError(f"{args.model} differs from the chain of {args.urdf} by more than 50 mm "
+                         "or 10 deg: it was not imported from this URDF (or not with --tool "
+                         f"{args.tool})")
+    info = export_urdf(nominal, calibrated, args.urdf, args.out, args.tip, args.base, args.tool)
+    rng = np.random.default_rng(0)
+    q = rng.uniform(calibrated.limits[:, 0], calibrated.limits[:, 1], (200, calibrated.n_joints))
+    err = float(np.max(np.linalg.norm(Chain(calibrated).tool_pose(q)[:, :3, 3]
+                                      - urdf_fk(args.out, args.tip, q, args.base)[:, :3, 3], axis=1)))
+    print(f"wrote {args.out}: origins of {', '.join(info['joints'])} and {info['tip_joint']} "
+          "changed; every other element kept")
+    print(f"largest FK difference, exported URDF against {args.model}, over 200 random "
+          f"configurations: {err:.3g} mm")
+    return EXIT_OK
+
+
 def cmd_import_mukca(args) -> int:
     from .campaign import campaign_to_csv
     from .importers.mukca import campaign_from_mukca
@@ -125,6 +158,15 @@ def add_parsers(sub) -> None:
                    help="random configurations for the FK check (default 1000)")
     s.add_argument("--out", required=True, help="model TOML to write")
     s.set_defaults(func=cmd_urdf_import)
+    s = usub.add_parser("export", help="write a calibrated model into the URDF's joint origins")
+    s.add_argument("--model", required=True, help="the calibrated model TOML (symcal solve "
+                   "--model-out) of a model imported from --urdf")
+    s.add_argument("--urdf", required=True, help="the original URDF")
+    s.add_argument("--tip", default="ball_link")
+    s.add_argument("--base")
+    s.add_argument("--tool", choices=("point", "frame"), default="point")
+    s.add_argument("--out", required=True, help="the calibrated URDF to write")
+    s.set_defaults(func=cmd_urdf_export)
 
     s = sub.add_parser("import", help="other people's data into a campaign")
     isub = s.add_subparsers(dest="import_command", required=True)

@@ -224,3 +224,64 @@ def test_plain_pipeline_on_real_data_is_calibrated(tmp_path):
                  "--out", str(tmp_path / "r2.json"), "--quiet"]) == 1
     r2 = json.loads((tmp_path / "r2.json").read_text())
     assert r2["verdict"] != "calibrated" and "radians?" in r2["verdict_reason"]
+
+
+@needs_data
+def test_urdf_export_is_exact_and_keeps_everything_else(tmp_path):
+    """The exported URDF's own FK (yourdfpy) equals the calibrated model; meshes ride along."""
+    from lxml import etree
+
+    from symcal.urdf import export_urdf
+    u = MUKCA / "urdf" / "panda.urdf"
+    nominal, _ = model_from_urdf(u, "ball_link")
+    rng = np.random.default_rng(4)
+    devs = {n: rng.normal(0, 0.1 if nominal.is_angle(n) else 0.5) for n in nominal.identified}
+    cal = nominal.with_deviations(devs)
+    out = tmp_path / "cal.urdf"
+    info = export_urdf(nominal, cal, u, out, "ball_link")
+    assert info["tip_joint"] == "ball_joint" and len(info["joints"]) == 7
+    q = rng.uniform(cal.limits[:, 0], cal.limits[:, 1], (300, 7))
+    T_cal = Chain(cal).tool_pose(q)
+    T_exp = urdf_fk(out, "ball_link", q)
+    assert np.max(np.linalg.norm(T_cal[:, :3, 3] - T_exp[:, :3, 3], axis=1)) <= 1e-9
+    # Every element but the chain's joint origins is unchanged, meshes and fingers included.
+    old, new = etree.parse(str(u)).getroot(), etree.parse(str(out)).getroot()
+    changed = set(info["joints"]) | {info["tip_joint"]}
+    for a, b in zip(old.iter(), new.iter()):
+        assert a.tag == b.tag
+        inside_changed = a.tag == "origin" and a.getparent().tag == "joint" and \
+            a.getparent().get("name") in changed
+        if not inside_changed:
+            assert dict(a.attrib) == dict(b.attrib), (a.tag, a.attrib)
+    # A link keeps its pose relative to its MDH frame, so a mesh given in the link
+    # frame stays attached: the finger link (off the chain) rides on the hand.
+    import yourdfpy
+    for path, model in ((u, nominal), (out, cal)):
+        r = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True)
+        cfg = dict(zip([f"panda_joint{i}" for i in range(1, 8)], np.radians(q[0])))
+        r.update_cfg(cfg)
+        hand = np.array(r.get_transform("panda_leftfinger", "panda_hand"))
+        ball = np.array(r.get_transform("ball_link", "panda_link0"))[:3, 3] * 1000
+        assert np.allclose(ball, Chain(model).tool_pose(q[:1])[0, :3, 3], atol=1e-9)
+        assert np.allclose(hand[:3, 3], [0, 0, 0.0584], atol=1e-12)
+
+
+def test_tx60_model_urdf_model_round_trip(tmp_path, model):
+    from symcal.urdf import urdf_from_model
+    tx = model.with_deviations({"a2": 0.3, "theta3": 0.1, "beta2": 0.05, "d4": -0.2})
+    urdf_from_model(tx, tmp_path / "tx60.urdf")
+    back, _ = model_from_urdf(tmp_path / "tx60.urdf", "tool", tool="frame")
+    q = np.random.default_rng(0).uniform(tx.limits[:, 0], tx.limits[:, 1], (500, 6))
+    T1, T2 = Chain(tx).tool_pose(q), Chain(back).tool_pose(q)
+    T3 = urdf_fk(tmp_path / "tx60.urdf", "tool", q)
+    assert np.max(np.abs(T1 - T2)) <= 1e-9 and np.max(np.abs(T1 - T3)) <= 1e-9
+    # the near-parallel pair 2-3 comes back in the beta form
+    assert back.nominal[1, 1] == 0.0 and abs(back.nominal[1, 4] - 0.05) < 1e-9
+
+
+@needs_data
+def test_cli_export_refuses_a_foreign_model(tmp_path, capsys):
+    assert main(["urdf", "export", "--model", "tx60", "--urdf", str(MUKCA / "urdf" / "panda.urdf"),
+                 "--out", str(tmp_path / "x.urdf")]) == 2
+    assert "6 joints, but the chain" in capsys.readouterr().err
+    assert not (tmp_path / "x.urdf").exists()
