@@ -1,0 +1,83 @@
+"""Contact-calibration speed on real data: symcal against least squares with finite differences.
+
+The campaign is ``panda_2_clean`` of the public MUKCa data (all rows, 16
+sockets, 8 spacings), the model the nominal Panda URDF imported with
+``symcal urdf import`` (its base parameters and prior). Both solvers minimise
+the same objective: symcal's weighted contact and spacing residuals plus the
+model's prior, over the same decision vector (deviations, socket centres),
+without outlier rejection.
+
+- symcal: IPOPT on the compiled row functions (the build is timed apart).
+- baseline: ``scipy.optimize.least_squares`` (trust-region reflective) with a
+  2-point finite-difference Jacobian of the same residual function.
+
+Medians of several runs; the ratio is baseline time / symcal time. The goal is
+20x or more.
+
+    python benchmarks/contact_speed.py [--repeats 5] [--data DIR] [--urdf FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from _common import median_time
+from symcal.identify import Identification, SolveOptions, initial_sphere_centres
+from symcal.importers.mukca import campaign_from_mukca
+from symcal.urdf import model_from_urdf, select_identified
+
+SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--data", default=str(SHARED / "data" / "panda_2_clean"))
+    ap.add_argument("--urdf", default=str(SHARED / "urdf" / "panda.urdf"))
+    args = ap.parse_args(argv)
+
+    model, _ = model_from_urdf(args.urdf, "ball_link")
+    model, _ = select_identified(model)
+    campaign, _ = campaign_from_mukca(args.data, 50.0)
+    t0 = time.perf_counter()
+    ident = Identification(model, campaign)
+    t_build = time.perf_counter() - t0
+    opts = SolveOptions(reject_outliers=False)
+    t_symcal, res = median_time(lambda: ident.solve(opts), args.repeats)
+    print(f"{campaign.n_rows} rows ({int((campaign.kind == 'contact').sum())} contact, "
+          f"{len(campaign.spacing_rows)} spacings), {ident.nid} parameters + "
+          f"{3 * len(ident.groups)} socket coordinates")
+
+    C0 = initial_sphere_centres(ident.chain, campaign)
+    data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), opts, C0)
+    sd = np.array([model.prior.get(n, np.inf) for n in ident.names])
+    w_prior = np.concatenate([ident.x_to_file / sd, np.zeros(ident.nx - ident.nid)])
+
+    def residuals(x):
+        r, _ = ident.evaluate(x, data)
+        return np.concatenate([r["contact"].ravel(), r["spacing"], w_prior * x])
+
+    x_sym = np.asarray(res.x)
+    f_sym = 0.5 * np.sum(residuals(x_sym) ** 2)
+    t_base, sol = median_time(lambda: least_squares(residuals, np.zeros(ident.nx), jac="2-point",
+                                                    method="trf", xtol=1e-12, ftol=1e-12,
+                                                    gtol=1e-10), max(1, args.repeats // 2))
+    f_base = 0.5 * np.sum(sol.fun ** 2)
+    dev = np.max(np.abs((sol.x - x_sym)[: ident.nid] * ident.x_to_file))
+    print(f"{'solver':<46}{'time [s]':>10}{'objective':>14}")
+    print(f"{'symcal IPOPT (compiled row functions)':<46}{t_symcal:>10.3f}{f_sym:>14.6g}"
+          f"   ({res.solver['iterations']} iterations; build {t_build:.3f} s)")
+    print(f"{'scipy least_squares TRF + 2-point FD':<46}{t_base:>10.3f}{f_base:>14.6g}"
+          f"   ({sol.nfev} residual evaluations)")
+    print(f"largest parameter difference between the two solutions: {dev:.2e} (mm or deg)")
+    print(f"ratio baseline / symcal: {t_base / t_symcal:.1f}x "
+          f"({t_base / (t_symcal + t_build):.1f}x with the build)")
+
+
+if __name__ == "__main__":
+    main()
