@@ -68,6 +68,8 @@ def cmd_simulate(args) -> int:
 
     model = load_model(args.model)
     _same_file_guard(("--out", args.out), ("--truth", args.truth))
+    if args.kind == "contact":
+        return _simulate_contact(args, model)
     settings = SimulationSettings(
         n_spheres=args.spheres, poses_per_sphere=args.poses_per_sphere,
         standoffs=_floats(args.standoffs, "--standoffs"), sigma=args.sigma,
@@ -84,6 +86,35 @@ def cmd_simulate(args) -> int:
     n_point = int((campaign.kind == "point").sum())
     print(f"wrote {args.out}: {n_point} point rows on {len(campaign.sphere_groups)} spheres, "
           f"{len(campaign.distance_pairs)} distance pairs; truth in {args.truth}")
+    return EXIT_OK
+
+
+def _simulate_contact(args, model) -> int:
+    """Ball-in-socket data of any revolute chain (numerical IK), with known truth."""
+    import numpy as np
+
+    from .campaign import campaign_to_csv
+    from .simulate import Truth, truth_to_json
+    from .urdf import synthetic_contact_campaign
+
+    if args.deviations == "paper":
+        args.deviations = "random" if model.n_joints != 6 or "Staubli" not in model.name \
+            else "paper"
+    devs = _deviations(args, model)
+    if args.spheres < 2:
+        raise InputError("--kind contact: --spheres counts plate positions (two sockets "
+                         "each); give at least 2")
+    campaign, sockets = synthetic_contact_campaign(
+        model.with_deviations(devs), n_positions=args.spheres, rows=args.poses_per_sphere,
+        spacing=args.spacing, seed=args.seed, sigma=args.sigma, return_sockets=True)
+    campaign_to_csv(campaign, args.out, comments=[
+        f"simulated by symcal: {model.name}, {args.spheres} plates x 2 sockets, "
+        f"seating noise {args.sigma} mm, spacing {args.spacing} mm, seed {args.seed}"])
+    truth_to_json(Truth(model.name, {k: float(v) for k, v in devs.items()}, sockets,
+                        {"kind": "contact", "sigma": args.sigma, "seed": args.seed}), args.truth)
+    n = int(np.sum(campaign.kind == "contact"))
+    print(f"wrote {args.out}: {n} contact rows in {len(campaign.contact_groups)} sockets, "
+          f"{len(campaign.spacing_rows)} spacings; truth in {args.truth}")
     return EXIT_OK
 
 
@@ -394,6 +425,11 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sigma-z", type=float, default=0.05, help="noise on z [mm]")
     s.add_argument("--pairs", type=int, default=10, help="distance pairs")
     s.add_argument("--branches", choices=("random", "home"), default="random")
+    s.add_argument("--kind", choices=("camera", "contact"), default="camera",
+                   help="camera: spheres and gauge pairs (the paper); contact: a ball in pairs "
+                        "of sockets, for any chain (--spheres plates, --poses-per-sphere rows "
+                        "per socket, --sigma seating noise)")
+    s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("solve", help="identify the parameters from a campaign")

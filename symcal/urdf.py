@@ -393,9 +393,15 @@ def urdf_fk(path, tip: str, q_deg, base: str | None = None) -> np.ndarray:
 
 
 def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: int = 30,
-                               spacing: float = 50.0, seed: int = 0):
-    """A noise-free contact campaign of `model`: `n_positions` plates with two sockets
-    `spacing` mm apart, `rows` configurations per socket (numerical IK inside the limits).
+                               spacing: float = 50.0, seed: int = 0, sigma: float = 0.0,
+                               return_sockets: bool = False):
+    """A contact campaign of `model`: `n_positions` plates with two sockets `spacing` mm
+    apart, `rows` configurations per socket (numerical IK inside the joint limits).
+
+    With `sigma` [mm], every configuration puts the ball at the socket centre
+    plus Gaussian seating noise of that sd per coordinate (the joint angles are
+    exact, as a robot records them). With `return_sockets`, also returns the
+    true socket centres ``{group: [x, y, z]}``.
     """
     from .campaign import Campaign
     from .chain import Chain
@@ -406,7 +412,7 @@ def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: in
     nik = NumericalIK(chain)
     lim = model.limits
     kinds, groups, qs, lengths = [], [], [], []
-    made = 0
+    made, centres = 0, {}
     for _ in range(20 * n_positions):
         if made == n_positions:
             break
@@ -418,7 +424,7 @@ def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: in
         sockets = []
         for c in (c0, c1):
             T = np.repeat(np.eye(4)[None], rows, 0)
-            T[:, :3, 3] = c
+            T[:, :3, 3] = c + (rng.normal(0, sigma, (rows, 3)) if sigma else 0.0)
             seeds = np.clip(q0 + rng.normal(0, 25.0, (rows, model.n_joints)), lim[:, 0], lim[:, 1])
             q, ok = nik.refine(seeds, T)
             if ok.sum() < rows // 2:
@@ -427,6 +433,7 @@ def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: in
         if len(sockets) < 2:
             continue
         made += 1
+        centres[f"P{made}/0"], centres[f"P{made}/1"] = c0.tolist(), c1.tolist()
         for h, q in enumerate(sockets):
             for qi in q:
                 kinds.append("contact"), groups.append(f"P{made}/{h}"), qs.append(qi)
@@ -438,8 +445,9 @@ def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: in
                          "(numerical IK found too few configurations)")
     n = len(kinds)
     xyz = np.where(np.array(kinds)[:, None] == "spacing", np.nan, 0.0) * np.ones((n, 3))
-    return Campaign(np.array(kinds), np.array(groups), np.array(qs), xyz, np.array(lengths),
-                    np.arange(2, n + 2), "<synthetic contact campaign>").validate(model.n_joints)
+    c = Campaign(np.array(kinds), np.array(groups), np.array(qs), xyz, np.array(lengths),
+                 np.arange(2, n + 2), "<synthetic contact campaign>").validate(model.n_joints)
+    return (c, centres) if return_sockets else c
 
 
 def select_identified(model: RobotModel, campaign=None) -> tuple:

@@ -285,3 +285,20 @@ def test_cli_export_refuses_a_foreign_model(tmp_path, capsys):
                  "--out", str(tmp_path / "x.urdf")]) == 2
     assert "6 joints, but the chain" in capsys.readouterr().err
     assert not (tmp_path / "x.urdf").exists()
+
+
+@needs_data
+def test_simulate_contact_for_an_imported_7_axis_arm(tmp_path):
+    """symcal simulate --kind contact (numerical IK) and a solve that recovers the truth."""
+    m, c, t = tmp_path / "m.toml", tmp_path / "c.csv", tmp_path / "t.json"
+    assert main(["urdf", "import", str(MUKCA / "urdf" / "iiwa14.urdf"), "--tip", "ball_link",
+                 "--check", "20", "--out", str(m)]) == 0
+    assert main(["simulate", "--model", str(m), "--kind", "contact", "--spheres", "4",
+                 "--poses-per-sphere", "30", "--sigma", "0.1", "--out", str(c), "--truth",
+                 str(t), "--seed", "5"]) == 0
+    assert main(["solve", "--model", str(m), "--data", str(c), "--out", str(tmp_path / "r.json"),
+                 "--quiet"]) == 0
+    r, truth = (json.loads((tmp_path / f).read_text()) for f in ("r.json", "t.json"))
+    assert r["verdict"] == "calibrated" and 0.7 < r["analysis"]["sigma_posterior"] < 1.3
+    for name, p in r["parameters"].items():
+        assert abs(p["deviation"] - truth["deviations"][name]) <= 4 * p["std"], name
