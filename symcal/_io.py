@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write", "read_json"]
+__all__ = ["atomic_write", "read_json", "read_input_bytes"]
 
 
 def _umask() -> int:
@@ -59,3 +59,19 @@ def read_json(path, what: str):
     except json.JSONDecodeError as exc:
         raise InputError(f"{path}, line {exc.lineno}, column {exc.colno}: not {what} "
                          f"({exc.msg})") from None
+
+
+def read_input_bytes(path, what: str) -> bytes:
+    """The bytes of an input file; a missing file, a folder or a read error is an
+    :class:`~symcal.errors.InputError` naming the file and `what` it should be."""
+    from .errors import InputError
+
+    path = Path(path)
+    if not path.exists():
+        raise InputError(f"{path}: no such {what}")
+    if not path.is_file():
+        raise InputError(f"{path}: not a file (expected {what})")
+    try:
+        return path.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read the {what} ({exc.strerror})") from None

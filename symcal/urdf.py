@@ -102,14 +102,12 @@ def _load(path):
     """Parse a URDF with yourdfpy; every failure is an InputError naming the file."""
     import yourdfpy
 
-    path = Path(path)
-    if not path.is_file():
-        raise InputError(f"{path}: no such URDF file")
-    try:
-        text = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read ({exc.strerror})") from None
     from lxml import etree
+
+    from ._io import read_input_bytes
+
+    path = Path(path)
+    text = read_input_bytes(path, "URDF file")
 
     try:
         etree.fromstring(text)

@@ -65,15 +65,10 @@ def camera_from_file(path) -> Camera:
         Naming the file and the missing or malformed key (for JSON, also the
         line and column of a syntax error).
     """
+    from .._io import read_input_bytes
+
     path = Path(path)
-    if not path.exists():
-        raise InputError(f"{path}: no such camera file")
-    if not path.is_file():
-        raise InputError(f"{path}: not a file (a camera file is OpenCV YAML or JSON)")
-    try:
-        data = path.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the camera file ({exc.strerror})") from None
+    data = read_input_bytes(path, "camera file (OpenCV YAML or JSON)")
     if not data.strip():
         raise InputError(f"{path}: the camera file is empty")
     if b"\x00" in data:
