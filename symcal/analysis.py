@@ -347,16 +347,38 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         "correlated_pairs": pairs,
         "tool_position_std": tool,
         "at_bound_excluded": [n for n, a in zip(names, at_bound) if a],
-        "settings": {"sigma_mm": sigma, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
+        "tool_note": _tool_note(model, campaign),
+        "settings": {"sigma_mm": sigma, "sigma_contact_mm": opts.sigma_contact,
+                     "has_contact": bool(np.any(campaign.kind == "contact")),
+                     "sigma_spacing_mm": opts.sigma_spacing, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
                      "weak_rtol": WEAK_RTOL, "evaluated_at": "result" if result else "nominal",
                      "rows": int(campaign.n_rows), "residuals": int(m)},
     }
 
 
+def _tool_note(model, campaign) -> str:
+    """Words on what the tool and the measurement kinds can see."""
+    n = model.n_joints
+    parts = []
+    if model.tool_kind == "point":
+        parts.append(f"the tool is a point (a ball or probe tip) with 3 offsets "
+                     f"(a{n}, a{n + 1}, d{n + 1} from the last joint frame) and no orientation: "
+                     f"joint {n}'s zero offset and the tool angles are not modelled")
+    if np.any(campaign.kind == "contact") or np.any(campaign.kind == "point"):
+        parts.append("the free sphere or socket centres absorb the base frame: theta1 and d1 "
+                     "(the base rotation and height) are never seen")
+    if not campaign.has_length_reference:
+        parts.append("no distance or spacing fixes the length scale")
+    return ("note: " + "; ".join(parts) + ".") if parts else ""
+
+
 def format_analysis(a: dict, units: dict | None = None) -> str:
     """A readable terminal report of :func:`analyze_campaign`'s output."""
+    s = a["settings"]
+    sig = (f"sigma point {s['sigma_mm']:.4g} mm, contact {s['sigma_contact_mm']:.4g} mm, spacing "
+           f"{s['sigma_spacing_mm']:.4g} mm" if s.get("has_contact") else f"sigma {s['sigma_mm']:.4g} mm")
     out = [f"identifiability of {a['n_parameters']} parameters from {a['settings']['rows']} rows "
-           f"({a['settings']['residuals']} residuals), sigma {a['settings']['sigma_mm']:.4g} mm, "
+           f"({a['settings']['residuals']} residuals), {sig}, "
            f"scaling '{a['settings']['scaling']}', at {a['settings']['evaluated_at']} parameters",
            f"rank {a['rank']} of {a['n_parameters']} (tolerance {a['settings']['rank_rtol']:g} "
            f"x s_max), condition number {a['condition_number']:.4g}",
@@ -369,6 +391,8 @@ def format_analysis(a: dict, units: dict | None = None) -> str:
             w = ", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:6])
             out.append(f"{title} direction (s = {d['singular_value']:.3g}): {w}")
             out.append(f"    {d['meaning']}")
+    if a.get("tool_note"):
+        out.append(a["tool_note"])
     b = a["base_parameters"]
     out.append(f"base parameters ({len(b['base'])}): {' '.join(b['base'])}")
     for name, combo in b["redundant"].items():

@@ -44,7 +44,9 @@ KINDS = ("theta", "d", "a", "alpha", "beta")
 ANGLE_KINDS = frozenset({"theta", "alpha", "beta"})
 _NAME_RE = re.compile(r"^(theta|d|a|alpha|beta)([1-9][0-9]*)$")
 _LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
-_TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify"}
+_TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify", "kind"}
+#: What the tool frame stands for: a 6-D frame (a camera) or a point (a ball, a probe tip).
+TOOL_KINDS = ("frame", "point")
 _TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior"}
 
 
@@ -86,6 +88,10 @@ class RobotModel:
         adds ``(deviation / sd)^2 / 2`` to its objective: a MAP estimate that
         keeps weakly seen directions near nominal. Empty by default; the
         reported standard deviations are those of the data alone.
+    tool_kind : {"frame", "point"}
+        ``point``: only the tool origin matters (a ball or probe tip; its
+        offset from the last joint frame is ``a_n, a_{n+1}, d_{n+1}`` when
+        imported from a URDF); ``frame``: a 6-D tool such as a camera.
     """
 
     name: str
@@ -97,6 +103,7 @@ class RobotModel:
     source: str = "<dict>"
     base: np.ndarray = field(default_factory=lambda: np.eye(4))
     prior: dict = field(default_factory=dict)
+    tool_kind: str = "frame"
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)
@@ -319,6 +326,10 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     if "tool" not in data:
         raise ModelError("missing [tool] table", file, "tool")
     values, ident = _frame(data["tool"], _TOOL_KEYS, file, "tool")
+    tool_kind = data["tool"].get("kind", "frame")
+    if tool_kind not in TOOL_KINDS:
+        raise ModelError(f"expected one of {', '.join(TOOL_KINDS)}, got {tool_kind!r}", file,
+                         "tool.kind")
     rows.append(values)
     n = len(links)
     identified += [f"{k}{n + 1}" for k in ident]
@@ -347,7 +358,7 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
         if not lo <= 0.0 <= hi or lo == hi:
             raise ModelError(f"bounds [{lo}, {hi}] must enclose 0 (the nominal value)", file, key)
         overrides[pname] = (lo, hi)
-    return replace(model, bound_overrides=overrides, prior=prior)
+    return replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind)
 
 
 def _prior_from_table(table, model, file) -> dict:
@@ -444,6 +455,8 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
             lines.append(f"limits = [{_fmt(lo)}, {_fmt(hi)}]")
         kinds = [k for k in KINDS if f"{k}{i + 1}" in ident]
         lines.append("identify = [" + ", ".join(f'"{k}"' for k in kinds) + "]")
+        if i == n and model.tool_kind != "frame":
+            lines.append(f'kind = "{model.tool_kind}"   # only the tool origin is modelled')
         lines.append("")
     lines += ["[bounds]", f"length = {_fmt(model.default_bounds[0])}",
               f"angle = {_fmt(model.default_bounds[1])}"]

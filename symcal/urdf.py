@@ -337,7 +337,7 @@ def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point"
     # the tool's offsets none.
     prior = {p: PRIOR_ANGLE_DEG if model.is_angle(p) else PRIOR_LENGTH_MM
              for p in model.identified if p not in tool_offsets}
-    return replace(model, prior=prior), ch
+    return replace(model, prior=prior, tool_kind=tool), ch
 
 
 def candidate_parameters(model: RobotModel, tool: str) -> list:
