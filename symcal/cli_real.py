@@ -20,7 +20,7 @@ def cmd_urdf_import(args) -> int:
 
     from .chain import Chain
     from .model import model_to_toml
-    from .urdf import model_from_urdf, select_identified, urdf_fk
+    from .urdf import model_from_urdf, select_identified
 
     if Path(args.out).resolve() == Path(args.urdf).resolve():
         raise InputError(f"--out {args.out} is the input URDF")
@@ -31,7 +31,7 @@ def cmd_urdf_import(args) -> int:
     rng = np.random.default_rng(0)
     q = rng.uniform(model.limits[:, 0], model.limits[:, 1], (args.check, model.n_joints))
     T_model = Chain(model).tool_pose(q)
-    T_urdf = urdf_fk(args.urdf, args.tip, q, args.base)
+    T_urdf = ch.fk(q)  # the URDF's own origins and axes, not the MDH conversion
     err = float(np.max(np.linalg.norm(T_model[:, :3, 3] - T_urdf[:, :3, 3], axis=1)))
     rot = float(np.max(np.abs(T_model[:, :3, :3] - T_urdf[:, :3, :3]))) if args.tool == "frame" \
         else None
@@ -57,7 +57,7 @@ def cmd_urdf_export(args) -> int:
 
     from .chain import Chain
     from .model import load_model
-    from .urdf import export_urdf, model_from_urdf, urdf_fk
+    from .urdf import chain_from_urdf, export_urdf, model_from_urdf
 
     for role, p in (("--urdf", args.urdf), ("--model", args.model)):
         if Path(args.out).resolve() == Path(p).resolve():
@@ -76,8 +76,9 @@ def cmd_urdf_export(args) -> int:
     info = export_urdf(nominal, calibrated, args.urdf, args.out, args.tip, args.base, args.tool)
     rng = np.random.default_rng(0)
     q = rng.uniform(calibrated.limits[:, 0], calibrated.limits[:, 1], (200, calibrated.n_joints))
+    exported = chain_from_urdf(args.out, args.tip, args.base)
     err = float(np.max(np.linalg.norm(Chain(calibrated).tool_pose(q)[:, :3, 3]
-                                      - urdf_fk(args.out, args.tip, q, args.base)[:, :3, 3], axis=1)))
+                                      - exported.fk(q)[:, :3, 3], axis=1)))
     print(f"wrote {args.out}: origins of {', '.join(info['joints'])} and {info['tip_joint']} "
           "changed; every other element kept")
     print(f"largest FK difference, exported URDF against {args.model}, over 200 random "

@@ -46,6 +46,7 @@ TOOL_BOUND_MM = 25.0
 #: (manufacturing tolerances; chosen on held-out MUKCa rows, see the study).
 PRIOR_LENGTH_MM, PRIOR_ANGLE_DEG = 0.3, 0.15
 M_TO_MM = 1000.0
+_LOADED: dict = {}
 
 
 @dataclass(frozen=True)
@@ -76,26 +77,24 @@ class UrdfChain:
     source: str
 
     def fk(self, q_deg) -> np.ndarray:
-        """Tip frames in the base link, shape (m, 4, 4), [mm] (plain numpy, for checks)."""
+        """Tip frames in the base link, shape (m, 4, 4), [mm].
+
+        Plain numpy on the URDF's own origins and axes (Rodrigues' formula),
+        independent of the MDH conversion: the check that ``urdf import``
+        prints.
+        """
         q = np.radians(np.atleast_2d(q_deg))
-        out = np.empty((len(q), 4, 4))
-        for k, qk in enumerate(q):
-            T = self.origins[0].copy()
-            for i, axis in enumerate(self.axes):
-                T = T @ _axis_rotation(axis, qk[i]) @ self.origins[i + 1]
-            out[k] = T
-        return out
-
-
-def _axis_rotation(axis, angle) -> np.ndarray:
-    x, y, z = axis
-    c, s = np.cos(angle), np.sin(angle)
-    C = 1 - c
-    T = np.eye(4)
-    T[:3, :3] = [[c + x * x * C, x * y * C - z * s, x * z * C + y * s],
-                 [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
-                 [z * x * C - y * s, z * y * C + x * s, c + z * z * C]]
-    return T
+        T = np.broadcast_to(self.origins[0], (len(q), 4, 4)).copy()
+        for i, (x, y, z) in enumerate(self.axes):
+            c, s = np.cos(q[:, i]), np.sin(q[:, i])
+            C = 1 - c
+            R = np.zeros((len(q), 4, 4))
+            R[:, 0, 0], R[:, 0, 1], R[:, 0, 2] = c + x * x * C, x * y * C - z * s, x * z * C + y * s
+            R[:, 1, 0], R[:, 1, 1], R[:, 1, 2] = y * x * C + z * s, c + y * y * C, y * z * C - x * s
+            R[:, 2, 0], R[:, 2, 1], R[:, 2, 2] = z * x * C - y * s, z * y * C + x * s, c + z * z * C
+            R[:, 3, 3] = 1.0
+            T = T @ R @ self.origins[i + 1]
+        return T
 
 
 def _load(path):
@@ -118,12 +117,18 @@ def _load(path):
         raise InputError(f"{path}{where}: malformed XML ({msg})") from None
     except ValueError as exc:  # e.g. an encoding declaration in a str
         raise InputError(f"{path}: malformed XML ({' '.join(str(exc).split())[:150]})") from None
+    key = (str(path.resolve()), text)
+    if key in _LOADED:
+        return _LOADED[key]
     try:
-        return yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=False,
+        urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
     except Exception as exc:  # noqa: BLE001 - yourdfpy raises many types on bad input
         first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
         raise InputError(f"{path}: not a valid URDF ({type(exc).__name__}: {first})") from None
+    _LOADED.clear()  # keep one: a CLI run reads one URDF several times
+    _LOADED[key] = urdf
+    return urdf
 
 
 def _origin(joint, path) -> np.ndarray:
@@ -375,11 +380,8 @@ def urdf_fk(path, tip: str, q_deg, base: str | None = None) -> np.ndarray:
     q_deg : ndarray, shape (m, n), [deg]
         Angles of the chain's revolute joints, base to tip.
     """
-    import yourdfpy
-
     ch = chain_from_urdf(path, tip, base)
-    urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
-                              build_collision_scene_graph=False, load_collision_meshes=False)
+    urdf = _load(path)
     out = []
     for q in np.radians(np.atleast_2d(q_deg)):
         cfg = dict(zip(ch.joints, q))
