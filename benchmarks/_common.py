@@ -42,7 +42,8 @@ class NumpyResiduals:
         self.C0 = initial_sphere_centres(self.chain, c)
         self.qp = np.radians(c.q[ident.point_rows])
         self.yp = c.xyz[ident.point_rows]
-        self.g = ident.point_group
+        gidx = {g: k for k, g in enumerate(ident.groups)}
+        self.g = np.array([gidx[g] for g in c.group[ident.point_rows]], dtype=int)
         a, b = ident.pairs[:, 0], ident.pairs[:, 1]
         self.q1, self.q2 = np.radians(c.q[a]), np.radians(c.q[b])
         self.y1, self.y2 = c.xyz[a], c.xyz[b]

@@ -57,7 +57,8 @@ def _deviations(args, model):
         devs = deviations_from_file(args.deviations)
     for name in devs:
         if name not in model.parameter_names:
-            raise InputError(f"deviation {name!r} is not a parameter of {model.name}")
+            raise InputError(f"deviation {name!r} is not a parameter of {model.name} (its "
+                             f"parameters: {' '.join(model.parameter_names)})")
     return devs
 
 

@@ -110,8 +110,10 @@ def test_duplicates_are_warned_in_the_result(model, noisy_campaign):
     assert any("duplicated" in w for w in r.warnings)
 
 
-@pytest.mark.parametrize("rows", [200, 2000])
+@pytest.mark.parametrize("rows", [200, 2000, 20000])
 def test_convergence_does_not_depend_on_size(model, rows):
+    """The defect: 20,000 rows stalled at IPOPT's absolute tolerance (max_iter after
+    minutes); with the objective scaled by the residual count it converges like 200."""
     c = simulate_campaign(model, None, SimulationSettings(poses_per_sphere=rows // 4, seed=1))[0]
     r = Identification(model, c).solve(SolveOptions())
     assert r.success and r.verdict == "calibrated" and r.solver["iterations"] < 40
