@@ -302,3 +302,16 @@ def test_simulate_contact_for_an_imported_7_axis_arm(tmp_path):
     assert r["verdict"] == "calibrated" and 0.7 < r["analysis"]["sigma_posterior"] < 1.3
     for name, p in r["parameters"].items():
         assert abs(p["deviation"] - truth["deviations"][name]) <= 4 * p["std"], name
+
+
+@needs_data
+def test_urdf_import_from_another_base_link():
+    """--base panda_link2: the chain joint3..joint7, exact against yourdfpy in that frame."""
+    u = MUKCA / "urdf" / "panda.urdf"
+    model, ch = model_from_urdf(u, "ball_link", base="panda_link2")
+    assert ch.joints == [f"panda_joint{i}" for i in range(3, 8)] and model.n_joints == 5
+    q = np.random.default_rng(2).uniform(model.limits[:, 0], model.limits[:, 1], (200, 5))
+    T, T_ref = Chain(model).tool_pose(q), urdf_fk(u, "ball_link", q, base="panda_link2")
+    assert np.max(np.abs(T[:, :3, 3] - T_ref[:, :3, 3])) <= 1e-9
+    with pytest.raises(InputError, match="'panda_leftfinger' is not on the path"):
+        model_from_urdf(u, "ball_link", base="panda_leftfinger")
