@@ -151,7 +151,8 @@ def _summary(result) -> str:
     r, a, s = result.residuals, result.analysis, result.solver
     parts = [f"success: {result.success} ({result.status}), {s['iterations']} iterations, "
              f"solve {s['solve_time_s']:.3f} s (build {s['build_time_s']:.3f} s)"]
-    rms = ", ".join(f"{k} {r[k + '_rms_mm']:.4f} mm" for k in ("point", "distance")
+    rms = ", ".join(f"{k} {r[k + '_rms_mm']:.4f} mm" for k in ("point", "distance", "contact",
+                                                                 "spacing")
                     if r.get(k + "_rms_mm") is not None)
     parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))

@@ -90,23 +90,29 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
     contact_residuals_mm : ndarray, shape (n_contact_rows, 3), [mm], optional
     """
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(14, 4.8), gridspec_kw={"width_ratios": [2, 1]})
-    names = list(result.parameters)
-    dev = np.array([result.parameters[n]["deviation"] for n in names])
-    std = np.array([np.nan if result.parameters[n]["std"] is None else result.parameters[n]["std"]
-                    for n in names])
-    at = np.array([result.parameters[n]["at_bound"] for n in names])
-    x = np.arange(len(names))
-    a1.errorbar(x[~at], dev[~at], yerr=2 * std[~at], fmt="o", ms=4, capsize=3,
-                label="identified deviation ± 2 std")
-    if at.any():
-        a1.plot(x[at], dev[at], "rs", label="at a bound")
-    a1.axhline(0, color="k", lw=0.5)
-    a1.set_xticks(x, [f"{n} [{result.parameters[n]['unit']}]" for n in names], rotation=90, fontsize=8)
-    a1.set_ylabel("deviation from nominal")
-    a1.set_title(f"success: {result.success} ({result.status})")
-    a1.legend(fontsize=8)
-    a1.grid(True, alpha=0.3)
+    fig, (a_len, a_ang, a2) = plt.subplots(1, 3, figsize=(16, 4.8),
+                                           gridspec_kw={"width_ratios": [1.2, 1.2, 1]})
+    for ax, unit in ((a_len, "mm"), (a_ang, "deg")):
+        names = [n for n, v in result.parameters.items() if v["unit"] == unit]
+        if not names:
+            ax.set_axis_off()
+            continue
+        dev = np.array([result.parameters[n]["deviation"] for n in names])
+        std = np.array([np.nan if result.parameters[n]["std"] is None
+                        else result.parameters[n]["std"] for n in names])
+        at = np.array([result.parameters[n]["at_bound"] for n in names])
+        x = np.arange(len(names))
+        ax.errorbar(x[~at], dev[~at], yerr=2 * std[~at], fmt="o", ms=4, capsize=3,
+                    label="identified deviation ± 2 std")
+        if at.any():
+            ax.plot(x[at], dev[at], "rs", label="at a bound")
+        ax.axhline(0, color="k", lw=0.5)
+        ax.set_xticks(x, names, rotation=90, fontsize=8)
+        ax.set_ylabel(f"deviation from nominal [{unit}]")
+        ax.set_title("lengths" if unit == "mm" else "angles", fontsize=10)
+        ax.legend(fontsize=8)
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(f"verdict: {result.verdict} (IPOPT: {result.status})", fontsize=11)
     r = np.asarray(point_residuals_mm).ravel()
     if r.size:
         a2.hist(r * 1000, bins=40, alpha=0.7,
@@ -122,7 +128,9 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
                 label=f"contact |r| (rms {np.sqrt(np.mean(e ** 2)) * 1000:.0f} µm)")
     a2.set_xlabel("residual [µm]")
     a2.set_ylabel("rows")
+    a2.set_title("residuals", fontsize=10)
     a2.legend(fontsize=8)
+    fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
 

@@ -106,7 +106,10 @@ def campaign_from_mukca(folder, spacing: float | None = 50.0):
             text = " ".join(note.read_text(encoding="utf-8", errors="replace").split())
             comments.append(f"{pos.name}: {text}")
     if not used:
-        raise InputError(f"{folder}: no <position>/hole_h.csv files found")
+        nested = sorted(p.name for p in positions if any(p.glob("*/hole_*.csv")))
+        hint = (f"; it holds robot folders ({', '.join(nested[:4])}): give one of them"
+                if nested else "")
+        raise InputError(f"{folder}: no <position>/hole_h.csv files found{hint}")
     if spacing is not None:
         for name, (h0, h1) in used:
             kinds.append("spacing"), groups.append(f"{name}/{h0}{SPACING_SEP}{name}/{h1}")
