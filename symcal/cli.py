@@ -446,8 +446,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sigma", type=float, default=0.02, help="point-row sigma [mm]")
     s.add_argument("--sigma-distance", type=float, default=None,
                    help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
-    s.add_argument("--sigma-contact", type=float, default=0.1,
-                   help="contact-row sigma per coordinate [mm] (default 0.1)")
+    s.add_argument("--sigma-contact", type=float, default=0.2,
+                   help="contact-row sigma per coordinate [mm] (default 0.2)")
     s.add_argument("--sigma-spacing", type=float, default=0.05,
                    help="socket-spacing sigma [mm] (default 0.05)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")

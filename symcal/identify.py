@@ -71,8 +71,10 @@ class SolveOptions:
     sigma_contact : float, [mm]
         Standard deviation of each coordinate of a contact row (a ball seated
         in a socket by hand: the seating repeatability plus the arm's
-        unmodelled errors). 0.1 mm suits the public MUKCa Panda data, whose
-        best held-out fits leave 0.2-0.35 mm RMS in 3-D.
+        unmodelled errors). The public MUKCa Panda fits leave 0.2-0.35 mm RMS
+        in 3-D (0.12-0.2 mm per coordinate): 0.2 mm gives posterior sigma
+        factors of 0.6-1.2 there, leaving room for arms less repeatable than
+        the Panda before the verdict says ``poor fit`` (above 3).
     sigma_spacing : float, [mm]
         Standard deviation of a socket spacing (the plate's manufacturing
         tolerance).
@@ -110,12 +112,12 @@ class SolveOptions:
 
     sigma_point: float = 0.02
     sigma_distance: float | None = None
-    sigma_contact: float = 0.1
+    sigma_contact: float = 0.2
     sigma_spacing: float = 0.05
     bounded: bool = True
     reject_outliers: bool = True
     outlier_alpha: float = 1e-4
-    outlier_alpha_contact: float = 1e-8
+    outlier_alpha_contact: float = 1e-6
     max_rounds: int = 3
     hessian: str = "gauss-newton"
     ipopt: dict = field(default_factory=dict)

@@ -44,7 +44,7 @@ PARALLEL_DEG = 5.0
 TOOL_BOUND_MM = 25.0
 #: Prior sd of the arm's deviations in an imported model [mm] and [deg]
 #: (manufacturing tolerances; chosen on held-out MUKCa rows, see the study).
-PRIOR_LENGTH_MM, PRIOR_ANGLE_DEG = 0.3, 0.15
+PRIOR_LENGTH_MM, PRIOR_ANGLE_DEG = 0.6, 0.3
 M_TO_MM = 1000.0
 _LOADED: dict = {}
 

@@ -297,7 +297,7 @@ def test_simulate_contact_for_an_imported_7_axis_arm(tmp_path):
                  "--poses-per-sphere", "30", "--sigma", "0.1", "--out", str(c), "--truth",
                  str(t), "--seed", "5"]) == 0
     assert main(["solve", "--model", str(m), "--data", str(c), "--out", str(tmp_path / "r.json"),
-                 "--quiet"]) == 0
+                 "--sigma-contact", "0.1", "--quiet"]) == 0
     r, truth = (json.loads((tmp_path / f).read_text()) for f in ("r.json", "t.json"))
     assert r["verdict"] == "calibrated" and 0.7 < r["analysis"]["sigma_posterior"] < 1.3
     for name, p in r["parameters"].items():
