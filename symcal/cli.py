@@ -511,6 +511,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_real import add_parsers
     add_parsers(sub)
+    from .cli_use import add_parsers as add_use_parsers
+    add_use_parsers(sub)
 
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")

@@ -158,3 +158,33 @@ def verify_figure(before: dict, after: dict, path) -> None:
     a2.set_title("one pose in every IK branch (Fig. 14)")
     save_figure(fig, path)
     plt.close(fig)
+
+
+def errormap_figure(m: dict, path) -> None:
+    """Heat maps of the nominal model's position error on three slabs, and histograms."""
+    plt = _plt()
+    planes = m["planes"]
+    fig, axes = plt.subplots(1, len(planes) + 1, figsize=(4.8 * (len(planes) + 1), 4.4),
+                             layout="constrained")
+    vmax = np.nanmax([np.nanmax(np.array(p["nominal_mm"], float)) for p in planes])
+    for ax, p in zip(axes, planes):
+        im = ax.pcolormesh(p["x_edges"], p["y_edges"], np.array(p["nominal_mm"], float),
+                           vmin=0, vmax=vmax, cmap="viridis", shading="flat")
+        ax.set_aspect("equal")
+        ax.set_xlabel("x [mm]")
+        if ax is axes[0]:
+            ax.set_ylabel("y [mm]")
+        ax.set_title(f"nominal model's error, z = {p['z_mm']:.0f} ± {p['slab_mm'] / 2:.0f} mm",
+                     fontsize=9)
+    fig.colorbar(im, ax=axes[:-1], shrink=0.85, label="|FK calibrated - FK nominal| [mm]")
+    ax = axes[-1]
+    h = m["histogram"]
+    ax.hist(h["nominal_mm"], bins=50, alpha=0.7, label="nominal model")
+    if "residual_mm" in h:
+        ax.hist(h["residual_mm"], bins=50, alpha=0.7, label="calibrated vs truth")
+    ax.set_xlabel("position error [mm]")
+    ax.set_ylabel("configurations")
+    ax.legend(fontsize=8)
+    ax.set_title("over random configurations", fontsize=10)
+    save_figure(fig, path)
+    plt.close(fig)

@@ -1,0 +1,160 @@
+"""symcal compensate and errormap: commanded with compensation, executed on the truth."""
+
+import json
+
+import numpy as np
+import pytest
+
+from symcal.chain import Chain
+from symcal.cli import main
+from symcal.compensate import (CONVENTIONS, Targets, angles_from_rotation, compensate,
+                               joint_offsets_only, rotation_from_angles, targets_from_csv)
+from symcal.errors import CampaignError, InputError
+from symcal.ik import IK
+from symcal.simulate import camera_frames_looking_at
+
+
+@pytest.fixture(scope="module")
+def setting(model, noisy_campaign, noisy_result):
+    truth = model.with_deviations(noisy_campaign[1].deviations)
+    cal = model.with_deviations(noisy_result.deviations())
+    rng = np.random.default_rng(0)
+    n = 1000
+    P = rng.uniform([300, -250, -250], [500, 250, 0], (n, 3))
+    T = camera_frames_looking_at(P, np.zeros(n), rng.uniform(0, 20, n), rng.uniform(0, 360, n),
+                                 rng.uniform(-90, 90, n))
+    return truth, cal, Targets(T, np.full((n, 6), np.nan), np.arange(2, n + 2), "rpy", "mem")
+
+
+def _executed_error(model, truth, out, T):
+    ok = [r for r in out["rows"] if r["ok"]]
+    q = np.array([r["q"] for r in ok])
+    idx = np.array([r["line"] - 2 for r in ok])
+    P = Chain(model).tool_pose(q, truth.nominal_vector())[:, :3, 3]
+    return np.linalg.norm(P - T[idx, :3, 3], axis=1), len(ok)
+
+
+def test_compensation_on_the_truth(model, setting):
+    truth, cal, targets = setting
+    home = (0, 30, 100, 0, 50, 0)
+    e_comp, n_ok = _executed_error(model, truth, compensate(model, cal, targets, q_ref=home),
+                                   targets.T)
+    e_nom, _ = _executed_error(model, truth, compensate(model, model, targets, q_ref=home),
+                               targets.T)
+    assert n_ok >= 950
+    assert e_comp.mean() <= 0.03 and e_nom.mean() > 0.5
+
+
+def test_cartesian_mode_gives_the_same_joints_through_the_nominal_ik(model, setting):
+    _, cal, targets = setting
+    home = (0, 30, 100, 0, 50, 0)
+    j = compensate(model, cal, targets, "joints", q_ref=home)
+    c = compensate(model, cal, targets, "cartesian", q_ref=home)
+    ok = [r for r in c["rows"] if r["ok"]]
+    T_out = np.array([r["T_out"] for r in ok])
+    res = IK(Chain(model)).solve(T_out, model.nominal_vector())
+    qj = np.array([r["q"] for r in j["rows"] if r["ok"]])
+    diff = np.where(res.ok, np.abs(res.q - qj[:, None, :]).max(axis=2), np.inf).min(axis=1)
+    assert diff.max() <= 1e-6
+
+
+def test_joint_offsets_alone_leave_an_error(model, setting):
+    _, cal, _ = setting
+    off = joint_offsets_only(model, cal, n_poses=500)
+    assert 0 < off["offsets_mean_mm"] < off["nominal_mean_mm"]
+    assert set(off["offsets_deg"]) == {f"theta{i}" for i in range(1, 7)}
+
+
+@pytest.mark.parametrize("convention", list(CONVENTIONS))
+def test_angle_conventions_round_trip(convention):
+    rng = np.random.default_rng(1)
+    for _ in range(50):
+        v = rng.normal(size=4) if convention == "abb" else rng.uniform(-170, 170, 3) * [1, 0.5, 1]
+        R = rotation_from_angles(v, convention)
+        R2 = rotation_from_angles(angles_from_rotation(R, convention), convention)
+        assert np.allclose(R, R2, atol=1e-12) and np.allclose(R @ R.T, np.eye(3), atol=1e-12)
+
+
+def _write_targets(path, T, convention="rpy"):
+    cols = ["x", "y", "z", *CONVENTIONS[convention][0]]
+    lines = [",".join(cols)]
+    for t in T:
+        lines.append(",".join(repr(float(v)) for v in
+                              [*t[:3, 3], *angles_from_rotation(t[:3, :3], convention)]))
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_cli_compensate_and_bad_input(tmp_path, capsys, setting, model, noisy_result):
+    truth, cal, targets = setting
+    res = tmp_path / "r.json"
+    noisy_result.to_json(res)
+    tg = tmp_path / "t.csv"
+    _write_targets(tg, targets.T[:20], "kuka")
+    out = tmp_path / "c.csv"
+    assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(tg),
+                 "--angles", "kuka", "--out", str(out), "--reference", "0,30,100,0,50,0"]) == 0
+    text = out.read_text()
+    assert "# angles: kuka" in text and "line,branch,ok,reason,error_mm,error_deg,q1" in text
+    # a malformed targets file names file, line and column
+    bad = tmp_path / "bad.csv"
+    bad.write_text("x,y,z,a,b,c\n1,2,3,4,5,6\n1,2,x,4,5,6\n")
+    with pytest.raises(CampaignError, match=r"bad.csv, line 3, column 3: z: 'x' is not a number"):
+        targets_from_csv(bad, "kuka")
+    assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(bad),
+                 "--out", str(out)]) == 2
+    assert "expected the header to start with x,y,z,rx,ry,rz" in capsys.readouterr().err
+    # a result that did not converge is refused unless --force
+    data = json.loads(res.read_text())
+    data.update(success=False, status="Maximum_Iterations_Exceeded", verdict="not converged")
+    res.write_text(json.dumps(data))
+    assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(tg),
+                 "--angles", "kuka", "--out", str(tmp_path / "c2.csv")]) == 2
+    assert "not a calibration (--force" in capsys.readouterr().err
+    assert not (tmp_path / "c2.csv").exists()
+    assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(tg),
+                 "--angles", "kuka", "--out", str(tmp_path / "c2.csv"), "--force"]) == 0
+    assert "# FORCED" in (tmp_path / "c2.csv").read_text()
+
+
+def test_calibrated_model_that_does_not_match(tmp_path, capsys, model):
+    from symcal.model import model_to_toml
+    other = model.with_deviations({"d4": 80.0})
+    model_to_toml(other, tmp_path / "o.toml")
+    assert main(["compensate", "--model", "tx60", "--calibrated", str(tmp_path / "o.toml"),
+                 "--table"]) == 2
+    assert "not a calibration of this model" in capsys.readouterr().err
+
+
+def test_unreachable_targets_are_flagged(tmp_path, capsys, model, noisy_result):
+    res = tmp_path / "r.json"
+    noisy_result.to_json(res)
+    tg = tmp_path / "t.csv"
+    tg.write_text("x,y,z,rx,ry,rz\n400,0,-100,180,0,0\n5000,0,0,180,0,0\n")
+    out = tmp_path / "c.csv"
+    assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(tg),
+                 "--out", str(out)]) == 1
+    assert "line 3: no branch reaches it (unreachable)" in capsys.readouterr().err
+    rows = out.read_text().splitlines()
+    assert rows[-1].startswith("3,,0,no branch reaches it") and rows[-2].split(",")[2] == "1"
+
+
+def test_errormap(tmp_path, model, noisy_campaign, noisy_result):
+    from symcal.errormap import error_map
+    truth = model.with_deviations(noisy_campaign[1].deviations)
+    cal = model.with_deviations(noisy_result.deviations())
+    m = error_map(model, cal, truth, n_poses=4000, n_grid=10)
+    s = m["summary"]
+    # independent check of the nominal error on the same seed's configurations
+    rng = np.random.default_rng(0)
+    q = rng.uniform(model.limits[:, 0], model.limits[:, 1], (4000, 6))
+    ch = Chain(model)
+    e = np.linalg.norm(ch.tool_pose(q, cal.nominal_vector())[:, :3, 3] - ch.tool_pose(q)[:, :3, 3],
+                       axis=1)
+    assert s["nominal_mean_mm"] == pytest.approx(e.mean(), rel=1e-12)
+    assert s["residual_mean_mm"] < 0.1 * s["nominal_mean_mm"]
+    assert len(m["planes"]) == 3 and np.array(m["planes"][0]["nominal_mm"], float).shape == (10, 10)
+    res = tmp_path / "r.json"
+    noisy_result.to_json(res)
+    assert main(["errormap", "--model", "tx60", "--result", str(res), "--plot",
+                 str(tmp_path / "m.png"), "--json", str(tmp_path / "m.json")]) == 0
+    assert (tmp_path / "m.png").stat().st_size > 10000
