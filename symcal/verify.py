@@ -24,7 +24,9 @@ from .ik import IK
 from .model import RobotModel
 from .simulate import camera_frames_looking_at
 
-__all__ = ["VerifySettings", "gauge_moves", "configuration_scatter", "verify_parameters"]
+__all__ = ["VerifySettings", "gauge_moves", "configuration_scatter", "verify_parameters",
+           "plan_gauge_moves", "plan_configurations", "gauge_statistics",
+           "configuration_statistics"]
 
 
 @dataclass(frozen=True)
@@ -79,26 +81,23 @@ def _ik_for(model, ik):
     return chain, IK(chain)
 
 
-def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
-                ik: IK | None = None):
-    """Distance errors of gauge moves commanded with `p_test`, executed on `p_true`.
-
-    Parameters
-    ----------
-    p_test, p_true : ndarray, shape (5 (n_joints + 1),), [mm, deg]
+def plan_gauge_moves(model: RobotModel, p_test, settings: VerifySettings | None = None,
+                     ik: IK | None = None) -> dict:
+    """The gauge moves, commanded with `p_test`: start and end frames and joint angles.
 
     Returns
     -------
     dict
-        ``mean_mm, max_mm, n`` and ``errors_mm`` (signed, executed minus commanded).
+        ``Ta, Tb`` (n, 4, 4) target frames [mm], ``qa, qb`` (n, n_joints) [deg],
+        ``lengths_mm`` (n,).
     """
     s = settings or VerifySettings()
     rng = np.random.default_rng(s.seed)
     chain, ik = _ik_for(model, ik)
     box = np.array(s.box, dtype=float)
-    errors, lengths = [], []
+    out = {"Ta": [], "Tb": [], "qa": [], "qb": [], "lengths_mm": []}
     for _ in range(20):
-        need = s.n_moves - len(errors)
+        need = s.n_moves - len(out["lengths_mm"])
         if need <= 0:
             break
         m = 2 * need
@@ -112,13 +111,76 @@ def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | No
         qa, oka = _closest_branch(ik.solve(Ta, p_test, q_ref_deg=s.q_home), s.q_home)
         qb, okb = _closest_branch(ik.solve(Tb, p_test, q_ref_deg=s.q_home), s.q_home)
         ok = np.flatnonzero(oka & okb)[:need]
-        Pa = chain.tool_pose(qa[ok], p_true)[:, :3, 3]
-        Pb = chain.tool_pose(qb[ok], p_true)[:, :3, 3]
-        errors += list(np.linalg.norm(Pa - Pb, axis=1) - L[ok])
-        lengths += list(L[ok])
-    e = np.array(errors)
+        for key, v in (("Ta", Ta), ("Tb", Tb), ("qa", qa), ("qb", qb), ("lengths_mm", L)):
+            out[key] += list(v[ok])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def gauge_statistics(executed_mm, lengths_mm) -> dict:
+    """``mean_mm, max_mm, n, errors_mm, lengths_mm`` from executed and commanded lengths."""
+    e = np.asarray(executed_mm, float) - np.asarray(lengths_mm, float)
     return {"mean_mm": float(np.mean(np.abs(e))), "max_mm": float(np.max(np.abs(e))),
-            "n": int(len(e)), "errors_mm": e.tolist(), "lengths_mm": lengths}
+            "n": int(len(e)), "errors_mm": e.tolist(), "lengths_mm": list(map(float, lengths_mm))}
+
+
+def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
+                ik: IK | None = None):
+    """Distance errors of gauge moves commanded with `p_test`, executed on `p_true`.
+
+    Parameters
+    ----------
+    p_test, p_true : ndarray, shape (5 (n_joints + 1),), [mm, deg]
+
+    Returns
+    -------
+    dict
+        ``mean_mm, max_mm, n`` and ``errors_mm`` (signed, executed minus commanded).
+    """
+    chain, ik = _ik_for(model, ik)
+    plan = plan_gauge_moves(model, p_test, settings, ik)
+    Pa = chain.tool_pose(plan["qa"], p_true)[:, :3, 3]
+    Pb = chain.tool_pose(plan["qb"], p_true)[:, :3, 3]
+    return gauge_statistics(np.linalg.norm(Pa - Pb, axis=1), plan["lengths_mm"])
+
+
+def plan_configurations(model: RobotModel, p_test, settings: VerifySettings | None = None,
+                        ik: IK | None = None) -> list:
+    """The configuration test, commanded with `p_test`: per tool pose, every branch.
+
+    Returns
+    -------
+    list of dict
+        ``{"T": (4, 4) target [mm], "q": (k, n_joints) [deg], "branches": [labels]}``.
+    """
+    s = settings or VerifySettings()
+    rng = np.random.default_rng(s.seed + 1)
+    _, ik = _ik_for(model, ik)
+    box = np.array(s.box, dtype=float)
+    poses = []
+    for _ in range(50):
+        if len(poses) >= s.n_poses:
+            break
+        m = 4 * s.n_poses
+        T = _frames(rng, rng.uniform(box[:, 0], box[:, 1], (m, 3)), s.max_tilt)
+        res = ik.solve(T, p_test)
+        for i in range(m):
+            if len(poses) >= s.n_poses:
+                break
+            ok = res.ok[i]
+            if ok.sum() < 2:
+                continue
+            poses.append({"T": T[i], "q": res.q[i][ok],
+                          "branches": [res.labels[k] for k in np.flatnonzero(ok)]})
+    return poses
+
+
+def configuration_statistics(points_per_pose, branches=None) -> dict:
+    """``mean_mm, max_mm, n_poses, per_pose_mm``: mean distance of the executed points of
+    each pose from their centroid, then the mean and max over poses."""
+    v = np.array([float(np.mean(np.linalg.norm(P - P.mean(axis=0), axis=1)))
+                  for P in map(np.asarray, points_per_pose)])
+    return {"mean_mm": float(np.mean(v)), "max_mm": float(np.max(v)), "n_poses": len(v),
+            "branches": branches or [], "per_pose_mm": v.tolist()}
 
 
 def configuration_scatter(model: RobotModel, p_test, p_true,
@@ -131,29 +193,10 @@ def configuration_scatter(model: RobotModel, p_test, p_true,
         ``mean_mm`` (mean over poses of the mean distance from the centroid),
         ``max_mm``, ``n_poses``, ``branches`` (per pose) and ``per_pose_mm``.
     """
-    s = settings or VerifySettings()
-    rng = np.random.default_rng(s.seed + 1)
     chain, ik = _ik_for(model, ik)
-    box = np.array(s.box, dtype=float)
-    per_pose, branches = [], []
-    for _ in range(50):
-        if len(per_pose) >= s.n_poses:
-            break
-        m = 4 * s.n_poses
-        T = _frames(rng, rng.uniform(box[:, 0], box[:, 1], (m, 3)), s.max_tilt)
-        res = ik.solve(T, p_test)
-        for i in range(m):
-            if len(per_pose) >= s.n_poses:
-                break
-            ok = res.ok[i]
-            if ok.sum() < 2:
-                continue
-            P = chain.tool_pose(res.q[i][ok], p_true)[:, :3, 3]
-            per_pose.append(float(np.mean(np.linalg.norm(P - P.mean(axis=0), axis=1))))
-            branches.append([res.labels[k] for k in np.flatnonzero(ok)])
-    v = np.array(per_pose)
-    return {"mean_mm": float(np.mean(v)), "max_mm": float(np.max(v)), "n_poses": len(v),
-            "branches": branches, "per_pose_mm": v.tolist()}
+    poses = plan_configurations(model, p_test, settings, ik)
+    points = [chain.tool_pose(p["q"], p_true)[:, :3, 3] for p in poses]
+    return configuration_statistics(points, [p["branches"] for p in poses])
 
 
 def verify_parameters(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,

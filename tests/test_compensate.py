@@ -158,3 +158,71 @@ def test_errormap(tmp_path, model, noisy_campaign, noisy_result):
     assert main(["errormap", "--model", "tx60", "--result", str(res), "--plot",
                  str(tmp_path / "m.png"), "--json", str(tmp_path / "m.json")]) == 0
     assert (tmp_path / "m.png").stat().st_size > 10000
+
+
+def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, noisy_result):
+    """The truth (Table 2) plays the real robot: it executes the planned joints, its readings
+    go through verify --measured, and the figures equal verify --truth to 1e-6 mm."""
+    import csv
+    truth_file, res = tmp_path / "truth.json", tmp_path / "r.json"
+    from symcal.simulate import truth_to_json
+    truth_to_json(noisy_campaign[1], truth_file)
+    noisy_result.to_json(res)
+    plan = tmp_path / "plan.csv"
+    assert main(["verify", "--model", "tx60", "--result", str(res), "--plan-moves", str(plan)]) == 0
+    true_p = model.with_deviations(noisy_campaign[1].deviations).nominal_vector()
+    chain = Chain(model)
+    lines = plan.read_text().splitlines()
+    comments = [l for l in lines if l.startswith("#")]
+    rows = list(csv.reader([l for l in lines if not l.startswith("#")]))
+    header, body = rows[0], rows[1:]
+    h = {c: i for i, c in enumerate(header)}
+    qcols = [h[f"q{i}"] for i in range(1, 7)]
+    starts = {}
+    for r in body:  # the real robot: executed positions
+        P = chain.tool_pose(np.array([[float(r[c]) for c in qcols]]), true_p)[0, :3, 3]
+        if r[h["protocol"]] == "gauge":
+            key = (r[h["model"]], r[h["id"]])
+            if r[h["point"]] == "start":
+                starts[key] = P
+            else:
+                r[h["measured_length"]] = repr(float(np.linalg.norm(P - starts[key])))
+        else:
+            r[h["measured_x"]], r[h["measured_y"]], r[h["measured_z"]] = map(repr, map(float, P))
+    measured = tmp_path / "measured.csv"
+    with open(measured, "w", newline="") as fh:
+        fh.write("\n".join(comments) + "\n")
+        csv.writer(fh, lineterminator="\n").writerows([header] + body)
+    assert main(["verify", "--measured", str(measured), "--json", str(tmp_path / "m.json")]) == 0
+    assert main(["verify", "--model", "tx60", "--result", str(res), "--truth", str(truth_file),
+                 "--json", str(tmp_path / "t.json")]) == 0
+    m, t = (json.loads((tmp_path / f).read_text()) for f in ("m.json", "t.json"))
+    for side in ("before", "after"):
+        for proto in ("gauge", "configuration"):
+            for stat in ("mean_mm", "max_mm"):
+                assert abs(m[side][proto][stat] - t[side][proto][stat]) <= 1e-6
+    # Round trip: compensate on the gauge-move targets reproduces the after figures.
+    from symcal.verify import VerifySettings, gauge_statistics, plan_gauge_moves
+    cal = model.with_deviations(noisy_result.deviations())
+    s = VerifySettings()
+    g = plan_gauge_moves(model, cal.nominal_vector(), s)
+    n = len(g["lengths_mm"])
+    home = np.tile(s.q_home, (n, 1))
+    P = {}
+    for end in ("a", "b"):
+        out = compensate(model, cal, Targets(g[f"T{end}"], home, np.arange(n), "rpy", "plan"))
+        q = np.array([r["q"] for r in out["rows"]])
+        P[end] = chain.tool_pose(q, true_p)[:, :3, 3]
+    stats = gauge_statistics(np.linalg.norm(P["a"] - P["b"], axis=1), g["lengths_mm"])
+    assert abs(stats["mean_mm"] - t["after"]["gauge"]["mean_mm"]) <= 1e-6
+    # a missing reading names the file, line and column
+    text = measured.read_text().splitlines()
+    k = next(i for i, l in enumerate(text) if l.startswith("configuration"))
+    f = text[k].split(",")
+    f[h["measured_x"]] = ""
+    text[k] = ",".join(f)
+    measured.write_text("\n".join(text) + "\n")
+    from symcal.verify_plan import statistics_from_measured
+    with pytest.raises(CampaignError, match=rf"line {k + 1}, column {h['measured_x'] + 1}: "
+                                            "measured_x is empty"):
+        statistics_from_measured(measured)
