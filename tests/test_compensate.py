@@ -226,3 +226,19 @@ def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, 
     with pytest.raises(CampaignError, match=rf"line {k + 1}, column {h['measured_x'] + 1}: "
                                             "measured_x is empty"):
         statistics_from_measured(measured)
+
+
+def test_calibrated_with_other_joints_or_names_is_refused(tmp_path, capsys, model, noisy_result):
+    text = (__import__("symcal.model", fromlist=["x"]).builtin_model_path("tx60")).read_text()
+    five = text.replace(text[text.index("[[link]]          # joint 6"):text.index("# The camera")], "")
+    (tmp_path / "five.toml").write_text(five)
+    assert main(["compensate", "--model", "tx60", "--calibrated", str(tmp_path / "five.toml"),
+                 "--table"]) == 2
+    assert "5 joints, but the nominal model has 6" in capsys.readouterr().err
+    res = tmp_path / "r.json"
+    noisy_result.to_json(res)
+    data = json.loads(res.read_text())
+    data["parameters"]["a9"] = dict(data["parameters"]["a2"])
+    res.write_text(json.dumps(data))
+    assert main(["compensate", "--model", "tx60", "--result", str(res), "--table"]) == 2
+    assert "unknown parameter 'a9'" in capsys.readouterr().err
