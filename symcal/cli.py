@@ -247,7 +247,6 @@ def cmd_verify(args) -> int:
     from .model import load_model
     from .result import result_from_json
     from .verify import VerifySettings
-    from ._io import atomic_write
 
     if args.measured:
         from .verify_plan import statistics_from_measured

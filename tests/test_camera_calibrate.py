@@ -5,7 +5,7 @@ import pytest
 
 from symcal.cli import main
 from symcal.errors import InputError
-from symcal.vision.calibrate import Board, board_from_spec, calibrate_camera, render_chessboard
+from symcal.vision.calibrate import Board, board_from_spec, render_chessboard
 from symcal.vision.camera import Camera, camera_from_file
 
 TRUE = Camera(np.array([[900.0, 0, 402.7], [0, 903.0, 296.4], [0, 0, 1]]),

@@ -9,7 +9,7 @@ from symcal.chain import Chain
 from symcal.cli import main
 from symcal.compensate import (CONVENTIONS, Targets, angles_from_rotation, compensate,
                                joint_offsets_only, rotation_from_angles, targets_from_csv)
-from symcal.errors import CampaignError, InputError
+from symcal.errors import CampaignError
 from symcal.ik import IK
 from symcal.simulate import camera_frames_looking_at
 

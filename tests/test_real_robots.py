@@ -92,7 +92,6 @@ def test_without_spacing_the_scale_is_not_identifiable():
 
 
 def test_contact_csv_round_trip_and_errors(tmp_path):
-    q = np.zeros((5, 2))
     c = Campaign(np.array(["contact"] * 4 + ["spacing"]), np.array(["A/0", "A/0", "A/1", "A/1",
                                                                      "A/0~A/1"]),
                  np.vstack([np.arange(8.0).reshape(4, 2), [np.nan, np.nan]]),
