@@ -1,0 +1,117 @@
+"""Settings of an identification: sigmas, bounds, outlier rejection, IPOPT options."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from .errors import InputError
+
+__all__ = ["SolveOptions", "DEFAULT_IPOPT", "AT_BOUND_RTOL"]
+
+
+#: A deviation closer than this fraction of its bound range to a bound is "at" it.
+AT_BOUND_RTOL = 1e-3
+
+#: IPOPT options used unless the caller overrides them (merged {**defaults, **user}).
+DEFAULT_IPOPT = {
+    "print_level": 0,
+    "sb": "yes",
+    "tol": 1e-9,
+    "acceptable_tol": 1e-7,
+    "acceptable_iter": 3,
+    "max_iter": 300,
+    # The start (nominal parameters, Fig. 7 sphere centres) is close to the
+    # optimum and the bounds are far from it: a small monotone barrier
+    # converges in about 7 iterations instead of 16.
+    "mu_strategy": "monotone",
+    "mu_init": 1e-6,
+    "bound_relax_factor": 0.0,
+}
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    """Settings of one identification.
+
+    Attributes
+    ----------
+    sigma_point : float, [mm]
+        Standard deviation of the measured x and y of a point row.
+    sigma_distance : float or None, [mm]
+        Standard deviation of a distance residual; ``sqrt(2) * sigma_point``
+        (two independent centrings across the gauge line) by default.
+    sigma_contact : float, [mm]
+        Standard deviation of each coordinate of a contact row (a ball seated
+        in a socket by hand: the seating repeatability plus the arm's
+        unmodelled errors). The public MUKCa Panda fits leave 0.2-0.35 mm RMS
+        in 3-D (0.12-0.2 mm per coordinate): 0.2 mm gives posterior sigma
+        factors of 0.6-1.2 there, leaving room for arms less repeatable than
+        the Panda before the verdict says ``poor fit`` (above 3).
+    sigma_spacing : float, [mm]
+        Standard deviation of a socket spacing (the plate's manufacturing
+        tolerance).
+    bounded : bool
+        Apply the model's deviation bounds (False reproduces the paper's
+        unbounded behaviour, including the Fig. 8 collapse).
+    reject_outliers : bool
+        Reject rows whose residual is improbably large (see `outlier_alpha`).
+    outlier_alpha : float
+        A row is rejected when its squared, scaled residual exceeds the
+        chi-square quantile ``1 - outlier_alpha`` (2 dof for a point row, 1 for
+        a distance pair). The scale is the larger of the robust scale
+        ``sqrt(median(r^2) / median(chi2_dof))`` and the prior sigma.
+    outlier_alpha_contact : float
+        The same for contact rows (3 dof), against the robust scale of their
+        own socket. Smaller, because hand-guided contacts carry large,
+        configuration-dependent errors that are not outliers; a ball that left
+        its socket (1-2 mm) is still found.
+    max_rounds : int
+        Solve-reject rounds at most.
+    hessian : {"gauss-newton", "exact"}
+        Hessian of the Lagrangian handed to IPOPT. Both come from CasADi's
+        algorithmic differentiation; ``"gauss-newton"`` is ``J^T J`` of the
+        weighted residuals (it drops ``sum r_k Hess(r_k)``, negligible at
+        residuals of the size of the noise) and is about four times faster per
+        solve; ``"exact"`` is the full second derivative.
+    ipopt : dict
+        IPOPT options merged over :data:`DEFAULT_IPOPT`.
+    max_sigma_factor : float
+        The verdict is ``poor fit`` when the posterior sigma factor
+        ``sqrt(chi^2 / dof)`` exceeds this: the residuals are this many times
+        larger than the sigmas say, so the model, the data or the sigmas are
+        wrong (see :data:`VERDICTS`).
+    """
+
+    sigma_point: float = 0.02
+    sigma_distance: float | None = None
+    sigma_contact: float = 0.2
+    sigma_spacing: float = 0.05
+    bounded: bool = True
+    reject_outliers: bool = True
+    outlier_alpha: float = 1e-4
+    outlier_alpha_contact: float = 1e-6
+    max_rounds: int = 3
+    hessian: str = "gauss-newton"
+    ipopt: dict = field(default_factory=dict)
+    max_sigma_factor: float = 3.0
+
+    @property
+    def sigma_distance_value(self) -> float:
+        return math.sqrt(2.0) * self.sigma_point if self.sigma_distance is None else self.sigma_distance
+
+    def check(self):
+        for name in ("sigma_point", "sigma_contact", "sigma_spacing"):
+            if not getattr(self, name) > 0:
+                raise InputError(f"{name} must be positive, got {getattr(self, name)}")
+        if not self.sigma_distance_value > 0:
+            raise InputError("sigma_distance must be positive")
+        for name in ("outlier_alpha", "outlier_alpha_contact"):
+            if not 0 < getattr(self, name) < 1:
+                raise InputError(f"{name} must be in (0, 1), got {getattr(self, name)}")
+        if self.hessian not in ("gauss-newton", "exact"):
+            raise InputError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
+        if self.max_rounds < 1:
+            raise InputError("max_rounds must be >= 1")
+        if not self.max_sigma_factor > 0:
+            raise InputError(f"max_sigma_factor must be positive, got {self.max_sigma_factor}")

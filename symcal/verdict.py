@@ -1,0 +1,49 @@
+"""The verdict of a solve: only a calibration is called a calibration."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["VERDICTS", "verdict_of"]
+
+#: The verdicts of a solve, from worst to best. Only ``calibrated`` is a calibration.
+VERDICTS = ("not converged", "not identifiable", "poor fit", "calibrated")
+
+
+def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifiable: str,
+               has_scale: bool, bounded: bool, sigma_factor: float, max_sigma_factor: float,
+               n_at_bound: int, n_identified: int, hints: list) -> tuple[str, str]:
+    """The verdict of a solve and a sentence of reason.
+
+    ``not converged``: IPOPT did not converge. ``not identifiable``: the
+    Jacobian of the parameters is rank deficient, or nothing fixes the length
+    scale (no distance constraint and no bounds). ``poor fit``: the posterior
+    sigma factor exceeds `max_sigma_factor`, or bounds hold most identified
+    parameters. ``calibrated`` otherwise. Likely unit mistakes (`hints`) are
+    appended to the reason of any verdict but ``calibrated``.
+    """
+    cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
+    if not has_scale and not bounded:
+        stopped = "" if success else f" IPOPT stopped with status {status}."
+        return "not identifiable", ("no distance constraint and no bounds: the global length "
+                                    f"scale is free (the paper's Fig. 8 collapse).{stopped}{cause}")
+    if not success:
+        deficient = (f" The campaign is also rank deficient ({rank} of {n_free}: "
+                     f"{unidentifiable})." if rank < n_free else "")
+        return "not converged", f"IPOPT stopped with status {status}.{deficient}{cause}"
+    if rank < n_free:
+        return "not identifiable", (f"rank {rank} of {n_free}: the campaign cannot tell apart "
+                                    f"{unidentifiable}.{cause}")
+    if not np.isfinite(sigma_factor):
+        return "poor fit", f"no residual degrees of freedom left to judge the fit.{cause}"
+    if sigma_factor > max_sigma_factor:
+        return "poor fit", (f"the posterior sigma factor sqrt(chi2/dof) is {sigma_factor:.3g}, "
+                            f"above {max_sigma_factor:g}: the residuals are {sigma_factor:.3g} "
+                            "times what the sigmas allow, so the model, the data or the sigmas "
+                            f"are wrong.{cause}")
+    if n_at_bound > n_identified / 2:
+        return "poor fit", (f"{n_at_bound} of {n_identified} identified parameters are held by "
+                            f"their bounds, not by the data.{cause}")
+    return "calibrated", (f"converged, full rank ({rank} of {n_free}), posterior sigma factor "
+                          f"{sigma_factor:.3g} (at most {max_sigma_factor:g}), {n_at_bound} "
+                          "parameter(s) at a bound.")
