@@ -62,7 +62,11 @@ def cmd_compensate(args) -> int:
     targets = targets_from_csv(args.targets, args.angles, nominal.n_joints)
     q_ref = None
     if args.reference:
-        q_ref = np.array([float(v) for v in args.reference.split(",")])
+        try:
+            q_ref = np.array([float(v) for v in args.reference.split(",")])
+        except ValueError:
+            raise InputError(f"--reference: expected {nominal.n_joints} comma-separated angles "
+                             f"in degrees, got {args.reference!r}") from None
         if len(q_ref) != nominal.n_joints:
             raise InputError(f"--reference: {len(q_ref)} angles, the model has {nominal.n_joints}")
     out = compensate(nominal, cal, targets, args.mode, args.branch, q_ref)

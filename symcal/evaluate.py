@@ -91,7 +91,6 @@ def split_campaign(campaign: Campaign, train: float = 0.7, seed: int = 0,
             is_train[rng.permutation(rows)[:k]] = True
         for a, b in c.distance_pairs:
             is_train[[a, b]] = rng.uniform() < train
-    sp = c.spacing_rows
     train_rows = np.flatnonzero(is_train & (c.kind != "spacing"))
     test_rows = np.flatnonzero(~is_train & (c.kind != "spacing"))
 
@@ -100,5 +99,4 @@ def split_campaign(campaign: Campaign, train: float = 0.7, seed: int = 0,
         keep = [i for i, a, b, _ in c.spacing_pairs() if a in groups and b in groups]
         return c.subset(np.sort(np.concatenate([rows, np.array(keep, int)])))
 
-    del sp
     return with_spacings(train_rows), with_spacings(test_rows)
