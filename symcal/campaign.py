@@ -30,7 +30,7 @@ import numpy as np
 from ._io import atomic_write
 from .errors import CampaignError
 
-__all__ = ["Campaign", "campaign_from_csv", "campaign_to_csv", "csv_rows", "KINDS",
+__all__ = ["Campaign", "campaign_from_csv", "campaign_to_csv", "csv_rows", "csv_table", "KINDS",
            "POSE_KINDS", "SPACING_SEP", "MIN_POINT_ROWS", "MIN_CONTACT_ROWS"]
 
 #: Measurement kinds this version understands.
@@ -267,6 +267,20 @@ def csv_rows(path) -> list:
     except csv.Error as exc:
         raise CampaignError(f"malformed CSV ({exc})", file, reader.line_num + 1) from None
     return out
+
+
+def csv_table(path, what: str):
+    """``(header_line, header, rows)`` of a headed CSV file (see :func:`csv_rows`).
+
+    The header fields are stripped; `what` names the file kind in the error
+    for a file with no header.
+    """
+    rows = csv_rows(path)
+    if not rows:
+        raise CampaignError(f"no header and no rows (only blank or comment lines): not {what}",
+                            str(path))
+    line0, header = rows[0]
+    return line0, [h.strip() for h in header], rows[1:]
 
 
 def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:

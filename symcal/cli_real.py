@@ -3,16 +3,10 @@
 from __future__ import annotations
 
 import json
-import sys
 from pathlib import Path
 
+from .cli import EXIT_OK
 from .errors import InputError
-
-EXIT_OK, EXIT_NOT_CONVERGED = 0, 1
-
-
-def _warn(msg: str) -> None:
-    print(f"symcal: warning: {msg}", file=sys.stderr)
 
 
 def cmd_urdf_import(args) -> int:
@@ -56,6 +50,7 @@ def cmd_urdf_export(args) -> int:
     import numpy as np
 
     from .chain import Chain
+    from .compensate import check_compatible
     from .model import load_model
     from .urdf import chain_from_urdf, export_urdf, model_from_urdf
 
@@ -67,12 +62,7 @@ def cmd_urdf_export(args) -> int:
     if calibrated.n_joints != nominal.n_joints:
         raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
                          f"{ch.base} -> {ch.tip} of {args.urdf} has {nominal.n_joints}")
-    dev = calibrated.nominal - nominal.nominal
-    dev[:, [0, 3, 4]] = (dev[:, [0, 3, 4]] + 180.0) % 360.0 - 180.0
-    if np.abs(dev[:, [1, 2]]).max() > 50 or np.abs(dev[:, [0, 3, 4]]).max() > 10:
-        raise InputError(f"{args.model} differs from the chain of {args.urdf} by more than 50 mm "
-                         "or 10 deg: it was not imported from this URDF (or not with --tool "
-                         f"{args.tool})")
+    check_compatible(nominal, calibrated, f"{args.model} (against {args.urdf}, --tool {args.tool})")
     info = export_urdf(nominal, calibrated, args.urdf, args.out, args.tip, args.base, args.tool)
     rng = np.random.default_rng(0)
     q = rng.uniform(calibrated.limits[:, 0], calibrated.limits[:, 1], (200, calibrated.n_joints))

@@ -4,18 +4,14 @@ from __future__ import annotations
 
 import csv
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
+from .cli import EXIT_OK, _warn
 from .errors import InputError
 
-EXIT_OK, EXIT_SOME_FAILED = 0, 1
-
-
-def _warn(msg: str) -> None:
-    print(f"symcal: warning: {msg}", file=sys.stderr)
+EXIT_SOME_FAILED = 1
 
 
 def _calibrated(args, nominal):

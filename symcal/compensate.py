@@ -21,7 +21,7 @@ import numpy as np
 
 from .chain import Chain
 from .errors import CampaignError, InputError
-from .model import RobotModel
+from .model import RobotModel, rotation_from_rpy, rpy_from_rotation
 
 __all__ = ["CONVENTIONS", "Targets", "targets_from_csv", "rotation_from_angles",
            "angles_from_rotation", "compensate", "joint_offsets_only", "check_compatible"]
@@ -58,10 +58,12 @@ def rotation_from_angles(values, convention: str) -> np.ndarray:
         return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
                          [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
                          [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
-    a, b, c = np.radians(v)
-    if convention in ("rpy", "kuka"):  # rpy: (rx, ry, rz); kuka: (A about z, B about y, C about x)
-        return _rz(c) @ _ry(b) @ _rx(a) if convention == "rpy" else _rz(a) @ _ry(b) @ _rx(c)
+    if convention == "rpy":  # (rx, ry, rz): Rz(rz) Ry(ry) Rx(rx)
+        return rotation_from_rpy(np.radians(v))
+    if convention == "kuka":  # (A, B, C): Rz(A) Ry(B) Rx(C), the same product
+        return rotation_from_rpy(np.radians(v[::-1]))
     if convention == "staubli":
+        a, b, c = np.radians(v)
         return _rx(a) @ _ry(b) @ _rz(c)
     raise InputError(f"unknown angle convention {convention!r} (known: {', '.join(CONVENTIONS)})")
 
@@ -75,12 +77,10 @@ def angles_from_rotation(R, convention: str) -> np.ndarray:
         y = math.copysign(math.sqrt(max(0.0, 1 - R[0, 0] + R[1, 1] - R[2, 2])) / 2, R[0, 2] - R[2, 0])
         z = math.copysign(math.sqrt(max(0.0, 1 - R[0, 0] - R[1, 1] + R[2, 2])) / 2, R[1, 0] - R[0, 1])
         return np.array([w, x, y, z])
-    if convention in ("rpy", "kuka"):  # Rz(g) Ry(b) Rx(a)
-        b = math.atan2(-R[2, 0], math.hypot(R[0, 0], R[1, 0]))
-        a = math.atan2(R[2, 1], R[2, 2])
-        g = math.atan2(R[1, 0], R[0, 0])
-        out = (a, b, g) if convention == "rpy" else (g, b, a)
-    elif convention == "staubli":  # Rx(a) Ry(b) Rz(g)
+    if convention in ("rpy", "kuka"):
+        rpy = np.degrees(rpy_from_rotation(R))
+        return rpy if convention == "rpy" else rpy[::-1]
+    if convention == "staubli":  # Rx(a) Ry(b) Rz(g)
         b = math.asin(max(-1.0, min(1.0, R[0, 2])))
         a = math.atan2(-R[1, 2], R[2, 2])
         g = math.atan2(-R[0, 1], R[0, 0])
@@ -113,18 +113,14 @@ class Targets:
 
 def targets_from_csv(path, convention: str = "rpy", n_joints: int | None = None) -> Targets:
     """Read ``x,y,z,<angles>[,q1..qn]``; every error names the file, line and column."""
-    from .campaign import _show, csv_rows
+    from .campaign import _show, csv_table
 
     if convention not in CONVENTIONS:
         raise InputError(f"--angles {convention!r}: known conventions are "
                          f"{', '.join(CONVENTIONS)}")
     cols = ["x", "y", "z", *CONVENTIONS[convention][0]]
     file = str(path)
-    rows = csv_rows(path)
-    if not rows:
-        raise CampaignError("no header and no rows", file)
-    line0, header = rows[0]
-    header = [h.strip() for h in header]
+    line0, header, body = csv_table(path, "a targets file")
     if header[: len(cols)] != cols:
         raise CampaignError(f"expected the header to start with {','.join(cols)} (angles "
                             f"{convention}: {CONVENTIONS[convention][1]}), got "
@@ -137,10 +133,10 @@ def targets_from_csv(path, convention: str = "rpy", n_joints: int | None = None)
     if nq and n_joints is not None and nq != n_joints:
         raise CampaignError(f"{nq} joint columns, but the model has {n_joints} joints", file,
                             line0, len(cols) + 1)
-    if len(rows) < 2:
+    if not body:
         raise CampaignError("no targets: the file has a header only", file, line0)
     Ts, qs, lines = [], [], []
-    for line, fields in rows[1:]:
+    for line, fields in body:
         if len(fields) != len(header):
             raise CampaignError(f"{len(fields)} fields, the header has {len(header)}", file, line,
                                 min(len(fields), len(header)) + 1)

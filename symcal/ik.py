@@ -283,14 +283,14 @@ class IK:
 
     def _evaluate(self, frame, q, p, T_target):
         """Residual (m, 6) and Jacobian (m, 6, n) of the refinement at `q` [rad]."""
+        from .rowfuns import padded_map
+
         m = len(q)
-        size = 1 << max(0, int(np.ceil(np.log2(m))))  # a few cached map sizes
-        if (frame, size) not in self._maps:
-            self._maps[(frame, size)] = self._newton[frame].map(size)
+        fun, size = padded_map(self._newton[frame], self._maps.setdefault(frame, {}), m)
         pad = size - m
         Q = np.vstack([q, np.zeros((pad, q.shape[1]))]) if pad else q
         Tt = T_target if not pad else np.concatenate([T_target, np.repeat(np.eye(4)[None], pad, 0)])
-        e, J = self._maps[(frame, size)](Q.T, p, Tt.transpose(1, 0, 2).reshape(4, -1))
+        e, J = fun(Q.T, p, Tt.transpose(1, 0, 2).reshape(4, -1))
         n = q.shape[1]
         e = np.asarray(e).T[:m]
         J = np.asarray(J).reshape(6, size, n).transpose(1, 0, 2)[:m]

@@ -35,7 +35,8 @@ import numpy as np
 from .constraints import (contact_residual_function, distance_residual_function,
                           point_residual_function)
 
-__all__ = ["RowFunctions", "row_functions", "cache_dir", "compiled_functions", "KINDS"]
+__all__ = ["RowFunctions", "row_functions", "cache_dir", "compiled_functions", "KINDS",
+           "padded_map"]
 
 #: The measurement kinds that have row functions.
 KINDS = ("point", "distance", "contact")
@@ -81,6 +82,23 @@ def _compile(functions: list, tag: str) -> Path:
                        capture_output=True, timeout=600)
         os.replace(tmp_so, so)  # atomic: concurrent builds agree
     return so
+
+
+def padded_map(fun: ca.Function, cache: dict, m: int):
+    """``fun`` mapped over the next power of two >= m, built once per size into `cache`.
+
+    Iterative solvers call a batch whose size shrinks as rows converge; padding
+    to a few sizes avoids a new ``Function.map`` at every iteration.
+
+    Returns
+    -------
+    mapped : casadi.Function
+    size : int
+    """
+    size = 1 << max(0, int(np.ceil(np.log2(max(m, 1)))))
+    if size not in cache:
+        cache[size] = fun.map(size)
+    return cache[size], size
 
 
 def compiled_functions(functions: list, tag: str) -> list:

@@ -191,10 +191,6 @@ class _Sampler:
         self.ik = IK(self.chain)
         self.p_true = p_true
 
-    def reach(self, T):
-        """q [deg] (m, n) reaching the tool frames T on the true robot, NaN if none."""
-        return self._reach_one_branch(T)
-
     def reach_pairs(self, T1, T2):
         """q [deg] reaching T1[i] and T2[i] in one common branch (NaN where none does)."""
         m = len(T1)
@@ -213,8 +209,12 @@ class _Sampler:
         q2 = np.where(found[:, None], res.q[m + np.arange(m), best], np.nan)
         return q1, q2
 
-    def _reach_one_branch(self, T):
-        """Like :meth:`reach`, refining only the branch drawn for each target."""
+    def reach(self, T):
+        """q [deg] (m, n) reaching the tool frames T on the true robot, NaN if none.
+
+        One branch is drawn per target (or the one nearest ``q_home``) and only
+        that branch is refined.
+        """
         home = np.asarray(self.s.q_home)
 
         def pick(q_nominal, usable):

@@ -363,8 +363,7 @@ def candidate_parameters(model: RobotModel, tool: str) -> list:
         parallel = abs(model.nominal[i - 1, 3]) < PARALLEL_DEG or \
             abs(abs(model.nominal[i - 1, 3]) - 180) < PARALLEL_DEG
         for k in KINDS:
-            if (k == "beta" and not parallel) or (k == "d" and parallel and model.nominal[i - 1, 1] == 0
-                                                  and i > 1):
+            if (k == "beta" and not parallel) or (k == "d" and parallel):
                 continue
             out.append(f"{k}{i}")
     if tool == "point":

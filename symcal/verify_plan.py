@@ -76,14 +76,10 @@ def statistics_from_measured(path) -> dict:
     CampaignError
         Naming the file, line and column of a missing or malformed reading.
     """
-    from .campaign import _show, csv_rows
+    from .campaign import _show, csv_table
 
     file = str(path)
-    rows = csv_rows(path)
-    if not rows:
-        raise CampaignError("empty plan", file)
-    line0, header = rows[0]
-    header = [h.strip() for h in header]
+    line0, header, body = csv_table(path, "a symcal verify plan")
     need = ["protocol", "model", "id", "point", "length", *PLAN_MEASURED]
     for col in need:
         if col not in header:
@@ -104,7 +100,7 @@ def statistics_from_measured(path) -> dict:
         return v
 
     gauge, conf = {}, {}
-    for line, f in rows[1:]:
+    for line, f in body:
         if len(f) != len(header):
             raise CampaignError(f"{len(f)} fields, the header has {len(header)}", file, line,
                                 min(len(f), len(header)) + 1)

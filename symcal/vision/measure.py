@@ -76,14 +76,10 @@ def measurements_to_csv(results, path) -> None:
 
 def read_poses(path, n_joints: int | None = None):
     """Read ``image,kind,group,q1..qn,length``; returns ``{image: (kind, group, q, length, line)}``."""
-    from ..campaign import _show, csv_rows
+    from ..campaign import _show, csv_table
 
     path = Path(path)
-    rows = csv_rows(path)
-    if not rows:
-        raise CampaignError("no header and no rows (only blank or comment lines)", str(path))
-    line, header = rows[0]
-    header = [h.strip() for h in header]
+    line, header, body = csv_table(path, "a poses file")
     nq = len(header) - 4
     expected = ["image", "kind", "group", *[f"q{i}" for i in range(1, nq + 1)], "length"]
     if nq < 1 or header != expected:
@@ -93,7 +89,7 @@ def read_poses(path, n_joints: int | None = None):
         raise CampaignError(f"{nq} joint columns but the model has {n_joints} joints",
                             str(path), line)
     out = {}
-    for line, r in rows[1:]:
+    for line, r in body:
         if len(r) != len(header):
             raise CampaignError(f"expected {len(header)} fields, got {len(r)}", str(path), line,
                                 min(len(r), len(header)) + 1)
