@@ -71,6 +71,8 @@ def cmd_simulate(args) -> int:
     _same_file_guard(("--out", args.out), ("--truth", args.truth))
     if args.kind == "contact":
         return _simulate_contact(args, model)
+    if args.from_plan:
+        return _simulate_from_plan(args, model)
     settings = SimulationSettings(
         n_spheres=args.spheres, poses_per_sphere=args.poses_per_sphere,
         standoffs=_floats(args.standoffs, "--standoffs"), sigma=args.sigma,
@@ -87,6 +89,26 @@ def cmd_simulate(args) -> int:
     n_point = int((campaign.kind == "point").sum())
     print(f"wrote {args.out}: {n_point} point rows on {len(campaign.sphere_groups)} spheres, "
           f"{len(campaign.distance_pairs)} distance pairs; truth in {args.truth}")
+    return EXIT_OK
+
+
+def _simulate_from_plan(args, model) -> int:
+    """Measurements for a plan of `symcal plan`, on a true robot."""
+    import numpy as np
+
+    from .campaign import campaign_from_csv, campaign_to_csv
+    from .simulate import measurements_for_plan, truth_to_json
+
+    _same_file_guard(("--out", args.out), ("--from-plan", args.from_plan))
+    plan = campaign_from_csv(args.from_plan, model.n_joints)
+    campaign, truth = measurements_for_plan(model, plan, _deviations(args, model), args.sigma,
+                                            args.sigma_z, np.random.default_rng(args.seed))
+    campaign_to_csv(campaign, args.out, comments=[
+        f"simulated measurements of the plan {args.from_plan}: {model.name}, sigma "
+        f"{args.sigma} mm, sigma_z {args.sigma_z} mm, seed {args.seed}"])
+    truth_to_json(truth, args.truth)
+    print(f"wrote {args.out}: the {plan.n_rows} rows of {args.from_plan} measured on the true "
+          f"robot; truth in {args.truth}")
     return EXIT_OK
 
 
@@ -465,6 +487,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "of sockets, for any chain (--spheres plates, --poses-per-sphere rows "
                         "per socket, --sigma seating noise)")
     s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
+    s.add_argument("--from-plan", metavar="PLAN.csv",
+                   help="measure the rows of a `symcal plan` CSV instead of drawing poses")
     s.set_defaults(func=cmd_simulate)
 
     s = sub.add_parser("solve", help="identify the parameters from a campaign")
@@ -549,6 +573,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     from .cli_real import add_parsers
     add_parsers(sub)
+    from .cli_plan import add_parsers as add_plan_parsers
+    add_plan_parsers(sub)
     from .cli_use import add_parsers as add_use_parsers
     add_use_parsers(sub)
 

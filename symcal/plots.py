@@ -7,7 +7,7 @@ import numpy as np
 from ._io import atomic_write
 
 __all__ = ["plot_singular_values", "plot_correlation", "analysis_figure", "solve_figure", "verify_figure",
-           "save_figure"]
+           "save_figure", "plan_figure"]
 
 
 def _plt():
@@ -188,3 +188,71 @@ def errormap_figure(m: dict, path) -> None:
     ax.set_title("over random configurations", fontsize=10)
     save_figure(fig, path)
     plt.close(fig)
+
+
+def plan_figure(plan, path) -> None:
+    """Predicted std per parameter (plan against random), relaxed weights, 3D camera poses."""
+    from .chain import Chain
+
+    plt = _plt()
+    r = plan.report
+    names = r["parameters"]
+    angle = np.array([u == "deg" for u in r["units"]])
+    std_p = np.asarray(r["plan"]["std"])
+    std_r = np.asarray(r["random_same_candidates"]["std"])
+    fig = plt.figure(figsize=(15, 9.5))
+    gs = fig.add_gridspec(2, 3, height_ratios=[1, 1.25])
+    ax_l, ax_a = fig.add_subplot(gs[0, 0:2]), fig.add_subplot(gs[0, 2])
+    for ax, mask, scale, unit in ((ax_l, ~angle, 1e3, "µm"), (ax_a, angle, 1e3, "mdeg")):
+        idx = np.flatnonzero(mask)
+        x = np.arange(len(idx))
+        ax.bar(x - 0.2, std_r[idx] * scale, 0.4, color="0.65",
+               label=f"random, {r['poses']} poses (median of {r['random_same_candidates']['draws']})")
+        ax.bar(x + 0.2, std_p[idx] * scale, 0.4, color="C0", label=f"plan, {r['poses']} poses")
+        ax.set_xticks(x, [names[i] for i in idx], rotation=60, fontsize=8)
+        ax.set_ylabel(f"predicted std [{unit}]")
+        ax.grid(True, axis="y", alpha=0.3)
+    ax_l.set_title(f"lengths (σ = {r['sigma_point_mm'] * 1e3:g} µm centring noise)")
+    ax_a.set_title("angles")
+    ax_l.legend(fontsize=8, loc="upper left")
+    ax_w = fig.add_subplot(gs[1, 0])
+    w = np.sort(plan.weights)[::-1]
+    ax_w.plot(np.arange(1, len(w) + 1), w, color="C0", lw=1.5)
+    ax_w.axvline(r["poses"], color="C3", ls="--", lw=1, label=f"{r['poses']} poses chosen")
+    ax_w.set_xscale("log")
+    ax_w.set_xlabel("candidate, by relaxed weight")
+    ax_w.set_ylabel("relaxed weight w (0..1)")
+    eff = r.get("efficiency")
+    ax_w.set_title(f"relaxation: {r['candidates']['points']} candidates"
+                   + (f", D-efficiency {eff:.3f}" if eff else ""), fontsize=10)
+    ax_w.legend(fontsize=8)
+    ax_w.grid(True, which="both", alpha=0.3)
+    ax3 = fig.add_subplot(gs[1, 1:], projection="3d")
+    c = plan.candidates
+    T = Chain(plan.model).tool_pose(c.q[plan.points]) if len(plan.points) else None
+    S = np.array(list(r["spheres"].values()))
+    ax3.scatter(S[:, 0], S[:, 1], S[:, 2], s=80, c="k", marker="o", label="spheres")
+    for name, xyz in r["spheres"].items():
+        ax3.text(xyz[0], xyz[1], xyz[2] - 40, name, fontsize=9)
+    if T is not None:
+        hs = c.standoff[plan.points]
+        for h, col in zip(sorted(set(hs)), ("C0", "C1", "C2", "C4")):
+            sel = hs == h
+            P, Z = T[sel, :3, 3], T[sel, :3, 2]
+            ax3.scatter(P[:, 0], P[:, 1], P[:, 2], s=12, color=col, label=f"camera, {h:g} mm stand-off")
+            ax3.quiver(P[:, 0], P[:, 1], P[:, 2], Z[:, 0], Z[:, 1], Z[:, 2], length=0.5 * h,
+                       color=col, lw=0.6, arrow_length_ratio=0.1)
+    if len(plan.pairs):
+        P1, P2 = c.pair_P1[plan.pairs], c.pair_P2[plan.pairs]
+        for a, b in zip(P1, P2):
+            ax3.plot(*zip(a, b), color="C3", lw=1.5)
+        ax3.plot([], [], color="C3", label="gauge pairs")
+    ax3.set_xlabel("x [mm]"), ax3.set_ylabel("y [mm]"), ax3.set_zlabel("z [mm]")
+    lims = np.array([ax3.get_xlim3d(), ax3.get_ylim3d(), ax3.get_zlim3d()])
+    ax3.set_box_aspect(np.ptp(lims, axis=1))  # equal scale on the three axes
+    ax3.set_title("planned camera poses (base frame; arrows: optical axes)", fontsize=10)
+    ax3.legend(fontsize=8, loc="upper left")
+    fig.suptitle(f"symcal plan: {r['model']}, {r['poses']} poses + {r['pairs']} pairs, "
+                 f"criterion {r['criterion']}", fontsize=12)
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -26,7 +26,8 @@ from .model import RobotModel
 
 __all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
            "random_deviations", "deviations_from_file", "truth_to_json", "truth_from_json",
-           "camera_frames_looking_at", "add_noise"]
+           "camera_frames_looking_at", "add_noise", "measure_in_camera",
+           "measurements_for_plan"]
 
 
 @dataclass(frozen=True)
@@ -62,6 +63,9 @@ class SimulationSettings:
         campaign sees the robot in several joint configurations (shoulder,
         elbow, wrist), as the paper's verification does.
     seed : int
+    spheres : tuple of (x, y, z), [mm]
+        Given sphere centres (then ``n_spheres`` is ignored): the random
+        views of a known cell, e.g. the baseline a pose plan is compared with.
     """
 
     n_spheres: int = 4
@@ -77,6 +81,7 @@ class SimulationSettings:
     q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
     branches: str = "random"
     seed: int = 0
+    spheres: tuple = ()
 
     def check(self):
         for name in ("n_spheres", "poses_per_sphere", "n_pairs"):
@@ -272,9 +277,10 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
     kinds, groups, qs, xyz, lengths = [], [], [], [], []
     spheres = {}
     # -- sphere positions: reachable from most directions -----------------------
-    centres = []
-    for _ in range(2000):
-        if len(centres) == s.n_spheres:
+    centres = [np.asarray(c, float) for c in s.spheres]
+    n_spheres = len(centres) or s.n_spheres
+    for _ in range(0 if s.spheres else 2000):
+        if len(centres) == n_spheres:
             break
         c = sm.point_in_box(1)[0]
         if any(np.linalg.norm(c - o) < s.min_sphere_spacing for o in centres):
@@ -284,8 +290,8 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
                                      tilt, az, roll)
         if np.mean(np.isfinite(sm.reach(T)[:, 0])) >= 0.75:
             centres.append(c)
-    if len(centres) < s.n_spheres:
-        raise InputError(f"could place only {len(centres)} of {s.n_spheres} reachable spheres "
+    if len(centres) < n_spheres:
+        raise InputError(f"could place only {len(centres)} of {n_spheres} reachable spheres "
                          f"in the box {s.sphere_box}")
     for k, c in enumerate(centres, start=1):
         g = f"S{k}"
@@ -333,18 +339,57 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
         raise InputError(f"could find only {got} of {s.n_pairs} reachable distance pairs")
     # -- measure: the sphere in the true camera frame, plus noise -----------------
     qs = np.array(qs)
-    P_base = np.array(xyz)
-    T = chain.tool_pose(qs, p_true)
-    meas = np.einsum("nji,nj->ni", T[:, :3, :3], P_base - T[:, :3, 3])
+    meas = measure_in_camera(chain, qs, np.array(xyz), p_true, s.sigma, s.sigma_z, rng)
     n = len(qs)
-    noise = np.column_stack([rng.normal(0, s.sigma, n), rng.normal(0, s.sigma, n),
-                             rng.normal(0, s.sigma_z, n)])
-    campaign = Campaign(np.array(kinds), np.array(groups), qs, meas + noise, np.array(lengths),
+    campaign = Campaign(np.array(kinds), np.array(groups), qs, meas, np.array(lengths),
                         np.arange(2, n + 2), "<simulated>")
     campaign.validate(model.n_joints)
     truth = Truth(model.name, {k: float(v) for k, v in deviations.items()}, spheres,
                   {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
     return campaign, truth
+
+
+def measure_in_camera(chain: Chain, q_deg, P_base, p_true, sigma: float, sigma_z: float, rng):
+    """Base-frame points P_base seen from the true camera frame at q_deg, plus noise.
+
+    Returns
+    -------
+    ndarray, shape (n, 3), [mm]
+    """
+    T = chain.tool_pose(q_deg, p_true)
+    meas = np.einsum("nji,nj->ni", T[:, :3, :3], np.asarray(P_base, float) - T[:, :3, 3])
+    n = len(meas)
+    return meas + np.column_stack([rng.normal(0, sigma, n), rng.normal(0, sigma, n),
+                                   rng.normal(0, sigma_z, n)])
+
+
+def measurements_for_plan(model: RobotModel, plan: Campaign, deviations: dict, sigma: float,
+                          sigma_z: float, rng):
+    """A point/distance plan measured on a true robot: ``(campaign, truth)``.
+
+    The plan's poses were computed to look at the spheres on the *nominal*
+    model with the camera perfectly centred, so the nominal camera frame
+    places each sphere (or gauge end) at ``T_nominal(q) . xyz``. The true
+    robot at the same joint angles sees it elsewhere: that, plus noise, is
+    the measurement.
+    """
+    plan.validate(model.n_joints)
+    if not np.all(np.isin(plan.kind, ("point", "distance"))):
+        raise InputError(f"{plan.source}: only point and distance rows can be simulated from a plan")
+    chain = Chain(model)
+    T = chain.tool_pose(plan.q)
+    P_base = np.einsum("nij,nj->ni", T[:, :3, :3], plan.xyz) + T[:, :3, 3]
+    sph = {}
+    for g in plan.sphere_groups:
+        sph[g] = P_base[(plan.group == g) & (plan.kind == "point")].mean(axis=0)
+        rows = (plan.group == g) & (plan.kind == "point")
+        P_base[rows] = sph[g]
+    p_true = model.with_deviations(deviations).nominal_vector()
+    meas = measure_in_camera(chain, plan.q, P_base, p_true, sigma, sigma_z, rng)
+    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()},
+                  {g: c.tolist() for g, c in sph.items()},
+                  {"from_plan": plan.source, "sigma": sigma, "sigma_z": sigma_z})
+    return plan.with_xyz(meas), truth
 
 
 def truth_to_json(truth: Truth, path) -> None:

@@ -1,0 +1,425 @@
+"""A whole pose plan: candidates, relaxation, rounding, exchange, order and report."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from . import design as D
+from .candidates import CandidateSettings, Candidates, make_candidates
+
+__all__ = ["PlanSettings", "Plan", "plan_campaign", "order_rows", "design_figures"]
+
+
+@dataclass(frozen=True)
+class PlanSettings:
+    """What to plan.
+
+    Attributes
+    ----------
+    n_poses, n_pairs : int
+        New point rows and new distance pairs.
+    criterion : {"ds", "a", "task", "e"}
+    min_per_sphere : int
+        Rows each sphere gets at least (the solve needs 3; 5 leaves room for
+        outlier rejection).
+    standoff_share : float
+        With several stand-offs, each gets at least this share of the poses
+        (one stand-off alone is poorly conditioned, the paper's Fig. 9).
+    n_spheres : int or None
+        Choose this many of the given spheres (sphere placement).
+    sigma_point : float, [mm]
+        Centring noise the information is whitened with (pairs: sqrt 2 times).
+    random_draws : int
+        Random campaigns drawn for the comparison.
+    seed : int
+    """
+
+    n_poses: int = 60
+    n_pairs: int = 10
+    criterion: str = "ds"
+    min_per_sphere: int = 5
+    standoff_share: float = 0.25
+    n_spheres: int | None = None
+    sigma_point: float = 0.02
+    random_draws: int = 100
+    seed: int = 0
+
+    def check(self):
+        if self.criterion not in D.CRITERIA:
+            raise InputError(f"--criterion must be one of {', '.join(D.CRITERIA)}, "
+                             f"got {self.criterion!r}")
+        if self.n_poses < 0 or self.n_pairs < 0:
+            raise InputError("--poses and --pairs must be >= 0")
+        if not 0 <= self.standoff_share <= 0.5:
+            raise InputError(f"standoff_share must be in [0, 0.5], got {self.standoff_share}")
+        if not self.sigma_point > 0:
+            raise InputError(f"--sigma must be positive [mm], got {self.sigma_point}")
+
+
+@dataclass
+class Plan:
+    """The result of :func:`plan_campaign`."""
+
+    campaign: object            # Campaign, rows in execution order
+    points: np.ndarray          # chosen point candidates (execution order)
+    pairs: np.ndarray
+    candidates: Candidates
+    weights: np.ndarray         # relaxed point weights
+    pair_weights: np.ndarray
+    model: object = None        # the model the plan was made with
+    report: dict = field(default_factory=dict)
+
+
+# -- execution order -------------------------------------------------------------------
+def order_rows(q: np.ndarray, start=None) -> np.ndarray:
+    """Nearest neighbour then 2-opt in joint space [deg]: an order with short joint motion."""
+    n = len(q)
+    if n <= 2:
+        return np.arange(n)
+    Dm = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2)
+    first = 0 if start is None else int(np.argmin(np.linalg.norm(q - start, axis=1)))
+    route, left = [first], set(range(n)) - {first}
+    while left:
+        last = route[-1]
+        nxt = min(left, key=lambda j: Dm[last, j])
+        route.append(nxt)
+        left.remove(nxt)
+    route = np.array(route)
+    improved = True
+    while improved:
+        improved = False
+        for i in range(1, n - 1):
+            a, b = route[i - 1], route[i]
+            c, d = route[i:][1:], np.append(route[i + 2:], -1)
+            # reversing route[i..k] for every k at once (open path: no edge after the end)
+            nd = np.where(d >= 0, Dm[b, np.maximum(d, 0)], 0.0)
+            old = Dm[a, b] + np.where(d >= 0, Dm[c, np.maximum(d, 0)], 0.0)
+            new = Dm[a, c] + nd
+            k = int(np.argmax(old - new))
+            if old[k] - new[k] > 1e-9:
+                route[i: i + k + 2] = route[i: i + k + 2][::-1]
+                improved = True
+    return route
+
+
+def _path_length(q):
+    return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1))) if len(q) > 1 else 0.0
+
+
+# -- figures of a design ---------------------------------------------------------------
+def design_figures(blk: D.Blocks, sel_w, sel_v, m_rows: int) -> dict:
+    """Criteria, O1-O5 and predicted stds of a 0/1 design."""
+    from ..analysis import observability_indices
+
+    d = D.design(blk, sel_w, sel_v)
+    S = d.S
+    out = {"ds": D.criterion_value(S, "ds")}
+    L = D._chol(S)
+    if L is None:
+        out.update({"a_trace": math.inf, "e_min": 0.0, "task_rms_mm": math.inf,
+                    "std": [math.inf] * blk.p, "worst_length_std_mm": math.inf,
+                    "worst_angle_std_deg": math.inf,
+                    "observability": {f"O{k}": 0.0 for k in range(1, 6)}})
+        return out
+    cov = np.linalg.inv(S)
+    std = np.sqrt(np.diag(cov)) * blk.x_to_file
+    angle = blk.x_to_file != 1.0
+    out["a_trace"] = float(np.trace(cov))
+    out["e_min"] = float(np.linalg.eigvalsh(S)[0])
+    out["task_rms_mm"] = float(np.sqrt(np.sum(blk.Q * cov))) if blk.Q is not None else None
+    out["std"] = std.tolist()
+    out["worst_length_std_mm"] = float(std[~angle].max()) if (~angle).any() else 0.0
+    out["worst_angle_std_deg"] = float(std[angle].max()) if angle.any() else 0.0
+    Dn = 1.0 / np.sqrt(np.diag(S))
+    s = np.sqrt(np.clip(np.linalg.eigvalsh(Dn[:, None] * S * Dn[None, :])[::-1], 0, None))
+    out["observability"] = observability_indices(s, m_rows)
+    out["condition_number"] = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+    return out
+
+
+def _random_figures(blk, allowed, n, P, draws, rng, forced_w=None, forced_v=None):
+    """Median figures of `draws` random selections of n points and P pairs."""
+    pool = np.flatnonzero(allowed & (~forced_w if forced_w is not None else True))
+    free_v = np.flatnonzero(~forced_v) if forced_v is not None else np.arange(blk.m)
+    res = []
+    for _ in range(draws):
+        w = np.zeros(blk.n) if forced_w is None else forced_w.astype(float)
+        w[rng.choice(pool, min(n, len(pool)), replace=False)] = 1.0
+        v = np.zeros(blk.m) if forced_v is None else forced_v.astype(float)
+        if P:
+            v[rng.choice(free_v, min(P, len(free_v)), replace=False)] = 1.0
+        res.append(design_figures(blk, w, v, int(2 * w.sum() + v.sum())))
+    return _median(res)
+
+
+def _median(res):
+    keys = ("ds", "a_trace", "e_min", "worst_length_std_mm", "worst_angle_std_deg")
+    out = {k: float(np.median([r[k] for r in res])) for k in keys}
+    out["std"] = np.median(np.array([r["std"] for r in res]), axis=0).tolist()
+    if res and res[0].get("task_rms_mm") is not None:
+        out["task_rms_mm"] = float(np.median([r["task_rms_mm"] for r in res]))
+    out["draws"] = len(res)
+    out["singular"] = int(sum(not np.isfinite(r["ds"]) for r in res))
+    return out
+
+
+def _simulate_baseline(model, spheres, n, P, cs: CandidateSettings, draws, seed, sigma):
+    """Median figures of `symcal simulate`'s own random views of the same spheres."""
+    from ..simulate import SimulationSettings, simulate_campaign
+
+    G = len(spheres)
+    per = max(3, int(round(n / G)))
+    st = SimulationSettings(spheres=tuple(tuple(map(float, c)) for c in spheres.values()),
+                            poses_per_sphere=per * draws, n_pairs=P * draws,
+                            standoffs=tuple(cs.standoffs), max_tilt=cs.max_tilt, sigma=0.0,
+                            sigma_z=0.0, seed=seed)
+    camp, _ = simulate_campaign(model, {}, st)
+    centres = {f"S{k + 1}": np.asarray(c, float) for k, c in enumerate(spheres.values())}
+    blk, _ = D.blocks_from_campaign(model, camp, centres, sigma)
+    res = []
+    gi = blk.group
+    for k in range(draws):
+        w = np.zeros(blk.n)
+        for g in range(G):
+            rows = np.flatnonzero(gi == g)
+            w[rows[k * per:(k + 1) * per]] = 1.0
+        v = np.zeros(blk.m)
+        v[k * P:(k + 1) * P] = 1.0
+        res.append(design_figures(blk, w, v, int(2 * w.sum() + v.sum())))
+    out = _median(res)
+    out["poses"] = per * G
+    return out
+
+
+def _equivalent_random_size(blk, allowed, plan_fig, P, draws, rng, forced_w, forced_v, n_plan):
+    """Smallest random campaign size (from the same candidates) whose median matches the plan."""
+    for f in (1.0, 1.25, 1.5, 1.67, 2.0, 2.5, 3.0, 4.0):
+        n = int(round(f * n_plan))
+        med = _random_figures(blk, allowed, n, P, draws, rng, forced_w, forced_v)
+        if (med["ds"] >= plan_fig["ds"]
+                and med["worst_length_std_mm"] <= plan_fig["worst_length_std_mm"]
+                and med["worst_angle_std_deg"] <= plan_fig["worst_angle_std_deg"]):
+            return n
+    return None
+
+
+# -- the plan --------------------------------------------------------------------------
+def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs, have_pairs):
+    need = st.min_per_sphere * G
+    if st.n_poses < need and n_existing_rows == 0:
+        raise InputError(f"--poses {st.n_poses} is below the minimum {need}: "
+                         f"{st.min_per_sphere} rows for each of {G} spheres")
+    rows = 2 * st.n_poses + st.n_pairs + n_existing_rows
+    if rows < p + 3 * G:
+        raise InputError(f"--poses {st.n_poses} and --pairs {st.n_pairs} give {rows} residuals; "
+                         f"the {p} parameters and {G} sphere centres need at least {p + 3 * G} "
+                         f"(the minimum is --poses {max(need, math.ceil((p + 3 * G - st.n_pairs) / 2))})")
+    if st.n_pairs + n_existing_pairs == 0 and not have_pairs:
+        raise InputError("--pairs 0: point rows alone leave the global length scale free (the "
+                         "paper's Fig. 8); plan at least 1 distance pair")
+
+
+def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
+                  candidate_settings: CandidateSettings | None = None, augment=None,
+                  q_task=None, progress: bool = False) -> Plan:
+    """Plan a point + distance campaign.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model the Jacobian and the IK are taken at (nominal or calibrated).
+    spheres : dict
+        ``{name: (x, y, z)}`` [mm]; with ``settings.n_spheres`` the candidate
+        positions, of which that many are chosen.
+    augment : Campaign, optional
+        An existing campaign whose rows are kept; the plan adds the
+        ``n_poses`` / ``n_pairs`` that improve it most. Its sphere groups must
+        be named in `spheres`.
+    q_task : ndarray (k, n_joints), [deg], optional
+        Task poses of the ``task`` criterion (default: 200 random
+        configurations inside the joint limits).
+    """
+    st = settings or PlanSettings()
+    st.check()
+    cs = candidate_settings or CandidateSettings(seed=st.seed)
+    t0 = time.perf_counter()
+    timings = {}
+    rng = np.random.default_rng(st.seed)
+    if st.n_spheres is not None and not 1 <= st.n_spheres <= len(spheres):
+        raise InputError(f"--n-spheres {st.n_spheres}: choose between 1 and {len(spheres)} of "
+                         "the candidate spheres")
+    if augment is not None:
+        bad = sorted(set(augment.kind) - {"point", "distance"})
+        if bad:
+            raise InputError(f"{augment.source}: --augment takes point and distance campaigns; "
+                             f"it has {', '.join(bad)} rows")
+        missing = [g for g in augment.sphere_groups if g not in spheres]
+        if missing:
+            raise InputError(f"{augment.source}: sphere {', '.join(missing)} is not in the "
+                             "spheres given")
+    cands = make_candidates(model, spheres, cs)
+    timings["candidates_s"] = time.perf_counter() - t0
+    names = cands.names
+    t = time.perf_counter()
+    blk, groups = D.blocks_from_campaign(model, cands.campaign(), cands.spheres, st.sigma_point)
+    remap = np.array([names.index(g) for g in groups])
+    blk.group = remap[blk.group]
+    blk.n_groups = len(names)
+    n_cand, m_cand = blk.n, blk.m
+    standoff = cands.standoff.copy()
+    forced_w = forced_v = None
+    n_exist_rows = n_exist_pairs = 0
+    if augment is not None:
+        eb, eg = D.blocks_from_campaign(model, augment, spheres, st.sigma_point)
+        eb.group = np.array([names.index(g) for g in eg])[eb.group]
+        blk = D.Blocks(np.concatenate([blk.A, eb.A]), np.concatenate([blk.B, eb.B]),
+                       np.concatenate([blk.group, eb.group]), np.concatenate([blk.a, eb.a]),
+                       len(names), blk.names, blk.x_to_file)
+        forced_w = np.r_[np.zeros(n_cand, bool), np.ones(eb.n, bool)]
+        forced_v = np.r_[np.zeros(m_cand, bool), np.ones(eb.m, bool)]
+        standoff = np.r_[standoff, np.full(eb.n, np.nan)]
+        n_exist_rows, n_exist_pairs = 2 * eb.n + eb.m, eb.m
+    if st.criterion == "task" or q_task is not None:
+        if q_task is None:
+            q_task = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, model.n_joints))
+        blk.Q = D.task_matrix(model, q_task, blk.names)
+    timings["information_s"] = time.perf_counter() - t
+    G_plan = st.n_spheres or len(names)
+    _check_budget(st, G_plan, blk.p, n_exist_rows, n_exist_pairs, m_cand > 0)
+    if st.n_pairs > m_cand:
+        raise InputError(f"--pairs {st.n_pairs}: only {m_cand} candidate pairs are reachable "
+                         "(raise --pair-candidates or widen the gauge set)")
+    # identifiability of the candidate set as a whole
+    all_w = np.ones(blk.n)
+    S_all = D.design(blk, all_w, np.ones(blk.m)).S
+    from ..information import decompose, describe_null, null_directions
+    dec = decompose(_sqrt_psd(S_all))
+    if dec.rank < blk.p:
+        raise InputError("the candidates cannot identify every parameter of the model (rank "
+                         f"{dec.rank} of {blk.p}; free: {describe_null(null_directions(dec, blk.names))}"
+                         "); mark fewer parameters, add pairs or widen the views")
+    warnings_ = []
+    allowed = None
+    total_pts = st.n_poses + (0 if forced_w is None else int(forced_w.sum()))
+    if st.n_spheres is not None and st.n_spheres < len(names):
+        t = time.perf_counter()
+        w0, _, _ = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
+                           polish=False)
+        mass = np.bincount(blk.group, weights=w0 * (1 if forced_w is None else ~forced_w),
+                           minlength=len(names))
+        keep = np.sort(np.argsort(-mass)[: st.n_spheres])
+        if augment is not None:
+            keep = np.union1d(keep, np.unique(blk.group[forced_w]))
+        allowed = np.isin(blk.group, keep)
+        timings["sphere_choice_s"] = time.perf_counter() - t
+    else:
+        keep = np.arange(len(names))
+    t = time.perf_counter()
+    w, v, rinfo = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
+                          allowed, polish=True)
+    timings["relaxation_s"] = time.perf_counter() - t
+    warnings_ += rinfo["warnings"]
+    hs = np.unique(cands.standoff)
+    rules = D.Rules(min_per_group=st.min_per_sphere, standoff=standoff,
+                    min_per_standoff=(int(math.ceil(st.standoff_share * st.n_poses))
+                                      if len(hs) > 1 else 0),
+                    forced_w=forced_w, forced_v=forced_v, allowed_w=allowed)
+    t = time.perf_counter()
+    if np.isfinite(rinfo.get("value", -np.inf)):
+        pts, prs = D.round_design(blk, w, v, st.n_poses, st.n_pairs, rules, groups_used=keep)
+    else:
+        warnings_.append("the relaxation failed; the plan starts from a greedy design")
+        pts, prs = D.greedy(blk, st.n_poses, st.n_pairs, rules, st.criterion)
+    rounded = D.criterion_value(D.design(blk, _mask(blk.n, pts), _mask(blk.m, prs)).S,
+                                st.criterion, blk.Q)
+    pts, prs, xinfo = D.exchange(blk, pts, prs, rules, st.criterion)
+    timings["exchange_s"] = time.perf_counter() - t
+    # -- figures -----------------------------------------------------------------------
+    sel_w, sel_v = _mask(blk.n, pts), _mask(blk.m, prs)
+    m_rows = int(2 * sel_w.sum() + sel_v.sum())
+    fig = design_figures(blk, sel_w, sel_v, m_rows)
+    bound = rinfo.get("bound", np.inf)
+    eff = (math.exp((xinfo["value"] - bound) / blk.p) if st.criterion == "ds"
+           and np.isfinite(bound) else None)
+    allowed_all = np.ones(blk.n, bool) if allowed is None else allowed
+    if forced_w is not None:
+        allowed_all = allowed_all & ~forced_w
+    t = time.perf_counter()
+    rand = _random_figures(blk, allowed_all & (np.arange(blk.n) < n_cand), st.n_poses,
+                           st.n_pairs, st.random_draws, rng, forced_w, forced_v)
+    equiv = _equivalent_random_size(blk, allowed_all & (np.arange(blk.n) < n_cand), fig,
+                                    st.n_pairs, st.random_draws, rng, forced_w, forced_v,
+                                    st.n_poses)
+    sim = None
+    if augment is None and st.random_draws > 0:
+        chosen = {names[g]: cands.spheres[names[g]] for g in keep}
+        sim = _simulate_baseline(model, chosen, st.n_poses, st.n_pairs, cs, st.random_draws,
+                                 st.seed + 7, st.sigma_point)
+    timings["baselines_s"] = time.perf_counter() - t
+    before = None
+    if augment is not None:
+        before = design_figures(blk, forced_w * 1.0, forced_v * 1.0, n_exist_rows)
+    # -- order and campaign --------------------------------------------------------------
+    new_pts = pts[pts < n_cand]
+    new_prs = prs[prs < m_cand]
+    home = np.asarray(cs.q_home)
+    ordered, pos = [], home
+    total_motion = 0.0
+    for g in keep:
+        rows = new_pts[cands.group[new_pts] == g]
+        if len(rows) == 0:
+            continue
+        r = rows[order_rows(cands.q[rows], pos)]
+        total_motion += _path_length(np.vstack([pos[None], cands.q[r]]))
+        ordered.append(r)
+        pos = cands.q[r[-1]]
+    ordered = np.concatenate(ordered) if ordered else np.zeros(0, int)
+    if len(new_prs):
+        new_prs = new_prs[order_rows(cands.pair_q1[new_prs], pos)]
+    offset = 0 if augment is None else len(augment.distance_pairs)
+    camp = cands.campaign(ordered, new_prs, pair_offset=offset)
+    names_par = blk.names
+    report = {
+        "model": model.name, "criterion": st.criterion,
+        "poses": int(len(ordered)), "pairs": int(len(new_prs)),
+        "spheres": {names[g]: cands.spheres[names[g]].tolist() for g in keep},
+        "rows_per_sphere": {names[g]: int(np.sum(cands.group[ordered] == g)) for g in keep},
+        "rows_per_standoff_mm": {f"{h:g}": int(np.sum(cands.standoff[ordered] == h)) for h in hs},
+        "candidates": {"points": int(n_cand), "pairs": int(m_cand), **cands.counts},
+        "value": xinfo["value"], "rounded_value": float(rounded),
+        "relaxed_value": float(rinfo.get("value", np.nan)), "bound": float(bound),
+        "efficiency": eff,
+        "relaxation": {k: v_ for k, v_ in rinfo.items() if k not in ("value", "bound")},
+        "exchange": {"swaps": xinfo["swaps"], "evaluations": xinfo["evaluations"]},
+        "plan": fig,
+        "parameters": names_par,
+        "units": ["deg" if a != 1.0 else "mm" for a in blk.x_to_file],
+        "random_same_candidates": rand,
+        "random_equivalent_poses": equiv,
+        "random_simulate_views": sim,
+        "joint_motion_deg": total_motion,
+        "sigma_point_mm": st.sigma_point,
+        "warnings": warnings_,
+        "timings_s": {**timings, "total_s": time.perf_counter() - t0},
+    }
+    if before is not None:
+        report["before_augment"] = before
+    if st.n_spheres is not None:
+        report["sphere_weights"] = {names[g]: float(mass[g]) for g in range(len(names))}
+    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], model, report)
+
+
+def _mask(n, idx):
+    m = np.zeros(n)
+    m[np.asarray(idx, int)] = 1.0
+    return m
+
+
+def _sqrt_psd(S):
+    lam, U = np.linalg.eigh(S)
+    return (U * np.sqrt(np.clip(lam, 0, None))).T
