@@ -124,7 +124,7 @@ def _summary(r, args) -> str:
              f"{r['pairs']} pairs; stand-offs "
              f"{', '.join(f'{k} mm: {v}' for k, v in r['rows_per_standoff_mm'].items())}",
              f"  candidates: {r['candidates']['points']} views, {r['candidates']['pairs']} pairs"]
-    if r["criterion"] == "ds":
+    if r["criterion"] == "ds" and r["efficiency"] is not None:
         lines.append(f"  D_s {r['value']:.3f} (relaxed {r['relaxed_value']:.3f}, certified bound "
                      f"{r['bound']:.3f}): D-efficiency {r['efficiency']:.3f}")
     else:

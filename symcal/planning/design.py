@@ -262,6 +262,8 @@ def certified_bound(blk: Blocks, w, v, N, P, criterion="ds", forced_w=None, forc
                     allowed_w=None) -> float:
     """Upper bound on the criterion of any design with N points and P pairs (numpy).
 
+    N and P count the rows chosen besides the forced ones.
+
     By concavity, ``f(u) <= f(w) + grad f(w) . (u - w)`` for every feasible
     ``u``; the maximum of the right-hand side is a top-N selection.
     """
@@ -272,8 +274,8 @@ def certified_bound(blk: Blocks, w, v, N, P, criterion="ds", forced_w=None, forc
     gw, gv = gradient(blk, d, criterion, blk.Q)
     lo_w, hi_w = _box(blk.n, forced_w, allowed_w)
     lo_v, hi_v = _box(blk.m, forced_v, None)
-    uw = _top(gw, N, lo_w, hi_w)
-    uv = _top(gv, P, lo_v, hi_v)
+    uw = _top(gw, N + lo_w.sum(), lo_w, hi_w)
+    uv = _top(gv, P + lo_v.sum(), lo_v, hi_v)
     return float(f + gw @ (uw - w) + gv @ (uv - v))
 
 
@@ -320,6 +322,8 @@ def relax(blk: Blocks, N: int, P: int, criterion: str = "ds", forced_w=None, for
     """
     lo_w, hi_w = _box(blk.n, forced_w, allowed_w)
     lo_v, hi_v = _box(blk.m, forced_v, None)
+    N_new, P_new = N, P
+    N, P = N + lo_w.sum(), P + lo_v.sum()  # totals, with the forced rows
     # start: uniform over the free candidates (strictly interior: S is regular
     # whenever the candidate set identifies the parameters)
     def uniform(lo, hi, budget):
@@ -360,10 +364,11 @@ def relax(blk: Blocks, N: int, P: int, criterion: str = "ds", forced_w=None, for
     info["frank_wolfe_gap"] = gap
     # each bound is valid on its own: keep the smallest (see certified_bound)
     kw = dict(forced_w=forced_w, forced_v=forced_v, allowed_w=allowed_w)
-    info["bound"] = certified_bound(blk, w, v, N, P, criterion, **kw)
+    info["bound"] = certified_bound(blk, w, v, N_new, P_new, criterion, **kw)
     if polish and criterion == "ds":
         w, v = _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info)
-        info["bound"] = min(info["bound"], certified_bound(blk, w, v, N, P, criterion, **kw))
+        info["bound"] = min(info["bound"], certified_bound(blk, w, v, N_new, P_new, criterion,
+                                                           **kw))
     info["value"] = criterion_value(design(blk, w, v).S, criterion, blk.Q)
     return w, v, info
 
@@ -575,7 +580,8 @@ def _removable(sel, blk, rules, forced):
     ok = ~forced[sel]
     ok &= by_g[blk.group[sel]] > rules.min_per_group
     if rules.standoff is not None and rules.min_per_standoff:
-        ok &= np.array([by_h[h] > rules.min_per_standoff for h in rules.standoff[sel]])
+        ok &= np.array([bool(np.isnan(h)) or by_h[h] > rules.min_per_standoff
+                       for h in rules.standoff[sel]])
     return ok
 
 

@@ -219,7 +219,7 @@ def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs, hav
         raise InputError(f"--poses {st.n_poses} and --pairs {st.n_pairs} give {rows} residuals; "
                          f"the {p} parameters and {G} sphere centres need at least {p + 3 * G} "
                          f"(the minimum is --poses {max(need, math.ceil((p + 3 * G - st.n_pairs) / 2))})")
-    if st.n_pairs + n_existing_pairs == 0 and not have_pairs:
+    if st.n_pairs + n_existing_pairs == 0:
         raise InputError("--pairs 0: point rows alone leave the global length scale free (the "
                          "paper's Fig. 8); plan at least 1 distance pair")
 
