@@ -129,10 +129,13 @@ def _summary(r, args) -> str:
                      f"{r['bound']:.3f}): D-efficiency {r['efficiency']:.3f}")
     else:
         lines.append(f"  criterion {r['criterion']}: {r['value']:.6g} (bound {r['bound']:.6g})")
-    lines.append(f"  worst std: {p['worst_length_std_mm'] * 1e3:.1f} µm, "
-                 f"{p['worst_angle_std_deg'] * 1e3:.2f} mdeg; random {r['poses']} poses (median "
-                 f"of {rd['draws']}): {rd['worst_length_std_mm'] * 1e3:.1f} µm, "
+    text = (f"  worst std: {p['worst_length_std_mm'] * 1e3:.1f} µm, "
+            f"{p['worst_angle_std_deg'] * 1e3:.2f} mdeg")
+    if rd:
+        text += (f"; random {r['poses']} poses (median of {rd['draws']}): "
+                 f"{rd['worst_length_std_mm'] * 1e3:.1f} µm, "
                  f"{rd['worst_angle_std_deg'] * 1e3:.2f} mdeg, D_s {rd['ds']:.3f}")
+    lines.append(text)
     eq = r["random_equivalent_poses"]
     if eq:
         lines.append(f"  a random campaign from the same candidates needs about {eq} poses "
@@ -177,7 +180,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--task-poses", help="CSV with q1..qn [deg]: task poses of --criterion task")
     s.add_argument("--augment", help="existing campaign CSV: plan the poses to add to it")
     s.add_argument("--random-draws", type=int, default=100,
-                   help="random campaigns in the comparison (default 100)")
+                   help="random campaigns in the comparison (default 100; 0 skips it)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")

@@ -199,15 +199,17 @@ def plan_figure(plan, path) -> None:
     names = r["parameters"]
     angle = np.array([u == "deg" for u in r["units"]])
     std_p = np.asarray(r["plan"]["std"])
-    std_r = np.asarray(r["random_same_candidates"]["std"])
+    rnd = r.get("random_same_candidates")
+    std_r = np.asarray(rnd["std"]) if rnd else None
     fig = plt.figure(figsize=(15, 9.5))
     gs = fig.add_gridspec(2, 3, height_ratios=[1, 1.25])
     ax_l, ax_a = fig.add_subplot(gs[0, 0:2]), fig.add_subplot(gs[0, 2])
     for ax, mask, scale, unit in ((ax_l, ~angle, 1e3, "µm"), (ax_a, angle, 1e3, "mdeg")):
         idx = np.flatnonzero(mask)
         x = np.arange(len(idx))
-        ax.bar(x - 0.2, std_r[idx] * scale, 0.4, color="0.65",
-               label=f"random, {r['poses']} poses (median of {r['random_same_candidates']['draws']})")
+        if std_r is not None:
+            ax.bar(x - 0.2, std_r[idx] * scale, 0.4, color="0.65",
+                   label=f"random, {r['poses']} poses (median of {rnd['draws']})")
         ax.bar(x + 0.2, std_p[idx] * scale, 0.4, color="C0", label=f"plan, {r['poses']} poses")
         ax.set_xticks(x, [names[i] for i in idx], rotation=60, fontsize=8)
         ax.set_ylabel(f"predicted std [{unit}]")

@@ -138,15 +138,33 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
 
 def task_matrix(model, q_task, ident_names) -> np.ndarray:
     """Mean ``J_t^T J_t`` of the tool position over task poses, decision units [mm^2 / unit^2]."""
-    from ..chain import DEG, Chain
+    from ..chain import Chain
 
     chain = Chain(model)
     J = chain.tool_position_jacobian(q_task)
     idx = [model.index(n) for n in ident_names]
     scale = np.array([1e-3 if model.is_angle(n) else 1.0 for n in ident_names])
-    del DEG
     Jd = J[:, :, idx] * scale
     return np.einsum("tkp,tkq->pq", Jd, Jd) / len(Jd)
+
+
+def gauge_task_matrix(model, qa, qb, ident_names) -> np.ndarray:
+    """Mean ``g g^T`` over gauge moves, ``g = u^T (J_a - J_b)`` with u the move direction.
+
+    ``trace(Q S^-1)`` is then the mean predicted variance of the executed
+    gauge length [mm^2]: the ``task`` criterion for the paper's verification.
+    """
+    from ..chain import Chain
+
+    chain = Chain(model)
+    idx = [model.index(n) for n in ident_names]
+    scale = np.array([1e-3 if model.is_angle(n) else 1.0 for n in ident_names])
+    Ja = chain.tool_position_jacobian(qa)[:, :, idx] * scale
+    Jb = chain.tool_position_jacobian(qb)[:, :, idx] * scale
+    Pa, Pb = chain.tool_pose(qa)[:, :3, 3], chain.tool_pose(qb)[:, :3, 3]
+    u = (Pa - Pb) / np.linalg.norm(Pa - Pb, axis=1, keepdims=True)
+    g = np.einsum("tk,tkp->tp", u, Ja - Jb)
+    return g.T @ g / len(g)
 
 
 # -- the Schur complement and its pieces ----------------------------------------------

@@ -226,7 +226,7 @@ def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs, hav
 
 def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                   candidate_settings: CandidateSettings | None = None, augment=None,
-                  q_task=None, progress: bool = False) -> Plan:
+                  q_task=None, task_matrix=None, progress: bool = False) -> Plan:
     """Plan a point + distance campaign.
 
     Parameters
@@ -243,6 +243,9 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     q_task : ndarray (k, n_joints), [deg], optional
         Task poses of the ``task`` criterion (default: 200 random
         configurations inside the joint limits).
+    task_matrix : ndarray (p, p), optional
+        The task criterion's matrix itself, in decision units (e.g.
+        :func:`design.gauge_task_matrix` of the verification's gauge moves).
     """
     st = settings or PlanSettings()
     st.check()
@@ -284,7 +287,9 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         forced_v = np.r_[np.zeros(m_cand, bool), np.ones(eb.m, bool)]
         standoff = np.r_[standoff, np.full(eb.n, np.nan)]
         n_exist_rows, n_exist_pairs = 2 * eb.n + eb.m, eb.m
-    if st.criterion == "task" or q_task is not None:
+    if task_matrix is not None:
+        blk.Q = np.asarray(task_matrix, float)
+    elif st.criterion == "task" or q_task is not None:
         if q_task is None:
             q_task = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, model.n_joints))
         blk.Q = D.task_matrix(model, q_task, blk.names)
@@ -350,11 +355,13 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     if forced_w is not None:
         allowed_all = allowed_all & ~forced_w
     t = time.perf_counter()
-    rand = _random_figures(blk, allowed_all & (np.arange(blk.n) < n_cand), st.n_poses,
-                           st.n_pairs, st.random_draws, rng, forced_w, forced_v)
-    equiv = _equivalent_random_size(blk, allowed_all & (np.arange(blk.n) < n_cand), fig,
-                                    st.n_pairs, st.random_draws, rng, forced_w, forced_v,
-                                    st.n_poses)
+    rand = equiv = None
+    if st.random_draws > 0:
+        rand = _random_figures(blk, allowed_all & (np.arange(blk.n) < n_cand), st.n_poses,
+                               st.n_pairs, st.random_draws, rng, forced_w, forced_v)
+        equiv = _equivalent_random_size(blk, allowed_all & (np.arange(blk.n) < n_cand), fig,
+                                        st.n_pairs, st.random_draws, rng, forced_w, forced_v,
+                                        st.n_poses)
     sim = None
     if augment is None and st.random_draws > 0:
         chosen = {names[g]: cands.spheres[names[g]] for g in keep}
