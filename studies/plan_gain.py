@@ -36,7 +36,7 @@ from symcal.identify import Identification, SolveOptions
 from symcal.model import load_model
 from symcal.planning import design as D
 from symcal.planning.candidates import CandidateSettings
-from symcal.planning.plan import PlanSettings, _random_figures, design_figures, plan_campaign
+from symcal.planning.plan import PlanSettings, _random_figures, plan_campaign
 from symcal.simulate import (SimulationSettings, measurements_for_plan, paper_deviations,
                              simulate_campaign)
 from symcal.verify import VerifySettings, gauge_moves
@@ -84,6 +84,19 @@ def main(argv=None):
     # `symcal simulate`'s random views of the same spheres, 100 poses + 10 pairs
     from symcal.planning.plan import _simulate_baseline
     sim100 = _simulate_baseline(model, spheres, 100, 10, cs, 100, args.seed + 200, SIGMA)
+    # -- certified: the best any 60-pose plan can do for each parameter alone ---------------
+    # (c-optimality: the relaxation of min var(theta_i); its certified bound is a lower
+    # bound on that variance for every integer plan of 60 poses + 10 pairs)
+    c_opt = {}
+    std_r100 = dict(zip(names, curve[100]["std"]))
+    for i, n in enumerate(names):
+        Q = np.zeros((blk.p, blk.p))
+        Q[i, i] = 1.0
+        blk.Q = Q
+        _, _, info = D.relax(blk, 60, 10, "task", polish=False, iters=400)
+        c_opt[n] = float(np.sqrt(max(-info["bound"], 0.0)) * blk.x_to_file[i])
+    blk.Q = None
+    beyond = [n for n in names if c_opt[n] > std_r100[n]]
     # -- realised: Monte Carlo --------------------------------------------------------------
     vs = VerifySettings()
     ident = Identification(model, plan.campaign)
@@ -153,6 +166,9 @@ def main(argv=None):
                                                             "worst_angle_std_deg")}
                          for n in sizes},
         "equivalent_random_poses": rep["random_equivalent_poses"],
+        "c_optimal_std_lower_bound": c_opt,
+        "random_100_std": std_r100,
+        "out_of_reach_at_60": beyond,
         "monte_carlo": {"solved": int(len(est)), "predicted_std": dict(zip(names, pred.tolist())),
                         "mc_std": dict(zip(names, mc_std.tolist())),
                         "ratio": dict(zip(names, ratio.tolist())),
@@ -219,7 +235,12 @@ def _table(o) -> str:
              f"{o['predicted_gauge_std_mm']['plan_60'] * 1e3:.1f} µm, plan (task) "
              f"{o['predicted_gauge_std_mm']['plan_60_gauge_task'] * 1e3:.1f} µm, random 100 "
              f"{o['predicted_gauge_std_mm']['random_100_same_candidates_median'] * 1e3:.1f} µm "
-             f"(median).\n")
+             f"(median).\n\nNo plan of 60 poses + 10 pairs from these candidates can reach "
+             f"the random 100-pose std of {', '.join(o['out_of_reach_at_60']) or 'any parameter'}: "
+             f"the certified c-optimal lower bounds are "
+             + ", ".join(f"{n} {o['c_optimal_std_lower_bound'][n] * 1e3:.1f} (random 100: "
+                         f"{o['random_100_std'][n] * 1e3:.1f})" for n in o["out_of_reach_at_60"])
+             + " [µm or mdeg].\n")
     return text
 
 

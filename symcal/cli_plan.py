@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 
 from .cli import EXIT_OK, _floats, _same_file_guard, _warn
 from .errors import InputError
@@ -64,7 +63,8 @@ def cmd_plan(args) -> int:
     st = PlanSettings(n_poses=args.poses, n_pairs=args.pairs, criterion=args.criterion,
                       min_per_sphere=args.min_per_sphere, n_spheres=args.n_spheres,
                       sigma_point=args.sigma, random_draws=args.random_draws, seed=args.seed)
-    plan = plan_campaign(model, spheres, st, cs, augment=augment, q_task=q_task)
+    plan = plan_campaign(model, spheres, st, cs, augment=augment, q_task=q_task,
+                         progress=_progress(not args.quiet))
     r = plan.report
     for w in r["warnings"]:
         _warn(w)
@@ -144,7 +144,7 @@ def _summary(r, args) -> str:
         b = r["before_augment"]
         lines.append(f"  augmenting: D_s {b['ds']:.3f} -> {p['ds']:.3f}; worst length std "
                      f"{b['worst_length_std_mm'] * 1e3:.1f} -> {p['worst_length_std_mm'] * 1e3:.1f} µm")
-    lines.append(f"  O1..O5: " + ", ".join(f"{v:.3g}" for v in p["observability"].values()))
+    lines.append("  O1..O5: " + ", ".join(f"{v:.3g}" for v in p["observability"].values()))
     if args.report:
         lines.append(f"  report: {args.report}")
     return "\n".join(lines)
@@ -182,6 +182,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--random-draws", type=int, default=100,
                    help="random campaigns in the comparison (default 100; 0 skips it)")
     s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--quiet", action="store_true", help="no stage messages on stderr")
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")

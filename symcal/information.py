@@ -32,7 +32,7 @@ import numpy as np
 
 __all__ = ["RANK_RTOL", "WEAK_RTOL", "ZERO_COLUMN_RTOL", "NULL_PARTICIPATION", "Decomposition",
            "eliminate_nuisance", "scale_columns", "spectrum", "decompose", "covariance",
-           "null_directions", "solve_figures", "tool_position_std"]
+           "null_directions", "solve_figures", "tool_position_std", "observability_indices"]
 
 #: Scaled singular values below this fraction of the largest are not counted in the rank.
 RANK_RTOL = 1e-4
@@ -344,3 +344,41 @@ def describe_null(directions: list, top: int = 4) -> str:
         else:
             parts.append(", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:top]))
     return "; ".join(parts)
+
+
+# -- observability indices ------------------------------------------------------------
+def observability_indices(s, m: int) -> dict:
+    """The five classical observability indices from the singular values of J.
+
+    Parameters
+    ----------
+    s : array_like, shape (n,)
+        Singular values of the (scaled) identification Jacobian, which has
+        ``m`` rows and ``n`` columns (not of ``J^T J``).
+    m : int
+        Number of residuals (rows of J).
+
+    Returns
+    -------
+    dict
+        ``O1``: Borm & Menq (1991), ``(s_1 s_2 ... s_n)^(1/n) / sqrt(m)``, the
+        geometric mean of the singular values per measurement (volume of the
+        output ellipsoid); scales like J.
+        ``O2``: Driels & Pathre (1990), ``s_min / s_max``, the inverse condition
+        number; invariant to a global scale of J.
+        ``O3``: Nahvi & Hollerbach (1996), ``s_min``, the minimum singular value.
+        ``O4``: Nahvi & Hollerbach (1996), noise amplification index,
+        ``s_min^2 / s_max``.
+        ``O5``: Sun & Hollerbach (2008), ``1 / sum(1 / s_i)``, the reciprocal
+        of the sum of the error-ellipsoid semi-axes (A-optimality).
+        All are 0 when J is rank deficient (s_min = 0).
+    """
+    s = np.asarray(s, dtype=float)
+    n = len(s)
+    if n == 0 or s[0] <= 0:
+        return {f"O{k}": 0.0 for k in range(1, 6)}
+    smin, smax = float(s[-1]), float(s[0])
+    with np.errstate(divide="ignore"):
+        o1 = float(np.exp(np.mean(np.log(s)))) / np.sqrt(m) if smin > 0 else 0.0
+        o5 = float(1.0 / np.sum(1.0 / s)) if smin > 0 else 0.0
+    return {"O1": o1, "O2": smin / smax, "O3": smin, "O4": smin ** 2 / smax, "O5": o5}

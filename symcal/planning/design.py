@@ -98,6 +98,10 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
                          sigma_distance: float | None = None) -> tuple[Blocks, list]:
     """Blocks of every point row and distance pair of `campaign`, from the solve's row functions.
 
+    The same compiled per-row residual Jacobians the solve maps over its rows
+    (:mod:`symcal.rowfuns`), evaluated at the model's parameters (zero
+    deviation) and the given centres, whitened by the default or given sigmas.
+
     Parameters
     ----------
     centres : dict
@@ -106,34 +110,49 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
     Returns
     -------
     blocks : Blocks
-        Point blocks in the order of ``campaign.point_rows``, pair rows in
-        the order of ``campaign.distance_pairs``.
+        Point blocks in campaign row order, pair rows in the order of
+        ``campaign.distance_pairs``.
     groups : list of str
-        The sphere name of each group index.
+        The sphere name of each group index (first appearance).
     """
-    from ..identify import Identification, SolveOptions
+    from ..chain import DEG, Chain
+    from ..options import SolveOptions
+    from ..rowfuns import row_functions
 
-    ident = Identification(model, campaign)
     opts = SolveOptions(**{k: v for k, v in (("sigma_point", sigma_point),
                                              ("sigma_distance", sigma_distance)) if v is not None})
-    C0 = np.array([centres[g] for g in ident.groups], float).reshape(-1, 3)
-    data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), opts, C0)
-    _, J = ident.evaluate(np.zeros(ident.nx), data)
-    nid = ident.nid
-    npt = len(ident.point_rows)
-    A = J[: 2 * npt, :nid].reshape(npt, 2, nid)
-    group = np.zeros(npt, int)
-    B = np.zeros((npt, 2, 3))
-    for k, (kind, pos) in enumerate(zip(ident.group_kind, ident._pos)):
-        if kind != "point":
-            continue
-        group[pos] = k
-        rows = J[: 2 * npt, nid + 3 * k: nid + 3 * k + 3].reshape(npt, 2, 3)
-        B[pos] = rows[pos]
-    row0 = ident._row0["distance"]
-    a = J[row0: row0 + len(ident.pairs), :nid]
-    return Blocks(A, B, group, a, len(ident.groups), list(ident.names), ident.x_to_file), \
-        list(ident.groups)
+    names = list(model.identified)
+    nid = len(names)
+    is_angle = np.array([model.is_angle(n) for n in names])
+    x_to_internal = np.where(is_angle, 1e-3, 1.0)
+    chain = Chain(model)
+    rows = row_functions(chain, x_to_internal)
+    pr = campaign.point_rows
+    groups = [str(g) for g in dict.fromkeys(campaign.group[pr])]
+    missing = [g for g in groups if g not in centres]
+    if missing:
+        raise ValueError(f"no centre for sphere {', '.join(missing)}")
+    gidx = {g: k for k, g in enumerate(groups)}
+    group = np.array([gidx[g] for g in campaign.group[pr]], int)
+    d0 = np.zeros(nid)
+    m = len(pr)
+    A, B = np.zeros((m, 2, nid)), np.zeros((m, 2, 3))
+    if m:
+        C = np.array([centres[g] for g in campaign.group[pr]], float).T
+        _, J = rows.point["rj"].map(m)(np.radians(campaign.q[pr]).T, campaign.xyz[pr].T, d0, C,
+                 np.full((1, m), 1.0 / opts.sigma_point))
+        J = np.asarray(J).reshape(2, m, nid + 3).transpose(1, 0, 2)
+        A, B = J[:, :, :nid], J[:, :, nid:]
+    pairs = campaign.distance_pairs
+    a = np.zeros((len(pairs), nid))
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        k = len(pairs)
+        _, J = rows.distance["rj"].map(k)(np.radians(campaign.q[i]).T, campaign.xyz[i].T, np.radians(campaign.q[j]).T,
+                 campaign.xyz[j].T, campaign.length[i][None, :], d0,
+                 np.full((1, k), 1.0 / opts.sigma_distance_value))
+        a = np.asarray(J).reshape(k, nid)
+    return Blocks(A, B, group, a, len(groups), names, np.where(is_angle, 1e-3 / DEG, 1.0)), groups
 
 
 def task_matrix(model, q_task, ident_names) -> np.ndarray:

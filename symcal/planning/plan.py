@@ -114,7 +114,7 @@ def _path_length(q):
 # -- figures of a design ---------------------------------------------------------------
 def design_figures(blk: D.Blocks, sel_w, sel_v, m_rows: int) -> dict:
     """Criteria, O1-O5 and predicted stds of a 0/1 design."""
-    from ..analysis import observability_indices
+    from ..information import observability_indices
 
     d = D.design(blk, sel_w, sel_v)
     S = d.S
@@ -226,7 +226,7 @@ def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs, hav
 
 def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                   candidate_settings: CandidateSettings | None = None, augment=None,
-                  q_task=None, task_matrix=None, progress: bool = False) -> Plan:
+                  q_task=None, task_matrix=None, progress=None) -> Plan:
     """Plan a point + distance campaign.
 
     Parameters
@@ -243,6 +243,8 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     q_task : ndarray (k, n_joints), [deg], optional
         Task poses of the ``task`` criterion (default: 200 random
         configurations inside the joint limits).
+    progress : callable, optional
+        ``progress(message)`` after each stage (the CLI prints to stderr).
     task_matrix : ndarray (p, p), optional
         The task criterion's matrix itself, in decision units (e.g.
         :func:`design.gauge_task_matrix` of the verification's gauge moves).
@@ -267,6 +269,8 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                              "spheres given")
     cands = make_candidates(model, spheres, cs)
     timings["candidates_s"] = time.perf_counter() - t0
+    _say(progress, f"{cands.n_point} point and {cands.n_pair} pair candidates",
+         timings["candidates_s"])
     names = cands.names
     t = time.perf_counter()
     blk, groups = D.blocks_from_campaign(model, cands.campaign(), cands.spheres, st.sigma_point)
@@ -294,6 +298,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
             q_task = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, model.n_joints))
         blk.Q = D.task_matrix(model, q_task, blk.names)
     timings["information_s"] = time.perf_counter() - t
+    _say(progress, "information blocks", timings["information_s"])
     G_plan = st.n_spheres or len(names)
     _check_budget(st, G_plan, blk.p, n_exist_rows, n_exist_pairs, m_cand > 0)
     if st.n_pairs > m_cand:
@@ -310,7 +315,6 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                          "); mark fewer parameters, add pairs or widen the views")
     warnings_ = []
     allowed = None
-    total_pts = st.n_poses + (0 if forced_w is None else int(forced_w.sum()))
     if st.n_spheres is not None and st.n_spheres < len(names):
         t = time.perf_counter()
         w0, _, _ = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
@@ -322,12 +326,15 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
             keep = np.union1d(keep, np.unique(blk.group[forced_w]))
         allowed = np.isin(blk.group, keep)
         timings["sphere_choice_s"] = time.perf_counter() - t
+        _say(progress, "sphere choice", timings["sphere_choice_s"])
     else:
         keep = np.arange(len(names))
     t = time.perf_counter()
     w, v, rinfo = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
                           allowed, polish=True)
     timings["relaxation_s"] = time.perf_counter() - t
+    _say(progress, f"relaxation ({rinfo.get('solver')}, {rinfo.get('iterations')} iterations)",
+         timings["relaxation_s"])
     warnings_ += rinfo["warnings"]
     hs = np.unique(cands.standoff)
     rules = D.Rules(min_per_group=st.min_per_sphere, standoff=standoff,
@@ -344,6 +351,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                                 st.criterion, blk.Q)
     pts, prs, xinfo = D.exchange(blk, pts, prs, rules, st.criterion)
     timings["exchange_s"] = time.perf_counter() - t
+    _say(progress, f"rounding and exchange ({xinfo['swaps']} swaps)", timings["exchange_s"])
     # -- figures -----------------------------------------------------------------------
     sel_w, sel_v = _mask(blk.n, pts), _mask(blk.m, prs)
     m_rows = int(2 * sel_w.sum() + sel_v.sum())
@@ -368,6 +376,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         sim = _simulate_baseline(model, chosen, st.n_poses, st.n_pairs, cs, st.random_draws,
                                  st.seed + 7, st.sigma_point)
     timings["baselines_s"] = time.perf_counter() - t
+    _say(progress, "random baselines", timings["baselines_s"])
     before = None
     if augment is not None:
         before = design_figures(blk, forced_w * 1.0, forced_v * 1.0, n_exist_rows)
@@ -419,6 +428,11 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     if st.n_spheres is not None:
         report["sphere_weights"] = {names[g]: float(mass[g]) for g in range(len(names))}
     return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], model, report)
+
+
+def _say(progress, what, seconds):
+    if progress:
+        progress(f"{what}: {seconds:.1f} s")
 
 
 def _mask(n, idx):
