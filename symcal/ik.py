@@ -272,7 +272,11 @@ class IK:
             if not len(active):
                 break
             JT = np.swapaxes(J, 1, 2)
-            H = JT @ J + 1e-12 * np.eye(J.shape[2])
+            H = JT @ J
+            # damping relative to the scale of H: an exactly singular wrist (q5 = 0)
+            # stays solvable, and a regular H is not changed to 1e-10
+            lam = 1e-10 * np.trace(H, axis1=1, axis2=2) / H.shape[1] + 1e-12
+            H = H + lam[:, None, None] * np.eye(J.shape[2])
             dq = np.linalg.solve(H, -(JT @ e[..., None]))[..., 0]
             # Guard against wild first steps near singularities.
             scale = np.minimum(1.0, 0.5 / np.maximum(np.max(np.abs(dq), axis=1), 1e-300))

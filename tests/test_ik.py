@@ -83,3 +83,17 @@ def test_non_spherical_wrist_is_refused(model):
     bad = model.with_deviations({"a5": 10.0})
     with pytest.raises(ModelError, match="a4 = a5 = a6 = 0"):
         IK(Chain(bad))
+
+
+def test_exactly_singular_wrist_does_not_raise(model, chain):
+    """q5 = 0 makes the refinement's J^T J exactly singular; it must still solve (it raised
+    LinAlgError before the damping was made relative to the scale of J^T J)."""
+    from symcal.ik import IK
+
+    q = np.array([[43.28416914572132, -30.342391161347102, -43.05041317187621,
+                   20.40742191779232, 0.0, -39.95364854612734]])
+    T = chain.tool_pose(q)
+    res = IK(chain).solve(T)
+    assert res.ok.any()
+    best = np.nanmin(np.where(res.ok, res.position_error, np.nan))
+    assert best < 1e-8
