@@ -12,7 +12,7 @@ trial design's Schur complement and log det are rebuilt from all its rows.
 Both exchanges must end in the same design; the ratio is baseline / low-rank.
 Medians of several runs.
 
-    python benchmarks/plan_speed.py [--repeats 3] [--views 55]
+    python benchmarks/plan_speed.py [--repeats 3] [--views 58] [--slow-repeats 1]
 """
 
 from __future__ import annotations
@@ -34,7 +34,9 @@ SPHERES = {"S1": (420.0, -200.0, -200.0), "S2": (420.0, 200.0, -200.0),
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--views", type=int, default=55, help="views per sphere and stand-off")
+    ap.add_argument("--views", type=int, default=58, help="views per sphere and stand-off")
+    ap.add_argument("--slow-repeats", type=int, default=1,
+                    help="runs of the from-scratch exchange (about 2 min each)")
     args = ap.parse_args()
     model = load_model("tx60")
     spheres = {k: np.array(v) for k, v in SPHERES.items()}
@@ -55,10 +57,12 @@ def main():
     w, v, _ = D.relax(blk, 60, 10, polish=False)
     p0, v0 = D.round_design(blk, w, v, 60, 10, rules)
     t_fast, fast = median_time(lambda: D.exchange(blk, p0, v0, rules), args.repeats)
-    t_slow, slow = median_time(lambda: D.exchange_from_scratch(blk, p0, v0, rules), args.repeats)
+    t_slow, slow = median_time(lambda: D.exchange_from_scratch(blk, p0, v0, rules),
+                               args.slow_repeats)
     same = list(fast[0]) == list(slow[0]) and list(fast[1]) == list(slow[1])
     print(f"exchange ({fast[2]['swaps']} swaps, {fast[2]['evaluations']} trial evaluations): "
-          f"rank-2 updates {t_fast:.3f} s, from scratch {t_slow:.2f} s: "
+          f"rank-2 updates {t_fast:.3f} s (median of {args.repeats}), from scratch {t_slow:.2f} s "
+          f"({args.slow_repeats} run{'s' if args.slow_repeats > 1 else ''}): "
           f"{t_slow / t_fast:.0f}x; same design: {same}")
 
 

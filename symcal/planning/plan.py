@@ -197,15 +197,35 @@ def _simulate_baseline(model, spheres, n, P, cs: CandidateSettings, draws, seed,
 
 
 def _equivalent_random_size(blk, allowed, plan_fig, P, draws, rng, forced_w, forced_v, n_plan):
-    """Smallest random campaign size (from the same candidates) whose median matches the plan."""
-    for f in (1.0, 1.25, 1.5, 1.67, 2.0, 2.5, 3.0, 4.0):
-        n = int(round(f * n_plan))
+    """Smallest random campaign size (same candidates) whose median matches the plan.
+
+    Matching means a median D_s and worst length and angle stds at least as
+    good as the plan's. A coarse search up to 4x the plan, then bisection to
+    the pose. None if even 4x the plan does not match.
+    """
+    def matches(n):
         med = _random_figures(blk, allowed, n, P, draws, rng, forced_w, forced_v)
-        if (med["ds"] >= plan_fig["ds"]
+        return (med["ds"] >= plan_fig["ds"]
                 and med["worst_length_std_mm"] <= plan_fig["worst_length_std_mm"]
-                and med["worst_angle_std_deg"] <= plan_fig["worst_angle_std_deg"]):
-            return n
-    return None
+                and med["worst_angle_std_deg"] <= plan_fig["worst_angle_std_deg"])
+
+    n_max = int(min(4 * n_plan, allowed.sum()))
+    lo = n_plan
+    for f in (1.0, 1.5, 2.0, 3.0, 4.0):
+        n = int(min(round(f * n_plan), n_max))
+        if matches(n):
+            hi = n
+            break
+        lo = n
+    else:
+        return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if matches(mid):
+            hi = mid
+        else:
+            lo = mid
+    return int(hi)
 
 
 # -- the plan --------------------------------------------------------------------------
