@@ -13,7 +13,10 @@ def parse(doc: str, argv=None, **extra):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="paper_figures", help="output folder")
     for name, (kind, default, help_) in extra.items():
-        ap.add_argument(f"--{name.replace('_', '-')}", type=kind, default=default, help=help_)
+        if kind is bool:
+            ap.add_argument(f"--{name.replace('_', '-')}", action="store_true", help=help_)
+        else:
+            ap.add_argument(f"--{name.replace('_', '-')}", type=kind, default=default, help=help_)
     args = ap.parse_args(argv)
     Path(args.out).mkdir(parents=True, exist_ok=True)
     return args

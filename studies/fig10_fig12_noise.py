@@ -7,7 +7,12 @@ every parameter is plotted. Point constraints alone (Fig. 10) leave the
 length scale to the bounds: a2 and d4 go wrong in proportion to their nominal
 size. The combined method (Fig. 12) stays at the noise level.
 
-    python studies/fig10_fig12_noise.py [--seed 0] [--draws 10] [--out paper_figures]
+Draws run through :mod:`symcal.montecarlo`: ``--jobs 2`` uses two
+processes, ``--resume`` continues an interrupted run from its results file,
+``--scheduler tcp://HOST:PORT`` runs the draws on a dask cluster.
+
+    python studies/fig10_fig12_noise.py [--seed 0] [--draws 10] [--jobs 2] [--resume]
+        [--scheduler tcp://HOST:PORT] [--out paper_figures]
 """
 
 from __future__ import annotations
@@ -18,34 +23,37 @@ from pathlib import Path
 import numpy as np
 
 from _common import parse, pyplot
-from symcal.identify import Identification
 from symcal.model import load_model
 from symcal.plots import save_figure
-from symcal.simulate import SimulationSettings, add_noise, simulate_campaign
+from symcal.simulate import SimulationSettings
 
 SIGMAS = (0.005, 0.01, 0.02, 0.04)
 
 
 def main(argv=None):
-    args = parse(__doc__, argv, draws=(int, 10, "noise draws per sigma"))
-    from tqdm import tqdm
+    args = parse(__doc__, argv, draws=(int, 10, "noise draws per sigma"),
+                 jobs=(int, 1, "worker processes (joblib; -1: every core)"),
+                 results=(str, None, "JSON-lines file each draw is appended to "
+                                     "(default: <out>/fig10_fig12_noise.<kind>.jsonl)"),
+                 scheduler=(str, None, "tcp://HOST:PORT of a dask.distributed scheduler"),
+                 resume=(bool, False, "continue the draws in the results files"))
+    from symcal.montecarlo import NoiseStudy, run
 
     model = load_model("tx60")
     names = list(model.identified)
     out = {}
-    for label, pairs in (("point only (Fig. 10)", 0), ("point + distance (Fig. 12)", 10)):
-        clean, truth = simulate_campaign(model, None, SimulationSettings(
-            sigma=0, sigma_z=0, n_pairs=pairs, seed=args.seed))
-        ident = Identification(model, clean)
-        t = np.array([truth.deviations[n] for n in names])
-        rng = np.random.default_rng(args.seed + 1)
-        res = {}
-        for s in tqdm(SIGMAS, desc=label, leave=False):
-            errs = []
-            for _ in range(args.draws):
-                r = ident.solve(xyz=add_noise(clean, s, 2.5 * s, rng))
-                errs.append(np.abs([r.parameters[n]["deviation"] for n in names] - t))
-            res[s] = np.mean(errs, axis=0)
+    for label, pairs, tag in (("point only (Fig. 10)", 0, "point"),
+                              ("point + distance (Fig. 12)", 10, "combined")):
+        study = NoiseStudy("tx60", SimulationSettings(n_pairs=pairs, seed=args.seed),
+                           sigmas=SIGMAS)
+        path = Path(args.results.replace(".jsonl", f".{tag}.jsonl") if args.results
+                    else Path(args.out) / f"fig10_fig12_noise.{tag}.jsonl")
+        if path.exists() and not args.resume:
+            path.unlink()  # a fresh run; --resume keeps and continues it
+        draws = run(study, args.draws, seed=args.seed + 1, results=path, resume=args.resume,
+                    n_jobs=args.jobs, scheduler=args.scheduler, desc=label)
+        res = {s: np.mean([np.abs(d[f"{s:g}"]["error"]) for d in draws], axis=0)
+               for s in SIGMAS}
         out[label] = {str(s): dict(zip(names, v.tolist())) for s, v in res.items()}
         worst = {s: names[int(np.argmax(v))] for s, v in res.items()}
         print(f"{label}: mean |error| a2 / d4 at sigma 0.02: {res[0.02][names.index('a2')]:.4f} / "
