@@ -57,11 +57,11 @@ def _solve_and_verify(model, campaign, p_true, vs, ident=None, rng=None):
 def main(argv=None):
     args = parse(__doc__, argv, draws=(int, 200, "draws per campaign kind for the gauge moves"),
                  mc_draws=(int, 500, "noisy solves of the plan for its Monte-Carlo std"),
-                 views=(int, 120, "candidate views per sphere and stand-off"))
+                 views=(int, 120, "candidate views per sphere and stand-off"),
+                 copt_iters=(int, 400, "Frank-Wolfe iterations of each c-optimal bound"),
+                 jobs=(int, 2, "worker processes of the Monte Carlo"))
     t0 = time.perf_counter()
     model = load_model("tx60")
-    devs = paper_deviations()
-    p_true = model.with_deviations(devs).nominal_vector()
     spheres = {k: np.array(v) for k, v in SPHERES.items()}
     cs = CandidateSettings(views_per_sphere=args.views, seed=args.seed)
     plan = plan_campaign(model, spheres, PlanSettings(60, 10, random_draws=100, seed=args.seed), cs)
@@ -93,51 +93,23 @@ def main(argv=None):
         Q = np.zeros((blk.p, blk.p))
         Q[i, i] = 1.0
         blk.Q = Q
-        _, _, info = D.relax(blk, 60, 10, "task", polish=False, iters=400)
+        _, _, info = D.relax(blk, 60, 10, "task", polish=False, iters=args.copt_iters)
         c_opt[n] = float(np.sqrt(max(-info["bound"], 0.0)) * blk.x_to_file[i])
     blk.Q = None
     beyond = [n for n in names if c_opt[n] > std_r100[n]]
-    # -- realised: Monte Carlo --------------------------------------------------------------
-    vs = VerifySettings()
-    ident = Identification(model, plan.campaign)
-    est, gauge_plan, gauge_task = [], [], []
-    ident_t = Identification(model, plan_t.campaign)
-    mrng = np.random.default_rng(args.seed + 300)
-    for k in range(max(args.mc_draws, args.draws)):
-        camp, _ = measurements_for_plan(model, plan.campaign, devs, SIGMA, SIGMA_Z, mrng)
-        if k >= args.draws:  # std only
-            r = ident.solve(SolveOptions(), xyz=camp.xyz)
-            if r.calibrated:
-                est.append([r.parameters[n]["deviation"] for n in names])
-            continue
-        r, g = _solve_and_verify(model, camp, p_true, vs, ident)
-        if not r.calibrated:
-            continue
-        est.append([r.parameters[n]["deviation"] for n in names])
-        gauge_plan.append(g)
-        camp, _ = measurements_for_plan(model, plan_t.campaign, devs, SIGMA, SIGMA_Z, mrng)
-        r, g = _solve_and_verify(model, camp, p_true, vs, ident_t)
-        if r.calibrated:
-            gauge_task.append(g)
-    est = np.array(est)
+    # -- realised: Monte Carlo, through symcal.montecarlo --------------------------------------
+    from symcal.montecarlo import run
+    study = PlanMC(plan.campaign, plan_t.campaign, c.campaign(), c.n_point, c.n_pair,
+                   args.draws, args.seed)
+    res = run(study, max(args.mc_draws, args.draws), seed=args.seed + 300, n_jobs=args.jobs,
+              desc="plan Monte Carlo")
+    est = np.array([d["estimate"] for d in res if d["estimate"] is not None])
+    pick = lambda key: [d[key] for d in res if d.get(key) is not None]
+    gauge_plan, gauge_task = pick("gauge_plan"), pick("gauge_task")
+    gauge_rand, gauge_sim = pick("gauge_random"), pick("gauge_simulate")
     mc_std = est.std(axis=0, ddof=1)
     pred = np.array(rep["plan"]["std"])
     ratio = mc_std / pred
-    gauge_rand, gauge_sim = [], []
-    n_rand = args.draws
-    for k in range(n_rand):
-        pts = rng.choice(c.n_point, 100, replace=False)
-        prs = rng.choice(c.n_pair, 10, replace=False)
-        camp, _ = measurements_for_plan(model, c.campaign(pts, prs), devs, SIGMA, SIGMA_Z, mrng)
-        r, g = _solve_and_verify(model, camp, p_true, vs)
-        if r.calibrated:
-            gauge_rand.append(g)
-        st = SimulationSettings(spheres=tuple(SPHERES.values()), poses_per_sphere=25, n_pairs=10,
-                                sigma=SIGMA, sigma_z=SIGMA_Z, seed=args.seed + 1000 + k)
-        camp, _ = simulate_campaign(model, devs, st)
-        r, g = _solve_and_verify(model, camp, p_true, vs)
-        if r.calibrated:
-            gauge_sim.append(g)
     r100 = curve[100]
     out = {
         "setting": {"model": model.name, "spheres": SPHERES, "sigma_mm": SIGMA,
@@ -190,6 +162,59 @@ def main(argv=None):
     _figure(out, names, rep, curve, sizes, gauge_plan, gauge_task, gauge_rand, gauge_sim,
             outdir / "plan_gain.png")
     print(md)
+
+
+class PlanMC:
+    """One Monte-Carlo draw of the study: the plan solved, and (first `n_gauge` draws) the
+    gauge moves after calibration from the plan, the task plan, a random 100-pose campaign
+    from the candidates and one from ``symcal simulate``'s views."""
+
+    def __init__(self, plan, plan_task, candidates, n_point, n_pair, n_gauge, seed):
+        self.plan, self.plan_task, self.candidates = plan, plan_task, candidates
+        self.n_point, self.n_pair, self.n_gauge, self.seed = n_point, n_pair, n_gauge, seed
+
+    def describe(self):
+        return {"n_gauge": self.n_gauge, "seed": self.seed, "rows": int(self.plan.n_rows)}
+
+    def setup(self):
+        model = load_model("tx60")
+        devs = paper_deviations()
+        return {"model": model, "devs": devs,
+                "p_true": model.with_deviations(devs).nominal_vector(),
+                "ident": Identification(model, self.plan),
+                "ident_t": Identification(model, self.plan_task), "vs": VerifySettings(),
+                "point_rows": self.candidates.point_rows,
+                "pairs": self.candidates.distance_pairs}
+
+    def draw(self, state, k, rng):
+        model, devs, p_true, vs = state["model"], state["devs"], state["p_true"], state["vs"]
+        names = list(model.identified)
+        out = {"estimate": None}
+        camp, _ = measurements_for_plan(model, self.plan, devs, SIGMA, SIGMA_Z, rng)
+        if k >= self.n_gauge:  # the std only
+            r = state["ident"].solve(SolveOptions(), xyz=camp.xyz)
+            if r.calibrated:
+                out["estimate"] = [r.parameters[n]["deviation"] for n in names]
+            return out
+        r, g = _solve_and_verify(model, camp, p_true, vs, state["ident"])
+        if r.calibrated:
+            out["estimate"] = [r.parameters[n]["deviation"] for n in names]
+            out["gauge_plan"] = g
+        camp, _ = measurements_for_plan(model, self.plan_task, devs, SIGMA, SIGMA_Z, rng)
+        r, g = _solve_and_verify(model, camp, p_true, vs, state["ident_t"])
+        out["gauge_task"] = g if r.calibrated else None
+        pts = state["point_rows"][rng.choice(self.n_point, 100, replace=False)]
+        pr = state["pairs"][rng.choice(self.n_pair, 10, replace=False)]
+        camp, _ = measurements_for_plan(model, self.candidates.subset(np.r_[pts, pr.ravel()]),
+                                        devs, SIGMA, SIGMA_Z, rng)
+        r, g = _solve_and_verify(model, camp, p_true, vs)
+        out["gauge_random"] = g if r.calibrated else None
+        st = SimulationSettings(spheres=tuple(SPHERES.values()), poses_per_sphere=25, n_pairs=10,
+                                sigma=SIGMA, sigma_z=SIGMA_Z, seed=int(rng.integers(2**31)))
+        camp, _ = simulate_campaign(model, devs, st)
+        r, g = _solve_and_verify(model, camp, p_true, vs)
+        out["gauge_simulate"] = g if r.calibrated else None
+        return out
 
 
 def _gauge_std(blk, plan, Q, rng=None):

@@ -42,6 +42,15 @@ def main(argv=None):
     print(f"\nsuccess {r.success}, residual rms point {r.residuals['point_rms_mm']:.4f} mm, "
           f"distance {r.residuals['distance_rms_mm']:.4f} mm")
     (Path(args.out) / "table2.md").write_text(text + "\n")
+    import json
+    err = {n: p["deviation"] - truth.deviations[n] for n, p in r.parameters.items()}
+    worst = max(err, key=lambda n: abs(err[n]) / r.parameters[n]["std"])
+    (Path(args.out) / "table2.json").write_text(json.dumps({
+        "identified": {n: p["deviation"] for n, p in r.parameters.items()},
+        "std": {n: p["std"] for n, p in r.parameters.items()},
+        "true": {n: truth.deviations[n] for n in r.parameters},
+        "worst_error_in_std": abs(err[worst]) / r.parameters[worst]["std"], "worst": worst,
+        "verdict": r.verdict}, indent=1) + "\n")
 
 
 if __name__ == "__main__":

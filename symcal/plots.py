@@ -34,7 +34,10 @@ def plot_singular_values(ax, analysis: dict):
     tol = analysis["settings"]["rank_rtol"] * s[0]
     ax.axhline(tol, color="C3", ls="--", lw=1, label=f"rank tolerance ({analysis['settings']['rank_rtol']:g} s_max)")
     ax.set_xlabel("index")
-    ax.set_ylabel(f"singular value ({analysis['settings']['scaling']} scaling)")
+    how = {"norm": "each column scaled to unit norm",
+           "range": "each column times its expected deviation range"}
+    sc = analysis["settings"]["scaling"]
+    ax.set_ylabel(f"singular value of J\n({how.get(sc, sc + ' scaling')})", fontsize=9)
     ax.set_title(f"rank {rank} of {analysis['n_parameters']}, condition {analysis['condition_number']:.3g}")
     ax.legend(fontsize=8)
     ax.grid(True, which="both", alpha=0.3)
@@ -136,26 +139,39 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
 
 
 def verify_figure(before: dict, after: dict, path) -> None:
-    """Gauge-move errors and configuration scatter, before and after calibration."""
+    """Gauge-move errors and configuration scatter, before and after calibration.
+
+    Both panels have linear axes in µm below 1 mm after calibration; the
+    before/after ratio is in the legends.
+    """
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(12, 4.5))
-    for label, v, c in (("before (nominal)", before, "C3"), ("after (calibrated)", after, "C0")):
-        e = np.abs(np.asarray(v["gauge"]["errors_mm"]))
-        a1.plot(v["gauge"]["lengths_mm"], e, "o", ms=4, color=c,
-                label=f"{label}: mean {e.mean():.3f} mm")
-        p = np.asarray(v["configuration"]["per_pose_mm"])
-        a2.bar(np.arange(len(p)) + (0.2 if c == "C0" else -0.2), p, 0.4, color=c,
-               label=f"{label}: mean {p.mean():.3f} mm")
-    for ax in (a1, a2):
-        ax.set_yscale("log")
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8)
-    a1.set_xlabel("gauge length [mm]")
-    a1.set_ylabel("|distance error| [mm]")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4.8))
+    eb = np.asarray(before["gauge"]["errors_mm"])
+    ea = np.asarray(after["gauge"]["errors_mm"])
+    a1.plot(before["gauge"]["lengths_mm"], eb, "o", ms=4, color="C3",
+            label=f"before (nominal): mean |e| {np.abs(eb).mean():.3f} mm")
+    a1.plot(after["gauge"]["lengths_mm"], ea, "o", ms=4, color="C0",
+            label=f"after (calibrated): mean |e| {np.abs(ea).mean() * 1e3:.1f} µm")
+    a1.axhline(0, color="k", lw=0.6)
+    a1.set_xlabel("commanded gauge length [mm]")
+    a1.set_ylabel("executed minus commanded length [mm]")
     a1.set_title("gauge moves (Fig. 13)")
-    a2.set_xlabel("test pose")
-    a2.set_ylabel("mean distance from centroid [mm]")
-    a2.set_title("one pose in every IK branch (Fig. 14)")
+    pb = np.asarray(before["configuration"]["per_pose_mm"])
+    pa = np.asarray(after["configuration"]["per_pose_mm"])
+    x = np.arange(1, len(pb) + 1)
+    a2.bar(x - 0.2, pb, 0.4, color="C3", label=f"before: mean {pb.mean():.3f} mm")
+    a2.bar(x + 0.2, pa, 0.4, color="C0", label=f"after: mean {pa.mean() * 1e3:.1f} µm")
+    nb = [len(b) for b in before["configuration"].get("branches", [])]
+    a2.set_xticks(x, [f"{k}\n({n} br.)" if nb else str(k) for k, n in
+                      zip(x, nb or [0] * len(x))], fontsize=8)
+    a2.set_xlabel("tool pose of the configuration test (IK branches reaching it)")
+    a2.set_ylabel("mean distance from the centroid [mm]")
+    a2.set_title("one tool pose in every IK branch (Fig. 14)")
+    a2.set_ylim(0, 1.3 * max(pb.max(), pa.max()))
+    for ax, loc in ((a1, "lower left"), (a2, "upper left")):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=8, loc=loc, framealpha=0.9)
+    fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)
 

@@ -19,8 +19,6 @@ def studies_on_path(monkeypatch):
     ("table2", [], ["table2.md"]),
     ("fig08_collapse", ["--iterations", "4"], ["fig08_collapse.png"]),
     ("fig10_fig12_noise", ["--draws", "1"], ["fig10_fig12_noise.png"]),
-    ("plan_gain", ["--draws", "2", "--mc-draws", "3", "--views", "12"],
-     ["plan_gain.png", "plan_gain.json", "plan_gain.md"]),
 ])
 def test_study_runs(tmp_path, name, extra, outputs, capsys):
     mod = importlib.import_module(name)

@@ -81,7 +81,8 @@ class Measurement:
     n_edge : int
         Edge points kept by the robust fit.
     ellipse : dict
-        Centre, axes [px] of the fitted silhouette, for plots.
+        Centre, axes [px] of the fitted silhouette and its conic in normalized
+        image coordinates (``A x^2 + B xy + C y^2 + D x + E y + F = 0``), for plots.
     """
 
     status: str
@@ -363,7 +364,8 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     rms = float(np.sqrt(np.mean(_sampson(a, und[keep, 0], und[keep, 1]) ** 2)) * camera.f)
     naive, e_centre, axes = naive_centre(a, R)
     ellipse = {"centre_px": (camera.K[:2, :2] @ e_centre + camera.K[:2, 2]).tolist(),
-               "axes_px": (axes * camera.f).tolist()}
+               "axes_px": (axes * camera.f).tolist(),
+               "conic_normalized": [float(v) for v in a]}
     if not (st.z_range[0] <= c[2] <= st.z_range[1]):
         return Measurement("wrong apparent size", edge_rms_px=rms, n_edge=int(keep.sum()))
     return Measurement("ok", c, naive, rms, int(keep.sum()), ellipse)

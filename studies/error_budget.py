@@ -1,0 +1,315 @@
+"""Error budget (beyond the paper): which error sources of a real cell explain 0.24 mm and 0.139 mm?
+
+The paper's TX60 reached a mean gauge-move error of 0.24 mm and a
+configuration scatter of 0.139 mm after calibration; symcal's simulation with
+centring noise alone reaches a few µm. Here the paper's setting (4 spheres x
+50 poses at 150/200 mm, 10 gauge pairs, the true robot deviating by Table 2)
+is measured with one error source at a time, then with several together, and
+calibrated with symcal's default solve. For every draw:
+
+- calibration error: mean distance, over 200 random configurations, between
+  where the calibrated model puts the tool and where the cell at
+  verification time really puts it (every source included) [mm];
+- gauge-move error: the paper's Fig. 13 protocol (50 moves, 80-440 mm) on
+  the true cell, joint errors included [mm];
+- configuration scatter: the paper's Fig. 14 protocol (10 tool poses, every
+  branch) on the true cell [mm].
+
+Sources (``--sources`` levels are in the table SOURCES):
+- ``centring``: camera centring noise on x, y [mm]; ``z``: on the stand-off [mm];
+- ``encoder``: joint encoder noise [deg], in calibration and verification;
+- ``backlash``: each joint at +-b [deg] at random, both phases (TX60
+  repeatability +-0.02 mm is about 0.002 deg at 600 mm);
+- ``compliance``: gravity deflection of joints 2 and 3 in proportion to the
+  gravity torque of a load at the flange, c [deg] at 600 mm horizontal lever;
+- ``thermal``: all lengths grow by this fraction between calibration and
+  verification;
+- ``gauge``: gauge-block length error, sigma [mm] (grade and seating);
+- ``form``: sphere form error, a random apparent-centre shift per view [mm];
+- ``slip``: the camera mount shifts by this much [mm] (and 1/100 of it in
+  rad) when the focus changes to the second stand-off;
+- ``transmission``: gear transmission error of every joint,
+  A (sin(q + phi1) + 0.5 sin(2q + phi2)) [deg], phases fixed per cell
+  (1 arcmin = 0.017 deg is a typical gearbox figure).
+
+Draws run through :mod:`symcal.montecarlo` (``--jobs``, ``--resume``).
+Writes ``error_budget.{json,md,png}`` into ``--out``.
+
+    python studies/error_budget.py [--draws 12] [--jobs 2] [--quick] [--out paper_figures]
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _common import parse, pyplot
+
+#: source -> levels tried one at a time
+SOURCES = {
+    "centring": (0.01, 0.02, 0.05, 0.1),
+    "z": (0.05, 0.2, 1.0),
+    "encoder": (0.001, 0.003, 0.01),
+    "backlash": (0.002, 0.005, 0.01),
+    "compliance": (0.005, 0.02, 0.05),
+    "thermal": (2e-5, 1e-4, 3e-4),
+    "gauge": (0.002, 0.01, 0.05),
+    "form": (0.001, 0.005, 0.02),
+    "slip": (0.01, 0.05, 0.2),
+    "transmission": (0.005, 0.01, 0.02),
+}
+UNITS = {"centring": "mm", "z": "mm", "encoder": "deg", "backlash": "deg", "compliance": "deg",
+         "thermal": "1", "gauge": "mm", "form": "mm", "slip": "mm", "transmission": "deg"}
+#: a good TX60 cell (geometry and repeatability as specified), and one with the gear
+#: transmission error, compliance and warm-up of a real arm
+COMBINED = {
+    "good cell": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
+                  "compliance": 0.005, "thermal": 2e-5, "gauge": 0.002, "form": 0.001,
+                  "slip": 0.01},
+    "real-arm cell": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
+                      "compliance": 0.03, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
+                      "slip": 0.01, "transmission": 0.02},
+    # what it takes to reproduce the paper's 0.24 / 0.139 mm with these sources
+    "paper-matching cell": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
+                            "compliance": 0.21, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
+                            "slip": 0.01, "transmission": 0.022},
+}
+PAPER = {"gauge_after_mm": 0.24, "scatter_after_mm": 0.139, "gauge_before_mm": 2.05,
+         "scatter_before_mm": 1.637}
+
+
+class BudgetStudy:
+    """One cell (a dict of source levels): measure, calibrate, verify. See the module text."""
+
+    def __init__(self, sources: dict, seed: int = 0):
+        self.sources, self.seed = dict(sources), int(seed)
+
+    def describe(self):
+        return {"sources": self.sources, "seed": self.seed}
+
+    def setup(self):
+        from symcal.chain import Chain
+        from symcal.identify import Identification
+        from symcal.model import load_model
+        from symcal.simulate import SimulationSettings, paper_deviations, simulate_campaign
+        from symcal.verify import VerifySettings
+
+        model = load_model("tx60")
+        devs = paper_deviations()
+        clean, truth = simulate_campaign(model, devs, SimulationSettings(sigma=0, sigma_z=0,
+                                                                         seed=self.seed))
+        p_true = truth.parameters(model)
+        chain = Chain(model)
+        T = chain.tool_pose(clean.q, p_true)
+        P = np.einsum("nij,nj->ni", T[:, :3, :3], clean.xyz) + T[:, :3, 3]
+        rng = np.random.default_rng(99)
+        q_map = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, 6))
+        return {"model": model, "chain": chain, "clean": clean, "P": P, "p_true": p_true,
+                "ident": Identification(model, clean), "vs": VerifySettings(), "q_map": q_map,
+                "standoff": np.round(np.linalg.norm(clean.xyz, axis=1))}
+
+    # -- the cell's error sources -------------------------------------------------------
+    def joint_error(self, state, q, rng):
+        """Joint-angle error [deg] of the real cell at commanded q (n, 6)."""
+        s = self.sources
+        dq = np.zeros_like(q)
+        if s.get("transmission"):  # gear error: once and twice per joint turn, fixed phases
+            ph = self._phases
+            qr = np.radians(q)
+            dq += s["transmission"] * (np.sin(qr + ph[0]) + 0.5 * np.sin(2 * qr + ph[1]))
+        if s.get("encoder"):
+            dq += rng.normal(0, s["encoder"], q.shape)
+        if s.get("backlash"):
+            dq += s["backlash"] * rng.choice([-1.0, 1.0], q.shape)
+        if s.get("compliance"):
+            dq[:, 1:3] += s["compliance"] * _gravity_levers(state, q) / 600.0
+        return dq
+
+    def draw(self, state, k, rng):
+        from symcal.verify import (configuration_statistics, gauge_statistics, plan_configurations,
+                                   plan_gauge_moves)
+
+        s, model, chain = self.sources, state["model"], state["chain"]
+        c = state["clean"]
+        self._phases = rng.uniform(0, 2 * np.pi, (2, 6))  # this cell's gears
+        P = state["P"].copy()
+        p_true = state["p_true"].copy()
+        if s.get("gauge"):
+            for i, j in c.distance_pairs:
+                u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
+                P[j] += rng.normal(0, s["gauge"]) * u
+        if s.get("form"):
+            P += rng.normal(0, s["form"], P.shape)
+        q_true = c.q + self.joint_error(state, c.q, rng)
+        T = chain.tool_pose(q_true, p_true)
+        if s.get("slip"):
+            far = state["standoff"] > state["standoff"].min()
+            D = _slip(rng, s["slip"])
+            T[far] = T[far] @ D
+        xyz = np.einsum("nji,nj->ni", T[:, :3, :3], P - T[:, :3, 3])
+        xyz[:, :2] += rng.normal(0, s.get("centring", 0.0), (len(xyz), 2))
+        xyz[:, 2] += rng.normal(0, s.get("z", 0.0), len(xyz))
+        r = state["ident"].solve(xyz=xyz)
+        p_cal = model.with_deviations(r.deviations()).nominal_vector()
+        # the cell at verification time: thermal growth, the slipped mount
+        p_ver = p_true.copy()
+        if s.get("thermal"):
+            for i in range(len(p_ver)):
+                if model.parameter_names[i][0] in "ad":
+                    p_ver[i] *= 1 + s["thermal"]
+        tool_fix = D if s.get("slip") else np.eye(4)
+        out = {"verdict": r.verdict, "sigma_factor": r.analysis.get("sigma_posterior")}
+        for label, p_cmd in (("before", model.nominal_vector()), ("after", p_cal)):
+            mv = plan_gauge_moves(model, p_cmd, state["vs"])
+            A = (chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
+                 @ tool_fix)[:, :3, 3]
+            B = (chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
+                 @ tool_fix)[:, :3, 3]
+            out[f"gauge_{label}_mm"] = gauge_statistics(np.linalg.norm(A - B, axis=1),
+                                                        mv["lengths_mm"])["mean_mm"]
+            poses = plan_configurations(model, p_cmd, state["vs"])
+            pts = [(chain.tool_pose(p["q"] + self.joint_error(state, p["q"], rng), p_ver)
+                    @ tool_fix)[:, :3, 3] for p in poses]
+            out[f"scatter_{label}_mm"] = configuration_statistics(pts)["mean_mm"]
+        # what the calibrated model predicts against where the cell really goes
+        qm = state["q_map"]
+        real = (chain.tool_pose(qm + self.joint_error(state, qm, rng), p_ver) @ tool_fix)[:, :3, 3]
+        out["calibration_error_mm"] = float(np.mean(np.linalg.norm(
+            chain.tool_pose(qm, p_cal)[:, :3, 3] - real, axis=1)))
+        return out
+
+
+def _slip(rng, size):
+    """A rigid shift of `size` mm in a random direction, rotated size/100 rad about another."""
+    from symcal.model import rotation_from_rpy
+
+    D = np.eye(4)
+    if size:
+        u = rng.normal(size=3)
+        D[:3, 3] = size * u / np.linalg.norm(u)
+        w = rng.normal(size=3)
+        D[:3, :3] = rotation_from_rpy(0.01 * size * w / np.linalg.norm(w))
+    return D
+
+
+def _gravity_levers(state, q):
+    """Signed horizontal lever [mm] of the flange about the axes of joints 2 and 3, (n, 2).
+
+    The gravity torque of a load at the flange about joint j is proportional to
+    z_j . ((p_flange - o_j) x (-e_z)); the deflection follows the torque.
+    """
+    from symcal.reference import link_transforms
+
+    model = state["model"]
+    p = state["chain"].internal(state["p_true"])
+    qr = np.radians(q)
+    n = len(q)
+    T = np.broadcast_to(model.base, (n, 4, 4)).copy()
+    frames = [T]
+    for i in range(6):
+        T = T @ link_transforms(qr[:, i], *p[5 * i:5 * i + 5])
+        frames.append(T)
+    pf = frames[-1][:, :3, 3]
+    out = np.zeros((n, 2))
+    for col, j in enumerate((1, 2)):  # joints 2 and 3 rotate about z of frames[j]
+        o, z = frames[j][:, :3, 3], frames[j][:, :3, 2]
+        torque = np.einsum("ni,ni->n", z, np.cross(pf - o, np.array([0.0, 0.0, -1.0])))
+        out[:, col] = torque
+    return out
+
+
+def _summary(draws):
+    keys = ("gauge_before_mm", "gauge_after_mm", "scatter_before_mm", "scatter_after_mm",
+            "calibration_error_mm")
+    ok = [d for d in draws if d["verdict"] == "calibrated"]
+    res = {k: float(np.median([d[k] for d in draws])) for k in keys}
+    res["calibrated"] = len(ok)
+    res["draws"] = len(draws)
+    sf = [d["sigma_factor"] for d in draws if d["sigma_factor"] is not None]
+    res["sigma_factor"] = float(np.median(sf)) if sf else None
+    return res
+
+
+def main(argv=None):
+    args = parse(__doc__, argv, draws=(int, 12, "draws per cell"),
+                 jobs=(int, 2, "worker processes"),
+                 quick=(bool, False, "one level per source and 2 draws (a smoke run)"),
+                 resume=(bool, False, "continue the draws in the results files"),
+                 scheduler=(str, None, "tcp://HOST:PORT of a dask.distributed scheduler"))
+    from symcal.montecarlo import run
+
+    t0 = time.perf_counter()
+    out_dir = Path(args.out)
+    runs = out_dir / ".runs"
+    draws = 2 if args.quick else args.draws
+    cells = {"none": {}}
+    for name, levels in SOURCES.items():
+        for lv in (levels[1:2] if args.quick else levels):
+            cells[f"{name} {lv:g}"] = {name: lv}
+    cells.update(COMBINED)
+    table = {}
+    for label, src in cells.items():
+        path = runs / f"error_budget.{label.replace(' ', '_')}.jsonl"
+        if path.exists() and not args.resume:
+            path.unlink()
+        res = run(BudgetStudy(src, args.seed), draws, seed=args.seed + 1, results=path,
+                  resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler, desc=label)
+        table[label] = {"sources": src, **_summary(res)}
+        t = table[label]
+        print(f"{label:>24}: gauge {t['gauge_before_mm']:.3f} -> {t['gauge_after_mm']:.4f} mm, "
+              f"scatter {t['scatter_before_mm']:.3f} -> {t['scatter_after_mm']:.4f} mm, "
+              f"calibration error {t['calibration_error_mm']:.4f} mm ({t['calibrated']}/"
+              f"{t['draws']} calibrated)", flush=True)
+    data = {"paper": PAPER, "cells": table, "units": UNITS, "draws_per_cell": draws,
+            "seed": args.seed, "runtime_s": time.perf_counter() - t0}
+    (out_dir / "error_budget.json").write_text(json.dumps(data, indent=1) + "\n")
+    (out_dir / "error_budget.md").write_text(_markdown(data))
+    _figure(data, out_dir / "error_budget.png")
+
+
+def _markdown(d) -> str:
+    rows = ["| cell | gauge move before → after [mm] | scatter before → after [mm] | "
+            "calibration error [mm] | calibrated |", "|---|---|---|---|---|"]
+    for label, t in d["cells"].items():
+        rows.append(f"| {label} | {t['gauge_before_mm']:.3f} → {t['gauge_after_mm']:.4f} | "
+                    f"{t['scatter_before_mm']:.3f} → {t['scatter_after_mm']:.4f} | "
+                    f"{t['calibration_error_mm']:.4f} | {t['calibrated']}/{t['draws']} |")
+    p = d["paper"]
+    rows.append(f"| **the paper's TX60** | {p['gauge_before_mm']} → {p['gauge_after_mm']} | "
+                f"{p['scatter_before_mm']} → {p['scatter_after_mm']} | | |")
+    return ("Medians over " + str(d["draws_per_cell"]) + " draws per cell; levels in "
+            "mm, deg or a length fraction (thermal).\n\n" + "\n".join(rows) + "\n")
+
+
+def _figure(d, path):
+    plt = pyplot()
+    cells = [k for k in d["cells"] if k != "none"]
+    g = [d["cells"][k]["gauge_after_mm"] * 1e3 for k in cells]
+    sc = [d["cells"][k]["scatter_after_mm"] * 1e3 for k in cells]
+    y = np.arange(len(cells))
+    fig, ax = plt.subplots(figsize=(10, 0.32 * len(cells) + 1.6))
+    ax.barh(y - 0.2, g, 0.4, color="C0", label="gauge-move error after calibration")
+    ax.barh(y + 0.2, sc, 0.4, color="C1", label="configuration scatter after calibration")
+    ax.axvline(d["paper"]["gauge_after_mm"] * 1e3, color="C0", ls="--", lw=1,
+               label="paper: 240 µm gauge")
+    ax.axvline(d["paper"]["scatter_after_mm"] * 1e3, color="C1", ls="--", lw=1,
+               label="paper: 139 µm scatter")
+    ax.set_xscale("log")
+    ax.set_xlim(0.1, 2000)  # below 0.1 µm (the slip cells: absorbed) the bars sit at the edge
+    ax.set_yticks(y, [f"{k} ({d['units'].get(k.split()[0], '')})" if k.split()[0] in d["units"]
+                      else k for k in cells], fontsize=8)
+    ax.invert_yaxis()
+    ax.set_xlabel("median after calibration [µm], log scale (bars at the left edge: < 0.1 µm)")
+    ax.set_title("TX60 error budget: one source at a time, then together", fontsize=10, pad=40)
+    ax.legend(fontsize=8, loc="lower center", bbox_to_anchor=(0.5, 1.0), ncol=2, frameon=False)
+    ax.grid(True, axis="x", which="both", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,193 @@
+"""``paper_figures/README.md``, rendered from the studies' JSONs (so its numbers cannot go stale).
+
+``render(folder) -> str``. ``tests/test_paper_figures.py`` checks that the
+committed README equals the rendering of the committed JSONs.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+
+def _load(folder: Path, name: str):
+    p = folder / f"{name}.json"
+    return json.loads(p.read_text()) if p.exists() else None
+
+
+def _um(x):
+    return f"{x * 1e3:.1f} µm"
+
+
+def _rows(f: Path) -> list:
+    rows = []
+    v = _load(f, "vision_accuracy")
+    if v:
+        n = v["no distortion"]
+        d = next((x for k, x in v.items() if k != "no distortion"), n)
+        rows.append((
+            "Fig. 6: the sphere's edge fitted in the image, its centre",
+            "the ellipse centre is not the projected sphere centre off axis; the paper fits the edge",
+            f"exact cone centre: lateral rms {n['lateral_rms_mm'] * 1e3:.2f} µm (no distortion), "
+            f"{d['lateral_rms_mm'] * 1e3:.2f} µm (distortion); naive ellipse centre: "
+            f"{n['naive_lateral_rms_mm'] * 1e3:.0f} µm",
+            "agrees: the naive centre is biased off axis; the cone centre removes the bias",
+            "[fig06_edge_fit.png](fig06_edge_fit.png), [vision_bias.png](vision_bias.png)"))
+    v = _load(f, "fig07_initial_centre")
+    if v:
+        m = v["median_error_mm_by_angle"]
+        rows.append((
+            "Fig. 7: the initial centre from two optical axes",
+            "the midpoint of the common perpendicular of two axes starts the search",
+            f"median distance from the true centre: {next(iter(m.values())):.1f} mm for near-parallel "
+            f"axes, {list(m.values())[-1]:.1f} mm for axes {list(m)[-1]} apart; symcal's pair: within "
+            f"{v['symcal_initial_error_max_mm']:.1f} mm",
+            "agrees; the error is the nominal model's (Table 2 deviations), not the noise's",
+            "[fig07_initial_centre.png](fig07_initial_centre.png)"))
+    v = _load(f, "fig08_collapse")
+    if v and "final" in v:
+        u, b = v["final"]["unbounded"], v["final"]["bounded"]
+        rows.append((
+            "Fig. 8: point constraints alone collapse to zero length",
+            "without a length reference a2 and d4 run to zero (a special solution)",
+            f"no bounds: a2 {u['a2']:.3f} mm, d4 {u['d4']:.3f} mm (IPOPT says {u['status']}); "
+            f"default bounds: a2 {b['a2']:.1f}, d4 {b['d4']:.1f} mm, at the bound, verdict "
+            f"'{b['verdict']}'",
+            "agrees; symcal also refuses to call either a calibration",
+            "[fig08_collapse.png](fig08_collapse.png)"))
+    v = _load(f, "fig09_focus")
+    if v:
+        fx, ch = v["fixed focus (150 mm)"], v["changed focus (150 / 200 mm)"]
+        rows.append((
+            "Fig. 9: fixed against changed focus",
+            "one focal length leaves joint 5 and the camera poorly identified",
+            f"condition number {fx['condition_number']:.0f} (150 mm only) against "
+            f"{ch['condition_number']:.0f} (150/200 mm); std theta7 {fx['std']['theta7'] * 1e3:.1f} "
+            f"against {ch['std']['theta7'] * 1e3:.2f} mdeg",
+            "agrees: fixed focus is worse",
+            "[fig09_focus.png](fig09_focus.png)"))
+    v = _load(f, "fig10_fig12_noise")
+    if v:
+        p, c = v["point only (Fig. 10)"]["0.02"], v["point + distance (Fig. 12)"]["0.02"]
+        others = max(x for k, x in p.items() if k not in ("a2", "d4"))
+        rows.append((
+            "Figs. 10 and 12: point-only against combined, over noise levels",
+            "point-only errors concentrate in a2 and d4, in proportion to their lengths; the "
+            "combined method removes them",
+            f"σ = 0.02 mm, point only: a2 {p['a2']:.3f}, d4 {p['d4']:.3f} mm (ratio "
+            f"{p['d4'] / p['a2']:.3f}; 310/290 = 1.069), every other parameter ≤ {others:.3f}; "
+            f"combined: a2 {_um(c['a2'])}, d4 {_um(c['d4'])}",
+            "agrees",
+            "[fig10_fig12_noise.png](fig10_fig12_noise.png)"))
+    v = _load(f, "fig11_scale_drift")
+    if v:
+        po, pd = v["point only"], v["point + distance"]
+        r = list(po["length_ratio"].values())
+        rows.append((
+            "Fig. 11: base-to-sphere vectors, nominal against identified",
+            "under the point-only scale drift the vectors change but the axes still converge",
+            f"point only: every vector scaled by {min(r):.4f}–{max(r):.4f} (a2 by "
+            f"{po['a2_ratio']:.4f}), directions within {max(po['direction_change_deg'].values()):.3f} "
+            f"deg, point rms {_um(po['point_rms_mm'])}; with pairs: "
+            f"{min(pd['length_ratio'].values()):.4f}–{max(pd['length_ratio'].values()):.4f}",
+            "agrees: one global scale, invisible to the point residuals",
+            "[fig11_scale_drift.png](fig11_scale_drift.png)"))
+    v = _load(f, "table2")
+    if v:
+        rows.append((
+            "Table 2: the identified compensation values",
+            "22 deviations of the real TX60",
+            f"with Table 2 as the truth, every one of the {len(v['identified'])} is recovered "
+            f"within {v['worst_error_in_std']:.1f} std (worst: {v['worst']}); verdict "
+            f"'{v['verdict']}'",
+            "agrees (a simulation: the paper's own values as the truth)",
+            "[table2.md](table2.md)"))
+    v = _load(f, "fig13_fig14_verify")
+    if v:
+        rows.append((
+            "Figs. 13 and 14, headline: gauge moves and configuration scatter",
+            "2.05 → 0.24 mm and 1.637 → 0.139 mm (real TX60)",
+            f"{v['gauge_before_mm']:.3f} mm → {_um(v['gauge_after_mm'])} and "
+            f"{v['scatter_before_mm']:.3f} mm → {_um(v['scatter_after_mm'])} (simulation, σ = 0.02 mm)",
+            f"differs: before, Table 2 alone gives {100 * v['gauge_before_mm'] / 2.05:.0f}% and "
+            f"{100 * v['scatter_before_mm'] / 1.637:.0f}% of the paper's errors; after, the "
+            "simulation has no error source but the centring noise (see the error budget)",
+            "[fig13_fig14_verify.png](fig13_fig14_verify.png)"))
+    return rows
+
+
+def _budget(f: Path) -> str:
+    v = _load(f, "error_budget")
+    if not v:
+        return ""
+    c = v["cells"]
+    pm, ra = c.get("paper-matching cell"), c.get("real-arm cell")
+    text = ["", "## Error budget (beyond the paper)", "",
+            "[error_budget.md](error_budget.md), [error_budget.png](error_budget.png): one source at "
+            "a time, then together (`studies/error_budget.py`, medians of "
+            f"{v['draws_per_cell']} draws per cell).", ""]
+    if ra and pm:
+        text.append(
+            f"Reading: centring noise, gauge tolerance, sphere form and stand-off error stay in the "
+            f"µm range after calibration. Joint-level errors dominate. With gear transmission "
+            f"error of 0.02 deg (about 1 arcmin), compliance of 0.03 deg and a warm-up of 5e-5, the "
+            f"'real-arm cell' ends at {ra['gauge_after_mm']:.3f} mm (gauge) and "
+            f"{ra['scatter_after_mm']:.3f} mm (scatter), against the paper's 0.24 and 0.139 mm. "
+            f"Reproducing both ('paper-matching cell': {pm['gauge_after_mm']:.3f} and "
+            f"{pm['scatter_after_mm']:.3f} mm) takes a gravity deflection of 0.21 deg at 600 mm "
+            "(about 2 mm), far beyond a TX60's stiffness. The paper's before-calibration error "
+            f"(2.05 mm, against {c['none']['gauge_before_mm']:.2f} mm with Table 2 alone) points to "
+            "non-geometric errors the same way. In both of these cells symcal's verdict is "
+            f"'poor fit' ({ra['calibrated']} and {pm['calibrated']} of {ra['draws']} draws "
+            "calibrated): the kinematic model does not explain such data, and symcal says so.")
+    sl = c.get("slip 0.05")
+    if sl:
+        text.append("")
+        text.append(
+            "A camera-mount slip between the stand-offs is invisible to both of the paper's "
+            "protocols (a constant tool offset cancels in a distance and in a scatter at fixed "
+            f"orientation: {sl['gauge_after_mm'] * 1e3:.3f} µm), yet at 0.05 mm it leaves an "
+            f"absolute error of {sl['calibration_error_mm']:.2f} mm: the paper's verification "
+            "cannot see every error that matters.")
+    return "\n".join(text) + "\n"
+
+
+def _beyond(f: Path) -> str:
+    out = []
+    v = _load(f, "plan_gain")
+    if v:
+        p, r = v["plan"], v["random_100_same_candidates"]
+        out.append(
+            f"- **Pose planning** ([plan_gain.md](plan_gain.md)): 60 planned poses reach D_s "
+            f"{p['ds']:.2f} against {r['ds']:.2f} for the median random 100; a random campaign "
+            f"needs about {v['equivalent_random_poses']} poses to match. D-efficiency "
+            f"{p['efficiency']:.3f} against the certified bound.")
+    v = _load(f, "mukca_holdout")
+    if v:
+        sy, au = [], []
+        for rob in v["results"].values():
+            for s in rob["split"]:
+                sy.append(s["symcal"]["consistency_mm"])
+                au.append(s["authors"]["consistency_mm"])
+        out.append(
+            f"- **Real robots** ([mukca_holdout.md](mukca_holdout.md)): on held-out rows of the "
+            f"public MUKCa Panda data, symcal's consistency RMS is {np.mean(sy):.3f} mm against "
+            f"{np.mean(au):.3f} mm for the authors' calibrated URDFs (70/30 splits, mean over "
+            f"robots and seeds).")
+    return ("\n## Beyond the paper\n\n" + "\n".join(out) + "\n") if out else ""
+
+
+def render(folder) -> str:
+    f = Path(folder)
+    head = ["# paper_figures", "",
+            "Every figure and table of the paper symcal starts from, regenerated by "
+            "`python studies/run_all.py` (`--quick` for a smoke run). Each study writes its "
+            "figure and a JSON of the numbers; this file is rendered from those JSONs "
+            "(`studies/paper_readme.py`), and a test checks that it matches them.", "",
+            "| paper | what the paper shows | symcal | agree? | figure |",
+            "|---|---|---|---|---|"]
+    for name, paper, ours, agree, fig in _rows(f):
+        head.append(f"| {name} | {paper} | {ours} | {agree} | {fig} |")
+    return "\n".join(head) + "\n" + _budget(f) + _beyond(f)
