@@ -27,3 +27,28 @@ def pyplot():
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     return plt
+
+
+def bars_by_unit(ax_len, ax_ang, names, series: dict, ylabel: str, log: bool = True):
+    """Grouped bars of per-parameter values, lengths [µm] on `ax_len`, angles [mdeg] on `ax_ang`.
+
+    `series` is ``{label: {name: value in mm or deg}}``; None values are skipped.
+    """
+    import numpy as np
+
+    from symcal.model import RobotModel
+
+    k = len(series)
+    width = 0.8 / k
+    for ax, is_ang, unit in ((ax_len, False, "µm"), (ax_ang, True, "mdeg")):
+        sel = [n for n in names if RobotModel.is_angle(n) == is_ang]
+        x = np.arange(len(sel))
+        for i, (label, vals) in enumerate(series.items()):
+            v = np.array([np.nan if vals.get(n) is None else vals[n] * 1e3 for n in sel])
+            ax.bar(x + (i - (k - 1) / 2) * width, v, width, label=label)
+        if log:
+            ax.set_yscale("log")
+        ax.set_xticks(x, sel, rotation=70, fontsize=8)
+        ax.set_ylabel(f"{ylabel} [{unit}]")
+        ax.set_title("lengths" if not is_ang else "angles", fontsize=10)
+        ax.grid(True, axis="y", which="both", alpha=0.3)

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import parse, pyplot
+from _common import bars_by_unit, parse, pyplot
 from symcal.analysis import AnalysisSettings, analyze_campaign
 from symcal.model import load_model
 from symcal.plots import save_figure
@@ -40,16 +40,14 @@ def main(argv=None):
               f"{a['std']['theta5']:.5f} deg, alpha5 {a['std']['alpha5']:.5f} deg, theta7 "
               f"{a['std']['theta7']:.5f} deg, a7 {a['std']['a7']:.5f} mm")
     plt = pyplot()
-    fig, ax = plt.subplots(figsize=(10, 4))
-    x = np.arange(len(names))
-    for k, (label, r) in enumerate(res.items()):
-        ax.bar(x + (k - 0.5) * 0.4, [r["std"][n] or np.nan for n in names], 0.4,
-               label=f"{label}, condition {r['condition_number']:.0f}")
-    ax.set_yscale("log")
-    ax.set_xticks(x, names, rotation=90, fontsize=8)
-    ax.set_ylabel("predicted std [mm or deg], sigma 0.02 mm")
-    ax.legend(fontsize=8)
-    ax.grid(True, axis="y", alpha=0.3)
+    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5), gridspec_kw={"width_ratios": [1, 1.4]})
+    bars_by_unit(axes[0], axes[1], names,
+                 {f"{label}, condition {r['condition_number']:.0f}": r["std"]
+                  for label, r in res.items()}, "predicted std (σ = 20 µm)")
+    axes[1].legend(fontsize=8)
+    fig.suptitle("Fig. 9: fixed against changed focus (4 spheres x 50 poses, 10 pairs)",
+                 fontsize=11)
+    fig.tight_layout()
     save_figure(fig, Path(args.out) / "fig09_focus.png")
     (Path(args.out) / "fig09_focus.json").write_text(json.dumps(res, indent=1))
 

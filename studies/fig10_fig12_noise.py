@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import parse, pyplot
+from _common import bars_by_unit, parse, pyplot
 from symcal.model import load_model
 from symcal.plots import save_figure
 from symcal.simulate import SimulationSettings
@@ -59,18 +59,16 @@ def main(argv=None):
         print(f"{label}: mean |error| a2 / d4 at sigma 0.02: {res[0.02][names.index('a2')]:.4f} / "
               f"{res[0.02][names.index('d4')]:.4f} mm; worst parameter per sigma: {worst}")
     plt = pyplot()
-    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5), sharey=True)
-    x = np.arange(len(names))
-    for ax, (label, res) in zip(axes, out.items()):
-        for k, s in enumerate(SIGMAS):
-            v = np.array([res[str(s)][n] for n in names])
-            ax.bar(x + (k - 1.5) * 0.2, np.maximum(v, 1e-7), 0.2, label=f"sigma {s} mm")
-        ax.set_yscale("log")
-        ax.set_xticks(x, names, rotation=90, fontsize=8)
-        ax.set_title(label)
-        ax.grid(True, axis="y", alpha=0.3)
-    axes[0].set_ylabel("mean |identified - preset| [mm or deg]")
-    axes[1].legend(fontsize=8)
+    fig, axes = plt.subplots(2, 2, figsize=(15, 8.5), gridspec_kw={"width_ratios": [1, 1.4]})
+    for row, (label, res) in zip(axes, out.items()):
+        bars_by_unit(row[0], row[1], names, {f"σ = {s * 1e3:g} µm": res[str(s)] for s in SIGMAS},
+                     "mean |identified - preset|")
+        row[0].set_title(f"{label}: lengths", fontsize=10)
+        row[1].set_title(f"{label}: angles", fontsize=10)
+    axes[0, 1].legend(fontsize=8, ncol=2)
+    fig.suptitle("Figs. 10 and 12: identification error against centring noise "
+                 f"({args.draws} draws per σ; z noise 2.5 σ)", fontsize=11)
+    fig.tight_layout()
     save_figure(fig, Path(args.out) / "fig10_fig12_noise.png")
     (Path(args.out) / "fig10_fig12_noise.json").write_text(json.dumps(out, indent=1))
 

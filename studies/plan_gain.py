@@ -59,7 +59,8 @@ def main(argv=None):
                  mc_draws=(int, 500, "noisy solves of the plan for its Monte-Carlo std"),
                  views=(int, 120, "candidate views per sphere and stand-off"),
                  copt_iters=(int, 400, "Frank-Wolfe iterations of each c-optimal bound"),
-                 jobs=(int, 2, "worker processes of the Monte Carlo"))
+                 jobs=(int, 2, "worker processes of the Monte Carlo"),
+                 scheduler=(str, None, "tcp://HOST:PORT of a dask.distributed scheduler"))
     t0 = time.perf_counter()
     model = load_model("tx60")
     spheres = {k: np.array(v) for k, v in SPHERES.items()}
@@ -102,7 +103,7 @@ def main(argv=None):
     study = PlanMC(plan.campaign, plan_t.campaign, c.campaign(), c.n_point, c.n_pair,
                    args.draws, args.seed)
     res = run(study, max(args.mc_draws, args.draws), seed=args.seed + 300, n_jobs=args.jobs,
-              desc="plan Monte Carlo")
+              scheduler=args.scheduler, desc="plan Monte Carlo")
     est = np.array([d["estimate"] for d in res if d["estimate"] is not None])
     pick = lambda key: [d[key] for d in res if d.get(key) is not None]
     gauge_plan, gauge_task = pick("gauge_plan"), pick("gauge_task")
