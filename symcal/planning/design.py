@@ -213,6 +213,9 @@ def _group_sums(blk: Blocks, w):
 def design(blk: Blocks, w, v, base: Design | None = None) -> Design:
     """:class:`Design` of weights `w` (points) and `v` (pairs)."""
     w, v = np.asarray(w, float), np.asarray(v, float)
+    iw, iv = np.flatnonzero(w), np.flatnonzero(v)  # sparse designs cost their rows only
+    if len(iw) < len(w) or len(iv) < len(v):
+        blk, w, v = blk.take(iw, iv), w[iw], v[iv]
     M11 = np.einsum("i,ikp,ikq->pq", w, blk.A, blk.A) + np.einsum("j,jp,jq->pq", v, blk.a, blk.a)
     M22, M21 = _group_sums(blk, w)
     return _finish(M11, M22, M21)
@@ -357,6 +360,16 @@ def relax(blk: Blocks, N: int, P: int, criterion: str = "ds", forced_w=None, for
     criterion, so a failing solver never makes the result worse; failures are
     reported in ``info["warnings"]``.
     """
+    if allowed_w is not None and not np.all(allowed_w):
+        # only the allowed (and forced) candidates can carry weight: relax over those alone
+        sub = np.flatnonzero(np.asarray(allowed_w, bool)
+                             | (np.zeros(blk.n, bool) if forced_w is None else forced_w))
+        ws, vs, info = relax(blk.take(sub, np.arange(blk.m)), N, P, criterion,
+                             None if forced_w is None else np.asarray(forced_w)[sub], forced_v,
+                             None, iters, tol, polish, progress)
+        w = np.zeros(blk.n)
+        w[sub] = ws
+        return w, vs, info
     lo_w, hi_w = _box(blk.n, forced_w, allowed_w)
     lo_v, hi_v = _box(blk.m, forced_v, None)
     N_new, P_new = N, P

@@ -338,7 +338,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     if st.n_spheres is not None and st.n_spheres < len(names):
         t = time.perf_counter()
         w0, _, _ = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
-                           polish=False)
+                           polish=False, iters=100)  # the weights per sphere, not the optimum
         mass = np.bincount(blk.group, weights=w0 * (1 if forced_w is None else ~forced_w),
                            minlength=len(names))
         keep = np.sort(np.argsort(-mass)[: st.n_spheres])
