@@ -25,6 +25,8 @@ Sources (``--sources`` levels are in the table SOURCES):
 - ``thermal``: all lengths grow by this fraction between calibration and
   verification;
 - ``gauge``: gauge-block length error, sigma [mm] (grade and seating);
+- ``gauge_bias``: every gauge distance systematically this much longer than
+  its nominal length [mm] (a length reference with a set-up offset);
 - ``form``: sphere form error, a random apparent-centre shift per view [mm];
 - ``slip``: the camera mount shifts by this much [mm] (and 1/100 of it in
   rad) when the focus changes to the second stand-off;
@@ -60,9 +62,11 @@ SOURCES = {
     "form": (0.001, 0.005, 0.02),
     "slip": (0.01, 0.05, 0.2),
     "transmission": (0.005, 0.01, 0.02),
+    "gauge_bias": (0.02, 0.05, 0.2),
 }
 UNITS = {"centring": "mm", "z": "mm", "encoder": "deg", "backlash": "deg", "compliance": "deg",
-         "thermal": "1", "gauge": "mm", "form": "mm", "slip": "mm", "transmission": "deg"}
+         "thermal": "1", "gauge": "mm", "form": "mm", "slip": "mm", "transmission": "deg",
+         "gauge_bias": "mm"}
 #: a good TX60 cell (geometry and repeatability as specified), and one with the gear
 #: transmission error, compliance and warm-up of a real arm
 COMBINED = {
@@ -76,6 +80,10 @@ COMBINED = {
     "paper-matching cell": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
                             "compliance": 0.21, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
                             "slip": 0.01, "transmission": 0.022},
+    # or the real arm plus a length reference that is systematically 0.2 mm long
+    "real arm + gauge bias": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
+                              "compliance": 0.03, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
+                              "slip": 0.01, "transmission": 0.02, "gauge_bias": 0.2},
 }
 PAPER = {"gauge_after_mm": 0.24, "scatter_after_mm": 0.139, "gauge_before_mm": 2.05,
          "scatter_before_mm": 1.637}
@@ -137,10 +145,10 @@ class BudgetStudy:
         self._phases = rng.uniform(0, 2 * np.pi, (2, 6))  # this cell's gears
         P = state["P"].copy()
         p_true = state["p_true"].copy()
-        if s.get("gauge"):
+        if s.get("gauge") or s.get("gauge_bias"):
             for i, j in c.distance_pairs:
                 u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
-                P[j] += rng.normal(0, s["gauge"]) * u
+                P[j] += (rng.normal(0, s.get("gauge", 0.0)) + s.get("gauge_bias", 0.0)) * u
         if s.get("form"):
             P += rng.normal(0, s["form"], P.shape)
         q_true = c.q + self.joint_error(state, c.q, rng)

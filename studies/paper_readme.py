@@ -123,25 +123,36 @@ def _budget(f: Path) -> str:
     if not v:
         return ""
     c = v["cells"]
-    pm, ra = c.get("paper-matching cell"), c.get("real-arm cell")
+    pm, ra, gb = c.get("paper-matching cell"), c.get("real-arm cell"), c.get("real arm + gauge bias")
     text = ["", "## Error budget (beyond the paper)", "",
             "[error_budget.md](error_budget.md), [error_budget.png](error_budget.png): one source at "
             "a time, then together (`studies/error_budget.py`, medians of "
             f"{v['draws_per_cell']} draws per cell).", ""]
-    if ra and pm:
+    if ra and pm and gb:
+        b2 = c.get("gauge_bias 0.2")
         text.append(
-            f"Reading: centring noise, gauge tolerance, sphere form and stand-off error stay in the "
-            f"µm range after calibration. Joint-level errors dominate. With gear transmission "
-            f"error of 0.02 deg (about 1 arcmin), compliance of 0.03 deg and a warm-up of 5e-5, the "
-            f"'real-arm cell' ends at {ra['gauge_after_mm']:.3f} mm (gauge) and "
-            f"{ra['scatter_after_mm']:.3f} mm (scatter), against the paper's 0.24 and 0.139 mm. "
-            f"Reproducing both ('paper-matching cell': {pm['gauge_after_mm']:.3f} and "
-            f"{pm['scatter_after_mm']:.3f} mm) takes a gravity deflection of 0.21 deg at 600 mm "
-            "(about 2 mm), far beyond a TX60's stiffness. The paper's before-calibration error "
-            f"(2.05 mm, against {c['none']['gauge_before_mm']:.2f} mm with Table 2 alone) points to "
-            "non-geometric errors the same way. In both of these cells symcal's verdict is "
-            f"'poor fit' ({ra['calibrated']} and {pm['calibrated']} of {ra['draws']} draws "
-            "calibrated): the kinematic model does not explain such data, and symcal says so.")
+            "Reading: centring noise, gauge tolerance, sphere form and stand-off error stay in the "
+            "µm range after calibration; joint-level errors dominate. A 'real-arm cell' with "
+            "magnitudes a TX60 plausibly has (gear transmission error 0.02 deg, about 1 arcmin; "
+            "compliance 0.03 deg; warm-up 5e-5; the rest as specified) ends at "
+            f"{ra['gauge_after_mm']:.3f} mm (gauge moves) and {ra['scatter_after_mm']:.3f} mm "
+            "(scatter), against the paper's 0.24 and 0.139 mm: it explains the scatter, not the "
+            "gauge moves. Joint errors raise both together; the paper's gauge error is 1.7 times "
+            "its scatter. Only a length-reference error raises the gauge error alone (a 0.2 mm "
+            f"systematic gauge bias: {b2['gauge_after_mm']:.3f} mm gauge, "
+            f"{b2['scatter_after_mm'] * 1e3:.1f} µm scatter). The real arm plus that bias "
+            f"reproduces the paper: {gb['gauge_after_mm']:.3f} and {gb['scatter_after_mm']:.3f} mm. "
+            "A 0.2 mm offset is far more than any gauge block's tolerance. It is the size of a "
+            "set-up offset in how the distance is realised (or measured again in the dial-gauge "
+            "verification). Raising compliance alone instead "
+            f"('paper-matching cell': {pm['gauge_after_mm']:.3f} and {pm['scatter_after_mm']:.3f} "
+            "mm) takes 0.21 deg at 600 mm (about 2 mm of sag), more than a TX60 plausibly "
+            "deflects. The paper's before-calibration error "
+            f"(2.05 mm, against {c['none']['gauge_before_mm']:.2f} mm with Table 2 alone) also says "
+            "that the real robot had errors the 22 deviations do not describe. In these cells "
+            "symcal's verdict is 'poor fit' "
+            f"({ra['calibrated']}, {gb['calibrated']} and {pm['calibrated']} of {ra['draws']} "
+            "draws calibrated): the kinematic model does not explain such data, and symcal says so.")
     sl = c.get("slip 0.05")
     if sl:
         text.append("")

@@ -32,7 +32,7 @@ def test_readme_numbers_come_from_the_jsons():
     v = json.loads((FIGS / "fig09_focus.json").read_text())
     assert f"condition number {v['fixed focus (150 mm)']['condition_number']:.0f}" in text
     b = json.loads((FIGS / "error_budget.json").read_text())["cells"]["real-arm cell"]
-    assert f"{b['gauge_after_mm']:.3f} mm (gauge)" in text
+    assert f"{b['gauge_after_mm']:.3f} mm (gauge moves)" in text
     g = json.loads((FIGS / "plan_gain.json").read_text())
     assert f"D-efficiency {g['plan']['efficiency']:.3f}" in text
 
