@@ -228,6 +228,8 @@ def _err(capsys):
     ("name,x,y,z\nS1,420,-200\n", [], ["spheres.csv", "line 2", "column 4"]),
     ("name,x,y,z\nS1,420,-2OO,-200\n", [], ["spheres.csv", "line 2", "column 3", "not a number"]),
     ("name,x,y\nS1,1,2\n", [], ["spheres.csv", "line 1", "name,x,y,z"]),
+    ("name,x,y,z\nS1,0.42,-0.2,-0.2\n", [], ["spheres.csv", "metres?"]),
+    (SPHERES, ["--standoffs", "0.15,0.2"], ["--standoffs 0.15,0.2", "metres?"]),
 ])
 def test_bad_plan_input_is_one_line(tmp_path, capsys, spheres, args, needles):
     (tmp_path / "spheres.csv").write_text(spheres)

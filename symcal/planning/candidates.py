@@ -76,6 +76,9 @@ class CandidateSettings:
             raise InputError(f"--candidates must be >= 1 view per sphere, got {self.views_per_sphere}")
         if not self.standoffs or any(not h > 0 for h in self.standoffs):
             raise InputError(f"--standoffs must be positive [mm], got {list(self.standoffs)}")
+        if max(self.standoffs) < 5.0:
+            raise InputError(f"--standoffs {','.join(f'{h:g}' for h in self.standoffs)}: below 5 mm; "
+                             "stand-offs are in mm (metres?)")
         if not 0 <= self.max_tilt < 90:
             raise InputError(f"--max-tilt must be in [0, 90) deg, got {self.max_tilt}")
         if not self.gauges or any(not L > 0 for L in self.gauges):
@@ -162,6 +165,9 @@ def spheres_from_csv(path) -> dict:
                               for k in (1, 2, 3)])
     if not out:
         raise CampaignError("no spheres listed", str(path))
+    if max(float(np.abs(c).max()) for c in out.values()) < 5.0:
+        raise CampaignError("every sphere lies within 5 mm of the base origin; the coordinates "
+                            "are in mm (metres?)", str(path))
     return out
 
 
@@ -220,9 +226,15 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
     """
     from ..chain import Chain
 
+    from ..errors import ModelError
+
     s = settings or CandidateSettings()
     s.check()
-    ik = ik or IK(Chain(model))
+    try:
+        ik = ik or IK(Chain(model))
+    except ModelError as exc:
+        raise InputError(f"pose planning reaches its candidates with the closed-form IK of a 6R "
+                         f"spherical-wrist arm: {exc}") from None
     names = list(spheres)
     C = np.array([spheres[k] for k in names], float).reshape(-1, 3)
     z_min = float(C[:, 2].min()) if s.z_min is None else float(s.z_min)
