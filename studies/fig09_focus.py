@@ -15,7 +15,6 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import numpy as np
 
 from _common import bars_by_unit, parse, pyplot
 from symcal.analysis import AnalysisSettings, analyze_campaign
