@@ -1,0 +1,148 @@
+"""Per-candidate information blocks and task matrices (see :mod:`.design`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+CRITERIA = ("ds", "a", "task", "e")
+
+
+@dataclass
+class Blocks:
+    """Whitened Jacobian blocks of the candidates, in decision units (mm, mrad).
+
+    Attributes
+    ----------
+    A : ndarray (n, 2, p)
+    B : ndarray (n, 2, 3)
+    group : ndarray (n,) int
+    a : ndarray (m, p)
+    n_groups : int
+    names : list of str
+        The identified parameters.
+    x_to_file : ndarray (p,)
+        Multiply a decision-unit std by this for mm / deg.
+    Q : ndarray (p, p) or None
+        Task matrix: mean of J_t^T J_t over task poses (tool position).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    group: np.ndarray
+    a: np.ndarray
+    n_groups: int
+    names: list
+    x_to_file: np.ndarray
+    Q: np.ndarray | None = None
+
+    @property
+    def p(self) -> int:
+        return self.A.shape[2] if self.A.size else self.a.shape[1]
+
+    @property
+    def n(self) -> int:
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        return self.a.shape[0]
+
+    def take(self, points, pairs) -> "Blocks":
+        return Blocks(self.A[points], self.B[points], self.group[points], self.a[pairs],
+                      self.n_groups, self.names, self.x_to_file, self.Q)
+
+
+def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | None = None,
+                         sigma_distance: float | None = None) -> tuple[Blocks, list]:
+    """Blocks of every point row and distance pair of `campaign`, from the solve's row functions.
+
+    The same compiled per-row residual Jacobians the solve maps over its rows
+    (:mod:`symcal.rowfuns`), evaluated at the model's parameters (zero
+    deviation) and the given centres, whitened by the default or given sigmas.
+
+    Parameters
+    ----------
+    centres : dict
+        ``{group: (3,)}`` sphere centres [mm] the Jacobian is taken at.
+
+    Returns
+    -------
+    blocks : Blocks
+        Point blocks in campaign row order, pair rows in the order of
+        ``campaign.distance_pairs``.
+    groups : list of str
+        The sphere name of each group index (first appearance).
+    """
+    from ..chain import DEG, Chain
+    from ..options import SolveOptions
+    from ..rowfuns import row_functions
+
+    opts = SolveOptions(**{k: v for k, v in (("sigma_point", sigma_point),
+                                             ("sigma_distance", sigma_distance)) if v is not None})
+    names = list(model.identified)
+    nid = len(names)
+    is_angle = np.array([model.is_angle(n) for n in names])
+    x_to_internal = np.where(is_angle, 1e-3, 1.0)
+    chain = Chain(model)
+    rows = row_functions(chain, x_to_internal)
+    pr = campaign.point_rows
+    groups = [str(g) for g in dict.fromkeys(campaign.group[pr])]
+    missing = [g for g in groups if g not in centres]
+    if missing:
+        raise ValueError(f"no centre for sphere {', '.join(missing)}")
+    gidx = {g: k for k, g in enumerate(groups)}
+    group = np.array([gidx[g] for g in campaign.group[pr]], int)
+    d0 = np.zeros(nid)
+    m = len(pr)
+    A, B = np.zeros((m, 2, nid)), np.zeros((m, 2, 3))
+    if m:
+        C = np.array([centres[g] for g in campaign.group[pr]], float).T
+        _, J = rows.point["rj"].map(m)(np.radians(campaign.q[pr]).T, campaign.xyz[pr].T, d0, C,
+                 np.full((1, m), 1.0 / opts.sigma_point))
+        J = np.asarray(J).reshape(2, m, nid + 3).transpose(1, 0, 2)
+        A, B = J[:, :, :nid], J[:, :, nid:]
+    pairs = campaign.distance_pairs
+    a = np.zeros((len(pairs), nid))
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        k = len(pairs)
+        _, J = rows.distance["rj"].map(k)(np.radians(campaign.q[i]).T, campaign.xyz[i].T, np.radians(campaign.q[j]).T,
+                 campaign.xyz[j].T, campaign.length[i][None, :], d0,
+                 np.full((1, k), 1.0 / opts.sigma_distance_value))
+        a = np.asarray(J).reshape(k, nid)
+    return Blocks(A, B, group, a, len(groups), names, np.where(is_angle, 1e-3 / DEG, 1.0)), groups
+
+
+def task_matrix(model, q_task, ident_names) -> np.ndarray:
+    """Mean ``J_t^T J_t`` of the tool position over task poses, decision units [mm^2 / unit^2]."""
+    from ..chain import Chain
+
+    chain = Chain(model)
+    J = chain.tool_position_jacobian(q_task)
+    idx = [model.index(n) for n in ident_names]
+    scale = np.array([1e-3 if model.is_angle(n) else 1.0 for n in ident_names])
+    Jd = J[:, :, idx] * scale
+    return np.einsum("tkp,tkq->pq", Jd, Jd) / len(Jd)
+
+
+def gauge_task_matrix(model, qa, qb, ident_names) -> np.ndarray:
+    """Mean ``g g^T`` over gauge moves, ``g = u^T (J_a - J_b)`` with u the move direction.
+
+    ``trace(Q S^-1)`` is then the mean predicted variance of the executed
+    gauge length [mm^2]: the ``task`` criterion for the paper's verification.
+    """
+    from ..chain import Chain
+
+    chain = Chain(model)
+    idx = [model.index(n) for n in ident_names]
+    scale = np.array([1e-3 if model.is_angle(n) else 1.0 for n in ident_names])
+    Ja = chain.tool_position_jacobian(qa)[:, :, idx] * scale
+    Jb = chain.tool_position_jacobian(qb)[:, :, idx] * scale
+    Pa, Pb = chain.tool_pose(qa)[:, :3, 3], chain.tool_pose(qb)[:, :3, 3]
+    u = (Pa - Pb) / np.linalg.norm(Pa - Pb, axis=1, keepdims=True)
+    g = np.einsum("tk,tkp->tp", u, Ja - Jb)
+    return g.T @ g / len(g)
+
+

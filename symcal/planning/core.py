@@ -1,0 +1,111 @@
+"""The Schur complement of a weighted design, the criteria and their gradients (see :mod:`.design`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .blocks import Blocks
+
+
+# -- the Schur complement and its pieces ----------------------------------------------
+@dataclass
+class Design:
+    """The information of a weighted design, with what the gradients and updates need."""
+
+    S: np.ndarray                  # (p, p)
+    M22: np.ndarray                # (G, 3, 3)
+    M21: np.ndarray                # (G, 3, p)
+    H: np.ndarray                  # (G, 3, p) = M22^-1 M21
+    M22inv: np.ndarray             # (G, 3, 3)
+    extra: dict = field(default_factory=dict)
+
+
+def _group_sums(blk: Blocks, w):
+    G, p = blk.n_groups, blk.p
+    BB = np.einsum("i,ikr,iks->irs", w, blk.B, blk.B)
+    BA = np.einsum("i,ikr,ikp->irp", w, blk.B, blk.A)
+    M22 = np.zeros((G, 3, 3))
+    M21 = np.zeros((G, 3, p))
+    np.add.at(M22, blk.group, BB)
+    np.add.at(M21, blk.group, BA)
+    return M22, M21
+
+
+def design(blk: Blocks, w, v, base: Design | None = None) -> Design:
+    """:class:`Design` of weights `w` (points) and `v` (pairs)."""
+    w, v = np.asarray(w, float), np.asarray(v, float)
+    iw, iv = np.flatnonzero(w), np.flatnonzero(v)  # sparse designs cost their rows only
+    if len(iw) < len(w) or len(iv) < len(v):
+        blk, w, v = blk.take(iw, iv), w[iw], v[iv]
+    M11 = np.einsum("i,ikp,ikq->pq", w, blk.A, blk.A) + np.einsum("j,jp,jq->pq", v, blk.a, blk.a)
+    M22, M21 = _group_sums(blk, w)
+    return _finish(M11, M22, M21)
+
+
+def _finish(M11, M22, M21) -> Design:
+    G = M22.shape[0]
+    M22inv = np.zeros_like(M22)
+    for g in range(G):
+        if np.trace(M22[g]) > 0:
+            M22inv[g] = np.linalg.pinv(M22[g], rcond=1e-12, hermitian=True)
+    H = M22inv @ M21
+    S = M11 - np.einsum("grp,grq->pq", M21, H)
+    S = 0.5 * (S + S.T)
+    d = Design(S, M22, M21, H, M22inv)
+    d.extra["M11"] = M11
+    return d
+
+
+def _chol(S):
+    try:
+        return np.linalg.cholesky(S)
+    except np.linalg.LinAlgError:
+        return None
+
+
+def criterion_value(S, criterion: str, Q=None) -> float:
+    """The criterion of information matrix `S` (-inf where S is singular)."""
+    L = _chol(S)
+    if L is None:
+        return -np.inf
+    if criterion == "ds":
+        return float(2 * np.sum(np.log(np.diag(L))))
+    if criterion == "e":
+        return float(np.linalg.eigvalsh(S)[0])
+    Sinv = np.linalg.inv(S)
+    if criterion == "a":
+        return -float(np.trace(Sinv))
+    if criterion == "task":
+        return -float(np.sum(Q * Sinv))
+    raise ValueError(criterion)
+
+
+def _criterion_gradient_matrix(S, criterion, Q=None):
+    """G such that d f = tr(G dS)."""
+    if criterion == "ds":
+        return np.linalg.inv(S)
+    if criterion == "e":
+        lam, U = np.linalg.eigh(S)
+        return np.outer(U[:, 0], U[:, 0])
+    Sinv = np.linalg.inv(S)
+    if criterion == "a":
+        return Sinv @ Sinv
+    return Sinv @ Q @ Sinv
+
+
+def eliminated(blk: Blocks, d: Design) -> np.ndarray:
+    """C_i = A_i - B_i H_g, shape (n, 2, p)."""
+    return blk.A - np.einsum("ikr,irp->ikp", blk.B, d.H[blk.group])
+
+
+def gradient(blk: Blocks, d: Design, criterion: str, Q=None):
+    """(df/dw (n,), df/dv (m,)) at design `d`."""
+    Gm = _criterion_gradient_matrix(d.S, criterion, Q)
+    C = eliminated(blk, d)
+    gw = np.einsum("ikp,pq,ikq->i", C, Gm, C)
+    gv = np.einsum("jp,pq,jq->j", blk.a, Gm, blk.a)
+    return gw, gv
+
+
