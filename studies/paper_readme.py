@@ -129,7 +129,10 @@ def _budget(f: Path) -> str:
             "a time, then together (`studies/error_budget.py`, medians of "
             f"{v['draws_per_cell']} draws per cell).", ""]
     if ra and pm and gb:
-        b2 = c.get("gauge_bias 0.2")
+        bias = sorted((float(k.split()[1]), k) for k in c if k.startswith("gauge_bias "))
+        b2 = c[bias[-1][1]] if bias else {"gauge_after_mm": float("nan"),
+                                          "scatter_after_mm": float("nan")}
+        b2_level = bias[-1][0] if bias else float("nan")
         text.append(
             "Reading: centring noise, gauge tolerance, sphere form and stand-off error stay in the "
             "µm range after calibration; joint-level errors dominate. A 'real-arm cell' with "
@@ -138,8 +141,8 @@ def _budget(f: Path) -> str:
             f"{ra['gauge_after_mm']:.3f} mm (gauge moves) and {ra['scatter_after_mm']:.3f} mm "
             "(scatter), against the paper's 0.24 and 0.139 mm: it explains the scatter, not the "
             "gauge moves. Joint errors raise both together; the paper's gauge error is 1.7 times "
-            "its scatter. Only a length-reference error raises the gauge error alone (a 0.2 mm "
-            f"systematic gauge bias: {b2['gauge_after_mm']:.3f} mm gauge, "
+            f"its scatter. Only a length-reference error raises the gauge error alone (a "
+            f"{b2_level:g} mm systematic gauge bias: {b2['gauge_after_mm']:.3f} mm gauge, "
             f"{b2['scatter_after_mm'] * 1e3:.1f} µm scatter). The real arm plus that bias "
             f"reproduces the paper: {gb['gauge_after_mm']:.3f} and {gb['scatter_after_mm']:.3f} mm. "
             "A 0.2 mm offset is far more than any gauge block's tolerance. It is the size of a "
