@@ -30,6 +30,9 @@ Sources (``--sources`` levels are in the table SOURCES):
 - ``form``: sphere form error, a random apparent-centre shift per view [mm];
 - ``slip``: the camera mount shifts by this much [mm] (and 1/100 of it in
   rad) when the focus changes to the second stand-off;
+- ``misalign``: verification only: each gauge block of the Fig. 13 protocol
+  is set off the robot's line of motion by a random angle of this rms [deg],
+  and the dial gauge reads the move's component along the block;
 - ``transmission``: gear transmission error of every joint,
   A (sin(q + phi1) + 0.5 sin(2q + phi2)) [deg], phases fixed per cell
   (1 arcmin = 0.017 deg is a typical gearbox figure).
@@ -63,10 +66,11 @@ SOURCES = {
     "slip": (0.01, 0.05, 0.2),
     "transmission": (0.005, 0.01, 0.02),
     "gauge_bias": (0.02, 0.05, 0.2),
+    "misalign": (0.5, 1.0, 2.5),
 }
 UNITS = {"centring": "mm", "z": "mm", "encoder": "deg", "backlash": "deg", "compliance": "deg",
          "thermal": "1", "gauge": "mm", "form": "mm", "slip": "mm", "transmission": "deg",
-         "gauge_bias": "mm"}
+         "gauge_bias": "mm", "misalign": "deg"}
 #: a good TX60 cell (geometry and repeatability as specified), and one with the gear
 #: transmission error, compliance and warm-up of a real arm
 COMBINED = {
@@ -80,6 +84,11 @@ COMBINED = {
     "paper-matching cell": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
                             "compliance": 0.21, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
                             "slip": 0.01, "transmission": 0.022},
+    # or the real arm, verified along gauge blocks set by eye (2.5 deg rms off the motion)
+    "real arm + verification by eye": {"centring": 0.02, "z": 0.2, "encoder": 0.001,
+                                       "backlash": 0.002, "compliance": 0.03, "thermal": 5e-5,
+                                       "gauge": 0.002, "form": 0.001, "slip": 0.01,
+                                       "transmission": 0.02, "misalign": 2.5},
     # or the real arm plus a length reference that is systematically 0.2 mm long
     "real arm + gauge bias": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
                               "compliance": 0.03, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
@@ -176,8 +185,11 @@ class BudgetStudy:
                  @ tool_fix)[:, :3, 3]
             B = (chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
                  @ tool_fix)[:, :3, 3]
-            out[f"gauge_{label}_mm"] = gauge_statistics(np.linalg.norm(A - B, axis=1),
-                                                        mv["lengths_mm"])["mean_mm"]
+            moved = np.linalg.norm(A - B, axis=1)
+            if s.get("misalign"):  # the dial gauge reads the move along a misaligned block
+                phi = np.radians(rng.normal(0, s["misalign"], len(moved)))
+                moved = moved * np.cos(phi)
+            out[f"gauge_{label}_mm"] = gauge_statistics(moved, mv["lengths_mm"])["mean_mm"]
             poses = plan_configurations(model, p_cmd, state["vs"])
             pts = [(chain.tool_pose(p["q"] + self.joint_error(state, p["q"], rng), p_ver)
                     @ tool_fix)[:, :3, 3] for p in poses]

@@ -124,6 +124,7 @@ def _budget(f: Path) -> str:
         return ""
     c = v["cells"]
     pm, ra, gb = c.get("paper-matching cell"), c.get("real-arm cell"), c.get("real arm + gauge bias")
+    ve = c.get("real arm + verification by eye")
     text = ["", "## Error budget (beyond the paper)", "",
             "[error_budget.md](error_budget.md), [error_budget.png](error_budget.png): one source at "
             "a time, then together (`studies/error_budget.py`, medians of "
@@ -141,13 +142,20 @@ def _budget(f: Path) -> str:
             f"{ra['gauge_after_mm']:.3f} mm (gauge moves) and {ra['scatter_after_mm']:.3f} mm "
             "(scatter), against the paper's 0.24 and 0.139 mm: it explains the scatter, not the "
             "gauge moves. Joint errors raise both together; the paper's gauge error is 1.7 times "
-            f"its scatter. Only a length-reference error raises the gauge error alone (a "
+            f"its scatter. Only an error in the length reference, or in how the verification reads a "
+            f"distance, raises the gauge error alone (a "
             f"{b2_level:g} mm systematic gauge bias: {b2['gauge_after_mm']:.3f} mm gauge, "
             f"{b2['scatter_after_mm'] * 1e3:.1f} µm scatter). The real arm plus that bias "
             f"reproduces the paper: {gb['gauge_after_mm']:.3f} and {gb['scatter_after_mm']:.3f} mm. "
             "A 0.2 mm offset is far more than any gauge block's tolerance. It is the size of a "
-            "set-up offset in how the distance is realised (or measured again in the dial-gauge "
-            "verification). Raising compliance alone instead "
+            "set-up offset in how the distance is realised. "
+            + (f"The verification itself can add the same: the paper asks for the block to lie "
+               f"'as parallel as possible' to the motion. Blocks set by eye 2.5 deg rms off the "
+               f"line (13 mm over 300 mm) give, with the real arm, "
+               f"{ve['gauge_after_mm']:.3f} and {ve['scatter_after_mm']:.3f} mm; at 1 deg the "
+               f"misalignment alone gives {c['misalign 1']['gauge_after_mm'] * 1e3:.0f} µm. "
+               if ve and "misalign 1" in c else "")
+            + "Raising compliance alone instead "
             f"('paper-matching cell': {pm['gauge_after_mm']:.3f} and {pm['scatter_after_mm']:.3f} "
             "mm) takes 0.21 deg at 600 mm (about 2 mm of sag), more than a TX60 plausibly "
             "deflects. The paper's before-calibration error "
