@@ -28,10 +28,13 @@ def cmd_plan(args) -> int:
                      ("--spheres", args.spheres), ("--augment", args.augment),
                      ("--sphere-candidates", args.sphere_candidates))
     model = load_model(args.model)
+    deviations = None
     if args.calibrated or args.result:
         from .cli_use import _calibrated
-        args.force = False
-        model, name, _ = _calibrated(args, model)
+        cal, _, _ = _calibrated(args, model)
+        # the calibration as deviations from the nominal model, whose closed-form IK is used
+        deviations = {n: cal.value(n) - model.value(n) for n in model.parameter_names
+                      if cal.value(n) != model.value(n)}
     given = [x for x in (args.spheres, args.sphere_candidates, args.sphere_grid) if x]
     augment = None
     if args.augment:
@@ -64,7 +67,7 @@ def cmd_plan(args) -> int:
                       min_per_sphere=args.min_per_sphere, n_spheres=args.n_spheres,
                       sigma_point=args.sigma, random_draws=args.random_draws, seed=args.seed)
     plan = plan_campaign(model, spheres, st, cs, augment=augment, q_task=q_task,
-                         progress=_progress(not args.quiet))
+                         progress=_progress(not args.quiet), deviations=deviations)
     r = plan.report
     for w in r["warnings"]:
         _warn(w)
@@ -186,4 +189,4 @@ def add_parsers(sub) -> None:
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
-    s.set_defaults(func=cmd_plan)
+    s.set_defaults(func=cmd_plan, force=False)  # a plan is never made at a forced result

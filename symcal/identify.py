@@ -23,11 +23,11 @@ import numpy as np
 
 from . import checks, information
 from .campaign import MIN_CONTACT_ROWS, MIN_POINT_ROWS, Campaign
-from .chain import DEG, Chain
+from .chain import Chain
 from .errors import InputError
 from .model import RobotModel
 from .result import Result
-from .rowfuns import row_functions
+from .rowfuns import decision_units, row_functions
 from .centres import _DIM, initial_sphere_centres
 from .options import AT_BOUND_RTOL, DEFAULT_IPOPT, SolveOptions
 from .verdict import VERDICTS, verdict_of
@@ -68,11 +68,9 @@ class Identification:
         self.chain = Chain(model)
         self.names = model.identified
         nid = self.nid = len(self.names)
-        is_angle = np.array([model.is_angle(n) for n in self.names])
-        #: multiply a decision variable by this to get the internal deviation [mm, rad]
-        self.x_to_internal = np.where(is_angle, 1e-3, 1.0)
-        #: multiply a decision variable by this to get the file deviation [mm, deg]
-        self.x_to_file = np.where(is_angle, 1e-3 / DEG, 1.0)
+        #: multiply a decision variable by these to get the internal deviation [mm, rad]
+        #: and the file deviation [mm, deg]
+        self.x_to_internal, self.x_to_file = decision_units(model)
         self.rows = row_functions(self.chain, self.x_to_internal, compiled)
 
         self.point_rows = campaign.point_rows

@@ -35,7 +35,7 @@ import numpy as np
 from .constraints import (contact_residual_function, distance_residual_function,
                           point_residual_function)
 
-__all__ = ["RowFunctions", "row_functions", "cache_dir", "compiled_functions", "KINDS",
+__all__ = ["RowFunctions", "row_functions", "decision_units", "cache_dir", "compiled_functions", "KINDS",
            "padded_map"]
 
 #: The measurement kinds that have row functions.
@@ -204,6 +204,17 @@ class RowFunctions:
                 self._load([getattr(self, k)["fgh_exact"] for k in KINDS],
                            self._tag + "_exact", ["fgh_exact"])
         return table["fgh_exact"]
+
+
+def decision_units(model) -> tuple[np.ndarray, np.ndarray]:
+    """``(x_to_internal, x_to_file)`` of the identified parameters' decision variables.
+
+    A decision variable is a deviation in mm for a length and in mrad for an
+    angle (all of order 0.1-10); multiply by ``x_to_internal`` for mm / rad
+    (what the row functions take) and by ``x_to_file`` for mm / deg.
+    """
+    is_angle = np.array([model.is_angle(n) for n in model.identified])
+    return np.where(is_angle, 1e-3, 1.0), np.where(is_angle, 1e-3 / np.radians(1.0), 1.0)
 
 
 def row_functions(chain, x_to_internal, compiled: bool = True) -> RowFunctions:

@@ -271,3 +271,34 @@ def test_failed_relaxation_falls_back_with_warnings(tmp_path, monkeypatch, capsy
     g = json.loads((tmp_path / "g.json").read_text())
     assert any("greedy" in w for w in g["warnings"])
     assert g["plan"]["ds"] > g["random_same_candidates"]["ds"]
+
+
+def test_plan_at_a_calibration_looks_at_the_spheres_on_the_calibrated_robot(tmp_path):
+    """--result / --calibrated: poses reached on the calibration (closed-form IK of the nominal
+    model refined on the calibrated parameters), the information taken there."""
+    from symcal.chain import Chain
+    from symcal.model import load_model
+    from symcal.planning.candidates import CandidateSettings
+    from symcal.planning.plan import PlanSettings, plan_campaign
+    from symcal.simulate import paper_deviations
+
+    m = load_model("tx60")
+    devs = paper_deviations()
+    spheres = {"S1": np.array([420.0, -200, -200]), "S2": np.array([420.0, 200, -200]),
+               "S3": np.array([500.0, 0, -100]), "S4": np.array([350.0, 0, -300])}
+    plan = plan_campaign(m, spheres, PlanSettings(24, 4, random_draws=0),
+                         CandidateSettings(views_per_sphere=10, pair_views=30), deviations=devs)
+    c = plan.campaign
+    p_cal = m.with_deviations(devs).nominal_vector()
+    T = Chain(m).tool_pose(c.q, p_cal)
+    P = np.einsum("nij,nj->ni", T[:, :3, :3], c.xyz) + T[:, :3, 3]
+    pts = c.kind == "point"
+    want = np.array([spheres[g] for g in c.group[pts]])
+    assert np.abs(P[pts] - want).max() < 1e-6
+    # on the nominal model the same joint angles miss the spheres by the calibration's size
+    Tn = Chain(m).tool_pose(c.q)
+    Pn = np.einsum("nij,nj->ni", Tn[:, :3, :3], c.xyz) + Tn[:, :3, 3]
+    assert np.abs(Pn[pts] - want).max() > 0.1
+    for a, b in c.distance_pairs:
+        assert np.linalg.norm(P[a] - P[b]) == pytest.approx(c.length[a], abs=1e-6)
+    assert plan.report["at"] == "calibrated"

@@ -66,8 +66,13 @@ def _median(res):
     return out
 
 
-def _simulate_baseline(model, spheres, n, P, cs: CandidateSettings, draws, seed, sigma):
-    """Median figures of `symcal simulate`'s own random views of the same spheres."""
+def _simulate_baseline(model, spheres, n, P, cs: CandidateSettings, draws, seed, sigma,
+                       deviations=None):
+    """Median figures of `symcal simulate`'s own random views of the same spheres.
+
+    With `deviations` (a calibration), the views are reached on the calibrated
+    robot and the information is taken there, as the plan's.
+    """
     from ..simulate import SimulationSettings, simulate_campaign
 
     G = len(spheres)
@@ -76,9 +81,10 @@ def _simulate_baseline(model, spheres, n, P, cs: CandidateSettings, draws, seed,
                             poses_per_sphere=per * draws, n_pairs=P * draws,
                             standoffs=tuple(cs.standoffs), max_tilt=cs.max_tilt, sigma=0.0,
                             sigma_z=0.0, seed=seed)
-    camp, _ = simulate_campaign(model, {}, st)
+    camp, _ = simulate_campaign(model, deviations or {}, st)
     centres = {f"S{k + 1}": np.asarray(c, float) for k, c in enumerate(spheres.values())}
-    blk, _ = D.blocks_from_campaign(model, camp, centres, sigma)
+    at = model.with_deviations(deviations) if deviations else model
+    blk, _ = D.blocks_from_campaign(at, camp, centres, sigma)
     res = []
     gi = blk.group
     for k in range(draws):

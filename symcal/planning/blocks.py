@@ -75,16 +75,15 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
     groups : list of str
         The sphere name of each group index (first appearance).
     """
-    from ..chain import DEG, Chain
+    from ..chain import Chain
     from ..options import SolveOptions
-    from ..rowfuns import row_functions
+    from ..rowfuns import decision_units, row_functions
 
     opts = SolveOptions(**{k: v for k, v in (("sigma_point", sigma_point),
                                              ("sigma_distance", sigma_distance)) if v is not None})
     names = list(model.identified)
     nid = len(names)
-    is_angle = np.array([model.is_angle(n) for n in names])
-    x_to_internal = np.where(is_angle, 1e-3, 1.0)
+    x_to_internal, x_to_file = decision_units(model)
     chain = Chain(model)
     rows = row_functions(chain, x_to_internal)
     pr = campaign.point_rows
@@ -112,18 +111,24 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
                  campaign.xyz[j].T, campaign.length[i][None, :], d0,
                  np.full((1, k), 1.0 / opts.sigma_distance_value))
         a = np.asarray(J).reshape(k, nid)
-    return Blocks(A, B, group, a, len(groups), names, np.where(is_angle, 1e-3 / DEG, 1.0)), groups
+    return Blocks(A, B, group, a, len(groups), names, x_to_file), groups
+
+
+def _tool_jacobian(model, q, ident_names):
+    """Tool positions (k, 3) and d(position)/d(decision variable) (k, 3, p) at q [deg]."""
+    from ..chain import Chain
+    from ..rowfuns import decision_units
+
+    chain = Chain(model)
+    sub = model.with_identified(ident_names)  # columns in parameter-vector order
+    idx = [model.index(n) for n in sub.identified]
+    scale, _ = decision_units(sub)
+    return chain.tool_pose(q)[:, :3, 3], chain.tool_position_jacobian(q)[:, :, idx] * scale
 
 
 def task_matrix(model, q_task, ident_names) -> np.ndarray:
     """Mean ``J_t^T J_t`` of the tool position over task poses, decision units [mm^2 / unit^2]."""
-    from ..chain import Chain
-
-    chain = Chain(model)
-    J = chain.tool_position_jacobian(q_task)
-    idx = [model.index(n) for n in ident_names]
-    scale = np.array([1e-3 if model.is_angle(n) else 1.0 for n in ident_names])
-    Jd = J[:, :, idx] * scale
+    _, Jd = _tool_jacobian(model, q_task, ident_names)
     return np.einsum("tkp,tkq->pq", Jd, Jd) / len(Jd)
 
 
@@ -133,16 +138,9 @@ def gauge_task_matrix(model, qa, qb, ident_names) -> np.ndarray:
     ``trace(Q S^-1)`` is then the mean predicted variance of the executed
     gauge length [mm^2]: the ``task`` criterion for the paper's verification.
     """
-    from ..chain import Chain
-
-    chain = Chain(model)
-    idx = [model.index(n) for n in ident_names]
-    scale = np.array([1e-3 if model.is_angle(n) else 1.0 for n in ident_names])
-    Ja = chain.tool_position_jacobian(qa)[:, :, idx] * scale
-    Jb = chain.tool_position_jacobian(qb)[:, :, idx] * scale
-    Pa, Pb = chain.tool_pose(qa)[:, :3, 3], chain.tool_pose(qb)[:, :3, 3]
+    P, J = _tool_jacobian(model, np.concatenate([qa, qb]), ident_names)
+    n = len(qa)
+    Pa, Pb, Ja, Jb = P[:n], P[n:], J[:n], J[n:]
     u = (Pa - Pb) / np.linalg.norm(Pa - Pb, axis=1, keepdims=True)
     g = np.einsum("tk,tkp->tp", u, Ja - Jb)
     return g.T @ g / len(g)
-
-

@@ -192,15 +192,16 @@ def _halton(n: int, seed: int) -> np.ndarray:
     return qmc.Halton(d=3, scramble=True, seed=seed).random(n)
 
 
-def _usable(ik: IK, T, s: CandidateSettings, z_min: float):
-    """All-branch IK of camera frames T: q (N, 8, n) and the usable mask (N, 8)."""
+def _usable(ik: IK, T, s: CandidateSettings, z_min: float, p_file=None):
+    """All-branch IK of camera frames T on parameters `p_file` (nominal by default):
+    q (N, 8, n) and the usable mask (N, 8)."""
     model = ik.chain.model
-    res = ik.solve(T, q_ref_deg=s.q_home)
+    res = ik.solve(T, p_file, q_ref_deg=s.q_home)
     ok = res.ok.copy()
     if np.any(ok):
         q = res.q[ok]
-        flange = ik.chain.flange_pose(q)[:, 2, 3]
-        cam = ik.chain.tool_pose(q)[:, 2, 3]
+        flange = ik.chain.flange_pose(q, p_file)[:, 2, 3]
+        cam = ik.chain.tool_pose(q, p_file)[:, 2, 3]
         wrist = np.abs(np.sin(np.radians(q[:, 4] + model.value("theta5"))))
         good = (flange >= z_min) & (cam >= z_min) & (wrist >= np.sin(np.radians(s.min_wrist)))
         ok[ok] = good
@@ -208,15 +209,18 @@ def _usable(ik: IK, T, s: CandidateSettings, z_min: float):
 
 
 def make_candidates(model, spheres: dict, settings: CandidateSettings | None = None,
-                    ik: IK | None = None) -> Candidates:
+                    ik: IK | None = None, p_file=None) -> Candidates:
     """Point candidates for every sphere and pair candidates around them.
 
     Parameters
     ----------
     model : RobotModel
-        The model the robot is commanded with (nominal, or a calibration).
+        The nominal model (its closed-form IK).
     spheres : dict
         ``{name: (x, y, z)}`` [mm] in the base frame.
+    p_file : ndarray, optional
+        Full parameter vector [mm, deg] the poses are reached on (a
+        calibration); the nominal one by default.
 
     Raises
     ------
@@ -251,7 +255,7 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         n_g = 0
         for h in s.standoffs:
             T = camera_frames_looking_at(np.repeat(c[None], K, 0), np.full(K, h), tilt, az, roll)
-            q, ok = _usable(ik, T, s, z_min)
+            q, ok = _usable(ik, T, s, z_min, p_file)
             i, b = np.nonzero(ok)
             grp.append(np.full(len(i), g)), qs.append(q[i, b]), hs.append(np.full(len(i), h))
             views.append(np.column_stack([tilt[i], az[i], roll[i]])), br.append(b)
@@ -290,8 +294,8 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         u_dir = np.cos(phi)[:, None] * T1[:, :3, 0] + np.sin(phi)[:, None] * T1[:, :3, 1]
         T2 = T1.copy()
         T2[:, :3, 3] += L[:, None] * u_dir
-        qa, oka = _usable(ik, T1, s, z_min)
-        qb, okb = _usable(ik, T2, s, z_min)
+        qa, oka = _usable(ik, T1, s, z_min, p_file)
+        qb, okb = _usable(ik, T2, s, z_min, p_file)
         i, b = np.nonzero(oka & okb)
         pq1, pq2 = qa[i, b], qb[i, b]
         P1s, P2s, Ls = P1[i], P1[i] + L[i, None] * u_dir[i], L[i]

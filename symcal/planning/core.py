@@ -33,7 +33,7 @@ def _group_sums(blk: Blocks, w):
     return M22, M21
 
 
-def design(blk: Blocks, w, v, base: Design | None = None) -> Design:
+def design(blk: Blocks, w, v) -> Design:
     """:class:`Design` of weights `w` (points) and `v` (pairs)."""
     w, v = np.asarray(w, float), np.asarray(v, float)
     iw, iv = np.flatnonzero(w), np.flatnonzero(v)  # sparse designs cost their rows only

@@ -151,88 +151,73 @@ def exchange(blk: Blocks, points, pairs, rules: Rules, criterion: str = "ds", ma
         return np.flatnonzero(sel_w), np.flatnonzero(sel_v), {"value": value, "swaps": 0,
                                                               "evaluations": 0}
 
-    def point_gain(d_, sw, idx, sign):
-        if lowrank:
-            return _lowrank(blk, d_, idx, sign, criterion, Q)
-        return _scratch_gain(blk, sw, sel_v, idx, sign, criterion, Q)
+    def gain(kind, d_, sw, sv, idx, sign):
+        if not lowrank:
+            return _scratch_gain(blk, sw, sv, idx, sign, criterion, Q, kind)
+        return (_lowrank if kind == "point" else _pair_gain)(blk, d_, idx, sign, criterion, Q)
 
-    def pair_gain(d_, sv, idx, sign):
-        if lowrank:
-            return _pair_gain(blk, d_, idx, sign, criterion, Q)
-        return _scratch_pair_gain(blk, sel_w, sv, idx, sign, criterion, Q)
+    def excursion(kind, out, removable):
+        """Add the best of `out`, then remove the worst of ``removable(trial, added)``.
+
+        Returns the new ``(sel_w, sel_v, design, value)`` when that improves the
+        criterion, else None.
+        """
+        nonlocal evals
+        g_add = gain(kind, d, sel_w, sel_v, out, +1)
+        evals += len(out)
+        i = out[int(np.argmax(g_add))]
+        trial = (sel_w if kind == "point" else sel_v).copy()
+        trial[i] = True
+        tw, tv = (trial, sel_v) if kind == "point" else (sel_w, trial)
+        cand = removable(trial, i)
+        if not len(cand):
+            return None
+        g_rem = gain(kind, design(blk, tw * 1.0, tv * 1.0), tw, tv, cand, -1)
+        evals += len(cand)
+        trial[cand[int(np.argmax(g_rem))]] = False
+        d_new = design(blk, tw * 1.0, tv * 1.0)
+        v_new = criterion_value(d_new.S, criterion, Q)
+        if v_new > value + tol * max(1.0, abs(value)):
+            return tw, tv, d_new, v_new
+        return None
+
+    def removable_point(trial, i):
+        inside = np.flatnonzero(trial)
+        return inside[_removable(inside, blk, rules, forced_w) & (inside != i)]
+
+    def removable_pair(trial, i):
+        inside = np.flatnonzero(trial & ~forced_v)
+        return inside[inside != i]
 
     for _ in range(max_iter):
         improved = False
-        # -- points: add the best outside, then remove the worst inside ----------
         out = np.flatnonzero(~sel_w & allowed)
-        if len(out):
-            g_add = point_gain(d, sel_w, out, +1)
-            evals += len(out)
-            i = out[int(np.argmax(g_add))]
-            trial = sel_w.copy()
-            trial[i] = True
-            d_add = design(blk, trial * 1.0, sel_v * 1.0)
-            inside = np.flatnonzero(trial)
-            can = _removable(inside, blk, rules, forced_w)
-            can &= inside != i
-            if can.any():
-                cand = inside[can]
-                g_rem = point_gain(d_add, trial, cand, -1)
-                evals += len(cand)
-                j = cand[int(np.argmax(g_rem))]
-                trial[j] = False
-                d_new = design(blk, trial * 1.0, sel_v * 1.0)
-                v_new = criterion_value(d_new.S, criterion, Q)
-                if v_new > value + tol * max(1.0, abs(value)):
-                    sel_w, d, value = trial, d_new, v_new
-                    swaps += 1
-                    improved = True
-        # -- pairs --------------------------------------------------------------------
+        step = excursion("point", out, removable_point) if len(out) else None
+        if step is not None:
+            sel_w, sel_v, d, value = step
+            swaps += 1
+            improved = True
         outv = np.flatnonzero(~sel_v)
         if len(outv) and sel_v.sum() > forced_v.sum():
-            g_add = pair_gain(d, sel_v, outv, +1)
-            evals += len(outv)
-            i = outv[int(np.argmax(g_add))]
-            trial = sel_v.copy()
-            trial[i] = True
-            d_add = design(blk, sel_w * 1.0, trial * 1.0)
-            inside = np.flatnonzero(trial & ~forced_v)
-            inside = inside[inside != i]
-            if len(inside):
-                g_rem = pair_gain(d_add, trial, inside, -1)
-                evals += len(inside)
-                j = inside[int(np.argmax(g_rem))]
-                trial[j] = False
-                d_new = design(blk, sel_w * 1.0, trial * 1.0)
-                v_new = criterion_value(d_new.S, criterion, Q)
-                if v_new > value + tol * max(1.0, abs(value)):
-                    sel_v, d, value = trial, d_new, v_new
-                    swaps += 1
-                    improved = True
+            step = excursion("pair", outv, removable_pair)
+            if step is not None:
+                sel_w, sel_v, d, value = step
+                swaps += 1
+                improved = True
         if not improved:
             break
     return np.flatnonzero(sel_w), np.flatnonzero(sel_v), {"value": float(value), "swaps": swaps,
                                                           "evaluations": evals}
 
 
-def _scratch_gain(blk, sel_w, sel_v, idx, sign, criterion, Q):
+def _scratch_gain(blk, sel_w, sel_v, idx, sign, criterion, Q, kind="point"):
     """Reference: the criterion recomputed from all selected rows for every trial."""
     base = criterion_value(design(blk, sel_w * 1.0, sel_v * 1.0).S, criterion, Q)
     out = np.empty(len(idx))
     for k, i in enumerate(idx):
-        t = sel_w.copy()
-        t[i] = sign > 0
-        out[k] = criterion_value(design(blk, t * 1.0, sel_v * 1.0).S, criterion, Q) - base
-    return out
-
-
-def _scratch_pair_gain(blk, sel_w, sel_v, idx, sign, criterion, Q):
-    base = criterion_value(design(blk, sel_w * 1.0, sel_v * 1.0).S, criterion, Q)
-    out = np.empty(len(idx))
-    for k, j in enumerate(idx):
-        t = sel_v.copy()
-        t[j] = sign > 0
-        out[k] = criterion_value(design(blk, sel_w * 1.0, t * 1.0).S, criterion, Q) - base
+        tw, tv = sel_w.copy(), sel_v.copy()
+        (tw if kind == "point" else tv)[i] = sign > 0
+        out[k] = criterion_value(design(blk, tw * 1.0, tv * 1.0).S, criterion, Q) - base
     return out
 
 

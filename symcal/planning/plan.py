@@ -114,7 +114,7 @@ def _path_length(q):
 
 
 # -- the plan --------------------------------------------------------------------------
-def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs, have_pairs):
+def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs):
     need = st.min_per_sphere * G
     if st.n_poses < need and n_existing_rows == 0:
         raise InputError(f"--poses {st.n_poses} is below the minimum {need}: "
@@ -131,13 +131,16 @@ def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs, hav
 
 def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                   candidate_settings: CandidateSettings | None = None, augment=None,
-                  q_task=None, task_matrix=None, progress=None) -> Plan:
+                  q_task=None, task_matrix=None, progress=None, deviations=None) -> Plan:
     """Plan a point + distance campaign.
 
     Parameters
     ----------
     model : RobotModel
-        The model the Jacobian and the IK are taken at (nominal or calibrated).
+        The nominal model.
+    deviations : dict, optional
+        ``{name: deviation}`` [mm, deg] of a calibration: the poses are reached
+        on it and the Jacobian is taken there (default: the nominal model).
     spheres : dict
         ``{name: (x, y, z)}`` [mm]; with ``settings.n_spheres`` the candidate
         positions, of which that many are chosen.
@@ -172,13 +175,14 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         if missing:
             raise InputError(f"{augment.source}: sphere {', '.join(missing)} is not in the "
                              "spheres given")
-    cands = make_candidates(model, spheres, cs)
+    at = model.with_deviations(deviations) if deviations else model
+    cands = make_candidates(model, spheres, cs, p_file=at.nominal_vector() if deviations else None)
     timings["candidates_s"] = time.perf_counter() - t0
     _say(progress, f"{cands.n_point} point and {cands.n_pair} pair candidates",
          timings["candidates_s"])
     names = cands.names
     t = time.perf_counter()
-    blk, groups = D.blocks_from_campaign(model, cands.campaign(), cands.spheres, st.sigma_point)
+    blk, groups = D.blocks_from_campaign(at, cands.campaign(), cands.spheres, st.sigma_point)
     remap = np.array([names.index(g) for g in groups])
     blk.group = remap[blk.group]
     blk.n_groups = len(names)
@@ -187,7 +191,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     forced_w = forced_v = None
     n_exist_rows = n_exist_pairs = 0
     if augment is not None:
-        eb, eg = D.blocks_from_campaign(model, augment, spheres, st.sigma_point)
+        eb, eg = D.blocks_from_campaign(at, augment, spheres, st.sigma_point)
         eb.group = np.array([names.index(g) for g in eg])[eb.group]
         blk = D.Blocks(np.concatenate([blk.A, eb.A]), np.concatenate([blk.B, eb.B]),
                        np.concatenate([blk.group, eb.group]), np.concatenate([blk.a, eb.a]),
@@ -201,11 +205,11 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     elif st.criterion == "task" or q_task is not None:
         if q_task is None:
             q_task = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, model.n_joints))
-        blk.Q = D.task_matrix(model, q_task, blk.names)
+        blk.Q = D.task_matrix(at, q_task, blk.names)
     timings["information_s"] = time.perf_counter() - t
     _say(progress, "information blocks", timings["information_s"])
     G_plan = st.n_spheres or len(names)
-    _check_budget(st, G_plan, blk.p, n_exist_rows, n_exist_pairs, m_cand > 0)
+    _check_budget(st, G_plan, blk.p, n_exist_rows, n_exist_pairs)
     if st.n_pairs > m_cand:
         raise InputError(f"--pairs {st.n_pairs}: only {m_cand} candidate pairs are reachable "
                          "(raise --pair-candidates or widen the gauge set)")
@@ -279,7 +283,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     if augment is None and st.random_draws > 0:
         chosen = {names[g]: cands.spheres[names[g]] for g in keep}
         sim = _simulate_baseline(model, chosen, st.n_poses, st.n_pairs, cs, st.random_draws,
-                                 st.seed + 7, st.sigma_point)
+                                 st.seed + 7, st.sigma_point, deviations=deviations)
     timings["baselines_s"] = time.perf_counter() - t
     _say(progress, "random baselines", timings["baselines_s"])
     before = None
@@ -306,7 +310,8 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     camp = cands.campaign(ordered, new_prs, pair_offset=offset)
     names_par = blk.names
     report = {
-        "model": model.name, "criterion": st.criterion,
+        "model": model.name, "at": "calibrated" if deviations else "nominal",
+        "criterion": st.criterion,
         "poses": int(len(ordered)), "pairs": int(len(new_prs)),
         "spheres": {names[g]: cands.spheres[names[g]].tolist() for g in keep},
         "rows_per_sphere": {names[g]: int(np.sum(cands.group[ordered] == g)) for g in keep},
@@ -332,7 +337,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         report["before_augment"] = before
     if st.n_spheres is not None:
         report["sphere_weights"] = {names[g]: float(mass[g]) for g in range(len(names))}
-    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], model, report)
+    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], at, report)
 
 
 def _say(progress, what, seconds):
