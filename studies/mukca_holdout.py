@@ -142,6 +142,11 @@ def _mean(rows, who, key):
     return float(np.mean(vals)) if vals else float("nan")
 
 
+def _fmt(v) -> str:
+    """A table number, or a dash where there is none (no authors' URDF, no spacing)."""
+    return f"{v:.3f}" if np.isfinite(v) else "-"
+
+
 def summary_table(results) -> str:
     lines = ["| robot | protocol | nominal [mm] | authors [mm] | symcal [mm] | symcal vs authors | "
              "spacing error authors / symcal [mm] | verdicts |",
@@ -156,8 +161,8 @@ def summary_table(results) -> str:
             sa, ss = _mean(rows, "authors", "spacing_mm"), _mean(rows, "symcal", "spacing_mm")
             gain = f"{100 * (sym / aut - 1):+.0f}%" if np.isfinite(aut) else "n/a"
             verdicts = ", ".join(sorted({r["verdict"] for r in rows}))
-            lines.append(f"| {robot} | {label} | {nom:.3f} | {aut:.3f} | {sym:.3f} | {gain} | "
-                         f"{sa:.3f} / {ss:.3f} | {verdicts} |")
+            lines.append(f"| {robot} | {label} | {nom:.3f} | {_fmt(aut)} | {sym:.3f} | {gain} | "
+                         f"{_fmt(sa)} / {_fmt(ss)} | {verdicts} |")
     return "\n".join(lines)
 
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 from .errors import InputError, SymcalError
@@ -203,6 +204,26 @@ def _write_calibrated(model, result, path, header: str, force: bool) -> bool:
     return True
 
 
+def _sigma_or_auto(text: str):
+    """``auto`` or a positive number [mm] (argparse type of ``--sigma-contact``)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a number in mm, got {text!r}")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
+
+
+def _contact_sigma_options(args) -> dict:
+    """SolveOptions fields of ``--sigma-contact`` and ``--max-sigma-contact``."""
+    if args.sigma_contact == "auto":
+        return {"estimate_sigma_contact": True, "max_sigma_contact": args.max_sigma_contact}
+    return {"estimate_sigma_contact": False, "sigma_contact": args.sigma_contact}
+
+
 def cmd_solve(args) -> int:
     from .campaign import campaign_from_csv
     from .identify import Identification, SolveOptions
@@ -215,16 +236,17 @@ def cmd_solve(args) -> int:
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
                            hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
-                           sigma_contact=args.sigma_contact, sigma_spacing=args.sigma_spacing)
+                           sigma_spacing=args.sigma_spacing, **_contact_sigma_options(args))
     problem = Identification(model, campaign)
     result = problem.solve(options)
     result.to_json(args.out)
     if args.plot:
         from .plots import solve_figure
-        r = problem.weighted_residuals(result.x, options=options)
+        sigma_c = result.solver["sigma_contact_mm"]  # the sigma used (perhaps estimated)
+        r = problem.weighted_residuals(result.x, options=replace(options, sigma_contact=sigma_c))
         solve_figure(result, r["point"] * options.sigma_point,
                      r["distance"] * options.sigma_distance_value, args.plot,
-                     contact_residuals_mm=r["contact"] * options.sigma_contact)
+                     contact_residuals_mm=r["contact"] * sigma_c)
     if not args.quiet:
         print(format_parameter_table(result))
         print(_summary(result))
@@ -503,8 +525,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sigma", type=float, default=0.02, help="point-row sigma [mm]")
     s.add_argument("--sigma-distance", type=float, default=None,
                    help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
-    s.add_argument("--sigma-contact", type=float, default=0.2,
-                   help="contact-row sigma per coordinate [mm] (default 0.2)")
+    s.add_argument("--sigma-contact", type=_sigma_or_auto, default="auto",
+                   help="contact-row sigma per coordinate [mm], or 'auto' (the default): "
+                        "estimated from the contact residuals, at least 0.2 mm")
+    s.add_argument("--max-sigma-contact", type=float, default=3.0,
+                   help="with --sigma-contact auto, verdict 'poor fit' above this estimated "
+                        "contact sigma [mm] (default 3: the model or the joint data are wrong)")
     s.add_argument("--sigma-spacing", type=float, default=0.05,
                    help="socket-spacing sigma [mm] (default 0.05)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")

@@ -17,6 +17,7 @@ kept row and 0 for a rejected one.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 
 import casadi as ca
 import numpy as np
@@ -128,9 +129,13 @@ class Identification:
                    par("L", 1, Nd), d, par("Wd", 1, Nd)]
             calls.append(("distance", ins, None, Nd))
         w2 = None
+        #: Prior precision of each decision variable (0: no prior), for the
+        #: degrees of freedom of the contact-sigma estimate.
+        self._prior_precision = np.zeros(self.nx)
         if self.model.prior:
             sd = np.array([self.model.prior.get(nm, np.inf) for nm in self.names])
-            w2 = ca.DM((self.x_to_file / sd) ** 2)
+            self._prior_precision[:nid] = (self.x_to_file / sd) ** 2
+            w2 = ca.DM(self._prior_precision[:nid])
         Ns = len(self._spacing_idx)
         r_spacing = None
         if Ns:
@@ -379,6 +384,7 @@ class Identification:
         """
         options = options or SolveOptions()
         options.check()
+        floor_contact = options.sigma_contact
         c = self.campaign
         xyz = c.xyz if xyz is None else np.asarray(xyz, float)
         if xyz.shape != c.xyz.shape:
@@ -415,8 +421,46 @@ class Identification:
                     stats = solver.stats()
                     iterations += int(stats.get("iter_count", 0))
                     x = np.asarray(sol["x"]).ravel()
+        shown = None
+        if options.estimate_sigma_contact and len(self.contact_rows):
+            # The contact sigma the residuals show. Above the floor it replaces it
+            # for the sigma factor, the standard deviations and the verdict, which
+            # then judge the fit against the arm's own scatter. The estimate itself
+            # keeps the floor's weights: the prior is taken to widen with the
+            # scatter (an arm k times less repeatable than the floor deviates about
+            # k times more from its drawing), so it keeps the weight against the
+            # contacts that was chosen on the Pandas. Re-solving with the estimated
+            # sigma and a fixed prior was worse on held-out Gen3 lite rows (2.11
+            # against 2.00 mm, spacing error 2.5 against 1.0 mm, 5 seeds of 70/30).
+            shown = self._contact_sigma(x, data, keep, options.sigma_contact)
+            if shown > options.sigma_contact:
+                options = replace(options, sigma_contact=shown)
+                data = self._data(xyz, keep, options, C0)
         solve_time = time.perf_counter() - t0
-        return self._result(x, data, keep, stats, options, solve_time, iterations, rounds)
+        return self._result(x, data, keep, stats, options, solve_time, iterations, rounds,
+                            floor_contact, shown)
+
+    def _contact_sigma(self, x, data, keep, sigma) -> float:
+        """The contact sigma [mm] the contact residuals show (variance-component estimate).
+
+        ``sqrt(sum r^2 / redundancy)`` over the kept contact rows, where the
+        redundancy is the sum of ``1 - h_ii`` over their residuals, ``h_ii`` the
+        diagonal of the hat matrix ``J (J^T J + P)^-1 J^T`` with the prior
+        precision ``P``: the share of the residual degrees of freedom that the
+        contact rows hold, after the parameters, the socket centres and the
+        prior have taken theirs.
+        """
+        res, J = self.evaluate(x, data)
+        base, n = self._row0["contact"], 3 * len(self.contact_rows)
+        A = J.T @ J + np.diag(self._prior_precision)
+        Jc = J[base: base + n]
+        h = np.sum((Jc @ np.linalg.pinv(A, rcond=1e-12, hermitian=True)) * Jc, axis=1)
+        kept = np.repeat(keep[self.contact_rows], 3)
+        redundancy = float(np.sum(1.0 - h[kept]))
+        if redundancy <= 1.0:
+            return sigma
+        rss_mm = float(np.sum((res["contact"].ravel() * sigma)[kept] ** 2))
+        return float(np.sqrt(rss_mm / redundancy))
 
     def _cost(self, x, data) -> float:
         return float(self._fun_f(x, data["P"])[0])
@@ -453,7 +497,8 @@ class Identification:
                 x = np.clip(x + best.x * v, lbx, ubx)
         return x
 
-    def _result(self, x, data, keep, stats, options, solve_time, iterations, rounds):
+    def _result(self, x, data, keep, stats, options, solve_time, iterations, rounds,
+                floor_contact, sigma_contact_shown):
         model, c = self.model, self.campaign
         nid = self.nid
         dev = x[:nid] * self.x_to_file
@@ -544,7 +589,10 @@ class Identification:
             has_scale=has_scale, bounded=options.bounded,
             sigma_factor=ana["sigma_posterior"], max_sigma_factor=options.max_sigma_factor,
             n_at_bound=int(at_bound.sum()), n_identified=nid,
-            hints=checks.likely_unit_mistakes(model, c))
+            hints=checks.likely_unit_mistakes(model, c),
+            contact_sigma=((options.sigma_contact, options.max_sigma_contact, sigma_contact_shown)
+                           if options.estimate_sigma_contact and sigma_contact_shown is not None
+                           else None))
         return Result(
             success=success,
             status=str(stats["return_status"]),
@@ -561,6 +609,11 @@ class Identification:
                     "sigma_point_mm": options.sigma_point,
                     "sigma_distance_mm": options.sigma_distance_value,
                     "sigma_contact_mm": options.sigma_contact,
+                    "sigma_contact_floor_mm": floor_contact,
+                    "sigma_contact_estimated": bool(options.estimate_sigma_contact
+                                                    and len(self.contact_rows)),
+                    "sigma_contact_data_mm": sigma_contact_shown,
+                    "prior_scale": max(1.0, options.sigma_contact / floor_contact),
                     "sigma_spacing_mm": options.sigma_spacing,
                     "max_sigma_factor": options.max_sigma_factor},
             model=model.name,

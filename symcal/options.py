@@ -44,10 +44,31 @@ class SolveOptions:
     sigma_contact : float, [mm]
         Standard deviation of each coordinate of a contact row (a ball seated
         in a socket by hand: the seating repeatability plus the arm's
-        unmodelled errors). The public MUKCa Panda fits leave 0.2-0.35 mm RMS
-        in 3-D (0.12-0.2 mm per coordinate): 0.2 mm gives posterior sigma
-        factors of 0.6-1.2 there, leaving room for arms less repeatable than
-        the Panda before the verdict says ``poor fit`` (above 3).
+        unmodelled errors). With `estimate_sigma_contact` (the default) this
+        is the floor: the sigma used is the larger of it and the scatter the
+        contact residuals show. The public MUKCa Panda fits leave 0.2-0.35 mm
+        RMS in 3-D (0.12-0.2 mm per coordinate), so 0.2 mm is used there
+        unchanged; a less repeatable arm (a Kinova Gen3 lite scatters about
+        1.2 mm per coordinate) gets its own, larger sigma.
+    estimate_sigma_contact : bool
+        Estimate the contact sigma from the data (variance-component
+        estimation: the contact residuals' sum of squares over their share of
+        the residual degrees of freedom, the hat matrix counting the prior),
+        never below `sigma_contact`. Nobody knows in advance how well a
+        hand-guided ball seats, or how large an arm's non-geometric errors
+        are. A fixed sigma too small for the arm calls a calibration that is
+        as good as the arm allows a ``poor fit``. The estimate serves the
+        sigma factor, the standard deviations and the verdict; the fit keeps
+        the weights of `sigma_contact`, i.e. the prior widens with the
+        estimate (see :meth:`Identification.solve`). False uses
+        `sigma_contact` as given.
+    max_sigma_contact : float, [mm]
+        With an estimated contact sigma the verdict is ``poor fit`` above
+        this: no ball seated in a socket scatters several millimetres per
+        coordinate about its centre, so the model or the joint data are wrong.
+        On the public MUKCa data a wrong robot model, a reversed or swapped
+        joint order or a flipped joint sign all give 126-325 mm; the least
+        repeatable real arm there (a Gen3 lite on a mobile base) 1.2 mm.
     sigma_spacing : float, [mm]
         Standard deviation of a socket spacing (the plate's manufacturing
         tolerance).
@@ -86,6 +107,8 @@ class SolveOptions:
     sigma_point: float = 0.02
     sigma_distance: float | None = None
     sigma_contact: float = 0.2
+    estimate_sigma_contact: bool = True
+    max_sigma_contact: float = 3.0
     sigma_spacing: float = 0.05
     bounded: bool = True
     reject_outliers: bool = True
@@ -101,7 +124,7 @@ class SolveOptions:
         return math.sqrt(2.0) * self.sigma_point if self.sigma_distance is None else self.sigma_distance
 
     def check(self):
-        for name in ("sigma_point", "sigma_contact", "sigma_spacing"):
+        for name in ("sigma_point", "sigma_contact", "sigma_spacing", "max_sigma_contact"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{name} must be positive, got {getattr(self, name)}")
         if not self.sigma_distance_value > 0:

@@ -12,14 +12,17 @@ VERDICTS = ("not converged", "not identifiable", "poor fit", "calibrated")
 
 def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifiable: str,
                has_scale: bool, bounded: bool, sigma_factor: float, max_sigma_factor: float,
-               n_at_bound: int, n_identified: int, hints: list) -> tuple[str, str]:
+               n_at_bound: int, n_identified: int, hints: list,
+               contact_sigma: tuple | None = None) -> tuple[str, str]:
     """The verdict of a solve and a sentence of reason.
 
     ``not converged``: IPOPT did not converge. ``not identifiable``: the
     Jacobian of the parameters is rank deficient, or nothing fixes the length
     scale (no distance constraint and no bounds). ``poor fit``: the posterior
     sigma factor exceeds `max_sigma_factor`, or bounds hold most identified
-    parameters. ``calibrated`` otherwise. Likely unit mistakes (`hints`) are
+    parameters, or the contact sigma estimated from the data (`contact_sigma`,
+    ``(sigma used, largest plausible, the data's estimate)`` in mm) is more
+    than a seated ball can scatter. ``calibrated`` otherwise. Likely unit mistakes (`hints`) are
     appended to the reason of any verdict but ``calibrated``.
     """
     cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
@@ -34,6 +37,11 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
     if rank < n_free:
         return "not identifiable", (f"rank {rank} of {n_free}: the campaign cannot tell apart "
                                     f"{unidentifiable}.{cause}")
+    if contact_sigma is not None and contact_sigma[0] > contact_sigma[1]:
+        return "poor fit", (f"the contact rows scatter {contact_sigma[0]:.3g} mm per coordinate "
+                            f"about their sockets, more than a seated ball can ({contact_sigma[1]:g}"
+                            " mm): the model or the joint data are wrong (joint order, units, "
+                            f"robot).{cause}")
     if not np.isfinite(sigma_factor):
         return "poor fit", f"no residual degrees of freedom left to judge the fit.{cause}"
     if sigma_factor > max_sigma_factor:
@@ -44,6 +52,11 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
     if n_at_bound > n_identified / 2:
         return "poor fit", (f"{n_at_bound} of {n_identified} identified parameters are held by "
                             f"their bounds, not by the data.{cause}")
+    scatter = ""
+    if contact_sigma is not None:
+        used, _, shown = contact_sigma
+        scatter = (f", contact sigma {used:.3g} mm estimated from the data" if shown >= used else
+                   f", contact sigma {used:.3g} mm (the data show {shown:.3g})")
     return "calibrated", (f"converged, full rank ({rank} of {n_free}), posterior sigma factor "
-                          f"{sigma_factor:.3g} (at most {max_sigma_factor:g}), {n_at_bound} "
-                          "parameter(s) at a bound.")
+                          f"{sigma_factor:.3g} (at most {max_sigma_factor:g}){scatter}, "
+                          f"{n_at_bound} parameter(s) at a bound.")

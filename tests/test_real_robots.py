@@ -81,6 +81,44 @@ def test_contact_and_spacing_recover_a_synthetic_panda():
 
 
 @needs_data
+@pytest.mark.parametrize("sigma", [0.5, 1.2])
+def test_contact_sigma_is_estimated_from_the_data(sigma):
+    """Contact noise of known sigma above the 0.2 mm floor: the solve estimates it within 10%.
+
+    A fixed 0.2 mm calls the same calibration a poor fit; the estimated sigma gives
+    calibrated, and standard deviations that match the scatter of the deviations.
+    """
+    model, _ = model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")
+    model, _ = select_identified(model)
+    c, devs = _synthetic(model, seed=3, sigma=sigma)
+    r = Identification(model, c).solve(SolveOptions(reject_outliers=False))
+    est = r.solver["sigma_contact_mm"]
+    assert r.solver["sigma_contact_estimated"] and abs(est / sigma - 1) < 0.10, est
+    assert r.verdict == "calibrated" and "estimated from the data" in r.verdict_reason
+    assert 0.7 < r.analysis["sigma_posterior"] < 1.3
+    fixed = Identification(model, c).solve(SolveOptions(reject_outliers=False,
+                                                        estimate_sigma_contact=False))
+    assert fixed.solver["sigma_contact_mm"] == 0.2
+    assert abs(fixed.analysis["sigma_posterior"] / (sigma / 0.2) - 1) < 0.15
+    assert fixed.verdict == ("poor fit" if sigma / 0.2 > 3 else "calibrated")
+    # the errors of the estimate are of the size of its standard deviations
+    z = [(r.parameters[n]["deviation"] - devs[n]) / r.parameters[n]["std"] for n in model.identified]
+    assert 0.4 < np.sqrt(np.mean(np.square(z))) < 1.6
+
+
+@needs_data
+def test_a_wrong_joint_order_is_not_a_calibration():
+    """Reversed joints scatter far more than a seated ball can: poor fit, whatever the sigma."""
+    model, _ = model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")
+    model, _ = select_identified(model)
+    c, _ = campaign_from_mukca(MUKCA / "data" / "panda_7", 50.0)
+    rev = Campaign(c.kind, c.group, c.q[:, ::-1].copy(), c.xyz, c.length, c.line, c.source)
+    r = Identification(model, rev).solve(SolveOptions())
+    assert r.verdict == "poor fit" and r.solver["sigma_contact_mm"] > 10
+    assert "more than a seated ball can" in r.verdict_reason
+
+
+@needs_data
 def test_without_spacing_the_scale_is_not_identifiable():
     model, _ = model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")
     model, _ = select_identified(model)
