@@ -180,16 +180,32 @@ class BudgetStudy:
         tool_fix = D if s.get("slip") else np.eye(4)
         out = {"verdict": r.verdict, "sigma_factor": r.analysis.get("sigma_posterior")}
         for label, p_cmd in (("before", model.nominal_vector()), ("after", p_cal)):
-            mv = plan_gauge_moves(model, p_cmd, state["vs"])
-            A = (chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
-                 @ tool_fix)[:, :3, 3]
-            B = (chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
-                 @ tool_fix)[:, :3, 3]
-            moved = np.linalg.norm(A - B, axis=1)
+            if s.get("lever"):
+                # The paper's touch protocol: the controller jogs on its nominal model
+                # (the same motion before and after), the dial-gauge tip `lever` mm
+                # along the tool axis touches the block and its stop, so the block
+                # length is what the tip really moved; the distance is computed from
+                # the recorded joints with the model under test, for the tool frame.
+                mv = plan_gauge_moves(model, model.nominal_vector(), state["vs"])
+                tip = np.array([0.0, 0.0, s["lever"], 1.0])
+                TA = chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
+                TB = chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
+                reference = np.linalg.norm((TA @ tool_fix @ tip - TB @ tool_fix @ tip)[:, :3],
+                                           axis=1)
+                moved = np.linalg.norm(chain.tool_pose(mv["qa"], p_cmd)[:, :3, 3]
+                                       - chain.tool_pose(mv["qb"], p_cmd)[:, :3, 3], axis=1)
+            else:
+                # moves commanded on the model under test; the dial reads the real move
+                mv = plan_gauge_moves(model, p_cmd, state["vs"])
+                A = (chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
+                     @ tool_fix)[:, :3, 3]
+                B = (chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
+                     @ tool_fix)[:, :3, 3]
+                moved, reference = np.linalg.norm(A - B, axis=1), mv["lengths_mm"]
             if s.get("misalign"):  # the dial gauge reads the move along a misaligned block
                 phi = np.radians(rng.normal(0, s["misalign"], len(moved)))
                 moved = moved * np.cos(phi)
-            out[f"gauge_{label}_mm"] = gauge_statistics(moved, mv["lengths_mm"])["mean_mm"]
+            out[f"gauge_{label}_mm"] = gauge_statistics(moved, reference)["mean_mm"]
             poses = plan_configurations(model, p_cmd, state["vs"])
             pts = [(chain.tool_pose(p["q"] + self.joint_error(state, p["q"], rng), p_ver)
                     @ tool_fix)[:, :3, 3] for p in poses]

@@ -555,9 +555,13 @@ class Identification:
             ana["unidentifiable"] = free_fig["unidentifiable"]
         has_scale = bool(kd.any() or kept["spacing"].any())
         if not has_scale:
-            warnings.insert(0, "no distance constraint: the global length scale (mainly a2 and "
-                            "d4) is not identifiable from point constraints alone; the lengths "
-                            "are held only by the bounds" if options.bounded else
+            lengths = sorted((n for n in self.names if not model.is_angle(n)),
+                             key=lambda n: -abs(model.value(n)))[:2]
+            kind = "contact" if len(self.contact_rows) else "point"
+            warnings.insert(0, f"no distance or spacing constraint: the global length scale "
+                            f"(mainly {' and '.join(lengths)}) is not identifiable from {kind} "
+                            "constraints alone; the lengths are held only by the bounds"
+                            + (" and the prior" if model.prior else "") if options.bounded else
                             "no distance constraint and no bounds: the length scale is free and "
                             "the solution can collapse towards zero length (the paper's Fig. 8)")
         if at_bound.any():
