@@ -33,6 +33,14 @@ Sources (``--sources`` levels are in the table SOURCES):
 - ``misalign``: verification only: each gauge block of the Fig. 13 protocol
   is set off the robot's line of motion by a random angle of this rms [deg],
   and the dial gauge reads the move's component along the block;
+- ``dial_tip``: verification only, the paper's touch protocol. The controller
+  jogs on its nominal model (the same motion before and after calibration);
+  the tip of the dial gauge, this many mm along the tool axis from the
+  calibrated tool (camera) frame, touches the block and its stop, so the
+  block length is what the tip moved; the distance is computed from the
+  recorded joints for the tool frame. The real orientation turns between the
+  touches by the nominal model's orientation error, and the lever turns that
+  into a distance error that no calibration of the tool frame removes;
 - ``transmission``: gear transmission error of every joint,
   A (sin(q + phi1) + 0.5 sin(2q + phi2)) [deg], phases fixed per cell
   (1 arcmin = 0.017 deg is a typical gearbox figure).
@@ -67,10 +75,11 @@ SOURCES = {
     "transmission": (0.005, 0.01, 0.02),
     "gauge_bias": (0.02, 0.05, 0.2),
     "misalign": (0.5, 1.0, 2.5),
+    "dial_tip": (25.0, 50.0, 100.0),
 }
 UNITS = {"centring": "mm", "z": "mm", "encoder": "deg", "backlash": "deg", "compliance": "deg",
          "thermal": "1", "gauge": "mm", "form": "mm", "slip": "mm", "transmission": "deg",
-         "gauge_bias": "mm", "misalign": "deg"}
+         "gauge_bias": "mm", "misalign": "deg", "dial_tip": "mm"}
 #: a good TX60 cell (geometry and repeatability as specified), and one with the gear
 #: transmission error, compliance and warm-up of a real arm
 COMBINED = {
@@ -89,6 +98,12 @@ COMBINED = {
                                        "backlash": 0.002, "compliance": 0.03, "thermal": 5e-5,
                                        "gauge": 0.002, "form": 0.001, "slip": 0.01,
                                        "transmission": 0.02, "misalign": 2.5},
+    # or the real arm verified as the paper describes it: the dial-gauge tip 70 mm
+    # from the camera frame whose distances are computed
+    "real arm + dial tip 70 mm": {"centring": 0.02, "z": 0.2, "encoder": 0.001,
+                                  "backlash": 0.002, "compliance": 0.03, "thermal": 5e-5,
+                                  "gauge": 0.002, "form": 0.001, "slip": 0.01,
+                                  "transmission": 0.02, "dial_tip": 70.0},
     # or the real arm plus a length reference that is systematically 0.2 mm long
     "real arm + gauge bias": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
                               "compliance": 0.03, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
@@ -180,14 +195,14 @@ class BudgetStudy:
         tool_fix = D if s.get("slip") else np.eye(4)
         out = {"verdict": r.verdict, "sigma_factor": r.analysis.get("sigma_posterior")}
         for label, p_cmd in (("before", model.nominal_vector()), ("after", p_cal)):
-            if s.get("lever"):
+            if s.get("dial_tip"):
                 # The paper's touch protocol: the controller jogs on its nominal model
-                # (the same motion before and after), the dial-gauge tip `lever` mm
+                # (the same motion before and after), the dial-gauge tip `dial_tip` mm
                 # along the tool axis touches the block and its stop, so the block
                 # length is what the tip really moved; the distance is computed from
                 # the recorded joints with the model under test, for the tool frame.
                 mv = plan_gauge_moves(model, model.nominal_vector(), state["vs"])
-                tip = np.array([0.0, 0.0, s["lever"], 1.0])
+                tip = np.array([0.0, 0.0, s["dial_tip"], 1.0])
                 TA = chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
                 TB = chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
                 reference = np.linalg.norm((TA @ tool_fix @ tip - TB @ tool_fix @ tip)[:, :3],

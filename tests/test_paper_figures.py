@@ -62,3 +62,22 @@ def test_run_all_quick_regenerates_everything(tmp_path, capsys):
     assert text == paper_readme.render(tmp_path)
     assert text.count("\n| ") >= 9
     assert "all done" in capsys.readouterr().out
+
+
+def test_dial_tip_lever_error_is_linear_in_the_lever():
+    """The touch protocol's distance error comes from the real orientation turning between
+    the touches: with no other source it is zero for a zero lever and, to first order,
+    proportional to the lever (50 mm against 100 mm: a factor 2 within 3%)."""
+    error_budget = importlib.import_module("error_budget")
+    from symcal.montecarlo import draw_rng
+
+    out = {}
+    for lever in (1e-9, 50.0, 100.0):
+        study = error_budget.BudgetStudy({"dial_tip": lever}, seed=0)
+        state = study.setup()
+        out[lever] = study.draw(state, 0, draw_rng(1, 0))
+    assert out[1e-9]["gauge_after_mm"] < 1e-6
+    assert out[50.0]["gauge_after_mm"] > 0.05
+    assert abs(out[100.0]["gauge_after_mm"] / out[50.0]["gauge_after_mm"] - 2) < 0.06
+    # the joints, hence the scatter, do not see the dial gauge
+    assert out[100.0]["scatter_after_mm"] == out[1e-9]["scatter_after_mm"]
