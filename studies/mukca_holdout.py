@@ -39,10 +39,13 @@ from symcal.urdf import model_from_urdf, select_identified
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 #: Which nominal URDF a robot folder belongs to, by name prefix.
 NOMINAL = {"panda": "panda.urdf", "iiwa": "iiwa14.urdf", "kuka": "iiwa14.urdf",
-           "gen3": "gen3lite.urdf", "kinova": "gen3lite.urdf"}
+           "gen3": "gen3lite.urdf", "kinova": "gen3lite.urdf", "dinova": "gen3lite.urdf"}
 
 
 def nominal_urdf(robot: str, folder: Path) -> Path | None:
+    """The nominal URDF of a robot folder: ``<robot>.urdf`` in `folder`, else by name prefix."""
+    if (folder / f"{robot}.urdf").is_file():
+        return folder / f"{robot}.urdf"
     for prefix, name in NOMINAL.items():
         if robot.lower().startswith(prefix) and (folder / name).is_file():
             return folder / name

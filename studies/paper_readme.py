@@ -210,6 +210,17 @@ def _beyond(f: Path) -> str:
             f"public MUKCa Panda data, symcal's consistency RMS is {np.mean(sy):.3f} mm against "
             f"{np.mean(au):.3f} mm for the authors' calibrated URDFs (70/30 splits, mean over "
             f"robots and seeds).")
+    v = _load(f, "mukca_prior")
+    if v:
+        m = v["mean"]
+        out.append(
+            f"- **The prior of an imported arm** ([mukca_prior.md](mukca_prior.md)): fitted on one "
+            f"plate position and scored on the others, the default {v['default']} mm/deg gives "
+            f"{m[v['default']]:.4f} mm (mean over robots) against {m[v['best']]:.4f} mm for the "
+            f"best of the grid ({v['best']}) and {m.get('0.6/0.3', float('nan')):.4f} mm for the "
+            "0.6/0.3 that the authors' own URDFs deviate by. The landscape is flat (within 1.6 "
+            "standard errors); the default follows it from 0.6/0.3 as far as every robot's fit on "
+            "the authors' position stays at or below the authors' URDF.")
     return ("\n## Beyond the paper\n\n" + "\n".join(out) + "\n") if out else ""
 
 

@@ -45,8 +45,13 @@ PARALLEL_DEG = 5.0
 #: Deviation bound [mm] of the tool offsets of an imported model.
 TOOL_BOUND_MM = 25.0
 #: Prior sd of the arm's deviations in an imported model [mm] and [deg]
-#: (manufacturing tolerances; chosen on held-out MUKCa rows, see the study).
-PRIOR_LENGTH_MM, PRIOR_ANGLE_DEG = 0.6, 0.3
+#: (manufacturing tolerances). Chosen by cross-validation over single plate
+#: positions of the MUKCa Pandas (``studies/mukca_prior.py``): tighter priors
+#: extrapolate from one position 1-3% better than the 0.6 mm / 0.3 deg that the
+#: authors' own calibrated URDFs deviate by (within 1.6 standard errors). Any
+#: tighter, and a robot fitted on the authors' position gets worse than the
+#: authors' URDF (panda_6 at 0.3 / 0.2; panda_4 of the public set at 0.4 / 0.2).
+PRIOR_LENGTH_MM, PRIOR_ANGLE_DEG = 0.4, 0.25
 M_TO_MM = 1000.0
 _LOADED: dict = {}
 
