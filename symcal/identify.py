@@ -431,7 +431,8 @@ class Identification:
             # k times more from its drawing), so it keeps the weight against the
             # contacts that was chosen on the Pandas. Re-solving with the estimated
             # sigma and a fixed prior was worse on held-out Gen3 lite rows (2.11
-            # against 2.00 mm, spacing error 2.5 against 1.0 mm, 5 seeds of 70/30).
+            # against 2.00 mm, spacing error 2.5 against 1.0 mm, 5 seeds of 70/30,
+            # with the earlier 0.6 mm / 0.3 deg prior).
             shown = self._contact_sigma(x, data, keep, options.sigma_contact)
             if shown > options.sigma_contact:
                 options = replace(options, sigma_contact=shown)
