@@ -194,42 +194,42 @@ class BudgetStudy:
                     p_ver[i] *= 1 + s["thermal"]
         tool_fix = D if s.get("slip") else np.eye(4)
         out = {"verdict": r.verdict, "sigma_factor": r.analysis.get("sigma_posterior")}
+
+        def real(q, tip=np.array([0.0, 0.0, 0.0, 1.0])):
+            """Where a point of the tool (homogeneous, tool frame) really is at commanded q."""
+            return (chain.tool_pose(q + self.joint_error(state, q, rng), p_ver) @ tool_fix
+                    @ tip)[:, :3]
+
+        if s.get("dial_tip"):
+            # The paper's touch protocol: the controller jogs on its nominal model (the
+            # same motion before and after), the dial-gauge tip `dial_tip` mm along the
+            # tool axis touches the block and its stop, so the block length is what the
+            # tip really moved; the distance is computed from the recorded joints with
+            # the model under test, for the tool frame.
+            jog = plan_gauge_moves(model, model.nominal_vector(), state["vs"])
+            tip = np.array([0.0, 0.0, s["dial_tip"], 1.0])
         for label, p_cmd in (("before", model.nominal_vector()), ("after", p_cal)):
             if s.get("dial_tip"):
-                # The paper's touch protocol: the controller jogs on its nominal model
-                # (the same motion before and after), the dial-gauge tip `dial_tip` mm
-                # along the tool axis touches the block and its stop, so the block
-                # length is what the tip really moved; the distance is computed from
-                # the recorded joints with the model under test, for the tool frame.
-                mv = plan_gauge_moves(model, model.nominal_vector(), state["vs"])
-                tip = np.array([0.0, 0.0, s["dial_tip"], 1.0])
-                TA = chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
-                TB = chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
-                reference = np.linalg.norm((TA @ tool_fix @ tip - TB @ tool_fix @ tip)[:, :3],
-                                           axis=1)
+                mv = jog
+                reference = np.linalg.norm(real(mv["qa"], tip) - real(mv["qb"], tip), axis=1)
                 moved = np.linalg.norm(chain.tool_pose(mv["qa"], p_cmd)[:, :3, 3]
                                        - chain.tool_pose(mv["qb"], p_cmd)[:, :3, 3], axis=1)
             else:
                 # moves commanded on the model under test; the dial reads the real move
                 mv = plan_gauge_moves(model, p_cmd, state["vs"])
-                A = (chain.tool_pose(mv["qa"] + self.joint_error(state, mv["qa"], rng), p_ver)
-                     @ tool_fix)[:, :3, 3]
-                B = (chain.tool_pose(mv["qb"] + self.joint_error(state, mv["qb"], rng), p_ver)
-                     @ tool_fix)[:, :3, 3]
-                moved, reference = np.linalg.norm(A - B, axis=1), mv["lengths_mm"]
+                moved = np.linalg.norm(real(mv["qa"]) - real(mv["qb"]), axis=1)
+                reference = mv["lengths_mm"]
             if s.get("misalign"):  # the dial gauge reads the move along a misaligned block
                 phi = np.radians(rng.normal(0, s["misalign"], len(moved)))
                 moved = moved * np.cos(phi)
             out[f"gauge_{label}_mm"] = gauge_statistics(moved, reference)["mean_mm"]
             poses = plan_configurations(model, p_cmd, state["vs"])
-            pts = [(chain.tool_pose(p["q"] + self.joint_error(state, p["q"], rng), p_ver)
-                    @ tool_fix)[:, :3, 3] for p in poses]
-            out[f"scatter_{label}_mm"] = configuration_statistics(pts)["mean_mm"]
+            out[f"scatter_{label}_mm"] = configuration_statistics(
+                [real(p["q"]) for p in poses])["mean_mm"]
         # what the calibrated model predicts against where the cell really goes
         qm = state["q_map"]
-        real = (chain.tool_pose(qm + self.joint_error(state, qm, rng), p_ver) @ tool_fix)[:, :3, 3]
         out["calibration_error_mm"] = float(np.mean(np.linalg.norm(
-            chain.tool_pose(qm, p_cal)[:, :3, 3] - real, axis=1)))
+            chain.tool_pose(qm, p_cal)[:, :3, 3] - real(qm), axis=1)))
         return out
 
 

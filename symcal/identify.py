@@ -596,8 +596,7 @@ class Identification:
             n_at_bound=int(at_bound.sum()), n_identified=nid,
             hints=checks.likely_unit_mistakes(model, c),
             contact_sigma=((options.sigma_contact, options.max_sigma_contact, sigma_contact_shown)
-                           if options.estimate_sigma_contact and sigma_contact_shown is not None
-                           else None))
+                           if sigma_contact_shown is not None else None))
         return Result(
             success=success,
             status=str(stats["return_status"]),
@@ -615,8 +614,7 @@ class Identification:
                     "sigma_distance_mm": options.sigma_distance_value,
                     "sigma_contact_mm": options.sigma_contact,
                     "sigma_contact_floor_mm": floor_contact,
-                    "sigma_contact_estimated": bool(options.estimate_sigma_contact
-                                                    and len(self.contact_rows)),
+                    "sigma_contact_estimated": sigma_contact_shown is not None,
                     "sigma_contact_data_mm": sigma_contact_shown,
                     "prior_scale": max(1.0, options.sigma_contact / floor_contact),
                     "sigma_spacing_mm": options.sigma_spacing,
