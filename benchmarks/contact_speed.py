@@ -11,15 +11,28 @@ without outlier rejection.
 - baseline: ``scipy.optimize.least_squares`` (trust-region reflective) with a
   2-point finite-difference Jacobian of the same residual function.
 
+The comparison uses the model's prior as declared and a fixed contact sigma
+(``prior="fixed"``), so both minimise one objective. The default solve (the
+prior scales and the contact sigma chosen by the evidence, a few warm MAP
+solves) is timed beside it.
+
 Medians of several runs; the ratio is baseline time / symcal time. The goal is
 20x or more.
 
-    python benchmarks/contact_speed.py [--repeats 5] [--data DIR] [--urdf FILE]
+``--busy`` runs a CPU-bound process beside the fits (on a 2-core machine it
+holds one core) and times symcal's default fit quiet and busy in the same run,
+with its single BLAS thread (``symcal._threads``) and with the BLAS's own
+thread count: the goal is busy within 2x of quiet.
+
+    python benchmarks/contact_speed.py [--repeats 5] [--data DIR] [--urdf FILE] [--busy]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -39,6 +52,8 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--data", default=str(SHARED / "data" / "panda_2_clean"))
     ap.add_argument("--urdf", default=str(SHARED / "urdf" / "panda.urdf"))
+    ap.add_argument("--busy", action="store_true",
+                    help="time the default fit beside a CPU-bound process, against quiet")
     args = ap.parse_args(argv)
 
     model, _ = model_from_urdf(args.urdf, "ball_link")
@@ -47,8 +62,11 @@ def main(argv=None):
     t0 = time.perf_counter()
     ident = Identification(model, campaign)
     t_build = time.perf_counter() - t0
-    opts = SolveOptions(reject_outliers=False)
+    if args.busy:
+        return busy(ident, max(args.repeats, 7))
+    opts = SolveOptions(reject_outliers=False, prior="fixed", estimate_sigma_contact=False)
     t_symcal, res = median_time(lambda: ident.solve(opts), args.repeats)
+    t_default, res_default = median_time(lambda: ident.solve(), args.repeats)
     print(f"{campaign.n_rows} rows ({int((campaign.kind == 'contact').sum())} contact, "
           f"{len(campaign.spacing_rows)} spacings), {ident.nid} parameters + "
           f"{3 * len(ident.groups)} socket coordinates")
@@ -75,8 +93,41 @@ def main(argv=None):
     print(f"{'scipy least_squares TRF + 2-point FD':<46}{t_base:>10.3f}{f_base:>14.6g}"
           f"   ({sol.nfev} residual evaluations)")
     print(f"largest parameter difference between the two solutions: {dev:.2e} (mm or deg)")
+    print(f"symcal's default solve (evidence prior, rejection): {t_default:.3f} s, "
+          f"{res_default.solver['prior']['iterations']} MAP solves")
     print(f"ratio baseline / symcal: {t_base / t_symcal:.1f}x "
           f"({t_base / (t_symcal + t_build):.1f}x with the build)")
+
+
+def busy(ident, repeats):
+    """Default fit quiet and beside a CPU-bound process, with one and with all BLAS threads."""
+    import symcal.identify as identify_module
+
+    def fit():
+        return ident.solve()
+
+    def timed(limit_threads: bool) -> float:
+        saved = identify_module.one_blas_thread
+        if not limit_threads:
+            identify_module.one_blas_thread = contextlib.nullcontext
+        try:
+            return median_time(fit, repeats)[0]
+        finally:
+            identify_module.one_blas_thread = saved
+
+    fit()  # warm
+    quiet = {k: timed(k) for k in (True, False)}
+    load = subprocess.Popen([sys.executable, "-c", "while True: pass"])
+    try:
+        time.sleep(0.5)
+        loaded = {k: timed(k) for k in (True, False)}
+    finally:
+        load.kill()
+        load.wait()
+    print(f"{'default fit, median of ' + str(repeats):<40}{'quiet [s]':>10}{'busy [s]':>10}"
+          f"{'busy / quiet':>14}")
+    for k, label in ((True, "one BLAS thread (symcal)"), (False, "the BLAS's own threads")):
+        print(f"{label:<40}{quiet[k]:>10.3f}{loaded[k]:>10.3f}{loaded[k] / quiet[k]:>13.2f}x")
 
 
 if __name__ == "__main__":

@@ -171,8 +171,16 @@ class AnalysisSettings:
     ----------
     sigma : float or None, [mm]
         Point-row sigma (distance rows use ``sqrt(2) sigma``). None: 0.02 mm at
-        the nominal parameters, or the solve's posterior ``sigma * sqrt(RSS /
-        (n - r))`` when a result is given.
+        the nominal parameters, or the sigma the solve used when a result is
+        given.
+    sigma_contact, sigma_spacing : float or None, [mm]
+        Contact-row and spacing sigmas. None: 0.2 and 0.01 mm at the nominal
+        parameters, or the sigmas the solve used (the contact sigma perhaps
+        estimated) when a result is given.
+
+    With a result, the rows it rejected are left out and the covariance is
+    scaled by the solve's ``max(1, sigma_0)``, so that the standard deviations
+    are the solve's own.
     scaling : {"norm", "range"}
         Column scaling of the singular values, rank and observability indices.
     length_range, angle_range : float, [mm], [deg]
@@ -184,6 +192,8 @@ class AnalysisSettings:
     """
 
     sigma: float | None = None
+    sigma_contact: float | None = None
+    sigma_spacing: float | None = None
     scaling: str = "norm"
     length_range: float = 1.0
     angle_range: float = 0.1
@@ -236,18 +246,35 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         at_bound = np.array([bool(result.parameters[n].get("at_bound")) for n in names])
         C0 = np.array([result.spheres[g] for g in ident.groups], dtype=float).reshape(-1, 3)
         x = np.concatenate([dev / ident.x_to_file, np.zeros(3 * len(ident.groups))])
-        if sigma is None:
-            post = result.analysis.get("sigma_posterior")
-            sigma = result.solver.get("sigma_point_mm", 0.02) * (post if post else 1.0)
+        used = result.solver
+        sigma = used.get("sigma_point_mm", 0.02) if sigma is None else sigma
+        sigma_distance = used.get("sigma_distance_mm") if st.sigma is None else None
+        sigma_contact = (used.get("sigma_contact_mm", 0.2) if st.sigma_contact is None
+                         else st.sigma_contact)
+        sigma_spacing = (used.get("sigma_spacing_mm", SolveOptions.sigma_spacing)
+                         if st.sigma_spacing is None else st.sigma_spacing)
+        std_scale = result.analysis.get("std_scale")
+        if std_scale is None:  # a result written before the max(1, sigma_0) rule
+            std_scale = max(1.0, result.analysis.get("sigma_posterior") or 1.0)
+        rejected = set(result.residuals.get("rejected_lines", []))
+        keep = ~np.isin(campaign.line, sorted(rejected)) if rejected else np.ones(campaign.n_rows,
+                                                                                  bool)
     else:
         C0 = initial_sphere_centres(ident.chain, campaign)
         x = np.zeros(ident.nx)
         dev = np.zeros(nid)
+        sigma_distance, std_scale = None, 1.0
+        sigma_contact = SolveOptions.sigma_contact if st.sigma_contact is None else st.sigma_contact
+        sigma_spacing = SolveOptions.sigma_spacing if st.sigma_spacing is None else st.sigma_spacing
+        keep = np.ones(campaign.n_rows, bool)
     sigma = 0.02 if sigma is None else float(sigma)
-    if not sigma > 0:
-        raise InputError(f"sigma must be positive, got {sigma}")
-    opts = SolveOptions(sigma_point=sigma)
-    data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), opts, C0)
+    for flag, v in (("--sigma", sigma), ("--sigma-contact", sigma_contact),
+                    ("--sigma-spacing", sigma_spacing)):
+        if not (v is not None and float(v) > 0):
+            raise InputError(f"{flag} must be positive, got {v}")
+    opts = SolveOptions(sigma_point=sigma, sigma_distance=sigma_distance,
+                        sigma_contact=float(sigma_contact), sigma_spacing=float(sigma_spacing))
+    data = ident._data(campaign.xyz, keep, opts, C0)
     _, _, J = ident.residuals_and_jacobian(x, data)
     J_file = J.copy()
     J_file[:, :nid] /= ident.x_to_file
@@ -269,6 +296,7 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
     free = ~at_bound
     fnames = [n for n, f in zip(names, free) if f]
     cov, fdec = covariance(Jr[:, free])
+    cov = cov * std_scale ** 2
     in_null = fdec.in_null
     std_f = np.sqrt(np.clip(np.diag(cov), 0, None))
     std = {n: None for n in names}
@@ -312,6 +340,7 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         "at_bound_excluded": [n for n, a in zip(names, at_bound) if a],
         "tool_note": _tool_note(model, campaign),
         "settings": {"sigma_mm": sigma, "sigma_contact_mm": opts.sigma_contact,
+                     "std_scale": std_scale, "rows_left_out": int((~keep).sum()),
                      "has_contact": bool(np.any(campaign.kind == "contact")),
                      "sigma_spacing_mm": opts.sigma_spacing, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
                      "weak_rtol": WEAK_RTOL, "evaluated_at": "result" if result else "nominal",

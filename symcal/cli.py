@@ -181,6 +181,15 @@ def _summary(result) -> str:
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
     parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
                  f"{a['condition_number']:.3g}, posterior sigma factor {a['sigma_posterior']:.3f}")
+    prior = s.get("prior")
+    if prior and prior.get("method") == "evidence":
+        scales = ", ".join(f"{k.rsplit('_', 1)[0]} {v:.3g} {k.rsplit('_', 1)[1]}"
+                           for k, v in prior["scale"].items())
+        parts.append(f"prior sd: {scales}, chosen by the evidence (empirical Bayes) in "
+                     f"{prior['iterations']} solves" + ("" if prior["converged"] else
+                                                        " (not converged)"))
+    elif prior:
+        parts.append("prior sd: as declared in the model file (--prior fixed)")
     parts.append(f"verdict: {result.verdict}: {result.verdict_reason}")
     return "\n".join(parts)
 
@@ -236,7 +245,8 @@ def cmd_solve(args) -> int:
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
                            hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
-                           sigma_spacing=args.sigma_spacing, **_contact_sigma_options(args))
+                           sigma_spacing=args.sigma_spacing, prior=args.prior,
+                           **_contact_sigma_options(args))
     problem = Identification(model, campaign)
     result = problem.solve(options)
     result.to_json(args.out)
@@ -360,7 +370,9 @@ def cmd_analyze(args) -> int:
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     result = result_from_json(args.result) if args.result else None
     a = analyze_campaign(model, campaign, result,
-                         AnalysisSettings(sigma=args.sigma, scaling=args.scaling))
+                         AnalysisSettings(sigma=args.sigma, scaling=args.scaling,
+                                          sigma_contact=args.sigma_contact,
+                                          sigma_spacing=args.sigma_spacing))
     print(format_analysis(a, {n: model.unit(n) for n in model.identified}))
     from .checks import campaign_warnings, likely_unit_mistakes
     for w in likely_unit_mistakes(model, campaign) + campaign_warnings(model, campaign):
@@ -527,12 +539,18 @@ def build_parser() -> argparse.ArgumentParser:
                    help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
     s.add_argument("--sigma-contact", type=_sigma_or_auto, default="auto",
                    help="contact-row sigma per coordinate [mm], or 'auto' (the default): "
-                        "estimated from the contact residuals, at least 0.2 mm")
+                        "estimated from the contact residuals (with --prior evidence, in the "
+                        "same loop as the prior scales; else at least 0.2 mm)")
     s.add_argument("--max-sigma-contact", type=float, default=3.0,
                    help="with --sigma-contact auto, verdict 'poor fit' above this estimated "
                         "contact sigma [mm] (default 3: the model or the joint data are wrong)")
-    s.add_argument("--sigma-spacing", type=float, default=0.05,
-                   help="socket-spacing sigma [mm] (default 0.05)")
+    s.add_argument("--sigma-spacing", type=float, default=0.01,
+                   help="socket-spacing sigma [mm]: the plate's machining tolerance (default "
+                        "0.01, an IT7 hole spacing over 50 mm)")
+    s.add_argument("--prior", choices=("evidence", "fixed"), default="evidence",
+                   help="scales of the model's prior on the deviations: 'evidence' (default) "
+                        "chooses one for the lengths and one for the angles from the data "
+                        "(empirical Bayes); 'fixed' uses the model file's sds")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "
@@ -568,7 +586,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--data", required=True, help="campaign CSV")
     s.add_argument("--result", help="evaluate at this result's parameters (default: nominal)")
     s.add_argument("--sigma", type=float, default=None,
-                   help="point sigma [mm] (default 0.02, or the result's posterior sigma)")
+                   help="point sigma [mm] (default 0.02, or the sigma the result's solve used)")
+    s.add_argument("--sigma-contact", type=float, default=None,
+                   help="contact-row sigma [mm] (default 0.2, or the sigma the result's solve "
+                        "used, perhaps estimated)")
+    s.add_argument("--sigma-spacing", type=float, default=None,
+                   help="socket-spacing sigma [mm] (default 0.01, or the result's)")
     s.add_argument("--scaling", choices=("norm", "range"), default="norm",
                    help="column scaling: unit norm (default) or expected deviation ranges")
     s.add_argument("--json", help="write the figures as JSON here")

@@ -22,13 +22,14 @@ from dataclasses import replace
 import casadi as ca
 import numpy as np
 
-from . import checks, information
+from . import checks, evidence, information
 from .campaign import MIN_CONTACT_ROWS, MIN_POINT_ROWS, Campaign
 from .chain import Chain
 from .errors import InputError
 from .model import RobotModel
 from .result import Result
 from .rowfuns import decision_units, row_functions
+from ._threads import one_blas_thread
 from .centres import _DIM, initial_sphere_centres
 from .options import AT_BOUND_RTOL, DEFAULT_IPOPT, SolveOptions
 from .verdict import VERDICTS, verdict_of
@@ -128,14 +129,6 @@ class Identification:
             ins = [par("Q1", n, Nd), par("Y1", 3, Nd), par("Q2", n, Nd), par("Y2", 3, Nd),
                    par("L", 1, Nd), d, par("Wd", 1, Nd)]
             calls.append(("distance", ins, None, Nd))
-        w2 = None
-        #: Prior precision of each decision variable (0: no prior), for the
-        #: degrees of freedom of the contact-sigma estimate.
-        self._prior_precision = np.zeros(self.nx)
-        if self.model.prior:
-            sd = np.array([self.model.prior.get(nm, np.inf) for nm in self.names])
-            self._prior_precision[:nid] = (self.x_to_file / sd) ** 2
-            w2 = ca.DM(self._prior_precision[:nid])
         Ns = len(self._spacing_idx)
         r_spacing = None
         if Ns:
@@ -144,6 +137,15 @@ class Identification:
             r_spacing = ca.vertcat(*[Ws[j] * (Ls[j] - ca.norm_2(centre[a] - centre[b]))
                                      for j, (_, a, b, _) in enumerate(self._spacing_idx)])
             J_spacing = ca.jacobian(r_spacing, x)
+        w2 = None
+        #: The model's prior precision of each decision variable (0: no prior).
+        #: It enters the NLP as a parameter, so that the prior scales chosen by
+        #: the evidence (:mod:`symcal.evidence`) only change parameter values.
+        self._prior_precision = np.zeros(self.nx)
+        if self.model.prior:
+            sd = np.array([self.model.prior.get(nm, np.inf) for nm in self.names])
+            self._prior_precision[:nid] = (self.x_to_file / sd) ** 2
+            w2 = par("Wp", nid, 1)
         P = ca.vertcat(*[ca.vec(s) for s in pars])
 
         def summed(kind, key, ins, m):
@@ -218,8 +220,12 @@ class Identification:
         return {"point": options.sigma_point, "contact": options.sigma_contact,
                 "distance": options.sigma_distance_value, "spacing": options.sigma_spacing}[kind]
 
-    def _data(self, xyz, keep, options: SolveOptions, C0):
-        """Numeric inputs of every mapped call, and the flat NLP parameter vector."""
+    def _data(self, xyz, keep, options: SolveOptions, C0, prior=None):
+        """Numeric inputs of every mapped call, and the flat NLP parameter vector.
+
+        `prior` is the prior precision of every decision variable (the model's
+        by default), shape (nx,).
+        """
         c = self.campaign
         groups = []
         for kind, rows in zip(self.group_kind, self.group_rows):
@@ -237,8 +243,12 @@ class Identification:
             spacing = (c.length[rows][None, :], (keep[rows] / options.sigma_spacing)[None, :])
         parts = [C0.T] + [a for g in groups for a in g] + (list(dist) if dist else []) \
             + (list(spacing) if spacing else [])
+        precision = self._prior_precision if prior is None else prior
+        if self.model.prior:
+            parts.append(precision[:self.nid])
         P = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
-        return {"groups": groups, "distance": dist, "spacing": spacing, "C0": C0, "P": P}
+        return {"groups": groups, "distance": dist, "spacing": spacing, "C0": C0, "P": P,
+                "prior": precision}
 
     def evaluate(self, x, data):
         """Weighted residuals of every kind and their Jacobian in decision units.
@@ -382,6 +392,10 @@ class Identification:
             ``success`` is False, with IPOPT's status, when IPOPT did not
             converge; the values are then not a calibration.
         """
+        with one_blas_thread():
+            return self._solve(options, xyz, x0)
+
+    def _solve(self, options, xyz, x0) -> Result:
         options = options or SolveOptions()
         options.check()
         floor_contact = options.sigma_contact
@@ -412,7 +426,16 @@ class Identification:
             if not new:
                 break
             keep[new] = False
-        data = self._data(xyz, keep, options, C0)
+        groups = evidence.prior_groups(self.model, self.names) if options.prior == "evidence" \
+            else None
+        precision, prior_info, shown = self._prior_precision, self._declared_prior(), None
+        if groups is not None and stats["success"]:
+            x, options, precision, prior_info, stats, it = self._evidence(
+                solver, x, xyz, keep, options, C0, lbx, ubx, groups)
+            iterations += it
+            if prior_info["sigma_contact_mm"] is not None:
+                shown = prior_info["sigma_contact_mm"]
+        data = self._data(xyz, keep, options, C0, precision)
         if options.bounded and stats["success"]:
             polished = self._polish_flat_directions(x, data, lbx, ubx)
             if polished is not None:
@@ -421,8 +444,7 @@ class Identification:
                     stats = solver.stats()
                     iterations += int(stats.get("iter_count", 0))
                     x = np.asarray(sol["x"]).ravel()
-        shown = None
-        if options.estimate_sigma_contact and len(self.contact_rows):
+        if shown is None and options.estimate_sigma_contact and len(self.contact_rows):
             # The contact sigma the residuals show. Above the floor it replaces it
             # for the sigma factor, the standard deviations and the verdict, which
             # then judge the fit against the arm's own scatter. The estimate itself
@@ -436,10 +458,70 @@ class Identification:
             shown = self._contact_sigma(x, data, keep, options.sigma_contact)
             if shown > options.sigma_contact:
                 options = replace(options, sigma_contact=shown)
-                data = self._data(xyz, keep, options, C0)
+                data = self._data(xyz, keep, options, C0, precision)
         solve_time = time.perf_counter() - t0
         return self._result(x, data, keep, stats, options, solve_time, iterations, rounds,
-                            floor_contact, shown)
+                            floor_contact, shown, prior_info)
+
+    def _declared_prior(self) -> dict | None:
+        """The prior as the model declares it (``--prior fixed``, or no loop ran)."""
+        if not self.model.prior:
+            return None
+        sds = {n: float(self.model.prior[n]) for n in self.names if n in self.model.prior}
+        return {"method": "fixed", "reason": "the sds declared in the model file",
+                "sd": sds, "sigma_contact_mm": None}
+
+    def _evidence(self, solver, x, xyz, keep, options, C0, lbx, ubx, groups):
+        """MAP solves under the prior scales (and contact sigma) the evidence chooses.
+
+        Returns ``(x, options, precision, info, stats, iterations)``; see
+        :mod:`symcal.evidence`.
+        """
+        scales, sigma_c = list(groups.start), options.sigma_contact
+        estimate = options.estimate_sigma_contact and len(self.contact_rows) > 0
+        kept_c = np.repeat(keep[self.contact_rows], 3)
+        rows_c = self._row0["contact"] + np.flatnonzero(kept_c)
+        iterations, converged, history, stats = 0, False, [], None
+        for _ in range(evidence.MAX_ITER):
+            precision = groups.precision(scales, self.x_to_file, self.nx)
+            options = replace(options, sigma_contact=sigma_c)
+            data = self._data(xyz, keep, options, C0, precision)
+            sol = solver(x0=x, p=data["P"], lbx=lbx, ubx=ubx)
+            stats = solver.stats()
+            iterations += int(stats.get("iter_count", 0))
+            if not stats["success"]:
+                break
+            x = np.asarray(sol["x"]).ravel()
+            res, J = self.evaluate(x, data)
+            rss = float(sum(np.sum(v ** 2) for v in res.values()))
+            contact = ((rows_c, res["contact"].ravel()[kept_c] * sigma_c, sigma_c)
+                       if estimate else None)
+            step = evidence.evidence_step(J, x, rss, precision, groups, self.x_to_file, scales,
+                                          contact)
+            history.append(step.log_evidence)
+            new_sigma = step.sigma_contact if (estimate and step.sigma_contact) else sigma_c
+            change = max(abs(a / b - 1.0) for a, b in zip([*step.scales, new_sigma],
+                                                          [*scales, sigma_c]))
+            gamma, used = step.gamma, (list(scales), sigma_c)
+            if change < evidence.RTOL:
+                converged = True
+                break
+            scales, sigma_c = list(step.scales), new_sigma
+        if history:  # report what the last solve used
+            scales, sigma_c = used
+            options = replace(options, sigma_contact=sigma_c)
+        unit = {"length": "mm", "angle": "deg"}
+        info = {"method": "evidence",
+                "reason": "the widths that make this fit's own data most probable (empirical "
+                          "Bayes: the marginal likelihood, MacKay's fixed point)",
+                "scale": {f"{g}_{unit[g]}": s for g, s in zip(groups.names, scales)},
+                "start": {f"{g}_{unit[g]}": s for g, s in zip(groups.names, groups.start)},
+                "determined": {g: float(v) for g, v in zip(groups.names, gamma)} if history else {},
+                "n_parameters": {g: int(len(i)) for g, i in zip(groups.names, groups.index)},
+                "iterations": len(history), "converged": converged,
+                "log_evidence": history[-1] if history else None,
+                "sigma_contact_mm": sigma_c if estimate else None}
+        return x, options, precision, info, stats, iterations
 
     def _contact_sigma(self, x, data, keep, sigma) -> float:
         """The contact sigma [mm] the contact residuals show (variance-component estimate).
@@ -453,7 +535,7 @@ class Identification:
         """
         res, J = self.evaluate(x, data)
         base, n = self._row0["contact"], 3 * len(self.contact_rows)
-        A = J.T @ J + np.diag(self._prior_precision)
+        A = J.T @ J + np.diag(data["prior"])
         Jc = J[base: base + n]
         h = np.sum((Jc @ np.linalg.pinv(A, rcond=1e-12, hermitian=True)) * Jc, axis=1)
         kept = np.repeat(keep[self.contact_rows], 3)
@@ -499,7 +581,7 @@ class Identification:
         return x
 
     def _result(self, x, data, keep, stats, options, solve_time, iterations, rounds,
-                floor_contact, sigma_contact_shown):
+                floor_contact, sigma_contact_shown, prior_info=None):
         model, c = self.model, self.campaign
         nid = self.nid
         dev = x[:nid] * self.x_to_file
@@ -605,7 +687,8 @@ class Identification:
             parameters=parameters,
             spheres={g: centres[k].tolist() for k, g in enumerate(self.groups)},
             residuals=residuals,
-            analysis={k: v for k, v in ana.items() if k not in ("std", "warnings")},
+            analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
+            covariance=ana["covariance"],
             warnings=list(dict.fromkeys(warnings)),
             solver={"iterations": iterations, "rounds": rounds, "build_time_s": self.build_time,
                     "solve_time_s": solve_time, "bounded": options.bounded,
@@ -616,7 +699,7 @@ class Identification:
                     "sigma_contact_floor_mm": floor_contact,
                     "sigma_contact_estimated": sigma_contact_shown is not None,
                     "sigma_contact_data_mm": sigma_contact_shown,
-                    "prior_scale": max(1.0, options.sigma_contact / floor_contact),
+                    "prior": prior_info,
                     "sigma_spacing_mm": options.sigma_spacing,
                     "max_sigma_factor": options.max_sigma_factor},
             model=model.name,

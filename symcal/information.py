@@ -308,7 +308,9 @@ def solve_figures(J_file: np.ndarray, names, free, n_identified: int, rss: float
     -------
     dict
         ``n_parameters, rank, condition_number, singular_values,
-        sigma_posterior, unidentifiable, std ({name: float or None}), warnings``.
+        sigma_posterior, std_scale, unidentifiable, std ({name: float or
+        None}), warnings, covariance`` (``{names, matrix}`` of the free
+        parameters, NaN in rows and columns of unidentifiable ones).
     """
     names = list(names)
     free_r = np.asarray(free[:n_identified], bool)
@@ -321,18 +323,27 @@ def solve_figures(J_file: np.ndarray, names, free, n_identified: int, rss: float
     n_nuis = J.shape[1] - nr
     dof = n_used - dec.rank - n_nuis
     sigma_post = float(np.sqrt(rss / dof)) if dof > 0 else float("nan")
-    cov = cov * (sigma_post ** 2 if np.isfinite(sigma_post) else 1.0)
+    # The a-posteriori rule max(1, sigma_0): residuals larger than the sigmas
+    # widen the covariance; residuals smaller than them never shrink it below
+    # what the stated sigmas give (they mean wrong units or too large a sigma,
+    # not a better robot).
+    std_scale = max(1.0, sigma_post) if np.isfinite(sigma_post) else 1.0
+    cov = cov * std_scale ** 2
     std = {n: None for n in names}
     warnings = []
     unident = null_directions(dec, fnames)
     for k, n in enumerate(fnames):
         std[n] = None if dec.in_null[k] else float(np.sqrt(max(cov[k, k], 0.0)))
+    named = np.where(dec.in_null[:, None] | dec.in_null[None, :], np.nan, cov)
     if dec.rank < nr:
         warnings.append(f"rank deficient: rank {dec.rank} of {nr} free parameters; "
                         "unidentifiable direction(s): " + describe_null(unident))
     return {"n_parameters": nr, "rank": dec.rank, "condition_number": dec.cond,
             "singular_values": [float(v) for v in dec.s], "sigma_posterior": sigma_post,
-            "dof": int(dof), "unidentifiable": unident, "std": std, "warnings": warnings}
+            "std_scale": std_scale,
+            "dof": int(dof), "unidentifiable": unident, "std": std, "warnings": warnings,
+            "covariance": {"names": fnames, "unit": "mm and deg, squared and mixed",
+                           "matrix": named.tolist()}}
 
 
 def describe_null(directions: list, top: int = 4) -> str:

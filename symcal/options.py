@@ -70,8 +70,11 @@ class SolveOptions:
         joint order or a flipped joint sign all give 126-325 mm; the least
         repeatable real arm there (a Gen3 lite on a mobile base) 1.2 mm.
     sigma_spacing : float, [mm]
-        Standard deviation of a socket spacing (the plate's manufacturing
-        tolerance).
+        Standard deviation of a socket spacing: the plate's machining
+        tolerance, not the contact scatter (a spacing is a machined length,
+        and the estimated contact sigma never relaxes it). The default,
+        0.01 mm, is an IT7 hole spacing over 50 mm (a 25 µm band); declare
+        your plate's own with ``--sigma-spacing``.
     bounded : bool
         Apply the model's deviation bounds (False reproduces the paper's
         unbounded behaviour, including the Fig. 8 collapse).
@@ -97,6 +100,14 @@ class SolveOptions:
         solve; ``"exact"`` is the full second derivative.
     ipopt : dict
         IPOPT options merged over :data:`DEFAULT_IPOPT`.
+    prior : {"evidence", "fixed"}
+        How the scales of the model's Gaussian prior are chosen. ``"evidence"``
+        (default): one scale for the lengths and one for the angles, those that
+        maximise the marginal likelihood of the fit's own data (empirical
+        Bayes, :mod:`symcal.evidence`); the contact sigma is estimated in the
+        same loop (with `estimate_sigma_contact`). The model's sds are the
+        start. ``"fixed"``: the model's sds as declared. Models without a prior
+        are not affected.
     max_sigma_factor : float
         The verdict is ``poor fit`` when the posterior sigma factor
         ``sqrt(chi^2 / dof)`` exceeds this: the residuals are this many times
@@ -109,7 +120,7 @@ class SolveOptions:
     sigma_contact: float = 0.2
     estimate_sigma_contact: bool = True
     max_sigma_contact: float = 3.0
-    sigma_spacing: float = 0.05
+    sigma_spacing: float = 0.01
     bounded: bool = True
     reject_outliers: bool = True
     outlier_alpha: float = 1e-4
@@ -118,6 +129,7 @@ class SolveOptions:
     hessian: str = "gauss-newton"
     ipopt: dict = field(default_factory=dict)
     max_sigma_factor: float = 3.0
+    prior: str = "evidence"
 
     @property
     def sigma_distance_value(self) -> float:
@@ -132,6 +144,8 @@ class SolveOptions:
         for name in ("outlier_alpha", "outlier_alpha_contact"):
             if not 0 < getattr(self, name) < 1:
                 raise InputError(f"{name} must be in (0, 1), got {getattr(self, name)}")
+        if self.prior not in ("evidence", "fixed"):
+            raise InputError(f"prior must be 'evidence' or 'fixed', got {self.prior!r}")
         if self.hessian not in ("gauss-newton", "exact"):
             raise InputError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
         if self.max_rounds < 1:

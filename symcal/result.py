@@ -56,6 +56,10 @@ class Result:
     model, campaign : str
     x : list of float
         The decision vector (for warm starts).
+    covariance : dict
+        ``{names, matrix}``: the covariance of the identified parameters that
+        no bound holds [mm, deg], scaled like the std (``max(1, sigma_0)``),
+        rows and columns in the order of `names`; null where unidentifiable.
     """
 
     success: bool
@@ -71,6 +75,7 @@ class Result:
     model: str = ""
     campaign: str = ""
     x: list = field(default_factory=list)
+    covariance: dict = field(default_factory=dict)
 
     @property
     def calibrated(self) -> bool:
@@ -90,7 +95,7 @@ class Result:
             "verdict_reason": self.verdict_reason, "model": self.model,
             "campaign": self.campaign, "parameters": self.parameters, "spheres": self.spheres,
             "residuals": self.residuals, "analysis": self.analysis, "warnings": self.warnings,
-            "solver": self.solver, "x": self.x,
+            "solver": self.solver, "covariance": self.covariance, "x": self.x,
         })
 
     def to_json(self, path) -> None:
@@ -138,4 +143,6 @@ def result_from_json(path) -> Result:
                   spheres=data.get("spheres", {}), residuals=data.get("residuals", {}),
                   analysis=data.get("analysis", {}), warnings=data.get("warnings", []),
                   solver=data.get("solver", {}), model=data.get("model", ""),
-                  campaign=data.get("campaign", ""), x=data.get("x", []))
+                  campaign=data.get("campaign", ""), x=data.get("x", []),
+                  covariance=data.get("covariance", {}) if isinstance(data.get("covariance", {}),
+                                                                       dict) else {})

@@ -6,6 +6,10 @@ import numpy as np
 
 __all__ = ["VERDICTS", "verdict_of"]
 
+#: A posterior sigma factor below this is named in the reason: residuals several
+#: times smaller than the stated sigmas mean wrong units or a too large sigma.
+SMALL_SIGMA_FACTOR = 0.3
+
 #: The verdicts of a solve, from worst to best. Only ``calibrated`` is a calibration.
 VERDICTS = ("not converged", "not identifiable", "poor fit", "calibrated")
 
@@ -22,8 +26,10 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
     sigma factor exceeds `max_sigma_factor`, or bounds hold most identified
     parameters, or the contact sigma estimated from the data (`contact_sigma`,
     ``(sigma used, largest plausible, the data's estimate)`` in mm) is more
-    than a seated ball can scatter. ``calibrated`` otherwise. Likely unit mistakes (`hints`) are
-    appended to the reason of any verdict but ``calibrated``.
+    than a seated ball can scatter, or the numbers suggest a unit or column mistake
+    (`hints`, named in the reason of every verdict): such a campaign is never
+    ``calibrated``. ``calibrated`` otherwise; a sigma factor below
+    :data:`SMALL_SIGMA_FACTOR` is named in its reason.
     """
     cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
     if not has_scale and not bounded:
@@ -49,6 +55,9 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
                             f"above {max_sigma_factor:g}: the residuals are {sigma_factor:.3g} "
                             "times what the sigmas allow, so the model, the data or the sigmas "
                             f"are wrong.{cause}")
+    if hints:
+        return "poor fit", ("the numbers look like a unit or column mistake, so this is not a "
+                            f"calibration whatever the fit.{cause}")
     if n_at_bound > n_identified / 2:
         return "poor fit", (f"{n_at_bound} of {n_identified} identified parameters are held by "
                             f"their bounds, not by the data.{cause}")
@@ -57,6 +66,9 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
         used, _, shown = contact_sigma
         scatter = (f", contact sigma {used:.3g} mm estimated from the data" if shown >= used else
                    f", contact sigma {used:.3g} mm (the data show {shown:.3g})")
+    if sigma_factor < SMALL_SIGMA_FACTOR:
+        scatter += (f"; residuals {1 / max(sigma_factor, 1e-300):.3g}x smaller than the stated "
+                    "sigma: wrong units or a too large sigma (the std use the stated sigma)")
     return "calibrated", (f"converged, full rank ({rank} of {n_free}), posterior sigma factor "
                           f"{sigma_factor:.3g} (at most {max_sigma_factor:g}){scatter}, "
                           f"{n_at_bound} parameter(s) at a bound.")

@@ -128,11 +128,13 @@ def test_predicted_std_matches_monte_carlo(model):
 
 
 def test_at_result_uses_posterior_sigma(model, noisy_campaign, noisy_result):
+    """At a result: the solve's sigmas and its max(1, sigma_0) scale, so the same std."""
     a = analyze_campaign(model, noisy_campaign[0], noisy_result)
-    post = noisy_result.analysis["sigma_posterior"] * 0.02
-    assert a["settings"]["sigma_mm"] == pytest.approx(post)
+    post = noisy_result.analysis["sigma_posterior"]
+    assert a["settings"]["sigma_mm"] == pytest.approx(0.02)
+    assert a["settings"]["std_scale"] == pytest.approx(max(1.0, post))
     for n, sd in a["std"].items():
-        assert sd == pytest.approx(noisy_result.parameters[n]["std"], rel=1e-3)
+        assert sd == pytest.approx(noisy_result.parameters[n]["std"], rel=1e-9)
 
 
 def test_correlated_pairs_and_tool_std(model, noisy_campaign):

@@ -1,0 +1,162 @@
+"""Prior scales and the contact sigma chosen by the data: empirical Bayes (the evidence).
+
+An imported arm carries a Gaussian prior on its deviations, one scale for the
+lengths (``a``, ``d``, mm) and one for the angles (``theta``, ``alpha``,
+``beta``, deg). How wide should it be? A constant chosen on the arms at hand
+is a guess about every other arm. Here the width is what the fit's own data
+make most probable: the scales that maximise the marginal likelihood (the
+*evidence*) of the whitened residuals ``r(x)``,
+
+    log p(y | s, sigma) = -1/2 |r(x*)|^2 - 1/2 x*^T P x* - 1/2 log det(J^T J + P)
+                          + 1/2 log det P_prior - sum_k N_k log sigma_k + const,
+
+with ``J`` the Jacobian at the MAP estimate ``x*`` (Gauss-Newton, the
+linearisation the solve already uses), ``P`` the prior precision (zero for
+the flat nuisance parameters: sphere or socket centres, tool offsets) and
+``sigma_k`` the sigma of each kind of row that is estimated (the contact rows).
+
+Its stationary point is MacKay's fixed point (Bishop, *Pattern Recognition
+and Machine Learning*, Sec. 3.5.2), one update per group ``g``:
+
+    s_g^2 = sum_{i in g} u_i^2 / gamma_g,   gamma_g = sum_{i in g} (1 - P_ii S_ii),
+    sigma_c^2 = sum_c e_c^2 / (N_c - gamma_c),
+
+``u_i`` the deviation in file units, ``S = (J^T J + P)^-1`` the posterior
+covariance, ``gamma_g`` the number of the group's parameters that the data
+determine, ``e_c`` the contact residuals in mm and ``N_c - gamma_c`` their
+redundancy (the sum of ``1 - h_ii`` over the hat matrix's diagonal, the
+variance-component estimate). Each update is followed by a new MAP solve
+(warm-started), until the scales change by less than :data:`RTOL`.
+
+Nothing here was tuned on a robot: the only numbers are a convergence
+tolerance, an iteration cap and a guard against a zero scale.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["RTOL", "MAX_ITER", "PriorGroups", "prior_groups", "EvidenceStep", "evidence_step"]
+
+#: The fixed point has converged when no scale changes by more than this, relatively.
+RTOL = 1e-3
+#: MAP solves at most in the evidence loop.
+MAX_ITER = 30
+#: A scale never falls below this fraction of its start (a guard: the evidence
+#: of a group the data cannot see at all has its optimum at zero width).
+MIN_FRACTION = 1e-3
+
+
+@dataclass(frozen=True)
+class PriorGroups:
+    """The decision variables that share one prior scale.
+
+    Attributes
+    ----------
+    names : tuple of str
+        ``"length"`` [mm], ``"angle"`` [deg].
+    index : tuple of ndarray
+        Decision-vector indices of each group.
+    start : tuple of float
+        The model's own scale of each group (the mean of its prior sds), the
+        loop's start and the reference of :data:`MIN_FRACTION`.
+    """
+
+    names: tuple
+    index: tuple
+    start: tuple
+
+    def precision(self, scales, x_to_file, nx: int) -> np.ndarray:
+        """Prior precision of every decision variable for group `scales` [mm, deg]."""
+        p = np.zeros(nx)
+        for idx, s in zip(self.index, scales):
+            p[idx] = (x_to_file[idx] / s) ** 2
+        return p
+
+
+def prior_groups(model, names) -> PriorGroups | None:
+    """Length and angle groups of the parameters that carry a prior, None without a prior."""
+    names = list(names)
+    out_names, out_idx, out_start = [], [], []
+    for group, is_angle in (("length", False), ("angle", True)):
+        idx = np.array([k for k, n in enumerate(names)
+                        if n in model.prior and bool(model.is_angle(n)) == is_angle], int)
+        if len(idx):
+            out_names.append(group)
+            out_idx.append(idx)
+            out_start.append(float(np.mean([model.prior[names[k]] for k in idx])))
+    if not out_names:
+        return None
+    return PriorGroups(tuple(out_names), tuple(out_idx), tuple(out_start))
+
+
+@dataclass(frozen=True)
+class EvidenceStep:
+    """One fixed-point update.
+
+    Attributes
+    ----------
+    scales : tuple of float
+        New prior scale of each group [mm or deg].
+    gamma : tuple of float
+        Parameters of each group the data determine (``gamma_g``).
+    sigma_contact : float or None
+        New contact sigma [mm] (None when it is not estimated).
+    log_evidence : float
+        At the current scales and sigma (up to a constant).
+    """
+
+    scales: tuple
+    gamma: tuple
+    sigma_contact: float | None
+    log_evidence: float
+
+
+def evidence_step(J, x, rss, precision, groups: PriorGroups, x_to_file, scales,
+                  contact=None) -> EvidenceStep:
+    """MacKay's update of the prior scales (and the contact sigma) at a MAP estimate.
+
+    Parameters
+    ----------
+    J : ndarray, shape (m, nx)
+        Jacobian of the whitened residuals in decision units, rejected rows zero.
+    x : ndarray, shape (nx,)
+        The MAP estimate in decision units (deviations first).
+    rss : float
+        Sum of the squared whitened residuals at `x`.
+    precision : ndarray, shape (nx,)
+        The prior precision `x` was solved with.
+    groups : PriorGroups
+    x_to_file : ndarray, shape (n_identified,)
+        Decision units to file units (mm, deg).
+    scales : sequence of float
+        The scales `precision` came from [mm or deg].
+    contact : tuple, optional
+        ``(rows, residuals_mm, sigma)``: the indices of the kept contact
+        residuals among the rows of `J`, their residuals [mm] and the sigma
+        they were whitened with. Estimates the contact sigma too.
+    """
+    H = J.T @ J + np.diag(precision)
+    sign, logdet = np.linalg.slogdet(H)
+    S = np.linalg.pinv(H, rcond=1e-12, hermitian=True)
+    new, gamma = [], []
+    for idx, s, s0 in zip(groups.index, scales, groups.start):
+        u = x[idx] * x_to_file[idx]
+        g = float(np.sum(1.0 - precision[idx] * np.diag(S)[idx]))
+        gamma.append(g)
+        new.append(max(float(np.sqrt(np.sum(u ** 2) / g)) if g > 1e-9 else s, MIN_FRACTION * s0))
+    sigma_new = None
+    log_ev = -0.5 * rss - 0.5 * float(x @ (precision * x))
+    log_ev += -0.5 * (logdet if sign > 0 else np.inf)
+    log_ev += 0.5 * float(np.sum(np.log(precision[precision > 0])))
+    if contact is not None:
+        rows, e_mm, sigma = contact
+        Jc = J[rows]
+        h = np.sum((Jc @ S) * Jc, axis=1)
+        redundancy = float(np.sum(1.0 - h))
+        if redundancy > 1.0:
+            sigma_new = float(np.sqrt(float(np.sum(e_mm ** 2)) / redundancy))
+        log_ev -= len(rows) * np.log(sigma)
+    return EvidenceStep(tuple(new), tuple(gamma), sigma_new, float(log_ev))
