@@ -42,8 +42,24 @@ NOMINAL = {"panda": "panda.urdf", "iiwa": "iiwa14.urdf", "kuka": "iiwa14.urdf",
            "gen3": "gen3lite.urdf", "kinova": "gen3lite.urdf", "dinova": "gen3lite.urdf"}
 
 
+def _robots_csv(folder: Path) -> dict:
+    """``robots.csv`` beside the URDF folder: ``{robot: (nominal_urdf, authors_urdf)}``."""
+    import csv
+
+    table = folder.parent / "robots.csv"
+    if not table.is_file():
+        return {}
+    with open(table, newline="") as fh:
+        return {row["robot"]: (row.get("nominal_urdf") or "", row.get("authors_urdf") or "")
+                for row in csv.DictReader(fh)}
+
+
 def nominal_urdf(robot: str, folder: Path) -> Path | None:
-    """The nominal URDF of a robot folder: ``<robot>.urdf`` in `folder`, else by name prefix."""
+    """The nominal URDF of a robot folder: from ``robots.csv`` beside `folder` where it
+    names one, else ``<robot>.urdf`` in `folder`, else by name prefix."""
+    named = _robots_csv(folder).get(robot, ("", ""))[0]
+    if named and (folder.parent / named).is_file():
+        return folder.parent / named
     if (folder / f"{robot}.urdf").is_file():
         return folder / f"{robot}.urdf"
     for prefix, name in NOMINAL.items():
@@ -53,6 +69,11 @@ def nominal_urdf(robot: str, folder: Path) -> Path | None:
 
 
 def authors_urdf(robot: str, folder: Path) -> Path | None:
+    """The authors' calibrated URDF: from ``robots.csv`` where it has the robot, else by name."""
+    table = _robots_csv(folder)
+    if robot in table:
+        named = table[robot][1]
+        return folder.parent / named if named and (folder.parent / named).is_file() else None
     for name in (robot, robot.replace("_clean", "")):
         for p in sorted((folder / name).glob("*.urdf")) if (folder / name).is_dir() else []:
             return p
@@ -68,16 +89,26 @@ def fit_position(positions) -> str:
     return fronts[0] if fronts else positions[0]
 
 
+#: The default of the previous release: the prior fixed at 0.4 mm / 0.25 deg (chosen by a
+#: sweep over the shared robots), spacing sigma 0.05 mm, contact sigma at least 0.2 mm.
+PREVIOUS = SolveOptions(prior="fixed", sigma_spacing=0.05)
+
+
 def run_protocol(model, authors, train, test) -> dict:
     t0 = time.perf_counter()
-    r = Identification(model, train).solve(SolveOptions())
+    ident = Identification(model, train)
+    r = ident.solve(SolveOptions())
     fit_s = time.perf_counter() - t0
     calibrated = model.with_deviations(r.deviations())
+    previous = model.with_deviations(ident.solve(PREVIOUS).deviations())
+    prior = r.solver.get("prior") or {}
     out = {"verdict": r.verdict, "sigma_factor": r.analysis["sigma_posterior"],
            "rejected": r.residuals["rows_rejected"], "fit_s": fit_s,
+           "prior": prior.get("scale"), "sigma_contact_mm": r.solver["sigma_contact_mm"],
            "train_rows": int((train.kind == "contact").sum()),
            "test_rows": int((test.kind == "contact").sum())}
-    for label, m in (("nominal", model), ("authors", authors), ("symcal", calibrated)):
+    for label, m in (("nominal", model), ("authors", authors), ("symcal", calibrated),
+                     ("previous", previous)):
         if m is None:
             continue
         e = evaluate_contacts(m, test)
@@ -99,8 +130,7 @@ def main(argv=None):
         if urdf is None:
             print(f"{folder.name}: no nominal URDF in {args.urdf}; skipped")
             continue
-        model, _ = model_from_urdf(urdf, "ball_link")
-        model, _ = select_identified(model)
+        model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
         a_path = authors_urdf(folder.name, Path(args.calibrated))
         authors = model_from_urdf(a_path, "ball_link")[0] if a_path else None
         campaign, _ = campaign_from_mukca(folder, 50.0)
@@ -151,49 +181,63 @@ def _fmt(v) -> str:
 
 
 def summary_table(results) -> str:
-    lines = ["| robot | protocol | nominal [mm] | authors [mm] | symcal [mm] | symcal vs authors | "
-             "spacing error authors / symcal [mm] | verdicts |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = ["| robot | protocol | nominal [mm] | authors [mm] | previous default [mm] | "
+             "symcal [mm] | symcal vs authors | spacing error authors / previous / symcal [mm] "
+             "| prior sd length [mm] / angle [deg] | verdicts |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for robot, res in results.items():
         protos = [("70/30 split, mean of " + str(len(res["split"])) + " seeds", res["split"])]
         if "fit_on" in res:
             protos.append((f"fit on {res['fit_on']['position']}, test on the others",
                            [res["fit_on"]]))
         for label, rows in protos:
-            nom, aut, sym = (_mean(rows, w, "consistency_mm") for w in ("nominal", "authors", "symcal"))
-            sa, ss = _mean(rows, "authors", "spacing_mm"), _mean(rows, "symcal", "spacing_mm")
+            nom, aut, pre, sym = (_mean(rows, w, "consistency_mm")
+                                  for w in ("nominal", "authors", "previous", "symcal"))
+            sa, sp, ss = (_mean(rows, w, "spacing_mm") for w in ("authors", "previous", "symcal"))
             gain = f"{100 * (sym / aut - 1):+.0f}%" if np.isfinite(aut) else "n/a"
             verdicts = ", ".join(sorted({r["verdict"] for r in rows}))
-            lines.append(f"| {robot} | {label} | {nom:.3f} | {_fmt(aut)} | {sym:.3f} | {gain} | "
-                         f"{_fmt(sa)} / {_fmt(ss)} | {verdicts} |")
+            scales = [r["prior"] for r in rows if r.get("prior")]
+            sd = (f"{np.mean([p['length_mm'] for p in scales]):.2f} / "
+                  f"{np.mean([p['angle_deg'] for p in scales]):.2f}") if scales else "-"
+            lines.append(f"| {robot} | {label} | {nom:.3f} | {_fmt(aut)} | {pre:.3f} | "
+                         f"{sym:.3f} | {gain} | {_fmt(sa)} / {_fmt(sp)} / {_fmt(ss)} | {sd} | "
+                         f"{verdicts} |")
     return "\n".join(lines)
 
 
 def plot(results, path):
+    """Held-out consistency (top) and spacing error (bottom), both protocols."""
     plt = pyplot()
     robots = list(results)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.2), sharey=False)
-    for ax, proto in zip(axes, ("split", "fit_on")):
-        x = np.arange(len(robots))
-        for k, (who, colour) in enumerate((("authors", "C1"), ("symcal", "C0"))):
-            vals = []
-            for r in robots:
-                rows = results[r]["split"] if proto == "split" else [results[r].get("fit_on")]
-                rows = [row for row in rows if row]
-                vals.append(_mean(rows, who, "consistency_mm") if rows else np.nan)
-            bars = ax.bar(x + (k - 0.5) * 0.38, vals, 0.38, color=colour,
-                          label="authors' calibrated URDF" if who == "authors"
-                          else "symcal (default solve)")
-            ax.bar_label(bars, fmt="%.3f", fontsize=7, padding=2)
-        ax.set_xticks(x, robots)
-        ax.set_ylabel("held-out consistency RMS [mm]")
-        ax.set_title("70/30 split of every socket (mean of seeds)" if proto == "split"
-                     else "fit on the authors' position, test on the others", fontsize=10)
-        ax.grid(True, axis="y", alpha=0.3)
-        ax.set_ylim(0, ax.get_ylim()[1] * 1.12)
-    handles, labels = axes[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=2, fontsize=9, frameon=False)
-    fig.tight_layout(rect=(0, 0, 1, 0.93))
+    fig, axes = plt.subplots(2, 2, figsize=(14, 7.5), sharex=True)
+    who_style = (("authors", "C1", "authors' calibrated URDF"),
+                 ("previous", "0.6", "symcal, previous default (fixed prior)"),
+                 ("symcal", "C0", "symcal (default: evidence prior)"))
+    for col, proto in enumerate(("split", "fit_on")):
+        for row, (key, ylabel) in enumerate((("consistency_mm", "held-out consistency RMS [mm]"),
+                                             ("spacing_mm", "held-out spacing error [mm]"))):
+            ax = axes[row, col]
+            x = np.arange(len(robots))
+            for k, (who, colour, label) in enumerate(who_style):
+                vals = []
+                for r in robots:
+                    rows = results[r]["split"] if proto == "split" else [results[r].get("fit_on")]
+                    rows = [q for q in rows if q]
+                    vals.append(_mean(rows, who, key) if rows else np.nan)
+                ax.bar(x + (k - 1) * 0.27, vals, 0.27, color=colour, label=label,
+                       edgecolor="k", linewidth=0.3)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, axis="y", alpha=0.3)
+            if row == 0:
+                ax.set_title("70/30 split of every socket (mean of seeds)" if proto == "split"
+                             else "fit on the authors' position, test on the others",
+                             fontsize=10)
+            ax.set_xticks(x, robots, rotation=30, ha="right", fontsize=8)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=3, fontsize=9, frameon=False)
+    fig.text(0.5, 0.005, "no bar: no authors' URDF for that robot, or a single plate position "
+             "(no fit-on protocol)", ha="center", fontsize=8)
+    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
     fig.savefig(path, dpi=110)
     plt.close(fig)
 

@@ -200,27 +200,30 @@ def _beyond(f: Path) -> str:
             f"{p['efficiency']:.3f} against the certified bound.")
     v = _load(f, "mukca_holdout")
     if v:
-        sy, au = [], []
+        sy, au, ss, sa = [], [], [], []
         for rob in v["results"].values():
             for s in rob["split"]:
+                if "authors" not in s:  # no authors' URDF for this robot
+                    continue
                 sy.append(s["symcal"]["consistency_mm"])
                 au.append(s["authors"]["consistency_mm"])
+                ss.append(s["symcal"]["spacing_mm"])
+                sa.append(s["authors"]["spacing_mm"])
         out.append(
             f"- **Real robots** ([mukca_holdout.md](mukca_holdout.md)): on held-out rows of the "
             f"public MUKCa Panda data, symcal's consistency RMS is {np.mean(sy):.3f} mm against "
-            f"{np.mean(au):.3f} mm for the authors' calibrated URDFs (70/30 splits, mean over "
-            f"robots and seeds).")
+            f"{np.mean(au):.3f} mm for the authors' calibrated URDFs, and its spacing error "
+            f"{np.mean(ss):.3f} against {np.mean(sa):.3f} mm (70/30 splits, mean over the "
+            "robots with an authors' URDF and over seeds).")
     v = _load(f, "mukca_prior")
     if v:
-        m = v["mean"]
+        (fc, fs), (ec, es) = v["loro_mean"]["fixed"], v["loro_mean"]["evidence"]
         out.append(
             f"- **The prior of an imported arm** ([mukca_prior.md](mukca_prior.md)): fitted on one "
-            f"plate position and scored on the others, the default {v['default']} mm/deg gives "
-            f"{m[v['default']]:.4f} mm (mean over robots) against {m[v['best']]:.4f} mm for the "
-            f"best of the grid ({v['best']}) and {m.get('0.6/0.3', float('nan')):.4f} mm for the "
-            "0.6/0.3 that the authors' own URDFs deviate by. The landscape is flat (within 1.6 "
-            "standard errors); the default follows it from 0.6/0.3 as far as every robot's fit on "
-            "the authors' position stays at or below the authors' URDF.")
+            f"plate position and scored on the others, with one robot left out, a fixed prior "
+            f"chosen on the other robots gives {fc:.4f} mm consistency and {fs:.3f} mm spacing "
+            f"error (mean over the robots left out), the evidence (symcal's default, tuned on no "
+            f"robot) {ec:.4f} and {es:.3f} mm.")
     return ("\n## Beyond the paper\n\n" + "\n".join(out) + "\n") if out else ""
 
 

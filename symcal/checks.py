@@ -44,14 +44,14 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
     if cam.any():
         z = np.median(campaign.xyz[cam, 2])
         med = np.median(np.abs(campaign.xyz[cam]), axis=0)
-        if 0 < abs(z) < METRES_STANDOFF:
-            out.append(f"the camera stand-offs (z) have a median of {z:.4g}: metres? symcal "
-                       "reads positions in mm")
-        elif med[2] < max(med[0], med[1]):
+        if med[2] < max(med[0], med[1]):
             big = "xy"[int(np.argmax(med[:2]))]
             out.append(f"the largest camera coordinate is {big} (median |{big}| {med[:2].max():.4g}"
-                       f" mm against |z| {med[2]:.4g} mm), not the stand-off z: columns x, y, z "
+                       f" against |z| {med[2]:.4g}), not the stand-off z: columns x, y, z "
                        "swapped? symcal reads x, y as the centring error and z as the stand-off")
+        elif 0 < abs(z) < METRES_STANDOFF:
+            out.append(f"the camera stand-offs (z) have a median of {z:.4g}: metres? symcal "
+                       "reads positions in mm")
     return out
 
 

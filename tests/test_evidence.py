@@ -1,0 +1,104 @@
+"""Prior scales and contact sigma by the evidence (empirical Bayes): a stationary point that
+is a maximum of the Laplace evidence, and recovery of known scales."""
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from symcal import evidence
+from symcal.centres import initial_sphere_centres
+from symcal.identify import Identification, SolveOptions
+from symcal.urdf import model_from_urdf, select_identified, synthetic_contact_campaign
+
+MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
+needs_data = pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")
+SCALE_LENGTH, SCALE_ANGLE, SIGMA = 0.3, 0.08, 0.1
+
+
+@pytest.fixture(scope="module")
+def problem():
+    """A Panda whose deviations are drawn from known scales, seen through noisy contacts."""
+    from symcal.chain import Chain
+
+    model, _ = select_identified(model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")[0])
+    rng = np.random.default_rng(7)
+    devs = {n: rng.normal(0, SCALE_ANGLE if model.is_angle(n) else SCALE_LENGTH)
+            for n in model.identified}
+    true = model.with_deviations(devs)
+    c = synthetic_contact_campaign(true, n_positions=4, rows=30, seed=7)
+    contact = c.kind == "contact"
+    T = Chain(true).tool_pose(c.q[contact])
+    xyz = c.xyz.copy()
+    xyz[contact] = np.einsum("nji,nj->ni", T[:, :3, :3], rng.normal(0, SIGMA, (contact.sum(), 3)))
+    c = c.with_xyz(xyz)
+    ident = Identification(model, c)
+    r = ident.solve(SolveOptions(reject_outliers=False))
+    return model, c, devs, ident, r
+
+
+def _log_evidence(model, c, ident, length, angle, sigma):
+    """Laplace log evidence of a MAP solve at fixed prior sds and contact sigma."""
+    m = replace(model, prior={n: angle if model.is_angle(n) else length for n in model.prior})
+    fixed = Identification(m, c)
+    opts = SolveOptions(prior="fixed", estimate_sigma_contact=False, sigma_contact=sigma,
+                        reject_outliers=False)
+    r = fixed.solve(opts)
+    assert r.success
+    x = np.asarray(r.x)
+    data = fixed._data(c.xyz, np.ones(c.n_rows, bool), opts, initial_sphere_centres(fixed.chain, c))
+    res, J = fixed.evaluate(x, data)
+    rss = float(sum(np.sum(v ** 2) for v in res.values()))
+    groups = evidence.prior_groups(m, fixed.names)
+    rows = fixed._row0["contact"] + np.arange(3 * int((c.kind == "contact").sum()))
+    step = evidence.evidence_step(J, x, rss, data["prior"], groups, fixed.x_to_file,
+                                  (length, angle), (rows, res["contact"].ravel() * sigma, sigma))
+    return step.log_evidence
+
+
+@needs_data
+def test_the_fixed_point_is_a_maximum_of_the_evidence(problem):
+    """Each scale and the contact sigma moved by 30% either way lowers the log evidence."""
+    model, c, _, ident, r = problem
+    prior = r.solver["prior"]
+    assert prior["method"] == "evidence" and prior["converged"]
+    L, A = prior["scale"]["length_mm"], prior["scale"]["angle_deg"]
+    s = r.solver["sigma_contact_mm"]
+    best = _log_evidence(model, c, ident, L, A, s)
+    assert best == pytest.approx(prior["log_evidence"], rel=1e-6, abs=1e-3)
+    for k in (0.7, 1.3):
+        for trial in ((L * k, A, s), (L, A * k, s), (L, A, s * k)):
+            assert _log_evidence(model, c, ident, *trial) < best, trial
+
+
+@needs_data
+def test_the_evidence_recovers_the_scales_and_the_sigma(problem):
+    """The chosen scales are those of the drawn deviations, the sigma that of the noise."""
+    model, _, devs, _, r = problem
+    prior = r.solver["prior"]
+    rms = {g: np.sqrt(np.mean([v ** 2 for n, v in devs.items() if n in model.prior
+                               and bool(model.is_angle(n)) == (g == "angle")]))
+           for g in ("length", "angle")}
+    assert 0.6 < prior["scale"]["length_mm"] / rms["length"] < 1.6, (prior, rms)
+    assert 0.6 < prior["scale"]["angle_deg"] / rms["angle"] < 1.6, (prior, rms)
+    assert abs(r.solver["sigma_contact_mm"] / SIGMA - 1) < 0.1
+    assert r.verdict == "calibrated"
+    # the std come from the data alone (no prior), so the errors are of their size or less
+    z = [(r.parameters[n]["deviation"] - devs[n]) / r.parameters[n]["std"] for n in model.identified]
+    assert np.sqrt(np.mean(np.square(z))) < 1.6
+
+
+@needs_data
+def test_fixed_prior_keeps_the_declared_sds(problem):
+    model, c, _, ident, _ = problem
+    r = ident.solve(SolveOptions(prior="fixed", reject_outliers=False))
+    assert r.solver["prior"]["method"] == "fixed"
+    assert r.solver["prior"]["sd"] == {n: model.prior[n] for n in model.identified if n in model.prior}
+
+
+def test_a_bad_prior_option_is_an_input_error():
+    from symcal.errors import InputError
+
+    with pytest.raises(InputError, match="prior must be"):
+        SolveOptions(prior="wide").check()
