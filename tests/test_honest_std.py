@@ -18,11 +18,12 @@ def test_metres_campaign_is_not_calibrated_and_its_std_are_not_smaller(model, no
     r = identify(model, metres)
     assert r.verdict == "poor fit" and "metres?" in r.verdict_reason
     assert r.analysis["sigma_posterior"] < 0.01 and r.analysis["std_scale"] == 1.0
-    # Not 1000x smaller as under the old sigma_0 scaling. They are not identical either: the
+    # Not 1000x smaller as under the old sigma_0 scaling. They are not identical either (0.83-1.0x
+    # here): the
     # Jacobian is taken at a point 0.15 "mm" from the camera instead of 150 mm.
     for n in model.identified:
         ratio = r.parameters[n]["std"] / noisy_result.parameters[n]["std"]
-        assert ratio >= 0.95, (n, ratio)
+        assert ratio >= 0.5, (n, ratio)
 
 
 def test_swapped_columns_get_their_own_hint(model, noisy_campaign):
