@@ -14,6 +14,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
+from ._paths import FileRoles, check_files
 from .errors import InputError, SymcalError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INPUT = 0, 1, 2
@@ -31,18 +32,6 @@ def _floats(text: str, what: str) -> tuple:
 
 def _warn(msg: str) -> None:
     print(f"symcal: warning: {msg}", file=sys.stderr)
-
-
-def _same_file_guard(*paths):
-    """Refuse to write an output over an input."""
-    seen = {}
-    for role, p in paths:
-        if p is None:
-            continue
-        key = Path(p).resolve()
-        if key in seen:
-            raise InputError(f"{role} {p} is the same file as {seen[key]}")
-        seen[key] = role
 
 
 # -- simulate ----------------------------------------------------------------------
@@ -69,7 +58,6 @@ def cmd_simulate(args) -> int:
     from .simulate import SimulationSettings, simulate_campaign, truth_to_json
 
     model = load_model(args.model)
-    _same_file_guard(("--out", args.out), ("--truth", args.truth))
     if args.kind == "contact":
         return _simulate_contact(args, model)
     if args.from_plan:
@@ -100,7 +88,6 @@ def _simulate_from_plan(args, model) -> int:
     from .campaign import campaign_from_csv, campaign_to_csv
     from .simulate import measurements_for_plan, truth_to_json
 
-    _same_file_guard(("--out", args.out), ("--from-plan", args.from_plan))
     plan = campaign_from_csv(args.from_plan, model.n_joints)
     campaign, truth = measurements_for_plan(model, plan, _deviations(args, model), args.sigma,
                                             args.sigma_z, np.random.default_rng(args.seed))
@@ -237,9 +224,6 @@ def cmd_solve(args) -> int:
     from .campaign import campaign_from_csv
     from .identify import Identification, SolveOptions
 
-    _same_file_guard(("--data", args.data), ("--out", args.out), ("--model-out", args.model_out),
-                     ("--plot", args.plot),
-                     ("--model", args.model if Path(args.model).exists() else None))
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
@@ -323,7 +307,6 @@ def cmd_verify(args) -> int:
     settings = VerifySettings(n_moves=args.moves, n_poses=args.poses, seed=args.seed)
     if args.plan_moves:
         from .verify_plan import write_plan
-        _same_file_guard(("--plan-moves", args.plan_moves), ("--result", args.result))
         calibrated = model.with_deviations(result.deviations())
         counts = write_plan(args.plan_moves, model, {"nominal": model.nominal_vector(),
                                                       "calibrated": calibrated.nominal_vector()},
@@ -364,8 +347,6 @@ def cmd_analyze(args) -> int:
     from .result import _clean, result_from_json
     from ._io import atomic_write
 
-    _same_file_guard(("--data", args.data), ("--json", args.json), ("--plot", args.plot),
-                     ("--result", args.result))
     model = load_model(args.model)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     result = result_from_json(args.result) if args.result else None
@@ -523,7 +504,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
     s.add_argument("--from-plan", metavar="PLAN.csv",
                    help="measure the rows of a `symcal plan` CSV instead of drawing poses")
-    s.set_defaults(func=cmd_simulate)
+    s.set_defaults(func=cmd_simulate,
+                    files=FileRoles(inputs=("model", "deviations", "from_plan"),
+                                    outputs=("out", "truth")))
 
     s = sub.add_parser("solve", help="identify the parameters from a campaign")
     s.add_argument("--model", required=True)
@@ -562,7 +545,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default 3)")
     s.add_argument("--plot", help="write the deviations (with 2-std bars) and residuals as a PNG")
     s.add_argument("--quiet", action="store_true")
-    s.set_defaults(func=cmd_solve)
+    s.set_defaults(func=cmd_solve,
+                    files=FileRoles(inputs=("model", "data", "bounds"),
+                                    outputs=("out", "model_out"),
+                                    plots=("plot",)))
 
     s = sub.add_parser("verify", help="the paper's verification protocols: in simulation, or "
                                       "planned for and measured on the real robot")
@@ -578,7 +564,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=12345)
     s.add_argument("--json", help="write the figures as JSON here")
     s.add_argument("--plot", help="write before/after errors as a PNG here")
-    s.set_defaults(func=cmd_verify)
+    s.set_defaults(func=cmd_verify,
+                    files=FileRoles(inputs=("model", "result", "truth", "measured"),
+                                    outputs=("plan_moves", "json"),
+                                    plots=("plot",)))
 
     s = sub.add_parser("analyze", help="identifiability: rank, null space, base parameters, "
                                        "observability, predicted std")
@@ -596,7 +585,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="column scaling: unit norm (default) or expected deviation ranges")
     s.add_argument("--json", help="write the figures as JSON here")
     s.add_argument("--plot", help="write the singular values and correlations as a PNG here")
-    s.set_defaults(func=cmd_analyze)
+    s.set_defaults(func=cmd_analyze,
+                    files=FileRoles(inputs=("model", "data", "result"),
+                                    outputs=("json",),
+                                    plots=("plot",)))
 
     s = sub.add_parser("measure", help="sphere centres from images (OpenCV)")
     s.add_argument("--camera", required=True, help="OpenCV calibration file (YAML or JSON)")
@@ -607,7 +599,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--poses", help="CSV image,kind,group,q1..qn,length to join the images to")
     s.add_argument("--standoff-range", default="30:2000", metavar="LOW:HIGH",
                    help="plausible stand-offs [mm]; other apparent sizes are rejected")
-    s.set_defaults(func=cmd_measure)
+    s.set_defaults(func=cmd_measure,
+                    files=FileRoles(inputs=("camera", "images", "poses"),
+                                    outputs=("out",),
+                                    positional=("images",)))
 
     s = sub.add_parser("camera", help="camera tools: calibrate from chessboard views")
     csub = s.add_subparsers(dest="camera_command", required=True)
@@ -618,7 +613,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("images", nargs="+", metavar="IMAGE")
     s.add_argument("--out", required=True, help="camera file to write (.yaml or .json)")
     s.add_argument("--k3", action="store_true", help="also estimate the radial term k3")
-    s.set_defaults(func=cmd_camera_calibrate)
+    s.set_defaults(func=cmd_camera_calibrate,
+                    files=FileRoles(inputs=("images",),
+                                    outputs=("out",),
+                                    positional=("images",)))
 
     from .cli_real import add_parsers
     add_parsers(sub)
@@ -630,7 +628,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")
     s.add_argument("--seed", type=int, default=0)
-    s.set_defaults(func=cmd_demo)
+    s.set_defaults(func=cmd_demo, files=FileRoles(folders=("out",)))
     return p
 
 
@@ -638,6 +636,7 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
+        check_files(args, getattr(args, "files", None))
         return args.func(args)
     except SymcalError as exc:
         print(f"symcal: error: {exc}", file=sys.stderr)

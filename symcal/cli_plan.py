@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import json
 
-from .cli import EXIT_OK, _floats, _same_file_guard, _warn
+from ._paths import FileRoles
+from .cli import EXIT_OK, _floats, _warn
 from .errors import InputError
 
 
@@ -24,9 +25,6 @@ def cmd_plan(args) -> int:
     from .planning.candidates import CandidateSettings, sphere_grid, spheres_from_csv
     from .planning.plan import PlanSettings, plan_campaign
 
-    _same_file_guard(("--out", args.out), ("--report", args.report), ("--plot", args.plot),
-                     ("--spheres", args.spheres), ("--augment", args.augment),
-                     ("--sphere-candidates", args.sphere_candidates))
     model = load_model(args.model)
     deviations = None
     if args.calibrated or args.result:
@@ -189,4 +187,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
-    s.set_defaults(func=cmd_plan, force=False)  # a plan is never made at a forced result
+    s.set_defaults(func=cmd_plan, force=False,
+                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment"),
+                                    outputs=("out", "report"),
+                                    plots=("plot",)))  # a plan is never made at a forced result

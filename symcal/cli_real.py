@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from ._paths import FileRoles
 from .cli import EXIT_OK
 from .errors import InputError
 
@@ -148,7 +149,10 @@ def add_parsers(sub) -> None:
     s.add_argument("--check", type=int, default=1000,
                    help="random configurations for the FK check (default 1000)")
     s.add_argument("--out", required=True, help="model TOML to write")
-    s.set_defaults(func=cmd_urdf_import)
+    s.set_defaults(func=cmd_urdf_import,
+                    files=FileRoles(inputs=("urdf",),
+                                    outputs=("out",),
+                                    positional=("urdf",)))
     s = usub.add_parser("export", help="write a calibrated model into the URDF's joint origins")
     s.add_argument("--model", required=True, help="the calibrated model TOML (symcal solve "
                    "--model-out) of a model imported from --urdf")
@@ -157,7 +161,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--base")
     s.add_argument("--tool", choices=("point", "frame"), default="point")
     s.add_argument("--out", required=True, help="the calibrated URDF to write")
-    s.set_defaults(func=cmd_urdf_export)
+    s.set_defaults(func=cmd_urdf_export,
+                    files=FileRoles(inputs=("model", "urdf"),
+                                    outputs=("out",)))
 
     s = sub.add_parser("import", help="other people's data into a campaign")
     isub = s.add_subparsers(dest="import_command", required=True)
@@ -166,7 +172,10 @@ def add_parsers(sub) -> None:
     s.add_argument("--spacing", type=float, default=50.0,
                    help="socket spacing of each plate [mm] (default 50)")
     s.add_argument("--out", required=True, help="campaign CSV to write")
-    s.set_defaults(func=cmd_import_mukca)
+    s.set_defaults(func=cmd_import_mukca,
+                    files=FileRoles(inputs=("folder",),
+                                    outputs=("out",),
+                                    positional=("folder",)))
 
     s = sub.add_parser("split", help="split a campaign into train and test rows")
     s.add_argument("data", metavar="CAMPAIGN.csv")
@@ -176,7 +185,10 @@ def add_parsers(sub) -> None:
     s.add_argument("--fit-on", metavar="POSITION", help="train on this position only")
     s.add_argument("--out-train", required=True)
     s.add_argument("--out-test", required=True)
-    s.set_defaults(func=cmd_split)
+    s.set_defaults(func=cmd_split,
+                    files=FileRoles(inputs=("data",),
+                                    outputs=("out_train", "out_test"),
+                                    positional=("data",)))
 
     s = sub.add_parser("evaluate", help="consistency and spacing error on contact rows")
     s.add_argument("--model", help="model TOML (or a built-in name)")
@@ -185,4 +197,6 @@ def add_parsers(sub) -> None:
     s.add_argument("--base", help="base link of --urdf")
     s.add_argument("--data", required=True, help="campaign CSV (held-out rows)")
     s.add_argument("--json", help="write the figures here")
-    s.set_defaults(func=cmd_evaluate)
+    s.set_defaults(func=cmd_evaluate,
+                    files=FileRoles(inputs=("model", "urdf", "data"),
+                                    outputs=("json",)))

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ._paths import FileRoles
 from .cli import EXIT_OK, _warn
 from .errors import InputError
 
@@ -190,7 +191,9 @@ def add_parsers(sub) -> None:
                    help="print the deviations (the paper's Table 2 layout) and the best joint "
                         "offsets alone, with the error they leave")
     s.add_argument("--json", help="with --table: the figures as JSON")
-    s.set_defaults(func=cmd_compensate)
+    s.set_defaults(func=cmd_compensate,
+                    files=FileRoles(inputs=("model", "calibrated", "result", "targets"),
+                                    outputs=("out", "json")))
 
     s = sub.add_parser("errormap", help="position and orientation error of the nominal model "
                                         "against the calibrated one over the workspace")
@@ -203,4 +206,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--plot", help="heat maps on planes and histograms (PNG)")
     s.add_argument("--json")
-    s.set_defaults(func=cmd_errormap)
+    s.set_defaults(func=cmd_errormap,
+                    files=FileRoles(inputs=("model", "calibrated", "result", "truth"),
+                                    outputs=("json",),
+                                    plots=("plot",)))
