@@ -42,7 +42,7 @@ each, medians over the seeds; the ratio is FIGAROH / symcal.
 FIGAROH and pinocchio are optional (``pip install "symcal[peers]"``); without
 them this explains itself and exits 0.
 
-    python benchmarks/peer_figaroh.py [--data ../shared/data/mukca/data] [--seeds 5]
+    python benchmarks/peer_figaroh.py [--data ../shared/data/mukca/data] [--seeds 2]
         [--robots panda_3,panda_7]
 """
 
@@ -206,10 +206,25 @@ class FigarohSockets:
         return self.fk_mm(var_p, self._q(test.q[rows]))
 
 
+HEAD = (f"{'robot':<20}{'consistency symcal / FIGAROH / MAP [mm]':>42}"
+        f"{'spacing error symcal / FIGAROH / MAP [mm]':>44}"
+        f"{'fit [s] symcal / FIGAROH / MAP':>34}{'speed-up':>16}")
+
+
+def _row(row) -> str:
+    s, f, m = row["symcal"], row["figaroh"], row["figaroh_map"]
+    return (f"{row['robot']:<20}{s[0]:>20.4f} / {f[0]:.4f} / {m[0]:.4f}"
+            f"{s[1]:>22.4f} / {f[1]:.4f} / {m[1]:.4f}"
+            f"{s[2]:>14.3f} / {f[2]:.3f} / {m[2]:.3f}"
+            f"{f[2] / s[2]:>8.1f}x / {m[2] / s[2]:.1f}x")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--data", default=str(SHARED / "data"))
-    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--seeds", type=int, default=2,
+                    help="70/30 splits per robot (default 2: FIGAROH's fits take minutes on "
+                         "the larger robots)")
     ap.add_argument("--robots", default="", help="comma-separated robot folders (default: all)")
     args = ap.parse_args(argv)
     if not _peers():
@@ -261,18 +276,10 @@ def main(argv=None):
                 s = [a[1] for a in acc[k] if a[1] is not None]
                 row[k] = (float(c.mean()), float(np.mean(s)) if s else float("nan"),
                           statistics.median(times[k]))
+            if not rows_out:
+                print(HEAD, flush=True)
             rows_out.append(row)
-            print(f"{robot}: done", file=sys.stderr, flush=True)
-    head = (f"{'robot':<20}{'consistency symcal / FIGAROH / MAP [mm]':>42}"
-            f"{'spacing error symcal / FIGAROH / MAP [mm]':>44}"
-            f"{'fit [s] symcal / FIGAROH / MAP':>34}{'speed-up':>16}")
-    print(head)
-    for row in rows_out:
-        s, f, m = row["symcal"], row["figaroh"], row["figaroh_map"]
-        print(f"{row['robot']:<20}{s[0]:>20.4f} / {f[0]:.4f} / {m[0]:.4f}"
-              f"{s[1]:>22.4f} / {f[1]:.4f} / {m[1]:.4f}"
-              f"{s[2]:>14.3f} / {f[2]:.3f} / {m[2]:.3f}"
-              f"{f[2] / s[2]:>8.1f}x / {m[2] / s[2]:.1f}x")
+            print(_row(row), flush=True)
     for k in ("symcal", "figaroh", "figaroh_map"):
         print(f"mean {k:<12} consistency {np.mean([r[k][0] for r in rows_out]):.4f} mm, "
               f"spacing error {np.nanmean([r[k][1] for r in rows_out]):.4f} mm")

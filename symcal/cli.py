@@ -629,7 +629,65 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")
     s.add_argument("--seed", type=int, default=0)
     s.set_defaults(func=cmd_demo, files=FileRoles(folders=("out",)))
+
+    s = sub.add_parser("example", help="write example inputs for the walk-through: chessboard "
+                       "views, sphere images with their poses, targets, spheres",
+                       description="Example inputs rendered from a simulated TX60 cell, so that "
+                       "every command of README's walk-through runs before a cell exists.",
+                       epilog="example: symcal example --out . && symcal camera calibrate "
+                       "--board chessboard:9x6:25 board/*.png --out cam.yaml")
+    s.add_argument("--out", default=".", help="folder to write into (default: the current one)")
+    s.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
+    s.set_defaults(func=cmd_example, files=FileRoles(folders=("out",)))
+
+    s = sub.add_parser("data", help="where the public example data is (the MUKCa robots)")
+    dsub = s.add_subparsers(dest="data_command", required=True, metavar="path")
+    d = dsub.add_parser("path", help="print the folder of a data set",
+                        description="Print the folder of a public data set: $SYMCAL_MUKCA, "
+                        "else ../shared/data/mukca beside the source tree or above the current "
+                        "folder.", epilog="example: symcal urdf import \"$(symcal data path "
+                        "mukca)/urdf/panda.urdf\" --tip ball_link --out panda.toml")
+    d.add_argument("name", choices=("mukca",), help="the data set")
+    d.set_defaults(func=cmd_data_path)
     return p
+
+
+def cmd_example(args) -> int:
+    from .examples import write_examples
+
+    written = write_examples(args.out, args.seed)
+    out = Path(args.out)
+    print(f"wrote {len(written)} files in {out}/: board/ (chessboard views), images/ and "
+          "poses.csv (sphere images and their joints), targets.csv, spheres.csv, "
+          "my_robot.toml, example_camera_true.yaml")
+    return EXIT_OK
+
+
+def data_path(name: str) -> Path:
+    """The folder of the public data set `name` (``mukca``), or an InputError saying where
+    it was looked for."""
+    import os
+
+    env = os.environ.get("SYMCAL_MUKCA")
+    looked = []
+    if env:
+        if (Path(env) / "data").is_dir():
+            return Path(env).resolve()
+        raise InputError(f"SYMCAL_MUKCA={env}: not the {name} data set (no data/ folder in it)")
+    starts = [Path(__file__).resolve().parent, Path.cwd().resolve()]
+    for start in starts:
+        for folder in (start, *start.parents):
+            cand = folder / "shared" / "data" / "mukca"
+            if (cand / "data").is_dir():
+                return cand
+        looked.append(f"shared/data/mukca above {start}")
+    raise InputError(f"the {name} data set was not found (looked in {'; '.join(looked)}): set "
+                     "SYMCAL_MUKCA to its folder")
+
+
+def cmd_data_path(args) -> int:
+    print(data_path(args.name))
+    return EXIT_OK
 
 
 def main(argv=None) -> int:

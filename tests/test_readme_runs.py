@@ -1,0 +1,85 @@
+"""Every shell block of README.md and docs/real_robot.md runs, in order, in an empty folder
+outside the repository, with the installed ``symcal``: each command's exit status is the one
+the text says (0 unless its comment says ``exit N``), and the files it names are written."""
+
+import os
+import re
+import shlex
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+MUKCA = ROOT.parent / "shared" / "data" / "mukca"
+#: Options whose value is a file (or, for ``example``/``demo``, a folder) the command writes.
+OUTPUT_FLAGS = {"--out", "--truth", "--json", "--plot", "--model-out", "--report", "--out-train",
+                "--out-test", "--plan-moves"}
+
+
+def shell_commands(path: Path) -> list:
+    """``(line number, command, expected exit)`` of every ```bash block but README's set-up."""
+    text = path.read_text(encoding="utf-8")
+    out = []
+    for m in re.finditer(r"```bash\n(.*?)```", text, re.S):
+        body = m.group(1)
+        first = text[: m.start()].count("\n") + 2
+        if body.startswith("pip install"):
+            continue  # README's two set-up commands: CI runs them itself
+        joined, start = "", None
+        for k, line in enumerate(body.splitlines()):
+            if not joined and (not line.strip() or line.lstrip().startswith("#")):
+                continue
+            start = first + k if not joined else start
+            joined += line[:-1] + " " if line.endswith("\\") else line
+            if line.endswith("\\"):
+                continue
+            cmd, _, comment = joined.partition("  #")
+            code = re.search(r"\bexit (\d+)", comment)
+            out.append((start, cmd.strip(), int(code.group(1)) if code else 0))
+            joined = ""
+    return out
+
+
+def written_files(cmd: str) -> list:
+    words = shlex.split(cmd) if "$" not in cmd else cmd.split()
+    return [words[i + 1] for i, w in enumerate(words[:-1]) if w in OUTPUT_FLAGS]
+
+
+def run_document(path: Path, folder: Path):
+    commands = shell_commands(path)
+    assert commands, f"no shell block in {path.name}"
+    script = ["cd " + shlex.quote(str(folder))]
+    for n, (line, cmd, _) in enumerate(commands):
+        script += [cmd + " > /dev/null 2> " + shlex.quote(str(folder / f".err{n}")),
+                   f'echo "__rc__ {n} $?"']
+    env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep
+               + os.environ.get("PATH", ""), SYMCAL_MUKCA=str(MUKCA), MPLBACKEND="Agg")
+    proc = subprocess.run(["bash", "-c", "\n".join(script)], capture_output=True, text=True,
+                          env=env, timeout=1800)
+    codes = {int(n): int(rc) for n, rc in re.findall(r"__rc__ (\d+) (\d+)", proc.stdout)}
+    for n, (line, cmd, expected) in enumerate(commands):
+        err = (folder / f".err{n}").read_text() if (folder / f".err{n}").exists() else ""
+        assert codes.get(n) == expected, (f"{path.name} line {line}: `{cmd}` exited "
+                                          f"{codes.get(n)}, the text says {expected}:\n{err}")
+        if expected == 0:
+            for f in written_files(cmd):
+                assert (folder / f).exists(), f"{path.name} line {line}: `{cmd}` did not write {f}"
+    return commands
+
+
+@pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")
+@pytest.mark.parametrize("doc", ["README.md", "docs/real_robot.md"])
+def test_every_shell_block_runs(tmp_path, doc):
+    commands = run_document(ROOT / doc, tmp_path)
+    assert len(commands) >= (25 if doc == "README.md" else 5)
+
+
+def test_the_parser_reads_continuations_and_expected_codes(tmp_path):
+    doc = tmp_path / "d.md"
+    doc.write_text("```bash\n# comment\nsymcal a --out x.json \\\n    --plot y.png\n"
+                   "symcal b   # exit 2 until later\n```\n")
+    assert shell_commands(doc) == [(3, "symcal a --out x.json     --plot y.png", 0),
+                                   (5, "symcal b", 2)]
+    assert written_files("symcal a --out x.json --plot y.png") == ["x.json", "y.png"]
