@@ -61,7 +61,7 @@ def cmd_plan(args) -> int:
                            max_tilt=args.max_tilt, z_min=args.z_min, min_wrist=args.min_wrist,
                            pair_views=args.pair_candidates,
                            gauges=_floats(args.gauges, "--gauges"), seed=args.seed)
-    st = PlanSettings(n_poses=args.poses, n_pairs=args.pairs, criterion=args.criterion,
+    st = PlanSettings(n_poses=args.n_poses, n_pairs=args.pairs, criterion=args.criterion,
                       min_per_sphere=args.min_per_sphere, n_spheres=args.n_spheres,
                       sigma_point=args.sigma, random_draws=args.random_draws, seed=args.seed)
     plan = plan_campaign(model, spheres, st, cs, augment=augment, q_task=q_task,
@@ -162,7 +162,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--sphere-grid", metavar="XMIN,XMAX,YMIN,YMAX,Z,STEP",
                    help="candidate sphere positions on a table grid [mm] (with --n-spheres)")
     s.add_argument("--n-spheres", type=int, help="how many of the candidate spheres to use")
-    s.add_argument("--poses", type=int, default=60, help="point rows (default 60)")
+    s.add_argument("--n-poses", type=int, default=60, help="point rows to plan (default 60)")
     s.add_argument("--pairs", type=int, default=10, help="distance pairs (default 10)")
     s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
     s.add_argument("--max-tilt", type=float, default=40.0, help="deg from the downward vertical")

@@ -179,7 +179,7 @@ def add_parsers(sub) -> None:
 
     s = sub.add_parser("split", help="split a campaign into train and test rows")
     s.add_argument("data", metavar="CAMPAIGN.csv")
-    s.add_argument("--train", type=float, default=0.7, help="fraction of every group (0.7)")
+    s.add_argument("--train", type=float, default=0.7, help="fraction of every socket's rows for training")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--leave-out", metavar="POSITION", help="hold this plate position out")
     s.add_argument("--fit-on", metavar="POSITION", help="train on this position only")

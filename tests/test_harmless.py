@@ -89,3 +89,30 @@ def test_plot_formats_are_those_matplotlib_writes():
 
     supported = set(Figure().canvas.get_supported_filetypes())
     assert plot_formats() == supported
+
+
+def _subparsers(parser, prefix=""):
+    import argparse
+
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            for name, sp in a.choices.items():
+                yield f"{prefix} {name}".strip(), sp
+                yield from _subparsers(sp, f"{prefix} {name}")
+
+
+def test_every_subcommand_and_option_has_help():
+    """A one-line description, an example, and help text on every option."""
+    from symcal.cli import build_parser
+
+    missing = []
+    for name, sp in _subparsers(build_parser()):
+        if not sp.description:
+            missing.append(f"{name}: no description")
+        if not (sp.epilog or "").startswith("example: symcal "):
+            missing.append(f"{name}: no example")
+        for a in sp._actions:
+            if a.dest != "help" and not a.help:
+                missing.append(f"{name} {a.option_strings or a.dest}: no help")
+        sp.format_help()  # every %(default)s expands
+    assert not missing, missing

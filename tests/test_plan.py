@@ -132,7 +132,7 @@ def test_order_rows_is_a_permutation_and_shortens_the_path():
 def plan_files(tmp_path_factory):
     d = tmp_path_factory.mktemp("plan")
     (d / "spheres.csv").write_text(SPHERES)
-    rc = main(["plan", "--model", "tx60", "--spheres", str(d / "spheres.csv"), "--poses", "40",
+    rc = main(["plan", "--model", "tx60", "--spheres", str(d / "spheres.csv"), "--n-poses", "40",
                "--pairs", "8", "--out", str(d / "plan.csv"), "--report", str(d / "plan.json"),
                *SMALL])
     assert rc == 0
@@ -192,7 +192,7 @@ def test_augment_improves_an_existing_campaign(tmp_path):
     c, _ = simulate_campaign(m, {}, SimulationSettings(spheres=spheres, poses_per_sphere=8,
                                                        n_pairs=3, sigma=0, sigma_z=0, seed=2))
     campaign_to_csv(c, tmp_path / "old.csv")
-    assert main(["plan", "--model", "tx60", "--augment", str(tmp_path / "old.csv"), "--poses", "10",
+    assert main(["plan", "--model", "tx60", "--augment", str(tmp_path / "old.csv"), "--n-poses", "10",
                  "--pairs", "2", "--out", str(tmp_path / "add.csv"),
                  "--report", str(tmp_path / "add.json"), *SMALL]) == 0
     r = json.loads((tmp_path / "add.json").read_text())
@@ -204,7 +204,7 @@ def test_augment_improves_an_existing_campaign(tmp_path):
 
 def test_sphere_placement_chooses_k(tmp_path):
     assert main(["plan", "--model", "tx60", "--sphere-grid", "350,500,-200,200,-200,150",
-                 "--n-spheres", "3", "--poses", "30", "--pairs", "6",
+                 "--n-spheres", "3", "--n-poses", "30", "--pairs", "6",
                  "--out", str(tmp_path / "p.csv"), "--report", str(tmp_path / "p.json"),
                  *SMALL]) == 0
     r = json.loads((tmp_path / "p.json").read_text())
@@ -222,7 +222,7 @@ def _err(capsys):
 
 @pytest.mark.parametrize("spheres, args, needles", [
     (SPHERES + "FAR,2000,0,-200\n", [], ["sphere FAR", "out of reach"]),
-    (SPHERES, ["--poses", "12"], ["--poses 12", "minimum 20"]),
+    (SPHERES, ["--n-poses", "12"], ["--n-poses 12", "minimum 20"]),
     (SPHERES, ["--standoffs", "150,2500"], ["stand-off 2500 mm"]),
     (SPHERES, ["--pairs", "0"], ["--pairs 0", "length scale"]),
     ("name,x,y,z\nS1,420,-200\n", [], ["spheres.csv", "line 2", "column 4"]),
@@ -252,7 +252,7 @@ def test_failed_relaxation_falls_back_with_warnings(tmp_path, monkeypatch, capsy
 
     monkeypatch.setattr(cvxpy.Problem, "solve", broken)
     (tmp_path / "s.csv").write_text(SPHERES)
-    assert main(["plan", "--model", "tx60", "--spheres", str(tmp_path / "s.csv"), "--poses", "30",
+    assert main(["plan", "--model", "tx60", "--spheres", str(tmp_path / "s.csv"), "--n-poses", "30",
                  "--pairs", "6", "--out", str(tmp_path / "p.csv"),
                  "--report", str(tmp_path / "p.json"), *SMALL]) == 0
     r = json.loads((tmp_path / "p.json").read_text())
@@ -265,7 +265,7 @@ def test_failed_relaxation_falls_back_with_warnings(tmp_path, monkeypatch, capsy
     monkeypatch.setattr(D, "relax", lambda *a, **k: (*real(*a, **k)[:2],
                                                       {"warnings": [], "value": -np.inf,
                                                        "bound": np.inf}))
-    assert main(["plan", "--model", "tx60", "--spheres", str(tmp_path / "s.csv"), "--poses", "30",
+    assert main(["plan", "--model", "tx60", "--spheres", str(tmp_path / "s.csv"), "--n-poses", "30",
                  "--pairs", "6", "--out", str(tmp_path / "g.csv"),
                  "--report", str(tmp_path / "g.json"), *SMALL]) == 0
     g = json.loads((tmp_path / "g.json").read_text())

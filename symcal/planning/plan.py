@@ -56,7 +56,7 @@ class PlanSettings:
             raise InputError(f"--criterion must be one of {', '.join(D.CRITERIA)}, "
                              f"got {self.criterion!r}")
         if self.n_poses < 0 or self.n_pairs < 0:
-            raise InputError("--poses and --pairs must be >= 0")
+            raise InputError("--n-poses and --pairs must be >= 0")
         if not 0 <= self.standoff_share <= 0.5:
             raise InputError(f"standoff_share must be in [0, 0.5], got {self.standoff_share}")
         if not self.sigma_point > 0:
@@ -117,13 +117,13 @@ def _path_length(q):
 def _check_budget(st: PlanSettings, G, p, n_existing_rows, n_existing_pairs):
     need = st.min_per_sphere * G
     if st.n_poses < need and n_existing_rows == 0:
-        raise InputError(f"--poses {st.n_poses} is below the minimum {need}: "
+        raise InputError(f"--n-poses {st.n_poses} is below the minimum {need}: "
                          f"{st.min_per_sphere} rows for each of {G} spheres")
     rows = 2 * st.n_poses + st.n_pairs + n_existing_rows
     if rows < p + 3 * G:
-        raise InputError(f"--poses {st.n_poses} and --pairs {st.n_pairs} give {rows} residuals; "
+        raise InputError(f"--n-poses {st.n_poses} and --pairs {st.n_pairs} give {rows} residuals; "
                          f"the {p} parameters and {G} sphere centres need at least {p + 3 * G} "
-                         f"(the minimum is --poses {max(need, math.ceil((p + 3 * G - st.n_pairs) / 2))})")
+                         f"(the minimum is --n-poses {max(need, math.ceil((p + 3 * G - st.n_pairs) / 2))})")
     if st.n_pairs + n_existing_pairs == 0:
         raise InputError("--pairs 0: point rows alone leave the global length scale free (the "
                          "paper's Fig. 8); plan at least 1 distance pair")
