@@ -15,6 +15,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ._paths import FileRoles, check_files
+from .units import check_cli_units
 from .errors import InputError, SymcalError
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INPUT = 0, 1, 2
@@ -793,6 +794,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     try:
         check_files(args, getattr(args, "files", None))
+        check_cli_units(args)
         return args.func(args)
     except SymcalError as exc:
         print(f"symcal: error: {exc}", file=sys.stderr)

@@ -135,7 +135,7 @@ def targets_from_csv(path, convention: str = "rpy", n_joints: int | None = None)
                             line0, len(cols) + 1)
     if not body:
         raise CampaignError("no targets: the file has a header only", file, line0)
-    Ts, qs, lines = [], [], []
+    Ts, qs, lines, angles_all = [], [], [], []
     for line, fields in body:
         if len(fields) != len(header):
             raise CampaignError(f"{len(fields)} fields, the header has {len(header)}", file, line,
@@ -159,6 +159,10 @@ def targets_from_csv(path, convention: str = "rpy", n_joints: int | None = None)
         Ts.append(T)
         qs.append(vals[len(cols):] if nq else [math.nan] * (n_joints or 0))
         lines.append(line)
+        angles_all.append(ang)
+    from .units import check_targets_units
+
+    check_targets_units(np.array(Ts)[:, :3, 3], angles_all, file, CONVENTIONS[convention][0])
     return Targets(np.array(Ts), np.array(qs, float).reshape(len(Ts), -1), np.array(lines),
                    convention, file)
 

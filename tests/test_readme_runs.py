@@ -80,6 +80,6 @@ def test_the_parser_reads_continuations_and_expected_codes(tmp_path):
     doc = tmp_path / "d.md"
     doc.write_text("```bash\n# comment\nsymcal a --out x.json \\\n    --plot y.png\n"
                    "symcal b   # exit 2 until later\n```\n")
-    assert shell_commands(doc) == [(3, "symcal a --out x.json     --plot y.png", 0),
+    assert shell_commands(doc) == [(3, "symcal a --out x.json      --plot y.png", 0),
                                    (5, "symcal b", 2)]
     assert written_files("symcal a --out x.json --plot y.png") == ["x.json", "y.png"]
