@@ -250,9 +250,11 @@ def cmd_solve(args) -> int:
     wrote = _write_calibrated(model, result, args.model_out,
                               f"Calibrated by symcal from {args.data} (result {args.out}).\n"
                               f"Nominal model: {model.source}. Values in mm and deg.", args.force)
-    print(f"wrote {args.out}" + (f" and {args.model_out}" if wrote else ""))
+    wrote_plot = f", {args.plot}" if args.plot else ""
+    print(f"wrote {args.out}{wrote_plot}" + (f" and {args.model_out}" if wrote else ""))
     if not result.calibrated:
-        _warn(f"verdict: {result.verdict}: {result.verdict_reason}")
+        if args.quiet:  # otherwise the summary above has said it
+            _warn(f"verdict: {result.verdict}: {result.verdict_reason}")
         return EXIT_NOT_CONVERGED
     return EXIT_OK
 

@@ -69,7 +69,19 @@ def cmd_compensate(args) -> int:
     out = compensate(nominal, cal, targets, args.mode, args.branch, q_ref)
     n = nominal.n_joints
     ang_cols = list(CONVENTIONS[args.angles][0])
+    covariance = {}
+    if args.result:
+        from .result import result_from_json
+        covariance = result_from_json(args.result).covariance
+    good = [r for r in out["rows"] if r["ok"]]
+    if covariance and good:
+        from .errormap import tool_position_std_from_covariance
+        std = tool_position_std_from_covariance(nominal, cal, covariance,
+                                                np.array([r["q"] for r in good]))
+        for r, v in zip(good, std):
+            r["std_mm"] = float(v)
     header = ["line", "branch", "ok", "reason", "error_mm", "error_deg"]
+    header += ["std_mm"] if covariance else []
     header += [f"q{i}" for i in range(1, n + 1)] if args.mode == "joints" else \
         ["x", "y", "z", *ang_cols]
     with atomic_write(args.out, newline="") as fh:
@@ -84,18 +96,23 @@ def cmd_compensate(args) -> int:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(header)
         for r in out["rows"]:
+            std = [""] if covariance else []
             if not r["ok"]:
-                w.writerow([r["line"], r["branch"] or "", 0, r["reason"], "", ""]
+                w.writerow([r["line"], r["branch"] or "", 0, r["reason"], "", "", *std]
                            + [""] * (n if args.mode == "joints" else 3 + len(ang_cols)))
                 continue
             vals = (list(r["q"]) if args.mode == "joints" else
                     list(r["T_out"][:3, 3]) + list(angles_from_rotation(r["T_out"][:3, :3],
                                                                         args.angles)))
+            if covariance:
+                std = [f"{r['std_mm']:.4g}" if np.isfinite(r["std_mm"]) else "unbounded"]
             w.writerow([r["line"], r["branch"], 1, "", f"{r['error_mm']:.3g}",
-                        f"{r['error_deg']:.3g}", *map(repr, map(float, vals))])
+                        f"{r['error_deg']:.3g}", *std, *map(repr, map(float, vals))])
     bad = [r for r in out["rows"] if not r["ok"]]
-    for r in bad:
-        _warn(f"{args.targets}, line {r['line']}: {r['reason']}")
+    if bad:  # one line for all of them; each row's reason is in the CSV
+        lines = ", ".join(str(r["line"]) for r in bad[:8]) + (" ..." if len(bad) > 8 else "")
+        _warn(f"{args.targets}: {len(bad)} of {len(targets.T)} targets not reached (lines "
+              f"{lines}; the reason of each is in {args.out}): {bad[0]['reason']}")
     print(f"wrote {args.out}: {len(out['rows']) - len(bad)} rows for "
           f"{len(targets.T)} targets ({args.mode}, branch {args.branch})"
           + (f"; {len(bad)} target(s) unreachable" if bad else ""))
@@ -152,7 +169,16 @@ def cmd_errormap(args) -> int:
     if args.truth:
         t = truth_from_json(args.truth)
         truth = nominal.with_deviations(t.deviations)
-    m = error_map(nominal, cal, truth, n_grid=args.grid, seed=args.seed)
+    covariance = None
+    if args.uncertainty:
+        if not args.result:
+            raise InputError("--uncertainty needs --result (the covariance is in the result JSON)")
+        from .result import result_from_json
+        covariance = result_from_json(args.result).covariance
+        if not covariance:
+            raise InputError(f"--result {args.result}: no covariance in it (written by an "
+                             "older symcal: solve again)")
+    m = error_map(nominal, cal, truth, n_grid=args.grid, seed=args.seed, covariance=covariance)
     s = m["summary"]
     print(f"nominal against calibrated over {s['n']} random configurations: position "
           f"{s['nominal_mean_mm']:.4f} mm mean, {s['nominal_max_mm']:.4f} max; orientation "
@@ -160,12 +186,21 @@ def cmd_errormap(args) -> int:
     if truth is not None:
         print(f"calibrated against the truth: position {s['residual_mean_mm']:.4f} mm mean, "
               f"{s['residual_max_mm']:.4f} max")
+    if covariance:
+        if np.isfinite(s["std_mean_mm"]):
+            print(f"predicted std of the calibrated tool position: {s['std_mean_mm']:.4f} mm "
+                  f"mean, {s['std_max_mm']:.4f} max (from the result's covariance)")
+        else:
+            print("predicted std of the calibrated tool position: unbounded (the result has "
+                  "an unidentifiable direction)")
     if args.json:
         with atomic_write(args.json) as fh:
             json.dump(m, fh, indent=1)
+        print(f"wrote {args.json}")
     if args.plot:
         from .plots import errormap_figure
         errormap_figure(m, args.plot)
+        print(f"wrote {args.plot}")
     return EXIT_OK
 
 
@@ -206,6 +241,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--plot", help="heat maps on planes and histograms (PNG)")
     s.add_argument("--json")
+    s.add_argument("--uncertainty", action="store_true",
+                   help="also map the predicted std of the calibrated tool position [mm], from "
+                        "the covariance in --result")
     s.set_defaults(func=cmd_errormap,
                     files=FileRoles(inputs=("model", "calibrated", "result", "truth"),
                                     outputs=("json",),

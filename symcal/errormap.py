@@ -15,7 +15,35 @@ import numpy as np
 from .chain import Chain
 from .model import RobotModel
 
-__all__ = ["error_map"]
+__all__ = ["error_map", "tool_position_std_from_covariance"]
+
+
+def tool_position_std_from_covariance(model: RobotModel, calibrated: RobotModel, covariance: dict,
+                                      q_deg) -> np.ndarray:
+    """Predicted std [mm] of the calibrated tool position at each configuration.
+
+    ``sqrt(trace(J C J^T))`` with ``C`` the result's named covariance of the
+    identified parameters [mm, deg] and ``J`` the tool-position Jacobian at the
+    calibrated parameters: the radial (3-D) std. NaN at every configuration
+    when the covariance has an unidentifiable (null) entry.
+
+    Parameters
+    ----------
+    covariance : dict
+        ``{names, matrix}`` of a :class:`~symcal.result.Result`.
+    q_deg : ndarray, shape (n, n_joints), [deg]
+    """
+    names = list(covariance.get("names") or [])
+    if not names:
+        return np.full(len(np.atleast_2d(q_deg)), np.nan)
+    C = np.array(covariance["matrix"], dtype=float)
+    if not np.all(np.isfinite(C)):
+        return np.full(len(np.atleast_2d(q_deg)), np.nan)
+    chain = Chain(model)
+    cols = [model.parameter_names.index(n) for n in names]
+    unit = np.where([model.is_angle(n) for n in names], np.pi / 180.0, 1.0)
+    J = chain.tool_position_jacobian(q_deg, calibrated.nominal_vector())[:, :, cols] * unit
+    return np.sqrt(np.clip(np.einsum("mij,jk,mik->m", J, C, J), 0.0, None))
 
 
 def _rotation_angle(Ra, Rb) -> np.ndarray:
@@ -25,8 +53,13 @@ def _rotation_angle(Ra, Rb) -> np.ndarray:
 
 
 def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | None = None,
-              n_poses: int = 20000, n_grid: int = 25, seed: int = 0) -> dict:
+              n_poses: int = 20000, n_grid: int = 25, seed: int = 0,
+              covariance: dict | None = None) -> dict:
     """Position and orientation error over the workspace.
+
+    With `covariance` (a result's), also the predicted std of the calibrated
+    tool position (:func:`tool_position_std_from_covariance`) per cell,
+    ``std_mm``.
 
     Returns
     -------
@@ -48,6 +81,9 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
     if truth is not None:
         T_true = chain.tool_pose(q, truth.nominal_vector())
         e_res = np.linalg.norm(T_cal[:, :3, 3] - T_true[:, :3, 3], axis=1)
+    e_std = None
+    if covariance:
+        e_std = tool_position_std_from_covariance(nominal, calibrated, covariance, q)
     P = T_nom[:, :3, 3]
     lo, hi = np.percentile(P, 5, axis=0), np.percentile(P, 95, axis=0)
     x_edges = np.linspace(lo[0], hi[0], n_grid + 1)
@@ -59,7 +95,7 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
         sel = np.abs(P[:, 2] - z) < half
         plane = {"z_mm": float(z), "slab_mm": float(2 * half), "n": int(sel.sum()),
                  "x_edges": x_edges.tolist(), "y_edges": y_edges.tolist()}
-        for key, e in (("nominal_mm", e_nom), ("residual_mm", e_res)):
+        for key, e in (("nominal_mm", e_nom), ("residual_mm", e_res), ("std_mm", e_std)):
             if e is None:
                 continue
             s, _, _ = np.histogram2d(P[sel, 0], P[sel, 1], [x_edges, y_edges], weights=e[sel])
@@ -73,6 +109,8 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
     if e_res is not None:
         summary.update({"residual_mean_mm": float(e_res.mean()),
                         "residual_max_mm": float(e_res.max())})
+    if e_std is not None:
+        summary.update({"std_mean_mm": float(np.mean(e_std)), "std_max_mm": float(np.max(e_std))})
     hist = {"nominal_mm": e_nom[:5000].tolist()}
     if e_res is not None:
         hist["residual_mm"] = e_res[:5000].tolist()

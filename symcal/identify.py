@@ -668,6 +668,14 @@ class Identification:
             warnings.insert(0, f"IPOPT did not converge ({stats['return_status']}): these "
                             "values are not a calibration")
         warnings += checks.campaign_warnings(model, c)
+        hints = checks.likely_unit_mistakes(model, c)
+        covariance = ana["covariance"]
+        if hints:  # std of a campaign read in the wrong units would mislead: none at all
+            for entry in parameters.values():
+                entry["std"] = None
+            covariance = {}
+            warnings.append("standard deviations not reported: the campaign's numbers look like "
+                            "a unit or column mistake (" + "; ".join(hints) + ")")
         whole = free_fig if free_fig is not None else ana
         verdict, reason = verdict_of(
             success=success, status=str(stats["return_status"]), rank=whole["rank"],
@@ -676,7 +684,7 @@ class Identification:
             has_scale=has_scale, bounded=options.bounded,
             sigma_factor=ana["sigma_posterior"], max_sigma_factor=options.max_sigma_factor,
             n_at_bound=int(at_bound.sum()), n_identified=nid,
-            hints=checks.likely_unit_mistakes(model, c),
+            hints=hints,
             contact_sigma=((options.sigma_contact, options.max_sigma_contact, sigma_contact_shown)
                            if sigma_contact_shown is not None else None))
         return Result(
@@ -688,7 +696,7 @@ class Identification:
             spheres={g: centres[k].tolist() for k, g in enumerate(self.groups)},
             residuals=residuals,
             analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
-            covariance=ana["covariance"],
+            covariance=covariance,
             warnings=list(dict.fromkeys(warnings)),
             solver={"iterations": iterations, "rounds": rounds, "build_time_s": self.build_time,
                     "solve_time_s": solve_time, "bounded": options.bounded,

@@ -94,7 +94,10 @@ def test_cli_compensate_and_bad_input(tmp_path, capsys, setting, model, noisy_re
     assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(tg),
                  "--angles", "kuka", "--out", str(out), "--reference", "0,30,100,0,50,0"]) == 0
     text = out.read_text()
-    assert "# angles: kuka" in text and "line,branch,ok,reason,error_mm,error_deg,q1" in text
+    assert "# angles: kuka" in text and "line,branch,ok,reason,error_mm,error_deg,std_mm,q1" in text
+    # each row carries the predicted std of the tool position from the result's covariance
+    rows = [l.split(",") for l in text.splitlines() if l and l[0].isdigit()]
+    assert rows and all(0.001 < float(r[6]) < 0.2 for r in rows if r[2] == "1")
     # a malformed targets file names file, line and column
     bad = tmp_path / "bad.csv"
     bad.write_text("x,y,z,a,b,c\n1,2,3,4,5,6\n1,2,x,4,5,6\n")
@@ -133,7 +136,9 @@ def test_unreachable_targets_are_flagged(tmp_path, capsys, model, noisy_result):
     out = tmp_path / "c.csv"
     assert main(["compensate", "--model", "tx60", "--result", str(res), "--targets", str(tg),
                  "--out", str(out)]) == 1
-    assert "line 3: no branch reaches it (unreachable)" in capsys.readouterr().err
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "1 of 2 targets not reached (lines 3" in err[0]
+    assert "no branch reaches it (unreachable)" in err[0]
     rows = out.read_text().splitlines()
     assert rows[-1].startswith("3,,0,no branch reaches it") and rows[-2].split(",")[2] == "1"
 

@@ -12,18 +12,16 @@ from symcal.result import result_from_json
 
 def test_metres_campaign_is_not_calibrated_and_its_std_are_not_smaller(model, noisy_campaign,
                                                                        noisy_result):
-    """Camera coordinates in metres: 'poor fit' naming metres, std >= the mm campaign's."""
+    """Camera coordinates in metres: 'poor fit' naming metres, and no std at all (a std of a
+    campaign read in the wrong units would mislead), never the old 1000x smaller ones."""
     c = noisy_campaign[0]
     metres = c.with_xyz(c.xyz / 1000.0)
     r = identify(model, metres)
     assert r.verdict == "poor fit" and "metres?" in r.verdict_reason
     assert r.analysis["sigma_posterior"] < 0.01 and r.analysis["std_scale"] == 1.0
-    # Not 1000x smaller as under the old sigma_0 scaling. They are not identical either (0.83-1.0x
-    # here): the
-    # Jacobian is taken at a point 0.15 "mm" from the camera instead of 150 mm.
-    for n in model.identified:
-        ratio = r.parameters[n]["std"] / noisy_result.parameters[n]["std"]
-        assert ratio >= 0.5, (n, ratio)
+    assert all(r.parameters[n]["std"] is None for n in model.identified)
+    assert r.covariance == {} and any("not reported" in w for w in r.warnings)
+    assert all(noisy_result.parameters[n]["std"] > 0 for n in model.identified)
 
 
 def test_swapped_columns_get_their_own_hint(model, noisy_campaign):
@@ -58,3 +56,52 @@ def test_covariance_in_the_result_reproduces_the_std(tmp_path, noisy_result):
     for k, n in enumerate(cov["names"]):
         assert np.sqrt(m[k, k]) == pytest.approx(noisy_result.parameters[n]["std"], rel=1e-12)
     assert json.loads(path.read_text())["covariance"]["names"] == cov["names"]
+
+
+def test_solve_and_analyze_give_the_same_std_on_real_contact_data():
+    """panda_3 (MUKCa): analyze --result reproduces the solve's std to 1e-9 (its sigmas,
+    its rejected rows, its max(1, sigma_0))."""
+    from pathlib import Path
+
+    from symcal.analysis import analyze_campaign
+    from symcal.identify import Identification
+    from symcal.importers.mukca import campaign_from_mukca
+    from symcal.urdf import model_from_urdf, select_identified
+
+    mukca = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
+    if not mukca.is_dir():
+        pytest.skip("../shared/data/mukca not present")
+    model, _ = select_identified(model_from_urdf(mukca / "urdf" / "panda.urdf", "ball_link")[0])
+    campaign, _ = campaign_from_mukca(mukca / "data" / "panda_3", 50.0)
+    r = Identification(model, campaign).solve()
+    a = analyze_campaign(model, campaign, r)
+    for n in model.identified:
+        assert a["std"][n] == pytest.approx(r.parameters[n]["std"], rel=1e-9), n
+    assert a["settings"]["sigma_contact_mm"] == r.solver["sigma_contact_mm"]
+
+
+def test_errormap_uncertainty_matches_monte_carlo(model, clean_campaign, clean_identification):
+    """The predicted tool-position std from the result's covariance against the spread of
+    the calibrated tool position over 200 noisy solves: within 15% at every configuration."""
+    from symcal.chain import Chain
+    from symcal.errormap import error_map, tool_position_std_from_covariance
+    from symcal.simulate import add_noise
+
+    campaign = clean_campaign[0]
+    rng = np.random.default_rng(11)
+    q = rng.uniform(model.limits[:, 0], model.limits[:, 1], (20, model.n_joints))
+    chain = Chain(model)
+    ref = clean_identification.solve()
+    cal = model.with_deviations(ref.deviations())
+    predicted = tool_position_std_from_covariance(model, cal, ref.covariance, q)
+    P = []
+    for _ in range(200):
+        r = clean_identification.solve(xyz=add_noise(campaign, 0.02, 0.0, rng))
+        assert r.success
+        P.append(chain.tool_pose(q, model.with_deviations(r.deviations()).nominal_vector())[:, :3, 3])
+    P = np.array(P)  # (draws, poses, 3)
+    spread = np.sqrt(np.sum(np.var(P, axis=0, ddof=1), axis=1))
+    ratio = predicted / spread
+    assert np.all(np.abs(ratio - 1) < 0.15), ratio.round(3)
+    m = error_map(model, cal, n_poses=500, n_grid=5, covariance=ref.covariance)
+    assert 0 < m["summary"]["std_mean_mm"] <= m["summary"]["std_max_mm"]
