@@ -167,8 +167,13 @@ def _summary(result) -> str:
                     if r.get(k + "_rms_mm") is not None)
     parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
-    parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
-                 f"{a['condition_number']:.3g}, posterior sigma factor {a['sigma_posterior']:.3f}")
+    if a["n_parameters"]:
+        parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
+                     f"{a['condition_number']:.3g}, posterior sigma factor "
+                     f"{a['sigma_posterior']:.3f}")
+    else:
+        parts.append("every identified parameter is held by a bound: no rank or condition "
+                     f"number to report; posterior sigma factor {a['sigma_posterior']:.3f}")
     prior = s.get("prior")
     if prior and prior.get("method") == "evidence":
         scales = ", ".join(f"{k.rsplit('_', 1)[0]} {v:.3g} {k.rsplit('_', 1)[1]}"
@@ -400,11 +405,20 @@ def cmd_measure(args) -> int:
     failed = [(n, m) for n, m in results if not m.ok]
     for n, m in failed:
         _warn(f"{n}: {m.status}")
+    if len(failed) == len(results):
+        raise InputError(f"none of the {len(results)} images was measured (first: "
+                         f"{failed[0][0]}: {failed[0][1].status}); nothing written")
+    if poses is not None:
+        given = {Path(n).name for n, _ in results}
+        unseen = [k for k in poses if k not in given]
+        if unseen:
+            _warn(f"{args.poses}: {len(unseen)} image(s) it lists were not given: "
+                  + ", ".join(unseen[:5]) + (" ..." if len(unseen) > 5 else ""))
     if poses is None:
         measurements_to_csv(results, args.out)
         what = "measurements"
     else:
-        campaign, missing, dropped = campaign_from_measurements(results, poses, source=args.out)
+        campaign, missing, dropped = campaign_from_measurements(results, poses, source=args.poses)
         for n in missing:
             _warn(f"{n}: no row in {args.poses}")
         for g, why in dropped.items():
@@ -413,7 +427,9 @@ def cmd_measure(args) -> int:
         what = f"a campaign of {campaign.n_rows} rows"
     n_ok = len(results) - len(failed)
     print(f"measured {n_ok} of {len(results)} images; wrote {what} to {args.out}")
-    return EXIT_NOT_CONVERGED if failed or (poses is not None and (missing or dropped)) else EXIT_OK
+    unseen_any = poses is not None and bool(unseen)
+    return (EXIT_NOT_CONVERGED if failed or (poses is not None and (missing or dropped))
+            or unseen_any else EXIT_OK)
 
 
 # -- camera calibrate -------------------------------------------------------------
@@ -421,8 +437,10 @@ def cmd_camera_calibrate(args) -> int:
     from .vision.calibrate import board_from_spec, calibrate_camera, write_camera_file
 
     board = board_from_spec(args.board)
-    if Path(args.out).resolve() in {Path(p).resolve() for p in args.images}:
-        raise InputError(f"--out {args.out} is one of the input images")
+    missing = [p for p in args.images if not Path(p).is_file()]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise InputError(f"{missing[0]}: no such image file{more}")
     if Path(args.out).suffix.lower() not in (".yaml", ".yml", ".json", ".xml"):
         raise InputError(f"--out {args.out}: use .yaml, .json or .xml (OpenCV FileStorage)")
     r = calibrate_camera(args.images, board, k3=args.k3)

@@ -93,14 +93,23 @@ def cmd_split(args) -> int:
     from .campaign import campaign_from_csv, campaign_to_csv
     from .evaluate import split_campaign
 
+    if args.train is not None and (args.fit_on or args.leave_out):
+        raise InputError(f"--train splits every socket at random; it cannot be combined with "
+                         f"--{'fit-on' if args.fit_on else 'leave-out'} (a split by position)")
+    train_fraction = 0.7 if args.train is None else args.train
     c = campaign_from_csv(args.data)
-    train, test = split_campaign(c, args.train, args.seed, args.leave_out, args.fit_on)
+    train, test = split_campaign(c, train_fraction, args.seed, args.leave_out, args.fit_on)
     how = (f"position {args.leave_out} held out" if args.leave_out else
            f"fit on position {args.fit_on}" if args.fit_on else
-           f"{args.train:g} of every group for training, seed {args.seed}")
+           f"{train_fraction:g} of every group for training, seed {args.seed}")
     campaign_to_csv(train, args.out_train, comments=[f"symcal split of {args.data}: train ({how})"])
     campaign_to_csv(test, args.out_test, comments=[f"symcal split of {args.data}: test ({how})"])
-    print(f"wrote {args.out_train} ({train.n_rows} rows) and {args.out_test} ({test.n_rows} rows)")
+    def rows(c):
+        n_sp = len(c.spacing_rows)
+        return f"{c.n_rows - n_sp} measurement rows + {n_sp} spacing rows"
+
+    print(f"wrote {args.out_train} ({rows(train)}) and {args.out_test} ({rows(test)}); a "
+          "spacing row goes to every side that holds both of its sockets")
     return EXIT_OK
 
 
@@ -110,7 +119,9 @@ def cmd_evaluate(args) -> int:
     from .evaluate import evaluate_contacts
     from .model import load_model
 
-    if (args.model is None) == (args.urdf is None):
+    if args.model is not None and args.urdf is not None:
+        raise InputError("give only one of --model MODEL.toml and --urdf ROBOT.urdf")
+    if args.model is None and args.urdf is None:
         raise InputError("give --model MODEL.toml or --urdf ROBOT.urdf (with --tip)")
     if args.urdf:
         from .urdf import model_from_urdf
@@ -179,7 +190,8 @@ def add_parsers(sub) -> None:
 
     s = sub.add_parser("split", help="split a campaign into train and test rows")
     s.add_argument("data", metavar="CAMPAIGN.csv")
-    s.add_argument("--train", type=float, default=0.7, help="fraction of every socket's rows for training")
+    s.add_argument("--train", type=float, default=None,
+                   help="fraction of every socket's rows for training (default 0.7)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--leave-out", metavar="POSITION", help="hold this plate position out")
     s.add_argument("--fit-on", metavar="POSITION", help="train on this position only")

@@ -127,6 +127,7 @@ def _load(path):
     key = (str(path.resolve()), text)
     if key in _LOADED:
         return _LOADED[key]
+    _check_numbers(etree.fromstring(text), path)
     try:
         urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
@@ -136,6 +137,48 @@ def _load(path):
     _LOADED.clear()  # keep one: a CLI run reads one URDF several times
     _LOADED[key] = urdf
     return urdf
+
+
+def _check_numbers(root, path) -> None:
+    """Every number yourdfpy will parse, checked first so that the error names the element,
+    its joint or link, and the line."""
+    for el in root.iter():
+        for attr, n in (("xyz", 3), ("rpy", 3), ("lower", 1), ("upper", 1), ("value", 1)):
+            if attr not in el.attrib or (attr == "value" and el.tag not in ("mass",)):
+                continue
+            owner = el.getparent()
+            while owner is not None and owner.tag not in ("joint", "link"):
+                owner = owner.getparent()
+            who = f"{owner.tag} {owner.get('name')!r}, " if owner is not None else ""
+            parts = el.attrib[attr].split()
+            try:
+                vals = [float(v) for v in parts]
+            except ValueError:
+                raise InputError(f"{path}, line {el.sourceline}: {who}<{el.tag} {attr}="
+                                 f"\"{el.attrib[attr]}\">: not {n} number(s)") from None
+            if len(vals) != n or not all(np.isfinite(vals)):
+                raise InputError(f"{path}, line {el.sourceline}: {who}<{el.tag} {attr}="
+                                 f"\"{el.attrib[attr]}\">: expected {n} finite number(s)")
+    for j in root.iter("joint"):
+        kind = j.get("type")
+        if kind not in ("revolute", "continuous", "prismatic", "fixed", "floating", "planar"):
+            raise InputError(f"{path}, line {j.sourceline}: joint {j.get('name')!r}: unknown "
+                             f"type {kind!r} (revolute, continuous, prismatic, fixed, floating "
+                             "or planar)")
+
+
+def _where(path, joint_name: str) -> str:
+    """``PATH, line N`` of the joint `joint_name` (``PATH`` alone when it cannot be found)."""
+    from lxml import etree
+
+    try:
+        root = etree.fromstring(Path(path).read_bytes())
+    except (OSError, etree.XMLSyntaxError):
+        return str(path)
+    for j in root.iter("joint"):
+        if j.get("name") == joint_name:
+            return f"{path}, line {j.sourceline}"
+    return str(path)
 
 
 def _origin(joint, path) -> np.ndarray:
@@ -181,19 +224,19 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
     origins, axes, limits, names = [np.eye(4)], [], [], []
     for j in path_joints:
         if j.mimic is not None:
-            raise InputError(f"{path}: joint {j.name!r} mimics {j.mimic.joint!r}: mimic joints "
+            raise InputError(f"{_where(path, j.name)}: joint {j.name!r} mimics {j.mimic.joint!r}: mimic joints "
                              "on the chain are not supported")
         if j.type == "fixed":
             origins[-1] = origins[-1] @ _origin(j, path)
             continue
         if j.type not in ("revolute", "continuous"):
-            raise InputError(f"{path}: joint {j.name!r} is {j.type}: symcal models revolute "
+            raise InputError(f"{_where(path, j.name)}: joint {j.name!r} is {j.type}: symcal models revolute "
                              "chains only (prismatic, floating and planar joints are not supported)")
         origins[-1] = origins[-1] @ _origin(j, path)
         axis = np.array([0.0, 0.0, 1.0] if j.axis is None else j.axis, dtype=float)
         norm = np.linalg.norm(axis)
         if not np.isfinite(norm) or norm < 1e-12:
-            raise InputError(f"{path}: joint {j.name!r}: zero or malformed axis")
+            raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: zero or malformed axis")
         axes.append(axis / norm)
         if j.type == "continuous" or j.limit is None or j.limit.lower is None \
                 or j.limit.upper is None:

@@ -46,8 +46,10 @@ def test_plain_json_camera_and_missing_image(tmp_path, capsys):
                    '"image_height": 1536}')
     rc = main(["measure", "--camera", str(cam), "--diameter", "25.4",
                str(tmp_path / "nothere.png"), "--out", str(tmp_path / "m.csv")])
-    assert rc == 1
-    assert "nothere.png: missing file" in capsys.readouterr().err
+    assert rc == 2  # nothing measured: an error, and nothing written
+    err = capsys.readouterr().err
+    assert "nothere.png: missing file" in err and "nothing written" in err
+    assert not (tmp_path / "m.csv").exists()
 
 
 def test_demo_out_onto_a_file(tmp_path, capsys):
