@@ -130,7 +130,8 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
         a2.hist(e * 1000, bins=40, alpha=0.7,
                 label=f"contact |r| (rms {np.sqrt(np.mean(e ** 2)) * 1000:.0f} µm)")
     a2.set_xlabel("residual [µm]")
-    a2.set_ylabel("rows")
+    a2.set_ylabel("count per bin (point: x and y each;\ndistance: one per pair; contact: one per row)",
+                  fontsize=8)
     a2.set_title("residuals", fontsize=10)
     a2.legend(fontsize=8)
     fig.tight_layout()
@@ -193,12 +194,21 @@ def errormap_figure(m: dict, path) -> None:
         ax.set_title(f"nominal model's error, z = {p['z_mm']:.0f} ± {p['slab_mm'] / 2:.0f} mm",
                      fontsize=9)
     fig.colorbar(im, ax=axes[:-1], shrink=0.85, label="|FK calibrated - FK nominal| [mm]")
+    fig.suptitle("where the nominal model is wrong (white cells: no random configuration put "
+                 "the tool there)", fontsize=10)
     ax = axes[-1]
     h = m["histogram"]
-    ax.hist(h["nominal_mm"], bins=50, alpha=0.7, label="nominal model")
+    series = [(np.asarray(h["nominal_mm"]), "nominal model")]
     if "residual_mm" in h:
-        ax.hist(h["residual_mm"], bins=50, alpha=0.7, label="calibrated vs truth")
-    ax.set_xlabel("position error [mm]")
+        series.append((np.asarray(h["residual_mm"]), "calibrated vs truth"))
+    # Logarithmic bins: a calibrated error 100x smaller than the nominal one stays visible.
+    allv = np.concatenate([v[v > 0] for v, _ in series])
+    bins = np.geomspace(max(allv.min(), 1e-6), allv.max(), 60) if allv.size else 50
+    for v, label in series:
+        ax.hist(v[v > 0], bins=bins, alpha=0.7,
+                label=f"{label} (median {np.median(v):.3g} mm)")
+    ax.set_xscale("log")
+    ax.set_xlabel("position error [mm] (log scale)")
     ax.set_ylabel("configurations")
     ax.legend(fontsize=8)
     ax.set_title("over random configurations", fontsize=10)
@@ -266,6 +276,10 @@ def plan_figure(plan, path) -> None:
             ax3.plot(*zip(a, b), color="C3", lw=1.5)
         ax3.plot([], [], color="C3", label="gauge pairs")
     ax3.set_xlabel("x [mm]"), ax3.set_ylabel("y [mm]"), ax3.set_zlabel("z [mm]")
+    from matplotlib.ticker import MaxNLocator
+    for axis in (ax3.xaxis, ax3.yaxis, ax3.zaxis):  # few ticks: none overlap
+        axis.set_major_locator(MaxNLocator(4))
+    ax3.tick_params(labelsize=7)
     lims = np.array([ax3.get_xlim3d(), ax3.get_ylim3d(), ax3.get_zlim3d()])
     ax3.set_box_aspect(np.ptp(lims, axis=1))  # equal scale on the three axes
     ax3.set_title("planned camera poses (base frame; arrows: optical axes)", fontsize=10)
