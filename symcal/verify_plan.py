@@ -111,7 +111,7 @@ def statistics_from_measured(path) -> dict:
                                                     number(f, "measured_length", line)))
         elif proto == "configuration":
             P = [number(f, c, line) for c in ("measured_x", "measured_y", "measured_z")]
-            conf.setdefault(model, {}).setdefault(key, []).append(P)
+            conf.setdefault(model, {}).setdefault(key, []).append((P, point))
         else:
             raise CampaignError(f"unknown protocol {_show(proto)} (gauge, configuration)", file,
                                 line, at["protocol"] + 1)
@@ -123,6 +123,7 @@ def statistics_from_measured(path) -> dict:
             entry["gauge"] = gauge_statistics(M, L)
         if model in conf:
             entry["configuration"] = configuration_statistics(
-                [np.array(v) for v in conf[model].values()])
+                [np.array([P for P, _ in v]) for v in conf[model].values()],
+                [[b for _, b in v] for v in conf[model].values()])
         out[model] = entry
     return out
