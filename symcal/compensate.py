@@ -215,8 +215,12 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
         ok = res.ok[i]
         if not ok.any():
             reasons = sorted({res.reason(i, b) for b in range(len(BRANCHES))})
+            why = "no branch reaches it (" + ", ".join(reasons) + ")"
+            if reasons == ["unreachable"]:
+                gap = _reach_gap(chain, targets.T[i], p_cal)
+                why = f"out of reach by {gap:.1f} mm (no branch reaches it)"
             rows.append({"line": int(targets.line[i]), "branch": None, "q": None, "ok": False,
-                         "reason": "no branch reaches it (" + ", ".join(reasons) + ")"})
+                         "reason": why})
             continue
         if branch == "all":
             picks = list(np.flatnonzero(ok))
@@ -247,6 +251,27 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
             for r, T in zip(good, T_out):
                 r["T_out"] = T
     return {"rows": rows, "mode": mode, "branch": branch}
+
+
+def _reach_gap(chain: Chain, T_target, p_file, seeds: int = 8) -> float:
+    """How far [mm] the tool origin of `T_target` lies outside the reachable workspace.
+
+    The smallest distance from the target position to the tool origin over
+    the joint space (least squares on the position alone, from a few seeds
+    inside the joint limits): 0 for a position the arm reaches in some
+    orientation.
+    """
+    from scipy.optimize import least_squares
+
+    lim = chain.model.limits
+    rng = np.random.default_rng(0)
+    target = np.asarray(T_target)[:3, 3]
+    best = np.inf
+    for q0 in rng.uniform(lim[:, 0], lim[:, 1], (seeds, chain.model.n_joints)):
+        sol = least_squares(lambda q: chain.tool_pose(q[None, :], p_file)[0, :3, 3] - target,
+                            q0, bounds=(lim[:, 0], lim[:, 1]), xtol=1e-10)
+        best = min(best, float(np.linalg.norm(sol.fun)))
+    return best
 
 
 def joint_offsets_only(nominal: RobotModel, calibrated: RobotModel, n_poses: int = 2000,

@@ -138,9 +138,12 @@ def test_unreachable_targets_are_flagged(tmp_path, capsys, model, noisy_result):
                  "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "1 of 2 targets not reached (lines 3" in err[0]
-    assert "no branch reaches it (unreachable)" in err[0]
+    assert "out of reach by" in err[0]
+    # 5000 mm from the base, beyond the TX60's reach of about 700 mm from its shoulder
+    gap = float(err[0].split("out of reach by ")[1].split(" mm")[0])
+    assert 4000 < gap < 4700, gap
     rows = out.read_text().splitlines()
-    assert rows[-1].startswith("3,,0,no branch reaches it") and rows[-2].split(",")[2] == "1"
+    assert rows[-1].startswith("3,,0,out of reach by") and rows[-2].split(",")[2] == "1"
 
 
 def test_errormap(tmp_path, model, noisy_campaign, noisy_result):
