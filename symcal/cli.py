@@ -345,6 +345,9 @@ def _write_verify(args, before, after):
     if args.plot:
         from .plots import verify_figure
         verify_figure(before, after, args.plot)
+    written = [p for p in (args.json, args.plot) if p]
+    if written:
+        print("wrote " + " and ".join(written))
 
 
 # -- analyze -----------------------------------------------------------------------

@@ -84,6 +84,9 @@ def cmd_plan(args) -> int:
         from .plots import plan_figure
         plan_figure(plan, args.plot)
     print(_summary(r, args))
+    extra = [p for p in (args.report, args.plot) if p]
+    if extra:
+        print("wrote " + " and ".join(extra))
     return EXIT_OK
 
 

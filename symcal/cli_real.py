@@ -142,6 +142,7 @@ def cmd_evaluate(args) -> int:
     if args.json:
         with atomic_write(args.json) as fh:
             json.dump(e, fh, indent=2)
+        print(f"wrote {args.json}")
     return EXIT_OK
 
 

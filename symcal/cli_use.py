@@ -154,6 +154,9 @@ def _table(nominal, cal, cal_name, args, forced) -> int:
             json.dump({"deviations": {f"{k}{i + 1}": float(dev[i, j])
                                       for i in range(len(dev)) for j, k in enumerate(KINDS)},
                        "joint_offsets": off}, fh, indent=2)
+    written = [p for p in (args.out, args.json) if p]
+    if written:
+        print("wrote " + " and ".join(written))
     return EXIT_OK
 
 

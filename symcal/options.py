@@ -30,6 +30,14 @@ DEFAULT_IPOPT = {
 }
 
 
+#: The command-line option of each setting (for messages).
+FLAGS = {"sigma_point": "--sigma", "sigma_distance": "--sigma-distance",
+         "sigma_contact": "--sigma-contact", "sigma_spacing": "--sigma-spacing",
+         "max_sigma_contact": "--max-sigma-contact", "max_sigma_factor": "--max-sigma-factor",
+         "prior": "--prior", "hessian": "--hessian", "outlier_alpha": "outlier_alpha",
+         "outlier_alpha_contact": "outlier_alpha_contact"}
+
+
 @dataclass(frozen=True)
 class SolveOptions:
     """Settings of one identification.
@@ -136,19 +144,25 @@ class SolveOptions:
         return math.sqrt(2.0) * self.sigma_point if self.sigma_distance is None else self.sigma_distance
 
     def check(self):
+        """Refuse impossible settings; messages name the command-line option."""
+        def flag(name):
+            return FLAGS.get(name, name)
+
         for name in ("sigma_point", "sigma_contact", "sigma_spacing", "max_sigma_contact"):
             if not getattr(self, name) > 0:
-                raise InputError(f"{name} must be positive, got {getattr(self, name)}")
+                raise InputError(f"{flag(name)} must be positive, got {getattr(self, name)}")
         if not self.sigma_distance_value > 0:
-            raise InputError("sigma_distance must be positive")
+            raise InputError(f"{flag('sigma_distance')} must be positive")
         for name in ("outlier_alpha", "outlier_alpha_contact"):
             if not 0 < getattr(self, name) < 1:
-                raise InputError(f"{name} must be in (0, 1), got {getattr(self, name)}")
+                raise InputError(f"{flag(name)} must be in (0, 1), got {getattr(self, name)}")
         if self.prior not in ("evidence", "fixed"):
-            raise InputError(f"prior must be 'evidence' or 'fixed', got {self.prior!r}")
+            raise InputError(f"{flag('prior')} must be 'evidence' or 'fixed', got {self.prior!r}")
         if self.hessian not in ("gauss-newton", "exact"):
-            raise InputError(f"hessian must be 'gauss-newton' or 'exact', got {self.hessian!r}")
+            raise InputError(f"{flag('hessian')} must be 'gauss-newton' or 'exact', got "
+                             f"{self.hessian!r}")
         if self.max_rounds < 1:
             raise InputError("max_rounds must be >= 1")
         if not self.max_sigma_factor > 0:
-            raise InputError(f"max_sigma_factor must be positive, got {self.max_sigma_factor}")
+            raise InputError(f"{flag('max_sigma_factor')} must be positive, got "
+                             f"{self.max_sigma_factor}")
