@@ -200,3 +200,49 @@ def test_centring_loop_converges():
             break
     assert np.linalg.norm(sphere[:2]) < 0.01 and abs(sphere[2] - standoff) < 0.05
     assert it < 7
+
+
+SHADINGS = [
+    ("coaxial, dark table", dict(shading={"light": "coaxial", "ambient": 0.1, "diffuse": 0.9},
+                                 background=20)),
+    ("coaxial + highlight", dict(shading={"light": "coaxial", "ambient": 0.3, "diffuse": 0.5,
+                                          "specular": 0.6, "shininess": 60}, background=20)),
+    ("side light", dict(shading={"light": (0.7, 0.2, -0.7), "ambient": 0.25, "diffuse": 0.75},
+                        background=25)),
+    ("side light, textured table", dict(shading={"light": (0.7, 0.2, -0.7), "ambient": 0.25,
+                                                 "diffuse": 0.75}, background=60, texture=6)),
+    ("side light, 2 px blur", dict(shading={"light": (0.7, 0.2, -0.7), "ambient": 0.25,
+                                            "diffuse": 0.75}, background=25, blur_sigma=2.0)),
+    ("soft shading 5%", dict(shading={"light": "coaxial", "ambient": 0.95, "diffuse": 0.05},
+                             background=30)),
+    ("soft shading 10%", dict(shading={"light": "coaxial", "ambient": 0.9, "diffuse": 0.1},
+                              background=30)),
+    ("low contrast", dict(shading={"light": "coaxial", "ambient": 0.05, "diffuse": 0.95},
+                          background=60, foreground=120)),
+]
+
+
+@pytest.mark.parametrize("name, kw", SHADINGS, ids=[s[0] for s in SHADINGS])
+def test_shaded_spheres_are_never_confidently_wrong(name, kw):
+    """A shaded sphere is either measured within 15 um laterally and 150 um in depth, or
+    refused with a status of its own (the flat-disc edge model does not hold): never a wrong
+    centre marked ok."""
+    cam = Camera.ideal(dist=DIST)
+    rng = np.random.default_rng(5)
+    for c in field_positions(rng, 4):
+        m = measure_sphere(render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, **kw), cam, D)
+        if m.ok:
+            e = (m.xyz - c) * 1000
+            assert np.hypot(e[0], e[1]) <= 15 and abs(e[2]) <= 150, (name, e)
+        else:
+            assert m.status in ("shaded sphere", "low contrast"), m.status
+
+
+def test_noisy_flat_discs_are_not_called_shaded():
+    cam = Camera.ideal()
+    rng = np.random.default_rng(3)
+    for fg, bg, noise, blur in ((70, 30, 8, 0), (60, 30, 6, 2.0), (200, 120, 10, 1)):
+        c = np.array([5.0, -3.0, 170.0])
+        m = measure_sphere(render_sphere(cam, c, D, foreground=fg, background=bg,
+                                         noise_sigma=noise, blur_sigma=blur, rng=rng), cam, D)
+        assert m.ok and np.hypot(*(m.xyz - c)[:2]) < 0.02, (fg, bg, m.status)

@@ -54,6 +54,15 @@ class DetectSettings:
         Reject when more than this fraction of the sphere's pixels is at 0 or 255.
     border_margin : float, [px]
         The silhouette must stay this far inside the image.
+    max_shading : float
+        Largest change of the disc's grey level between its rim and half-way to
+        its centre (the mean over a sector of rays, the worst of 16 sectors),
+        as a fraction of the rim contrast, that the flat-disc edge model
+        accepts. A flat disc shows well under 1%. Under shading the half-level
+        edge moves inward while the conic still fits it perfectly: on the
+        shaded renderer of the tests 5% of shading costs up to 55 um in depth,
+        10% up to 100 um, 20% 250 um (coaxial light). Above the limit the
+        status is ``shaded sphere``, never a confidently wrong ``ok``.
     """
 
     n_rays: int = 2880
@@ -62,6 +71,7 @@ class DetectSettings:
     min_circularity: float = 0.75
     saturation_fraction: float = 0.2
     border_margin: float = 3.0
+    max_shading: float = 0.04
 
 
 @dataclass(frozen=True)
@@ -316,7 +326,41 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     r_edge = r0 - half_window + np.trapezoid(level, tw, axis=1)
     xs = centre[0] + r_edge * c[i]
     ys = centre[1] + r_edge * s[i]
-    return xs, ys, np.abs(inner - outer)[i]
+    # Flatness of the disc: the level half-way to the centre against the level near the rim,
+    # in units of the rim contrast. A flat disc gives the noise; a shaded sphere (Lambert's
+    # cosine falls to the limb), a highlight or a gradient gives much more.
+    contrast = max(float(np.median(np.abs(inner - outer)[i])), 1e-9)
+    flat = _shading(I, cx, cy, r, span, contrast)
+    return xs, ys, np.abs(inner - outer)[i], flat
+
+
+def _shading(I, cx, cy, r, span, contrast, sectors: int = 16) -> float:
+    """How far the disc is from flat: per angular sector, the mean grey level of the pixels
+    half-way to the centre (0.35-0.65 r) minus that of the rim annulus just inside the edge
+    window, as a fraction of the rim contrast; the worst sector counts. A sector whose
+    difference is within 5 standard errors of its pixels' noise counts as flat."""
+    H, W = I.shape
+    yy, xx = np.mgrid[0:H, 0:W]
+    dx, dy = xx - cx, yy - cy
+    rad = np.hypot(dx, dy)
+    sec = ((np.arctan2(dy, dx) + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
+    worst = 0.0
+    bands = [(rad >= 0.35 * r) & (rad <= 0.65 * r), (rad >= r - span) & (rad <= r - 0.5 * span)]
+    stats = []
+    for band in bands:
+        k, v = sec[band], I[band]
+        n = np.bincount(k, minlength=sectors)
+        m = np.bincount(k, v, minlength=sectors) / np.maximum(n, 1)
+        var = np.bincount(k, v * v, minlength=sectors) / np.maximum(n, 1) - m * m
+        stats.append((m, np.sqrt(np.clip(var, 0, None) / np.maximum(n, 1)), n))
+    (m1, e1, n1), (m2, e2, n2) = stats
+    for k in range(sectors):
+        if n1[k] < 10 or n2[k] < 10:
+            continue
+        d = abs(m1[k] - m2[k])
+        if d > 5 * np.hypot(e1[k], e2[k]):
+            worst = max(worst, d / contrast)
+    return float(worst)
 
 
 def measure_sphere(img, camera: Camera, diameter_mm: float,
@@ -342,9 +386,16 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     blob, status = _choose(_candidates(img, camera, R, st), st)
     if blob is None:
         return Measurement(status)
-    xs, ys, contrast = _edge_points(img, blob["centre"], blob["r"], st.n_rays)
+    xs, ys, contrast, flatness = _edge_points(img, blob["centre"], blob["r"], st.n_rays)
     if len(xs) < 20:
         return Measurement("no edge")
+    if flatness > st.max_shading:
+        # The edge model places each edge point at the step between two flat levels; under
+        # shading that step is not where the silhouette is, and the conic still fits it
+        # perfectly. Refuse rather than return a confidently wrong centre.
+        return Measurement("shaded sphere", edge_rms_px=float("nan"), n_edge=len(xs))
+    if float(np.median(contrast)) < st.min_contrast:
+        return Measurement("low contrast")
     H, W = img.shape
     if (xs.min() < st.border_margin or ys.min() < st.border_margin
             or xs.max() > W - 1 - st.border_margin or ys.max() > H - 1 - st.border_margin):

@@ -60,10 +60,46 @@ def _inside(u, v, camera: Camera, c, R):
     return (dot > 0) & (dot * dot >= n2 * (c @ c - R * R))
 
 
+def _shade(u, v, camera: Camera, c, R, fg, bg, shading):
+    """Sample values at (u, v): the shaded sphere where the ray meets it, `bg` elsewhere.
+
+    ``shading``: ``ambient`` and ``diffuse`` fractions of `fg` (Lambert), a
+    ``light`` direction in the camera frame pointing from the scene to the
+    light (``"coaxial"``: a ring light around the lens, i.e. towards the
+    camera), and a Blinn-Phong highlight ``specular`` (a fraction of 255 - fg)
+    with exponent ``shininess``.
+    """
+    K = camera.K
+    yn = (v - K[1, 2]) / K[1, 1]
+    xn = (u - K[0, 2] - K[0, 1] * yn) / K[0, 0]
+    xu, yu = undistort_normalized(xn, yn, camera.dist)
+    d = np.stack([xu, yu, np.ones_like(xu)], -1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    dc = d @ c
+    disc = dc * dc - (c @ c - R * R)
+    hit = (dc > 0) & (disc >= 0)
+    t = dc - np.sqrt(np.clip(disc, 0, None))
+    n = (t[..., None] * d - c) / R
+    view = -d
+    light = shading.get("light", "coaxial")
+    L = view if isinstance(light, str) else np.broadcast_to(
+        np.asarray(light, float) / np.linalg.norm(light), d.shape)
+    lam = np.clip(np.sum(n * L, -1), 0, None)
+    val = fg * (shading.get("ambient", 0.15) + shading.get("diffuse", 0.85) * lam)
+    ks = shading.get("specular", 0.0)
+    if ks:
+        h = L + view
+        h /= np.linalg.norm(h, axis=-1, keepdims=True)
+        val = val + ks * (255.0 - fg) * np.clip(np.sum(n * h, -1), 0, None) ** shading.get(
+            "shininess", 40.0)
+    return np.where(hit, val, bg)
+
+
 def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool = True,
                   foreground: float = 200.0, background: float = 30.0, noise_sigma: float = 0.0,
                   blur_sigma: float = 0.0, supersample: int = 8, rng=None,
-                  clutter: bool = False) -> np.ndarray:
+                  clutter: bool = False, shading: dict | None = None,
+                  texture: float = 0.0) -> np.ndarray:
     """The 8-bit image of a sphere seen by `camera`.
 
     Parameters
@@ -84,6 +120,11 @@ def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool
         Samples per pixel side near the edge.
     clutter : bool
         Add a few distracting shapes (a bar and small dots) far from the sphere.
+    shading : dict, optional
+        Shade the sphere instead of a flat disc (see :func:`_shade`): Lambert
+        with ambient, a coaxial or directional light, an optional highlight.
+    texture : float, [grey levels]
+        Amplitude of a smooth random texture on the background (a table).
 
     Returns
     -------
@@ -117,8 +158,13 @@ def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool
         ou, ov = np.meshgrid(offs, offs)
         su = u[ev, eu][:, None] + ou.ravel()[None, :]
         sv = v[ev, eu][:, None] + ov.ravel()[None, :]
-        cover[ev, eu] = _inside(su, sv, camera, c, R).mean(axis=1)
-        img[v0:v1 + 1, u0:u1 + 1] = bg + (fg - bg) * cover
+        if shading is None:
+            cover[ev, eu] = _inside(su, sv, camera, c, R).mean(axis=1)
+            img[v0:v1 + 1, u0:u1 + 1] = bg + (fg - bg) * cover
+        else:
+            roi = np.where(centre_in, _shade(u, v, camera, c, R, fg, bg, shading), bg)
+            roi[ev, eu] = _shade(su, sv, camera, c, R, fg, bg, shading).mean(axis=1)
+            img[v0:v1 + 1, u0:u1 + 1] = roi
     if clutter:
         rng_c = np.random.default_rng(12345)
         img[20:40, 20:W // 4] = fg  # a bar along the top-left border region
@@ -127,6 +173,18 @@ def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool
             if np.hypot(cu - camera.K[0, 2] - camera.f * c[0] / c[2],
                         cv_ - camera.K[1, 2] - camera.f * c[1] / c[2]) > camera.f * R / c[2] + 60:
                 img[cv_ - 4:cv_ + 4, cu - 4:cu + 4] = fg
+    if texture:
+        from scipy.ndimage import gaussian_filter
+        rng_t = np.random.default_rng(777)
+        field = gaussian_filter(rng_t.normal(size=(H, W)), 4.0)
+        field *= texture / max(float(np.std(field)), 1e-12)
+        if shading is None:
+            outside = np.isclose(img, bg)
+        else:
+            outside = np.ones((H, W), bool)
+            if coarse.any():
+                outside[v0:v1 + 1, u0:u1 + 1] = ~centre_in & ~mixed
+        img = img + np.where(outside, field, 0.0)
     if blur_sigma > 0:
         from scipy.ndimage import gaussian_filter
         img = gaussian_filter(img, blur_sigma)
