@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from ._paths import FileRoles
-from .cli import EXIT_OK, _floats, _warn
+from .cli_common import EXIT_OK, _floats, _warn
 from .errors import InputError
 
 
@@ -28,7 +28,7 @@ def cmd_plan(args) -> int:
     model = load_model(args.model)
     deviations = None
     if args.calibrated or args.result:
-        from .cli_use import _calibrated
+        from .cli_common import _calibrated
         cal, _, _ = _calibrated(args, model)
         # the calibration as deviations from the nominal model, whose closed-form IK is used
         deviations = {n: cal.value(n) - model.value(n) for n in model.parameter_names

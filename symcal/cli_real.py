@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from ._paths import FileRoles
-from .cli import EXIT_OK
+from .cli_common import EXIT_OK
 from .errors import InputError
 
 

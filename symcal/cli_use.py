@@ -9,36 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from ._paths import FileRoles
-from .cli import EXIT_OK, _warn
+from .cli_common import EXIT_OK, _calibrated, _warn
 from .errors import InputError
 
 EXIT_SOME_FAILED = 1
-
-
-def _calibrated(args, nominal):
-    """The calibrated model from --calibrated or --result (refusing unconverged results)."""
-    from .compensate import check_compatible
-    from .model import load_model
-    from .result import result_from_json
-
-    if (args.calibrated is None) == (args.result is None):
-        raise InputError("give --calibrated CAL.toml or --result RESULT.json")
-    if args.calibrated:
-        cal = load_model(args.calibrated)
-        check_compatible(nominal, cal, args.calibrated)
-        return cal, args.calibrated, None
-    result = result_from_json(args.result)
-    for name in result.parameters:
-        nominal.index(name)
-    forced = None
-    if not result.calibrated:
-        if not args.force:
-            raise InputError(f"{args.result}: verdict {result.verdict!r} (success: "
-                             f"{str(result.success).lower()}, status {result.status}); it is not "
-                             "a calibration (--force uses it anyway)")
-        forced = f"FORCED: {args.result} has the verdict {result.verdict!r}, not a calibration"
-        _warn(forced)
-    return nominal.with_deviations(result.deviations()), args.result, forced
 
 
 def cmd_compensate(args) -> int:

@@ -6,7 +6,7 @@ import numpy as np
 
 from .errors import InputError
 from .model import RobotModel
-from .urdf import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
+from ._urdfxml import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
 
 __all__ = ["export_urdf", "urdf_from_model"]
 
