@@ -246,3 +246,19 @@ def test_noisy_flat_discs_are_not_called_shaded():
         m = measure_sphere(render_sphere(cam, c, D, foreground=fg, background=bg,
                                          noise_sigma=noise, blur_sigma=blur, rng=rng), cam, D)
         assert m.ok and np.hypot(*(m.xyz - c)[:2]) < 0.02, (fg, bg, m.status)
+
+
+@pytest.mark.parametrize("light", ["coaxial", (0.7, 0.2, -0.7)], ids=["coaxial", "side"])
+def test_the_limb_model_measures_shaded_spheres(light):
+    """Shading of 10-30% of the sphere's level (beyond the flat-disc model): measured `ok`, to
+    5 um laterally and 60 um in depth, where the flat-disc edge was off by 10-25 um and
+    100-250 um."""
+    cam = Camera.ideal(dist=DIST)
+    rng = np.random.default_rng(8)
+    for diffuse, c in zip((0.1, 0.2, 0.3), field_positions(rng, 3)):
+        img = render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, background=30,
+                            shading={"light": light, "ambient": 1 - diffuse, "diffuse": diffuse})
+        m = measure_sphere(img, cam, D)
+        assert m.ok, (diffuse, m.status)
+        e = (m.xyz - c) * 1000
+        assert np.hypot(e[0], e[1]) <= 5 and abs(e[2]) <= 60, (diffuse, e)

@@ -63,6 +63,13 @@ class DetectSettings:
         shaded renderer of the tests 5% of shading costs up to 55 um in depth,
         10% up to 100 um, 20% 250 um (coaxial light). Above the limit the
         status is ``shaded sphere``, never a confidently wrong ``ok``.
+        Above the limit the silhouette is placed by a limb model instead
+        (:func:`_shaded_edge_points`).
+    max_half_rim_spread_px : float, [px]
+        With the limb model, the centres fitted to opposite half rims must
+        agree to this, in image pixels (a correct silhouette gives one centre;
+        a terminator or a side light biases one side). Otherwise the status
+        is ``shaded sphere``.
     """
 
     n_rays: int = 2880
@@ -72,6 +79,7 @@ class DetectSettings:
     saturation_fraction: float = 0.2
     border_margin: float = 3.0
     max_shading: float = 0.04
+    max_half_rim_spread_px: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -334,6 +342,123 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     return xs, ys, np.abs(inner - outer)[i], flat
 
 
+def _basis_table(sigma, half=14.0, step=0.02):
+    from scipy.special import ndtr
+
+    """Blurred basis on a fine grid x (edge at 0, inside x<0): step, sqrt limb, ramp."""
+    x = np.arange(-half - 6 * sigma, half + 6 * sigma + step, step)
+    u = np.clip(-x, 0, None)
+    k = np.arange(-6 * sigma, 6 * sigma + step, step)
+    g = np.exp(-0.5 * (k / sigma) ** 2); g /= g.sum()
+    sq = np.convolve(np.sqrt(u), g, mode="same")
+    ramp = np.convolve(u, g, mode="same")
+    step_ = ndtr(-x / sigma)
+    return x, step_, sq, ramp
+
+def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), t0_grid=None):
+    """prof: (n_rays, n_t) samples at t [px]. Returns t0 per ray, sigma, rss."""
+    n_rays, n_t = prof.shape
+    if t0_grid is None:
+        t0_grid = np.arange(t[0] + 4, t[-1] - 3, 0.1)
+    P = prof
+    PP = np.sum(P * P, axis=1)
+    best = (np.inf, None)
+    out = {}
+    for sigma in sigmas:
+        x_f, s_f, q_f, r_f = _basis_table(sigma, half=(t[-1] - t[0]) + 2)
+        rss = np.empty((len(t0_grid), n_rays))
+        for k, t0 in enumerate(t0_grid):
+            x = t - t0
+            B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f), np.interp(x, x_f, q_f),
+                                 np.interp(x, x_f, r_f)])
+            Q, _ = np.linalg.qr(B)
+            proj = Q.T @ P.T
+            rss[k] = PP - np.sum(proj * proj, axis=0)
+        out[sigma] = rss
+    # one blur for the image: the sigma with the smallest total of per-ray minima
+    tot = {s: np.sum(np.min(r, axis=0)) for s, r in out.items()}
+    sigma = min(tot, key=tot.get)
+    rss = out[sigma]
+    j = np.argmin(rss, axis=0)
+    j = np.clip(j, 1, len(t0_grid) - 2)
+    cols = np.arange(n_rays)
+    y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
+    den = y0 - 2 * y1 + y2
+    frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
+    t0 = t0_grid[j] + np.clip(frac, -1, 1) * (t0_grid[1] - t0_grid[0])
+    return t0, sigma, y1
+
+def _coarse_silhouette(I, cx, cy, r, n_rays=720, reach=1.6):
+    """Outermost departure from the local background along rays: a circle through those points."""
+    th = np.linspace(0, 2*np.pi, n_rays, endpoint=False); cs, sn = np.cos(th), np.sin(th)
+    t = np.arange(0.2 * r, reach * r, 0.5)
+    prof = _bilinear(I, cx + t[None, :] * cs[:, None], cy + t[None, :] * sn[:, None])
+    k = max(5, len(t) // 6)
+    bg = np.median(prof[:, -k:], axis=1)
+    noise = 1.4826 * np.median(np.abs(prof[:, -k:] - bg[:, None]), axis=1) + 1e-6
+    inside_level = np.median(prof[:, :k], axis=1)
+    sign = np.sign(np.median(inside_level - bg))
+    thr = np.maximum(6 * noise, 0.25 * np.abs(inside_level - bg))
+    dep = (prof - bg[:, None]) * sign > thr[:, None]
+    # outermost departing sample per ray
+    idx = np.where(dep.any(axis=1), len(t) - 1 - np.argmax(dep[:, ::-1], axis=1), -1)
+    ok = idx > 0
+    rr = t[idx[ok]]
+    x, y = cx + rr * cs[ok], cy + rr * sn[ok]
+    # algebraic circle fit, robust: two rounds
+    keep = np.ones(len(x), bool)
+    for _ in range(3):
+        A = np.column_stack([x[keep], y[keep], np.ones(keep.sum())])
+        b = x[keep] ** 2 + y[keep] ** 2
+        sol = np.linalg.lstsq(A, b, rcond=None)[0]
+        xc, yc = sol[0] / 2, sol[1] / 2
+        rc = np.sqrt(sol[2] + xc * xc + yc * yc)
+        d = np.abs(np.hypot(x - xc, y - yc) - rc)
+        keep = d < max(3 * 1.4826 * np.median(d), 1.0)
+    return xc, yc, rc
+
+
+def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
+    """Edge points of a shaded sphere: the silhouette, not the half-level step.
+
+    The coarse disc is refined to the outermost departure from the local
+    background (a shaded limb is dimmer than the disc's middle), then on
+    every radial profile the edge is fitted with a limb model: background
+    ``b0 + b1 x`` outside, and inside a jump plus ``sqrt(u)`` (Lambert's
+    cosine at the limb) and a ramp in the depth ``u``, all blurred by one
+    Gaussian whose width is chosen for the image (variable projection over
+    a grid of edge positions, refined by a parabola). Returns the points
+    and the angle of each ray.
+    """
+    I = img.astype(np.float64)
+    cx, cy = centre
+    for reach in (2.0, 1.4):
+        cx, cy, r = _coarse_silhouette(I, cx, cy, r, reach=reach)
+    th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    cs, sn = np.cos(th), np.sin(th)
+    t = np.arange(-16, 16.01, 0.5)
+    prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
+    t0, _, _ = _fit_limb_edges(prof, t)
+    re = r + t0
+    k = max(3, len(t) // 8)
+    contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
+    return cx + re * cs, cy + re * sn, contrast, th
+
+
+def _half_rim_spread(und, th, radius_mm):
+    """Largest lateral distance [mm] between the centres fitted to opposite half rims
+    (left against right, top against bottom). A correctly placed silhouette gives the same
+    centre from every half; an edge biased by a terminator or a side light does not."""
+    out = 0.0
+    for a, b in ((np.cos(th) > 0, np.cos(th) < 0), (np.sin(th) > 0, np.sin(th) < 0)):
+        ca = centre_from_conic(fit_conic_robust(und[a, 0], und[a, 1])[0], radius_mm)
+        cb = centre_from_conic(fit_conic_robust(und[b, 0], und[b, 1])[0], radius_mm)
+        if ca is None or cb is None:
+            return np.inf
+        out = max(out, float(np.hypot(*(ca - cb)[:2])))
+    return out
+
+
 def _shading(I, cx, cy, r, span, contrast, sectors: int = 16) -> float:
     """How far the disc is from flat: per angular sector, the mean grey level of the pixels
     half-way to the centre (0.35-0.65 r) minus that of the rim annulus just inside the edge
@@ -389,11 +514,13 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     xs, ys, contrast, flatness = _edge_points(img, blob["centre"], blob["r"], st.n_rays)
     if len(xs) < 20:
         return Measurement("no edge")
-    if flatness > st.max_shading:
-        # The edge model places each edge point at the step between two flat levels; under
-        # shading that step is not where the silhouette is, and the conic still fits it
-        # perfectly. Refuse rather than return a confidently wrong centre.
-        return Measurement("shaded sphere", edge_rms_px=float("nan"), n_edge=len(xs))
+    shaded = flatness > st.max_shading
+    if shaded:
+        # The flat-disc edge sits at the step between two levels; under shading that step is
+        # not where the silhouette is, and the conic still fits it perfectly. The limb model
+        # places the silhouette instead; where even it does not hold (a terminator across the
+        # disc, a side light), the half rims disagree and the status says so.
+        xs, ys, contrast, rays = _shaded_edge_points(img, blob["centre"], blob["r"])
     if float(np.median(contrast)) < st.min_contrast:
         return Measurement("low contrast")
     H, W = img.shape
@@ -410,6 +537,10 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
     a, keep = fit_conic_robust(und[:, 0], und[:, 1])
     c = centre_from_conic(a, R)
+    if shaded and c is not None:
+        spread_px = _half_rim_spread(und, rays, R) * camera.f / c[2]
+        if not spread_px <= st.max_half_rim_spread_px:
+            return Measurement("shaded sphere", n_edge=int(keep.sum()))
     if c is None:
         return Measurement("no sphere (edge is not an ellipse)")
     rms = float(np.sqrt(np.mean(_sampson(a, und[keep, 0], und[keep, 1]) ** 2)) * camera.f)
