@@ -342,75 +342,87 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     return xs, ys, np.abs(inner - outer)[i], flat
 
 
-def _basis_table(sigma, half=14.0, step=0.02):
+def _basis_table(sigma: float, half: float, step: float = 0.02):
+    """The limb model's blurred basis on a fine grid ``x`` [px] (edge at 0, inside x < 0):
+    the step ``H(-x)``, the limb ``H(-x) sqrt(-x)`` and the ramp ``H(-x) (-x)``, each
+    convolved with a Gaussian of sd `sigma` [px]."""
     from scipy.special import ndtr
 
-    """Blurred basis on a fine grid x (edge at 0, inside x<0): step, sqrt limb, ramp."""
     x = np.arange(-half - 6 * sigma, half + 6 * sigma + step, step)
     u = np.clip(-x, 0, None)
     k = np.arange(-6 * sigma, 6 * sigma + step, step)
-    g = np.exp(-0.5 * (k / sigma) ** 2); g /= g.sum()
-    sq = np.convolve(np.sqrt(u), g, mode="same")
-    ramp = np.convolve(u, g, mode="same")
-    step_ = ndtr(-x / sigma)
-    return x, step_, sq, ramp
+    g = np.exp(-0.5 * (k / sigma) ** 2)
+    g /= g.sum()
+    return x, ndtr(-x / sigma), np.convolve(np.sqrt(u), g, mode="same"), \
+        np.convolve(u, g, mode="same")
 
-def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), t0_grid=None):
-    """prof: (n_rays, n_t) samples at t [px]. Returns t0 per ray, sigma, rss."""
-    n_rays, n_t = prof.shape
-    if t0_grid is None:
-        t0_grid = np.arange(t[0] + 4, t[-1] - 3, 0.1)
-    P = prof
-    PP = np.sum(P * P, axis=1)
-    best = (np.inf, None)
-    out = {}
+
+def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1):
+    """The edge position on every profile under the limb model (variable projection).
+
+    Parameters
+    ----------
+    prof : ndarray, shape (n_rays, n_t), [grey levels]
+    t : ndarray, shape (n_t,), [px]
+        Sample positions along the rays.
+    sigmas : tuple of float, [px]
+        Candidate blurs; the one with the smallest total residual is the image's.
+
+    Returns
+    -------
+    t0 : ndarray, shape (n_rays,), [px]
+        Edge position per ray: the best of a grid of candidates (`step`), refined by a
+        parabola through the residuals of its neighbours.
+    sigma : float, [px]
+    rss : ndarray, shape (n_rays,)
+        Residual sum of squares at the chosen grid point.
+    """
+    grid = np.arange(t[0] + 4, t[-1] - 3, step)
+    PP = np.sum(prof * prof, axis=1)
+    curves = {}
     for sigma in sigmas:
         x_f, s_f, q_f, r_f = _basis_table(sigma, half=(t[-1] - t[0]) + 2)
-        rss = np.empty((len(t0_grid), n_rays))
-        for k, t0 in enumerate(t0_grid):
+        rss = np.empty((len(grid), len(prof)))
+        for k, t0 in enumerate(grid):
             x = t - t0
-            B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f), np.interp(x, x_f, q_f),
-                                 np.interp(x, x_f, r_f)])
+            B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f),
+                                 np.interp(x, x_f, q_f), np.interp(x, x_f, r_f)])
             Q, _ = np.linalg.qr(B)
-            proj = Q.T @ P.T
+            proj = Q.T @ prof.T
             rss[k] = PP - np.sum(proj * proj, axis=0)
-        out[sigma] = rss
-    # one blur for the image: the sigma with the smallest total of per-ray minima
-    tot = {s: np.sum(np.min(r, axis=0)) for s, r in out.items()}
-    sigma = min(tot, key=tot.get)
-    rss = out[sigma]
-    j = np.argmin(rss, axis=0)
-    j = np.clip(j, 1, len(t0_grid) - 2)
-    cols = np.arange(n_rays)
+        curves[sigma] = rss
+    sigma = min(curves, key=lambda s_: float(np.sum(np.min(curves[s_], axis=0))))
+    rss = curves[sigma]
+    j = np.clip(np.argmin(rss, axis=0), 1, len(grid) - 2)
+    cols = np.arange(len(prof))
     y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
     den = y0 - 2 * y1 + y2
-    frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1), 0.0)
-    t0 = t0_grid[j] + np.clip(frac, -1, 1) * (t0_grid[1] - t0_grid[0])
-    return t0, sigma, y1
+    frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
+    return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1
 
-def _coarse_silhouette(I, cx, cy, r, n_rays=720, reach=1.6):
-    """Outermost departure from the local background along rays: a circle through those points."""
-    th = np.linspace(0, 2*np.pi, n_rays, endpoint=False); cs, sn = np.cos(th), np.sin(th)
+
+def _coarse_silhouette(I, cx, cy, r, n_rays: int = 720, reach: float = 1.6):
+    """Centre and radius [px] of the circle through the outermost departure from the local
+    background on rays from (cx, cy) out to `reach` r (a shaded limb is dimmer than the disc's
+    middle, so a threshold on the whole disc finds too small a circle)."""
+    th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    cs, sn = np.cos(th), np.sin(th)
     t = np.arange(0.2 * r, reach * r, 0.5)
     prof = _bilinear(I, cx + t[None, :] * cs[:, None], cy + t[None, :] * sn[:, None])
     k = max(5, len(t) // 6)
     bg = np.median(prof[:, -k:], axis=1)
     noise = 1.4826 * np.median(np.abs(prof[:, -k:] - bg[:, None]), axis=1) + 1e-6
-    inside_level = np.median(prof[:, :k], axis=1)
-    sign = np.sign(np.median(inside_level - bg))
-    thr = np.maximum(6 * noise, 0.25 * np.abs(inside_level - bg))
+    inside = np.median(prof[:, :k], axis=1)
+    sign = np.sign(np.median(inside - bg))
+    thr = np.maximum(6 * noise, 0.25 * np.abs(inside - bg))
     dep = (prof - bg[:, None]) * sign > thr[:, None]
-    # outermost departing sample per ray
     idx = np.where(dep.any(axis=1), len(t) - 1 - np.argmax(dep[:, ::-1], axis=1), -1)
     ok = idx > 0
-    rr = t[idx[ok]]
-    x, y = cx + rr * cs[ok], cy + rr * sn[ok]
-    # algebraic circle fit, robust: two rounds
+    x, y = cx + t[idx[ok]] * cs[ok], cy + t[idx[ok]] * sn[ok]
     keep = np.ones(len(x), bool)
-    for _ in range(3):
+    for _ in range(3):  # algebraic circle fit, outliers out
         A = np.column_stack([x[keep], y[keep], np.ones(keep.sum())])
-        b = x[keep] ** 2 + y[keep] ** 2
-        sol = np.linalg.lstsq(A, b, rcond=None)[0]
+        sol = np.linalg.lstsq(A, x[keep] ** 2 + y[keep] ** 2, rcond=None)[0]
         xc, yc = sol[0] / 2, sol[1] / 2
         rc = np.sqrt(sol[2] + xc * xc + yc * yc)
         d = np.abs(np.hypot(x - xc, y - yc) - rc)
