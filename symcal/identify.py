@@ -431,7 +431,7 @@ class Identification:
         precision, prior_info, shown = self._prior_precision, self._declared_prior(), None
         if groups is not None and stats["success"]:
             x, options, precision, prior_info, stats, it = self._evidence(
-                solver, x, xyz, keep, options, C0, lbx, ubx, groups)
+                solver, x, xyz, keep, options, C0, lbx, ubx, groups, stats)
             iterations += it
             if prior_info["sigma_contact_mm"] is not None:
                 shown = prior_info["sigma_contact_mm"]
@@ -471,26 +471,29 @@ class Identification:
         return {"method": "fixed", "reason": "the sds declared in the model file",
                 "sd": sds, "sigma_contact_mm": None}
 
-    def _evidence(self, solver, x, xyz, keep, options, C0, lbx, ubx, groups):
+    def _evidence(self, solver, x, xyz, keep, options, C0, lbx, ubx, groups, stats):
         """MAP solves under the prior scales (and contact sigma) the evidence chooses.
 
         Returns ``(x, options, precision, info, stats, iterations)``; see
-        :mod:`symcal.evidence`.
+        :mod:`symcal.evidence`. If a solve of the loop fails, the last solve that
+        converged stands, with the widths it used (``info["converged"]`` False).
         """
         scales, sigma_c = list(groups.start), options.sigma_contact
         estimate = options.estimate_sigma_contact and len(self.contact_rows) > 0
         kept_c = np.repeat(keep[self.contact_rows], 3)
         rows_c = self._row0["contact"] + np.flatnonzero(kept_c)
-        iterations, converged, history, stats = 0, False, [], None
+        iterations, converged, history = 0, False, []
+        used = (list(scales), sigma_c)
         for _ in range(evidence.MAX_ITER):
             precision = groups.precision(scales, self.x_to_file, self.nx)
             options = replace(options, sigma_contact=sigma_c)
             data = self._data(xyz, keep, options, C0, precision)
             sol = solver(x0=x, p=data["P"], lbx=lbx, ubx=ubx)
-            stats = solver.stats()
-            iterations += int(stats.get("iter_count", 0))
-            if not stats["success"]:
+            trial = solver.stats()
+            iterations += int(trial.get("iter_count", 0))
+            if not trial["success"]:
                 break
+            stats = trial
             x = np.asarray(sol["x"]).ravel()
             res, J = self.evaluate(x, data)
             rss = float(sum(np.sum(v ** 2) for v in res.values()))
@@ -507,9 +510,11 @@ class Identification:
                 converged = True
                 break
             scales, sigma_c = list(step.scales), new_sigma
-        if history:  # report what the last solve used
-            scales, sigma_c = used
-            options = replace(options, sigma_contact=sigma_c)
+        scales, sigma_c = used  # what the last converged solve used
+        options = replace(options, sigma_contact=sigma_c)
+        precision = groups.precision(scales, self.x_to_file, self.nx)
+        if not history:  # not even the first solve converged: the model's own prior stands
+            precision = self._prior_precision
         unit = {"length": "mm", "angle": "deg"}
         info = {"method": "evidence",
                 "reason": "the widths that make this fit's own data most probable (empirical "
