@@ -38,7 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["RTOL", "MAX_ITER", "PriorGroups", "prior_groups", "EvidenceStep", "evidence_step"]
+__all__ = ["RTOL", "MAX_ITER", "PriorGroups", "prior_groups", "EvidenceStep", "evidence_step",
+           "variance_component"]
 
 #: The fixed point has converged when no scale changes by more than this, relatively.
 RTOL = 1e-3
@@ -153,10 +154,21 @@ def evidence_step(J, x, rss, precision, groups: PriorGroups, x_to_file, scales,
     log_ev += 0.5 * float(np.sum(np.log(precision[precision > 0])))
     if contact is not None:
         rows, e_mm, sigma = contact
-        Jc = J[rows]
-        h = np.sum((Jc @ S) * Jc, axis=1)
-        redundancy = float(np.sum(1.0 - h))
-        if redundancy > 1.0:
-            sigma_new = float(np.sqrt(float(np.sum(e_mm ** 2)) / redundancy))
+        sigma_new = variance_component(J[rows], S, e_mm)
         log_ev -= len(rows) * np.log(sigma)
     return EvidenceStep(tuple(new), tuple(gamma), sigma_new, float(log_ev))
+
+
+def variance_component(Jk, S, e_mm) -> float | None:
+    """The sigma [mm] that residuals `e_mm` of one kind show: ``sqrt(sum e^2 / redundancy)``.
+
+    The redundancy is the sum of ``1 - h_ii`` over their rows `Jk` of the
+    whitened Jacobian, ``h_ii`` the hat-matrix diagonal with ``S = (J^T J +
+    P)^-1`` (the prior precision ``P`` counted): the share of the residual
+    degrees of freedom those rows hold. None when it is 1 or less.
+    """
+    h = np.sum((Jk @ S) * Jk, axis=1)
+    redundancy = float(np.sum(1.0 - h))
+    if redundancy <= 1.0:
+        return None
+    return float(np.sqrt(float(np.sum(np.asarray(e_mm) ** 2)) / redundancy))

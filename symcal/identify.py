@@ -539,16 +539,11 @@ class Identification:
         prior have taken theirs.
         """
         res, J = self.evaluate(x, data)
-        base, n = self._row0["contact"], 3 * len(self.contact_rows)
-        A = J.T @ J + np.diag(data["prior"])
-        Jc = J[base: base + n]
-        h = np.sum((Jc @ np.linalg.pinv(A, rcond=1e-12, hermitian=True)) * Jc, axis=1)
         kept = np.repeat(keep[self.contact_rows], 3)
-        redundancy = float(np.sum(1.0 - h[kept]))
-        if redundancy <= 1.0:
-            return sigma
-        rss_mm = float(np.sum((res["contact"].ravel() * sigma)[kept] ** 2))
-        return float(np.sqrt(rss_mm / redundancy))
+        rows = self._row0["contact"] + np.flatnonzero(kept)
+        S = np.linalg.pinv(J.T @ J + np.diag(data["prior"]), rcond=1e-12, hermitian=True)
+        shown = evidence.variance_component(J[rows], S, (res["contact"].ravel() * sigma)[kept])
+        return sigma if shown is None else shown
 
     def _cost(self, x, data) -> float:
         return float(self._fun_f(x, data["P"])[0])
