@@ -382,9 +382,6 @@ def cmd_measure(args) -> int:
 
     if not args.diameter > 0:
         raise InputError(f"--diameter must be positive, got {args.diameter}")
-    inputs = {Path(p).resolve() for p in [args.camera, *args.images] + ([args.poses] if args.poses else [])}
-    if Path(args.out).resolve() in inputs:
-        raise InputError(f"--out {args.out} is one of the input files")
     lo, hi = _floats(args.standoff_range.replace(":", ","), "--standoff-range")[:2] \
         if args.standoff_range.count(":") == 1 else (None, None)
     if lo is None or not 0 < lo < hi:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import csv
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -26,9 +25,6 @@ def cmd_compensate(args) -> int:
         return _table(nominal, cal, cal_name, args, forced)
     if not args.targets or not args.out:
         raise InputError("give --targets TARGETS.csv and --out COMMANDS.csv (or --table)")
-    for p in (args.targets, args.model, args.calibrated, args.result):
-        if p and Path(p).exists() and Path(args.out).resolve() == Path(p).resolve():
-            raise InputError(f"--out {args.out} is one of the inputs")
     from .compensate import targets_from_csv
     targets = targets_from_csv(args.targets, args.angles, nominal.n_joints)
     q_ref = None
