@@ -7,9 +7,9 @@ import time
 
 import numpy as np
 
-from symcal.chain import Chain
-from symcal.identify import Identification, initial_sphere_centres
-from symcal.reference import fk_numpy, link_transforms
+from symcal.kinematics.chain import Chain
+from symcal.fit.identify import Identification, initial_sphere_centres
+from symcal.kinematics.reference import fk_numpy, link_transforms
 
 
 def median_time(fn, repeats=5):
@@ -23,10 +23,10 @@ def median_time(fn, repeats=5):
 
 
 class NumpyResiduals:
-    """The identification residuals of :class:`symcal.identify.Identification` in numpy.
+    """The identification residuals of :class:`symcal.fit.identify.Identification` in numpy.
 
     Same decision vector (deviations in mm / mrad, sphere offsets in mm), same
-    weighting, computed with :func:`symcal.reference.fk_numpy`. ``per_pose``
+    weighting, computed with :func:`symcal.kinematics.reference.fk_numpy`. ``per_pose``
     evaluates the forward solution pose by pose, as the paper's
     ``F_FC(JA, JP)`` is written; otherwise all poses are evaluated at once.
     """

@@ -15,10 +15,10 @@ import numpy as np
 from scipy.optimize._numdiff import approx_derivative
 
 from _common import NumpyResiduals, median_time
-from symcal.analysis import analyze_campaign, eliminate_nuisance, scale_columns, spectrum
-from symcal.identify import Identification
-from symcal.model import load_model
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.analysis.identifiability import analyze_campaign, eliminate_nuisance, scale_columns, spectrum
+from symcal.fit.identify import Identification
+from symcal.kinematics.model import load_model
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

@@ -22,12 +22,12 @@ from scipy.optimize import least_squares
 
 from _common import median_time
 from ik_speed import pose_residual
-from symcal.chain import Chain
-from symcal.compensate import Targets, compensate
-from symcal.ik import IK
-from symcal.model import load_model
-from symcal.reference import link_transforms
-from symcal.simulate import paper_deviations
+from symcal.kinematics.chain import Chain
+from symcal.use.compensate import Targets, compensate
+from symcal.kinematics.ik import IK
+from symcal.kinematics.model import load_model
+from symcal.kinematics.reference import link_transforms
+from symcal.sim.simulate import paper_deviations
 
 
 def main(argv=None):

@@ -21,7 +21,7 @@ Medians of several runs; the ratio is baseline time / symcal time. The goal is
 
 ``--busy`` runs a CPU-bound process beside the fits (on a 2-core machine it
 holds one core) and times symcal's default fit quiet and busy in the same run,
-with its single BLAS thread (``symcal._threads``) and with the BLAS's own
+with its single BLAS thread (``symcal.fit._threads``) and with the BLAS's own
 thread count: the goal is busy within 2x of quiet.
 
     python benchmarks/contact_speed.py [--repeats 5] [--data DIR] [--urdf FILE] [--busy]
@@ -40,9 +40,9 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from _common import median_time
-from symcal.identify import Identification, SolveOptions, initial_sphere_centres
-from symcal.importers.mukca import campaign_from_mukca
-from symcal.urdf import model_from_urdf, select_identified
+from symcal.fit.identify import Identification, SolveOptions, initial_sphere_centres
+from symcal.measurements.importers.mukca import campaign_from_mukca
+from symcal.robots.urdf import model_from_urdf, select_identified
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 
@@ -101,7 +101,7 @@ def main(argv=None):
 
 def busy(ident, repeats):
     """Default fit quiet and beside a CPU-bound process, with one and with all BLAS threads."""
-    import symcal.identify as identify_module
+    import symcal.fit.identify as identify_module
 
     def fit():
         return ident.solve()

@@ -16,11 +16,11 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from _common import median_time
-from symcal.chain import Chain
-from symcal.ik import IK
-from symcal.model import load_model
-from symcal.reference import fk_numpy
-from symcal.simulate import paper_deviations
+from symcal.kinematics.chain import Chain
+from symcal.kinematics.ik import IK
+from symcal.kinematics.model import load_model
+from symcal.kinematics.reference import fk_numpy
+from symcal.sim.simulate import paper_deviations
 
 
 def pose_residual(q, T_target, p_int):
@@ -55,7 +55,7 @@ def main(argv=None):
 
     # Baseline: the same refinement, one branch at a time, numpy FK + FD LM.
     p_int = chain.internal(p_true)
-    from symcal.reference import link_transforms
+    from symcal.kinematics.reference import link_transforms
     T_tool = link_transforms(np.zeros(1), *p_int.reshape(7, 5)[6])[0]
     q0 = ik.nominal_flange(T @ np.linalg.inv(T_tool))  # (N, 8, 6) rad
     jobs = [(i, k) for i in range(args.targets) for k in range(8) if np.all(np.isfinite(q0[i, k]))]

@@ -16,8 +16,8 @@ import argparse
 import json
 
 from _common import median_time
-from symcal.montecarlo import NoiseStudy, draw_rng, run
-from symcal.simulate import SimulationSettings
+from symcal.sim.montecarlo import NoiseStudy, draw_rng, run
+from symcal.sim.simulate import SimulationSettings
 
 
 def serial_loop(study, n, seed):

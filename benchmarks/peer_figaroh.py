@@ -231,11 +231,11 @@ def main(argv=None):
         return 0
     from threadpoolctl import threadpool_limits
 
-    from symcal.chain import Chain
-    from symcal.evaluate import split_campaign
-    from symcal.identify import Identification, SolveOptions
-    from symcal.importers.mukca import campaign_from_mukca
-    from symcal.urdf import model_from_urdf, select_identified
+    from symcal.kinematics.chain import Chain
+    from symcal.use.evaluate import split_campaign
+    from symcal.fit.identify import Identification, SolveOptions
+    from symcal.measurements.importers.mukca import campaign_from_mukca
+    from symcal.robots.urdf import model_from_urdf, select_identified
 
     data = Path(args.data)
     table = {}

@@ -21,10 +21,10 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from _common import NumpyResiduals, median_time
-from symcal import rowfuns
-from symcal.identify import Identification, SolveOptions
-from symcal.model import load_model
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.fit import rowfuns
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.model import load_model
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

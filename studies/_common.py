@@ -36,7 +36,7 @@ def bars_by_unit(ax_len, ax_ang, names, series: dict, ylabel: str, log: bool = T
     """
     import numpy as np
 
-    from symcal.model import RobotModel
+    from symcal.kinematics.model import RobotModel
 
     k = len(series)
     width = 0.8 / k

@@ -25,9 +25,9 @@ import numpy as np
 
 from _common import parse
 
-from symcal.identify import Identification, SolveOptions
-from symcal.model import load_model
-from symcal.simulate import SimulationSettings, add_noise, simulate_campaign
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.model import load_model
+from symcal.sim.simulate import SimulationSettings, add_noise, simulate_campaign
 from symcal.vision.camera import Camera
 from symcal.vision.detect import measure_sphere
 from symcal.vision.render import render_sphere

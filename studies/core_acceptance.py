@@ -15,11 +15,11 @@ import numpy as np
 
 from _common import parse
 
-from symcal.analysis import AnalysisSettings, analyze_campaign
-from symcal.identify import Identification, SolveOptions
-from symcal.model import load_model
-from symcal.simulate import SimulationSettings, add_noise, simulate_campaign
-from symcal.verify import verify_parameters
+from symcal.analysis.identifiability import AnalysisSettings, analyze_campaign
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.model import load_model
+from symcal.sim.simulate import SimulationSettings, add_noise, simulate_campaign
+from symcal.use.verify import verify_parameters
 
 
 def main(argv=None):

@@ -45,7 +45,7 @@ Sources (``--sources`` levels are in the table SOURCES):
   A (sin(q + phi1) + 0.5 sin(2q + phi2)) [deg], phases fixed per cell
   (1 arcmin = 0.017 deg is a typical gearbox figure).
 
-Draws run through :mod:`symcal.montecarlo` (``--jobs``, ``--resume``).
+Draws run through :mod:`symcal.sim.montecarlo` (``--jobs``, ``--resume``).
 Writes ``error_budget.{json,md,png}`` into ``--out``.
 
     python studies/error_budget.py [--draws 12] [--jobs 2] [--quick] [--out paper_figures]
@@ -123,11 +123,11 @@ class BudgetStudy:
         return {"sources": self.sources, "seed": self.seed}
 
     def setup(self):
-        from symcal.chain import Chain
-        from symcal.identify import Identification
-        from symcal.model import load_model
-        from symcal.simulate import SimulationSettings, paper_deviations, simulate_campaign
-        from symcal.verify import VerifySettings
+        from symcal.kinematics.chain import Chain
+        from symcal.fit.identify import Identification
+        from symcal.kinematics.model import load_model
+        from symcal.sim.simulate import SimulationSettings, paper_deviations, simulate_campaign
+        from symcal.use.verify import VerifySettings
 
         model = load_model("tx60")
         devs = paper_deviations()
@@ -161,7 +161,7 @@ class BudgetStudy:
         return dq
 
     def draw(self, state, k, rng):
-        from symcal.verify import (configuration_statistics, gauge_statistics, plan_configurations,
+        from symcal.use.verify import (configuration_statistics, gauge_statistics, plan_configurations,
                                    plan_gauge_moves)
 
         s, model, chain = self.sources, state["model"], state["chain"]
@@ -235,7 +235,7 @@ class BudgetStudy:
 
 def _slip(rng, size):
     """A rigid shift of `size` mm in a random direction, rotated size/100 rad about another."""
-    from symcal.model import rotation_from_rpy
+    from symcal.kinematics.model import rotation_from_rpy
 
     D = np.eye(4)
     if size:
@@ -252,7 +252,7 @@ def _gravity_levers(state, q):
     The gravity torque of a load at the flange about joint j is proportional to
     z_j . ((p_flange - o_j) x (-e_z)); the deflection follows the torque.
     """
-    from symcal.reference import link_transforms
+    from symcal.kinematics.reference import link_transforms
 
     model = state["model"]
     p = state["chain"].internal(state["p_true"])
@@ -290,7 +290,7 @@ def main(argv=None):
                  quick=(bool, False, "one level per source and 2 draws (a smoke run)"),
                  resume=(bool, False, "continue the draws in the results files"),
                  scheduler=(str, None, "tcp://HOST:PORT of a dask.distributed scheduler"))
-    from symcal.montecarlo import run
+    from symcal.sim.montecarlo import run
 
     t0 = time.perf_counter()
     out_dir = Path(args.out)

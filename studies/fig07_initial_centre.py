@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 from _common import parse, pyplot
-from symcal.centres import _closest_point_of_lines, initial_sphere_centres
-from symcal.chain import Chain
-from symcal.model import load_model
+from symcal.measurements.centres import _closest_point_of_lines, initial_sphere_centres
+from symcal.kinematics.chain import Chain
+from symcal.kinematics.model import load_model
 from symcal.plots import save_figure
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

@@ -14,10 +14,10 @@ import json
 from pathlib import Path
 
 from _common import parse, pyplot
-from symcal.identify import Identification, SolveOptions
-from symcal.model import load_model
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.model import load_model
 from symcal.plots import save_figure
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

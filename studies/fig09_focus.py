@@ -17,10 +17,10 @@ from pathlib import Path
 
 
 from _common import bars_by_unit, parse, pyplot
-from symcal.analysis import AnalysisSettings, analyze_campaign
-from symcal.model import load_model
+from symcal.analysis.identifiability import AnalysisSettings, analyze_campaign
+from symcal.kinematics.model import load_model
 from symcal.plots import save_figure
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

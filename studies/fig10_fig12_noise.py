@@ -7,7 +7,7 @@ every parameter is plotted. Point constraints alone (Fig. 10) leave the
 length scale to the bounds: a2 and d4 go wrong in proportion to their nominal
 size. The combined method (Fig. 12) stays at the noise level.
 
-Draws run through :mod:`symcal.montecarlo`: ``--jobs 2`` uses two
+Draws run through :mod:`symcal.sim.montecarlo`: ``--jobs 2`` uses two
 processes, ``--resume`` continues an interrupted run from its results file,
 ``--scheduler tcp://HOST:PORT`` runs the draws on a dask cluster.
 
@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 
 from _common import bars_by_unit, parse, pyplot
-from symcal.model import load_model
+from symcal.kinematics.model import load_model
 from symcal.plots import save_figure
-from symcal.simulate import SimulationSettings
+from symcal.sim.simulate import SimulationSettings
 
 SIGMAS = (0.005, 0.01, 0.02, 0.04)
 
@@ -37,7 +37,7 @@ def main(argv=None):
                                      "(default: <out>/fig10_fig12_noise.<kind>.jsonl)"),
                  scheduler=(str, None, "tcp://HOST:PORT of a dask.distributed scheduler"),
                  resume=(bool, False, "continue the draws in the results files"))
-    from symcal.montecarlo import NoiseStudy, run
+    from symcal.sim.montecarlo import NoiseStudy, run
 
     model = load_model("tx60")
     names = list(model.identified)

@@ -19,10 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from _common import parse, pyplot
-from symcal.identify import identify
-from symcal.model import load_model
+from symcal.fit.identify import identify
+from symcal.kinematics.model import load_model
 from symcal.plots import save_figure
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

@@ -16,11 +16,11 @@ import json
 from pathlib import Path
 
 from _common import parse
-from symcal.identify import identify
-from symcal.model import load_model
+from symcal.fit.identify import identify
+from symcal.kinematics.model import load_model
 from symcal.plots import verify_figure
-from symcal.simulate import SimulationSettings, simulate_campaign
-from symcal.verify import verify_parameters
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
+from symcal.use.verify import verify_parameters
 
 PAPER = {"gauge_before_mm": 2.05, "gauge_after_mm": 0.24, "scatter_before_mm": 1.637,
          "scatter_after_mm": 0.139}

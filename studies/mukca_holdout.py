@@ -30,11 +30,11 @@ from pathlib import Path
 import numpy as np
 
 from _common import parse, pyplot
-from symcal.analysis import analyze_campaign
-from symcal.evaluate import evaluate_contacts, position_of, split_campaign
-from symcal.identify import Identification, SolveOptions
-from symcal.importers.mukca import campaign_from_mukca
-from symcal.urdf import model_from_urdf, select_identified
+from symcal.analysis.identifiability import analyze_campaign
+from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.measurements.importers.mukca import campaign_from_mukca
+from symcal.robots.urdf import model_from_urdf, select_identified
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 #: Which nominal URDF a robot folder belongs to, by name prefix.

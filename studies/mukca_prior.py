@@ -3,7 +3,7 @@
 An imported model carries a Gaussian prior on the arm's deviations: one sd for
 the lengths (a, d, mm) and one for the angles (theta, alpha, beta, deg); none
 on the tool offsets. symcal's default (``--prior evidence``) chooses both sds
-from the fit's own data (empirical Bayes, :mod:`symcal.evidence`): nothing is
+from the fit's own data (empirical Bayes, :mod:`symcal.fit.evidence`): nothing is
 tuned on a robot. The alternative is a fixed pair chosen on the robots at
 hand, as the previous release did (0.4 mm / 0.25 deg).
 
@@ -33,10 +33,10 @@ import numpy as np
 
 from _common import parse
 from mukca_holdout import SHARED, nominal_urdf
-from symcal.evaluate import evaluate_contacts, position_of, split_campaign
-from symcal.identify import Identification, SolveOptions
-from symcal.importers.mukca import campaign_from_mukca
-from symcal.urdf import model_from_urdf, select_identified
+from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.measurements.importers.mukca import campaign_from_mukca
+from symcal.robots.urdf import model_from_urdf, select_identified
 
 PRIORS = "2/1.25,0.8/0.4,0.6/0.3,0.4/0.25,0.3/0.2,0.2/0.15"
 

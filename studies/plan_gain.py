@@ -32,14 +32,14 @@ import time
 import numpy as np
 
 from _common import parse, pyplot
-from symcal.identify import Identification, SolveOptions
-from symcal.model import load_model
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.model import load_model
 from symcal.planning import design as D
 from symcal.planning.candidates import CandidateSettings
 from symcal.planning.plan import PlanSettings, _random_figures, plan_campaign
-from symcal.simulate import (SimulationSettings, measurements_for_plan, paper_deviations,
+from symcal.sim.simulate import (SimulationSettings, measurements_for_plan, paper_deviations,
                              simulate_campaign)
-from symcal.verify import VerifySettings, gauge_moves
+from symcal.use.verify import VerifySettings, gauge_moves
 
 SPHERES = {"S1": (420.0, -200.0, -200.0), "S2": (420.0, 200.0, -200.0),
            "S3": (500.0, 0.0, -100.0), "S4": (350.0, 0.0, -300.0)}
@@ -67,7 +67,7 @@ def main(argv=None):
     cs = CandidateSettings(views_per_sphere=args.views, seed=args.seed)
     plan = plan_campaign(model, spheres, PlanSettings(60, 10, random_draws=100, seed=args.seed), cs)
     # the same budget planned for the verification itself: mean gauge-move variance
-    from symcal.verify import plan_gauge_moves
+    from symcal.use.verify import plan_gauge_moves
     moves = plan_gauge_moves(model, model.nominal_vector(), VerifySettings(n_moves=200, seed=7))
     Qg = D.gauge_task_matrix(model, moves["qa"], moves["qb"], model.identified)
     plan_t = plan_campaign(model, spheres, PlanSettings(60, 10, criterion="task", random_draws=0,
@@ -98,8 +98,8 @@ def main(argv=None):
         c_opt[n] = float(np.sqrt(max(-info["bound"], 0.0)) * blk.x_to_file[i])
     blk.Q = None
     beyond = [n for n in names if c_opt[n] > std_r100[n]]
-    # -- realised: Monte Carlo, through symcal.montecarlo --------------------------------------
-    from symcal.montecarlo import run
+    # -- realised: Monte Carlo, through symcal.sim.montecarlo --------------------------------------
+    from symcal.sim.montecarlo import run
     study = PlanMC(plan.campaign, plan_t.campaign, c.campaign(), c.n_point, c.n_pair,
                    args.draws, args.seed)
     res = run(study, max(args.mc_draws, args.draws), seed=args.seed + 300, n_jobs=args.jobs,

@@ -13,9 +13,9 @@ from __future__ import annotations
 from pathlib import Path
 
 from _common import parse
-from symcal.identify import identify
-from symcal.model import KINDS, load_model
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.fit.identify import identify
+from symcal.kinematics.model import KINDS, load_model
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 def main(argv=None):

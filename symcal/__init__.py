@@ -3,9 +3,9 @@
 ``import symcal`` is light: it imports nothing heavy (no CasADi, OpenCV, cvxpy
 or matplotlib). Import the submodules you need::
 
-    from symcal.model import load_model
-    from symcal.campaign import campaign_from_csv
-    from symcal.identify import Identification, SolveOptions
+    from symcal.kinematics.model import load_model
+    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.fit.identify import Identification, SolveOptions
 """
 
 __version__ = "0.1.0"

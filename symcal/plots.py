@@ -218,7 +218,7 @@ def errormap_figure(m: dict, path) -> None:
 
 def plan_figure(plan, path) -> None:
     """Predicted std per parameter (plan against random), relaxed weights, 3D camera poses."""
-    from .chain import Chain
+    from .kinematics.chain import Chain
 
     plt = _plt()
     r = plan.report

@@ -7,8 +7,8 @@ from hypothesis import HealthCheck, settings
 settings.register_profile("fuzz", max_examples=1000, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 
-from symcal.model import load_model
-from symcal.simulate import SimulationSettings, simulate_campaign
+from symcal.kinematics.model import load_model
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 
 @pytest.fixture(scope="session")
@@ -18,7 +18,7 @@ def model():
 
 @pytest.fixture(scope="session")
 def chain(model):
-    from symcal.chain import Chain
+    from symcal.kinematics.chain import Chain
     return Chain(model)
 
 
@@ -30,7 +30,7 @@ def clean_campaign(model):
 
 @pytest.fixture(scope="session")
 def clean_identification(model, clean_campaign):
-    from symcal.identify import Identification
+    from symcal.fit.identify import Identification
     return Identification(model, clean_campaign[0])
 
 
@@ -42,7 +42,7 @@ def noisy_campaign(model):
 
 @pytest.fixture(scope="session")
 def noisy_result(model, noisy_campaign):
-    from symcal.identify import identify
+    from symcal.fit.identify import identify
     return identify(model, noisy_campaign[0])
 
 

@@ -3,12 +3,12 @@ import json
 import numpy as np
 import pytest
 
-from symcal.analysis import (AnalysisSettings, analyze_campaign, base_parameters,
+from symcal.analysis.identifiability import (AnalysisSettings, analyze_campaign, base_parameters,
                              eliminate_nuisance, observability_indices, scale_columns, spectrum)
-from symcal.cli import main
+from symcal.cli.main import main
 from symcal.errors import InputError
-from symcal.identify import Identification
-from symcal.simulate import SimulationSettings, add_noise, simulate_campaign
+from symcal.fit.identify import Identification
+from symcal.sim.simulate import SimulationSettings, add_noise, simulate_campaign
 
 ALL_JOINTS = [f"{k}{i}" for i in range(1, 6) for k in ("theta", "d", "a", "alpha", "beta")] + \
     ["theta7", "a7", "alpha7", "beta7"]
@@ -158,7 +158,7 @@ def test_bad_inputs(model, noisy_campaign):
 
 
 def test_cli_analyze(tmp_path, capsys, noisy_campaign):
-    from symcal.campaign import campaign_to_csv
+    from symcal.measurements.campaign import campaign_to_csv
     campaign_to_csv(noisy_campaign[0], tmp_path / "c.csv")
     code = main(["analyze", "--model", "tx60", "--data", str(tmp_path / "c.csv"),
                  "--json", str(tmp_path / "a.json"), "--plot", str(tmp_path / "a.png"),

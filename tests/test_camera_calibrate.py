@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from symcal.cli import main
+from symcal.cli.main import main
 from symcal.errors import InputError
 from symcal.vision.calibrate import Board, board_from_spec, render_chessboard
 from symcal.vision.camera import Camera, camera_from_file

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from symcal.campaign import campaign_from_csv, campaign_to_csv
-from symcal.cli import main
+from symcal.measurements.campaign import campaign_from_csv, campaign_to_csv
+from symcal.cli.main import main
 from symcal.errors import CampaignError
 
 HEADER = "kind,group,q1,q2,q3,q4,q5,q6,x,y,z,length"

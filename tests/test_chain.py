@@ -2,7 +2,7 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from symcal.reference import fk_numpy
+from symcal.kinematics.reference import fk_numpy
 
 
 def test_zero_pose_analytic(model, chain):

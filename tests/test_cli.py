@@ -2,8 +2,8 @@ import json
 
 import pytest
 
-from symcal.cli import main
-from symcal.model import model_from_toml
+from symcal.cli.main import main
+from symcal.kinematics.model import model_from_toml
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +66,7 @@ def test_solve_verify_and_model_out(sim, tmp_path, capsys):
 
 
 def test_not_converged_exit_1_with_success_false(sim, tmp_path, monkeypatch):
-    import symcal.identify as ident
+    import symcal.fit.identify as ident
     monkeypatch.setitem(ident.DEFAULT_IPOPT, "max_iter", 1)
     out = tmp_path / "r.json"
     code = main(["solve", "--model", "tx60", "--data", str(sim / "c.csv"), "--out", str(out),

@@ -5,13 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from symcal.chain import Chain
-from symcal.cli import main
-from symcal.compensate import (CONVENTIONS, Targets, angles_from_rotation, compensate,
+from symcal.kinematics.chain import Chain
+from symcal.cli.main import main
+from symcal.use.compensate import (CONVENTIONS, Targets, angles_from_rotation, compensate,
                                joint_offsets_only, rotation_from_angles, targets_from_csv)
 from symcal.errors import CampaignError
-from symcal.ik import IK
-from symcal.simulate import camera_frames_looking_at
+from symcal.kinematics.ik import IK
+from symcal.sim.simulate import camera_frames_looking_at
 
 
 @pytest.fixture(scope="module")
@@ -120,7 +120,7 @@ def test_cli_compensate_and_bad_input(tmp_path, capsys, setting, model, noisy_re
 
 
 def test_calibrated_model_that_does_not_match(tmp_path, capsys, model):
-    from symcal.model import model_to_toml
+    from symcal.kinematics.model import model_to_toml
     other = model.with_deviations({"d4": 80.0})
     model_to_toml(other, tmp_path / "o.toml")
     assert main(["compensate", "--model", "tx60", "--calibrated", str(tmp_path / "o.toml"),
@@ -147,7 +147,7 @@ def test_unreachable_targets_are_flagged(tmp_path, capsys, model, noisy_result):
 
 
 def test_errormap(tmp_path, model, noisy_campaign, noisy_result):
-    from symcal.errormap import error_map
+    from symcal.use.errormap import error_map
     truth = model.with_deviations(noisy_campaign[1].deviations)
     cal = model.with_deviations(noisy_result.deviations())
     m = error_map(model, cal, truth, n_poses=4000, n_grid=10)
@@ -173,7 +173,7 @@ def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, 
     go through verify --measured, and the figures equal verify --truth to 1e-6 mm."""
     import csv
     truth_file, res = tmp_path / "truth.json", tmp_path / "r.json"
-    from symcal.simulate import truth_to_json
+    from symcal.sim.simulate import truth_to_json
     truth_to_json(noisy_campaign[1], truth_file)
     noisy_result.to_json(res)
     plan = tmp_path / "plan.csv"
@@ -210,7 +210,7 @@ def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, 
             for stat in ("mean_mm", "max_mm"):
                 assert abs(m[side][proto][stat] - t[side][proto][stat]) <= 1e-6
     # Round trip: compensate on the gauge-move targets reproduces the after figures.
-    from symcal.verify import VerifySettings, gauge_statistics, plan_gauge_moves
+    from symcal.use.verify import VerifySettings, gauge_statistics, plan_gauge_moves
     cal = model.with_deviations(noisy_result.deviations())
     s = VerifySettings()
     g = plan_gauge_moves(model, cal.nominal_vector(), s)
@@ -230,14 +230,14 @@ def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, 
     f[h["measured_x"]] = ""
     text[k] = ",".join(f)
     measured.write_text("\n".join(text) + "\n")
-    from symcal.verify_plan import statistics_from_measured
+    from symcal.use.verify_plan import statistics_from_measured
     with pytest.raises(CampaignError, match=rf"line {k + 1}, column {h['measured_x'] + 1}: "
                                             "measured_x is empty"):
         statistics_from_measured(measured)
 
 
 def test_calibrated_with_other_joints_or_names_is_refused(tmp_path, capsys, model, noisy_result):
-    text = (__import__("symcal.model", fromlist=["x"]).builtin_model_path("tx60")).read_text()
+    text = (__import__("symcal.kinematics.model", fromlist=["x"]).builtin_model_path("tx60")).read_text()
     five = text.replace(text[text.index("[[link]]          # joint 6"):text.index("# The camera")], "")
     (tmp_path / "five.toml").write_text(five)
     assert main(["compensate", "--model", "tx60", "--calibrated", str(tmp_path / "five.toml"),

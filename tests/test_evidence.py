@@ -7,10 +7,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symcal import evidence
-from symcal.centres import initial_sphere_centres
-from symcal.identify import Identification, SolveOptions
-from symcal.urdf import model_from_urdf, select_identified, synthetic_contact_campaign
+from symcal.fit import evidence
+from symcal.measurements.centres import initial_sphere_centres
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.robots.urdf import model_from_urdf, select_identified, synthetic_contact_campaign
 
 MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 needs_data = pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")
@@ -20,7 +20,7 @@ SCALE_LENGTH, SCALE_ANGLE, SIGMA = 0.3, 0.08, 0.1
 @pytest.fixture(scope="module")
 def problem():
     """A Panda whose deviations are drawn from known scales, seen through noisy contacts."""
-    from symcal.chain import Chain
+    from symcal.kinematics.chain import Chain
 
     model, _ = select_identified(model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")[0])
     rng = np.random.default_rng(7)

@@ -65,9 +65,9 @@ def _inputs(valid: bytes):
 # -- the valid files ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def valid(model, noisy_campaign):
-    from symcal.campaign import campaign_to_csv
-    from symcal.identify import identify
-    from symcal.simulate import truth_to_json
+    from symcal.measurements.campaign import campaign_to_csv
+    from symcal.fit.identify import identify
+    from symcal.sim.simulate import truth_to_json
     from symcal.vision.camera import Camera, camera_to_file
 
     c, truth = noisy_campaign
@@ -85,7 +85,7 @@ def valid(model, noisy_campaign):
         f = line.split(",")
         poses.append(",".join([f"img{k}.png"] + f[:8] + [f[-1]]))
     (_TMP / "v_poses.csv").write_text("\n".join(poses) + "\n")
-    from symcal.model import builtin_model_path
+    from symcal.kinematics.model import builtin_model_path
     return {name: (_TMP / f).read_bytes() for name, f in
             [("csv", "v.csv"), ("result", "v_result.json"), ("truth", "v_truth.json"),
              ("yaml", "v_cam.yaml"), ("json", "v_cam.json"), ("bounds", "v_bounds.toml"),
@@ -102,10 +102,10 @@ def _fuzz(valid_bytes, suffix, read):
 
 
 def test_valid_files_read(valid, model):
-    from symcal.campaign import campaign_from_csv
-    from symcal.model import bounds_from_toml, model_from_toml
-    from symcal.result import result_from_json
-    from symcal.simulate import truth_from_json
+    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.kinematics.model import bounds_from_toml, model_from_toml
+    from symcal.fit.result import result_from_json
+    from symcal.sim.simulate import truth_from_json
     from symcal.vision.camera import camera_from_file
     from symcal.vision.measure import read_poses
 
@@ -120,27 +120,27 @@ def test_valid_files_read(valid, model):
 
 
 def test_fuzz_campaign_csv(valid):
-    from symcal.campaign import campaign_from_csv
+    from symcal.measurements.campaign import campaign_from_csv
     _fuzz(valid["csv"], ".csv", lambda p: campaign_from_csv(p, n_joints=6))
 
 
 def test_fuzz_model_toml(valid):
-    from symcal.model import model_from_toml
+    from symcal.kinematics.model import model_from_toml
     _fuzz(valid["model"], ".toml", model_from_toml)
 
 
 def test_fuzz_bounds_toml(valid, model):
-    from symcal.model import bounds_from_toml
+    from symcal.kinematics.model import bounds_from_toml
     _fuzz(valid["bounds"], ".toml", lambda p: bounds_from_toml(p, model))
 
 
 def test_fuzz_result_json(valid):
-    from symcal.result import result_from_json
+    from symcal.fit.result import result_from_json
     _fuzz(valid["result"], ".json", result_from_json)
 
 
 def test_fuzz_truth_json(valid):
-    from symcal.simulate import truth_from_json
+    from symcal.sim.simulate import truth_from_json
     _fuzz(valid["truth"], ".json", truth_from_json)
 
 
@@ -166,7 +166,7 @@ needs_data = pytest.mark.skipif(not _MUKCA.is_dir(), reason="../shared/data/mukc
 
 @needs_data
 def test_fuzz_urdf():
-    from symcal.urdf import model_from_urdf
+    from symcal.robots.urdf import model_from_urdf
     valid = (_MUKCA / "urdf" / "panda.urdf").read_bytes()
     _fuzz(valid, ".urdf", lambda p: model_from_urdf(p, "ball_link"))
 
@@ -175,7 +175,7 @@ def test_fuzz_urdf():
 def test_fuzz_mukca_hole_file():
     import shutil
 
-    from symcal.importers.mukca import campaign_from_mukca
+    from symcal.measurements.importers.mukca import campaign_from_mukca
     folder = _TMP / "mukca_robot"
     if not folder.exists():
         shutil.copytree(_MUKCA / "data" / "panda_7", folder)
@@ -197,7 +197,7 @@ def test_fuzz_mukca_hole_file():
 
 
 def test_fuzz_contact_campaign():
-    from symcal.campaign import campaign_from_csv
+    from symcal.measurements.campaign import campaign_from_csv
     valid = (b"# a contact campaign\nkind,group,q1,q2,q3,x,y,z,length\n"
              b"contact,P/0,1,2,3,0,0,0,\ncontact,P/0,4,5,6,0,0,0,\n"
              b"contact,P/1,1,2,3,0,0,0,\ncontact,P/1,7,8,9,0,0,0,\n"

@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from symcal.campaign import Campaign
-from symcal.chain import Chain
-from symcal.identify import Identification, SolveOptions
-from symcal.model import model_from_dict
-from symcal.reference import fk_numpy
+from symcal.measurements.campaign import Campaign
+from symcal.kinematics.chain import Chain
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.model import model_from_dict
+from symcal.kinematics.reference import fk_numpy
 
 FOUR_JOINTS = {
     "name": "a 4-joint test arm",
@@ -66,7 +66,7 @@ def test_four_joint_chain_and_noise_free_identification():
 
 def test_four_joint_redundancy_found_by_analysis():
     """theta4 and the tool's theta are the same rotation (a4 = alpha4 = 0): analysis says so."""
-    from symcal.analysis import base_parameters, eliminate_nuisance
+    from symcal.analysis.identifiability import base_parameters, eliminate_nuisance
     model = model_from_dict(FOUR_JOINTS).with_identified(
         list(model_from_dict(FOUR_JOINTS).identified) + ["theta4"])
     chain = Chain(model)

@@ -5,8 +5,8 @@ import hashlib
 
 import pytest
 
-from symcal._paths import plot_formats
-from symcal.cli import main
+from symcal.cli._paths import plot_formats
+from symcal.cli.main import main
 
 # Each command: argv with IN/IN2 (existing inputs), OUT/OUT2 (outputs), PLOT (a figure).
 COMMANDS = {
@@ -103,7 +103,7 @@ def _subparsers(parser, prefix=""):
 
 def test_every_subcommand_and_option_has_help():
     """A one-line description, an example, and help text on every option."""
-    from symcal.cli import build_parser
+    from symcal.cli.main import build_parser
 
     missing = []
     for name, sp in _subparsers(build_parser()):

@@ -6,8 +6,8 @@ import json
 import numpy as np
 import pytest
 
-from symcal.identify import identify
-from symcal.result import result_from_json
+from symcal.fit.identify import identify
+from symcal.fit.result import result_from_json
 
 
 def test_metres_campaign_is_not_calibrated_and_its_std_are_not_smaller(model, noisy_campaign,
@@ -37,7 +37,7 @@ def test_std_scale_is_max_of_one_and_sigma_0(noisy_result):
 
 
 def test_too_large_a_sigma_is_named(model, noisy_campaign):
-    from symcal.identify import Identification, SolveOptions
+    from symcal.fit.identify import Identification, SolveOptions
 
     r = Identification(model, noisy_campaign[0]).solve(SolveOptions(sigma_point=0.2))
     assert r.analysis["sigma_posterior"] < 0.3
@@ -63,10 +63,10 @@ def test_solve_and_analyze_give_the_same_std_on_real_contact_data():
     its rejected rows, its max(1, sigma_0))."""
     from pathlib import Path
 
-    from symcal.analysis import analyze_campaign
-    from symcal.identify import Identification
-    from symcal.importers.mukca import campaign_from_mukca
-    from symcal.urdf import model_from_urdf, select_identified
+    from symcal.analysis.identifiability import analyze_campaign
+    from symcal.fit.identify import Identification
+    from symcal.measurements.importers.mukca import campaign_from_mukca
+    from symcal.robots.urdf import model_from_urdf, select_identified
 
     mukca = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
     if not mukca.is_dir():
@@ -83,9 +83,9 @@ def test_solve_and_analyze_give_the_same_std_on_real_contact_data():
 def test_errormap_uncertainty_matches_monte_carlo(model, clean_campaign, clean_identification):
     """The predicted tool-position std from the result's covariance against the spread of
     the calibrated tool position over 200 noisy solves: within 15% at every configuration."""
-    from symcal.chain import Chain
-    from symcal.errormap import error_map, tool_position_std_from_covariance
-    from symcal.simulate import add_noise
+    from symcal.kinematics.chain import Chain
+    from symcal.use.errormap import error_map, tool_position_std_from_covariance
+    from symcal.sim.simulate import add_noise
 
     campaign = clean_campaign[0]
     rng = np.random.default_rng(11)

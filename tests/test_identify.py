@@ -3,8 +3,8 @@ import copy
 import numpy as np
 import pytest
 
-from symcal.identify import Identification, SolveOptions, identify
-from symcal.simulate import SimulationSettings, add_noise, simulate_campaign
+from symcal.fit.identify import Identification, SolveOptions, identify
+from symcal.sim.simulate import SimulationSettings, add_noise, simulate_campaign
 
 
 def test_noise_free_recovery(clean_campaign, clean_identification):

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from symcal.errors import ModelError
-from symcal.ik import BRANCHES, IK
+from symcal.kinematics.ik import BRANCHES, IK
 
 
 @pytest.fixture(scope="module")
@@ -79,7 +79,7 @@ def test_joint_limits_reported(model, chain, ik):
 
 
 def test_non_spherical_wrist_is_refused(model):
-    from symcal.chain import Chain
+    from symcal.kinematics.chain import Chain
     bad = model.with_deviations({"a5": 10.0})
     with pytest.raises(ModelError, match="a4 = a5 = a6 = 0"):
         IK(Chain(bad))
@@ -88,7 +88,7 @@ def test_non_spherical_wrist_is_refused(model):
 def test_exactly_singular_wrist_does_not_raise(model, chain):
     """q5 = 0 makes the refinement's J^T J exactly singular; it must still solve (it raised
     LinAlgError before the damping was made relative to the scale of J^T J)."""
-    from symcal.ik import IK
+    from symcal.kinematics.ik import IK
 
     q = np.array([[43.28416914572132, -30.342391161347102, -43.05041317187621,
                    20.40742191779232, 0.0, -39.95364854612734]])

@@ -4,9 +4,9 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from symcal.analysis import analyze_campaign
-from symcal.identify import Identification, SolveOptions, initial_sphere_centres
-from symcal.information import decompose, eliminate_nuisance, null_directions
+from symcal.analysis.identifiability import analyze_campaign
+from symcal.fit.identify import Identification, SolveOptions, initial_sphere_centres
+from symcal.fit.information import decompose, eliminate_nuisance, null_directions
 
 EVERY = [f"{k}{i}" for i in range(1, 8) for k in ("theta", "d", "a", "alpha", "beta")]
 ALL_JOINTS = [f"{k}{i}" for i in range(1, 6) for k in ("theta", "d", "a", "alpha", "beta")] + \

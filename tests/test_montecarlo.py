@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 from symcal.errors import InputError
-from symcal.montecarlo import NoiseStudy, read_results, run
-from symcal.simulate import SimulationSettings
+from symcal.sim.montecarlo import NoiseStudy, read_results, run
+from symcal.sim.simulate import SimulationSettings
 
 STUDY = NoiseStudy("tx60", SimulationSettings(poses_per_sphere=12, n_pairs=4, seed=2),
                    sigmas=(0.01, 0.02))

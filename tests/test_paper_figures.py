@@ -69,7 +69,7 @@ def test_dial_tip_lever_error_is_linear_in_the_lever():
     the touches: with no other source it is zero for a zero lever and, to first order,
     proportional to the lever (50 mm against 100 mm: a factor 2 within 3%)."""
     error_budget = importlib.import_module("error_budget")
-    from symcal.montecarlo import draw_rng
+    from symcal.sim.montecarlo import draw_rng
 
     out = {}
     for lever in (1e-9, 50.0, 100.0):

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from symcal.cli import main
+from symcal.cli.main import main
 from symcal.planning import design as D
 
 SPHERES = "name,x,y,z\nS1,420,-200,-200\nS2,420,200,-200\nS3,500,0,-100\nS4,350,0,-300\n"
@@ -183,9 +183,9 @@ def test_plan_measured_then_solved(plan_files):
 
 
 def test_augment_improves_an_existing_campaign(tmp_path):
-    from symcal.simulate import SimulationSettings, simulate_campaign
-    from symcal.campaign import campaign_to_csv
-    from symcal.model import load_model
+    from symcal.sim.simulate import SimulationSettings, simulate_campaign
+    from symcal.measurements.campaign import campaign_to_csv
+    from symcal.kinematics.model import load_model
 
     m = load_model("tx60")
     spheres = ((420, -200, -200), (420, 200, -200), (500, 0, -100))
@@ -276,11 +276,11 @@ def test_failed_relaxation_falls_back_with_warnings(tmp_path, monkeypatch, capsy
 def test_plan_at_a_calibration_looks_at_the_spheres_on_the_calibrated_robot(tmp_path):
     """--result / --calibrated: poses reached on the calibration (closed-form IK of the nominal
     model refined on the calibrated parameters), the information taken there."""
-    from symcal.chain import Chain
-    from symcal.model import load_model
+    from symcal.kinematics.chain import Chain
+    from symcal.kinematics.model import load_model
     from symcal.planning.candidates import CandidateSettings
     from symcal.planning.plan import PlanSettings, plan_campaign
-    from symcal.simulate import paper_deviations
+    from symcal.sim.simulate import paper_deviations
 
     m = load_model("tx60")
     devs = paper_deviations()

@@ -6,8 +6,8 @@ import stat
 import numpy as np
 import pytest
 
-from symcal.campaign import Campaign, campaign_to_csv
-from symcal.cli import main
+from symcal.measurements.campaign import Campaign, campaign_to_csv
+from symcal.cli.main import main
 from symcal.errors import CampaignError
 
 
@@ -76,7 +76,7 @@ def test_outputs_follow_the_umask(tmp_path):
 
 
 def test_rank_warning_printed_once(tmp_path, capsys, model):
-    from symcal.simulate import SimulationSettings, simulate_campaign
+    from symcal.sim.simulate import SimulationSettings, simulate_campaign
     c = simulate_campaign(model, None, SimulationSettings(n_pairs=0, seed=5))[0]
     campaign_to_csv(c, tmp_path / "po.csv")
     assert main(["solve", "--model", "tx60", "--data", str(tmp_path / "po.csv"),

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from symcal.campaign import campaign_to_csv
-from symcal.cli import main
-from symcal.units import check_value
+from symcal.measurements.campaign import campaign_to_csv
+from symcal.cli.main import main
+from symcal.measurements.units import check_value
 
 MUKCA_P3 = "../shared/data/mukca/data/panda_3"
 

@@ -5,11 +5,11 @@ import json
 import numpy as np
 import pytest
 
-from symcal.campaign import Campaign, campaign_to_csv
-from symcal.checks import campaign_warnings, likely_unit_mistakes
-from symcal.cli import main
-from symcal.identify import Identification, SolveOptions, verdict_of
-from symcal.simulate import SimulationSettings, paper_deviations, simulate_campaign
+from symcal.measurements.campaign import Campaign, campaign_to_csv
+from symcal.measurements.checks import campaign_warnings, likely_unit_mistakes
+from symcal.cli.main import main
+from symcal.fit.identify import Identification, SolveOptions, verdict_of
+from symcal.sim.simulate import SimulationSettings, paper_deviations, simulate_campaign
 
 
 def _solve(tmp_path, campaign, *extra):

@@ -12,7 +12,7 @@ from .candidates import CandidateSettings
 
 def design_figures(blk: D.Blocks, sel_w, sel_v, m_rows: int) -> dict:
     """Criteria, O1-O5 and predicted stds of a 0/1 design."""
-    from ..information import observability_indices
+    from ..fit.information import observability_indices
 
     d = D.design(blk, sel_w, sel_v)
     S = d.S
@@ -73,7 +73,7 @@ def _simulate_baseline(model, spheres, n, P, cs: CandidateSettings, draws, seed,
     With `deviations` (a calibration), the views are reached on the calibrated
     robot and the information is taken there, as the plan's.
     """
-    from ..simulate import SimulationSettings, simulate_campaign
+    from ..sim.simulate import SimulationSettings, simulate_campaign
 
     G = len(spheres)
     per = max(3, int(round(n / G)))

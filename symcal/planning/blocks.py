@@ -59,7 +59,7 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
     """Blocks of every point row and distance pair of `campaign`, from the solve's row functions.
 
     The same compiled per-row residual Jacobians the solve maps over its rows
-    (:mod:`symcal.rowfuns`), evaluated at the model's parameters (zero
+    (:mod:`symcal.fit.rowfuns`), evaluated at the model's parameters (zero
     deviation) and the given centres, whitened by the default or given sigmas.
 
     Parameters
@@ -75,9 +75,9 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
     groups : list of str
         The sphere name of each group index (first appearance).
     """
-    from ..chain import Chain
-    from ..options import SolveOptions
-    from ..rowfuns import decision_units, row_functions
+    from ..kinematics.chain import Chain
+    from ..fit.options import SolveOptions
+    from ..fit.rowfuns import decision_units, row_functions
 
     opts = SolveOptions(**{k: v for k, v in (("sigma_point", sigma_point),
                                              ("sigma_distance", sigma_distance)) if v is not None})
@@ -116,8 +116,8 @@ def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | No
 
 def _tool_jacobian(model, q, ident_names):
     """Tool positions (k, 3) and d(position)/d(decision variable) (k, 3, p) at q [deg]."""
-    from ..chain import Chain
-    from ..rowfuns import decision_units
+    from ..kinematics.chain import Chain
+    from ..fit.rowfuns import decision_units
 
     chain = Chain(model)
     sub = model.with_identified(ident_names)  # columns in parameter-vector order

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..campaign import Campaign
+from ..measurements.campaign import Campaign
 from ..errors import InputError
-from ..ik import BRANCHES, IK
-from ..simulate import camera_frames_looking_at
+from ..kinematics.ik import BRANCHES, IK
+from ..sim.simulate import camera_frames_looking_at
 
 __all__ = ["CandidateSettings", "Candidates", "spheres_from_csv", "sphere_grid",
            "make_candidates"]
@@ -144,7 +144,7 @@ class Candidates:
 
 def spheres_from_csv(path) -> dict:
     """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``."""
-    from ..campaign import CampaignError, _number, _show, csv_table
+    from ..measurements.campaign import CampaignError, _number, _show, csv_table
 
     line0, header, rows = csv_table(path, "a spheres file (name,x,y,z)")
     want = ["name", "x", "y", "z"]
@@ -228,7 +228,7 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         A sphere with no usable view (named), or a stand-off that no sphere
         can be seen from.
     """
-    from ..chain import Chain
+    from ..kinematics.chain import Chain
 
     from ..errors import ModelError
 

@@ -216,7 +216,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     # identifiability of the candidate set as a whole
     all_w = np.ones(blk.n)
     S_all = D.design(blk, all_w, np.ones(blk.m)).S
-    from ..information import decompose, describe_null, null_directions
+    from ..fit.information import decompose, describe_null, null_directions
     dec = decompose(_sqrt_psd(S_all))
     if dec.rank < blk.p:
         raise InputError("the candidates cannot identify every parameter of the model (rank "

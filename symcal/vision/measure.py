@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write
-from ..campaign import MIN_POINT_ROWS, Campaign
+from ..measurements.campaign import MIN_POINT_ROWS, Campaign
 from ..errors import CampaignError
 from .camera import Camera
 from .detect import DetectSettings, Measurement, measure_sphere
@@ -76,7 +76,7 @@ def measurements_to_csv(results, path) -> None:
 
 def read_poses(path, n_joints: int | None = None):
     """Read ``image,kind,group,q1..qn,length``; returns ``{image: (kind, group, q, length, line)}``."""
-    from ..campaign import _show, csv_table
+    from ..measurements.campaign import _show, csv_table
 
     path = Path(path)
     line, header, body = csv_table(path, "a poses file")

@@ -1,0 +1,5 @@
+"""``python -m symcal``: the ``symcal`` command."""
+
+from .cli.main import main
+
+raise SystemExit(main())

@@ -1,0 +1,5 @@
+"""``python -m symcal.cli``."""
+
+from .main import main
+
+raise SystemExit(main())

@@ -1,0 +1,156 @@
+"""What every ``symcal`` command module shares: exit codes, warnings, number lists, the
+calibrated model of ``--calibrated``/``--result``, and the help texts.
+
+Every command module imports from here and never from another command module, so
+the command line has no import circle (``cli`` assembles the parser from each
+group's ``add_parsers``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..errors import InputError
+
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_INPUT = 0, 1, 2
+
+
+def _floats(text: str, what: str) -> tuple:
+    try:
+        values = tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise InputError(f"{what}: expected comma-separated numbers, got {text!r}") from None
+    if not values:
+        raise InputError(f"{what}: expected at least one number")
+    return values
+
+
+def _warn(msg: str) -> None:
+    print(f"symcal: warning: {msg}", file=sys.stderr)
+
+
+
+def _calibrated(args, nominal):
+    """The calibrated model from --calibrated or --result (refusing unconverged results)."""
+    from ..use.compensate import check_compatible
+    from ..kinematics.model import load_model
+    from ..fit.result import result_from_json
+
+    if (args.calibrated is None) == (args.result is None):
+        raise InputError("give --calibrated CAL.toml or --result RESULT.json")
+    if args.calibrated:
+        cal = load_model(args.calibrated)
+        check_compatible(nominal, cal, args.calibrated)
+        return cal, args.calibrated, None
+    result = result_from_json(args.result)
+    for name in result.parameters:
+        nominal.index(name)
+    forced = None
+    if not result.calibrated:
+        if not args.force:
+            raise InputError(f"{args.result}: verdict {result.verdict!r} (success: "
+                             f"{str(result.success).lower()}, status {result.status}); it is not "
+                             "a calibration (--force uses it anyway)")
+        forced = f"FORCED: {args.result} has the verdict {result.verdict!r}, not a calibration"
+        _warn(forced)
+    return nominal.with_deviations(result.deviations()), args.result, forced
+
+
+#: Help of the options that several commands share, by argparse ``dest``.
+COMMON_HELP = {
+    "model": "robot model: a built-in name (tx60) or a model TOML file",
+    "result": "result JSON of symcal solve",
+    "calibrated": "calibrated model TOML (instead of --result)",
+    "force": "use a result whose verdict is not 'calibrated'",
+    "seed": "random seed",
+    "quiet": "print only the files written and the warnings",
+    "json": "write the figures as JSON here",
+    "hessian": "Hessian handed to IPOPT: Gauss-Newton J^T J or the exact second derivative",
+    "images": "image files (PNG, JPEG, TIFF, ...)",
+    "urdf": "URDF file",
+    "folder": "MUKCa robot folder (<position>/hole_0.csv, hole_1.csv)",
+    "data": "campaign CSV",
+    "tip": "tip link of the chain",
+    "base": "base link of the chain (default: the URDF's root)",
+    "tool": "the tip as a point (a ball: 3 offsets) or a frame (a camera: 6-D)",
+    "out_train": "training campaign CSV to write",
+    "out_test": "test campaign CSV to write",
+}
+#: Help of options particular to one command: ``{(command, dest): text}``.
+SPECIFIC_HELP = {
+    ("simulate", "spheres"): "number of spheres",
+    ("simulate", "poses_per_sphere"): "camera poses per sphere",
+    ("simulate", "branches"): "IK branch of each pose: random, or the one nearest the home pose",
+    ("verify", "moves"): "gauge moves of the distance protocol (80-440 mm)",
+    ("verify", "n_poses"): "poses of the configuration test (each in every reachable branch)",
+    ("plan", "criterion"): "design criterion: ds (log det of the Schur complement, D-optimal on "
+                           "the robot parameters), a (trace of the covariance), task (tool "
+                           "variance over --task-poses) or e (smallest eigenvalue)",
+    ("plan", "min_per_sphere"): "rows kept per sphere at least",
+    ("compensate", "mode"): "joint commands for the nominal controller, or corrected Cartesian "
+                            "targets",
+}
+
+
+#: One example per subcommand, shown under its --help.
+EXAMPLES = {
+    "simulate": "symcal simulate --model tx60 --out campaign.csv --truth truth.json --seed 0",
+    "solve": "symcal solve --model tx60 --data campaign.csv --out result.json --plot solve.png",
+    "verify": "symcal verify --model tx60 --result result.json --truth truth.json",
+    "analyze": "symcal analyze --model tx60 --data campaign.csv --json analysis.json",
+    "measure": "symcal measure --camera cam.yaml --diameter 25.4 images/*.png --poses poses.csv "
+               "--out campaign.csv",
+    "camera": "symcal camera calibrate --board chessboard:9x6:25 board/*.png --out cam.yaml",
+    "camera calibrate": "symcal camera calibrate --board chessboard:9x6:25 board/*.png "
+                        "--out cam.yaml",
+    "urdf": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
+    "urdf import": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
+    "urdf export": "symcal urdf export --model cal.toml --urdf robot.urdf --out calibrated.urdf",
+    "import": "symcal import mukca data/panda_3 --spacing 50 --out panda_3.csv",
+    "import mukca": "symcal import mukca data/panda_3 --spacing 50 --out panda_3.csv",
+    "split": "symcal split panda_3.csv --train 0.7 --seed 0 --out-train train.csv "
+             "--out-test test.csv",
+    "evaluate": "symcal evaluate --model cal.toml --data test.csv --json heldout.json",
+    "plan": "symcal plan --model tx60 --spheres spheres.csv --n-poses 60 --pairs 10 --out plan.csv",
+    "compensate": "symcal compensate --model tx60 --result result.json --targets targets.csv "
+                  "--out joints.csv",
+    "errormap": "symcal errormap --model tx60 --result result.json --plot map.png",
+    "demo": "symcal demo --out symcal-demo",
+    "example": "symcal example --out .",
+    "data": "symcal data path mukca",
+    "data path": "symcal data path mukca",
+}
+
+
+class _HelpFormatter(argparse.HelpFormatter):
+    """Shows the default of every option whose help does not already name it."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if ("default" not in text and action.default is not None and action.default is not False
+                and action.default is not argparse.SUPPRESS and action.option_strings
+                and action.nargs != 0):
+            text += " (default: %(default)s)"
+        return text
+
+
+def _finish_help(parser, command=""):
+    """Fill the help of every option from COMMON_HELP / SPECIFIC_HELP, recursively."""
+    parser.formatter_class = _HelpFormatter
+    for a in parser._actions:
+        if isinstance(a, argparse._SubParsersAction):
+            helps = {c.dest: c.help for c in a._choices_actions}
+            for name, sp in a.choices.items():
+                full = f"{command} {name}".strip()
+                if not sp.description and helps.get(name):
+                    sp.description = helps[name][0].upper() + helps[name][1:] + "."
+                if not sp.epilog and full in EXAMPLES:
+                    sp.epilog = "example: " + EXAMPLES[full]
+                _finish_help(sp, full)
+        if isinstance(a, argparse._SubParsersAction) and not a.help:
+            a.help = "the subcommand"
+        elif not a.help and a.dest != "help":
+            a.help = SPECIFIC_HELP.get((command, a.dest)) or COMMON_HELP.get(a.dest)
+
+

@@ -1,0 +1,109 @@
+"""Checks on a command's files before any work: nothing a failed run could harm.
+
+Every ``symcal`` subcommand declares which of its arguments are input files,
+output files and plots (:class:`FileRoles`, set as the parser default
+``files``). Before the command runs, :func:`check_files` refuses, with one
+line naming the option:
+
+- an output that is one of the inputs (it would be destroyed), or the same
+  file as another output;
+- an output whose folder does not exist, or that is a folder;
+- a plot whose extension matplotlib cannot write.
+
+So a mistyped command line exits 2 and leaves every file as it was.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from ..errors import InputError
+
+__all__ = ["FileRoles", "plot_formats", "check_files"]
+
+def plot_formats() -> frozenset:
+    """The extensions this matplotlib writes (imported only when a plot is asked for)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return frozenset(FigureCanvasBase.get_supported_filetypes())
+
+
+@dataclass(frozen=True)
+class FileRoles:
+    """The argument names (argparse ``dest``) of a subcommand's files.
+
+    Attributes
+    ----------
+    inputs : tuple of str
+        Files (or lists of files) the command reads.
+    outputs : tuple of str
+        Files the command writes.
+    plots : tuple of str
+        Outputs that are figures (their extension is checked too).
+    folders : tuple of str
+        Output folders (created if missing; never equal to an input).
+    positional : tuple of str
+        Which of these are positional arguments (named without ``--``).
+    """
+
+    inputs: tuple = ()
+    outputs: tuple = ()
+    plots: tuple = ()
+    folders: tuple = ()
+    positional: tuple = ()
+
+
+def _same(a: Path, b: Path) -> bool:
+    try:
+        return a.resolve() == b.resolve() or (a.exists() and b.exists() and os.path.samefile(a, b))
+    except OSError:
+        return False
+
+
+def check_files(args, roles: FileRoles | None):
+    """Refuse, before any work, a command line that could harm a file (see the module)."""
+    if roles is None:
+        return
+
+    def values(dest):
+        v = getattr(args, dest, None)
+        if v is None or v is False:
+            return []
+        return [Path(x) for x in (v if isinstance(v, (list, tuple)) else [v])]
+
+    def name(dest):
+        return dest.upper() if dest in roles.positional else "--" + dest.replace("_", "-")
+
+    inputs = [(name(d), p) for d in roles.inputs for p in values(d)]
+    outputs = [(name(d), p) for d in roles.outputs + roles.plots for p in values(d)]
+    for d in roles.plots:
+        for p in values(d):
+            ext = p.suffix.lower().lstrip(".")
+            if ext not in plot_formats():
+                raise InputError(f"{name(d)} {p}: matplotlib cannot write "
+                                 f"{'.' + ext if ext else 'a file without an extension'}; use "
+                                 ".png, .pdf or .svg")
+    for role, p in outputs:
+        folder = p.parent
+        if not folder.is_dir():
+            raise InputError(f"{role} {p}: the folder {folder} does not exist")
+        if p.is_dir():
+            raise InputError(f"{role} {p} is a folder, not a file")
+    for role, p in [(name(d), p) for d in roles.folders for p in values(d)]:
+        if p.exists() and not p.is_dir():
+            raise InputError(f"{role} {p} exists and is not a folder")
+        for irole, q in inputs:
+            if _same(p, q):
+                raise InputError(f"{role} {p} is the input {irole}")
+    seen: list = []
+    for role, p in outputs:
+        for irole, q in inputs:
+            if _same(p, q):
+                raise InputError(f"{role} {p} is the same file as the input {irole}: it would "
+                                 "be overwritten")
+        for orole, q in seen:
+            if _same(p, q):
+                raise InputError(f"{role} {p} is the same file as {orole}")
+        seen.append((role, p))

@@ -1,0 +1,196 @@
+"""``symcal plan``: optimal measurement poses (see :mod:`symcal.planning`)."""
+
+from __future__ import annotations
+
+import json
+
+from ._paths import FileRoles
+from ._common import EXIT_OK, _floats, _warn
+from ..errors import InputError
+
+
+def _progress(enabled: bool):
+    if not enabled:
+        return None
+    import sys
+    return lambda msg: print(f"symcal plan: {msg}", file=sys.stderr, flush=True)
+
+
+def cmd_plan(args) -> int:
+    import numpy as np
+
+    from .._io import atomic_write
+    from ..measurements.campaign import campaign_from_csv, campaign_to_csv
+    from ..kinematics.model import load_model
+    from ..planning.candidates import CandidateSettings, sphere_grid, spheres_from_csv
+    from ..planning.plan import PlanSettings, plan_campaign
+
+    model = load_model(args.model)
+    deviations = None
+    if args.calibrated or args.result:
+        from ._common import _calibrated
+        cal, _, _ = _calibrated(args, model)
+        # the calibration as deviations from the nominal model, whose closed-form IK is used
+        deviations = {n: cal.value(n) - model.value(n) for n in model.parameter_names
+                      if cal.value(n) != model.value(n)}
+    given = [x for x in (args.spheres, args.sphere_candidates, args.sphere_grid) if x]
+    augment = None
+    if args.augment:
+        augment = campaign_from_csv(args.augment, model.n_joints)
+    if len(given) > 1:
+        raise InputError("give one of --spheres, --sphere-candidates and --sphere-grid")
+    if args.sphere_grid:
+        spheres = sphere_grid(args.sphere_grid)
+    elif given:
+        spheres = spheres_from_csv(given[0])
+    elif augment is not None:
+        from ..measurements.centres import initial_sphere_centres
+        from ..kinematics.chain import Chain
+        C0 = initial_sphere_centres(Chain(model), augment)
+        spheres = {g: np.asarray(c) for g, c in zip(augment.sphere_groups, C0)}
+    else:
+        raise InputError("give --spheres SPHERES.csv (name,x,y,z in mm), --sphere-candidates, "
+                         "--sphere-grid, or --augment CAMPAIGN.csv")
+    if (args.sphere_candidates or args.sphere_grid) and args.n_spheres is None:
+        raise InputError("--sphere-candidates / --sphere-grid choose spheres: give --n-spheres k")
+    q_task = None
+    if args.task_poses:
+        q_task = _task_poses(args.task_poses, model.n_joints)
+    cs = CandidateSettings(views_per_sphere=args.candidates,
+                           standoffs=_floats(args.standoffs, "--standoffs"),
+                           max_tilt=args.max_tilt, z_min=args.z_min, min_wrist=args.min_wrist,
+                           pair_views=args.pair_candidates,
+                           gauges=_floats(args.gauges, "--gauges"), seed=args.seed)
+    st = PlanSettings(n_poses=args.n_poses, n_pairs=args.pairs, criterion=args.criterion,
+                      min_per_sphere=args.min_per_sphere, n_spheres=args.n_spheres,
+                      sigma_point=args.sigma, random_draws=args.random_draws, seed=args.seed)
+    plan = plan_campaign(model, spheres, st, cs, augment=augment, q_task=q_task,
+                         progress=_progress(not args.quiet), deviations=deviations)
+    r = plan.report
+    for w in r["warnings"]:
+        _warn(w)
+    comments = [f"symcal plan for {model.name}: {r['poses']} poses, {r['pairs']} pairs, "
+                f"criterion {r['criterion']}, seed {args.seed}",
+                "x, y, z = 0, 0, stand-off: what a perfectly centred camera measures; "
+                "replace them with the measurements",
+                "spheres [mm]: " + "; ".join(f"{k} {', '.join(f'{c:g}' for c in v)}"
+                                            for k, v in r["spheres"].items())]
+    campaign_to_csv(plan.campaign, args.out, comments=comments)
+    if args.report:
+        with atomic_write(args.report) as fh:
+            json.dump(r, fh, indent=1, default=_json_default)
+            fh.write("\n")
+    if args.plot:
+        from ..plots import plan_figure
+        plan_figure(plan, args.plot)
+    print(_summary(r, args))
+    extra = [p for p in (args.report, args.plot) if p]
+    if extra:
+        print("wrote " + " and ".join(extra))
+    return EXIT_OK
+
+
+def _task_poses(path, n):
+    """Joint angles [deg] from a CSV whose header has q1..qn (other columns are ignored)."""
+    import numpy as np
+
+    from ..measurements.campaign import CampaignError, _number, csv_table
+    line0, header, rows = csv_table(path, "a task-poses file (q1..qn)")
+    want = [f"q{k + 1}" for k in range(n)]
+    missing = [w for w in want if w not in header]
+    if missing:
+        raise CampaignError(f"the header has no {', '.join(missing)}", str(path), line0)
+    cols = [header.index(w) for w in want]
+    out = []
+    for line, fields in rows:
+        if len(fields) != len(header):
+            raise CampaignError(f"expected {len(header)} fields, got {len(fields)}", str(path),
+                                line, min(len(fields), len(header)) + 1)
+        out.append([_number(fields[c], str(path), line, c + 1, want[k]) for k, c in enumerate(cols)])
+    if not out:
+        raise CampaignError("no task poses", str(path))
+    return np.array(out)
+
+
+def _json_default(o):
+    import numpy as np
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(type(o))
+
+
+def _summary(r, args) -> str:
+    p, rd = r["plan"], r["random_same_candidates"]
+    lines = [f"wrote {args.out}: {r['poses']} poses on {len(r['rows_per_sphere'])} spheres "
+             f"({', '.join(f'{k} {v}' for k, v in r['rows_per_sphere'].items())}), "
+             f"{r['pairs']} pairs; stand-offs "
+             f"{', '.join(f'{k} mm: {v}' for k, v in r['rows_per_standoff_mm'].items())}",
+             f"  candidates: {r['candidates']['points']} views, {r['candidates']['pairs']} pairs"]
+    if r["criterion"] == "ds" and r["efficiency"] is not None:
+        lines.append(f"  D_s {r['value']:.3f} (relaxed {r['relaxed_value']:.3f}, certified bound "
+                     f"{r['bound']:.3f}): D-efficiency {r['efficiency']:.3f}")
+    else:
+        lines.append(f"  criterion {r['criterion']}: {r['value']:.6g} (bound {r['bound']:.6g})")
+    text = (f"  worst std: {p['worst_length_std_mm'] * 1e3:.1f} µm, "
+            f"{p['worst_angle_std_deg'] * 1e3:.2f} mdeg")
+    if rd:
+        text += (f"; random {r['poses']} poses (median of {rd['draws']}): "
+                 f"{rd['worst_length_std_mm'] * 1e3:.1f} µm, "
+                 f"{rd['worst_angle_std_deg'] * 1e3:.2f} mdeg, D_s {rd['ds']:.3f}")
+    lines.append(text)
+    eq = r["random_equivalent_poses"]
+    if eq:
+        lines.append(f"  a random campaign from the same candidates needs about {eq} poses "
+                     f"to match ({100 * (1 - r['poses'] / eq):.0f}% fewer with the plan)")
+    if r.get("before_augment"):
+        b = r["before_augment"]
+        lines.append(f"  augmenting: D_s {b['ds']:.3f} -> {p['ds']:.3f}; worst length std "
+                     f"{b['worst_length_std_mm'] * 1e3:.1f} -> {p['worst_length_std_mm'] * 1e3:.1f} µm")
+    lines.append("  O1..O5: " + ", ".join(f"{v:.3g}" for v in p["observability"].values()))
+    if args.report:
+        lines.append(f"  report: {args.report}")
+    return "\n".join(lines)
+
+
+def add_parsers(sub) -> None:
+    s = sub.add_parser("plan", help="optimal measurement poses (D-optimal with the sphere "
+                                    "centres as nuisance; cvxpy relaxation, exchange)")
+    s.add_argument("--model", required=True)
+    s.add_argument("--calibrated", help="take the Jacobian at this calibrated model TOML")
+    s.add_argument("--result", help="or at the parameters of this result JSON")
+    s.add_argument("--spheres", help="CSV name,x,y,z [mm] of the sphere centres")
+    s.add_argument("--sphere-candidates", help="CSV of candidate sphere positions (with --n-spheres)")
+    s.add_argument("--sphere-grid", metavar="XMIN,XMAX,YMIN,YMAX,Z,STEP",
+                   help="candidate sphere positions on a table grid [mm] (with --n-spheres)")
+    s.add_argument("--n-spheres", type=int, help="how many of the candidate spheres to use")
+    s.add_argument("--n-poses", type=int, default=60, help="point rows to plan (default 60)")
+    s.add_argument("--pairs", type=int, default=10, help="distance pairs (default 10)")
+    s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
+    s.add_argument("--max-tilt", type=float, default=40.0, help="deg from the downward vertical")
+    s.add_argument("--criterion", choices=("ds", "a", "task", "e"), default="ds")
+    s.add_argument("--candidates", type=int, default=120,
+                   help="camera orientations per sphere and stand-off (each in every usable "
+                        "IK branch; default 120)")
+    s.add_argument("--pair-candidates", type=int, default=200, help="pair starts (default 200)")
+    s.add_argument("--gauges", default="100,200,300,400", help="gauge lengths [mm]")
+    s.add_argument("--z-min", type=float, help="table plane [mm]: flange and camera stay above "
+                                               "(default: the lowest sphere centre)")
+    s.add_argument("--min-wrist", type=float, default=10.0,
+                   help="smallest |q5| [deg] (wrist singularity)")
+    s.add_argument("--min-per-sphere", type=int, default=5)
+    s.add_argument("--sigma", type=float, default=0.02, help="centring noise [mm]")
+    s.add_argument("--task-poses", help="CSV with q1..qn [deg]: task poses of --criterion task")
+    s.add_argument("--augment", help="existing campaign CSV: plan the poses to add to it")
+    s.add_argument("--random-draws", type=int, default=100,
+                   help="random campaigns in the comparison (default 100; 0 skips it)")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--quiet", action="store_true", help="no stage messages on stderr")
+    s.add_argument("--out", required=True, help="plan CSV (campaign format)")
+    s.add_argument("--report", help="JSON report")
+    s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
+    s.set_defaults(func=cmd_plan, force=False,
+                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment"),
+                                    outputs=("out", "report"),
+                                    plots=("plot",)))  # a plan is never made at a forced result

@@ -1,0 +1,226 @@
+"""Per-observation CasADi functions of the identification, compiled once per model.
+
+For each measurement kind, symbolic SX functions of one observation give its
+contribution to the least-squares objective ``f_i = 0.5 |w r_i|^2``, its
+gradient ``g_i`` and Hessian ``H_i`` with respect to the local decision
+variables ``z_i`` (the identified deviations and, for a point row, its sphere
+centre), and the weighted residual with its Jacobian. The NLP maps them over
+the rows of a campaign (``Function.map`` with a summing reduction), so the
+graph does not grow with the number of rows.
+
+Because these functions depend only on the model (its nominal values and the
+identified set), they are generated as C, compiled with the system C compiler
+and cached on disk (``$SYMCAL_CACHE`` or ``~/.cache/symcal``), keyed by a hash
+of the source. A missing or failing compiler falls back to CasADi's SX virtual
+machine with a warning: the same numbers, about five times slower.
+
+Local variables: ``d`` are the identified deviations in decision units (mm
+for lengths, mrad for angles); ``c`` is the sphere centre [mm]; ``w`` the
+row weight ``1 / sigma`` (0 for a rejected row).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import warnings
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+from ..measurements.constraints import (contact_residual_function, distance_residual_function,
+                          point_residual_function)
+
+__all__ = ["RowFunctions", "row_functions", "decision_units", "cache_dir", "compiled_functions", "KINDS",
+           "padded_map"]
+
+#: The measurement kinds that have row functions.
+KINDS = ("point", "distance", "contact")
+
+_CFLAGS = ["-O2", "-shared", "-fPIC"]
+_memo: dict = {}
+
+
+def cache_dir() -> Path:
+    """Where compiled row functions are kept."""
+    root = os.environ.get("SYMCAL_CACHE")
+    if root:
+        return Path(root)
+    return Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "symcal"
+
+
+def _compile(functions: list, tag: str) -> Path:
+    cg = ca.CodeGenerator(f"symcal_{tag}.c", {"with_header": False})
+    for f in functions:
+        cg.add(f)
+    src = cg.dump()
+    key = hashlib.sha256((src + " ".join(_CFLAGS) + ca.__version__).encode()).hexdigest()[:20]
+    out_dir = cache_dir()
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        probe = out_dir / ".write-test"
+        probe.touch()
+        probe.unlink()
+    except OSError:
+        out_dir = Path(tempfile.gettempdir()) / "symcal-cache"
+        out_dir.mkdir(parents=True, exist_ok=True)
+    so = out_dir / f"{tag}_{key}.so"
+    if so.exists():
+        return so
+    cc = os.environ.get("CC", "gcc")
+    if shutil.which(cc) is None:
+        raise OSError(f"no C compiler ({cc}) on PATH")
+    with tempfile.TemporaryDirectory(dir=out_dir) as tmp:
+        c_file = Path(tmp) / f"{tag}.c"
+        c_file.write_text(src)
+        tmp_so = Path(tmp) / so.name
+        subprocess.run([cc, *_CFLAGS, str(c_file), "-o", str(tmp_so)], check=True,
+                       capture_output=True, timeout=600)
+        os.replace(tmp_so, so)  # atomic: concurrent builds agree
+    return so
+
+
+def padded_map(fun: ca.Function, cache: dict, m: int):
+    """``fun`` mapped over the next power of two >= m, built once per size into `cache`.
+
+    Iterative solvers call a batch whose size shrinks as rows converge; padding
+    to a few sizes avoids a new ``Function.map`` at every iteration.
+
+    Returns
+    -------
+    mapped : casadi.Function
+    size : int
+    """
+    size = 1 << max(0, int(np.ceil(np.log2(max(m, 1)))))
+    if size not in cache:
+        cache[size] = fun.map(size)
+    return cache[size], size
+
+
+def compiled_functions(functions: list, tag: str) -> list:
+    """`functions` as compiled C (cached like the row functions), or unchanged without a compiler.
+
+    A failure to compile warns once and returns the SX functions: the same
+    numbers, slower.
+    """
+    try:
+        so = _compile(functions, tag)
+    except (OSError, subprocess.SubprocessError, RuntimeError) as exc:
+        warnings.warn(f"symcal: compiling {tag} failed ({exc}); using CasADi's SX virtual "
+                      "machine (same results, slower)", RuntimeWarning, stacklevel=2)
+        return list(functions)
+    return [ca.external(f.name(), str(so)) for f in functions]
+
+
+class RowFunctions:
+    """The row functions of one model.
+
+    Parameters
+    ----------
+    chain : Chain
+    x_to_internal : ndarray, shape (n_identified,)
+        Decision unit -> internal unit (1 for mm, 1e-3 for mrad -> rad).
+    compiled : bool
+        Generate and compile C (cached); False uses the SX virtual machine.
+
+    Attributes
+    ----------
+    point, distance, contact : dict
+        ``{"f", "fg", "fgh", "rj"}`` -> casadi.Function (``"fgh_exact"``
+        on demand through :meth:`exact`).
+    compiled : bool
+        Whether the functions run as compiled code.
+    """
+
+    def __init__(self, chain, x_to_internal, compiled: bool = True):
+        model = chain.model
+        idx = model.identified_index
+        nid = len(idx)
+        n = model.n_joints
+        S = np.zeros((chain.n_params, nid))
+        S[idx, np.arange(nid)] = x_to_internal
+        d = ca.SX.sym("d", nid)
+        p = ca.DM(chain.p_nominal) + ca.mtimes(ca.DM(S), d)
+        w = ca.SX.sym("w")
+        q, y, c = ca.SX.sym("q", n), ca.SX.sym("y", 3), ca.SX.sym("c", 3)
+        q2, y2, L = ca.SX.sym("q2", n), ca.SX.sym("y2", 3), ca.SX.sym("L")
+        rp = w * point_residual_function(chain)(q, y, p, c)
+        rd = w * distance_residual_function(chain)(q, y, q2, y2, L, p)
+        rc = w * contact_residual_function(chain)(q, y, p, c)
+        self._sym = {
+            "point": ([q, y, d, c, w], ["q", "y", "d", "c", "w"], rp, ca.vertcat(d, c)),
+            "distance": ([q, y, q2, y2, L, d, w], ["q1", "y1", "q2", "y2", "L", "d", "w"], rd, d),
+            "contact": ([q, y, d, c, w], ["q", "y", "d", "c", "w"], rc, ca.vertcat(d, c)),
+        }
+        self.point, self.distance, self.contact = {}, {}, {}
+        for kind, (ins, names, r, z) in self._sym.items():
+            J = ca.jacobian(r, z)
+            f = 0.5 * ca.sumsqr(r)
+            g = ca.mtimes(J.T, r)
+            out = getattr(self, kind)
+            out["f"] = ca.Function(f"{kind}_f", ins, [f], names, ["f"])
+            out["fg"] = ca.Function(f"{kind}_fg", ins, [f, g], names, ["f", "g"])
+            out["fgh"] = ca.Function(f"{kind}_fgh", ins, [f, g, ca.mtimes(J.T, J)], names,
+                                     ["f", "g", "H"])
+            out["rj"] = ca.Function(f"{kind}_rj", ins, [r, J], names, ["r", "J"])
+        self.compiled = False
+        self._tag = f"rows_{model.n_joints}j_{nid}p"
+        if compiled:
+            funcs = [f for kind in KINDS for f in getattr(self, kind).values()]
+            # The f functions need their Jacobian in the library: the NLP's own
+            # derivative machinery asks for it once at construction.
+            funcs += [getattr(self, kind)["f"].jacobian() for kind in KINDS]
+            self._load(funcs, self._tag, list(self.point))
+
+    def _load(self, funcs, tag, keys):
+        try:
+            so = _compile(funcs, tag)
+        except (OSError, subprocess.SubprocessError, RuntimeError) as exc:
+            warnings.warn(f"symcal: compiling the row functions failed ({exc}); using CasADi's "
+                          "SX virtual machine (same results, slower)", RuntimeWarning, stacklevel=3)
+            return False
+        for kind in KINDS:
+            table = getattr(self, kind)
+            for k in keys:
+                if k in table:
+                    table[k] = ca.external(f"{kind}_{k}", str(so))
+        self.compiled = True
+        return True
+
+    def exact(self, kind: str) -> ca.Function:
+        """``f, g, H`` with the exact second derivative of one row (built on demand)."""
+        table = getattr(self, kind)
+        if "fgh_exact" not in table:
+            for k, (ins, names, r, z) in self._sym.items():
+                f = 0.5 * ca.sumsqr(r)
+                H, g = ca.hessian(f, z)
+                getattr(self, k)["fgh_exact"] = ca.Function(f"{k}_fgh_exact", ins, [f, g, H],
+                                                            names, ["f", "g", "H"])
+            if self.compiled:
+                self._load([getattr(self, k)["fgh_exact"] for k in KINDS],
+                           self._tag + "_exact", ["fgh_exact"])
+        return table["fgh_exact"]
+
+
+def decision_units(model) -> tuple[np.ndarray, np.ndarray]:
+    """``(x_to_internal, x_to_file)`` of the identified parameters' decision variables.
+
+    A decision variable is a deviation in mm for a length and in mrad for an
+    angle (all of order 0.1-10); multiply by ``x_to_internal`` for mm / rad
+    (what the row functions take) and by ``x_to_file`` for mm / deg.
+    """
+    is_angle = np.array([model.is_angle(n) for n in model.identified])
+    return np.where(is_angle, 1e-3, 1.0), np.where(is_angle, 1e-3 / np.radians(1.0), 1.0)
+
+
+def row_functions(chain, x_to_internal, compiled: bool = True) -> RowFunctions:
+    """Row functions for `chain`'s model, memoised by the model's kinematic content."""
+    m = chain.model
+    key = (m.kinematic_key, m.identified, tuple(np.asarray(x_to_internal).tolist()), compiled)
+    if key not in _memo:
+        _memo[key] = RowFunctions(chain, x_to_internal, compiled)
+    return _memo[key]

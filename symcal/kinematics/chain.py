@@ -1,0 +1,151 @@
+"""The symbolic MDH chain: named CasADi functions ``fk(q, p) -> T``.
+
+Inside the chain everything is in millimetres and **radians**: ``q`` is the
+joint vector, shape (n,), and ``p`` the full parameter vector, shape
+(5 (n + 1),), ordered as :attr:`symcal.kinematics.model.RobotModel.parameter_names`.
+The numeric helpers (:meth:`Chain.tool_pose`, :meth:`Chain.flange_pose`) take
+the file units (degrees) and evaluate over many poses at once with
+``Function.map``.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from .model import RobotModel
+
+__all__ = ["Chain", "transform_from_mdh_sx", "params_to_internal", "params_from_internal"]
+
+DEG = np.pi / 180.0
+
+
+def _angle_mask(n_frames: int) -> np.ndarray:
+    return np.tile(np.array([True, False, False, True, True]), n_frames)
+
+
+def params_to_internal(p, n_frames: int) -> np.ndarray:
+    """mm/deg parameter vector (or rows of them) -> mm/rad."""
+    p = np.array(p, dtype=float)
+    p[..., _angle_mask(n_frames)] *= DEG
+    return p
+
+
+def params_from_internal(p, n_frames: int) -> np.ndarray:
+    """mm/rad parameter vector (or rows of them) -> mm/deg."""
+    p = np.array(p, dtype=float)
+    p[..., _angle_mask(n_frames)] /= DEG
+    return p
+
+
+def transform_from_mdh_sx(q, theta, d, a, alpha, beta):
+    """``Rz(theta + q) Tz(d) Tx(a) Rx(alpha) Ry(beta)`` as a 4x4 SX matrix (radians, mm)."""
+    ct, st = ca.cos(theta + q), ca.sin(theta + q)
+    ca_, sa = ca.cos(alpha), ca.sin(alpha)
+    cb, sb = ca.cos(beta), ca.sin(beta)
+    # Rz(t) Rx(al) Ry(b), closed form; translation Rz(t) (a, 0, d).
+    r00 = ct * cb - st * sa * sb
+    r01 = -st * ca_
+    r02 = ct * sb + st * sa * cb
+    r10 = st * cb + ct * sa * sb
+    r11 = ct * ca_
+    r12 = st * sb - ct * sa * cb
+    r20 = -ca_ * sb
+    r21 = sa
+    r22 = ca_ * cb
+    return ca.vertcat(
+        ca.horzcat(r00, r01, r02, a * ct),
+        ca.horzcat(r10, r11, r12, a * st),
+        ca.horzcat(r20, r21, r22, d),
+        ca.horzcat(0, 0, 0, 1),
+    )
+
+
+class Chain:
+    """Symbolic forward kinematics of a :class:`RobotModel`.
+
+    Attributes
+    ----------
+    fk_flange : casadi.Function
+        ``fk_flange(q, p) -> T``, the flange frame (after the last joint).
+    fk_tool : casadi.Function
+        ``fk_tool(q, p) -> T``, the tool (camera) frame.
+    """
+
+    def __init__(self, model: RobotModel):
+        self.model = model
+        n = model.n_joints
+        self.n_joints = n
+        self.n_params = 5 * (n + 1)
+        q = ca.SX.sym("q", n)
+        p = ca.SX.sym("p", self.n_params)
+        T = ca.SX(ca.DM(model.base))
+        for i in range(n):
+            T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
+        flange = T
+        tool = ca.mtimes(T, transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)]))
+        self.q_sym, self.p_sym = q, p
+        self.flange_sx, self.tool_sx = flange, tool
+        self.fk_flange = ca.Function("fk_flange", [q, p], [flange], ["q", "p"], ["T"])
+        self.tool_link = ca.Function("tool_link", [p], [transform_from_mdh_sx(
+            0, *[p[5 * n + k] for k in range(5)])], ["p"], ["T"])
+        self.fk_tool = ca.Function("fk_tool", [q, p], [tool], ["q", "p"], ["T"])
+        self.p_nominal = params_to_internal(model.nominal_vector(), n + 1)
+
+    # -- unit conversion -------------------------------------------------------
+    def internal(self, p_file) -> np.ndarray:
+        """Full parameter vector in mm/deg -> mm/rad."""
+        return params_to_internal(p_file, self.n_joints + 1)
+
+    def external(self, p_internal) -> np.ndarray:
+        return params_from_internal(p_internal, self.n_joints + 1)
+
+    # -- numeric evaluation ----------------------------------------------------
+    def _evaluate(self, fun: ca.Function, q_deg, p_file) -> np.ndarray:
+        q = np.atleast_2d(np.asarray(q_deg, dtype=float)) * DEG
+        if q.shape[1] != self.n_joints:
+            raise ValueError(f"q must have {self.n_joints} columns, got {q.shape[1]}")
+        p = self.p_nominal if p_file is None else self.internal(p_file)
+        N = q.shape[0]
+        out = np.asarray(fun.map(N)(q.T, p))  # 4 x 4N
+        return out.reshape(4, N, 4).transpose(1, 0, 2)
+
+    def tool_pose(self, q_deg, p_file=None) -> np.ndarray:
+        """Tool frames for many poses.
+
+        Parameters
+        ----------
+        q_deg : array_like, shape (n_poses, n_joints), [deg]
+        p_file : array_like, shape (5 (n_joints + 1),), [mm, deg], optional
+            Full parameter vector; the model's nominal one by default.
+
+        Returns
+        -------
+        T : ndarray, shape (n_poses, 4, 4), [mm]
+        """
+        return self._evaluate(self.fk_tool, q_deg, p_file)
+
+    def flange_pose(self, q_deg, p_file=None) -> np.ndarray:
+        """Flange frames for many poses; see :meth:`tool_pose`."""
+        return self._evaluate(self.fk_flange, q_deg, p_file)
+
+    def tool_transform(self, p_file=None) -> np.ndarray:
+        """The fixed flange-to-tool transform, shape (4, 4), [mm]."""
+        p = self.p_nominal if p_file is None else self.internal(p_file)
+        return np.asarray(self.tool_link(p))
+
+    def tool_position_jacobian(self, q_deg, p_file=None) -> np.ndarray:
+        """d(tool origin)/d(parameters) for many poses.
+
+        Returns
+        -------
+        J : ndarray, shape (n_poses, 3, 5 (n_joints + 1)), [mm per mm or per rad]
+        """
+        if not hasattr(self, "_pos_jac"):
+            self._pos_jac = ca.Function("tool_position_jacobian", [self.q_sym, self.p_sym],
+                                        [ca.jacobian(self.tool_sx[:3, 3], self.p_sym)],
+                                        ["q", "p"], ["J"])
+        q = np.atleast_2d(np.asarray(q_deg, dtype=float)) * DEG
+        p = self.p_nominal if p_file is None else self.internal(p_file)
+        out = np.asarray(self._pos_jac.map(len(q))(q.T, p))  # 3 x (n_params * n_poses)
+        return out.reshape(3, len(q), self.n_params).transpose(1, 0, 2)

@@ -1,0 +1,150 @@
+"""A calibrated model back into its URDF, and a plain URDF of any MDH model."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..kinematics.model import RobotModel
+from ._urdfxml import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
+
+__all__ = ["export_urdf", "urdf_from_model"]
+
+
+def _mdh_frames(model: RobotModel) -> list:
+    """World frames at q = 0 of the MDH chain: F_0 (base), F_1 .. F_n, and the tool."""
+    from ..kinematics.chain import params_to_internal
+
+    p = params_to_internal(model.nominal_vector(), model.n_joints + 1).reshape(-1, 5)
+    F = [np.array(model.base, float)]
+    for row in p:
+        F.append(F[-1] @ _mdh(*row))
+    return F
+
+
+def _origin_attributes(T) -> dict:
+    from ..kinematics.model import rpy_from_rotation
+
+    xyz = " ".join(repr(float(v) / M_TO_MM) for v in T[:3, 3])
+    rpy = " ".join(repr(float(v)) for v in rpy_from_rotation(T[:3, :3]))
+    return {"xyz": xyz, "rpy": rpy}
+
+
+def _set_origin(joint_el, T):
+    from lxml import etree
+
+    origin = joint_el.find("origin")
+    if origin is None:
+        origin = etree.SubElement(joint_el, "origin")
+    for k, v in _origin_attributes(T).items():
+        origin.set(k, v)
+
+
+def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path,
+                tip: str, base: str | None = None, tool: str = "point") -> dict:
+    """Write `calibrated`'s kinematics into a copy of the URDF at `urdf_path`.
+
+    Every revolute joint of the chain gets the origin that makes the URDF's
+    forward kinematics equal the calibrated model's; the link frames move
+    with the calibrated joints (each keeps the pose it had relative to its
+    MDH frame in the nominal model), so visual, collision and inertial
+    origins, which are given in their link frames, stay attached to their
+    links. Fixed joints keep their origins, except the last one before the
+    tip, which takes the calibrated tool offset (its translation for a point
+    tool, its whole transform for a frame tool). Every other element is kept.
+
+    Returns
+    -------
+    dict
+        ``{"joints": [...], "tip_joint": name}``: the joints whose origin changed.
+    """
+    from lxml import etree
+
+    ch = chain_from_urdf(urdf_path, tip, base)
+    if calibrated.n_joints != len(ch.joints) or nominal.n_joints != len(ch.joints):
+        raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has {len(ch.joints)} "
+                         f"revolute joints, the model {calibrated.n_joints}")
+    urdf = _load(urdf_path)
+    parent_joint = {j.child: j for j in urdf.robot.joints}
+    # The chain's joints in order, with the fixed joints before each revolute one.
+    order, link = [], ch.tip
+    while link != ch.base:
+        j = parent_joint[link]
+        order.append(j)
+        link = j.parent
+    order.reverse()
+    F_nom, F_cal = _mdh_frames(nominal), _mdh_frames(calibrated)
+    # Nominal world poses at q = 0 of every link on the chain.
+    world = {ch.base: np.eye(4)}
+    for j in order:
+        world[j.child] = world[j.parent] @ _origin(j, urdf_path)
+    # The link of revolute joint i keeps its pose relative to MDH frame i-1.
+    new_world = {ch.base: np.eye(4)}
+    changed = []
+    tree = etree.parse(str(urdf_path))
+    by_name = {el.get("name"): el for el in tree.getroot().iter("joint")}
+    k = 0
+    for j in order:
+        O_old = _origin(j, urdf_path)
+        if j.type in ("revolute", "continuous"):
+            C = np.linalg.inv(F_nom[k]) @ world[j.child]
+            new_world[j.child] = F_cal[k] @ C
+            O_new = np.linalg.inv(new_world[j.parent]) @ new_world[j.child]
+            _set_origin(by_name[j.name], O_new)
+            changed.append(j.name)
+            k += 1
+        else:
+            new_world[j.child] = new_world[j.parent] @ O_old
+    # The tip: the last fixed joint takes the calibrated tool.
+    tip_joint = order[-1]
+    if tip_joint.type in ("revolute", "continuous"):
+        raise InputError(f"{urdf_path}: the tip {tip!r} is the child of a revolute joint; add a "
+                         "fixed tip link to carry the tool")
+    T_tool_cal = F_cal[-1]
+    parent_world = new_world[tip_joint.parent]
+    O_tip = np.linalg.inv(parent_world) @ T_tool_cal
+    if tool == "point":
+        O_keep = _origin(tip_joint, urdf_path)
+        O_keep[:3, 3] = O_tip[:3, 3]
+        O_tip = O_keep
+    _set_origin(by_name[tip_joint.name], O_tip)
+    from .._io import atomic_write
+
+    text = etree.tostring(tree, xml_declaration=True, encoding="utf-8", pretty_print=True)
+    with atomic_write(out_path, "wb") as fh:
+        fh.write(text)
+    return {"joints": changed, "tip_joint": tip_joint.name}
+
+
+def urdf_from_model(model: RobotModel, out_path, robot_name: str = "symcal_robot") -> None:
+    """A plain URDF of an MDH model (links without geometry), tip link ``tool``.
+
+    Joint i's frame is MDH frame i-1 rotated by ``q_i`` about its z axis; the
+    tool is a fixed joint.
+    """
+    from lxml import etree
+
+    from ..kinematics.chain import params_to_internal
+    from .._io import atomic_write
+
+    p = params_to_internal(model.nominal_vector(), model.n_joints + 1).reshape(-1, 5)
+    root = etree.Element("robot", name=robot_name)
+    names = ["base"] + [f"link{i}" for i in range(1, model.n_joints + 1)] + ["tool"]
+    for n in names:
+        etree.SubElement(root, "link", name=n)
+    for i in range(model.n_joints + 1):
+        origin = model.base if i == 0 else _mdh(*p[i - 1])
+        last = i == model.n_joints
+        j = etree.SubElement(root, "joint", name="tool_joint" if last else f"joint{i + 1}",
+                             type="fixed" if last else "revolute")
+        etree.SubElement(j, "origin", **_origin_attributes(origin @ (_mdh(*p[i]) if last else np.eye(4))))
+        etree.SubElement(j, "parent", link=names[i])
+        etree.SubElement(j, "child", link=names[i + 1])
+        if not last:
+            etree.SubElement(j, "axis", xyz="0 0 1")
+            lo, hi = np.radians(model.limits[i])
+            etree.SubElement(j, "limit", lower=repr(float(lo)), upper=repr(float(hi)),
+                             effort="100", velocity="1")
+    text = etree.tostring(root, xml_declaration=True, encoding="utf-8", pretty_print=True)
+    with atomic_write(out_path, "wb") as fh:
+        fh.write(text)

@@ -1,0 +1,423 @@
+"""Synthetic campaigns with known truth (the paper's Sec. 3.6 simulation measurement).
+
+A true robot is the nominal model plus deviations. For each sphere, the camera
+looks at it from varied tilt, azimuth and roll at the chosen stand-offs; each
+camera pose is reached by inverse kinematics on the *true* parameters, and the
+sphere centre is then measured in the true camera frame with Gaussian
+centring noise. Distance pairs place the sphere at two points a gauge length
+apart, seen with the same camera orientation, the line between them
+perpendicular to the optical axis (Sec. 3.4).
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write, read_json
+from ..models import MODELS_DIR
+from ..measurements.campaign import Campaign
+from ..kinematics.chain import Chain
+from ..errors import InputError
+from ..kinematics.ik import IK, _wrap_deg
+from ..kinematics.model import RobotModel
+
+__all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
+           "random_deviations", "deviations_from_file", "truth_to_json", "truth_from_json",
+           "camera_frames_looking_at", "add_noise", "measure_in_camera",
+           "measurements_for_plan"]
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """How a synthetic campaign is drawn.
+
+    Attributes
+    ----------
+    n_spheres : int
+        Number of sphere positions (point-constraint groups ``S1..``).
+    poses_per_sphere : int
+        Point rows per sphere.
+    standoffs : tuple of float, [mm]
+        Camera-to-sphere distances, used in turn (the paper's two focal lengths).
+    sigma : float, [mm]
+        Standard deviation of the centring noise on x and y.
+    sigma_z : float, [mm]
+        Standard deviation of the noise on z (the stand-off measurement).
+    n_pairs : int
+        Distance pairs (groups ``D1..``).
+    gauge_range : tuple of float, [mm]
+        Gauge lengths are drawn uniformly from this range.
+    max_tilt : float, [deg]
+        Largest angle between the optical axis and the downward vertical.
+    sphere_box : tuple of 3 (low, high) pairs, [mm]
+        Region of the base frame where spheres and distance starts are drawn.
+    min_sphere_spacing : float, [mm]
+    q_home : tuple of float, [deg]
+        With ``branches="home"``, the reachable IK branch closest to this pose
+        is used.
+    branches : {"random", "home"}
+        ``"random"`` draws each pose's branch among the reachable ones, so the
+        campaign sees the robot in several joint configurations (shoulder,
+        elbow, wrist), as the paper's verification does.
+    seed : int
+    spheres : tuple of (x, y, z), [mm]
+        Given sphere centres (then ``n_spheres`` is ignored): the random
+        views of a known cell, e.g. the baseline a pose plan is compared with.
+    """
+
+    n_spheres: int = 4
+    poses_per_sphere: int = 50
+    standoffs: tuple = (150.0, 200.0)
+    sigma: float = 0.02
+    sigma_z: float = 0.05
+    n_pairs: int = 10
+    gauge_range: tuple = (80.0, 440.0)
+    max_tilt: float = 40.0
+    sphere_box: tuple = ((300.0, 550.0), (-350.0, 350.0), (-350.0, -50.0))
+    min_sphere_spacing: float = 150.0
+    q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
+    branches: str = "random"
+    seed: int = 0
+    spheres: tuple = ()
+
+    def check(self):
+        for name in ("n_spheres", "poses_per_sphere", "n_pairs"):
+            if getattr(self, name) < 0:
+                raise InputError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if self.n_spheres > 0 and self.poses_per_sphere < 3:
+            raise InputError("poses_per_sphere must be >= 3 (3 unknowns per sphere)")
+        if not self.standoffs or any(h <= 0 for h in self.standoffs):
+            raise InputError(f"standoffs must be positive, got {self.standoffs}")
+        if self.sigma < 0 or self.sigma_z < 0:
+            raise InputError("sigma and sigma_z must be >= 0")
+        lo, hi = self.gauge_range
+        if not 0 < lo <= hi:
+            raise InputError(f"gauge_range must be 0 < low <= high, got {self.gauge_range}")
+        if self.branches not in ("random", "home"):
+            raise InputError(f"branches must be 'random' or 'home', got {self.branches!r}")
+        if self.n_spheres + self.n_pairs == 0:
+            raise InputError("nothing to simulate: no spheres and no distance pairs")
+
+
+@dataclass(frozen=True)
+class Truth:
+    """The ground truth of a simulated campaign.
+
+    Attributes
+    ----------
+    model_name : str
+    deviations : dict
+        ``{name: deviation}`` [mm or deg] from the nominal model.
+    spheres : dict
+        ``{group: [x, y, z]}`` sphere centres in the base frame [mm].
+    settings : dict
+        The :class:`SimulationSettings` used.
+    """
+
+    model_name: str
+    deviations: dict
+    spheres: dict
+    settings: dict = field(default_factory=dict)
+
+    def parameters(self, model: RobotModel) -> np.ndarray:
+        """The true full parameter vector [mm, deg]."""
+        return model.with_deviations(self.deviations).nominal_vector()
+
+
+def paper_deviations() -> dict:
+    """The TX60 deviations of the paper's Table 2 (plus illustrative tool values)."""
+    return deviations_from_file(MODELS_DIR / "tx60_table2.json")
+
+
+def deviations_from_file(path) -> dict:
+    """``{name: deviation}`` from a JSON file with a ``deviations`` table (a truth file works)."""
+    return _deviations_from_data(read_json(path, "a JSON deviations file"), Path(path))
+
+
+def _deviations_from_data(data, path) -> dict:
+    devs = data.get("deviations") if isinstance(data, dict) else None
+    if not isinstance(devs, dict):
+        raise InputError(f"{path}: expected a JSON object with a 'deviations' table")
+    out = {}
+    for k, v in devs.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+            raise InputError(f"{path}: deviations.{k}: expected a finite number, got {v!r}")
+        out[k] = float(v)
+    return out
+
+
+def random_deviations(model: RobotModel, rng, length_sd: float = 0.3,
+                      angle_sd: float = 0.05) -> dict:
+    """Gaussian deviations [mm, deg] for every identified parameter, inside the bounds."""
+    lo, hi = model.bounds()
+    out = {}
+    for name, a, b in zip(model.identified, lo, hi):
+        sd = angle_sd if model.is_angle(name) else length_sd
+        out[name] = float(np.clip(rng.normal(0.0, sd), 0.5 * a, 0.5 * b))
+    return out
+
+
+def camera_frames_looking_at(points, standoff, tilt_deg, azimuth_deg, roll_deg):
+    """Camera frames whose optical axis (z) passes through `points`.
+
+    Parameters
+    ----------
+    points : ndarray, shape (m, 3), [mm]
+    standoff, tilt_deg, azimuth_deg, roll_deg : ndarray, shape (m,)
+        Distance along the axis [mm]; angle of the axis from the downward
+        vertical, its azimuth and the roll about it [deg].
+
+    Returns
+    -------
+    T : ndarray, shape (m, 4, 4)
+    """
+    t, a, r = (np.radians(np.asarray(v, dtype=float)) for v in (tilt_deg, azimuth_deg, roll_deg))
+    z = np.stack([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), -np.cos(t)], axis=-1)
+    ref = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
+    x0 = ref - np.sum(ref * z, axis=-1, keepdims=True) * z
+    x0 /= np.linalg.norm(x0, axis=-1, keepdims=True)
+    y0 = np.cross(z, x0)
+    x = np.cos(r)[:, None] * x0 + np.sin(r)[:, None] * y0
+    y = np.cross(z, x)
+    T = np.zeros(z.shape[:-1] + (4, 4))
+    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, y, z
+    T[:, :3, 3] = np.asarray(points, float) - np.asarray(standoff, float)[:, None] * z
+    T[:, 3, 3] = 1.0
+    return T
+
+
+class _Sampler:
+    def __init__(self, model, p_true, settings: SimulationSettings, rng):
+        self.model, self.s, self.rng = model, settings, rng
+        self.chain = Chain(model)
+        self.ik = IK(self.chain)
+        self.p_true = p_true
+
+    def reach_pairs(self, T1, T2):
+        """q [deg] reaching T1[i] and T2[i] in one common branch (NaN where none does)."""
+        m = len(T1)
+        res = self.ik.solve(np.concatenate([T1, T2]), self.p_true, frame="tool",
+                            q_ref_deg=self.s.q_home)
+        both = res.ok[:m] & res.ok[m:]
+        if self.s.branches == "home":
+            home = np.asarray(self.s.q_home)
+            d = (np.linalg.norm(res.q[:m] - home, axis=2) + np.linalg.norm(res.q[m:] - home, axis=2))
+        else:
+            d = self.rng.uniform(0, 1, both.shape)
+        d = np.where(both, d, np.inf)
+        best = np.argmin(d, axis=1)
+        found = np.isfinite(d[np.arange(m), best])
+        q1 = np.where(found[:, None], res.q[np.arange(m), best], np.nan)
+        q2 = np.where(found[:, None], res.q[m + np.arange(m), best], np.nan)
+        return q1, q2
+
+    def reach(self, T):
+        """q [deg] (m, n) reaching the tool frames T on the true robot, NaN if none.
+
+        One branch is drawn per target (or the one nearest ``q_home``) and only
+        that branch is refined.
+        """
+        home = np.asarray(self.s.q_home)
+
+        def pick(q_nominal, usable):
+            if self.s.branches == "home":
+                d = np.linalg.norm(_wrap_deg(q_nominal - home), axis=2)
+            else:
+                d = self.rng.uniform(0, 1, usable.shape)
+            d = np.where(usable, d, np.inf)
+            best = np.argmin(d, axis=1)
+            return np.where(np.isfinite(d[np.arange(len(d)), best]), best, -1)
+
+        q, _ = self.ik.solve_chosen(T, pick, self.p_true, frame="tool", q_ref_deg=self.s.q_home)
+        return q
+
+    def orientations(self, m, max_tilt):
+        tilt = np.degrees(np.arccos(1 - self.rng.uniform(0, 1, m) * (1 - np.cos(np.radians(max_tilt)))))
+        az = self.rng.uniform(0, 360, m)
+        roll = self.rng.uniform(-90, 90, m)
+        return tilt, az, roll
+
+    def point_in_box(self, m):
+        box = np.array(self.s.sphere_box, dtype=float)
+        return self.rng.uniform(box[:, 0], box[:, 1], (m, 3))
+
+
+def simulate_campaign(model: RobotModel, deviations: dict | None = None,
+                      settings: SimulationSettings | None = None):
+    """Draw a synthetic campaign.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal model.
+    deviations : dict, optional
+        ``{name: deviation}`` [mm or deg] of the true robot; the paper's
+        Table 2 by default.
+    settings : SimulationSettings, optional
+
+    Returns
+    -------
+    campaign : Campaign
+    truth : Truth
+    """
+    s = settings or SimulationSettings()
+    s.check()
+    deviations = paper_deviations() if deviations is None else dict(deviations)
+    for name in deviations:
+        model.index(name)
+    true_model = model.with_deviations(deviations)
+    p_true = true_model.nominal_vector()
+    rng = np.random.default_rng(s.seed)
+    sm = _Sampler(model, p_true, s, rng)
+    chain = sm.chain
+
+    kinds, groups, qs, xyz, lengths = [], [], [], [], []
+    spheres = {}
+    # -- sphere positions: reachable from most directions -----------------------
+    centres = [np.asarray(c, float) for c in s.spheres]
+    n_spheres = len(centres) or s.n_spheres
+    for _ in range(0 if s.spheres else 2000):
+        if len(centres) == n_spheres:
+            break
+        c = sm.point_in_box(1)[0]
+        if any(np.linalg.norm(c - o) < s.min_sphere_spacing for o in centres):
+            continue
+        tilt, az, roll = sm.orientations(16, s.max_tilt)
+        T = camera_frames_looking_at(np.repeat(c[None], 16, 0), np.full(16, max(s.standoffs)),
+                                     tilt, az, roll)
+        if np.mean(np.isfinite(sm.reach(T)[:, 0])) >= 0.75:
+            centres.append(c)
+    if len(centres) < n_spheres:
+        raise InputError(f"could place only {len(centres)} of {n_spheres} reachable spheres "
+                         f"in the box {s.sphere_box}")
+    for k, c in enumerate(centres, start=1):
+        g = f"S{k}"
+        spheres[g] = c.tolist()
+        got = 0
+        for _ in range(50):
+            need = s.poses_per_sphere - got
+            if need == 0:
+                break
+            m = 2 * need + 4
+            tilt, az, roll = sm.orientations(m, s.max_tilt)
+            h = np.array([s.standoffs[(got + i) % len(s.standoffs)] for i in range(m)])
+            T = camera_frames_looking_at(np.repeat(c[None], m, 0), h, tilt, az, roll)
+            q = sm.reach(T)
+            for i in np.flatnonzero(np.isfinite(q[:, 0]))[:need]:
+                kinds.append("point"), groups.append(g), qs.append(q[i]), lengths.append(np.nan)
+                xyz.append(c)
+                got += 1
+        if got < s.poses_per_sphere:
+            raise InputError(f"sphere {g}: only {got} of {s.poses_per_sphere} poses reachable")
+    # -- distance pairs, drawn in batches --------------------------------------------
+    got = 0
+    for _ in range(50):
+        need = s.n_pairs - got
+        if need == 0:
+            break
+        m = 2 * need + 8
+        P1 = sm.point_in_box(m)
+        tilt, az, roll = sm.orientations(m, min(s.max_tilt, 25.0))
+        L = rng.uniform(*s.gauge_range, m)
+        T1 = camera_frames_looking_at(P1, np.full(m, s.standoffs[0]), tilt, az, roll)
+        zc = T1[:, :3, 2]
+        v = rng.normal(size=(m, 3))
+        v -= np.sum(v * zc, axis=1, keepdims=True) * zc
+        P2 = P1 + L[:, None] * v / np.linalg.norm(v, axis=1, keepdims=True)
+        T2 = T1.copy()
+        T2[:, :3, 3] += P2 - P1
+        q1, q2 = sm.reach_pairs(T1, T2)
+        for i in np.flatnonzero(np.all(np.isfinite(q1), axis=1))[:need]:
+            got += 1
+            for qi, P in ((q1[i], P1[i]), (q2[i], P2[i])):
+                kinds.append("distance"), groups.append(f"D{got}"), qs.append(qi)
+                lengths.append(L[i]), xyz.append(P)
+    if got < s.n_pairs:
+        raise InputError(f"could find only {got} of {s.n_pairs} reachable distance pairs")
+    # -- measure: the sphere in the true camera frame, plus noise -----------------
+    qs = np.array(qs)
+    meas = measure_in_camera(chain, qs, np.array(xyz), p_true, s.sigma, s.sigma_z, rng)
+    n = len(qs)
+    campaign = Campaign(np.array(kinds), np.array(groups), qs, meas, np.array(lengths),
+                        np.arange(2, n + 2), "<simulated>")
+    campaign.validate(model.n_joints)
+    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()}, spheres,
+                  {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
+    return campaign, truth
+
+
+def measure_in_camera(chain: Chain, q_deg, P_base, p_true, sigma: float, sigma_z: float, rng):
+    """Base-frame points P_base seen from the true camera frame at q_deg, plus noise.
+
+    Returns
+    -------
+    ndarray, shape (n, 3), [mm]
+    """
+    T = chain.tool_pose(q_deg, p_true)
+    meas = np.einsum("nji,nj->ni", T[:, :3, :3], np.asarray(P_base, float) - T[:, :3, 3])
+    n = len(meas)
+    return meas + np.column_stack([rng.normal(0, sigma, n), rng.normal(0, sigma, n),
+                                   rng.normal(0, sigma_z, n)])
+
+
+def measurements_for_plan(model: RobotModel, plan: Campaign, deviations: dict, sigma: float,
+                          sigma_z: float, rng):
+    """A point/distance plan measured on a true robot: ``(campaign, truth)``.
+
+    The plan's poses were computed to look at the spheres on the *nominal*
+    model with the camera perfectly centred, so the nominal camera frame
+    places each sphere (or gauge end) at ``T_nominal(q) . xyz``. The true
+    robot at the same joint angles sees it elsewhere: that, plus noise, is
+    the measurement.
+    """
+    plan.validate(model.n_joints)
+    if not np.all(np.isin(plan.kind, ("point", "distance"))):
+        raise InputError(f"{plan.source}: only point and distance rows can be simulated from a plan")
+    chain = Chain(model)
+    T = chain.tool_pose(plan.q)
+    P_base = np.einsum("nij,nj->ni", T[:, :3, :3], plan.xyz) + T[:, :3, 3]
+    sph = {}
+    for g in plan.sphere_groups:
+        sph[g] = P_base[(plan.group == g) & (plan.kind == "point")].mean(axis=0)
+        rows = (plan.group == g) & (plan.kind == "point")
+        P_base[rows] = sph[g]
+    p_true = model.with_deviations(deviations).nominal_vector()
+    meas = measure_in_camera(chain, plan.q, P_base, p_true, sigma, sigma_z, rng)
+    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()},
+                  {g: c.tolist() for g, c in sph.items()},
+                  {"from_plan": plan.source, "sigma": sigma, "sigma_z": sigma_z})
+    return plan.with_xyz(meas), truth
+
+
+def truth_to_json(truth: Truth, path) -> None:
+    data = {"model": truth.model_name, "deviations": truth.deviations,
+            "spheres": truth.spheres, "settings": truth.settings}
+    with atomic_write(path) as fh:
+        json.dump(data, fh, indent=2)
+        fh.write("\n")
+
+
+def truth_from_json(path) -> Truth:
+    path = Path(path)
+    data = read_json(path, "a symcal truth JSON")
+    devs = _deviations_from_data(data, path)
+    spheres = data.get("spheres", {})
+    if not isinstance(spheres, dict):
+        raise InputError(f"{path}: 'spheres' must be a table")
+    return Truth(str(data.get("model", "")), devs, spheres, data.get("settings", {}))
+
+
+def add_noise(campaign: Campaign, sigma: float, sigma_z: float, rng) -> np.ndarray:
+    """Measurements of `campaign` plus fresh Gaussian noise, shape (n_rows, 3), [mm].
+
+    With a noise-free campaign this draws a new noisy measurement on the same
+    poses (a Monte-Carlo trial).
+    """
+    n = campaign.n_rows
+    noise = np.column_stack([rng.normal(0, sigma, n), rng.normal(0, sigma, n),
+                             rng.normal(0, sigma_z, n)])
+    return campaign.xyz + noise

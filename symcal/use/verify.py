@@ -1,0 +1,210 @@
+"""The paper's verification protocols (Sec. 5, Figs. 13 and 14), in simulation.
+
+Both protocols *command* the robot with the model under test (inverse
+kinematics on its parameters) and *execute* the joint angles on the true
+robot (forward kinematics on the true parameters). The tool point is the
+tool (camera) frame origin.
+
+- Gauge moves: from a start point to an end point a gauge length away (80 to
+  440 mm), keeping the tool orientation; the error is the difference between
+  the executed and the commanded distance.
+- Configuration scatter: one tool pose reached in every IK branch the model
+  under test finds; the figure is the mean distance of the executed points
+  from their centroid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..kinematics.chain import Chain
+from ..kinematics.ik import IK
+from ..kinematics.model import RobotModel
+from ..sim.simulate import camera_frames_looking_at
+
+__all__ = ["VerifySettings", "gauge_moves", "configuration_scatter", "verify_parameters",
+           "plan_gauge_moves", "plan_configurations", "gauge_statistics",
+           "configuration_statistics"]
+
+
+@dataclass(frozen=True)
+class VerifySettings:
+    """Settings of the verification protocols.
+
+    Attributes
+    ----------
+    n_moves : int
+        Number of gauge moves.
+    gauge_range : tuple of float, [mm]
+    n_poses : int
+        Number of tool poses for the configuration test.
+    box : tuple of 3 (low, high) pairs, [mm]
+        Where start points and test poses are drawn (base frame).
+    max_tilt : float, [deg]
+        Largest angle of the tool z axis from the downward vertical.
+    q_home : tuple of float, [deg]
+        Gauge moves use the IK branch closest to this pose.
+    seed : int
+    """
+
+    n_moves: int = 50
+    gauge_range: tuple = (80.0, 440.0)
+    n_poses: int = 10
+    box: tuple = ((300.0, 500.0), (-250.0, 250.0), (-250.0, 0.0))
+    max_tilt: float = 20.0
+    q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
+    seed: int = 12345
+
+
+def _frames(rng, points, max_tilt):
+    m = len(points)
+    tilt = rng.uniform(0, max_tilt, m)
+    az = rng.uniform(0, 360, m)
+    roll = rng.uniform(-90, 90, m)
+    # The tool frame origin is the commanded point: zero stand-off.
+    return camera_frames_looking_at(points, np.zeros(m), tilt, az, roll)
+
+
+def _closest_branch(res, q_home):
+    d = np.where(res.ok, np.linalg.norm(res.q - np.asarray(q_home), axis=2), np.inf)
+    best = np.argmin(d, axis=1)
+    idx = np.arange(res.q.shape[0])
+    return res.q[idx, best], np.isfinite(d[idx, best])
+
+
+def _ik_for(model, ik):
+    if ik is not None:
+        return ik.chain, ik
+    chain = Chain(model)
+    return chain, IK(chain)
+
+
+def plan_gauge_moves(model: RobotModel, p_test, settings: VerifySettings | None = None,
+                     ik: IK | None = None) -> dict:
+    """The gauge moves, commanded with `p_test`: start and end frames and joint angles.
+
+    Returns
+    -------
+    dict
+        ``Ta, Tb`` (n, 4, 4) target frames [mm], ``qa, qb`` (n, n_joints) [deg],
+        ``lengths_mm`` (n,).
+    """
+    s = settings or VerifySettings()
+    rng = np.random.default_rng(s.seed)
+    chain, ik = _ik_for(model, ik)
+    box = np.array(s.box, dtype=float)
+    out = {"Ta": [], "Tb": [], "qa": [], "qb": [], "lengths_mm": []}
+    for _ in range(20):
+        need = s.n_moves - len(out["lengths_mm"])
+        if need <= 0:
+            break
+        m = 2 * need
+        A = rng.uniform(box[:, 0], box[:, 1], (m, 3))
+        phi = rng.uniform(0, 2 * np.pi, m)
+        L = rng.uniform(*s.gauge_range, m)
+        B = A + L[:, None] * np.column_stack([np.cos(phi), np.sin(phi), np.zeros(m)])
+        Ta = _frames(rng, A, s.max_tilt)
+        Tb = Ta.copy()
+        Tb[:, :3, 3] = B
+        qa, oka = _closest_branch(ik.solve(Ta, p_test, q_ref_deg=s.q_home), s.q_home)
+        qb, okb = _closest_branch(ik.solve(Tb, p_test, q_ref_deg=s.q_home), s.q_home)
+        ok = np.flatnonzero(oka & okb)[:need]
+        for key, v in (("Ta", Ta), ("Tb", Tb), ("qa", qa), ("qb", qb), ("lengths_mm", L)):
+            out[key] += list(v[ok])
+    return {k: np.array(v) for k, v in out.items()}
+
+
+def gauge_statistics(executed_mm, lengths_mm) -> dict:
+    """``mean_mm, max_mm, n, errors_mm, lengths_mm`` from executed and commanded lengths."""
+    e = np.asarray(executed_mm, float) - np.asarray(lengths_mm, float)
+    return {"mean_mm": float(np.mean(np.abs(e))), "max_mm": float(np.max(np.abs(e))),
+            "n": int(len(e)), "errors_mm": e.tolist(), "lengths_mm": list(map(float, lengths_mm))}
+
+
+def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
+                ik: IK | None = None):
+    """Distance errors of gauge moves commanded with `p_test`, executed on `p_true`.
+
+    Parameters
+    ----------
+    p_test, p_true : ndarray, shape (5 (n_joints + 1),), [mm, deg]
+
+    Returns
+    -------
+    dict
+        ``mean_mm, max_mm, n`` and ``errors_mm`` (signed, executed minus commanded).
+    """
+    chain, ik = _ik_for(model, ik)
+    plan = plan_gauge_moves(model, p_test, settings, ik)
+    Pa = chain.tool_pose(plan["qa"], p_true)[:, :3, 3]
+    Pb = chain.tool_pose(plan["qb"], p_true)[:, :3, 3]
+    return gauge_statistics(np.linalg.norm(Pa - Pb, axis=1), plan["lengths_mm"])
+
+
+def plan_configurations(model: RobotModel, p_test, settings: VerifySettings | None = None,
+                        ik: IK | None = None) -> list:
+    """The configuration test, commanded with `p_test`: per tool pose, every branch.
+
+    Returns
+    -------
+    list of dict
+        ``{"T": (4, 4) target [mm], "q": (k, n_joints) [deg], "branches": [labels]}``.
+    """
+    s = settings or VerifySettings()
+    rng = np.random.default_rng(s.seed + 1)
+    _, ik = _ik_for(model, ik)
+    box = np.array(s.box, dtype=float)
+    poses = []
+    for _ in range(50):
+        if len(poses) >= s.n_poses:
+            break
+        m = 4 * s.n_poses
+        T = _frames(rng, rng.uniform(box[:, 0], box[:, 1], (m, 3)), s.max_tilt)
+        res = ik.solve(T, p_test)
+        for i in range(m):
+            if len(poses) >= s.n_poses:
+                break
+            ok = res.ok[i]
+            if ok.sum() < 2:
+                continue
+            poses.append({"T": T[i], "q": res.q[i][ok],
+                          "branches": [res.labels[k] for k in np.flatnonzero(ok)]})
+    return poses
+
+
+def configuration_statistics(points_per_pose, branches=None) -> dict:
+    """``mean_mm, max_mm, n_poses, per_pose_mm``: mean distance of the executed points of
+    each pose from their centroid, then the mean and max over poses."""
+    v = np.array([float(np.mean(np.linalg.norm(P - P.mean(axis=0), axis=1)))
+                  for P in map(np.asarray, points_per_pose)])
+    return {"mean_mm": float(np.mean(v)), "max_mm": float(np.max(v)), "n_poses": len(v),
+            "branches": branches or [], "per_pose_mm": v.tolist()}
+
+
+def configuration_scatter(model: RobotModel, p_test, p_true,
+                          settings: VerifySettings | None = None, ik: IK | None = None):
+    """Scatter of one tool pose reached in every branch (the paper's Fig. 14).
+
+    Returns
+    -------
+    dict
+        ``mean_mm`` (mean over poses of the mean distance from the centroid),
+        ``max_mm``, ``n_poses``, ``branches`` (per pose) and ``per_pose_mm``.
+    """
+    chain, ik = _ik_for(model, ik)
+    poses = plan_configurations(model, p_test, settings, ik)
+    points = [chain.tool_pose(p["q"], p_true)[:, :3, 3] for p in poses]
+    return configuration_statistics(points, [p["branches"] for p in poses])
+
+
+def verify_parameters(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
+                      ik: IK | None = None):
+    """Both protocols for one parameter vector; see :func:`gauge_moves`.
+
+    Pass `ik` (built once for `model`) to reuse it across calls.
+    """
+    _, ik = _ik_for(model, ik)
+    return {"gauge": gauge_moves(model, p_test, p_true, settings, ik),
+            "configuration": configuration_scatter(model, p_test, p_true, settings, ik)}

@@ -1,0 +1,129 @@
+"""The paper's verification protocols on a real robot: a program to execute, and its readings.
+
+``write_plan`` writes the gauge moves and the configuration test as joint
+targets, for the nominal and the calibrated model, in one CSV that a user
+executes on the robot. ``statistics_from_measured`` reads the same file back
+with what the dial gauge (the moved distance of each gauge move, on its
+``end`` row) and the camera or probe (the tool position of each
+configuration row, in any fixed frame) showed, and computes the figures of
+``symcal verify`` (Figs. 13 and 14), nominal against calibrated.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+
+import numpy as np
+
+from .._io import atomic_write
+from ..errors import CampaignError
+from .verify import (configuration_statistics, gauge_statistics, plan_configurations,
+                     plan_gauge_moves)
+
+__all__ = ["write_plan", "statistics_from_measured", "PLAN_MEASURED"]
+
+PLAN_MEASURED = ["measured_length", "measured_x", "measured_y", "measured_z"]
+
+
+def _rpy(R):
+    from ..kinematics.model import rpy_from_rotation
+    return np.degrees(rpy_from_rotation(R))
+
+
+def write_plan(path, model, params: dict, settings=None, ik=None, comments=()) -> dict:
+    """Write the program; `params` is ``{"nominal": p, "calibrated": p}`` [mm, deg].
+
+    Returns the number of moves and poses per model.
+    """
+    n = model.n_joints
+    header = ["protocol", "model", "id", "point", *[f"q{i}" for i in range(1, n + 1)],
+              "x", "y", "z", "rx", "ry", "rz", "length", *PLAN_MEASURED]
+    counts = {}
+    rows = []
+    for label, p in params.items():
+        g = plan_gauge_moves(model, p, settings, ik)
+        for k in range(len(g["lengths_mm"])):
+            for point, T, q in (("start", g["Ta"][k], g["qa"][k]), ("end", g["Tb"][k], g["qb"][k])):
+                rows.append(["gauge", label, k + 1, point, *q, *T[:3, 3], *_rpy(T[:3, :3]),
+                             g["lengths_mm"][k], "", "", "", ""])
+        poses = plan_configurations(model, p, settings, ik)
+        for k, pose in enumerate(poses):
+            T = pose["T"]
+            for b, q in zip(pose["branches"], pose["q"]):
+                rows.append(["configuration", label, k + 1, b, *q, *T[:3, 3], *_rpy(T[:3, :3]),
+                             "", "", "", "", ""])
+        counts[label] = {"moves": int(len(g["lengths_mm"])), "poses": len(poses)}
+    with atomic_write(path, newline="") as fh:
+        for c in comments:
+            fh.write(f"# {c}\n")
+        fh.write("# execute every row's joints; fill measured_length on each gauge 'end' row "
+                 "(the moved distance, mm) and measured_x,y,z on each configuration row (the "
+                 "tool position in any fixed frame, mm)\n")
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header)
+        for r in rows:
+            w.writerow([v if isinstance(v, str) else repr(float(v)) if not isinstance(v, int)
+                        else v for v in r])
+    return counts
+
+
+def statistics_from_measured(path) -> dict:
+    """``{model: {"gauge": ..., "configuration": ...}}`` from a filled-in plan.
+
+    Raises
+    ------
+    CampaignError
+        Naming the file, line and column of a missing or malformed reading.
+    """
+    from ..measurements.campaign import _show, csv_table
+
+    file = str(path)
+    line0, header, body = csv_table(path, "a symcal verify plan")
+    need = ["protocol", "model", "id", "point", "length", *PLAN_MEASURED]
+    for col in need:
+        if col not in header:
+            raise CampaignError(f"missing column {col!r}: not a symcal verify plan", file, line0)
+    at = {c: header.index(c) for c in need}
+
+    def number(fields, col, line):
+        text = fields[at[col]].strip() if at[col] < len(fields) else ""
+        if not text:
+            raise CampaignError(f"{col} is empty: fill in the reading", file, line, at[col] + 1)
+        try:
+            v = float(text)
+        except ValueError:
+            raise CampaignError(f"{col}: {_show(text)} is not a number", file, line,
+                                at[col] + 1) from None
+        if not math.isfinite(v):
+            raise CampaignError(f"{col}: {_show(text)} is not finite", file, line, at[col] + 1)
+        return v
+
+    gauge, conf = {}, {}
+    for line, f in body:
+        if len(f) != len(header):
+            raise CampaignError(f"{len(f)} fields, the header has {len(header)}", file, line,
+                                min(len(f), len(header)) + 1)
+        proto, model, key, point = (f[at[c]].strip() for c in ("protocol", "model", "id", "point"))
+        if proto == "gauge":
+            if point == "end":
+                gauge.setdefault(model, []).append((number(f, "length", line),
+                                                    number(f, "measured_length", line)))
+        elif proto == "configuration":
+            P = [number(f, c, line) for c in ("measured_x", "measured_y", "measured_z")]
+            conf.setdefault(model, {}).setdefault(key, []).append((P, point))
+        else:
+            raise CampaignError(f"unknown protocol {_show(proto)} (gauge, configuration)", file,
+                                line, at["protocol"] + 1)
+    out = {}
+    for model in sorted(set(gauge) | set(conf)):
+        entry = {}
+        if model in gauge:
+            L, M = np.array(gauge[model]).T
+            entry["gauge"] = gauge_statistics(M, L)
+        if model in conf:
+            entry["configuration"] = configuration_statistics(
+                [np.array([P for P, _ in v]) for v in conf[model].values()],
+                [[b for _, b in v] for v in conf[model].values()])
+        out[model] = entry
+    return out
