@@ -42,7 +42,8 @@ from scipy.optimize import least_squares
 from _common import median_time
 from symcal.fit.identify import Identification, SolveOptions, initial_sphere_centres
 from symcal.measurements.importers.mukca import campaign_from_mukca
-from symcal.robots.urdf import model_from_urdf, select_identified
+from symcal.robots.urdf import model_from_urdf
+from symcal.analysis.selection import select_identified
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 

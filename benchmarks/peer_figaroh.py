@@ -235,7 +235,8 @@ def main(argv=None):
     from symcal.use.evaluate import split_campaign
     from symcal.fit.identify import Identification, SolveOptions
     from symcal.measurements.importers.mukca import campaign_from_mukca
-    from symcal.robots.urdf import model_from_urdf, select_identified
+    from symcal.robots.urdf import model_from_urdf
+    from symcal.analysis.selection import select_identified
 
     data = Path(args.data)
     table = {}

@@ -235,7 +235,7 @@ class BudgetStudy:
 
 def _slip(rng, size):
     """A rigid shift of `size` mm in a random direction, rotated size/100 rad about another."""
-    from symcal.kinematics.model import rotation_from_rpy
+    from symcal.kinematics.frames import rotation_from_rpy
 
     D = np.eye(4)
     if size:

@@ -34,7 +34,8 @@ from symcal.analysis.identifiability import analyze_campaign
 from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
 from symcal.fit.identify import Identification, SolveOptions
 from symcal.measurements.importers.mukca import campaign_from_mukca
-from symcal.robots.urdf import model_from_urdf, select_identified
+from symcal.robots.urdf import model_from_urdf
+from symcal.analysis.selection import select_identified
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 #: Which nominal URDF a robot folder belongs to, by name prefix.

@@ -36,7 +36,8 @@ from mukca_holdout import SHARED, nominal_urdf
 from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
 from symcal.fit.identify import Identification, SolveOptions
 from symcal.measurements.importers.mukca import campaign_from_mukca
-from symcal.robots.urdf import model_from_urdf, select_identified
+from symcal.robots.urdf import model_from_urdf
+from symcal.analysis.selection import select_identified
 
 PRIORS = "2/1.25,0.8/0.4,0.6/0.3,0.4/0.25,0.3/0.2,0.2/0.15"
 

@@ -11,7 +11,7 @@ from symcal.use.compensate import (CONVENTIONS, Targets, angles_from_rotation, c
                                joint_offsets_only, rotation_from_angles, targets_from_csv)
 from symcal.errors import CampaignError
 from symcal.kinematics.ik import IK
-from symcal.sim.simulate import camera_frames_looking_at
+from symcal.kinematics.frames import camera_frames_looking_at
 
 
 @pytest.fixture(scope="module")

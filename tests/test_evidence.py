@@ -10,7 +10,8 @@ import pytest
 from symcal.fit import evidence
 from symcal.measurements.centres import initial_sphere_centres
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.robots.urdf import model_from_urdf, select_identified, synthetic_contact_campaign
+from symcal.robots.urdf import model_from_urdf
+from symcal.analysis.selection import select_identified, synthetic_contact_campaign
 
 MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 needs_data = pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")

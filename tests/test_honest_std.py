@@ -66,7 +66,8 @@ def test_solve_and_analyze_give_the_same_std_on_real_contact_data():
     from symcal.analysis.identifiability import analyze_campaign
     from symcal.fit.identify import Identification
     from symcal.measurements.importers.mukca import campaign_from_mukca
-    from symcal.robots.urdf import model_from_urdf, select_identified
+    from symcal.robots.urdf import model_from_urdf
+    from symcal.analysis.selection import select_identified
 
     mukca = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
     if not mukca.is_dir():

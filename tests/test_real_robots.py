@@ -15,7 +15,8 @@ from symcal.use.evaluate import evaluate_contacts, split_campaign
 from symcal.fit.identify import Identification, SolveOptions
 from symcal.measurements.importers.mukca import campaign_from_mukca
 from symcal.kinematics.model import model_from_toml
-from symcal.robots.urdf import model_from_urdf, select_identified, synthetic_contact_campaign, urdf_fk
+from symcal.robots.urdf import model_from_urdf, urdf_fk
+from symcal.analysis.selection import select_identified, synthetic_contact_campaign
 
 MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 URDFS = sorted((MUKCA / "urdf").glob("*.urdf")) if MUKCA.is_dir() else []
@@ -268,7 +269,7 @@ def test_urdf_export_is_exact_and_keeps_everything_else(tmp_path):
     """The exported URDF's own FK (yourdfpy) equals the calibrated model; meshes ride along."""
     from lxml import etree
 
-    from symcal.robots.urdf import export_urdf
+    from symcal.robots.urdf_export import export_urdf
     u = MUKCA / "urdf" / "panda.urdf"
     nominal, _ = model_from_urdf(u, "ball_link")
     rng = np.random.default_rng(4)
@@ -304,7 +305,7 @@ def test_urdf_export_is_exact_and_keeps_everything_else(tmp_path):
 
 
 def test_tx60_model_urdf_model_round_trip(tmp_path, model):
-    from symcal.robots.urdf import urdf_from_model
+    from symcal.robots.urdf_export import urdf_from_model
     tx = model.with_deviations({"a2": 0.3, "theta3": 0.1, "beta2": 0.05, "d4": -0.2})
     urdf_from_model(tx, tmp_path / "tx60.urdf")
     back, _ = model_from_urdf(tmp_path / "tx60.urdf", "tool", tool="frame")

@@ -94,7 +94,7 @@ def _simulate_contact(args, model) -> int:
 
     from ..measurements.campaign import campaign_to_csv
     from ..sim.simulate import Truth, truth_to_json
-    from ..robots.urdf import synthetic_contact_campaign
+    from ..analysis.selection import synthetic_contact_campaign
 
     if args.deviations == "paper":
         args.deviations = "random" if model.n_joints != 6 or "Staubli" not in model.name \

@@ -15,7 +15,8 @@ def cmd_urdf_import(args) -> int:
 
     from ..kinematics.chain import Chain
     from ..kinematics.model import model_to_toml
-    from ..robots.urdf import model_from_urdf, select_identified
+    from ..robots.urdf import model_from_urdf
+    from ..analysis.selection import select_identified
 
     if Path(args.out).resolve() == Path(args.urdf).resolve():
         raise InputError(f"--out {args.out} is the input URDF")
@@ -53,7 +54,8 @@ def cmd_urdf_export(args) -> int:
     from ..kinematics.chain import Chain
     from ..use.compensate import check_compatible
     from ..kinematics.model import load_model
-    from ..robots.urdf import chain_from_urdf, export_urdf, model_from_urdf
+    from ..robots.urdf import chain_from_urdf, model_from_urdf
+    from ..robots.urdf_export import export_urdf
 
     for role, p in (("--urdf", args.urdf), ("--model", args.model)):
         if Path(args.out).resolve() == Path(p).resolve():

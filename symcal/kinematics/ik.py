@@ -110,7 +110,7 @@ class IK:
         Weight of rotation errors against position errors in the refinement.
     compiled : bool
         Run the refinement's residual and Jacobian as compiled C (cached per
-        model, see :mod:`symcal.fit.rowfuns`).
+        model, see :mod:`symcal.kinematics.compiled`).
 
     Raises
     ------
@@ -150,7 +150,7 @@ class IK:
         funs = [self._newton_function(T, q, p, Tt, name)
                 for name, T in (("tool", chain.tool_sx), ("flange", chain.flange_sx))]
         if compiled:
-            from ..fit.rowfuns import compiled_functions
+            from .compiled import compiled_functions
             digest = hashlib.sha256(model.kinematic_key).hexdigest()[:12]
             funs = compiled_functions(funs, f"ik_{model.n_joints}j_{digest}")
         self._newton = dict(zip(("tool", "flange"), funs))
@@ -287,7 +287,7 @@ class IK:
 
     def _evaluate(self, frame, q, p, T_target):
         """Residual (m, 6) and Jacobian (m, 6, n) of the refinement at `q` [rad]."""
-        from ..fit.rowfuns import padded_map
+        from .compiled import padded_map
 
         m = len(q)
         fun, size = padded_map(self._newton[frame], self._maps.setdefault(frame, {}), m)

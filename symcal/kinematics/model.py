@@ -24,6 +24,7 @@ import numpy as np
 from ..errors import InputError, ModelError
 from .._io import atomic_write
 from ..models import MODELS_DIR
+from .frames import rotation_from_rpy
 
 __all__ = [
     "KINDS",
@@ -36,8 +37,6 @@ __all__ = [
     "builtin_model_path",
     "builtin_models",
     "bounds_from_toml",
-    "rotation_from_rpy",
-    "rpy_from_rotation",
 ]
 
 #: The five MDH parameter kinds of one frame, in vector order.
@@ -244,24 +243,6 @@ def _frame(table, keys, file, where):
     if len(set(ident)) != len(ident):
         raise ModelError("a parameter kind is listed twice", file, f"{where}.identify")
     return values, ident
-
-
-def rotation_from_rpy(rpy_rad) -> np.ndarray:
-    """URDF roll-pitch-yaw: ``R = Rz(yaw) Ry(pitch) Rx(roll)``."""
-    r, p, y = rpy_rad
-    cr, sr, cp, sp, cy, sy = np.cos(r), np.sin(r), np.cos(p), np.sin(p), np.cos(y), np.sin(y)
-    return np.array([[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-                     [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-                     [-sp, cp * sr, cp * cr]])
-
-
-def rpy_from_rotation(R) -> np.ndarray:
-    """Inverse of :func:`rotation_from_rpy` [rad]; at pitch +-90 deg roll is set to 0."""
-    R = np.asarray(R, float)
-    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
-    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:
-        return np.array([0.0, pitch, np.arctan2(-R[0, 1], R[1, 1])])
-    return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
 
 
 def _base_from_table(table, file) -> np.ndarray:

@@ -45,7 +45,7 @@ class NumericalIK:
         self._maps: dict = {}
 
     def _eval(self, form, q, p, T):
-        from ..fit.rowfuns import padded_map
+        from .compiled import padded_map
 
         m, n = q.shape
         fun, size = padded_map(self._fun[form], self._maps.setdefault(form, {}), m)

@@ -10,5 +10,8 @@
 - :mod:`.plan`: the whole plan (sphere choice, augmentation, execution order,
   report against random campaigns).
 
-Nothing heavy is imported here.
+Takes a model and the sphere positions; gives a campaign to measure
+(``plan.csv``). Imports the stages below it (``fit``'s row functions and
+information layer, ``sim`` for the random baselines); never ``cli`` or
+``plots``. Nothing heavy is imported here.
 """

@@ -18,7 +18,7 @@ import numpy as np
 from ..measurements.campaign import Campaign
 from ..errors import InputError
 from ..kinematics.ik import BRANCHES, IK
-from ..sim.simulate import camera_frames_looking_at
+from ..kinematics.frames import camera_frames_looking_at
 
 __all__ = ["CandidateSettings", "Candidates", "spheres_from_csv", "sphere_grid",
            "make_candidates"]

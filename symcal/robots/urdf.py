@@ -38,8 +38,7 @@ from ..errors import InputError
 from ..kinematics.model import KINDS, RobotModel
 
 __all__ = ["UrdfChain", "chain_from_urdf", "model_from_urdf", "PARALLEL_DEG", "urdf_fk",
-           "candidate_parameters", "select_identified", "synthetic_contact_campaign",
-           "export_urdf", "urdf_from_model"]
+           "candidate_parameters"]
 
 #: Consecutive joint axes closer to parallel than this use the beta form.
 PARALLEL_DEG = 5.0
@@ -119,7 +118,7 @@ def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point"
     -------
     model : RobotModel
         With every candidate parameter marked (see :func:`candidate_parameters`);
-        :func:`symcal.measurements.importers.identifiable.select_identified` narrows them.
+        :func:`symcal.analysis.selection.select_identified` narrows them.
     chain : UrdfChain
     """
     if tool not in ("point", "frame"):
@@ -219,9 +218,3 @@ def urdf_fk(path, tip: str, q_deg, base: str | None = None) -> np.ndarray:
         T[:3, 3] *= M_TO_MM
         out.append(T)
     return np.array(out)
-
-
-# The base-parameter choice and the export live in their own modules; they are
-# re-exported here so that ``symcal.robots.urdf`` stays the one place to import from.
-from .urdf_export import export_urdf, urdf_from_model  # noqa: E402
-from ..analysis.selection import select_identified, synthetic_contact_campaign  # noqa: E402

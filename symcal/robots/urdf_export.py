@@ -23,7 +23,7 @@ def _mdh_frames(model: RobotModel) -> list:
 
 
 def _origin_attributes(T) -> dict:
-    from ..kinematics.model import rpy_from_rotation
+    from ..kinematics.frames import rpy_from_rotation
 
     xyz = " ".join(repr(float(v) / M_TO_MM) for v in T[:3, 3])
     rpy = " ".join(repr(float(v)) for v in rpy_from_rotation(T[:3, :3]))

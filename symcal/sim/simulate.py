@@ -23,11 +23,12 @@ from ..measurements.campaign import Campaign
 from ..kinematics.chain import Chain
 from ..errors import InputError
 from ..kinematics.ik import IK, _wrap_deg
+from ..kinematics.frames import camera_frames_looking_at
 from ..kinematics.model import RobotModel
 
 __all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
            "random_deviations", "deviations_from_file", "truth_to_json", "truth_from_json",
-           "camera_frames_looking_at", "add_noise", "measure_in_camera",
+           "add_noise", "measure_in_camera",
            "measurements_for_plan"]
 
 
@@ -159,35 +160,6 @@ def random_deviations(model: RobotModel, rng, length_sd: float = 0.3,
         sd = angle_sd if model.is_angle(name) else length_sd
         out[name] = float(np.clip(rng.normal(0.0, sd), 0.5 * a, 0.5 * b))
     return out
-
-
-def camera_frames_looking_at(points, standoff, tilt_deg, azimuth_deg, roll_deg):
-    """Camera frames whose optical axis (z) passes through `points`.
-
-    Parameters
-    ----------
-    points : ndarray, shape (m, 3), [mm]
-    standoff, tilt_deg, azimuth_deg, roll_deg : ndarray, shape (m,)
-        Distance along the axis [mm]; angle of the axis from the downward
-        vertical, its azimuth and the roll about it [deg].
-
-    Returns
-    -------
-    T : ndarray, shape (m, 4, 4)
-    """
-    t, a, r = (np.radians(np.asarray(v, dtype=float)) for v in (tilt_deg, azimuth_deg, roll_deg))
-    z = np.stack([np.sin(t) * np.cos(a), np.sin(t) * np.sin(a), -np.cos(t)], axis=-1)
-    ref = np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=-1)
-    x0 = ref - np.sum(ref * z, axis=-1, keepdims=True) * z
-    x0 /= np.linalg.norm(x0, axis=-1, keepdims=True)
-    y0 = np.cross(z, x0)
-    x = np.cos(r)[:, None] * x0 + np.sin(r)[:, None] * y0
-    y = np.cross(z, x)
-    T = np.zeros(z.shape[:-1] + (4, 4))
-    T[:, :3, 0], T[:, :3, 1], T[:, :3, 2] = x, y, z
-    T[:, :3, 3] = np.asarray(points, float) - np.asarray(standoff, float)[:, None] * z
-    T[:, 3, 3] = 1.0
-    return T
 
 
 class _Sampler:

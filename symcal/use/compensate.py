@@ -21,7 +21,8 @@ import numpy as np
 
 from ..kinematics.chain import Chain
 from ..errors import CampaignError, InputError
-from ..kinematics.model import RobotModel, rotation_from_rpy, rpy_from_rotation
+from ..kinematics.frames import rotation_from_rpy, rpy_from_rotation
+from ..kinematics.model import RobotModel
 
 __all__ = ["CONVENTIONS", "Targets", "targets_from_csv", "rotation_from_angles",
            "angles_from_rotation", "compensate", "joint_offsets_only", "check_compatible"]

@@ -22,7 +22,7 @@ import numpy as np
 from ..kinematics.chain import Chain
 from ..kinematics.ik import IK
 from ..kinematics.model import RobotModel
-from ..sim.simulate import camera_frames_looking_at
+from ..kinematics.frames import camera_frames_looking_at
 
 __all__ = ["VerifySettings", "gauge_moves", "configuration_scatter", "verify_parameters",
            "plan_gauge_moves", "plan_configurations", "gauge_statistics",

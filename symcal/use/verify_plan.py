@@ -27,7 +27,7 @@ PLAN_MEASURED = ["measured_length", "measured_x", "measured_y", "measured_z"]
 
 
 def _rpy(R):
-    from ..kinematics.model import rpy_from_rotation
+    from ..kinematics.frames import rpy_from_rotation
     return np.degrees(rpy_from_rotation(R))
 
 
