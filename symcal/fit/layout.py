@@ -1,0 +1,106 @@
+"""Data packing: where every row of a campaign sits in the NLP and in the residual vector.
+
+A :class:`Layout` is the campaign's structure, fixed when the problem is
+built: the sphere and socket groups and their rows, the distance pairs, the
+spacings, and the order of the residuals. :meth:`Layout.pack` turns numbers
+(joint angles, measurements, the kept rows, the sigmas, the prior precision)
+into the inputs of every mapped call and the flat NLP parameter vector, so a
+new noise draw or a rejected row only changes parameter values.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..measurements.campaign import Campaign
+
+__all__ = ["Layout", "sigma_of"]
+
+
+def sigma_of(kind: str, options) -> float:
+    """The sigma [mm] of one row of `kind` under `options` (a :class:`SolveOptions`)."""
+    return {"point": options.sigma_point, "contact": options.sigma_contact,
+            "distance": options.sigma_distance_value, "spacing": options.sigma_spacing}[kind]
+
+
+class Layout:
+    """The structure of one campaign as the NLP sees it.
+
+    Attributes
+    ----------
+    point_rows, contact_rows : ndarray of int
+        Campaign rows of each kind.
+    pairs : ndarray, shape (n_pairs, 2)
+        Campaign rows of each distance pair.
+    spacings : list of (row, group_a, group_b, length)
+    groups, group_kind : tuple of str
+        The sphere and socket groups (their centres are decision variables)
+        and the kind of each.
+    group_rows : list of ndarray
+        Campaign rows of each group.
+    n_residuals : int
+        Rows of the Jacobian: point rows (x, y), contact rows (x, y, z),
+        distance pairs, spacings, in this order (``row0`` gives each start).
+    """
+
+    def __init__(self, campaign: Campaign, nid: int):
+        self.campaign, self.nid = campaign, nid
+        self.point_rows = campaign.point_rows
+        self.contact_rows = np.flatnonzero(campaign.kind == "contact")
+        self.pairs = campaign.distance_pairs
+        self.spacings = campaign.spacing_pairs()
+        self.centre_groups = campaign.centre_groups
+        self.groups = tuple(g for _, g in self.centre_groups)
+        self.group_kind = tuple(k for k, _ in self.centre_groups)
+        gidx = {g: k for k, g in enumerate(self.groups)}
+        #: campaign row indices of each group's rows
+        self.group_rows = [np.flatnonzero((campaign.group == g) & (campaign.kind == k))
+                           for k, g in self.centre_groups]
+        rows_of = {"point": self.point_rows, "contact": self.contact_rows}
+        #: position of each group's rows among the rows of its kind
+        self.pos = [np.searchsorted(rows_of[k], rows)
+                    for k, rows in zip(self.group_kind, self.group_rows)]
+        self.spacing_idx = [(i, gidx[a], gidx[b], L) for i, a, b, L in self.spacings]
+        self.nx = nid + 3 * len(self.groups)
+        self.n_residuals = (2 * len(self.point_rows) + 3 * len(self.contact_rows)
+                            + len(self.pairs) + len(self.spacings))
+        self.row0 = {"point": 0, "contact": 2 * len(self.point_rows),
+                     "distance": 2 * len(self.point_rows) + 3 * len(self.contact_rows)}
+        self.row0["spacing"] = self.row0["distance"] + len(self.pairs)
+
+    def pack(self, xyz, keep, options, C0, precision, with_prior: bool) -> dict:
+        """Numeric inputs of every mapped call, and the flat NLP parameter vector.
+
+        `precision` is the prior precision of every decision variable, shape
+        (nx,); it enters the parameter vector when `with_prior` (the model has
+        a prior).
+        """
+        c = self.campaign
+        groups = []
+        for kind, rows in zip(self.group_kind, self.group_rows):
+            groups.append((np.radians(c.q[rows]).T, xyz[rows].T,
+                           (keep[rows] / sigma_of(kind, options))[None, :]))
+        dist = None
+        if len(self.pairs):
+            a, b = self.pairs[:, 0], self.pairs[:, 1]
+            wd = (keep[a] & keep[b]) / options.sigma_distance_value
+            dist = (np.radians(c.q[a]).T, xyz[a].T, np.radians(c.q[b]).T, xyz[b].T,
+                    c.length[a][None, :], wd[None, :])
+        spacing = None
+        if self.spacing_idx:
+            rows = np.array([i for i, *_ in self.spacing_idx])
+            spacing = (c.length[rows][None, :], (keep[rows] / options.sigma_spacing)[None, :])
+        parts = [C0.T] + [a for g in groups for a in g] + (list(dist) if dist else []) \
+            + (list(spacing) if spacing else [])
+        if with_prior:
+            parts.append(precision[:self.nid])
+        P = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
+        return {"groups": groups, "distance": dist, "spacing": spacing, "C0": C0, "P": P,
+                "prior": precision}
+
+    def kept(self, keep) -> dict:
+        """Which residual rows of each kind are kept (a distance pair: both rows)."""
+        return {"point": keep[self.point_rows], "contact": keep[self.contact_rows],
+                "distance": (np.all(keep[self.pairs], axis=1) if len(self.pairs)
+                             else np.zeros(0, bool)),
+                "spacing": keep[self.campaign.spacing_rows]}

@@ -1,0 +1,103 @@
+"""The prior's widths: as the model declares them, or chosen by the evidence.
+
+:func:`evidence_loop` alternates MAP solves with MacKay's fixed-point update
+of :mod:`symcal.fit.evidence` (one width for the lengths, one for the angles,
+and the contact sigma) until the widths settle.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from . import evidence
+
+__all__ = ["declared_prior", "evidence_loop"]
+
+_UNIT = {"length": "mm", "angle": "deg"}
+
+
+def declared_prior(model, names) -> dict | None:
+    """The prior as the model declares it (``--prior fixed``, or no loop ran)."""
+    if not model.prior:
+        return None
+    sds = {n: float(model.prior[n]) for n in names if n in model.prior}
+    return {"method": "fixed", "reason": "the sds declared in the model file",
+            "sd": sds, "sigma_contact_mm": None}
+
+
+def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats,
+                  model_precision):
+    """MAP solves under the prior scales (and contact sigma) the evidence chooses.
+
+    Parameters
+    ----------
+    problem : Problem
+    solver : casadi.Function
+        The IPOPT solver of `problem`.
+    pack : callable
+        ``pack(options, precision) -> data`` (:meth:`Layout.pack` with the
+        campaign's measurements and kept rows).
+    x : ndarray
+        The converged solve to start from.
+    bounds : (lbx, ubx)
+    groups : PriorGroups
+    model_precision : ndarray
+        The model's own prior precision, which stands if no solve converges.
+
+    Returns
+    -------
+    ``(x, options, precision, info, stats, iterations)``. If a solve of the
+    loop fails, the last solve that converged stands, with the widths it used
+    (``info["converged"]`` False).
+    """
+    lay, (lbx, ubx) = problem.layout, bounds
+    scales, sigma_c = list(groups.start), options.sigma_contact
+    estimate = options.estimate_sigma_contact and len(lay.contact_rows) > 0
+    kept_c = np.repeat(keep[lay.contact_rows], 3)
+    rows_c = lay.row0["contact"] + np.flatnonzero(kept_c)
+    iterations, converged, history = 0, False, []
+    used = (list(scales), sigma_c)
+    for _ in range(evidence.MAX_ITER):
+        precision = groups.precision(scales, problem.x_to_file, problem.nx)
+        options = replace(options, sigma_contact=sigma_c)
+        data = pack(options, precision)
+        sol = solver(x0=x, p=data["P"], lbx=lbx, ubx=ubx)
+        trial = solver.stats()
+        iterations += int(trial.get("iter_count", 0))
+        if not trial["success"]:
+            break
+        stats = trial
+        x = np.asarray(sol["x"]).ravel()
+        res, J = problem.evaluate(x, data)
+        rss = float(sum(np.sum(v ** 2) for v in res.values()))
+        contact = ((rows_c, res["contact"].ravel()[kept_c] * sigma_c, sigma_c)
+                   if estimate else None)
+        step = evidence.evidence_step(J, x, rss, precision, groups, problem.x_to_file, scales,
+                                      contact)
+        history.append(step.log_evidence)
+        new_sigma = step.sigma_contact if (estimate and step.sigma_contact) else sigma_c
+        change = max(abs(a / b - 1.0) for a, b in zip([*step.scales, new_sigma],
+                                                      [*scales, sigma_c]))
+        gamma, used = step.gamma, (list(scales), sigma_c)
+        if change < evidence.RTOL:
+            converged = True
+            break
+        scales, sigma_c = list(step.scales), new_sigma
+    scales, sigma_c = used  # what the last converged solve used
+    options = replace(options, sigma_contact=sigma_c)
+    precision = groups.precision(scales, problem.x_to_file, problem.nx)
+    if not history:  # not even the first solve converged: the model's own prior stands
+        precision = model_precision
+    info = {"method": "evidence",
+            "reason": "the widths that make this fit's own data most probable (empirical "
+                      "Bayes: the marginal likelihood, MacKay's fixed point)",
+            "scale": {f"{g}_{_UNIT[g]}": s for g, s in zip(groups.names, scales)},
+            "start": {f"{g}_{_UNIT[g]}": s for g, s in zip(groups.names, groups.start)},
+            "determined": {g: float(v) for g, v in zip(groups.names, gamma)} if history else {},
+            "n_parameters": {g: int(len(i)) for g, i in zip(groups.names, groups.index)},
+            "iterations": len(history), "converged": converged,
+            "log_evidence": history[-1] if history else None,
+            "sigma_contact_mm": sigma_c if estimate else None}
+    return x, options, precision, info, stats, iterations
