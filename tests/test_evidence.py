@@ -52,7 +52,7 @@ def _log_evidence(model, c, ident, length, angle, sigma):
     res, J = fixed.evaluate(x, data)
     rss = float(sum(np.sum(v ** 2) for v in res.values()))
     groups = evidence.prior_groups(m, fixed.names)
-    rows = fixed._row0["contact"] + np.arange(3 * int((c.kind == "contact").sum()))
+    rows = fixed.layout.row0["contact"] + np.arange(3 * int((c.kind == "contact").sum()))
     step = evidence.evidence_step(J, x, rss, data["prior"], groups, fixed.x_to_file,
                                   (length, angle), (rows, res["contact"].ravel() * sigma, sigma))
     return step.log_evidence
