@@ -1,0 +1,242 @@
+"""``symcal simulate`` and ``symcal solve``: a campaign with known truth, and the identification."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import replace
+
+from ..errors import InputError
+from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn
+from ._paths import FileRoles
+from ._report import _summary, _write_calibrated, format_parameter_table
+
+def _deviations(args, model):
+    from ..sim.simulate import deviations_from_file, paper_deviations, random_deviations
+    import numpy as np
+
+    if args.deviations == "paper":
+        devs = paper_deviations()
+    elif args.deviations == "random":
+        devs = random_deviations(model, np.random.default_rng(args.seed + 7919))
+    else:
+        devs = deviations_from_file(args.deviations)
+    for name in devs:
+        if name not in model.parameter_names:
+            raise InputError(f"deviation {name!r} is not a parameter of {model.name} (its "
+                             f"parameters: {' '.join(model.parameter_names)})")
+    return devs
+
+
+def cmd_simulate(args) -> int:
+    from ..measurements.campaign import campaign_to_csv
+    from ..kinematics.model import load_model
+    from ..sim.simulate import SimulationSettings, simulate_campaign, truth_to_json
+
+    model = load_model(args.model)
+    if args.kind == "contact":
+        return _simulate_contact(args, model)
+    if args.from_plan:
+        return _simulate_from_plan(args, model)
+    settings = SimulationSettings(
+        n_spheres=args.spheres, poses_per_sphere=args.poses_per_sphere,
+        standoffs=_floats(args.standoffs, "--standoffs"), sigma=args.sigma,
+        sigma_z=args.sigma_z, n_pairs=args.pairs, branches=args.branches, seed=args.seed)
+    if args.spheres == 0:
+        _warn("--spheres 0: no point constraints; distance pairs alone leave most parameters "
+              "unidentifiable (run symcal analyze on the result)")
+    elif args.pairs == 0:
+        _warn("--pairs 0: no distance constraint; the global length scale will not be "
+              "identifiable (the paper's Fig. 8)")
+    campaign, truth = simulate_campaign(model, _deviations(args, model), settings)
+    campaign_to_csv(campaign, args.out)
+    truth_to_json(truth, args.truth)
+    n_point = int((campaign.kind == "point").sum())
+    print(f"wrote {args.out}: {n_point} point rows on {len(campaign.sphere_groups)} spheres, "
+          f"{len(campaign.distance_pairs)} distance pairs; truth in {args.truth}")
+    return EXIT_OK
+
+
+def _simulate_from_plan(args, model) -> int:
+    """Measurements for a plan of `symcal plan`, on a true robot."""
+    import numpy as np
+
+    from ..measurements.campaign import campaign_from_csv, campaign_to_csv
+    from ..sim.simulate import measurements_for_plan, truth_to_json
+
+    plan = campaign_from_csv(args.from_plan, model.n_joints)
+    campaign, truth = measurements_for_plan(model, plan, _deviations(args, model), args.sigma,
+                                            args.sigma_z, np.random.default_rng(args.seed))
+    campaign_to_csv(campaign, args.out, comments=[
+        f"simulated measurements of the plan {args.from_plan}: {model.name}, sigma "
+        f"{args.sigma} mm, sigma_z {args.sigma_z} mm, seed {args.seed}"])
+    truth_to_json(truth, args.truth)
+    print(f"wrote {args.out}: the {plan.n_rows} rows of {args.from_plan} measured on the true "
+          f"robot; truth in {args.truth}")
+    return EXIT_OK
+
+
+def _simulate_contact(args, model) -> int:
+    """Ball-in-socket data of any revolute chain (numerical IK), with known truth."""
+    import numpy as np
+
+    from ..measurements.campaign import campaign_to_csv
+    from ..sim.simulate import Truth, truth_to_json
+    from ..analysis.selection import synthetic_contact_campaign
+
+    if args.deviations == "paper":
+        args.deviations = "random" if model.n_joints != 6 or "Staubli" not in model.name \
+            else "paper"
+    devs = _deviations(args, model)
+    if args.spheres < 2:
+        raise InputError("--kind contact: --spheres counts plate positions (two sockets "
+                         "each); give at least 2")
+    campaign, sockets = synthetic_contact_campaign(
+        model.with_deviations(devs), n_positions=args.spheres, rows=args.poses_per_sphere,
+        spacing=args.spacing, seed=args.seed, sigma=args.sigma, return_sockets=True)
+    campaign_to_csv(campaign, args.out, comments=[
+        f"simulated by symcal: {model.name}, {args.spheres} plates x 2 sockets, "
+        f"seating noise {args.sigma} mm, spacing {args.spacing} mm, seed {args.seed}"])
+    truth_to_json(Truth(model.name, {k: float(v) for k, v in devs.items()}, sockets,
+                        {"kind": "contact", "sigma": args.sigma, "seed": args.seed}), args.truth)
+    n = int(np.sum(campaign.kind == "contact"))
+    print(f"wrote {args.out}: {n} contact rows in {len(campaign.contact_groups)} sockets, "
+          f"{len(campaign.spacing_rows)} spacings; truth in {args.truth}")
+    return EXIT_OK
+
+
+def _solve_model(args):
+    from ..kinematics.model import bounds_from_specs, bounds_from_toml, load_model
+
+    model = load_model(args.model)
+    if args.bounds:
+        model = bounds_from_toml(args.bounds, model)
+    if args.bound:
+        model = model.with_bounds(bounds_from_specs(args.bound, model))
+    return model
+
+
+def _sigma_or_auto(text: str):
+    """``auto`` or a positive number [mm] (argparse type of ``--sigma-contact``)."""
+    if text.strip().lower() == "auto":
+        return "auto"
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected 'auto' or a number in mm, got {text!r}")
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be positive, got {text!r}")
+    return value
+
+
+def _contact_sigma_options(args) -> dict:
+    """SolveOptions fields of ``--sigma-contact`` and ``--max-sigma-contact``."""
+    if args.sigma_contact == "auto":
+        return {"estimate_sigma_contact": True, "max_sigma_contact": args.max_sigma_contact}
+    return {"estimate_sigma_contact": False, "sigma_contact": args.sigma_contact}
+
+
+def cmd_solve(args) -> int:
+    from ..measurements.campaign import campaign_from_csv
+    from ..fit.identify import Identification, SolveOptions
+
+    model = _solve_model(args)
+    campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
+    options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
+                           bounded=not args.no_bounds, reject_outliers=not args.no_reject,
+                           hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
+                           sigma_spacing=args.sigma_spacing, prior=args.prior,
+                           **_contact_sigma_options(args))
+    problem = Identification(model, campaign)
+    result = problem.solve(options)
+    result.to_json(args.out)
+    if args.plot:
+        from ..plots import solve_figure
+        sigma_c = result.solver["sigma_contact_mm"]  # the sigma used (perhaps estimated)
+        r = problem.weighted_residuals(result.x, options=replace(options, sigma_contact=sigma_c))
+        solve_figure(result, r["point"] * options.sigma_point,
+                     r["distance"] * options.sigma_distance_value, args.plot,
+                     contact_residuals_mm=r["contact"] * sigma_c)
+    if not args.quiet:
+        print(format_parameter_table(result))
+        print(_summary(result))
+    for w in result.warnings:
+        _warn(w)
+    wrote = _write_calibrated(model, result, args.model_out,
+                              f"Calibrated by symcal from {args.data} (result {args.out}).\n"
+                              f"Nominal model: {model.source}. Values in mm and deg.", args.force)
+    wrote_plot = f", {args.plot}" if args.plot else ""
+    print(f"wrote {args.out}{wrote_plot}" + (f" and {args.model_out}" if wrote else ""))
+    if not result.calibrated:
+        if args.quiet:  # otherwise the summary above has said it
+            _warn(f"verdict: {result.verdict}: {result.verdict_reason}")
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
+def add_parsers(sub) -> None:
+    """The ``simulate`` and ``solve`` subcommands."""
+    s = sub.add_parser("simulate", help="draw a synthetic campaign with known truth")
+    s.add_argument("--model", required=True, help="model TOML, or a built-in name (tx60)")
+    s.add_argument("--out", required=True, help="campaign CSV to write")
+    s.add_argument("--truth", required=True, help="truth JSON to write")
+    s.add_argument("--deviations", default="paper",
+                   help="'paper' (Table 2, default), 'random' (drawn with --seed) or a JSON file")
+    s.add_argument("--seed", type=int, default=0)
+    s.add_argument("--spheres", type=int, default=4)
+    s.add_argument("--poses-per-sphere", type=int, default=50)
+    s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
+    s.add_argument("--sigma", type=float, default=0.02, help="centring noise on x, y [mm]")
+    s.add_argument("--sigma-z", type=float, default=0.05, help="noise on z [mm]")
+    s.add_argument("--pairs", type=int, default=10, help="distance pairs")
+    s.add_argument("--branches", choices=("random", "home"), default="random")
+    s.add_argument("--kind", choices=("camera", "contact"), default="camera",
+                   help="camera: spheres and gauge pairs (the paper); contact: a ball in pairs "
+                        "of sockets, for any chain (--spheres plates, --poses-per-sphere rows "
+                        "per socket, --sigma seating noise)")
+    s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
+    s.add_argument("--from-plan", metavar="PLAN.csv",
+                   help="measure the rows of a `symcal plan` CSV instead of drawing poses")
+    s.set_defaults(func=cmd_simulate,
+                    files=FileRoles(inputs=("model", "deviations", "from_plan"),
+                                    outputs=("out", "truth")))
+    s = sub.add_parser("solve", help="identify the parameters from a campaign")
+    s.add_argument("--model", required=True)
+    s.add_argument("--data", required=True, help="campaign CSV")
+    s.add_argument("--out", required=True, help="result JSON to write")
+    s.add_argument("--bound", action="append", metavar="NAME=LO:HI",
+                   help="deviation bound, e.g. a2=-3:3 (repeatable)")
+    s.add_argument("--bounds", metavar="FILE", help="TOML file with a [bounds] table")
+    s.add_argument("--no-bounds", action="store_true",
+                   help="no bounds at all (reproduces the paper's unbounded behaviour)")
+    s.add_argument("--sigma", type=float, default=0.02, help="point-row sigma [mm]")
+    s.add_argument("--sigma-distance", type=float, default=None,
+                   help="distance-residual sigma [mm] (default sqrt(2) * --sigma)")
+    s.add_argument("--sigma-contact", type=_sigma_or_auto, default="auto",
+                   help="contact-row sigma per coordinate [mm], or 'auto' (the default): "
+                        "estimated from the contact residuals (with --prior evidence, in the "
+                        "same loop as the prior scales; else at least 0.2 mm)")
+    s.add_argument("--max-sigma-contact", type=float, default=3.0,
+                   help="with --sigma-contact auto, verdict 'poor fit' above this estimated "
+                        "contact sigma [mm] (default 3: the model or the joint data are wrong)")
+    s.add_argument("--sigma-spacing", type=float, default=0.01,
+                   help="socket-spacing sigma [mm]: the plate's machining tolerance (default "
+                        "0.01, an IT7 hole spacing over 50 mm)")
+    s.add_argument("--prior", choices=("evidence", "fixed"), default="evidence",
+                   help="scales of the model's prior on the deviations: 'evidence' (default) "
+                        "chooses one for the lengths and one for the angles from the data "
+                        "(empirical Bayes); 'fixed' uses the model file's sds")
+    s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
+    s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
+    s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "
+                   "verdict 'calibrated', unless --force)")
+    s.add_argument("--force", action="store_true",
+                   help="write --model-out whatever the verdict (the file then says so)")
+    s.add_argument("--max-sigma-factor", type=float, default=3.0,
+                   help="verdict 'poor fit' above this posterior sigma factor sqrt(chi2/dof) "
+                        "(default 3)")
+    s.add_argument("--plot", help="write the deviations (with 2-std bars) and residuals as a PNG")
+    s.add_argument("--quiet", action="store_true")
+    s.set_defaults(func=cmd_solve,
+                    files=FileRoles(inputs=("model", "data", "bounds"),
+                                    outputs=("out", "model_out"),
+                                    plots=("plot",)))

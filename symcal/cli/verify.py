@@ -1,0 +1,92 @@
+"""``symcal verify``: the paper's two verification protocols, in simulation or on the robot."""
+
+from __future__ import annotations
+
+import json
+
+from ..errors import InputError
+from ._common import EXIT_OK, _warn
+from ._paths import FileRoles
+from ._report import _verify, format_verification
+
+def cmd_verify(args) -> int:
+    from ..kinematics.model import load_model
+    from ..fit.result import result_from_json
+    from ..use.verify import VerifySettings
+
+    if args.measured:
+        from ..use.verify_plan import statistics_from_measured
+        stats = statistics_from_measured(args.measured)
+        if not {"nominal", "calibrated"} <= set(stats):
+            raise InputError(f"{args.measured}: needs the rows of both models (nominal and "
+                             "calibrated) as written by --plan-moves")
+        before, after = stats["nominal"], stats["calibrated"]
+        print(format_verification(before, after))
+        _write_verify(args, before, after)
+        return EXIT_OK
+    model = load_model(args.model)
+    if not args.result:
+        raise InputError("give --result RESULT.json (or --measured FILE)")
+    result = result_from_json(args.result)
+    for name in list(result.parameters):
+        model.index(name)
+    if not result.success:
+        _warn(f"{args.result} did not converge (status {result.status}); verifying it anyway")
+    settings = VerifySettings(n_moves=args.moves, n_poses=args.n_poses, seed=args.seed)
+    if args.plan_moves:
+        from ..use.verify_plan import write_plan
+        calibrated = model.with_deviations(result.deviations())
+        counts = write_plan(args.plan_moves, model, {"nominal": model.nominal_vector(),
+                                                      "calibrated": calibrated.nominal_vector()},
+                            settings, comments=[f"symcal verify plan for {model.name}, result "
+                                                f"{args.result}, seed {args.seed}"])
+        print(f"wrote {args.plan_moves}: " + "; ".join(
+            f"{k}: {v['moves']} gauge moves, {v['poses']} poses" for k, v in counts.items()))
+        return EXIT_OK
+    if not args.truth:
+        raise InputError("give --truth TRUTH.json (simulation), --plan-moves FILE (a program "
+                         "for the real robot) or --measured FILE (its readings)")
+    from ..sim.simulate import truth_from_json
+    truth = truth_from_json(args.truth)
+    for name in list(truth.deviations):
+        model.index(name)
+    before, after = _verify(model, result.deviations(), truth.deviations, settings)
+    print(format_verification(before, after))
+    _write_verify(args, before, after)
+    return EXIT_OK
+
+
+def _write_verify(args, before, after):
+    from .._io import atomic_write
+
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump({"before": before, "after": after}, fh, indent=2)
+    if args.plot:
+        from ..plots import verify_figure
+        verify_figure(before, after, args.plot)
+    written = [p for p in (args.json, args.plot) if p]
+    if written:
+        print("wrote " + " and ".join(written))
+
+
+def add_parsers(sub) -> None:
+    """The ``verify`` subcommand."""
+    s = sub.add_parser("verify", help="the paper's verification protocols: in simulation, or "
+                                      "planned for and measured on the real robot")
+    s.add_argument("--model", default="tx60")
+    s.add_argument("--result")
+    s.add_argument("--truth", help="truth JSON (simulation)")
+    s.add_argument("--plan-moves", metavar="PLAN.csv",
+                   help="write the gauge moves and configuration test as joint targets to run")
+    s.add_argument("--measured", metavar="PLAN.csv",
+                   help="the plan with the readings filled in: compute the figures from them")
+    s.add_argument("--moves", type=int, default=50)
+    s.add_argument("--n-poses", type=int, default=10)
+    s.add_argument("--seed", type=int, default=12345)
+    s.add_argument("--json", help="write the figures as JSON here")
+    s.add_argument("--plot", help="write before/after errors as a PNG here")
+    s.set_defaults(func=cmd_verify,
+                    files=FileRoles(inputs=("model", "result", "truth", "measured"),
+                                    outputs=("plan_moves", "json"),
+                                    plots=("plot",)))
