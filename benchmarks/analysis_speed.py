@@ -17,7 +17,7 @@ from scipy.optimize._numdiff import approx_derivative
 from _common import NumpyResiduals, median_time
 from symcal.analysis.identifiability import analyze_campaign, eliminate_nuisance, scale_columns, spectrum
 from symcal.fit.identify import Identification
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 

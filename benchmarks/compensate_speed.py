@@ -25,7 +25,7 @@ from ik_speed import pose_residual
 from symcal.kinematics.chain import Chain
 from symcal.use.compensate import Targets, compensate
 from symcal.kinematics.ik import IK
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.kinematics.reference import link_transforms
 from symcal.sim.simulate import paper_deviations
 

@@ -18,7 +18,7 @@ from scipy.optimize import least_squares
 from _common import median_time
 from symcal.kinematics.chain import Chain
 from symcal.kinematics.ik import IK
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.kinematics.reference import fk_numpy
 from symcal.sim.simulate import paper_deviations
 

@@ -22,7 +22,7 @@ import argparse
 import numpy as np
 
 from _common import median_time
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.planning import design as D
 from symcal.planning.candidates import CandidateSettings
 from symcal.planning.plan import PlanSettings, plan_campaign

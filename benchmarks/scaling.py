@@ -24,8 +24,8 @@ import time
 
 
 def simulate_child(rows: int, path: str) -> dict:
-    from symcal.measurements.campaign import campaign_to_csv
-    from symcal.kinematics.model import load_model
+    from symcal.measurements.campaign_csv import campaign_to_csv
+    from symcal.kinematics.model_toml import load_model
     from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
     pairs = max(1, rows // 20)
@@ -38,9 +38,9 @@ def simulate_child(rows: int, path: str) -> dict:
 
 def solve_child(path: str, repeats: int) -> dict:
     from _common import median_time
-    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.measurements.campaign_csv import campaign_from_csv
     from symcal.fit.identify import Identification, SolveOptions
-    from symcal.kinematics.model import load_model
+    from symcal.kinematics.model_toml import load_model
 
     model = load_model("tx60")
     campaign = campaign_from_csv(path, n_joints=6)

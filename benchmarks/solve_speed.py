@@ -23,7 +23,7 @@ from scipy.optimize import least_squares
 from _common import NumpyResiduals, median_time
 from symcal.fit import rowfuns
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 

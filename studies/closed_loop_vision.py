@@ -26,7 +26,7 @@ import numpy as np
 from _common import parse
 
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, add_noise, simulate_campaign
 from symcal.vision.camera import Camera
 from symcal.vision.detect import measure_sphere

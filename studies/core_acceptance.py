@@ -17,7 +17,7 @@ from _common import parse
 
 from symcal.analysis.identifiability import AnalysisSettings, analyze_campaign
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, add_noise, simulate_campaign
 from symcal.use.verify import verify_parameters
 

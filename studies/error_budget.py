@@ -125,7 +125,7 @@ class BudgetStudy:
     def setup(self):
         from symcal.kinematics.chain import Chain
         from symcal.fit.identify import Identification
-        from symcal.kinematics.model import load_model
+        from symcal.kinematics.model_toml import load_model
         from symcal.sim.simulate import SimulationSettings, paper_deviations, simulate_campaign
         from symcal.use.verify import VerifySettings
 

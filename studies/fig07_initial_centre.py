@@ -22,7 +22,7 @@ import numpy as np
 from _common import parse, pyplot
 from symcal.measurements.centres import _closest_point_of_lines, initial_sphere_centres
 from symcal.kinematics.chain import Chain
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.plots import save_figure
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 

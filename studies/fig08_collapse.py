@@ -15,7 +15,7 @@ from pathlib import Path
 
 from _common import parse, pyplot
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.plots import save_figure
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 

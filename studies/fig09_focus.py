@@ -18,7 +18,7 @@ from pathlib import Path
 
 from _common import bars_by_unit, parse, pyplot
 from symcal.analysis.identifiability import AnalysisSettings, analyze_campaign
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.plots import save_figure
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 

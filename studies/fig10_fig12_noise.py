@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from _common import bars_by_unit, parse, pyplot
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.plots import save_figure
 from symcal.sim.simulate import SimulationSettings
 

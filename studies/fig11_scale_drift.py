@@ -20,7 +20,7 @@ import numpy as np
 
 from _common import parse, pyplot
 from symcal.fit.identify import identify
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.plots import save_figure
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 

@@ -17,7 +17,7 @@ from pathlib import Path
 
 from _common import parse
 from symcal.fit.identify import identify
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.plots import verify_figure
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 from symcal.use.verify import verify_parameters

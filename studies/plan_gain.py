@@ -33,7 +33,7 @@ import numpy as np
 
 from _common import parse, pyplot
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.planning import design as D
 from symcal.planning.candidates import CandidateSettings
 from symcal.planning.plan import PlanSettings, _random_figures, plan_campaign

@@ -14,7 +14,8 @@ from pathlib import Path
 
 from _common import parse
 from symcal.fit.identify import identify
-from symcal.kinematics.model import KINDS, load_model
+from symcal.kinematics.model import KINDS
+from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 

@@ -3,8 +3,8 @@
 ``import symcal`` is light: it imports nothing heavy (no CasADi, OpenCV, cvxpy
 or matplotlib). Import the submodules you need::
 
-    from symcal.kinematics.model import load_model
-    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.kinematics.model_toml import load_model
+    from symcal.measurements.campaign_csv import campaign_from_csv
     from symcal.fit.identify import Identification, SolveOptions
 """
 

@@ -7,7 +7,7 @@ from hypothesis import HealthCheck, settings
 settings.register_profile("fuzz", max_examples=1000, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
 
-from symcal.kinematics.model import load_model
+from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 
 

@@ -158,7 +158,7 @@ def test_bad_inputs(model, noisy_campaign):
 
 
 def test_cli_analyze(tmp_path, capsys, noisy_campaign):
-    from symcal.measurements.campaign import campaign_to_csv
+    from symcal.measurements.campaign_csv import campaign_to_csv
     campaign_to_csv(noisy_campaign[0], tmp_path / "c.csv")
     code = main(["analyze", "--model", "tx60", "--data", str(tmp_path / "c.csv"),
                  "--json", str(tmp_path / "a.json"), "--plot", str(tmp_path / "a.png"),

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from symcal.measurements.campaign import campaign_from_csv, campaign_to_csv
+from symcal.measurements.campaign_csv import campaign_from_csv, campaign_to_csv
 from symcal.cli.main import main
 from symcal.errors import CampaignError
 

@@ -3,7 +3,7 @@ import json
 import pytest
 
 from symcal.cli.main import main
-from symcal.kinematics.model import model_from_toml
+from symcal.kinematics.model_toml import model_from_toml
 
 
 @pytest.fixture(scope="module")

@@ -120,7 +120,7 @@ def test_cli_compensate_and_bad_input(tmp_path, capsys, setting, model, noisy_re
 
 
 def test_calibrated_model_that_does_not_match(tmp_path, capsys, model):
-    from symcal.kinematics.model import model_to_toml
+    from symcal.kinematics.model_toml import model_to_toml
     other = model.with_deviations({"d4": 80.0})
     model_to_toml(other, tmp_path / "o.toml")
     assert main(["compensate", "--model", "tx60", "--calibrated", str(tmp_path / "o.toml"),

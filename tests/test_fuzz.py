@@ -65,7 +65,7 @@ def _inputs(valid: bytes):
 # -- the valid files ------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def valid(model, noisy_campaign):
-    from symcal.measurements.campaign import campaign_to_csv
+    from symcal.measurements.campaign_csv import campaign_to_csv
     from symcal.fit.identify import identify
     from symcal.sim.simulate import truth_to_json
     from symcal.vision.camera import Camera, camera_to_file
@@ -102,8 +102,8 @@ def _fuzz(valid_bytes, suffix, read):
 
 
 def test_valid_files_read(valid, model):
-    from symcal.measurements.campaign import campaign_from_csv
-    from symcal.kinematics.model import bounds_from_toml, model_from_toml
+    from symcal.measurements.campaign_csv import campaign_from_csv
+    from symcal.kinematics.model_toml import bounds_from_toml, model_from_toml
     from symcal.fit.result import result_from_json
     from symcal.sim.simulate import truth_from_json
     from symcal.vision.camera import camera_from_file
@@ -120,17 +120,17 @@ def test_valid_files_read(valid, model):
 
 
 def test_fuzz_campaign_csv(valid):
-    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.measurements.campaign_csv import campaign_from_csv
     _fuzz(valid["csv"], ".csv", lambda p: campaign_from_csv(p, n_joints=6))
 
 
 def test_fuzz_model_toml(valid):
-    from symcal.kinematics.model import model_from_toml
+    from symcal.kinematics.model_toml import model_from_toml
     _fuzz(valid["model"], ".toml", model_from_toml)
 
 
 def test_fuzz_bounds_toml(valid, model):
-    from symcal.kinematics.model import bounds_from_toml
+    from symcal.kinematics.model_toml import bounds_from_toml
     _fuzz(valid["bounds"], ".toml", lambda p: bounds_from_toml(p, model))
 
 
@@ -197,7 +197,7 @@ def test_fuzz_mukca_hole_file():
 
 
 def test_fuzz_contact_campaign():
-    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.measurements.campaign_csv import campaign_from_csv
     valid = (b"# a contact campaign\nkind,group,q1,q2,q3,x,y,z,length\n"
              b"contact,P/0,1,2,3,0,0,0,\ncontact,P/0,4,5,6,0,0,0,\n"
              b"contact,P/1,1,2,3,0,0,0,\ncontact,P/1,7,8,9,0,0,0,\n"

@@ -5,7 +5,7 @@ import numpy as np
 from symcal.measurements.campaign import Campaign
 from symcal.kinematics.chain import Chain
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.kinematics.model import model_from_dict
+from symcal.kinematics.model_toml import model_from_dict
 from symcal.kinematics.reference import fk_numpy
 
 FOUR_JOINTS = {

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from symcal.errors import InputError, ModelError
-from symcal.kinematics.model import (bounds_from_specs, bounds_from_toml, model_from_toml,
-                          model_to_toml)
+from symcal.kinematics.model_toml import (bounds_from_specs, bounds_from_toml, model_from_toml,
+    model_to_toml)
 
 TX60_IDENTIFIED = ("a1 alpha1 theta2 a2 alpha2 beta2 theta3 d3 a3 alpha3 theta4 d4 a4 alpha4 "
                    "theta5 d5 a5 alpha5 theta7 a7 alpha7 beta7").split()
@@ -112,7 +112,7 @@ def test_import_symcal_is_light():
 
 def test_unknown_model_lists_the_builtins():
     from symcal.errors import ModelError
-    from symcal.kinematics.model import load_model
+    from symcal.kinematics.model_toml import load_model
     with pytest.raises(ModelError, match=r"tx70: no such file, and not a built-in model \(built-in: tx60"):
         load_model("tx70")
 

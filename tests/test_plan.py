@@ -184,8 +184,8 @@ def test_plan_measured_then_solved(plan_files):
 
 def test_augment_improves_an_existing_campaign(tmp_path):
     from symcal.sim.simulate import SimulationSettings, simulate_campaign
-    from symcal.measurements.campaign import campaign_to_csv
-    from symcal.kinematics.model import load_model
+    from symcal.measurements.campaign_csv import campaign_to_csv
+    from symcal.kinematics.model_toml import load_model
 
     m = load_model("tx60")
     spheres = ((420, -200, -200), (420, 200, -200), (500, 0, -100))
@@ -277,7 +277,7 @@ def test_plan_at_a_calibration_looks_at_the_spheres_on_the_calibrated_robot(tmp_
     """--result / --calibrated: poses reached on the calibration (closed-form IK of the nominal
     model refined on the calibrated parameters), the information taken there."""
     from symcal.kinematics.chain import Chain
-    from symcal.kinematics.model import load_model
+    from symcal.kinematics.model_toml import load_model
     from symcal.planning.candidates import CandidateSettings
     from symcal.planning.plan import PlanSettings, plan_campaign
     from symcal.sim.simulate import paper_deviations

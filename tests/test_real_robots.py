@@ -7,14 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symcal.measurements.campaign import Campaign, campaign_from_csv, campaign_to_csv
+from symcal.measurements.campaign import Campaign
+from symcal.measurements.campaign_csv import campaign_from_csv, campaign_to_csv
 from symcal.kinematics.chain import Chain
 from symcal.cli.main import main
 from symcal.errors import CampaignError, InputError
 from symcal.use.evaluate import evaluate_contacts, split_campaign
 from symcal.fit.identify import Identification, SolveOptions
 from symcal.measurements.importers.mukca import campaign_from_mukca
-from symcal.kinematics.model import model_from_toml
+from symcal.kinematics.model_toml import model_from_toml
 from symcal.robots.urdf import model_from_urdf, urdf_fk
 from symcal.analysis.selection import select_identified, synthetic_contact_campaign
 

@@ -6,7 +6,8 @@ import stat
 import numpy as np
 import pytest
 
-from symcal.measurements.campaign import Campaign, campaign_to_csv
+from symcal.measurements.campaign import Campaign
+from symcal.measurements.campaign_csv import campaign_to_csv
 from symcal.cli.main import main
 from symcal.errors import CampaignError
 

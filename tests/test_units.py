@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from symcal.measurements.campaign import campaign_to_csv
+from symcal.measurements.campaign_csv import campaign_to_csv
 from symcal.cli.main import main
 from symcal.measurements.units import check_value
 

@@ -5,7 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from symcal.measurements.campaign import Campaign, campaign_to_csv
+from symcal.measurements.campaign import Campaign
+from symcal.measurements.campaign_csv import campaign_to_csv
 from symcal.measurements.checks import campaign_warnings, likely_unit_mistakes
 from symcal.cli.main import main
 from symcal.fit.identify import Identification, SolveOptions, verdict_of

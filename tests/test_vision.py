@@ -154,7 +154,7 @@ def test_cli_measure_batch_with_bad_images(tmp_path, camera_file, capsys):
     camp = tmp_path / "campaign.csv"
     assert main(["measure", "--camera", str(camera_file), "--diameter", "25.4", *map(str, names),
                  "--poses", str(poses), "--out", str(camp)]) == 0
-    from symcal.measurements.campaign import campaign_from_csv
+    from symcal.measurements.campaign_csv import campaign_from_csv
     c = campaign_from_csv(camp, n_joints=6)
     assert c.n_rows == 3 and list(c.q[:, 0]) == [0.0, 1.0, 2.0]
     # A distance pair whose second image failed is left out, with a warning and exit 1.

@@ -34,7 +34,7 @@ def _warn(msg: str) -> None:
 def _calibrated(args, nominal):
     """The calibrated model from --calibrated or --result (refusing unconverged results)."""
     from ..use.compensate import check_compatible
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
     from ..fit.result import result_from_json
 
     if (args.calibrated is None) == (args.result is None):

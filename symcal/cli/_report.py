@@ -52,7 +52,7 @@ def _summary(result) -> str:
 
 def _write_calibrated(model, result, path, header: str, force: bool) -> bool:
     """Write the calibrated model only for the verdict ``calibrated``, or with --force."""
-    from ..kinematics.model import model_to_toml
+    from ..kinematics.model_toml import model_to_toml
 
     if path is None:
         return False

@@ -9,8 +9,8 @@ from ._paths import FileRoles
 
 def cmd_analyze(args) -> int:
     from ..analysis.identifiability import AnalysisSettings, analyze_campaign, format_analysis
-    from ..measurements.campaign import campaign_from_csv
-    from ..kinematics.model import load_model
+    from ..measurements.campaign_csv import campaign_from_csv
+    from ..kinematics.model_toml import load_model
     from ..fit.result import _clean, result_from_json
     from .._io import atomic_write
 

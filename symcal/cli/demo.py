@@ -13,9 +13,9 @@ from ._report import (_summary, _verify, _write_calibrated, format_parameter_tab
                       format_verification)
 
 def cmd_demo(args) -> int:
-    from ..measurements.campaign import campaign_to_csv
+    from ..measurements.campaign_csv import campaign_to_csv
     from ..fit.identify import Identification, SolveOptions
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
     from ..sim.simulate import SimulationSettings, simulate_campaign, truth_to_json
     from ..use.verify import VerifySettings
     from .._io import atomic_write

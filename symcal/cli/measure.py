@@ -9,7 +9,7 @@ from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn
 from ._paths import FileRoles
 
 def cmd_measure(args) -> int:
-    from ..measurements.campaign import campaign_to_csv
+    from ..measurements.campaign_csv import campaign_to_csv
     from ..vision.camera import camera_from_file
     from ..vision.detect import DetectSettings
     from ..vision.measure import (campaign_from_measurements, measure_images,

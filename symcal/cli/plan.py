@@ -20,8 +20,8 @@ def cmd_plan(args) -> int:
     import numpy as np
 
     from .._io import atomic_write
-    from ..measurements.campaign import campaign_from_csv, campaign_to_csv
-    from ..kinematics.model import load_model
+    from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
+    from ..kinematics.model_toml import load_model
     from ..planning.candidates import CandidateSettings, sphere_grid, spheres_from_csv
     from ..planning.plan import PlanSettings, plan_campaign
 
@@ -94,7 +94,8 @@ def _task_poses(path, n):
     """Joint angles [deg] from a CSV whose header has q1..qn (other columns are ignored)."""
     import numpy as np
 
-    from ..measurements.campaign import CampaignError, _number, csv_table
+    from ..measurements.campaign import CampaignError, _number
+    from ..measurements.campaign_csv import csv_table
     line0, header, rows = csv_table(path, "a task-poses file (q1..qn)")
     want = [f"q{k + 1}" for k in range(n)]
     missing = [w for w in want if w not in header]

@@ -14,7 +14,7 @@ def cmd_urdf_import(args) -> int:
     import numpy as np
 
     from ..kinematics.chain import Chain
-    from ..kinematics.model import model_to_toml
+    from ..kinematics.model_toml import model_to_toml
     from ..robots.urdf import model_from_urdf
     from ..analysis.selection import select_identified
 
@@ -53,7 +53,7 @@ def cmd_urdf_export(args) -> int:
 
     from ..kinematics.chain import Chain
     from ..use.compensate import check_compatible
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
     from ..robots.urdf import chain_from_urdf, model_from_urdf
     from ..robots.urdf_export import export_urdf
 
@@ -80,7 +80,7 @@ def cmd_urdf_export(args) -> int:
 
 
 def cmd_import_mukca(args) -> int:
-    from ..measurements.campaign import campaign_to_csv
+    from ..measurements.campaign_csv import campaign_to_csv
     from ..measurements.importers.mukca import campaign_from_mukca
 
     c, comments = campaign_from_mukca(args.folder, args.spacing)
@@ -92,7 +92,7 @@ def cmd_import_mukca(args) -> int:
 
 
 def cmd_split(args) -> int:
-    from ..measurements.campaign import campaign_from_csv, campaign_to_csv
+    from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
     from ..use.evaluate import split_campaign
 
     if args.train is not None and (args.fit_on or args.leave_out):
@@ -117,9 +117,9 @@ def cmd_split(args) -> int:
 
 def cmd_evaluate(args) -> int:
     from .._io import atomic_write
-    from ..measurements.campaign import campaign_from_csv
+    from ..measurements.campaign_csv import campaign_from_csv
     from ..use.evaluate import evaluate_contacts
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
 
     if args.model is not None and args.urdf is not None:
         raise InputError("give only one of --model MODEL.toml and --urdf ROBOT.urdf")

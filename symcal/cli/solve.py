@@ -28,8 +28,8 @@ def _deviations(args, model):
 
 
 def cmd_simulate(args) -> int:
-    from ..measurements.campaign import campaign_to_csv
-    from ..kinematics.model import load_model
+    from ..measurements.campaign_csv import campaign_to_csv
+    from ..kinematics.model_toml import load_model
     from ..sim.simulate import SimulationSettings, simulate_campaign, truth_to_json
 
     model = load_model(args.model)
@@ -60,7 +60,7 @@ def _simulate_from_plan(args, model) -> int:
     """Measurements for a plan of `symcal plan`, on a true robot."""
     import numpy as np
 
-    from ..measurements.campaign import campaign_from_csv, campaign_to_csv
+    from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
     from ..sim.simulate import measurements_for_plan, truth_to_json
 
     plan = campaign_from_csv(args.from_plan, model.n_joints)
@@ -79,7 +79,7 @@ def _simulate_contact(args, model) -> int:
     """Ball-in-socket data of any revolute chain (numerical IK), with known truth."""
     import numpy as np
 
-    from ..measurements.campaign import campaign_to_csv
+    from ..measurements.campaign_csv import campaign_to_csv
     from ..sim.simulate import Truth, truth_to_json
     from ..analysis.selection import synthetic_contact_campaign
 
@@ -105,7 +105,7 @@ def _simulate_contact(args, model) -> int:
 
 
 def _solve_model(args):
-    from ..kinematics.model import bounds_from_specs, bounds_from_toml, load_model
+    from ..kinematics.model_toml import bounds_from_specs, bounds_from_toml, load_model
 
     model = load_model(args.model)
     if args.bounds:
@@ -136,7 +136,7 @@ def _contact_sigma_options(args) -> dict:
 
 
 def cmd_solve(args) -> int:
-    from ..measurements.campaign import campaign_from_csv
+    from ..measurements.campaign_csv import campaign_from_csv
     from ..fit.identify import Identification, SolveOptions
 
     model = _solve_model(args)

@@ -17,7 +17,7 @@ EXIT_SOME_FAILED = 1
 def cmd_compensate(args) -> int:
     from .._io import atomic_write
     from ..use.compensate import CONVENTIONS, angles_from_rotation, compensate
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
 
     nominal = load_model(args.model)
     cal, cal_name, forced = _calibrated(args, nominal)
@@ -133,7 +133,7 @@ def _table(nominal, cal, cal_name, args, forced) -> int:
 def cmd_errormap(args) -> int:
     from .._io import atomic_write
     from ..use.errormap import error_map
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
     from ..sim.simulate import truth_from_json
 
     nominal = load_model(args.model)

@@ -10,7 +10,7 @@ from ._paths import FileRoles
 from ._report import _verify, format_verification
 
 def cmd_verify(args) -> int:
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
     from ..fit.result import result_from_json
     from ..use.verify import VerifySettings
 

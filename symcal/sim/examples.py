@@ -67,7 +67,7 @@ def _board_views(folder: Path, camera, rng, n: int = 14) -> list:
 def _sphere_images(folder: Path, poses_csv: Path, camera, rng) -> int:
     import cv2
 
-    from ..kinematics.model import load_model
+    from ..kinematics.model_toml import load_model
     from .simulate import SimulationSettings, simulate_campaign
     from ..vision.render import render_sphere
 

@@ -243,7 +243,7 @@ class NoiseStudy:
         from dataclasses import replace
 
         from ..fit.identify import Identification
-        from ..kinematics.model import load_model
+        from ..kinematics.model_toml import load_model
         from .simulate import SimulationSettings, simulate_campaign
 
         model = load_model(self.model)

@@ -114,7 +114,8 @@ class Targets:
 
 def targets_from_csv(path, convention: str = "rpy", n_joints: int | None = None) -> Targets:
     """Read ``x,y,z,<angles>[,q1..qn]``; every error names the file, line and column."""
-    from ..measurements.campaign import _show, csv_table
+    from ..measurements.campaign import _show
+    from ..measurements.campaign_csv import csv_table
 
     if convention not in CONVENTIONS:
         raise InputError(f"--angles {convention!r}: known conventions are "

@@ -76,7 +76,8 @@ def statistics_from_measured(path) -> dict:
     CampaignError
         Naming the file, line and column of a missing or malformed reading.
     """
-    from ..measurements.campaign import _show, csv_table
+    from ..measurements.campaign import _show
+    from ..measurements.campaign_csv import csv_table
 
     file = str(path)
     line0, header, body = csv_table(path, "a symcal verify plan")

@@ -76,7 +76,8 @@ def measurements_to_csv(results, path) -> None:
 
 def read_poses(path, n_joints: int | None = None):
     """Read ``image,kind,group,q1..qn,length``; returns ``{image: (kind, group, q, length, line)}``."""
-    from ..measurements.campaign import _show, csv_table
+    from ..measurements.campaign import _show
+    from ..measurements.campaign_csv import csv_table
 
     path = Path(path)
     line, header, body = csv_table(path, "a poses file")

@@ -1,0 +1,344 @@
+"""Model files: a :class:`RobotModel` from TOML (or a dict) and back, and bounds files.
+
+Every error names the file and the key (``link[2].theta``, ``bounds.length``).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write
+from ..errors import InputError, ModelError
+from ..models import MODELS_DIR
+from .frames import rotation_from_rpy
+from .model import _NAME_RE, KINDS, TOOL_KINDS, RobotModel, builtin_model_path
+
+__all__ = ["model_from_toml", "model_from_dict", "model_to_toml", "load_model",
+           "bounds_from_specs", "builtin_models", "bounds_from_toml"]
+
+
+_LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
+
+
+_TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify", "kind"}
+
+
+_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior"}
+
+
+# -- loading ---------------------------------------------------------------------
+def _number(value, file, key) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ModelError(f"expected a number, got {type(value).__name__} {value!r}", file, key)
+    if not math.isfinite(value):
+        raise ModelError(f"expected a finite number, got {value!r}", file, key)
+    return float(value)
+
+
+def _check_keys(table, allowed, file, where):
+    if not isinstance(table, dict):
+        raise ModelError(f"expected a table, got {type(table).__name__}", file, where)
+    for k in table:
+        if k not in allowed:
+            raise ModelError(f"unknown key (allowed: {', '.join(sorted(allowed))})",
+                             file, f"{where}.{k}" if where else k)
+
+
+def _frame(table, keys, file, where):
+    _check_keys(table, keys, file, where)
+    values = []
+    for k in KINDS:
+        if k not in table:
+            raise ModelError("missing key", file, f"{where}.{k}")
+        values.append(_number(table[k], file, f"{where}.{k}"))
+    ident = table.get("identify", [])
+    if not isinstance(ident, list) or not all(isinstance(s, str) for s in ident):
+        raise ModelError("expected a list of parameter kinds such as [\"a\", \"alpha\"]",
+                         file, f"{where}.identify")
+    for s in ident:
+        if s not in KINDS:
+            raise ModelError(f"unknown parameter kind {s!r} (allowed: {', '.join(KINDS)})",
+                             file, f"{where}.identify")
+    if len(set(ident)) != len(ident):
+        raise ModelError("a parameter kind is listed twice", file, f"{where}.identify")
+    return values, ident
+
+
+def _base_from_table(table, file) -> np.ndarray:
+    T = np.eye(4)
+    if table is None:
+        return T
+    _check_keys(table, {"xyz", "rpy", "matrix"}, file, "base")
+    if "matrix" in table:
+        M = table["matrix"]
+        if not (isinstance(M, list) and len(M) == 4 and all(isinstance(r, list) and len(r) == 4
+                                                            for r in M)):
+            raise ModelError("expected a 4x4 list of rows", file, "base.matrix")
+        T = np.array([[_number(v, file, "base.matrix") for v in r] for r in M])
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-9) or np.linalg.det(R) < 0 \
+                or not np.allclose(T[3], [0, 0, 0, 1]):
+            raise ModelError("not a rigid transform (rotation part not orthonormal, or last "
+                             "row not 0 0 0 1)", file, "base.matrix")
+        return T
+    for key in ("xyz", "rpy"):
+        v = table.get(key, [0.0, 0.0, 0.0])
+        if not isinstance(v, list) or len(v) != 3:
+            raise ModelError("expected three numbers", file, f"base.{key}")
+        table_v = [_number(x, file, f"base.{key}") for x in v]
+        if key == "xyz":
+            T[:3, 3] = table_v
+        else:
+            T[:3, :3] = rotation_from_rpy(np.radians(table_v))
+    return T
+
+
+def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
+    """Build a :class:`RobotModel` from the parsed TOML structure, checking every key."""
+    file = source
+    _check_keys(data, _TOP_KEYS, file, "")
+    name = data.get("name", Path(source).stem)
+    if not isinstance(name, str):
+        raise ModelError("expected a string", file, "name")
+    units = data.get("units", {"length": "mm", "angle": "deg"})
+    _check_keys(units, {"length", "angle"}, file, "units")
+    if units.get("length", "mm") != "mm" or units.get("angle", "deg") != "deg":
+        raise ModelError("symcal models are in mm and deg", file, "units")
+    base = _base_from_table(data.get("base"), file)
+    links = data.get("link")
+    if not isinstance(links, list) or not links:
+        raise ModelError("expected at least one [[link]] table", file, "link")
+    rows, limits, identified = [], [], []
+    for i, link in enumerate(links, start=1):
+        where = f"link[{i}]"
+        values, ident = _frame(link, _LINK_KEYS, file, where)
+        lim = link.get("limits")
+        if lim is None:
+            raise ModelError("missing key", file, f"{where}.limits")
+        if not isinstance(lim, list) or len(lim) != 2:
+            raise ModelError("expected [lower, upper] in degrees", file, f"{where}.limits")
+        lo, hi = (_number(v, file, f"{where}.limits") for v in lim)
+        if not lo < hi:
+            raise ModelError(f"lower limit {lo} is not below upper limit {hi}", file,
+                             f"{where}.limits")
+        rows.append(values)
+        limits.append((lo, hi))
+        identified += [f"{k}{i}" for k in ident]
+    if "tool" not in data:
+        raise ModelError("missing [tool] table", file, "tool")
+    values, ident = _frame(data["tool"], _TOOL_KEYS, file, "tool")
+    tool_kind = data["tool"].get("kind", "frame")
+    if tool_kind not in TOOL_KINDS:
+        raise ModelError(f"expected one of {', '.join(TOOL_KINDS)}, got {tool_kind!r}", file,
+                         "tool.kind")
+    rows.append(values)
+    n = len(links)
+    identified += [f"{k}{n + 1}" for k in ident]
+    bounds = data.get("bounds", {})
+    _check_keys(bounds, {"length", "angle", "parameter"}, file, "bounds")
+    default = (_number(bounds.get("length", 5.0), file, "bounds.length"),
+               _number(bounds.get("angle", 2.0), file, "bounds.angle"))
+    for w, key in zip(default, ("bounds.length", "bounds.angle")):
+        if w <= 0:
+            raise ModelError("expected a positive half-width", file, key)
+    model = RobotModel(name=name, nominal=np.array(rows), limits=np.array(limits),
+                       identified=(), default_bounds=default, source=source, base=base)
+    model = model.with_identified(identified)
+    overrides = {}
+    per = bounds.get("parameter", {})
+    if not isinstance(per, dict):
+        raise ModelError("expected a table {name = [lower, upper]}", file, "bounds.parameter")
+    prior = _prior_from_table(data.get("prior"), model, file)
+    for pname, pair in per.items():
+        key = f"bounds.parameter.{pname}"
+        if pname not in model.identified:
+            raise ModelError("not an identified parameter of this model", file, key)
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise ModelError("expected [lower, upper]", file, key)
+        lo, hi = (_number(v, file, key) for v in pair)
+        if not lo <= 0.0 <= hi or lo == hi:
+            raise ModelError(f"bounds [{lo}, {hi}] must enclose 0 (the nominal value)", file, key)
+        overrides[pname] = (lo, hi)
+    return replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind)
+
+
+def _prior_from_table(table, model, file) -> dict:
+    """``[prior]``: ``length``/``angle`` sd for every identified parameter, ``parameter``
+    overrides (``name = sd``, or 0 for no prior on it)."""
+    if table is None:
+        return {}
+    _check_keys(table, {"length", "angle", "parameter"}, file, "prior")
+    out = {}
+    for name in model.identified:
+        key = "angle" if model.is_angle(name) else "length"
+        if key in table:
+            out[name] = _number(table[key], file, f"prior.{key}")
+    per = table.get("parameter", {})
+    if not isinstance(per, dict):
+        raise ModelError("expected a table {name = sd}", file, "prior.parameter")
+    for name, sd in per.items():
+        if name not in model.identified:
+            raise ModelError("not an identified parameter of this model", file,
+                             f"prior.parameter.{name}")
+        out[name] = _number(sd, file, f"prior.parameter.{name}")
+    for name, sd in list(out.items()):
+        if sd < 0:
+            raise ModelError("a prior sd must be positive (or 0 for none)", file, "prior")
+        if sd == 0:
+            del out[name]
+    return out
+
+
+def model_from_toml(path) -> RobotModel:
+    """Read a model TOML file.
+
+    Raises
+    ------
+    ModelError
+        With the file and the key for every malformed or missing entry.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise ModelError("no such file", str(path)) from None
+    except IsADirectoryError:
+        raise ModelError("is a directory, not a model file", str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"not UTF-8 text (byte {exc.start})", str(path)) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"malformed TOML: {exc}", str(path)) from None
+    return model_from_dict(data, source=str(path))
+
+
+def load_model(spec) -> RobotModel:
+    """A model from a path, or by the name of a built-in model (``"tx60"``)."""
+    if isinstance(spec, RobotModel):
+        return spec
+    path = Path(spec)
+    if not path.exists() and builtin_model_path(str(spec)) is not None:
+        path = builtin_model_path(str(spec))
+    if not path.exists():
+        raise ModelError(f"no such file, and not a built-in model (built-in: "
+                         f"{', '.join(builtin_models())})", str(spec))
+    return model_from_toml(path)
+
+
+def builtin_models() -> list[str]:
+    """Names of the models shipped with symcal."""
+    return sorted(p.stem for p in MODELS_DIR.glob("*.toml"))
+
+
+def _fmt(x: float) -> str:
+    return repr(float(x))
+
+
+def model_to_toml(model: RobotModel, path, header: str = "") -> None:
+    """Write `model` as TOML (atomically), with `header` as leading comments."""
+    lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
+    lines += [f"name = {json.dumps(model.name)}",
+              'units = { length = "mm", angle = "deg" }', ""]
+    n = model.n_joints
+    ident = set(model.identified)
+    if not np.allclose(model.base, np.eye(4), atol=0, rtol=0):
+        lines += ["# base frame -> first MDH frame (z = joint 1 axis), never identified",
+                  "[base]", "matrix = ["]
+        lines += [f"    [{', '.join(_fmt(v) for v in row)}]," for row in model.base]
+        lines += ["]", ""]
+    for i in range(n + 1):
+        lines.append("[[link]]" if i < n else "[tool]")
+        for k, v in zip(KINDS, model.nominal[i]):
+            lines.append(f"{k} = {_fmt(v)}")
+        if i < n:
+            lo, hi = model.limits[i]
+            lines.append(f"limits = [{_fmt(lo)}, {_fmt(hi)}]")
+        kinds = [k for k in KINDS if f"{k}{i + 1}" in ident]
+        lines.append("identify = [" + ", ".join(f'"{k}"' for k in kinds) + "]")
+        if i == n and model.tool_kind != "frame":
+            lines.append(f'kind = "{model.tool_kind}"   # only the tool origin is modelled')
+        lines.append("")
+    lines += ["[bounds]", f"length = {_fmt(model.default_bounds[0])}",
+              f"angle = {_fmt(model.default_bounds[1])}"]
+    if model.bound_overrides:
+        lines += ["", "[bounds.parameter]"]
+        lines += [f"{k} = [{_fmt(lo)}, {_fmt(hi)}]" for k, (lo, hi) in model.bound_overrides.items()]
+    prior = {k: v for k, v in model.prior.items() if k in model.identified}
+    if prior:
+        lines += ["", "# Gaussian prior sd of the deviations [mm or deg] (a MAP solve)",
+                  "[prior.parameter]"]
+        lines += [f"{k} = {_fmt(v)}" for k, v in prior.items()]
+    with atomic_write(path) as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def bounds_from_specs(specs, model: RobotModel) -> dict:
+    """Parse ``["a2=-3:3", ...]`` into ``{name: (lower, upper)}`` deviation bounds.
+
+    Raises
+    ------
+    InputError
+        Naming the offending specification, and for an unknown name the
+        parameters the model identifies.
+    """
+    out = {}
+    for spec in specs or []:
+        name, eq, rng = (part.strip() for part in spec.partition("="))
+        lo_text, colon, hi_text = rng.partition(":")
+        if not eq or not colon or not name:
+            raise InputError(f"--bound {spec!r}: expected NAME=LOWER:UPPER, e.g. a2=-3:3")
+        if name not in model.identified:
+            known = f"names are theta|d|a|alpha|beta followed by 1..{model.n_joints + 1}; " \
+                if not _NAME_RE.match(name) else ""
+            raise InputError(f"--bound {spec!r}: {name!r} is not a parameter this model "
+                             f"identifies ({known}identified: {' '.join(model.identified)})")
+        try:
+            lo, hi = float(lo_text), float(hi_text)
+        except ValueError:
+            raise InputError(f"--bound {spec!r}: LOWER and UPPER must be numbers") from None
+        if not (math.isfinite(lo) and math.isfinite(hi)) or not lo <= 0.0 <= hi or lo == hi:
+            raise InputError(f"--bound {spec!r}: need LOWER <= 0 <= UPPER (deviation from nominal)")
+        out[name] = (lo, hi)
+    return out
+
+
+def bounds_from_toml(path, model: RobotModel) -> RobotModel:
+    """`model` with the bounds of a bounds file applied.
+
+    The file holds a ``[bounds]`` table as in a model file: ``length`` and
+    ``angle`` half-widths and an optional ``[bounds.parameter]`` table of
+    ``name = [lower, upper]`` deviations.
+    """
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise ModelError("no such file", str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise ModelError(f"not UTF-8 text (byte {exc.start})", str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ModelError(f"malformed TOML: {exc}", str(path)) from None
+    _check_keys(data, {"bounds"}, str(path), "")
+    if "bounds" not in data:
+        raise ModelError("missing [bounds] table", str(path), "bounds")
+    # Reuse the model loader's checks by loading a copy of the model with these bounds.
+    synthetic = {"name": model.name, "link": [], "tool": {}, "bounds": data["bounds"]}
+    ident = set(model.identified)
+    for i in range(model.n_joints + 1):
+        frame = dict(zip(KINDS, (float(v) for v in model.nominal[i])))
+        frame["identify"] = [k for k in KINDS if f"{k}{i + 1}" in ident]
+        if i < model.n_joints:
+            frame["limits"] = [float(v) for v in model.limits[i]]
+            synthetic["link"].append(frame)
+        else:
+            synthetic["tool"] = frame
+    loaded = model_from_dict(synthetic, source=str(path))
+    return replace(model, default_bounds=loaded.default_bounds,
+                   bound_overrides={**model.bound_overrides, **loaded.bound_overrides})

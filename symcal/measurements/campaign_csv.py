@@ -1,0 +1,204 @@
+"""The campaign CSV: reading (with an error that names the file, line and column) and writing.
+
+The format is described in :mod:`symcal.measurements.campaign`.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write
+from ..errors import CampaignError
+from .campaign import KINDS, Campaign, _show, header_for, validate_structure
+
+__all__ = ["campaign_from_csv", "campaign_to_csv", "csv_rows", "csv_table"]
+
+
+def _sniff_binary(data: bytes, file: str) -> str:
+    nul = data.find(b"\x00")
+    if nul >= 0:
+        line = data.count(b"\n", 0, nul) + 1
+        raise CampaignError("binary data (NUL byte), not a CSV text file", file, line)
+    try:
+        return data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise CampaignError("not UTF-8 text (binary data?)", file, line, col) from None
+
+
+def csv_rows(path) -> list:
+    """The rows of a CSV text file as ``[(line, fields)]``, without comments and blank lines.
+
+    Raises
+    ------
+    CampaignError
+        For a missing file, a folder, binary or non-UTF-8 data, an empty file
+        or malformed CSV, with the file and the line.
+    """
+    file = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except FileNotFoundError:
+        raise CampaignError("no such file", file) from None
+    except IsADirectoryError:
+        raise CampaignError("is a directory, not a CSV file", file) from None
+    except OSError as exc:
+        raise CampaignError(f"cannot read the file ({exc.strerror})", file) from None
+    text = _sniff_binary(data, file)
+    if not text.strip():
+        raise CampaignError("the file is empty", file)
+    reader = csv.reader(io.StringIO(text, newline=None))
+    out = []
+    try:
+        for fields in reader:
+            if not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#"):
+                continue
+            out.append((reader.line_num, fields))
+    except csv.Error as exc:
+        raise CampaignError(f"malformed CSV ({exc})", file, reader.line_num + 1) from None
+    return out
+
+
+def csv_table(path, what: str):
+    """``(header_line, header, rows)`` of a headed CSV file (see :func:`csv_rows`).
+
+    The header fields are stripped; `what` names the file kind in the error
+    for a file with no header.
+    """
+    rows = csv_rows(path)
+    if not rows:
+        raise CampaignError(f"no header and no rows (only blank or comment lines): not {what}",
+                            str(path))
+    line0, header = rows[0]
+    return line0, [h.strip() for h in header], rows[1:]
+
+
+def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
+    """Read and validate a campaign CSV.
+
+    Parameters
+    ----------
+    path : str or Path
+    n_joints : int, optional
+        The model's joint count; the header must then have exactly
+        ``q1..q{n_joints}``.
+
+    Raises
+    ------
+    CampaignError
+        With the file, line and column of the first problem found.
+    """
+    file = str(path)
+    header, header_line = None, 0
+    rows = []
+    for line, fields in csv_rows(path):
+        if header is None:
+            header, header_line = [f.strip() for f in fields], line
+            _check_header(header, n_joints, file, line)
+            continue
+        rows.append((line, fields))
+    if header is None:
+        raise CampaignError("the file has no header", file)
+    if not rows:
+        raise CampaignError("no observations: the file has a header only", file, header_line)
+    nq = len(header) - 6
+    kinds, groups, q, xyz, length, lines = [], [], [], [], [], []
+    for line, fields in rows:
+        if len(fields) != len(header):
+            what = "short" if len(fields) < len(header) else "long"
+            col = min(len(fields), len(header)) + 1
+            raise CampaignError(f"row is too {what}: {len(fields)} fields, the header has "
+                                f"{len(header)}", file, line, col)
+        kind, group = fields[0].strip(), fields[1].strip()
+        if kind not in KINDS:
+            raise CampaignError(f"unknown kind {_show(kind)} (known: {', '.join(KINDS)})", file,
+                                line, 1)
+        if not group:
+            raise CampaignError("empty group name", file, line, 2)
+        raw_len = fields[-1].strip()
+        if kind == "spacing":
+            for j in range(2, 2 + nq + 3):
+                if fields[j].strip():
+                    raise CampaignError(f"a spacing row has no {header[j]}, got "
+                                        f"{_show(fields[j])}", file, line, j + 1)
+            nums = [math.nan] * (nq + 3)
+        else:
+            nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
+        if kind in ("point", "contact"):
+            if raw_len:
+                raise CampaignError(f"a {kind} row has no length, got {_show(raw_len)}", file,
+                                    line, len(header))
+            L = math.nan
+        else:
+            if not raw_len:
+                raise CampaignError(f"a {kind} row needs its length (mm)", file, line,
+                                    len(header))
+            L = _number(raw_len, file, line, len(header), "length")
+            if L <= 0:
+                raise CampaignError(f"the length must be positive, got {L}", file, line,
+                                    len(header))
+        kinds.append(kind)
+        groups.append(group)
+        q.append(nums[:nq])
+        xyz.append(nums[nq:])
+        length.append(L)
+        lines.append(line)
+    c = Campaign(np.array(kinds), np.array(groups), np.array(q, dtype=float).reshape(-1, nq),
+                 np.array(xyz, dtype=float), np.array(length), np.array(lines), file)
+    validate_structure(c, n_joints)
+    return c
+
+
+def _check_header(header, n_joints, file, line):
+    if header[:2] != ["kind", "group"]:
+        raise CampaignError(f"the header must start with kind,group; got "
+                            f"{_show(','.join(header[:2]))}", file, line, 1)
+    if len(header) < 7 or header[-4:] != ["x", "y", "z", "length"]:
+        raise CampaignError("the header must end with x,y,z,length; got "
+                            f"{_show(','.join(header[-4:]))}", file, line, max(1, len(header) - 3))
+    nq = len(header) - 6
+    expected = header_for(nq)
+    for j, (got, want) in enumerate(zip(header, expected), start=1):
+        if got != want:
+            raise CampaignError(f"expected column {want!r}, got {_show(got)}", file, line, j)
+    if n_joints is not None and nq != n_joints:
+        col = 3 + min(nq, n_joints)
+        raise CampaignError(f"the header has {nq} joint columns (q1..q{nq}) but the model has "
+                            f"{n_joints} joints", file, line, col)
+
+
+def _number(text: str, file, line, col, name) -> float:
+    s = text.strip()
+    try:
+        v = float(s)
+    except ValueError:
+        raise CampaignError(f"{name}: {_show(text)} is not a number", file, line, col) from None
+    if not math.isfinite(v):
+        raise CampaignError(f"{name}: {_show(text)} is not finite", file, line, col)
+    return v
+
+
+def _fmt(x: float) -> str:
+    return "" if math.isnan(x) else repr(float(x))
+
+
+def campaign_to_csv(c: Campaign, path, comments=()) -> None:
+    """Write a campaign CSV atomically (shortest round-trip float repr).
+
+    `comments` are written first, each as a ``#`` line.
+    """
+    with atomic_write(path, newline="") as fh:
+        for text in comments:
+            for line in str(text).splitlines() or [""]:
+                fh.write(f"# {line}".rstrip() + "\n")
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(header_for(c.n_joints))
+        for i in range(c.n_rows):
+            w.writerow([c.kind[i], c.group[i], *map(_fmt, c.q[i]), *map(_fmt, c.xyz[i]),
+                        _fmt(c.length[i])])
