@@ -3,8 +3,9 @@ import json
 import numpy as np
 import pytest
 
-from symcal.analysis.identifiability import (AnalysisSettings, analyze_campaign, base_parameters,
-                             eliminate_nuisance, observability_indices, scale_columns, spectrum)
+from symcal.analysis.identifiability import (AnalysisSettings, analyze_campaign,
+    eliminate_nuisance, observability_indices, scale_columns, spectrum)
+from symcal.analysis.base import base_parameters
 from symcal.cli.main import main
 from symcal.errors import InputError
 from symcal.fit.identify import Identification

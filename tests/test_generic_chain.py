@@ -66,7 +66,8 @@ def test_four_joint_chain_and_noise_free_identification():
 
 def test_four_joint_redundancy_found_by_analysis():
     """theta4 and the tool's theta are the same rotation (a4 = alpha4 = 0): analysis says so."""
-    from symcal.analysis.identifiability import base_parameters, eliminate_nuisance
+    from symcal.analysis.identifiability import eliminate_nuisance
+    from symcal.analysis.base import base_parameters
     model = model_from_dict(FOUR_JOINTS).with_identified(
         list(model_from_dict(FOUR_JOINTS).identified) + ["theta4"])
     chain = Chain(model)

@@ -32,114 +32,15 @@ import numpy as np
 
 __all__ = ["RANK_RTOL", "WEAK_RTOL", "eliminate_nuisance", "scale_columns", "spectrum",
            "decompose", "solve_figures", "covariance", "null_directions", "observability_indices",
-           "base_parameters", "describe_direction", "AnalysisSettings", "analyze_campaign",
+           "describe_direction", "AnalysisSettings", "analyze_campaign",
            "format_analysis"]
 
+from .base import base_parameters
 from ..fit.information import (NULL_PARTICIPATION, RANK_RTOL, WEAK_RTOL, ZERO_COLUMN_RTOL,  # noqa: F401
                           covariance, decompose, describe_null, eliminate_nuisance,
                           observability_indices,
                           null_directions, scale_columns, solve_figures, spectrum,
                           tool_position_std, weak_directions)
-
-
-# -- base parameters -----------------------------------------------------------------
-#: Preference order of parameter kinds when choosing which of two equivalent
-#: parameters is kept: lengths and angles of the DH core first, beta last, so
-#: the conventional choice comes out (d2 redundant for parallel joints 2 and 3,
-#: beta redundant elsewhere).
-KIND_PREFERENCE = ("theta", "a", "alpha", "d", "beta")
-
-
-def _preference_order(names):
-    import re
-    def key(i):
-        kind, idx = re.match(r"^([a-z]+)(\d+)$", names[i]).groups()
-        return (KIND_PREFERENCE.index(kind), -int(idx))  # most preferred first
-    return sorted(range(len(names)), key=key)
-
-
-def base_parameters(Jr: np.ndarray, names, rtol: float = RANK_RTOL):
-    """An identifiable (base) set of parameters and the regrouping of the others.
-
-    Parameters
-    ----------
-    Jr : ndarray, shape (m, n)
-        Robot-parameter Jacobian with the nuisance parameters eliminated, in
-        parameter units (per mm, per deg).
-    names : list of str
-
-    Returns
-    -------
-    dict
-        ``base``: names of a maximal identifiable set; ``redundant``:
-        ``{name: {base_name: coefficient}}``: the effect of a unit change of
-        ``name`` equals that of the listed combination of base parameters
-        (base unit per unit of ``name``), empty for a parameter with no effect
-        at all; ``fit_residual``: ``{name: relative residual}`` of that
-        regrouping (0 for an exact dependency, small for a near one such as
-        the length scale of a point-only campaign); ``qr_rank`` and
-        ``qr_order``: the rank and pivot order of QR with column pivoting
-        (``scipy.linalg.qr(..., pivoting=True)``) on the unit-norm columns.
-
-    Notes
-    -----
-    The number of redundant parameters is the dimension ``k`` of the
-    numerical null space (singular values below ``rtol * s_max``). Which ones
-    are called redundant follows the convention of :data:`KIND_PREFERENCE`:
-    going from the least preferred parameter (``beta``, then ``d``, ..., and
-    within a kind from joint 1 up), a parameter is marked redundant when it
-    takes part in the null space (in parameter units its weight in some null
-    vector is at least half that vector's largest) and is independent of the
-    rows already chosen. With
-    ``k`` chosen, the null space is expressible through them, so the remaining
-    parameters form a base set. This gives d2 (parallel joints 2 and 3), beta
-    elsewhere, and theta1, d1 when the sphere centres are free.
-    """
-    from scipy.linalg import qr
-
-    names = list(names)
-    n = len(names)
-    Js, scale = scale_columns(Jr, "norm")
-    if Js.size == 0 or not np.any(Js):
-        return {"base": [], "redundant": {nm: {} for nm in names}, "fit_residual": {},
-                "qr_rank": 0, "qr_order": []}
-    _, R, piv = qr(Js, mode="economic", pivoting=True)
-    d = np.abs(np.diag(R))
-    qr_rank = int(np.sum(d > rtol * d[0]))
-    s, rank, _, Vt = spectrum(Js, rtol)
-    N = Vt[rank:].T  # (n, k) null basis in scaled coordinates
-    k = N.shape[1]
-    # Participation of each parameter in the null space, in parameter units
-    # (each null vector normalised), for the eligibility test.
-    Np = N * np.where(scale > 0, scale, 1.0)[:, None]
-    Np /= np.maximum(np.abs(Np).max(axis=0, keepdims=True), 1e-300)
-    weight = np.abs(Np).max(axis=1) if k else np.zeros(n)
-    red = []
-    for threshold in (0.5, 0.1, 0.0):  # relax only if the conventional pass falls short
-        for j in reversed(_preference_order(names)):
-            if len(red) == k:
-                break
-            if j in red or weight[j] < threshold or (threshold == 0.0 and weight[j] == 0):
-                continue
-            if np.linalg.matrix_rank(N[red + [j]], tol=1e-8) == len(red) + 1:
-                red.append(j)
-    chosen = [j for j in range(n) if j not in red]
-    redundant, fit = {}, {}
-    B = Jr[:, chosen]
-    for j in sorted(red):
-        col = Jr[:, j]
-        if np.linalg.norm(col) <= ZERO_COLUMN_RTOL * np.abs(Jr).max() * np.sqrt(len(col)):
-            redundant[names[j]] = {}
-            fit[names[j]] = 0.0
-            continue
-        coef, *_ = np.linalg.lstsq(B, col, rcond=None)
-        contrib = np.abs(coef) * np.linalg.norm(B, axis=0)
-        order = np.argsort(-contrib)
-        keep = contrib > 1e-6 * np.linalg.norm(col)
-        redundant[names[j]] = {names[chosen[i]]: float(coef[i]) for i in order if keep[i]}
-        fit[names[j]] = float(np.linalg.norm(B @ coef - col) / np.linalg.norm(col))
-    return {"base": [names[j] for j in chosen], "redundant": redundant, "fit_residual": fit,
-            "qr_rank": qr_rank, "qr_order": [names[j] for j in piv]}
 
 
 def describe_direction(direction: dict, model, not_seen: bool = False) -> str:
@@ -224,12 +125,63 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         |weight|, each with a sentence in ``meaning``.
     """
     from ..errors import InputError
-    from ..fit.identify import Identification, SolveOptions, initial_sphere_centres
+    from ..fit.identify import Identification
 
     st = settings or AnalysisSettings()
     if st.scaling not in ("norm", "range"):
         raise InputError(f"scaling must be 'norm' or 'range', got {st.scaling!r}")
     ident = Identification(model, campaign)
+    names, nid = list(ident.names), ident.nid
+    at = _evaluation_point(ident, campaign, result, st)
+    data = ident._data(campaign.xyz, at["keep"], at["options"], at["C0"])
+    _, _, J = ident.residuals_and_jacobian(at["x"], data)
+    J_file = J.copy()
+    J_file[:, :nid] /= ident.x_to_file
+    m = J.shape[0]
+    Jr = eliminate_nuisance(J_file, nid)
+    if np.abs(Jr).max() <= ZERO_COLUMN_RTOL * max(np.abs(J_file).max(), 1e-300):
+        raise InputError("rank 0: the campaign does not see any identified parameter "
+                         "(every Jacobian column is zero)")
+    ranges = np.array([st.angle_range if model.is_angle(n) else st.length_range for n in names])
+    dec = decompose(Jr, mode=st.scaling, ranges=ranges)
+    s, rank, cond = dec.s, dec.rank, dec.cond
+    unident = null_directions(dec, names)
+    weak = weak_directions(dec, names)
+    for d in unident + weak:
+        d["meaning"] = describe_direction(d["direction"], model, d["not_seen"])
+    base = base_parameters(Jr, names)
+    obs = observability_indices(s, m)
+    free = ~at["at_bound"]
+    std, corr, fnames, pairs, cov, fdec = _covariance_figures(Jr, names, free, at["std_scale"])
+    tool = _tool_uncertainty(model, ident.chain, names, at["dev"], free, cov, fdec, st)
+    opts, keep = at["options"], at["keep"]
+    return {
+        "n_parameters": nid, "rank": rank, "condition_number": cond,
+        "singular_values": [float(v) for v in s],
+        "unidentifiable": unident, "weak": weak,
+        "base_parameters": base,
+        "observability": obs,
+        "std": std,
+        "correlation": {"names": fnames, "matrix": np.where(np.isfinite(corr), corr, None).tolist()},
+        "correlated_pairs": pairs,
+        "tool_position_std": tool,
+        "at_bound_excluded": [n for n, a in zip(names, at["at_bound"]) if a],
+        "tool_note": _tool_note(model, campaign),
+        "settings": {"sigma_mm": opts.sigma_point, "sigma_contact_mm": opts.sigma_contact,
+                     "std_scale": at["std_scale"], "rows_left_out": int((~keep).sum()),
+                     "has_contact": bool(np.any(campaign.kind == "contact")),
+                     "sigma_spacing_mm": opts.sigma_spacing, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
+                     "weak_rtol": WEAK_RTOL, "evaluated_at": "result" if result else "nominal",
+                     "rows": int(campaign.n_rows), "residuals": int(m)},
+    }
+
+
+def _evaluation_point(ident, campaign, result, st) -> dict:
+    """Where the analysis is evaluated: the nominal model, or a result with its sigmas,
+    its rejected rows left out and its ``max(1, sigma_0)`` scale."""
+    from ..errors import InputError
+    from ..fit.identify import SolveOptions, initial_sphere_centres
+
     names, nid = list(ident.names), ident.nid
     sigma = st.sigma
     at_bound = np.zeros(nid, bool)
@@ -274,26 +226,13 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
             raise InputError(f"{flag} must be positive, got {v}")
     opts = SolveOptions(sigma_point=sigma, sigma_distance=sigma_distance,
                         sigma_contact=float(sigma_contact), sigma_spacing=float(sigma_spacing))
-    data = ident._data(campaign.xyz, keep, opts, C0)
-    _, _, J = ident.residuals_and_jacobian(x, data)
-    J_file = J.copy()
-    J_file[:, :nid] /= ident.x_to_file
-    m = J.shape[0]
-    Jr = eliminate_nuisance(J_file, nid)
-    if np.abs(Jr).max() <= ZERO_COLUMN_RTOL * max(np.abs(J_file).max(), 1e-300):
-        raise InputError("rank 0: the campaign does not see any identified parameter "
-                         "(every Jacobian column is zero)")
-    ranges = np.array([st.angle_range if model.is_angle(n) else st.length_range for n in names])
-    dec = decompose(Jr, mode=st.scaling, ranges=ranges)
-    s, rank, cond = dec.s, dec.rank, dec.cond
-    unident = null_directions(dec, names)
-    weak = weak_directions(dec, names)
-    for d in unident + weak:
-        d["meaning"] = describe_direction(d["direction"], model, d["not_seen"])
-    base = base_parameters(Jr, names)
-    obs = observability_indices(s, m)
-    # Covariance on the identifiable subspace of the free parameters.
-    free = ~at_bound
+    return {"x": x, "dev": dev, "C0": C0, "at_bound": at_bound, "keep": keep, "options": opts,
+            "std_scale": std_scale}
+
+
+def _covariance_figures(Jr, names, free, std_scale):
+    """Covariance on the identifiable subspace of the free parameters: std, correlation and
+    the pairs correlated above 0.9."""
     fnames = [n for n, f in zip(names, free) if f]
     cov, fdec = covariance(Jr[:, free])
     cov = cov * std_scale ** 2
@@ -312,40 +251,25 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
             if np.isfinite(corr[i, j]) and abs(corr[i, j]) > 0.9:
                 pairs.append({"a": fnames[i], "b": fnames[j], "rho": float(corr[i, j])})
     pairs.sort(key=lambda p: -abs(p["rho"]))
-    # Predicted tool-position uncertainty over random poses inside the joint limits:
-    # unbounded (None) where an unidentifiable direction moves the tool.
+    return std, corr, fnames, pairs, cov, fdec
+
+
+def _tool_uncertainty(model, chain, names, dev, free, cov, fdec, st) -> dict:
+    """Predicted tool-position uncertainty over random poses inside the joint limits:
+    unbounded (None) where an unidentifiable direction moves the tool."""
     rng = np.random.default_rng(st.seed)
     lim = model.limits
     q = rng.uniform(lim[:, 0], lim[:, 1], (st.n_poses, model.n_joints))
     p_file = model.with_deviations(dict(zip(names, dev))).nominal_vector()
     unit = np.where([model.is_angle(n) for n in names], np.pi / 180.0, 1.0)
-    Jp = ident.chain.tool_position_jacobian(q, p_file)[:, :, model.identified_index] * unit
+    Jp = chain.tool_position_jacobian(q, p_file)[:, :, model.identified_index] * unit
     pos_std = tool_position_std(Jp[:, :, free], cov, fdec)
     bounded = np.isfinite(pos_std)
-    tool = {"rms_mm": float(np.sqrt(np.mean(pos_std ** 2))) if bounded.all() else None,
+    return {"rms_mm": float(np.sqrt(np.mean(pos_std ** 2))) if bounded.all() else None,
             "max_mm": float(np.max(pos_std)) if bounded.all() else None,
             "n_poses": st.n_poses, "n_unbounded": int((~bounded).sum()),
             "note": (f"unbounded at {int((~bounded).sum())} of {st.n_poses} poses: an "
                      "unidentifiable direction moves the tool" if not bounded.all() else "")}
-    return {
-        "n_parameters": nid, "rank": rank, "condition_number": cond,
-        "singular_values": [float(v) for v in s],
-        "unidentifiable": unident, "weak": weak,
-        "base_parameters": base,
-        "observability": obs,
-        "std": std,
-        "correlation": {"names": fnames, "matrix": np.where(np.isfinite(corr), corr, None).tolist()},
-        "correlated_pairs": pairs,
-        "tool_position_std": tool,
-        "at_bound_excluded": [n for n, a in zip(names, at_bound) if a],
-        "tool_note": _tool_note(model, campaign),
-        "settings": {"sigma_mm": sigma, "sigma_contact_mm": opts.sigma_contact,
-                     "std_scale": std_scale, "rows_left_out": int((~keep).sum()),
-                     "has_contact": bool(np.any(campaign.kind == "contact")),
-                     "sigma_spacing_mm": opts.sigma_spacing, "scaling": st.scaling, "rank_rtol": RANK_RTOL,
-                     "weak_rtol": WEAK_RTOL, "evaluated_at": "result" if result else "nominal",
-                     "rows": int(campaign.n_rows), "residuals": int(m)},
-    }
 
 
 def _tool_note(model, campaign) -> str:

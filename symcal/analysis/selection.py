@@ -89,7 +89,7 @@ def select_identified(model: RobotModel, campaign=None) -> tuple:
     base : dict
         :func:`symcal.analysis.identifiability.base_parameters` output.
     """
-    from .identifiability import base_parameters
+    from .base import base_parameters
     from ..fit.identify import Identification, SolveOptions, initial_sphere_centres
     from ..fit.information import eliminate_nuisance
 
