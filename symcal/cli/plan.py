@@ -94,7 +94,8 @@ def _task_poses(path, n):
     """Joint angles [deg] from a CSV whose header has q1..qn (other columns are ignored)."""
     import numpy as np
 
-    from ..measurements.campaign import CampaignError, _number
+    from ..measurements.campaign import CampaignError
+    from ..measurements.campaign_csv import _number
     from ..measurements.campaign_csv import csv_table
     line0, header, rows = csv_table(path, "a task-poses file (q1..qn)")
     want = [f"q{k + 1}" for k in range(n)]

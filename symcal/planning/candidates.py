@@ -144,7 +144,8 @@ class Candidates:
 
 def spheres_from_csv(path) -> dict:
     """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``."""
-    from ..measurements.campaign import CampaignError, _number, _show
+    from ..measurements.campaign import CampaignError, _show
+    from ..measurements.campaign_csv import _number
     from ..measurements.campaign_csv import csv_table
 
     line0, header, rows = csv_table(path, "a spheres file (name,x,y,z)")

@@ -163,6 +163,80 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     t0 = time.perf_counter()
     timings = {}
     rng = np.random.default_rng(st.seed)
+    _check_inputs(st, spheres, augment)
+    at = model.with_deviations(deviations) if deviations else model
+    cands = make_candidates(model, spheres, cs, p_file=at.nominal_vector() if deviations else None)
+    timings["candidates_s"] = time.perf_counter() - t0
+    _say(progress, f"{cands.n_point} point and {cands.n_pair} pair candidates",
+         timings["candidates_s"])
+    names = cands.names
+    t = time.perf_counter()
+    blk, ex = _information(model, at, cands, spheres, st, augment, q_task, task_matrix, rng)
+    n_cand, m_cand = ex["n_cand"], ex["m_cand"]
+    forced_w, forced_v = ex["forced_w"], ex["forced_v"]
+    timings["information_s"] = time.perf_counter() - t
+    _say(progress, "information blocks", timings["information_s"])
+    G_plan = st.n_spheres or len(names)
+    _check_budget(st, G_plan, blk.p, ex["n_rows"], ex["n_pairs"])
+    if st.n_pairs > m_cand:
+        raise InputError(f"--pairs {st.n_pairs}: only {m_cand} candidate pairs are reachable "
+                         "(raise --pair-candidates or widen the gauge set)")
+    _check_identifiable(blk)
+    keep, allowed, mass = _choose_spheres(blk, st, names, forced_w, forced_v, augment, timings,
+                                          progress)
+    pts, prs, w, v, rinfo, xinfo, rounded, warnings_ = _design(
+        blk, st, cands, ex["standoff"], forced_w, forced_v, allowed, keep, timings, progress)
+    # -- figures -----------------------------------------------------------------------
+    sel_w, sel_v = _mask(blk.n, pts), _mask(blk.m, prs)
+    fig = design_figures(blk, sel_w, sel_v, int(2 * sel_w.sum() + sel_v.sum()))
+    bound = rinfo.get("bound", np.inf)
+    eff = (math.exp((xinfo["value"] - bound) / blk.p) if st.criterion == "ds"
+           and np.isfinite(bound) else None)
+    t = time.perf_counter()
+    rand, equiv, sim = _baselines(model, blk, st, cs, cands, names, keep, allowed, fig, n_cand,
+                                  forced_w, forced_v, augment, rng, deviations)
+    timings["baselines_s"] = time.perf_counter() - t
+    _say(progress, "random baselines", timings["baselines_s"])
+    before = None
+    if augment is not None:
+        before = design_figures(blk, forced_w * 1.0, forced_v * 1.0, ex["n_rows"])
+    ordered, new_prs, total_motion = _order(cands, cs, keep, pts[pts < n_cand],
+                                            prs[prs < m_cand])
+    offset = 0 if augment is None else len(augment.distance_pairs)
+    camp = cands.campaign(ordered, new_prs, pair_offset=offset)
+    hs = np.unique(cands.standoff)
+    report = {
+        "model": model.name, "at": "calibrated" if deviations else "nominal",
+        "criterion": st.criterion,
+        "poses": int(len(ordered)), "pairs": int(len(new_prs)),
+        "spheres": {names[g]: cands.spheres[names[g]].tolist() for g in keep},
+        "rows_per_sphere": {names[g]: int(np.sum(cands.group[ordered] == g)) for g in keep},
+        "rows_per_standoff_mm": {f"{h:g}": int(np.sum(cands.standoff[ordered] == h)) for h in hs},
+        "candidates": {"points": int(n_cand), "pairs": int(m_cand), **cands.counts},
+        "value": xinfo["value"], "rounded_value": float(rounded),
+        "relaxed_value": float(rinfo.get("value", np.nan)), "bound": float(bound),
+        "efficiency": eff,
+        "relaxation": {k: v_ for k, v_ in rinfo.items() if k not in ("value", "bound")},
+        "exchange": {"swaps": xinfo["swaps"], "evaluations": xinfo["evaluations"]},
+        "plan": fig,
+        "parameters": blk.names,
+        "units": ["deg" if a != 1.0 else "mm" for a in blk.x_to_file],
+        "random_same_candidates": rand,
+        "random_equivalent_poses": equiv,
+        "random_simulate_views": sim,
+        "joint_motion_deg": total_motion,
+        "sigma_point_mm": st.sigma_point,
+        "warnings": warnings_,
+        "timings_s": {**timings, "total_s": time.perf_counter() - t0},
+    }
+    if before is not None:
+        report["before_augment"] = before
+    if mass is not None:  # (was: a NameError when --n-spheres named every sphere)
+        report["sphere_weights"] = {names[g]: float(mass[g]) for g in range(len(names))}
+    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], at, report)
+
+
+def _check_inputs(st, spheres, augment):
     if st.n_spheres is not None and not 1 <= st.n_spheres <= len(spheres):
         raise InputError(f"--n-spheres {st.n_spheres}: choose between 1 and {len(spheres)} of "
                          "the candidate spheres")
@@ -175,13 +249,12 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         if missing:
             raise InputError(f"{augment.source}: sphere {', '.join(missing)} is not in the "
                              "spheres given")
-    at = model.with_deviations(deviations) if deviations else model
-    cands = make_candidates(model, spheres, cs, p_file=at.nominal_vector() if deviations else None)
-    timings["candidates_s"] = time.perf_counter() - t0
-    _say(progress, f"{cands.n_point} point and {cands.n_pair} pair candidates",
-         timings["candidates_s"])
+
+
+def _information(model, at, cands, spheres, st, augment, q_task, task_matrix, rng):
+    """The candidates' information blocks (the existing campaign's appended, forced in),
+    and the task matrix. Returns ``(blocks, extra)``."""
     names = cands.names
-    t = time.perf_counter()
     blk, groups = D.blocks_from_campaign(at, cands.campaign(), cands.spheres, st.sigma_point)
     remap = np.array([names.index(g) for g in groups])
     blk.group = remap[blk.group]
@@ -206,45 +279,49 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         if q_task is None:
             q_task = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, model.n_joints))
         blk.Q = D.task_matrix(at, q_task, blk.names)
-    timings["information_s"] = time.perf_counter() - t
-    _say(progress, "information blocks", timings["information_s"])
-    G_plan = st.n_spheres or len(names)
-    _check_budget(st, G_plan, blk.p, n_exist_rows, n_exist_pairs)
-    if st.n_pairs > m_cand:
-        raise InputError(f"--pairs {st.n_pairs}: only {m_cand} candidate pairs are reachable "
-                         "(raise --pair-candidates or widen the gauge set)")
-    # identifiability of the candidate set as a whole
-    all_w = np.ones(blk.n)
-    S_all = D.design(blk, all_w, np.ones(blk.m)).S
+    return blk, {"n_cand": n_cand, "m_cand": m_cand, "standoff": standoff,
+                 "forced_w": forced_w, "forced_v": forced_v, "n_rows": n_exist_rows,
+                 "n_pairs": n_exist_pairs}
+
+
+def _check_identifiable(blk):
+    """The candidate set as a whole must identify every parameter."""
     from ..fit.information import decompose, describe_null, null_directions
+
+    S_all = D.design(blk, np.ones(blk.n), np.ones(blk.m)).S
     dec = decompose(_sqrt_psd(S_all))
     if dec.rank < blk.p:
         raise InputError("the candidates cannot identify every parameter of the model (rank "
                          f"{dec.rank} of {blk.p}; free: {describe_null(null_directions(dec, blk.names))}"
                          "); mark fewer parameters, add pairs or widen the views")
-    warnings_ = []
-    allowed = None
-    if st.n_spheres is not None and st.n_spheres < len(names):
-        t = time.perf_counter()
-        w0, _, _ = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
-                           polish=False, iters=100)  # the weights per sphere, not the optimum
-        mass = np.bincount(blk.group, weights=w0 * (1 if forced_w is None else ~forced_w),
-                           minlength=len(names))
-        keep = np.sort(np.argsort(-mass)[: st.n_spheres])
-        if augment is not None:
-            keep = np.union1d(keep, np.unique(blk.group[forced_w]))
-        allowed = np.isin(blk.group, keep)
-        timings["sphere_choice_s"] = time.perf_counter() - t
-        _say(progress, "sphere choice", timings["sphere_choice_s"])
-    else:
-        keep = np.arange(len(names))
+
+
+def _choose_spheres(blk, st, names, forced_w, forced_v, augment, timings, progress):
+    """``(kept sphere indices, allowed candidate mask or None, relaxed weight per sphere)``."""
+    if st.n_spheres is None or st.n_spheres >= len(names):
+        return np.arange(len(names)), None, None
+    t = time.perf_counter()
+    w0, _, _ = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
+                       polish=False, iters=100)  # the weights per sphere, not the optimum
+    mass = np.bincount(blk.group, weights=w0 * (1 if forced_w is None else ~forced_w),
+                       minlength=len(names))
+    keep = np.sort(np.argsort(-mass)[: st.n_spheres])
+    if augment is not None:
+        keep = np.union1d(keep, np.unique(blk.group[forced_w]))
+    timings["sphere_choice_s"] = time.perf_counter() - t
+    _say(progress, "sphere choice", timings["sphere_choice_s"])
+    return keep, np.isin(blk.group, keep), mass
+
+
+def _design(blk, st, cands, standoff, forced_w, forced_v, allowed, keep, timings, progress):
+    """Relaxation with its bound, rounding (or a greedy start) and the exchange."""
     t = time.perf_counter()
     w, v, rinfo = D.relax(blk, st.n_poses, st.n_pairs, st.criterion, forced_w, forced_v,
                           allowed, polish=True)
     timings["relaxation_s"] = time.perf_counter() - t
     _say(progress, f"relaxation ({rinfo.get('solver')}, {rinfo.get('iterations')} iterations)",
          timings["relaxation_s"])
-    warnings_ += rinfo["warnings"]
+    warnings_ = list(rinfo["warnings"])
     hs = np.unique(cands.standoff)
     rules = D.Rules(min_per_group=st.min_per_sphere, standoff=standoff,
                     min_per_standoff=(int(math.ceil(st.standoff_share * st.n_poses))
@@ -261,17 +338,16 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     pts, prs, xinfo = D.exchange(blk, pts, prs, rules, st.criterion)
     timings["exchange_s"] = time.perf_counter() - t
     _say(progress, f"rounding and exchange ({xinfo['swaps']} swaps)", timings["exchange_s"])
-    # -- figures -----------------------------------------------------------------------
-    sel_w, sel_v = _mask(blk.n, pts), _mask(blk.m, prs)
-    m_rows = int(2 * sel_w.sum() + sel_v.sum())
-    fig = design_figures(blk, sel_w, sel_v, m_rows)
-    bound = rinfo.get("bound", np.inf)
-    eff = (math.exp((xinfo["value"] - bound) / blk.p) if st.criterion == "ds"
-           and np.isfinite(bound) else None)
+    return pts, prs, w, v, rinfo, xinfo, rounded, warnings_
+
+
+def _baselines(model, blk, st, cs, cands, names, keep, allowed, fig, n_cand, forced_w, forced_v,
+               augment, rng, deviations):
+    """Random campaigns from the same candidates, the random size of equal value, and
+    random campaigns drawn the way ``symcal simulate`` draws them."""
     allowed_all = np.ones(blk.n, bool) if allowed is None else allowed
     if forced_w is not None:
         allowed_all = allowed_all & ~forced_w
-    t = time.perf_counter()
     rand = equiv = None
     if st.random_draws > 0:
         rand = _random_figures(blk, allowed_all & (np.arange(blk.n) < n_cand), st.n_poses,
@@ -284,14 +360,11 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         chosen = {names[g]: cands.spheres[names[g]] for g in keep}
         sim = _simulate_baseline(model, chosen, st.n_poses, st.n_pairs, cs, st.random_draws,
                                  st.seed + 7, st.sigma_point, deviations=deviations)
-    timings["baselines_s"] = time.perf_counter() - t
-    _say(progress, "random baselines", timings["baselines_s"])
-    before = None
-    if augment is not None:
-        before = design_figures(blk, forced_w * 1.0, forced_v * 1.0, n_exist_rows)
-    # -- order and campaign --------------------------------------------------------------
-    new_pts = pts[pts < n_cand]
-    new_prs = prs[prs < m_cand]
+    return rand, equiv, sim
+
+
+def _order(cands, cs, keep, new_pts, new_prs):
+    """The execution order: sphere by sphere from home, nearest pose next, then the pairs."""
     home = np.asarray(cs.q_home)
     ordered, pos = [], home
     total_motion = 0.0
@@ -306,38 +379,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     ordered = np.concatenate(ordered) if ordered else np.zeros(0, int)
     if len(new_prs):
         new_prs = new_prs[order_rows(cands.pair_q1[new_prs], pos)]
-    offset = 0 if augment is None else len(augment.distance_pairs)
-    camp = cands.campaign(ordered, new_prs, pair_offset=offset)
-    names_par = blk.names
-    report = {
-        "model": model.name, "at": "calibrated" if deviations else "nominal",
-        "criterion": st.criterion,
-        "poses": int(len(ordered)), "pairs": int(len(new_prs)),
-        "spheres": {names[g]: cands.spheres[names[g]].tolist() for g in keep},
-        "rows_per_sphere": {names[g]: int(np.sum(cands.group[ordered] == g)) for g in keep},
-        "rows_per_standoff_mm": {f"{h:g}": int(np.sum(cands.standoff[ordered] == h)) for h in hs},
-        "candidates": {"points": int(n_cand), "pairs": int(m_cand), **cands.counts},
-        "value": xinfo["value"], "rounded_value": float(rounded),
-        "relaxed_value": float(rinfo.get("value", np.nan)), "bound": float(bound),
-        "efficiency": eff,
-        "relaxation": {k: v_ for k, v_ in rinfo.items() if k not in ("value", "bound")},
-        "exchange": {"swaps": xinfo["swaps"], "evaluations": xinfo["evaluations"]},
-        "plan": fig,
-        "parameters": names_par,
-        "units": ["deg" if a != 1.0 else "mm" for a in blk.x_to_file],
-        "random_same_candidates": rand,
-        "random_equivalent_poses": equiv,
-        "random_simulate_views": sim,
-        "joint_motion_deg": total_motion,
-        "sigma_point_mm": st.sigma_point,
-        "warnings": warnings_,
-        "timings_s": {**timings, "total_s": time.perf_counter() - t0},
-    }
-    if before is not None:
-        report["before_augment"] = before
-    if st.n_spheres is not None:
-        report["sphere_weights"] = {names[g]: float(mass[g]) for g in range(len(names))}
-    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], at, report)
+    return ordered, new_prs, total_motion
 
 
 def _say(progress, what, seconds):
