@@ -276,6 +276,26 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         raise InputError(f"stand-off {', '.join(f'{h:g}' for h in unreachable)} mm: the model "
                          "cannot see any sphere from it (no usable view); drop it from --standoffs")
     n = model.n_joints
+    pq1, pq2, P1s, P2s, Ls, phs = _pair_candidates(ik, s, C, z_min, p_file)
+    empty = np.zeros((0, n))
+    return Candidates(
+        spheres={k: C[g] for g, k in enumerate(names)},
+        group=np.concatenate(grp).astype(int), q=np.concatenate(qs),
+        standoff=np.concatenate(hs), view=np.concatenate(views), branch=np.concatenate(br),
+        pair_q1=np.asarray(pq1) if len(pq1) else empty,
+        pair_q2=np.asarray(pq2) if len(pq2) else empty,
+        pair_P1=np.asarray(P1s).reshape(-1, 3), pair_P2=np.asarray(P2s).reshape(-1, 3),
+        pair_length=np.asarray(Ls, float), pair_standoff=np.asarray(phs, float),
+        counts={"per_sphere": per_sphere,
+                "per_standoff": {f"{h:g}": v for h, v in per_standoff.items()},
+                "branches": list(BRANCHES), "z_min_mm": z_min})
+
+
+def _pair_candidates(ik, s, C, z_min, p_file):
+    """Gauge pairs: a view of a random point and one a gauge length away across its image.
+
+    Returns ``(q1, q2, P1, P2, lengths, standoffs)`` of the pairs reachable at both ends.
+    """
     pq1, pq2, P1s, P2s, Ls, phs = [], [], [], [], [], []
     if s.pair_views > 0:
         rng = np.random.default_rng(s.seed + 1)
@@ -302,15 +322,4 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         pq1, pq2 = qa[i, b], qb[i, b]
         P1s, P2s, Ls = P1[i], P1[i] + L[i, None] * u_dir[i], L[i]
         phs = np.array([s.standoffs[k % len(s.standoffs)] for k in i], float)
-    empty = np.zeros((0, n))
-    return Candidates(
-        spheres={k: C[g] for g, k in enumerate(names)},
-        group=np.concatenate(grp).astype(int), q=np.concatenate(qs),
-        standoff=np.concatenate(hs), view=np.concatenate(views), branch=np.concatenate(br),
-        pair_q1=np.asarray(pq1) if len(pq1) else empty,
-        pair_q2=np.asarray(pq2) if len(pq2) else empty,
-        pair_P1=np.asarray(P1s).reshape(-1, 3), pair_P2=np.asarray(P2s).reshape(-1, 3),
-        pair_length=np.asarray(Ls, float), pair_standoff=np.asarray(phs, float),
-        counts={"per_sphere": per_sphere,
-                "per_standoff": {f"{h:g}": v for h, v in per_standoff.items()},
-                "branches": list(BRANCHES), "z_min_mm": z_min})
+    return pq1, pq2, P1s, P2s, Ls, phs

@@ -247,9 +247,25 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
     sm = _Sampler(model, p_true, s, rng)
     chain = sm.chain
 
-    kinds, groups, qs, xyz, lengths = [], [], [], [], []
-    spheres = {}
-    # -- sphere positions: reachable from most directions -----------------------
+    rows = {"kind": [], "group": [], "q": [], "xyz": [], "length": []}
+    centres = _place_spheres(sm, s)
+    spheres = _sphere_rows(sm, s, centres, rows)
+    _distance_rows(sm, s, rng, rows)
+    kinds, groups, qs, xyz, lengths = (rows[k] for k in ("kind", "group", "q", "xyz", "length"))
+    # -- measure: the sphere in the true camera frame, plus noise -----------------
+    qs = np.array(qs)
+    meas = measure_in_camera(chain, qs, np.array(xyz), p_true, s.sigma, s.sigma_z, rng)
+    n = len(qs)
+    campaign = Campaign(np.array(kinds), np.array(groups), qs, meas, np.array(lengths),
+                        np.arange(2, n + 2), "<simulated>")
+    campaign.validate(model.n_joints)
+    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()}, spheres,
+                  {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
+    return campaign, truth
+
+
+def _place_spheres(sm, s) -> list:
+    """Sphere positions: the given ones, or drawn in the box, reachable from most directions."""
     centres = [np.asarray(c, float) for c in s.spheres]
     n_spheres = len(centres) or s.n_spheres
     for _ in range(0 if s.spheres else 2000):
@@ -266,6 +282,17 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
     if len(centres) < n_spheres:
         raise InputError(f"could place only {len(centres)} of {n_spheres} reachable spheres "
                          f"in the box {s.sphere_box}")
+    return centres
+
+
+def _add_row(rows, kind, group, q, xyz, length):
+    rows["kind"].append(kind), rows["group"].append(group), rows["q"].append(q)
+    rows["length"].append(length), rows["xyz"].append(xyz)
+
+
+def _sphere_rows(sm, s, centres, rows) -> dict:
+    """``poses_per_sphere`` point rows of every sphere (into `rows`); returns the spheres."""
+    spheres = {}
     for k, c in enumerate(centres, start=1):
         g = f"S{k}"
         spheres[g] = c.tolist()
@@ -280,12 +307,15 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
             T = camera_frames_looking_at(np.repeat(c[None], m, 0), h, tilt, az, roll)
             q = sm.reach(T)
             for i in np.flatnonzero(np.isfinite(q[:, 0]))[:need]:
-                kinds.append("point"), groups.append(g), qs.append(q[i]), lengths.append(np.nan)
-                xyz.append(c)
+                _add_row(rows, "point", g, q[i], c, np.nan)
                 got += 1
         if got < s.poses_per_sphere:
             raise InputError(f"sphere {g}: only {got} of {s.poses_per_sphere} poses reachable")
-    # -- distance pairs, drawn in batches --------------------------------------------
+    return spheres
+
+
+def _distance_rows(sm, s, rng, rows) -> None:
+    """``n_pairs`` distance pairs, drawn in batches (into `rows`)."""
     got = 0
     for _ in range(50):
         need = s.n_pairs - got
@@ -306,20 +336,9 @@ def simulate_campaign(model: RobotModel, deviations: dict | None = None,
         for i in np.flatnonzero(np.all(np.isfinite(q1), axis=1))[:need]:
             got += 1
             for qi, P in ((q1[i], P1[i]), (q2[i], P2[i])):
-                kinds.append("distance"), groups.append(f"D{got}"), qs.append(qi)
-                lengths.append(L[i]), xyz.append(P)
+                _add_row(rows, "distance", f"D{got}", qi, P, L[i])
     if got < s.n_pairs:
         raise InputError(f"could find only {got} of {s.n_pairs} reachable distance pairs")
-    # -- measure: the sphere in the true camera frame, plus noise -----------------
-    qs = np.array(qs)
-    meas = measure_in_camera(chain, qs, np.array(xyz), p_true, s.sigma, s.sigma_z, rng)
-    n = len(qs)
-    campaign = Campaign(np.array(kinds), np.array(groups), qs, meas, np.array(lengths),
-                        np.arange(2, n + 2), "<simulated>")
-    campaign.validate(model.n_joints)
-    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()}, spheres,
-                  {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(s).items()})
-    return campaign, truth
 
 
 def measure_in_camera(chain: Chain, q_deg, P_base, p_true, sigma: float, sigma_z: float, rng):

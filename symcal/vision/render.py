@@ -95,6 +95,76 @@ def _shade(u, v, camera: Camera, c, R, fg, bg, shading):
     return np.where(hit, val, bg)
 
 
+def _draw_sphere(img, camera, c, R, fg, bg, shading, s):
+    """The sphere drawn into `img` in place, supersampled on the edge.
+
+    Returns ``(v0, v1, u0, u1, inside, edge)`` of the region drawn, or None
+    when the sphere is not in the image.
+    """
+    H, W = img.shape
+    # Region of interest: the silhouette's bounding box from a coarse grid, padded.
+    step = 8
+    vv, uu = np.mgrid[0:H:step, 0:W:step].astype(float)
+    coarse = _inside(uu, vv, camera, c, R)
+    if not coarse.any():
+        return None
+    rows, cols = np.nonzero(coarse)
+    v0, v1 = max(rows.min() * step - 2 * step, 0), min(rows.max() * step + 2 * step, H - 1)
+    u0, u1 = max(cols.min() * step - 2 * step, 0), min(cols.max() * step + 2 * step, W - 1)
+    v, u = np.mgrid[v0:v1 + 1, u0:u1 + 1].astype(float)
+    centre_in = _inside(u, v, camera, c, R)
+    cover = centre_in.astype(float)
+    # Pixels whose 3x3 neighbourhood is mixed lie on the edge: supersample them.
+    pad = np.pad(centre_in, 1, mode="edge")
+    mixed = np.zeros_like(centre_in)
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            mixed |= pad[1 + dv:1 + dv + centre_in.shape[0], 1 + du:1 + du + centre_in.shape[1]] != centre_in
+    ev, eu = np.nonzero(mixed)
+    offs = (np.arange(s) + 0.5) / s - 0.5
+    ou, ov = np.meshgrid(offs, offs)
+    su = u[ev, eu][:, None] + ou.ravel()[None, :]
+    sv = v[ev, eu][:, None] + ov.ravel()[None, :]
+    if shading is None:
+        cover[ev, eu] = _inside(su, sv, camera, c, R).mean(axis=1)
+        img[v0:v1 + 1, u0:u1 + 1] = bg + (fg - bg) * cover
+    else:
+        roi = np.where(centre_in, _shade(u, v, camera, c, R, fg, bg, shading), bg)
+        roi[ev, eu] = _shade(su, sv, camera, c, R, fg, bg, shading).mean(axis=1)
+        img[v0:v1 + 1, u0:u1 + 1] = roi
+    return v0, v1, u0, u1, centre_in, mixed
+
+
+def _add_clutter(img, camera, c, R, fg):
+    """A bar and a few small dots far from the sphere, in place."""
+    H, W = img.shape
+    rng_c = np.random.default_rng(12345)
+    img[20:40, 20:W // 4] = fg  # a bar along the top-left border region
+    for _ in range(5):
+        cu, cv_ = rng_c.integers(40, W - 40), rng_c.integers(40, H - 40)
+        if np.hypot(cu - camera.K[0, 2] - camera.f * c[0] / c[2],
+                    cv_ - camera.K[1, 2] - camera.f * c[1] / c[2]) > camera.f * R / c[2] + 60:
+            img[cv_ - 4:cv_ + 4, cu - 4:cu + 4] = fg
+
+
+def _add_texture(img, texture, bg, shading, roi):
+    """A smooth random texture of amplitude `texture` on the background (a table)."""
+    from scipy.ndimage import gaussian_filter
+
+    H, W = img.shape
+    rng_t = np.random.default_rng(777)
+    field = gaussian_filter(rng_t.normal(size=(H, W)), 4.0)
+    field *= texture / max(float(np.std(field)), 1e-12)
+    if shading is None:
+        outside = np.isclose(img, bg)
+    else:
+        outside = np.ones((H, W), bool)
+        if roi is not None:
+            v0, v1, u0, u1, centre_in, mixed = roi
+            outside[v0:v1 + 1, u0:u1 + 1] = ~centre_in & ~mixed
+    return img + np.where(outside, field, 0.0)
+
+
 def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool = True,
                   foreground: float = 200.0, background: float = 30.0, noise_sigma: float = 0.0,
                   blur_sigma: float = 0.0, supersample: int = 8, rng=None,
@@ -135,56 +205,11 @@ def render_sphere(camera: Camera, centre_mm, diameter_mm: float, *, bright: bool
     H, W = camera.height, camera.width
     fg, bg = (foreground, background) if bright else (background, foreground)
     img = np.full((H, W), bg, dtype=float)
-    # Region of interest: the silhouette's bounding box from a coarse grid, padded.
-    step = 8
-    vv, uu = np.mgrid[0:H:step, 0:W:step].astype(float)
-    coarse = _inside(uu, vv, camera, c, R)
-    if coarse.any():
-        rows, cols = np.nonzero(coarse)
-        v0, v1 = max(rows.min() * step - 2 * step, 0), min(rows.max() * step + 2 * step, H - 1)
-        u0, u1 = max(cols.min() * step - 2 * step, 0), min(cols.max() * step + 2 * step, W - 1)
-        v, u = np.mgrid[v0:v1 + 1, u0:u1 + 1].astype(float)
-        centre_in = _inside(u, v, camera, c, R)
-        cover = centre_in.astype(float)
-        # Pixels whose 3x3 neighbourhood is mixed lie on the edge: supersample them.
-        pad = np.pad(centre_in, 1, mode="edge")
-        mixed = np.zeros_like(centre_in)
-        for dv in (-1, 0, 1):
-            for du in (-1, 0, 1):
-                mixed |= pad[1 + dv:1 + dv + centre_in.shape[0], 1 + du:1 + du + centre_in.shape[1]] != centre_in
-        ev, eu = np.nonzero(mixed)
-        s = int(supersample)
-        offs = (np.arange(s) + 0.5) / s - 0.5
-        ou, ov = np.meshgrid(offs, offs)
-        su = u[ev, eu][:, None] + ou.ravel()[None, :]
-        sv = v[ev, eu][:, None] + ov.ravel()[None, :]
-        if shading is None:
-            cover[ev, eu] = _inside(su, sv, camera, c, R).mean(axis=1)
-            img[v0:v1 + 1, u0:u1 + 1] = bg + (fg - bg) * cover
-        else:
-            roi = np.where(centre_in, _shade(u, v, camera, c, R, fg, bg, shading), bg)
-            roi[ev, eu] = _shade(su, sv, camera, c, R, fg, bg, shading).mean(axis=1)
-            img[v0:v1 + 1, u0:u1 + 1] = roi
+    roi = _draw_sphere(img, camera, c, R, fg, bg, shading, int(supersample))
     if clutter:
-        rng_c = np.random.default_rng(12345)
-        img[20:40, 20:W // 4] = fg  # a bar along the top-left border region
-        for _ in range(5):
-            cu, cv_ = rng_c.integers(40, W - 40), rng_c.integers(40, H - 40)
-            if np.hypot(cu - camera.K[0, 2] - camera.f * c[0] / c[2],
-                        cv_ - camera.K[1, 2] - camera.f * c[1] / c[2]) > camera.f * R / c[2] + 60:
-                img[cv_ - 4:cv_ + 4, cu - 4:cu + 4] = fg
+        _add_clutter(img, camera, c, R, fg)
     if texture:
-        from scipy.ndimage import gaussian_filter
-        rng_t = np.random.default_rng(777)
-        field = gaussian_filter(rng_t.normal(size=(H, W)), 4.0)
-        field *= texture / max(float(np.std(field)), 1e-12)
-        if shading is None:
-            outside = np.isclose(img, bg)
-        else:
-            outside = np.ones((H, W), bool)
-            if coarse.any():
-                outside[v0:v1 + 1, u0:u1 + 1] = ~centre_in & ~mixed
-        img = img + np.where(outside, field, 0.0)
+        img = _add_texture(img, texture, bg, shading, roi)
     if blur_sigma > 0:
         from scipy.ndimage import gaussian_filter
         img = gaussian_filter(img, blur_sigma)
