@@ -136,78 +136,94 @@ def exchange(blk: Blocks, points, pairs, rules: Rules, criterion: str = "ds", ma
     info : dict
         ``value``, ``swaps``, ``evaluations``.
     """
-    Q = blk.Q
-    forced_w = np.zeros(blk.n, bool) if rules.forced_w is None else rules.forced_w.astype(bool)
-    forced_v = np.zeros(blk.m, bool) if rules.forced_v is None else rules.forced_v.astype(bool)
-    allowed = np.ones(blk.n, bool) if rules.allowed_w is None else rules.allowed_w.astype(bool)
-    sel_w = np.zeros(blk.n, bool)
-    sel_w[points] = True
-    sel_v = np.zeros(blk.m, bool)
-    sel_v[pairs] = True
-    d = design(blk, sel_w * 1.0, sel_v * 1.0)
-    value = criterion_value(d.S, criterion, Q)
-    swaps = evals = 0
-    if not np.isfinite(value):
-        return np.flatnonzero(sel_w), np.flatnonzero(sel_v), {"value": value, "swaps": 0,
-                                                              "evaluations": 0}
+    return _Exchange(blk, rules, criterion, lowrank, tol).run(points, pairs, max_iter)
 
-    def gain(kind, d_, sw, sv, idx, sign):
-        if not lowrank:
+
+class _Exchange:
+    """The state of one exchange: the selection, its design and criterion value."""
+
+    def __init__(self, blk, rules, criterion, lowrank, tol):
+        self.blk, self.rules, self.criterion, self.lowrank, self.tol = (blk, rules, criterion,
+                                                                        lowrank, tol)
+        self.Q = blk.Q
+        self.forced_w = (np.zeros(blk.n, bool) if rules.forced_w is None
+                         else rules.forced_w.astype(bool))
+        self.forced_v = (np.zeros(blk.m, bool) if rules.forced_v is None
+                         else rules.forced_v.astype(bool))
+        self.allowed = (np.ones(blk.n, bool) if rules.allowed_w is None
+                        else rules.allowed_w.astype(bool))
+        self.evals = 0
+
+    def gain(self, kind, d_, sw, sv, idx, sign):
+        blk, criterion, Q = self.blk, self.criterion, self.Q
+        if not self.lowrank:
             return _scratch_gain(blk, sw, sv, idx, sign, criterion, Q, kind)
         return (_lowrank if kind == "point" else _pair_gain)(blk, d_, idx, sign, criterion, Q)
 
-    def excursion(kind, out, removable):
+    def excursion(self, kind, out, removable):
         """Add the best of `out`, then remove the worst of ``removable(trial, added)``.
 
         Returns the new ``(sel_w, sel_v, design, value)`` when that improves the
         criterion, else None.
         """
-        nonlocal evals
-        g_add = gain(kind, d, sel_w, sel_v, out, +1)
-        evals += len(out)
+        blk = self.blk
+        g_add = self.gain(kind, self.d, self.sel_w, self.sel_v, out, +1)
+        self.evals += len(out)
         i = out[int(np.argmax(g_add))]
-        trial = (sel_w if kind == "point" else sel_v).copy()
+        trial = (self.sel_w if kind == "point" else self.sel_v).copy()
         trial[i] = True
-        tw, tv = (trial, sel_v) if kind == "point" else (sel_w, trial)
+        tw, tv = (trial, self.sel_v) if kind == "point" else (self.sel_w, trial)
         cand = removable(trial, i)
         if not len(cand):
             return None
-        g_rem = gain(kind, design(blk, tw * 1.0, tv * 1.0), tw, tv, cand, -1)
-        evals += len(cand)
+        g_rem = self.gain(kind, design(blk, tw * 1.0, tv * 1.0), tw, tv, cand, -1)
+        self.evals += len(cand)
         trial[cand[int(np.argmax(g_rem))]] = False
         d_new = design(blk, tw * 1.0, tv * 1.0)
-        v_new = criterion_value(d_new.S, criterion, Q)
-        if v_new > value + tol * max(1.0, abs(value)):
+        v_new = criterion_value(d_new.S, self.criterion, self.Q)
+        if v_new > self.value + self.tol * max(1.0, abs(self.value)):
             return tw, tv, d_new, v_new
         return None
 
-    def removable_point(trial, i):
+    def removable_point(self, trial, i):
         inside = np.flatnonzero(trial)
-        return inside[_removable(inside, blk, rules, forced_w) & (inside != i)]
+        return inside[_removable(inside, self.blk, self.rules, self.forced_w) & (inside != i)]
 
-    def removable_pair(trial, i):
-        inside = np.flatnonzero(trial & ~forced_v)
+    def removable_pair(self, trial, i):
+        inside = np.flatnonzero(trial & ~self.forced_v)
         return inside[inside != i]
 
-    for _ in range(max_iter):
-        improved = False
-        out = np.flatnonzero(~sel_w & allowed)
-        step = excursion("point", out, removable_point) if len(out) else None
-        if step is not None:
-            sel_w, sel_v, d, value = step
-            swaps += 1
-            improved = True
-        outv = np.flatnonzero(~sel_v)
-        if len(outv) and sel_v.sum() > forced_v.sum():
-            step = excursion("pair", outv, removable_pair)
+    def run(self, points, pairs, max_iter):
+        blk = self.blk
+        self.sel_w = np.zeros(blk.n, bool)
+        self.sel_w[points] = True
+        self.sel_v = np.zeros(blk.m, bool)
+        self.sel_v[pairs] = True
+        self.d = design(blk, self.sel_w * 1.0, self.sel_v * 1.0)
+        self.value = criterion_value(self.d.S, self.criterion, self.Q)
+        swaps = 0
+        if not np.isfinite(self.value):
+            return np.flatnonzero(self.sel_w), np.flatnonzero(self.sel_v), {
+                "value": self.value, "swaps": 0, "evaluations": 0}
+        for _ in range(max_iter):
+            improved = False
+            out = np.flatnonzero(~self.sel_w & self.allowed)
+            step = self.excursion("point", out, self.removable_point) if len(out) else None
             if step is not None:
-                sel_w, sel_v, d, value = step
+                self.sel_w, self.sel_v, self.d, self.value = step
                 swaps += 1
                 improved = True
-        if not improved:
-            break
-    return np.flatnonzero(sel_w), np.flatnonzero(sel_v), {"value": float(value), "swaps": swaps,
-                                                          "evaluations": evals}
+            outv = np.flatnonzero(~self.sel_v)
+            if len(outv) and self.sel_v.sum() > self.forced_v.sum():
+                step = self.excursion("pair", outv, self.removable_pair)
+                if step is not None:
+                    self.sel_w, self.sel_v, self.d, self.value = step
+                    swaps += 1
+                    improved = True
+            if not improved:
+                break
+        return np.flatnonzero(self.sel_w), np.flatnonzero(self.sel_v), {
+            "value": float(self.value), "swaps": swaps, "evaluations": self.evals}
 
 
 def _scratch_gain(blk, sel_w, sel_v, idx, sign, criterion, Q, kind="point"):

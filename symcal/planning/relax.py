@@ -145,30 +145,25 @@ def relax(blk: Blocks, N: int, P: int, criterion: str = "ds", forced_w=None, for
     return w, v, info
 
 
-def _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info, max_free=150):
-    """cvxpy LMI relaxation over the fractional candidates (and the best-gradient others).
+def _split_free(u, g, lo, hi, budget, max_free):
+    """``(fixed at 1, free, budget left)``: the fractional weights and the 20 zero ones with
+    the best gradient are free, at most `max_free` of them."""
+    fixed1 = (u >= 1 - 1e-6) | (lo > 0)
+    frac = ~fixed1 & (u > 1e-6)
+    zero = np.flatnonzero(~fixed1 & ~frac & (hi > lo))
+    frac[zero[np.argsort(-g[zero])[:20]]] = True
+    idx = np.flatnonzero(frac)
+    if len(idx) > max_free:
+        idx = idx[np.argsort(-(u[idx] + 1e-9 * g[idx]))[:max_free]]
+    fixed = np.flatnonzero(fixed1)
+    return fixed, idx, budget - len(fixed)
 
-    Candidates at weight 1 stay fixed, so the conic problem has at most
-    `max_free` weights per kind; Clarabel first, SCS as fallback.
-    """
+
+def _lmi_problem(blk, d, fw, iw, Nw, fv, iv, Nv):
+    """The log-det problem over the free weights, the sphere centres eliminated by one LMI
+    per sphere (a Schur complement). Returns ``(problem, point weights, pair weights)``."""
     import cvxpy as cp
 
-    gw, gv = gradient(blk, d, "ds")
-    f0 = criterion_value(d.S, "ds")
-
-    def split(u, g, lo, hi, budget):
-        fixed1 = (u >= 1 - 1e-6) | (lo > 0)
-        frac = ~fixed1 & (u > 1e-6)
-        zero = np.flatnonzero(~fixed1 & ~frac & (hi > lo))
-        frac[zero[np.argsort(-g[zero])[:20]]] = True
-        idx = np.flatnonzero(frac)
-        if len(idx) > max_free:
-            idx = idx[np.argsort(-(u[idx] + 1e-9 * g[idx]))[:max_free]]
-        fixed = np.flatnonzero(fixed1)
-        return fixed, idx, budget - len(fixed)
-
-    fw, iw, Nw = split(w, gw, lo_w, hi_w, N)
-    fv, iv, Nv = split(v, gv, lo_v, hi_v, P)
     p = blk.p
     Dg = 1.0 / np.sqrt(np.maximum(np.diag(d.S), 1e-300))
     Dc = 1.0 / np.sqrt(np.maximum(np.einsum("gii->gi", d.M22), 1e-300))  # (G, 3)
@@ -198,8 +193,22 @@ def _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info, max_free=150):
         Z = Mg - cp.bmat([[T, np.zeros((p, 3))], [np.zeros((3, p)), np.zeros((3, 3))]])
         cons.append(0.5 * (Z + Z.T) >> 0)
         total = total + T
-    prob = cp.Problem(cp.Maximize(cp.log_det(total)), cons)
+    return cp.Problem(cp.Maximize(cp.log_det(total)), cons), wv, vv
+
+
+def _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info, max_free=150):
+    """cvxpy LMI relaxation over the fractional candidates (and the best-gradient others).
+
+    Candidates at weight 1 stay fixed, so the conic problem has at most
+    `max_free` weights per kind; Clarabel first, SCS as fallback.
+    """
     import warnings
+
+    gw, gv = gradient(blk, d, "ds")
+    f0 = criterion_value(d.S, "ds")
+    fw, iw, Nw = _split_free(w, gw, lo_w, hi_w, N, max_free)
+    fv, iv, Nv = _split_free(v, gv, lo_v, hi_v, P, max_free)
+    prob, wv, vv = _lmi_problem(blk, d, fw, iw, Nw, fv, iv, Nv)
     for solver in ("CLARABEL", "SCS"):
         try:
             with warnings.catch_warnings():
