@@ -7,7 +7,8 @@ cv2 = pytest.importorskip("cv2")
 from symcal.cli.main import main
 from symcal.errors import InputError
 from symcal.vision.camera import Camera, camera_from_file, camera_to_file
-from symcal.vision.detect import DetectSettings, centre_from_conic, fit_conic_robust, measure_sphere
+from symcal.vision.detect import DetectSettings, measure_sphere
+from symcal.vision.conic import centre_from_conic, fit_conic_robust
 from symcal.vision.measure import centring_motion
 from symcal.vision.render import distort_normalized, render_sphere, undistort_normalized
 

@@ -1,0 +1,226 @@
+"""Edge points of the sphere's rim, in pixels, from radial profiles.
+
+A flat disc's edge is the half-level crossing refined by the first moment
+(:func:`_edge_points`). A shaded sphere's rim is placed by a limb model fitted
+to each profile (:func:`_shaded_edge_points`): a blurred step plus the
+``sqrt`` fall-off of Lambert's cosine at the limb, so that smooth shading
+cannot move the edge; :func:`_shading` tells the two cases apart and
+the detector checks that the two halves of the rim agree.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+
+def _bilinear(I, u, v):
+    """Bilinear samples of the float image `I` at (u, v) (exact weights, unlike cv2.remap's
+    5-bit fixed point)."""
+    H, W = I.shape
+    u = np.clip(u, 0, W - 1.001)
+    v = np.clip(v, 0, H - 1.001)
+    u0, v0 = u.astype(np.intp), v.astype(np.intp)
+    du, dv = u - u0, v - v0
+    flat = I.ravel()
+    idx = v0 * W + u0
+    top = flat[idx] + du * (flat[idx + 1] - flat[idx])
+    bot = flat[idx + W] + du * (flat[idx + W + 1] - flat[idx + W])
+    return top + dv * (bot - top)
+
+
+def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
+    """Sub-pixel edge points on radial profiles.
+
+    On each ray from the coarse centre, the half-level crossing nearest the
+    coarse radius locates the edge to a pixel or so; it is then refined by the
+    first-moment (area) estimator in a window of +-`half_window` px around it:
+    for a step blurred by any symmetric kernel, ``t0 = a + integral of
+    (I - outer) / (inner - outer)`` over ``[a, b]``. That estimator is
+    insensitive to where the samples fall, so the pixel-locking of a single
+    interpolated crossing (about 0.05 px per point) is halved and averages out.
+    """
+    th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    c, s = np.cos(th), np.sin(th)
+    span = max(8.0, 0.08 * r)
+    dt = 0.5
+    t = np.arange(-span, span + dt, dt)  # samples along the ray, px
+    # Work on a float copy of the region around the sphere only.
+    H, W = img.shape
+    m = int(r + span + half_window + 4)
+    x0, y0 = max(int(centre[0]) - m, 0), max(int(centre[1]) - m, 0)
+    x1, y1 = min(int(centre[0]) + m + 2, W), min(int(centre[1]) + m + 2, H)
+    I = img[y0:y1, x0:x1].astype(np.float64)
+    cx, cy = centre[0] - x0, centre[1] - y0
+    prof = _bilinear(I, cx + (r + t)[None, :] * c[:, None], cy + (r + t)[None, :] * s[:, None])
+    k = max(3, len(t) // 8)
+    inner = np.median(prof[:, :k], axis=1)
+    outer = np.median(prof[:, -k:], axis=1)
+    half = 0.5 * (inner + outer)
+    above = (prof - half[:, None]) * np.sign(inner - outer)[:, None] > 0  # sphere side
+    cross = above[:, :-1] & ~above[:, 1:]
+    dist = np.where(cross, np.abs(t[:-1])[None, :], np.inf)
+    j = np.argmin(dist, axis=1)
+    i = np.flatnonzero(np.isfinite(dist[np.arange(n_rays), j]))
+    j = j[i]
+    p0, p1 = prof[i, j], prof[i, j + 1]
+    frac = (half[i] - p0) / np.where(p1 != p0, p1 - p0, 1.0)
+    r0 = r + t[j] + frac * dt
+    # First-moment refinement around the crossing.
+    tw = np.arange(-half_window, half_window + 1e-9, 0.25)
+    rr = r0[:, None] + tw[None, :]
+    pw = _bilinear(I, cx + rr * c[i, None], cy + rr * s[i, None])
+    level = (pw - outer[i, None]) / (inner - outer)[i, None]
+    r_edge = r0 - half_window + np.trapezoid(level, tw, axis=1)
+    xs = centre[0] + r_edge * c[i]
+    ys = centre[1] + r_edge * s[i]
+    # Flatness of the disc: the level half-way to the centre against the level near the rim,
+    # in units of the rim contrast. A flat disc gives the noise; a shaded sphere (Lambert's
+    # cosine falls to the limb), a highlight or a gradient gives much more.
+    contrast = max(float(np.median(np.abs(inner - outer)[i])), 1e-9)
+    flat = _shading(I, cx, cy, r, span, contrast)
+    return xs, ys, np.abs(inner - outer)[i], flat
+
+
+def _basis_table(sigma: float, half: float, step: float = 0.02):
+    """The limb model's blurred basis on a fine grid ``x`` [px] (edge at 0, inside x < 0):
+    the step ``H(-x)``, the limb ``H(-x) sqrt(-x)`` and the ramp ``H(-x) (-x)``, each
+    convolved with a Gaussian of sd `sigma` [px]."""
+    from scipy.special import ndtr
+
+    x = np.arange(-half - 6 * sigma, half + 6 * sigma + step, step)
+    u = np.clip(-x, 0, None)
+    k = np.arange(-6 * sigma, 6 * sigma + step, step)
+    g = np.exp(-0.5 * (k / sigma) ** 2)
+    g /= g.sum()
+    return x, ndtr(-x / sigma), np.convolve(np.sqrt(u), g, mode="same"), \
+        np.convolve(u, g, mode="same")
+
+
+def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1):
+    """The edge position on every profile under the limb model (variable projection).
+
+    Parameters
+    ----------
+    prof : ndarray, shape (n_rays, n_t), [grey levels]
+    t : ndarray, shape (n_t,), [px]
+        Sample positions along the rays.
+    sigmas : tuple of float, [px]
+        Candidate blurs; the one with the smallest total residual is the image's.
+
+    Returns
+    -------
+    t0 : ndarray, shape (n_rays,), [px]
+        Edge position per ray: the best of a grid of candidates (`step`), refined by a
+        parabola through the residuals of its neighbours.
+    sigma : float, [px]
+    rss : ndarray, shape (n_rays,)
+        Residual sum of squares at the chosen grid point.
+    """
+    grid = np.arange(t[0] + 4, t[-1] - 3, step)
+    PP = np.sum(prof * prof, axis=1)
+    curves = {}
+    for sigma in sigmas:
+        x_f, s_f, q_f, r_f = _basis_table(sigma, half=(t[-1] - t[0]) + 2)
+        rss = np.empty((len(grid), len(prof)))
+        for k, t0 in enumerate(grid):
+            x = t - t0
+            B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f),
+                                 np.interp(x, x_f, q_f), np.interp(x, x_f, r_f)])
+            Q, _ = np.linalg.qr(B)
+            proj = Q.T @ prof.T
+            rss[k] = PP - np.sum(proj * proj, axis=0)
+        curves[sigma] = rss
+    sigma = min(curves, key=lambda s_: float(np.sum(np.min(curves[s_], axis=0))))
+    rss = curves[sigma]
+    j = np.clip(np.argmin(rss, axis=0), 1, len(grid) - 2)
+    cols = np.arange(len(prof))
+    y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
+    den = y0 - 2 * y1 + y2
+    frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
+    return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1
+
+
+def _coarse_silhouette(I, cx, cy, r, n_rays: int = 720, reach: float = 1.6):
+    """Centre and radius [px] of the circle through the outermost departure from the local
+    background on rays from (cx, cy) out to `reach` r (a shaded limb is dimmer than the disc's
+    middle, so a threshold on the whole disc finds too small a circle)."""
+    th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    cs, sn = np.cos(th), np.sin(th)
+    t = np.arange(0.2 * r, reach * r, 0.5)
+    prof = _bilinear(I, cx + t[None, :] * cs[:, None], cy + t[None, :] * sn[:, None])
+    k = max(5, len(t) // 6)
+    bg = np.median(prof[:, -k:], axis=1)
+    noise = 1.4826 * np.median(np.abs(prof[:, -k:] - bg[:, None]), axis=1) + 1e-6
+    inside = np.median(prof[:, :k], axis=1)
+    sign = np.sign(np.median(inside - bg))
+    thr = np.maximum(6 * noise, 0.25 * np.abs(inside - bg))
+    dep = (prof - bg[:, None]) * sign > thr[:, None]
+    idx = np.where(dep.any(axis=1), len(t) - 1 - np.argmax(dep[:, ::-1], axis=1), -1)
+    ok = idx > 0
+    x, y = cx + t[idx[ok]] * cs[ok], cy + t[idx[ok]] * sn[ok]
+    keep = np.ones(len(x), bool)
+    for _ in range(3):  # algebraic circle fit, outliers out
+        A = np.column_stack([x[keep], y[keep], np.ones(keep.sum())])
+        sol = np.linalg.lstsq(A, x[keep] ** 2 + y[keep] ** 2, rcond=None)[0]
+        xc, yc = sol[0] / 2, sol[1] / 2
+        rc = np.sqrt(sol[2] + xc * xc + yc * yc)
+        d = np.abs(np.hypot(x - xc, y - yc) - rc)
+        keep = d < max(3 * 1.4826 * np.median(d), 1.0)
+    return xc, yc, rc
+
+
+def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
+    """Edge points of a shaded sphere: the silhouette, not the half-level step.
+
+    The coarse disc is refined to the outermost departure from the local
+    background (a shaded limb is dimmer than the disc's middle), then on
+    every radial profile the edge is fitted with a limb model: background
+    ``b0 + b1 x`` outside, and inside a jump plus ``sqrt(u)`` (Lambert's
+    cosine at the limb) and a ramp in the depth ``u``, all blurred by one
+    Gaussian whose width is chosen for the image (variable projection over
+    a grid of edge positions, refined by a parabola). Returns the points
+    and the angle of each ray.
+    """
+    I = img.astype(np.float64)
+    cx, cy = centre
+    for reach in (2.0, 1.4):
+        cx, cy, r = _coarse_silhouette(I, cx, cy, r, reach=reach)
+    th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
+    cs, sn = np.cos(th), np.sin(th)
+    t = np.arange(-16, 16.01, 0.5)
+    prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
+    t0, _, _ = _fit_limb_edges(prof, t)
+    re = r + t0
+    k = max(3, len(t) // 8)
+    contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
+    return cx + re * cs, cy + re * sn, contrast, th
+
+
+def _shading(I, cx, cy, r, span, contrast, sectors: int = 16) -> float:
+    """How far the disc is from flat: per angular sector, the mean grey level of the pixels
+    half-way to the centre (0.35-0.65 r) minus that of the rim annulus just inside the edge
+    window, as a fraction of the rim contrast; the worst sector counts. A sector whose
+    difference is within 5 standard errors of its pixels' noise counts as flat."""
+    H, W = I.shape
+    yy, xx = np.mgrid[0:H, 0:W]
+    dx, dy = xx - cx, yy - cy
+    rad = np.hypot(dx, dy)
+    sec = ((np.arctan2(dy, dx) + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
+    worst = 0.0
+    bands = [(rad >= 0.35 * r) & (rad <= 0.65 * r), (rad >= r - span) & (rad <= r - 0.5 * span)]
+    stats = []
+    for band in bands:
+        k, v = sec[band], I[band]
+        n = np.bincount(k, minlength=sectors)
+        m = np.bincount(k, v, minlength=sectors) / np.maximum(n, 1)
+        var = np.bincount(k, v * v, minlength=sectors) / np.maximum(n, 1) - m * m
+        stats.append((m, np.sqrt(np.clip(var, 0, None) / np.maximum(n, 1)), n))
+    (m1, e1, n1), (m2, e2, n2) = stats
+    for k in range(sectors):
+        if n1[k] < 10 or n2[k] < 10:
+            continue
+        d = abs(m1[k] - m2[k])
+        if d > 5 * np.hypot(e1[k], e2[k]):
+            worst = max(worst, d / contrast)
+    return float(worst)
