@@ -20,7 +20,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-__all__ = ["cache_dir", "compiled_functions", "padded_map"]
+__all__ = ["cache_dir", "compiled_functions", "padded_map", "mapped_pose_residuals"]
 
 _CFLAGS = ["-O2", "-shared", "-fPIC"]
 
@@ -94,3 +94,24 @@ def compiled_functions(functions: list, tag: str) -> list:
                       "machine (same results, slower)", RuntimeWarning, stacklevel=2)
         return list(functions)
     return [ca.external(f.name(), str(so)) for f in functions]
+
+
+def mapped_pose_residuals(fun: ca.Function, cache: dict, q, p, T, k: int):
+    """A pose residual ``fun(q, p, T) -> (e, de/dq)`` mapped over the rows of `q` and `T`.
+
+    The batch is padded to the next power of two (:func:`padded_map`) with
+    zero joints and identity targets.
+
+    Returns
+    -------
+    e : ndarray, shape (m, k)
+    J : ndarray, shape (m, k, n)
+    """
+    m, n = q.shape
+    mapped, size = padded_map(fun, cache, m)
+    pad = size - m
+    if pad:
+        q = np.vstack([q, np.zeros((pad, n))])
+        T = np.concatenate([T, np.repeat(np.eye(4)[None], pad, 0)])
+    e, J = mapped(q.T, p, T.transpose(1, 0, 2).reshape(4, -1))
+    return np.asarray(e).T[:m], np.asarray(J).reshape(k, size, n).transpose(1, 0, 2)[:m]

@@ -287,18 +287,10 @@ class IK:
 
     def _evaluate(self, frame, q, p, T_target):
         """Residual (m, 6) and Jacobian (m, 6, n) of the refinement at `q` [rad]."""
-        from .compiled import padded_map
+        from .compiled import mapped_pose_residuals
 
-        m = len(q)
-        fun, size = padded_map(self._newton[frame], self._maps.setdefault(frame, {}), m)
-        pad = size - m
-        Q = np.vstack([q, np.zeros((pad, q.shape[1]))]) if pad else q
-        Tt = T_target if not pad else np.concatenate([T_target, np.repeat(np.eye(4)[None], pad, 0)])
-        e, J = fun(Q.T, p, Tt.transpose(1, 0, 2).reshape(4, -1))
-        n = q.shape[1]
-        e = np.asarray(e).T[:m]
-        J = np.asarray(J).reshape(6, size, n).transpose(1, 0, 2)[:m]
-        return e, J
+        return mapped_pose_residuals(self._newton[frame], self._maps.setdefault(frame, {}), q, p,
+                                     T_target, 6)
 
     def solve_chosen(self, T_target, pick, p_file=None, frame: str = "tool", q_ref_deg=None):
         """One branch per target, chosen before refinement: 8 times less work than :meth:`solve`.

@@ -45,17 +45,10 @@ class NumericalIK:
         self._maps: dict = {}
 
     def _eval(self, form, q, p, T):
-        from .compiled import padded_map
+        from .compiled import mapped_pose_residuals
 
-        m, n = q.shape
-        fun, size = padded_map(self._fun[form], self._maps.setdefault(form, {}), m)
-        pad = size - m
-        if pad:
-            q = np.vstack([q, np.zeros((pad, n))])
-            T = np.concatenate([T, np.repeat(np.eye(4)[None], pad, 0)])
-        e, J = fun(q.T, p, T.transpose(1, 0, 2).reshape(4, -1))
-        k = 3 if form == "position" else 6
-        return np.asarray(e).T[:m], np.asarray(J).reshape(k, size, n).transpose(1, 0, 2)[:m]
+        return mapped_pose_residuals(self._fun[form], self._maps.setdefault(form, {}), q, p, T,
+                                     3 if form == "position" else 6)
 
     def refine(self, q0_deg, T_target, p_file=None, form: str = "position", tol: float = 1e-9,
                max_iter: int = 100):
