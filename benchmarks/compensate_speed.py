@@ -27,7 +27,7 @@ from symcal.use.compensate import Targets, compensate
 from symcal.kinematics.ik import IK
 from symcal.kinematics.model_toml import load_model
 from symcal.kinematics.reference import link_transforms
-from symcal.sim.simulate import paper_deviations
+from symcal.sim.truth import paper_deviations
 
 
 def main(argv=None):

@@ -20,7 +20,7 @@ from symcal.kinematics.chain import Chain
 from symcal.kinematics.ik import IK
 from symcal.kinematics.model_toml import load_model
 from symcal.kinematics.reference import fk_numpy
-from symcal.sim.simulate import paper_deviations
+from symcal.sim.truth import paper_deviations
 
 
 def pose_residual(q, T_target, p_int):

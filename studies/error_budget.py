@@ -126,7 +126,8 @@ class BudgetStudy:
         from symcal.kinematics.chain import Chain
         from symcal.fit.identify import Identification
         from symcal.kinematics.model_toml import load_model
-        from symcal.sim.simulate import SimulationSettings, paper_deviations, simulate_campaign
+        from symcal.sim.simulate import SimulationSettings, simulate_campaign
+        from symcal.sim.truth import paper_deviations
         from symcal.use.verify import VerifySettings
 
         model = load_model("tx60")

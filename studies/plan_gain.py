@@ -37,8 +37,8 @@ from symcal.kinematics.model_toml import load_model
 from symcal.planning import design as D
 from symcal.planning.candidates import CandidateSettings
 from symcal.planning.plan import PlanSettings, _random_figures, plan_campaign
-from symcal.sim.simulate import (SimulationSettings, measurements_for_plan, paper_deviations,
-                             simulate_campaign)
+from symcal.sim.simulate import SimulationSettings, measurements_for_plan, simulate_campaign
+from symcal.sim.truth import paper_deviations
 from symcal.use.verify import VerifySettings, gauge_moves
 
 SPHERES = {"S1": (420.0, -200.0, -200.0), "S2": (420.0, 200.0, -200.0),

@@ -173,7 +173,7 @@ def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, 
     go through verify --measured, and the figures equal verify --truth to 1e-6 mm."""
     import csv
     truth_file, res = tmp_path / "truth.json", tmp_path / "r.json"
-    from symcal.sim.simulate import truth_to_json
+    from symcal.sim.truth import truth_to_json
     truth_to_json(noisy_campaign[1], truth_file)
     noisy_result.to_json(res)
     plan = tmp_path / "plan.csv"

@@ -67,7 +67,7 @@ def _inputs(valid: bytes):
 def valid(model, noisy_campaign):
     from symcal.measurements.campaign_csv import campaign_to_csv
     from symcal.fit.identify import identify
-    from symcal.sim.simulate import truth_to_json
+    from symcal.sim.truth import truth_to_json
     from symcal.vision.camera import Camera, camera_to_file
 
     c, truth = noisy_campaign
@@ -105,7 +105,7 @@ def test_valid_files_read(valid, model):
     from symcal.measurements.campaign_csv import campaign_from_csv
     from symcal.kinematics.model_toml import bounds_from_toml, model_from_toml
     from symcal.fit.result import result_from_json
-    from symcal.sim.simulate import truth_from_json
+    from symcal.sim.truth import truth_from_json
     from symcal.vision.camera import camera_from_file
     from symcal.vision.measure import read_poses
 
@@ -140,7 +140,7 @@ def test_fuzz_result_json(valid):
 
 
 def test_fuzz_truth_json(valid):
-    from symcal.sim.simulate import truth_from_json
+    from symcal.sim.truth import truth_from_json
     _fuzz(valid["truth"], ".json", truth_from_json)
 
 

@@ -109,7 +109,8 @@ def test_lowrank_exchange_equals_the_exchange_from_scratch():
 
 
 def test_order_rows_is_a_permutation_and_shortens_the_path():
-    from symcal.planning.plan import _path_length, order_rows
+    from symcal.planning.order import _path_length
+    from symcal.planning.order import order_rows
 
     rng = np.random.default_rng(0)
     q = rng.uniform(-100, 100, (25, 6))
@@ -280,7 +281,7 @@ def test_plan_at_a_calibration_looks_at_the_spheres_on_the_calibrated_robot(tmp_
     from symcal.kinematics.model_toml import load_model
     from symcal.planning.candidates import CandidateSettings
     from symcal.planning.plan import PlanSettings, plan_campaign
-    from symcal.sim.simulate import paper_deviations
+    from symcal.sim.truth import paper_deviations
 
     m = load_model("tx60")
     devs = paper_deviations()

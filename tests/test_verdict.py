@@ -10,7 +10,8 @@ from symcal.measurements.campaign_csv import campaign_to_csv
 from symcal.measurements.checks import campaign_warnings, likely_unit_mistakes
 from symcal.cli.main import main
 from symcal.fit.identify import Identification, SolveOptions, verdict_of
-from symcal.sim.simulate import SimulationSettings, paper_deviations, simulate_campaign
+from symcal.sim.simulate import SimulationSettings, simulate_campaign
+from symcal.sim.truth import paper_deviations
 
 
 def _solve(tmp_path, campaign, *extra):

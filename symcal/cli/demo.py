@@ -16,7 +16,8 @@ def cmd_demo(args) -> int:
     from ..measurements.campaign_csv import campaign_to_csv
     from ..fit.identify import Identification, SolveOptions
     from ..kinematics.model_toml import load_model
-    from ..sim.simulate import SimulationSettings, simulate_campaign, truth_to_json
+    from ..sim.simulate import SimulationSettings, simulate_campaign
+    from ..sim.truth import truth_to_json
     from ..use.verify import VerifySettings
     from .._io import atomic_write
 

@@ -11,7 +11,7 @@ from ._paths import FileRoles
 from ._report import _summary, _write_calibrated, format_parameter_table
 
 def _deviations(args, model):
-    from ..sim.simulate import deviations_from_file, paper_deviations, random_deviations
+    from ..sim.truth import deviations_from_file, paper_deviations, random_deviations
     import numpy as np
 
     if args.deviations == "paper":
@@ -30,7 +30,8 @@ def _deviations(args, model):
 def cmd_simulate(args) -> int:
     from ..measurements.campaign_csv import campaign_to_csv
     from ..kinematics.model_toml import load_model
-    from ..sim.simulate import SimulationSettings, simulate_campaign, truth_to_json
+    from ..sim.simulate import SimulationSettings, simulate_campaign
+    from ..sim.truth import truth_to_json
 
     model = load_model(args.model)
     if args.kind == "contact":
@@ -61,7 +62,8 @@ def _simulate_from_plan(args, model) -> int:
     import numpy as np
 
     from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
-    from ..sim.simulate import measurements_for_plan, truth_to_json
+    from ..sim.simulate import measurements_for_plan
+    from ..sim.truth import truth_to_json
 
     plan = campaign_from_csv(args.from_plan, model.n_joints)
     campaign, truth = measurements_for_plan(model, plan, _deviations(args, model), args.sigma,
@@ -80,7 +82,7 @@ def _simulate_contact(args, model) -> int:
     import numpy as np
 
     from ..measurements.campaign_csv import campaign_to_csv
-    from ..sim.simulate import Truth, truth_to_json
+    from ..sim.truth import Truth, truth_to_json
     from ..analysis.selection import synthetic_contact_campaign
 
     if args.deviations == "paper":

@@ -134,7 +134,7 @@ def cmd_errormap(args) -> int:
     from .._io import atomic_write
     from ..use.errormap import error_map
     from ..kinematics.model_toml import load_model
-    from ..sim.simulate import truth_from_json
+    from ..sim.truth import truth_from_json
 
     nominal = load_model(args.model)
     cal, _, _ = _calibrated(args, nominal)

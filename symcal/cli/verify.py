@@ -46,7 +46,7 @@ def cmd_verify(args) -> int:
     if not args.truth:
         raise InputError("give --truth TRUTH.json (simulation), --plan-moves FILE (a program "
                          "for the real robot) or --measured FILE (its readings)")
-    from ..sim.simulate import truth_from_json
+    from ..sim.truth import truth_from_json
     truth = truth_from_json(args.truth)
     for name in list(truth.deviations):
         model.index(name)

@@ -13,8 +13,9 @@ from . import design as D
 from .baselines import (_equivalent_random_size, _random_figures,  # noqa: F401
                         _simulate_baseline, design_figures)
 from .candidates import CandidateSettings, Candidates, make_candidates
+from .order import _order
 
-__all__ = ["PlanSettings", "Plan", "plan_campaign", "order_rows", "design_figures"]
+__all__ = ["PlanSettings", "Plan", "plan_campaign", "design_figures"]
 
 
 @dataclass(frozen=True)
@@ -75,42 +76,6 @@ class Plan:
     pair_weights: np.ndarray
     model: object = None        # the model the plan was made with
     report: dict = field(default_factory=dict)
-
-
-# -- execution order -------------------------------------------------------------------
-def order_rows(q: np.ndarray, start=None) -> np.ndarray:
-    """Nearest neighbour then 2-opt in joint space [deg]: an order with short joint motion."""
-    n = len(q)
-    if n <= 2:
-        return np.arange(n)
-    Dm = np.linalg.norm(q[:, None, :] - q[None, :, :], axis=2)
-    first = 0 if start is None else int(np.argmin(np.linalg.norm(q - start, axis=1)))
-    route, left = [first], set(range(n)) - {first}
-    while left:
-        last = route[-1]
-        nxt = min(left, key=lambda j: Dm[last, j])
-        route.append(nxt)
-        left.remove(nxt)
-    route = np.array(route)
-    improved = True
-    while improved:
-        improved = False
-        for i in range(1, n - 1):
-            a, b = route[i - 1], route[i]
-            c, d = route[i:][1:], np.append(route[i + 2:], -1)
-            # reversing route[i..k] for every k at once (open path: no edge after the end)
-            nd = np.where(d >= 0, Dm[b, np.maximum(d, 0)], 0.0)
-            old = Dm[a, b] + np.where(d >= 0, Dm[c, np.maximum(d, 0)], 0.0)
-            new = Dm[a, c] + nd
-            k = int(np.argmax(old - new))
-            if old[k] - new[k] > 1e-9:
-                route[i: i + k + 2] = route[i: i + k + 2][::-1]
-                improved = True
-    return route
-
-
-def _path_length(q):
-    return float(np.sum(np.linalg.norm(np.diff(q, axis=0), axis=1))) if len(q) > 1 else 0.0
 
 
 # -- the plan --------------------------------------------------------------------------
@@ -204,6 +169,17 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
                                             prs[prs < m_cand])
     offset = 0 if augment is None else len(augment.distance_pairs)
     camp = cands.campaign(ordered, new_prs, pair_offset=offset)
+    report = _report(model, st, cands, names, keep, ordered, new_prs, n_cand, m_cand, blk, fig,
+                     rinfo, xinfo, rounded, eff, bound, (rand, equiv, sim), total_motion,
+                     warnings_, timings, t0, before, mass, deviations)
+    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], at, report)
+
+
+def _report(model, st, cands, names, keep, ordered, new_prs, n_cand, m_cand, blk, fig, rinfo,
+            xinfo, rounded, eff, bound, baselines, total_motion, warnings_, timings, t0, before,
+            mass, deviations) -> dict:
+    """The plan's report (``plan.json``)."""
+    rand, equiv, sim = baselines
     hs = np.unique(cands.standoff)
     report = {
         "model": model.name, "at": "calibrated" if deviations else "nominal",
@@ -233,7 +209,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         report["before_augment"] = before
     if mass is not None:  # (was: a NameError when --n-spheres named every sphere)
         report["sphere_weights"] = {names[g]: float(mass[g]) for g in range(len(names))}
-    return Plan(camp, ordered, new_prs, cands, w[:n_cand], v[:m_cand], at, report)
+    return report
 
 
 def _check_inputs(st, spheres, augment):
@@ -361,25 +337,6 @@ def _baselines(model, blk, st, cs, cands, names, keep, allowed, fig, n_cand, for
         sim = _simulate_baseline(model, chosen, st.n_poses, st.n_pairs, cs, st.random_draws,
                                  st.seed + 7, st.sigma_point, deviations=deviations)
     return rand, equiv, sim
-
-
-def _order(cands, cs, keep, new_pts, new_prs):
-    """The execution order: sphere by sphere from home, nearest pose next, then the pairs."""
-    home = np.asarray(cs.q_home)
-    ordered, pos = [], home
-    total_motion = 0.0
-    for g in keep:
-        rows = new_pts[cands.group[new_pts] == g]
-        if len(rows) == 0:
-            continue
-        r = rows[order_rows(cands.q[rows], pos)]
-        total_motion += _path_length(np.vstack([pos[None], cands.q[r]]))
-        ordered.append(r)
-        pos = cands.q[r[-1]]
-    ordered = np.concatenate(ordered) if ordered else np.zeros(0, int)
-    if len(new_prs):
-        new_prs = new_prs[order_rows(cands.pair_q1[new_prs], pos)]
-    return ordered, new_prs, total_motion
 
 
 def _say(progress, what, seconds):

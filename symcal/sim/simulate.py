@@ -11,24 +11,19 @@ perpendicular to the optical axis (Sec. 3.4).
 
 from __future__ import annotations
 
-import json
-from dataclasses import asdict, dataclass, field
-from pathlib import Path
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .._io import atomic_write, read_json
-from ..models import MODELS_DIR
 from ..measurements.campaign import Campaign
 from ..kinematics.chain import Chain
 from ..errors import InputError
 from ..kinematics.ik import IK, _wrap_deg
 from ..kinematics.frames import camera_frames_looking_at
 from ..kinematics.model import RobotModel
+from .truth import Truth, paper_deviations
 
-__all__ = ["SimulationSettings", "Truth", "simulate_campaign", "paper_deviations",
-           "random_deviations", "deviations_from_file", "truth_to_json", "truth_from_json",
-           "add_noise", "measure_in_camera",
+__all__ = ["SimulationSettings", "simulate_campaign", "add_noise", "measure_in_camera",
            "measurements_for_plan"]
 
 
@@ -102,64 +97,6 @@ class SimulationSettings:
             raise InputError(f"branches must be 'random' or 'home', got {self.branches!r}")
         if self.n_spheres + self.n_pairs == 0:
             raise InputError("nothing to simulate: no spheres and no distance pairs")
-
-
-@dataclass(frozen=True)
-class Truth:
-    """The ground truth of a simulated campaign.
-
-    Attributes
-    ----------
-    model_name : str
-    deviations : dict
-        ``{name: deviation}`` [mm or deg] from the nominal model.
-    spheres : dict
-        ``{group: [x, y, z]}`` sphere centres in the base frame [mm].
-    settings : dict
-        The :class:`SimulationSettings` used.
-    """
-
-    model_name: str
-    deviations: dict
-    spheres: dict
-    settings: dict = field(default_factory=dict)
-
-    def parameters(self, model: RobotModel) -> np.ndarray:
-        """The true full parameter vector [mm, deg]."""
-        return model.with_deviations(self.deviations).nominal_vector()
-
-
-def paper_deviations() -> dict:
-    """The TX60 deviations of the paper's Table 2 (plus illustrative tool values)."""
-    return deviations_from_file(MODELS_DIR / "tx60_table2.json")
-
-
-def deviations_from_file(path) -> dict:
-    """``{name: deviation}`` from a JSON file with a ``deviations`` table (a truth file works)."""
-    return _deviations_from_data(read_json(path, "a JSON deviations file"), Path(path))
-
-
-def _deviations_from_data(data, path) -> dict:
-    devs = data.get("deviations") if isinstance(data, dict) else None
-    if not isinstance(devs, dict):
-        raise InputError(f"{path}: expected a JSON object with a 'deviations' table")
-    out = {}
-    for k, v in devs.items():
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
-            raise InputError(f"{path}: deviations.{k}: expected a finite number, got {v!r}")
-        out[k] = float(v)
-    return out
-
-
-def random_deviations(model: RobotModel, rng, length_sd: float = 0.3,
-                      angle_sd: float = 0.05) -> dict:
-    """Gaussian deviations [mm, deg] for every identified parameter, inside the bounds."""
-    lo, hi = model.bounds()
-    out = {}
-    for name, a, b in zip(model.identified, lo, hi):
-        sd = angle_sd if model.is_angle(name) else length_sd
-        out[name] = float(np.clip(rng.normal(0.0, sd), 0.5 * a, 0.5 * b))
-    return out
 
 
 class _Sampler:
@@ -382,24 +319,6 @@ def measurements_for_plan(model: RobotModel, plan: Campaign, deviations: dict, s
                   {g: c.tolist() for g, c in sph.items()},
                   {"from_plan": plan.source, "sigma": sigma, "sigma_z": sigma_z})
     return plan.with_xyz(meas), truth
-
-
-def truth_to_json(truth: Truth, path) -> None:
-    data = {"model": truth.model_name, "deviations": truth.deviations,
-            "spheres": truth.spheres, "settings": truth.settings}
-    with atomic_write(path) as fh:
-        json.dump(data, fh, indent=2)
-        fh.write("\n")
-
-
-def truth_from_json(path) -> Truth:
-    path = Path(path)
-    data = read_json(path, "a symcal truth JSON")
-    devs = _deviations_from_data(data, path)
-    spheres = data.get("spheres", {})
-    if not isinstance(spheres, dict):
-        raise InputError(f"{path}: 'spheres' must be a table")
-    return Truth(str(data.get("model", "")), devs, spheres, data.get("settings", {}))
 
 
 def add_noise(campaign: Campaign, sigma: float, sigma_z: float, rng) -> np.ndarray:
