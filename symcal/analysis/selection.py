@@ -87,7 +87,7 @@ def select_identified(model: RobotModel, campaign=None) -> tuple:
     model : RobotModel
         Identifying only the base parameters.
     base : dict
-        :func:`symcal.analysis.identifiability.base_parameters` output.
+        :func:`symcal.analysis.base.base_parameters` output.
     """
     from .base import base_parameters
     from ..fit.identify import Identification, SolveOptions, initial_sphere_centres
