@@ -236,7 +236,7 @@ def test_shaded_spheres_are_never_confidently_wrong(name, kw):
             e = (m.xyz - c) * 1000
             assert np.hypot(e[0], e[1]) <= 15 and abs(e[2]) <= 150, (name, e)
         else:
-            assert m.status in ("shaded sphere", "low contrast"), m.status
+            assert m.status in ("shaded sphere", "low contrast", "uncertain", "blurred"), m.status
 
 
 def test_noisy_flat_discs_are_not_called_shaded():

@@ -23,7 +23,8 @@ def cmd_measure(args) -> int:
         raise InputError(f"--standoff-range: expected LOW:HIGH in mm, got {args.standoff_range!r}")
     camera = camera_from_file(args.camera)
     poses = read_poses(args.poses) if args.poses else None
-    results = measure_images(args.images, camera, args.diameter, DetectSettings(z_range=(lo, hi)))
+    results = measure_images(args.images, camera, args.diameter,
+                             DetectSettings(z_range=(lo, hi), max_std_mm=args.max_std))
     failed = [(n, m) for n, m in results if not m.ok]
     for n, m in failed:
         _warn(f"{n}: {m.status}")
@@ -92,6 +93,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--poses", help="CSV image,kind,group,q1..qn,length to join the images to")
     s.add_argument("--standoff-range", default="30:2000", metavar="LOW:HIGH",
                    help="plausible stand-offs [mm]; other apparent sizes are rejected")
+    s.add_argument("--max-std", type=float, default=0.015,
+                   help="status 'uncertain' above this predicted lateral std of a centre [mm] "
+                        "(default 0.015: three std inside the 0.05 mm of a gross error)")
     s.set_defaults(func=cmd_measure,
                     files=FileRoles(inputs=("camera", "images", "poses"),
                                     outputs=("out",),

@@ -155,8 +155,9 @@ def cmd_solve(args) -> int:
         from ..plots import solve_figure
         sigma_c = result.solver["sigma_contact_mm"]  # the sigma used (perhaps estimated)
         r = problem.weighted_residuals(result.x, options=replace(options, sigma_contact=sigma_c))
-        solve_figure(result, r["point"] * options.sigma_point,
-                     r["distance"] * options.sigma_distance_value, args.plot,
+        lay, shown = problem.layout, replace(options, sigma_contact=sigma_c)
+        solve_figure(result, lay.to_mm("point", r["point"], shown),
+                     lay.to_mm("distance", r["distance"], shown), args.plot,
                      contact_residuals_mm=r["contact"] * sigma_c)
     if not args.quiet:
         print(format_parameter_table(result))

@@ -79,11 +79,11 @@ class Layout:
         groups = []
         for kind, rows in zip(self.group_kind, self.group_rows):
             groups.append((np.radians(c.q[rows]).T, xyz[rows].T,
-                           (keep[rows] / sigma_of(kind, options))[None, :]))
+                           (keep[rows] / self.sigma_rows(kind, options, rows))[None, :]))
         dist = None
         if len(self.pairs):
             a, b = self.pairs[:, 0], self.pairs[:, 1]
-            wd = (keep[a] & keep[b]) / options.sigma_distance_value
+            wd = (keep[a] & keep[b]) / self.sigma_rows("distance", options)
             dist = (np.radians(c.q[a]).T, xyz[a].T, np.radians(c.q[b]).T, xyz[b].T,
                     c.length[a][None, :], wd[None, :])
         spacing = None
@@ -97,6 +97,29 @@ class Layout:
         P = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
         return {"groups": groups, "distance": dist, "spacing": spacing, "C0": C0, "P": P,
                 "prior": precision}
+
+    def sigma_rows(self, kind, options, rows=None):
+        """The sigma [mm] of each residual row of `kind`: the kind's sigma, combined in
+        quadrature with each measured row's own std when the campaign has one.
+
+        `rows` (campaign rows) for point and contact rows, default all of the kind;
+        distance: one per pair (the two ends' lateral stds both count); a scalar where
+        the campaign carries no std.
+        """
+        sigma = sigma_of(kind, options)
+        c = self.campaign
+        if c.std is None or kind in ("contact", "spacing"):
+            return sigma
+        if kind == "distance":
+            s = c.row_std(0)
+            return np.sqrt(sigma ** 2 + s[self.pairs[:, 0]] ** 2 + s[self.pairs[:, 1]] ** 2)
+        rows = self.point_rows if rows is None else rows
+        return np.sqrt(sigma ** 2 + c.row_std(0)[rows] ** 2)
+
+    def to_mm(self, kind, r_weighted, options):
+        """Weighted residuals of `kind` (all its rows, kept) back in mm."""
+        s = self.sigma_rows(kind, options)
+        return r_weighted * (s[:, None] if np.ndim(s) and np.ndim(r_weighted) == 2 else s)
 
     def kept(self, keep) -> dict:
         """Which residual rows of each kind are kept (a distance pair: both rows)."""

@@ -13,7 +13,6 @@ import numpy as np
 
 from ..measurements import checks
 from . import information
-from .layout import sigma_of
 from .options import AT_BOUND_RTOL
 from .result import Result
 from .verdict import verdict_of
@@ -58,12 +57,13 @@ def _bounds_held(problem, names, J_file, dev, lo, hi, options, rss, m_used):
     return at_bound, free_fig
 
 
-def _residual_stats(res_w, kept, keep, campaign, options) -> dict:
+def _residual_stats(res_w, kept, keep, lay, options) -> dict:
     """Residual statistics, in mm: point rows per coordinate (x, y); contact rows
     the 3-D distance to the socket centre (MUKCa's "consistency")."""
+    campaign = lay.campaign
     residuals = {}
     for kind in ("point", "distance", "contact", "spacing"):
-        r = res_w[kind] * sigma_of(kind, options)
+        r = lay.to_mm(kind, res_w[kind], options)
         k = kept[kind]
         sq = np.sum(r ** 2, axis=1) if kind == "contact" else (
             np.mean(r ** 2, axis=1) if r.ndim == 2 else r ** 2)
@@ -180,7 +180,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun) -> Re
         success=success, status=str(stats["return_status"]), verdict=verdict,
         verdict_reason=reason, parameters=parameters,
         spheres={g: centres[k].tolist() for k, g in enumerate(lay.groups)},
-        residuals=_residual_stats(res_w, kept, keep, c, options),
+        residuals=_residual_stats(res_w, kept, keep, lay, options),
         analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
         covariance=covariance, warnings=list(dict.fromkeys(warnings)),
         solver=_solver_info(run, options, problem.rows.compiled),

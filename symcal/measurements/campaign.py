@@ -1,7 +1,9 @@
 """Measurement campaigns: the :class:`Campaign` and its validation (the CSV is in
 :mod:`symcal.measurements.campaign_csv`).
 
-The header is ``kind,group,q1,...,qn,x,y,z,length`` (DESIGN.md):
+The header is ``kind,group,q1,...,qn,x,y,z,length`` (DESIGN.md), optionally
+followed by ``std_xy,std_z``: each point or distance row's own predicted std
+[mm] (lateral and along z, as ``symcal measure`` writes them; empty for none):
 
 - ``point`` rows: the camera saw the sphere of ``group``; ``x, y, z`` is the
   sphere centre measured in the camera frame [mm]; ``length`` is empty.
@@ -58,6 +60,10 @@ class Campaign:
         CSV line number of each row (1-based, the header is line 1), or the
         1-based row index for campaigns built in memory.
     source : str
+    std : ndarray, shape (n_rows, 2), [mm], or None
+        The measurement's own predicted std per row (``symcal measure``), lateral
+        (of x and y) and along z; NaN where a row has none. The solve adds it in
+        quadrature to the kind's sigma (the robot's and the setup's share).
     """
 
     kind: np.ndarray
@@ -67,12 +73,26 @@ class Campaign:
     length: np.ndarray
     line: np.ndarray
     source: str = "<memory>"
+    std: np.ndarray | None = None
 
     def __post_init__(self):
         for name in ("kind", "group", "q", "xyz", "length", "line"):
             arr = np.array(getattr(self, name))
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        if self.std is not None:
+            arr = np.array(self.std, dtype=float).reshape(-1, 2)
+            if not np.any(np.isfinite(arr)):
+                arr = None
+            else:
+                arr.setflags(write=False)
+            object.__setattr__(self, "std", arr)
+
+    def row_std(self, column: int = 0) -> np.ndarray:
+        """Each row's own std [mm] (0 where it has none): column 0 lateral, 1 along z."""
+        if self.std is None:
+            return np.zeros(self.n_rows)
+        return np.nan_to_num(self.std[:, column], nan=0.0)
 
     @property
     def n_rows(self) -> int:
@@ -137,14 +157,16 @@ class Campaign:
         """A campaign with only the given row indices (line numbers are kept)."""
         rows = np.asarray(rows, dtype=int)
         return Campaign(self.kind[rows], self.group[rows], self.q[rows], self.xyz[rows],
-                        self.length[rows], self.line[rows], self.source)
+                        self.length[rows], self.line[rows], self.source,
+                        None if self.std is None else self.std[rows])
 
     def with_xyz(self, xyz) -> "Campaign":
         """The same poses with other measurements (e.g. a new noise draw)."""
         xyz = np.asarray(xyz, dtype=float)
         if xyz.shape != self.xyz.shape:
             raise ValueError(f"xyz must have shape {self.xyz.shape}, got {xyz.shape}")
-        return Campaign(self.kind, self.group, self.q, xyz, self.length, self.line, self.source)
+        return Campaign(self.kind, self.group, self.q, xyz, self.length, self.line, self.source,
+                        self.std)
 
     def validate(self, n_joints: int | None = None) -> "Campaign":
         """Check the structure; raise :class:`CampaignError` naming the row."""

@@ -16,7 +16,10 @@ from .._io import atomic_write
 from ..errors import CampaignError
 from .campaign import KINDS, Campaign, _show, header_for, validate_structure
 
-__all__ = ["campaign_from_csv", "campaign_to_csv", "csv_rows", "csv_table"]
+__all__ = ["campaign_from_csv", "campaign_to_csv", "csv_rows", "csv_table", "STD_COLUMNS"]
+
+#: Optional last columns: each measured row's own predicted std [mm], lateral and along z.
+STD_COLUMNS = ["std_xy", "std_z"]
 
 
 def _sniff_binary(data: bytes, file: str) -> str:
@@ -107,8 +110,9 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
         raise CampaignError("the file has no header", file)
     if not rows:
         raise CampaignError("no observations: the file has a header only", file, header_line)
-    nq = len(header) - 6
-    kinds, groups, q, xyz, length, lines = [], [], [], [], [], []
+    n_std = len(STD_COLUMNS) if header[-len(STD_COLUMNS):] == STD_COLUMNS else 0
+    nq = len(header) - 6 - n_std
+    kinds, groups, q, xyz, length, lines, std = [], [], [], [], [], [], []
     for line, fields in rows:
         if len(fields) != len(header):
             what = "short" if len(fields) < len(header) else "long"
@@ -121,6 +125,8 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
                                 line, 1)
         if not group:
             raise CampaignError("empty group name", file, line, 2)
+        std.append(_row_std(fields, header, n_std, kind, file, line))
+        fields = fields[:len(fields) - n_std]
         raw_len = fields[-1].strip()
         if kind == "spacing":
             for j in range(2, 2 + nq + 3):
@@ -133,16 +139,16 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
         if kind in ("point", "contact"):
             if raw_len:
                 raise CampaignError(f"a {kind} row has no length, got {_show(raw_len)}", file,
-                                    line, len(header))
+                                    line, len(fields))
             L = math.nan
         else:
             if not raw_len:
                 raise CampaignError(f"a {kind} row needs its length (mm)", file, line,
-                                    len(header))
-            L = _number(raw_len, file, line, len(header), "length")
+                                    len(fields))
+            L = _number(raw_len, file, line, len(fields), "length")
             if L <= 0:
                 raise CampaignError(f"the length must be positive, got {L}", file, line,
-                                    len(header))
+                                    len(fields))
         kinds.append(kind)
         groups.append(group)
         q.append(nums[:nq])
@@ -150,12 +156,37 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
         length.append(L)
         lines.append(line)
     c = Campaign(np.array(kinds), np.array(groups), np.array(q, dtype=float).reshape(-1, nq),
-                 np.array(xyz, dtype=float), np.array(length), np.array(lines), file)
+                 np.array(xyz, dtype=float), np.array(length), np.array(lines), file,
+                 np.array(std, dtype=float) if n_std else None)
     validate_structure(c, n_joints)
     return c
 
 
+def _row_std(fields, header, n_std, kind, file, line) -> list:
+    """The row's ``std_xy, std_z`` [mm] (NaN when empty), checked."""
+    if not n_std:
+        return [math.nan, math.nan]
+    out = []
+    for j in range(len(header) - n_std, len(header)):
+        raw = fields[j].strip()
+        if not raw:
+            out.append(math.nan)
+            continue
+        if kind not in ("point", "distance"):
+            raise CampaignError(f"{header[j]} is for point and distance rows (a measured "
+                                f"sphere); a {kind} row has none, got {_show(raw)}", file, line,
+                                j + 1)
+        v = _number(raw, file, line, j + 1, header[j])
+        if v < 0:
+            raise CampaignError(f"{header[j]} must be >= 0 (a std in mm), got {v}", file, line,
+                                j + 1)
+        out.append(v)
+    return out
+
+
 def _check_header(header, n_joints, file, line):
+    if header[-len(STD_COLUMNS):] == STD_COLUMNS:
+        header = header[:-len(STD_COLUMNS)]
     if header[:2] != ["kind", "group"]:
         raise CampaignError(f"the header must start with kind,group; got "
                             f"{_show(','.join(header[:2]))}", file, line, 1)
@@ -198,7 +229,7 @@ def campaign_to_csv(c: Campaign, path, comments=()) -> None:
             for line in str(text).splitlines() or [""]:
                 fh.write(f"# {line}".rstrip() + "\n")
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header_for(c.n_joints))
+        w.writerow(header_for(c.n_joints) + (STD_COLUMNS if c.std is not None else []))
         for i in range(c.n_rows):
             w.writerow([c.kind[i], c.group[i], *map(_fmt, c.q[i]), *map(_fmt, c.xyz[i]),
-                        _fmt(c.length[i])])
+                        _fmt(c.length[i])] + ([] if c.std is None else [*map(_fmt, c.std[i])]))

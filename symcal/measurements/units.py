@@ -28,7 +28,7 @@ RANGES = {
 #: Command-line options (argparse ``dest``) and their quantity.
 OPTIONS = {"standoffs": "standoff", "sigma": "sigma", "sigma_z": "sigma",
            "sigma_distance": "sigma", "sigma_contact": "sigma", "sigma_spacing": "sigma",
-           "spacing": "spacing", "diameter": "diameter"}
+           "spacing": "spacing", "diameter": "diameter", "max_std": "sigma"}
 
 
 def _hint(value: float, low: float, high: float) -> str:

@@ -32,7 +32,8 @@ import numpy as np
 
 from .camera import Camera
 from .conic import _sampson, centre_from_conic, fit_conic_robust, naive_centre
-from .edges import _edge_points, _shaded_edge_points
+from .edges import LIMB_SIGMAS, _edge_points, _shaded_edge_points
+from .quality import centre_covariance
 
 __all__ = ["Measurement", "DetectSettings", "measure_sphere"]
 
@@ -71,6 +72,18 @@ class DetectSettings:
         agree to this, in image pixels (a correct silhouette gives one centre;
         a terminator or a side light biases one side). Otherwise the status
         is ``shaded sphere``.
+    max_std_mm : float, [mm]
+        Status ``uncertain`` when the predicted lateral std of the centre (the
+        larger of x and y) is above this. 0.015 mm keeps three std inside the
+        0.05 mm at which a centre is grossly wrong for a calibration.
+    min_rim_fraction : float
+        Status ``partial rim`` when the conic kept edge points on fewer than
+        this share of the rays (an occluded, clipped or cluttered rim).
+    max_blur_px : float or None, [px]
+        Status ``blurred`` above this blur (the sd of a Gaussian step). None:
+        where the edge model stops holding, i.e. where the profile's levels
+        are no longer settled (flat disc: 3/4 of the profile's half length
+        over 2.33 sd, the 1% point; limb model: its widest blur).
     """
 
     n_rays: int = 2880
@@ -81,6 +94,9 @@ class DetectSettings:
     border_margin: float = 3.0
     max_shading: float = 0.04
     max_half_rim_spread_px: float = 1.0
+    max_std_mm: float = 0.015
+    min_rim_fraction: float = 0.75
+    max_blur_px: float | None = None
 
 
 @dataclass(frozen=True)
@@ -102,6 +118,15 @@ class Measurement:
     ellipse : dict
         Centre, axes [px] of the fitted silhouette and its conic in normalized
         image coordinates (``A x^2 + B xy + C y^2 + D x + E y + F = 0``), for plots.
+    std_xyz : ndarray, shape (3,), [mm]
+        Predicted standard deviation of ``xyz`` from the edge fit's own scatter
+        (:mod:`symcal.vision.quality`): what noise alone would move it by.
+    blur_px : float
+        The rim's blur, the sd [px] of a Gaussian step.
+    rim_fraction : float
+        The share of the rays around the silhouette whose edge point the conic kept.
+    contrast : float, [grey levels]
+        The median step across the rim.
     """
 
     status: str
@@ -110,6 +135,10 @@ class Measurement:
     edge_rms_px: float = float("nan")
     n_edge: int = 0
     ellipse: dict = field(default_factory=dict)
+    std_xyz: np.ndarray = field(default_factory=lambda: np.full(3, np.nan))
+    blur_px: float = float("nan")
+    rim_fraction: float = float("nan")
+    contrast: float = float("nan")
 
     @property
     def ok(self) -> bool:
@@ -195,16 +224,21 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     blob, status = _choose(_candidates(img, camera, R, st), st)
     if blob is None:
         return Measurement(status)
-    xs, ys, contrast, flatness = _edge_points(img, blob["centre"], blob["r"], st.n_rays)
+    xs, ys, contrast, flatness, blur, max_blur = _edge_points(img, blob["centre"], blob["r"],
+                                                              st.n_rays)
     if len(xs) < 20:
         return Measurement("no edge")
     shaded = flatness > st.max_shading
+    n_rays = st.n_rays
     if shaded:
         # The flat-disc edge sits at the step between two levels; under shading that step is
         # not where the silhouette is, and the conic still fits it perfectly. The limb model
         # places the silhouette instead; where even it does not hold (a terminator across the
         # disc, a side light), the half rims disagree and the status says so.
-        xs, ys, contrast, rays = _shaded_edge_points(img, blob["centre"], blob["r"])
+        xs, ys, contrast, rays, blur = _shaded_edge_points(img, blob["centre"], blob["r"])
+        n_rays, max_blur = len(rays), 0.99 * LIMB_SIGMAS[-1]
+    if st.max_blur_px is not None:
+        max_blur = st.max_blur_px
     if float(np.median(contrast)) < st.min_contrast:
         return Measurement("low contrast")
     H, W = img.shape
@@ -221,8 +255,13 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
     a, keep = fit_conic_robust(und[:, 0], und[:, 1])
     c = centre_from_conic(a, R)
+    rim_fraction = float(keep.sum()) / n_rays
+    if rim_fraction < st.min_rim_fraction:  # before the half rims: a cut rim also biases them
+        return Measurement("partial rim", n_edge=int(keep.sum()), rim_fraction=rim_fraction)
+    spread_mm = 0.0
     if shaded and c is not None:
-        spread_px = _half_rim_spread(und, rays, R) * camera.f / c[2]
+        spread_mm = _half_rim_spread(und, rays, R)
+        spread_px = spread_mm * camera.f / c[2]
         if not spread_px <= st.max_half_rim_spread_px:
             return Measurement("shaded sphere", n_edge=int(keep.sum()))
     if c is None:
@@ -234,7 +273,28 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
                "conic_normalized": [float(v) for v in a]}
     if not (st.z_range[0] <= c[2] <= st.z_range[1]):
         return Measurement("wrong apparent size", edge_rms_px=rms, n_edge=int(keep.sum()))
-    return Measurement("ok", c, naive, rms, int(keep.sum()), ellipse)
+    cov, _, _ = centre_covariance(und[keep, 0], und[keep, 1], a, R)
+    std = np.sqrt(np.clip(np.diag(cov), 0, None)) if cov is not None else np.full(3, np.nan)
+    if shaded:
+        # The limb model's own error: under a correct edge model opposite half rims give one
+        # centre up to noise; their disagreement bounds the bias of the whole rim's centre.
+        std[:2] = np.hypot(std[:2], 0.5 * spread_mm)
+    quality = {"blur_px": blur, "rim_fraction": rim_fraction,
+               "contrast": float(np.median(contrast))}
+    status = _gate(std, quality, max_blur, st)
+    return Measurement(status, c if status == "ok" else np.full(3, np.nan), naive, rms,
+                       int(keep.sum()), ellipse, std, **quality)
+
+
+def _gate(std, quality, max_blur, st) -> str:
+    """``ok``, or why the centre is not to be trusted although it was measured."""
+    if quality["rim_fraction"] < st.min_rim_fraction:
+        return "partial rim"
+    if not quality["blur_px"] <= max_blur:
+        return "blurred"
+    if not max(std[0], std[1]) <= st.max_std_mm:
+        return "uncertain"
+    return "ok"
 
 
 def _half_rim_spread(und, th, radius_mm):

@@ -12,6 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 
+from .quality import step_blur
+
+#: A Gaussian-blurred step is within 1% of its levels beyond this many sds of the edge.
+BLUR_SETTLED = 2.326
+#: Parabola steps that refine the limb model's blur between its grid values.
+REFINE_SIGMA = 3
+#: The blurs [px] the limb model chooses from.
+LIMB_SIGMAS = (0.6, 1.0, 1.6, 2.5, 3.5)
+
 
 
 def _bilinear(I, u, v):
@@ -72,6 +81,14 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     pw = _bilinear(I, cx + rr * c[i, None], cy + rr * s[i, None])
     level = (pw - outer[i, None]) / (inner - outer)[i, None]
     r_edge = r0 - half_window + np.trapezoid(level, tw, axis=1)
+    # The blur from the whole profile (+-span), which holds the blurred step entirely.
+    full = (prof[i] - outer[i, None]) / (inner - outer)[i, None]
+    blur = float(np.median(step_blur(full, t))) if len(i) else float("nan")
+    if np.isfinite(blur):
+        # A blurred disc's step sits inside its rim by s^2 / (2 r) (the curvature of the
+        # blurred edge), s the sd of the blur in the image plane: the measured width less
+        # the 1-D smoothing of the bilinear samples along the ray (variance 1/6 px^2).
+        r_edge = r_edge + max(blur * blur - 1.0 / 6.0, 0.0) / (2.0 * r_edge)
     xs = centre[0] + r_edge * c[i]
     ys = centre[1] + r_edge * s[i]
     # Flatness of the disc: the level half-way to the centre against the level near the rim,
@@ -79,7 +96,9 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     # cosine falls to the limb), a highlight or a gradient gives much more.
     contrast = max(float(np.median(np.abs(inner - outer)[i])), 1e-9)
     flat = _shading(I, cx, cy, r, span, contrast)
-    return xs, ys, np.abs(inner - outer)[i], flat
+    # The levels are read at |t| >= 3/4 span: a blur wider than BLUR_SETTLED there is not
+    # the step the moment estimator assumes (its level still 1% off).
+    return xs, ys, np.abs(inner - outer)[i], flat, blur, 0.75 * span / BLUR_SETTLED
 
 
 def _basis_table(sigma: float, half: float, step: float = 0.02):
@@ -119,19 +138,31 @@ def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1
     """
     grid = np.arange(t[0] + 4, t[-1] - 3, step)
     PP = np.sum(prof * prof, axis=1)
-    curves = {}
-    for sigma in sigmas:
-        x_f, s_f, q_f, r_f = _basis_table(sigma, half=(t[-1] - t[0]) + 2)
-        rss = np.empty((len(grid), len(prof)))
-        for k, t0 in enumerate(grid):
-            x = t - t0
-            B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f),
-                                 np.interp(x, x_f, q_f), np.interp(x, x_f, r_f)])
-            Q, _ = np.linalg.qr(B)
-            proj = Q.T @ prof.T
-            rss[k] = PP - np.sum(proj * proj, axis=0)
-        curves[sigma] = rss
-    sigma = min(curves, key=lambda s_: float(np.sum(np.min(curves[s_], axis=0))))
+    curves = {sigma: _limb_rss(prof, t, sigma, grid, PP) for sigma in sigmas}
+    total = {s_: float(np.sum(np.min(c_, axis=0))) for s_, c_ in curves.items()}
+    order = sorted(curves)
+    b = order.index(min(total, key=total.get))
+    for _ in range(REFINE_SIGMA):
+        # The edge depends on the blur to a tenth of a pixel: refine the grid's best blur by
+        # a parabola in log(sigma) through it and its neighbours, while that lowers the residual.
+        if not 0 < b < len(order) - 1:
+            break
+        xs = np.log(order[b - 1:b + 2])
+        ys = np.array([total[s_] for s_ in order[b - 1:b + 2]])
+        den = (xs[0] - xs[1]) * (xs[0] - xs[2]) * (xs[1] - xs[2])
+        A = (xs[2] * (ys[1] - ys[0]) + xs[1] * (ys[0] - ys[2]) + xs[0] * (ys[2] - ys[1])) / den
+        Bc = (xs[2] ** 2 * (ys[0] - ys[1]) + xs[1] ** 2 * (ys[2] - ys[0])
+              + xs[0] ** 2 * (ys[1] - ys[2])) / den
+        if not A > 0:
+            break
+        s_new = float(np.exp(np.clip(-Bc / (2 * A), xs[0], xs[2])))
+        if min(abs(s_new / s_ - 1) for s_ in order) < 1e-3:
+            break
+        curves[s_new] = _limb_rss(prof, t, s_new, grid, PP)
+        total[s_new] = float(np.sum(np.min(curves[s_new], axis=0)))
+        order = sorted(curves)
+        b = order.index(min(total, key=total.get))
+    sigma = order[b]
     rss = curves[sigma]
     j = np.clip(np.argmin(rss, axis=0), 1, len(grid) - 2)
     cols = np.arange(len(prof))
@@ -139,6 +170,20 @@ def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
     return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1
+
+
+def _limb_rss(prof, t, sigma, grid, PP):
+    """Residual sum of squares (grid, rays) of the limb model at blur `sigma` [px]."""
+    x_f, s_f, q_f, r_f = _basis_table(sigma, half=(t[-1] - t[0]) + 2)
+    rss = np.empty((len(grid), len(prof)))
+    for k, t0 in enumerate(grid):
+        x = t - t0
+        B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f),
+                             np.interp(x, x_f, q_f), np.interp(x, x_f, r_f)])
+        Q, _ = np.linalg.qr(B)
+        proj = Q.T @ prof.T
+        rss[k] = PP - np.sum(proj * proj, axis=0)
+    return rss
 
 
 def _coarse_silhouette(I, cx, cy, r, n_rays: int = 720, reach: float = 1.6):
@@ -179,8 +224,9 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     ``b0 + b1 x`` outside, and inside a jump plus ``sqrt(u)`` (Lambert's
     cosine at the limb) and a ramp in the depth ``u``, all blurred by one
     Gaussian whose width is chosen for the image (variable projection over
-    a grid of edge positions, refined by a parabola). Returns the points
-    and the angle of each ray.
+    a grid of edge positions, refined by a parabola). Returns the points,
+    the rim contrast, the angle of each ray and the blur [px] the model chose
+    (the largest of :data:`LIMB_SIGMAS` means the blur is at least that).
     """
     I = img.astype(np.float64)
     cx, cy = centre
@@ -190,11 +236,11 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     cs, sn = np.cos(th), np.sin(th)
     t = np.arange(-16, 16.01, 0.5)
     prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
-    t0, _, _ = _fit_limb_edges(prof, t)
+    t0, sigma, _ = _fit_limb_edges(prof, t, LIMB_SIGMAS)
     re = r + t0
     k = max(3, len(t) // 8)
     contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
-    return cx + re * cs, cy + re * sn, contrast, th
+    return cx + re * cs, cy + re * sn, contrast, th, float(sigma)
 
 
 def _shading(I, cx, cy, r, span, contrast, sectors: int = 16) -> float:

@@ -18,7 +18,8 @@ __all__ = ["measure_images", "measurements_to_csv", "campaign_from_measurements"
            "read_poses", "centring_motion", "MEASUREMENT_COLUMNS"]
 
 MEASUREMENT_COLUMNS = ["image", "x", "y", "z", "edge_rms_px", "status", "n_edge",
-                       "naive_x", "naive_y", "naive_z"]
+                       "naive_x", "naive_y", "naive_z", "std_x", "std_y", "std_z", "blur_px",
+                       "rim_fraction", "contrast"]
 
 
 def _read(path):
@@ -65,13 +66,19 @@ def _f(v):
 
 
 def measurements_to_csv(results, path) -> None:
-    """Write ``image,x,y,z,edge_rms_px,status,n_edge,naive_x,naive_y,naive_z`` atomically."""
+    """Write :data:`MEASUREMENT_COLUMNS` atomically, one row per image.
+
+    ``std_x, std_y, std_z`` [mm] are the predicted std of the centre, ``blur_px``
+    the rim's blur, ``rim_fraction`` the share of the rim the conic kept,
+    ``contrast`` the rim's step in grey levels.
+    """
     with atomic_write(path, newline="") as fh:
         w = csv.writer(fh, lineterminator="\n")
         w.writerow(MEASUREMENT_COLUMNS)
         for name, m in results:
             w.writerow([name, *map(_f, m.xyz), _f(m.edge_rms_px), m.status, m.n_edge,
-                        *map(_f, m.naive_xyz)])
+                        *map(_f, m.naive_xyz), *map(_f, m.std_xyz), _f(m.blur_px),
+                        _f(m.rim_fraction), _f(m.contrast)])
 
 
 def read_poses(path, n_joints: int | None = None):
@@ -128,12 +135,14 @@ def campaign_from_measurements(results, poses: dict, source: str = "<measured>")
     campaign : Campaign
         Only the images measured ``ok`` that have a pose, and only complete
         groups (a distance pair with both rows, a sphere with at least 3).
+        Each row carries its image's predicted std (``Campaign.std``: lateral,
+        the rms of x and y, and z), which the solve adds to the point sigma.
     missing : list of str
         Images with no pose row.
     dropped : dict
         ``{group: reason}`` of groups left out because images failed.
     """
-    kinds, groups, q, xyz, L, lines, missing = [], [], [], [], [], [], []
+    kinds, groups, q, xyz, L, lines, missing, std = [], [], [], [], [], [], [], []
     for name, m in results:
         key = Path(name).name
         if key not in poses:
@@ -144,6 +153,7 @@ def campaign_from_measurements(results, poses: dict, source: str = "<measured>")
         k, g, qq, length, line = poses[key]
         kinds.append(k), groups.append(g), q.append(qq), xyz.append(m.xyz), L.append(length)
         lines.append(line)
+        std.append([math.sqrt(0.5 * (m.std_xyz[0] ** 2 + m.std_xyz[1] ** 2)), m.std_xyz[2]])
     kinds, groups = np.array(kinds), np.array(groups)
     dropped = {}
     keep = np.ones(len(kinds), bool)
@@ -160,7 +170,8 @@ def campaign_from_measurements(results, poses: dict, source: str = "<measured>")
     if not keep.any():
         raise CampaignError("no complete group was measured and matched to a pose", source)
     c = Campaign(kinds[keep], groups[keep], np.array(q)[keep], np.array(xyz)[keep],
-                 np.array(L)[keep], np.array(lines)[keep], source)
+                 np.array(L)[keep], np.array(lines)[keep], source,
+                 np.array(std, dtype=float).reshape(-1, 2)[keep])
     return c.validate(), missing, dropped
 
 

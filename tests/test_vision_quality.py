@@ -1,0 +1,84 @@
+"""The vision gate: predicted std of the centre, blur, rim fraction, per-row sigmas."""
+
+import numpy as np
+import pytest
+from scipy.special import ndtr
+
+from symcal.vision.camera import Camera
+from symcal.vision.detect import DetectSettings, measure_sphere
+from symcal.vision.quality import effective_points, step_blur
+from symcal.vision.render import render_sphere
+
+K = np.array([[1600.0, 0, 641.3], [0, 1602.0, 478.6], [0, 0, 1]])
+CAM = Camera(K, np.array([-0.08, 0.05, 0.0006, -0.0004, 0.0]), 1280, 960)
+D = 12.7
+C = np.array([4.0, -2.0, 160.0])
+
+
+def test_effective_points_of_white_and_moving_average_noise():
+    rng = np.random.default_rng(0)
+    white = rng.normal(size=4000)
+    assert effective_points(white) == pytest.approx(4000, rel=0.1)
+    # A moving average of 4 white values: rho = 3/4, 1/2, 1/4, so n_eff = n / 4.
+    ma = np.convolve(np.r_[white, white[:3]], np.ones(4) / 4, mode="valid")[:4000]
+    assert effective_points(ma) == pytest.approx(1000, rel=0.2)
+
+
+@pytest.mark.parametrize("s", [0.5, 1.0, 2.5])
+def test_step_blur_of_a_gaussian_step(s):
+    t = np.linspace(-10 * s, 10 * s, 2001)
+    level = ndtr(-(t - 0.3) / s)
+    assert step_blur(level[None], t)[0] == pytest.approx(s, rel=1e-3)
+
+
+def test_predicted_std_matches_the_spread_of_200_renders():
+    """Over 200 noisy renders of one scene the centre's spread is the predicted std (25%)."""
+    rng = np.random.default_rng(7)
+    xyz, std = [], []
+    for _ in range(200):
+        m = measure_sphere(render_sphere(CAM, C, D, noise_sigma=6.0, rng=rng), CAM, D)
+        assert m.ok, m.status
+        xyz.append(m.xyz)
+        std.append(m.std_xyz)
+    spread = np.std(np.array(xyz), axis=0, ddof=1)
+    predicted = np.median(np.array(std), axis=0)
+    np.testing.assert_allclose(spread / predicted, 1.0, atol=0.25)
+    # and the mean is the truth within its own standard error (no bias from the edge model)
+    assert np.all(np.abs(np.mean(xyz, axis=0) - C) < 4 * spread / np.sqrt(200) + 1e-4)
+
+
+@pytest.mark.parametrize("blur", [1.0, 2.0])
+def test_blur_does_not_move_the_depth(blur):
+    """A blurred disc's step lies inside its rim by s^2/(2r); the edge model corrects it."""
+    rng = np.random.default_rng(1)
+    dz = []
+    for _ in range(4):
+        m = measure_sphere(render_sphere(CAM, C, D, noise_sigma=2.0, blur_sigma=blur, rng=rng),
+                           CAM, D)
+        assert m.ok and m.blur_px == pytest.approx(np.hypot(blur, 0.5), abs=0.35)
+        dz.append(m.xyz[2] - C[2])
+    assert abs(np.mean(dz)) < 0.02  # was 0.033 mm (1 px) and 0.091 mm (2 px) uncorrected
+
+
+def test_heavy_blur_is_blurred_not_ok():
+    m = measure_sphere(render_sphere(CAM, C, D, noise_sigma=2.0, blur_sigma=5.0,
+                                     rng=np.random.default_rng(2)), CAM, D)
+    assert m.status == "blurred" and np.all(np.isnan(m.xyz))
+
+
+def test_uncertain_above_max_std():
+    img = render_sphere(CAM, C, D, noise_sigma=16.0, rng=np.random.default_rng(3))
+    m = measure_sphere(img, CAM, D)
+    assert m.ok and 0.001 < m.std_xyz[0] < 0.015
+    strict = measure_sphere(img, CAM, D, DetectSettings(max_std_mm=0.001))
+    assert strict.status == "uncertain" and np.all(np.isnan(strict.xyz))
+    np.testing.assert_allclose(strict.std_xyz, m.std_xyz)  # it still says how uncertain
+
+
+def test_partial_rim():
+    img = render_sphere(CAM, C, D, noise_sigma=2.0, rng=np.random.default_rng(4))
+    u = K[0, 2] + K[0, 0] * C[0] / C[2] + K[0, 0] * D / 2 / C[2]
+    img[:, int(u - 5):] = 30  # a chord of the disc hidden at the table's grey
+    m = measure_sphere(img, CAM, D)
+    assert 0.75 < m.rim_fraction < 0.9
+    assert measure_sphere(img, CAM, D, DetectSettings(min_rim_fraction=0.9)).status == "partial rim"
