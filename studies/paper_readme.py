@@ -238,4 +238,18 @@ def render(folder) -> str:
             "|---|---|---|---|---|"]
     for name, paper, ours, agree, fig in _rows(f):
         head.append(f"| {name} | {paper} | {ours} | {agree} | {fig} |")
-    return "\n".join(head) + "\n" + _budget(f) + _beyond(f)
+    return "\n".join(head) + "\n" + _budget(f) + _beyond(f) + _shading(f)
+
+
+def _shading(f: Path) -> str:
+    v = _load(f, "vision_shading")
+    if not v:
+        return ""
+    from vision_shading import render_table
+
+    return ("\n## Vision on shaded spheres\n\n"
+            f"`studies/vision_shading.py`, {v['images']} images per lighting (shaded analytic "
+            "renderer, 2048 x 1536 with distortion, stand-off 150-200 mm, up to 40% of the "
+            "half-width off axis, noise 2 grey levels). The predicted std is each image's own "
+            "(edge noise, and for the limb model the half rims' disagreement).\n\n"
+            + render_table(v["rows"]) + "\n")

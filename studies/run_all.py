@@ -22,6 +22,7 @@ HERE = Path(__file__).resolve().parent
 #: name -> (full arguments, quick arguments)
 STUDIES = {
     "vision_accuracy": ([], ["--images", "6"]),
+    "vision_shading": ([], ["--images", "2"]),
     "fig07_initial_centre": ([], []),
     "fig08_collapse": ([], ["--iterations", "6"]),
     "fig09_focus": ([], []),

@@ -74,18 +74,8 @@ def _row(name, ms, centres):
     return row
 
 
-def main(argv=None):
-    args = parse(__doc__, argv, images=(int, 10, "images per lighting"))
-    from tqdm import tqdm
-
-    cam = Camera.ideal(dist=DIST)
-    rows = []
-    for name, kw in LIGHTINGS.items():
-        rng = np.random.default_rng(args.seed)
-        centres = field_positions(rng, args.images)
-        ms = [measure_sphere(render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, **kw), cam, D)
-              for c in tqdm(centres, desc=name, leave=False)]
-        rows.append(_row(name, ms, centres))
+def render_table(rows) -> str:
+    """The Markdown table of the rows (also used by ``paper_readme``)."""
     lines = ["| lighting | `ok` | lateral error median / worst [µm] | depth error median / worst "
              "[µm] | predicted std lateral / depth [µm] | worst lateral error / its std | "
              "other statuses |", "|---|---|---|---|---|---|---|"]
@@ -99,7 +89,22 @@ def main(argv=None):
                          f"{r['worst_lateral_in_std']:.1f} | {other} |")
         else:
             lines.append(f"| {r['lighting']} | 0/{r['images']} | – | – | – | – | {other} |")
-    table = "\n".join(lines)
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    args = parse(__doc__, argv, images=(int, 10, "images per lighting"))
+    from tqdm import tqdm
+
+    cam = Camera.ideal(dist=DIST)
+    rows = []
+    for name, kw in LIGHTINGS.items():
+        rng = np.random.default_rng(args.seed)
+        centres = field_positions(rng, args.images)
+        ms = [measure_sphere(render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, **kw), cam, D)
+              for c in tqdm(centres, desc=name, leave=False)]
+        rows.append(_row(name, ms, centres))
+    table = render_table(rows)
     print(table)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)

@@ -60,13 +60,13 @@ class DetectSettings:
         Largest change of the disc's grey level between its rim and half-way to
         its centre (the mean over a sector of rays, the worst of 16 sectors),
         as a fraction of the rim contrast, that the flat-disc edge model
-        accepts. A flat disc shows well under 1%. Under shading the half-level
-        edge moves inward while the conic still fits it perfectly: on the
-        shaded renderer of the tests 5% of shading costs up to 55 um in depth,
-        10% up to 100 um, 20% 250 um (coaxial light). Above the limit the
-        status is ``shaded sphere``, never a confidently wrong ``ok``.
-        Above the limit the silhouette is placed by a limb model instead
-        (:func:`_shaded_edge_points`).
+        accepts; a sector's change counts only beyond 5 standard errors of its
+        pixels' noise. Default 0: the flat-disc model is used only where the
+        disc is flat within its noise. Under any real shading the half-level
+        edge moves inward while the conic still fits it perfectly (5% of
+        shading cost 40-55 um in depth on the shaded renderer, unseen by the
+        edge residual), so the silhouette is then placed by a limb model
+        (:func:`symcal.vision.edges._shaded_edge_points`).
     max_half_rim_spread_px : float, [px]
         With the limb model, the centres fitted to opposite half rims must
         agree to this, in image pixels (a correct silhouette gives one centre;
@@ -92,7 +92,7 @@ class DetectSettings:
     min_circularity: float = 0.75
     saturation_fraction: float = 0.2
     border_margin: float = 3.0
-    max_shading: float = 0.04
+    max_shading: float = 0.0
     max_half_rim_spread_px: float = 1.0
     max_std_mm: float = 0.015
     min_rim_fraction: float = 0.75

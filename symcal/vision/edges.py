@@ -95,7 +95,7 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     # in units of the rim contrast. A flat disc gives the noise; a shaded sphere (Lambert's
     # cosine falls to the limb), a highlight or a gradient gives much more.
     contrast = max(float(np.median(np.abs(inner - outer)[i])), 1e-9)
-    flat = _shading(I, cx, cy, r, span, contrast)
+    flat = _shading(I, cx, cy, r, span, contrast, blur if np.isfinite(blur) else 0.0)
     # The levels are read at |t| >= 3/4 span: a blur wider than BLUR_SETTLED there is not
     # the step the moment estimator assumes (its level still 1% off).
     return xs, ys, np.abs(inner - outer)[i], flat, blur, 0.75 * span / BLUR_SETTLED
@@ -243,18 +243,20 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     return cx + re * cs, cy + re * sn, contrast, th, float(sigma)
 
 
-def _shading(I, cx, cy, r, span, contrast, sectors: int = 16) -> float:
+def _shading(I, cx, cy, r, span, contrast, blur: float = 0.0, sectors: int = 16) -> float:
     """How far the disc is from flat: per angular sector, the mean grey level of the pixels
-    half-way to the centre (0.35-0.65 r) minus that of the rim annulus just inside the edge
-    window, as a fraction of the rim contrast; the worst sector counts. A sector whose
-    difference is within 5 standard errors of its pixels' noise counts as flat."""
+    half-way to the centre (0.35-0.65 r) minus that of a rim annulus (half a profile span
+    wide) inside the edge window or, if wider, where the blurred step has settled (3 blur sds), as a
+    fraction of the rim contrast; the worst sector counts. A sector whose difference is
+    within 5 standard errors of its pixels' noise counts as flat."""
     H, W = I.shape
     yy, xx = np.mgrid[0:H, 0:W]
     dx, dy = xx - cx, yy - cy
     rad = np.hypot(dx, dy)
     sec = ((np.arctan2(dy, dx) + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
     worst = 0.0
-    bands = [(rad >= 0.35 * r) & (rad <= 0.65 * r), (rad >= r - span) & (rad <= r - 0.5 * span)]
+    inner = r - max(0.5 * span, 3.0 * blur)
+    bands = [(rad >= 0.35 * r) & (rad <= 0.65 * r), (rad >= inner - 0.5 * span) & (rad <= inner)]
     stats = []
     for band in bands:
         k, v = sec[band], I[band]
