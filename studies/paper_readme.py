@@ -252,4 +252,20 @@ def _shading(f: Path) -> str:
             "renderer, 2048 x 1536 with distortion, stand-off 150-200 mm, up to 40% of the "
             "half-width off axis, noise 2 grey levels). The predicted std is each image's own "
             "(edge noise, and for the limb model the half rims' disagreement).\n\n"
-            + render_table(v["rows"]) + "\n")
+            + render_table(v["rows"]) + "\n" + _closed_loop(f))
+
+
+def _closed_loop(f: Path) -> str:
+    v = _load(f, "closed_loop_lighting")
+    if not v:
+        return ""
+    lines = ["", "Closed loop (`studies/closed_loop_lighting.py`): a TX60 campaign simulated in the "
+             "paper's setting (centring noise 0.02 mm), every row's image rendered under the "
+             "lighting and measured; the images measured `ok` are solved with their own std.", "",
+             "| lighting | images `ok` | rows solved | verdict | max \\|error\\|/std (parameter) "
+             "| rms error/std | sigma factor |", "|---|---|---|---|---|---|---|"]
+    for name, r in v.items():
+        lines.append(f"| {name} | {r['ok']}/{r['images']} | {r['rows_solved']} | {r['verdict']} | "
+                     f"{r['max_abs_error_over_std']:.2f} ({r['worst']}) | "
+                     f"{r['rms_error_over_std']:.2f} | {r['sigma_posterior']:.2f} |")
+    return "\n".join(lines) + "\n"

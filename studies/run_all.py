@@ -23,6 +23,8 @@ HERE = Path(__file__).resolve().parent
 STUDIES = {
     "vision_accuracy": ([], ["--images", "6"]),
     "vision_shading": ([], ["--images", "2"]),
+    "closed_loop_lighting": (["--poses", "20", "--pairs", "8"],
+                             ["--poses", "8", "--pairs", "6", "--lightings", "flat disc"]),
     "fig07_initial_centre": ([], []),
     "fig08_collapse": ([], ["--iterations", "6"]),
     "fig09_focus": ([], []),
