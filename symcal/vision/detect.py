@@ -239,17 +239,9 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
         n_rays, max_blur = len(rays), 0.99 * LIMB_SIGMAS[-1]
     if st.max_blur_px is not None:
         max_blur = st.max_blur_px
-    if float(np.median(contrast)) < st.min_contrast:
-        return Measurement("low contrast")
-    H, W = img.shape
-    if (xs.min() < st.border_margin or ys.min() < st.border_margin
-            or xs.max() > W - 1 - st.border_margin or ys.max() > H - 1 - st.border_margin):
-        return Measurement("cut by border")
-    # Saturation: a clipped sphere's edge profile is flattened.
-    x0, y0, w, h = blob["bbox_full"]
-    roi = img[max(y0, 0):y0 + h, max(x0, 0):x0 + w]
-    if np.mean((roi == 255) | (roi == 0)) > st.saturation_fraction:
-        return Measurement("saturated")
+    refused = _refuse(img, blob, xs, ys, contrast, st)
+    if refused:
+        return Measurement(refused)
     pts = np.column_stack([xs, ys]).astype(np.float64).reshape(-1, 1, 2)
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
     und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
@@ -284,6 +276,22 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     status = _gate(std, quality, max_blur, st)
     return Measurement(status, c if status == "ok" else np.full(3, np.nan), naive, rms,
                        int(keep.sum()), ellipse, std, **quality)
+
+
+def _refuse(img, blob, xs, ys, contrast, st) -> str:
+    """Why the edge points cannot be used (low contrast, cut, saturated), or ''."""
+    if float(np.median(contrast)) < st.min_contrast:
+        return "low contrast"
+    H, W = img.shape
+    if (xs.min() < st.border_margin or ys.min() < st.border_margin
+            or xs.max() > W - 1 - st.border_margin or ys.max() > H - 1 - st.border_margin):
+        return "cut by border"
+    # Saturation: a clipped sphere's edge profile is flattened.
+    x0, y0, w, h = blob["bbox_full"]
+    roi = img[max(y0, 0):y0 + h, max(x0, 0):x0 + w]
+    if np.mean((roi == 255) | (roi == 0)) > st.saturation_fraction:
+        return "saturated"
+    return ""
 
 
 def _gate(std, quality, max_blur, st) -> str:
