@@ -138,7 +138,11 @@ def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1
     """
     grid = np.arange(t[0] + 4, t[-1] - 3, step)
     PP = np.sum(prof * prof, axis=1)
-    curves = {sigma: _limb_rss(prof, t, sigma, grid, PP) for sigma in sigmas}
+    # The blur is one number for the whole image: choose it on a subset of the rays (every
+    # k-th, about 256 of them), then place every ray's edge under it.
+    k = max(1, len(prof) // 256)
+    sub, PPs = prof[::k], PP[::k]
+    curves = {sigma: _limb_rss(sub, t, sigma, grid, PPs) for sigma in sigmas}
     total = {s_: float(np.sum(np.min(c_, axis=0))) for s_, c_ in curves.items()}
     order = sorted(curves)
     b = order.index(min(total, key=total.get))
@@ -158,12 +162,12 @@ def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1
         s_new = float(np.exp(np.clip(-Bc / (2 * A), xs[0], xs[2])))
         if min(abs(s_new / s_ - 1) for s_ in order) < 1e-3:
             break
-        curves[s_new] = _limb_rss(prof, t, s_new, grid, PP)
+        curves[s_new] = _limb_rss(sub, t, s_new, grid, PPs)
         total[s_new] = float(np.sum(np.min(curves[s_new], axis=0)))
         order = sorted(curves)
         b = order.index(min(total, key=total.get))
     sigma = order[b]
-    rss = curves[sigma]
+    rss = curves[sigma] if k == 1 else _limb_rss(prof, t, sigma, grid, PP)
     j = np.clip(np.argmin(rss, axis=0), 1, len(grid) - 2)
     cols = np.arange(len(prof))
     y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
@@ -173,17 +177,15 @@ def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1
 
 
 def _limb_rss(prof, t, sigma, grid, PP):
-    """Residual sum of squares (grid, rays) of the limb model at blur `sigma` [px]."""
+    """Residual sum of squares (grid, rays) of the limb model at blur `sigma` [px]: every
+    candidate edge position's basis at once (stacked QR), projected on every ray."""
     x_f, s_f, q_f, r_f = _basis_table(sigma, half=(t[-1] - t[0]) + 2)
-    rss = np.empty((len(grid), len(prof)))
-    for k, t0 in enumerate(grid):
-        x = t - t0
-        B = np.column_stack([np.ones_like(x), x, np.interp(x, x_f, s_f),
-                             np.interp(x, x_f, q_f), np.interp(x, x_f, r_f)])
-        Q, _ = np.linalg.qr(B)
-        proj = Q.T @ prof.T
-        rss[k] = PP - np.sum(proj * proj, axis=0)
-    return rss
+    x = t[None, :] - grid[:, None]  # (grid, samples)
+    B = np.stack([np.ones_like(x), x, np.interp(x, x_f, s_f), np.interp(x, x_f, q_f),
+                  np.interp(x, x_f, r_f)], axis=-1)  # (grid, samples, 5)
+    Q, _ = np.linalg.qr(B)
+    proj = np.swapaxes(Q, 1, 2) @ prof.T  # (grid, 5, rays)
+    return PP[None, :] - np.sum(proj * proj, axis=1)
 
 
 def _coarse_silhouette(I, cx, cy, r, n_rays: int = 720, reach: float = 1.6):
