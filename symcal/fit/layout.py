@@ -67,6 +67,8 @@ class Layout:
         self.row0 = {"point": 0, "contact": 2 * len(self.point_rows),
                      "distance": 2 * len(self.point_rows) + 3 * len(self.contact_rows)}
         self.row0["spacing"] = self.row0["distance"] + len(self.pairs)
+        #: each row's own lateral std [mm] (0 where none), or None: the campaign carries none
+        self.std_xy = campaign.row_std(0) if campaign.std is not None else None
 
     def pack(self, xyz, keep, options, C0, precision, with_prior: bool) -> dict:
         """Numeric inputs of every mapped call, and the flat NLP parameter vector.
@@ -107,14 +109,13 @@ class Layout:
         the campaign carries no std.
         """
         sigma = sigma_of(kind, options)
-        c = self.campaign
-        if c.std is None or kind in ("contact", "spacing"):
+        s = self.std_xy
+        if s is None or kind in ("contact", "spacing"):
             return sigma
         if kind == "distance":
-            s = c.row_std(0)
             return np.sqrt(sigma ** 2 + s[self.pairs[:, 0]] ** 2 + s[self.pairs[:, 1]] ** 2)
         rows = self.point_rows if rows is None else rows
-        return np.sqrt(sigma ** 2 + c.row_std(0)[rows] ** 2)
+        return np.sqrt(sigma ** 2 + s[rows] ** 2)
 
     def to_mm(self, kind, r_weighted, options):
         """Weighted residuals of `kind` (all its rows, kept) back in mm."""

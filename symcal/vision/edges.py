@@ -116,7 +116,7 @@ def _basis_table(sigma: float, half: float, step: float = 0.02):
         np.convolve(u, g, mode="same")
 
 
-def _fit_limb_edges(prof, t, sigmas=(0.6, 1.0, 1.6, 2.5, 3.5), step: float = 0.1):
+def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
     """The edge position on every profile under the limb model (variable projection).
 
     Parameters
@@ -238,7 +238,7 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     cs, sn = np.cos(th), np.sin(th)
     t = np.arange(-16, 16.01, 0.5)
     prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
-    t0, sigma, _ = _fit_limb_edges(prof, t, LIMB_SIGMAS)
+    t0, sigma, _ = _fit_limb_edges(prof, t)
     re = r + t0
     k = max(3, len(t) // 8)
     contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
