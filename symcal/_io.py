@@ -7,7 +7,7 @@ import os
 import tempfile
 from pathlib import Path
 
-__all__ = ["atomic_write", "read_json", "read_input_bytes"]
+__all__ = ["atomic_write", "read_json", "read_input_bytes", "file_sha256"]
 
 
 def _umask() -> int:
@@ -75,3 +75,15 @@ def read_input_bytes(path, what: str) -> bytes:
         return path.read_bytes()
     except OSError as exc:
         raise InputError(f"{path}: cannot read the {what} ({exc.strerror})") from None
+
+
+def file_sha256(path) -> str | None:
+    """SHA-256 of a file's bytes (hex), None if it cannot be read."""
+    import hashlib
+
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.file_digest(fh, "sha256").hexdigest()
+    except OSError:
+        return None
+

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from ..errors import InputError
 
@@ -154,3 +155,35 @@ def _finish_help(parser, command=""):
             a.help = SPECIFIC_HELP.get((command, a.dest)) or COMMON_HELP.get(a.dest)
 
 
+def provenance(files: dict, argv=None) -> dict:
+    """What made an output: symcal's version, the command line, the date, the input files.
+
+    Parameters
+    ----------
+    files : dict
+        ``{role: path}`` of the inputs (a built-in model name that is not a file is kept
+        as its name, with no hash).
+    argv : list of str, optional
+        The command line; default ``sys.argv`` (shown as ``symcal ...``).
+    """
+    import datetime
+    import platform
+    import shlex
+    import sys
+
+    from .. import __version__
+    from .._io import file_sha256
+
+    argv = list(sys.argv if argv is None else argv)
+    if argv and Path(argv[0]).name in ("symcal", "__main__.py", "-m"):
+        argv = ["symcal", *argv[1:]]
+    entries = {}
+    for role, path in files.items():
+        if path is None:
+            continue
+        p = Path(str(path))
+        entries[role] = ({"path": str(path), "sha256": file_sha256(p)} if p.is_file()
+                         else {"path": str(path), "sha256": None, "built_in": True})
+    return {"symcal": __version__, "command": shlex.join(argv) if argv else "",
+            "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+            "python": platform.python_version(), "files": entries}

@@ -3,6 +3,7 @@ verification figures, and the calibrated model written only for a calibration.""
 
 from __future__ import annotations
 
+from ..report.tables import ISO_ROWS, iso9283_rows
 from ._common import _warn
 
 def format_parameter_table(result, truth: dict | None = None) -> str:
@@ -77,7 +78,25 @@ def format_verification(before: dict, after: dict) -> str:
                         f"{before[key][stat]:>12.4f}{after[key][stat]:>12.4f}")
     rows.append(f"({after['gauge']['n']} gauge moves of 80-440 mm; "
                 f"{after['configuration']['n_poses']} poses in every reachable branch)")
-    return "\n".join(rows)
+    iso = format_iso9283(before, after)
+    return "\n".join(rows + ([iso] if iso else []))
+
+
+def format_iso9283(before: dict, after: dict) -> str:
+    rows = iso9283_rows(before, after)
+    if not rows:
+        return ""
+    lines = ["ISO 9283 (mean and max over moves or poses of |figure|)"]
+    lines += [f"{label + ' ' + stat + ' [mm]':<44}{b:>12.4f}{a:>12.4f}"
+              for label, stat, b, a in rows]
+    have = {r[0] for r in rows}
+    why = {"RD": "repeats: --plan-moves with --cycles 2 or more",
+           "RP": "repeats: --plan-moves with --cycles 2 or more",
+           "AP": "readings in the robot's base frame: --measured with --base-frame"}
+    for proto, key, label in ISO_ROWS:
+        if label not in have and key in why:
+            lines.append(f"{label.split(' (')[0]}: not available (needs {why[key]})")
+    return "\n".join(lines)
 
 
 def _verify(model, deviations: dict, truth_devs: dict, settings):

@@ -4,10 +4,11 @@ the walk-through's example inputs, and where the public data is."""
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InputError
-from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _warn
+from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _warn, provenance
 from ._paths import FileRoles
 from ._report import (_summary, _verify, _write_calibrated, format_parameter_table,
                       format_verification)
@@ -22,6 +23,8 @@ def cmd_demo(args) -> int:
     from .._io import atomic_write
 
     out = Path(args.out)
+    if args.report and Path(args.report).suffix.lower() not in (".html", ".htm"):
+        raise InputError(f"--report {args.report}: the report is an HTML page; name it .html")
     if out.exists() and not out.is_dir():
         raise InputError(f"--out {out}: exists and is not a folder (the demo writes several "
                          "files into a folder)")
@@ -31,7 +34,9 @@ def cmd_demo(args) -> int:
     campaign, truth = simulate_campaign(model, None, SimulationSettings(seed=args.seed))
     campaign_to_csv(campaign, out / "campaign.csv")
     truth_to_json(truth, out / "truth.json")
-    result = Identification(model, campaign).solve(SolveOptions())
+    result = replace(Identification(model, campaign).solve(SolveOptions()),
+                     provenance=provenance({"model": "tx60", "data": out / "campaign.csv"},
+                                           args.argv))
     result.to_json(out / "result.json")
     print()
     print(format_parameter_table(result, truth.deviations))
@@ -47,6 +52,15 @@ def cmd_demo(args) -> int:
     print(format_verification(before, after))
     print(f"\nfiles in {out}/: campaign.csv truth.json result.json verify.json"
           + (" tx60-calibrated.toml" if wrote else ""))
+    if args.report:
+        from ..report.page import Inputs, build_report
+        page = build_report(Inputs(result, out / "result.json", model, campaign,
+                                   out / "campaign.csv", "tx60", {"before": before,
+                                                                   "after": after},
+                                   command=" ".join(args.argv)))
+        with atomic_write(args.report) as fh:
+            fh.write(page)
+        print(f"wrote {args.report}: the calibration report (open it in a browser)")
     return EXIT_OK if result.calibrated else EXIT_NOT_CONVERGED
 
 
@@ -93,7 +107,9 @@ def add_parsers(sub) -> None:
     s = sub.add_parser("demo", help="simulate, solve and verify the TX60 in the paper's setting")
     s.add_argument("--out", default="symcal-demo", help="output folder (default symcal-demo)")
     s.add_argument("--seed", type=int, default=0)
-    s.set_defaults(func=cmd_demo, files=FileRoles(folders=("out",)))
+    s.add_argument("--report", metavar="REPORT.html",
+                   help="also write the calibration report of the demo (one HTML page)")
+    s.set_defaults(func=cmd_demo, files=FileRoles(outputs=("report",), folders=("out",)))
 
     s = sub.add_parser("example", help="write example inputs for the walk-through: chessboard "
                        "views, sphere images with their poses, targets, spheres",

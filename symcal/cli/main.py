@@ -13,12 +13,12 @@ import sys
 
 from ..errors import SymcalError
 from ..measurements.units import check_cli_units
-from . import analyze, demo, measure, plan, real, solve, use, verify
+from . import analyze, demo, measure, plan, real, report, solve, use, verify
 from ._common import EXIT_INPUT, EXIT_OK, _finish_help
 from ._paths import check_files
 
 #: The command groups, in the order of ``symcal --help``: the pipeline's.
-GROUPS = (solve, analyze, plan, measure, real, verify, use, demo)
+GROUPS = (solve, analyze, plan, measure, real, verify, use, report, demo)
 
 
 # -- parser ------------------------------------------------------------------------
@@ -36,6 +36,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    args.argv = ["symcal", *(sys.argv[1:] if argv is None else argv)]  # for provenance
     try:
         check_files(args, getattr(args, "files", None))
         check_cli_units(args)

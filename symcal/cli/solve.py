@@ -6,7 +6,7 @@ import argparse
 from dataclasses import replace
 
 from ..errors import InputError
-from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn
+from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn, provenance
 from ._paths import FileRoles
 from ._report import _summary, _write_calibrated, format_parameter_table
 
@@ -149,7 +149,9 @@ def cmd_solve(args) -> int:
                            sigma_spacing=args.sigma_spacing, prior=args.prior,
                            **_contact_sigma_options(args))
     problem = Identification(model, campaign)
-    result = problem.solve(options)
+    result = replace(problem.solve(options),
+                     provenance=provenance({"model": args.model, "data": args.data},
+                                           args.argv))
     result.to_json(args.out)
     if args.plot:
         from ..plots import solve_figure

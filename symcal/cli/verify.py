@@ -16,7 +16,7 @@ def cmd_verify(args) -> int:
 
     if args.measured:
         from ..use.verify_plan import statistics_from_measured
-        stats = statistics_from_measured(args.measured)
+        stats = statistics_from_measured(args.measured, base_frame=args.base_frame)
         if not {"nominal", "calibrated"} <= set(stats):
             raise InputError(f"{args.measured}: needs the rows of both models (nominal and "
                              "calibrated) as written by --plan-moves")
@@ -35,13 +35,17 @@ def cmd_verify(args) -> int:
     settings = VerifySettings(n_moves=args.moves, n_poses=args.n_poses, seed=args.seed)
     if args.plan_moves:
         from ..use.verify_plan import write_plan
+        if args.cycles < 1:
+            raise InputError(f"--cycles {args.cycles}: must be 1 or more")
         calibrated = model.with_deviations(result.deviations())
         counts = write_plan(args.plan_moves, model, {"nominal": model.nominal_vector(),
                                                       "calibrated": calibrated.nominal_vector()},
                             settings, comments=[f"symcal verify plan for {model.name}, result "
-                                                f"{args.result}, seed {args.seed}"])
+                                                f"{args.result}, seed {args.seed}, "
+                                                f"{args.cycles} cycle(s)"], cycles=args.cycles)
         print(f"wrote {args.plan_moves}: " + "; ".join(
-            f"{k}: {v['moves']} gauge moves, {v['poses']} poses" for k, v in counts.items()))
+            f"{k}: {v['moves']} gauge moves, {v['poses']} poses" for k, v in counts.items())
+              + (f", each {args.cycles} times" if args.cycles > 1 else ""))
         return EXIT_OK
     if not args.truth:
         raise InputError("give --truth TRUTH.json (simulation), --plan-moves FILE (a program "
@@ -81,6 +85,12 @@ def add_parsers(sub) -> None:
                    help="write the gauge moves and configuration test as joint targets to run")
     s.add_argument("--measured", metavar="PLAN.csv",
                    help="the plan with the readings filled in: compute the figures from them")
+    s.add_argument("--cycles", type=int, default=1,
+                   help="with --plan-moves: repeat every move and pose this many times (ISO "
+                        "9283's cycles, for the repeatabilities RD and RP; default 1)")
+    s.add_argument("--base-frame", action="store_true",
+                   help="with --measured: the readings are in the robot's base frame, so ISO "
+                        "9283's pose accuracy AP can be computed")
     s.add_argument("--moves", type=int, default=50)
     s.add_argument("--n-poses", type=int, default=10)
     s.add_argument("--seed", type=int, default=12345)

@@ -60,6 +60,9 @@ class Result:
         ``{names, matrix}``: the covariance of the identified parameters that
         no bound holds [mm, deg], scaled like the std (``max(1, sigma_0)``),
         rows and columns in the order of `names`; null where unidentifiable.
+    provenance : dict
+        What made it: symcal's version, the command line, the date (UTC), and
+        the path and SHA-256 of each input file (written by the command line).
     """
 
     success: bool
@@ -76,6 +79,7 @@ class Result:
     campaign: str = ""
     x: list = field(default_factory=list)
     covariance: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
 
     @property
     def calibrated(self) -> bool:
@@ -96,6 +100,7 @@ class Result:
             "campaign": self.campaign, "parameters": self.parameters, "spheres": self.spheres,
             "residuals": self.residuals, "analysis": self.analysis, "warnings": self.warnings,
             "solver": self.solver, "covariance": self.covariance, "x": self.x,
+            "provenance": self.provenance,
         })
 
     def to_json(self, path) -> None:
@@ -145,4 +150,6 @@ def result_from_json(path) -> Result:
                   solver=data.get("solver", {}), model=data.get("model", ""),
                   campaign=data.get("campaign", ""), x=data.get("x", []),
                   covariance=data.get("covariance", {}) if isinstance(data.get("covariance", {}),
+                                                                       dict) else {},
+                  provenance=data.get("provenance", {}) if isinstance(data.get("provenance", {}),
                                                                        dict) else {})

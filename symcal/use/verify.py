@@ -23,6 +23,7 @@ from ..kinematics.chain import Chain
 from ..kinematics.ik import IK
 from ..kinematics.model import RobotModel
 from ..kinematics.frames import camera_frames_looking_at
+from .iso9283 import configuration_figures, gauge_figures
 
 __all__ = ["VerifySettings", "gauge_moves", "configuration_scatter", "verify_parameters",
            "plan_gauge_moves", "plan_configurations", "gauge_statistics",
@@ -134,13 +135,18 @@ def gauge_moves(model: RobotModel, p_test, p_true, settings: VerifySettings | No
     Returns
     -------
     dict
-        ``mean_mm, max_mm, n`` and ``errors_mm`` (signed, executed minus commanded).
+        ``mean_mm, max_mm, n`` and ``errors_mm`` (signed, executed minus commanded), and
+        ``iso9283``: distance accuracy AD per move (one cycle, so no RD), see
+        :mod:`symcal.use.iso9283`.
     """
     chain, ik = _ik_for(model, ik)
     plan = plan_gauge_moves(model, p_test, settings, ik)
     Pa = chain.tool_pose(plan["qa"], p_true)[:, :3, 3]
     Pb = chain.tool_pose(plan["qb"], p_true)[:, :3, 3]
-    return gauge_statistics(np.linalg.norm(Pa - Pb, axis=1), plan["lengths_mm"])
+    executed = np.linalg.norm(Pa - Pb, axis=1)
+    out = gauge_statistics(executed, plan["lengths_mm"])
+    out["iso9283"] = gauge_figures(plan["lengths_mm"], executed[:, None])  # one cycle
+    return out
 
 
 def plan_configurations(model: RobotModel, p_test, settings: VerifySettings | None = None,
@@ -191,12 +197,17 @@ def configuration_scatter(model: RobotModel, p_test, p_true,
     -------
     dict
         ``mean_mm`` (mean over poses of the mean distance from the centroid),
-        ``max_mm``, ``n_poses``, ``branches`` (per pose) and ``per_pose_mm``.
+        ``max_mm``, ``n_poses``, ``branches`` (per pose) and ``per_pose_mm``; ``iso9283``:
+        vAP (the branches as approach paths) and AP per pose.
     """
     chain, ik = _ik_for(model, ik)
     poses = plan_configurations(model, p_test, settings, ik)
     points = [chain.tool_pose(p["q"], p_true)[:, :3, 3] for p in poses]
-    return configuration_statistics(points, [p["branches"] for p in poses])
+    out = configuration_statistics(points, [p["branches"] for p in poses])
+    # each branch an approach path of one cycle; simulated positions are in the base frame
+    out["iso9283"] = configuration_figures([[P[k:k + 1] for k in range(len(P))] for P in points],
+                                           [p["T"][:3, 3] for p in poses])
+    return out
 
 
 def verify_parameters(model: RobotModel, p_test, p_true, settings: VerifySettings | None = None,
