@@ -96,8 +96,8 @@ def _data(inp) -> str:
                f"rejected {_e(res.get('rows_rejected', 0))}.</p>")
     if s.get("sigma_contact_estimated"):
         out.append(f"<p>Contact sigma estimated from the data: "
-                   f"{_num(s.get('sigma_contact_mm'))} mm (floor "
-                   f"{_num(s.get('sigma_contact_floor_mm'))} mm).</p>")
+                   f"{_num(s.get('sigma_contact_mm'))} mm (the scatter of a ball seated in a "
+                   "socket, as these rows show it).</p>")
     out.append(_table(["kind", "residual RMS [mm]"], rows))
     if inp.campaign is not None and inp.model is not None:
         groups, label = content.residual_groups(inp.model, r, inp.campaign)
@@ -132,6 +132,15 @@ def _parameters(inp) -> str:
     out = ["<h2>Parameters</h2>",
            _table(["parameter", "nominal", "deviation", "std", "bounds", "unit", "note"], rows,
                   left=1)]
+    prior = (r.solver or {}).get("prior")
+    if prior and prior.get("method") == "evidence":
+        scales = ", ".join(f"{k.rsplit('_', 1)[0]} {v:.3g} {k.rsplit('_', 1)[1]}"
+                           for k, v in prior["scale"].items())
+        out.append(f"<p>Prior sd of the deviations: {_e(scales)}, chosen by the evidence "
+                   f"(empirical Bayes, {_e(prior.get('iterations'))} solves): "
+                   f"{_e(prior.get('reason', ''))}.</p>")
+    elif prior:
+        out.append(f"<p>Prior sd of the deviations: as declared in the model file.</p>")
     if any(p.get("at_bound") for p in r.parameters.values()):
         out.append('<p class="note">AT BOUND: the bound holds this parameter, not the data; '
                    "its value is the bound's, not a measurement.</p>")
