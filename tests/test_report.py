@@ -107,6 +107,20 @@ def test_report_of_a_not_identifiable_result_says_so_first(tmp_path, capsys):
     assert external_refs(page) == []
 
 
+def test_report_of_a_poor_fit_says_so_first(tmp_path, capsys):
+    """Noise of 0.2 mm solved as if it were 0.02 mm: the verdict is poor fit."""
+    c, r, out = tmp_path / "c.csv", tmp_path / "r.json", tmp_path / "report.html"
+    assert main(["simulate", "--model", "tx60", "--out", str(c), "--truth",
+                 str(tmp_path / "t.json"), "--sigma", "0.2", "--seed", "2"]) == 0
+    assert main(["solve", "--model", "tx60", "--data", str(c), "--out", str(r), "--sigma",
+                 "0.02", "--quiet"]) == 1
+    capsys.readouterr()
+    assert main(["report", "--result", str(r), "--model", "tx60", "--out", str(out)]) == 0
+    assert capsys.readouterr().out.splitlines()[0].startswith("verdict: poor fit")
+    page = out.read_text()
+    assert parse(page).title.startswith("poor fit:") and "Do not use this model" in page
+
+
 def test_report_changed_data_is_flagged(tmp_path, demo_report):
     d = demo_report / "out"
     data = tmp_path / "campaign.csv"

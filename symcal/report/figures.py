@@ -121,7 +121,11 @@ def correlation_figure(names: list, C: np.ndarray, threshold: float) -> bytes:
         for j in range(n):
             if i != j and abs(C[i, j]) > threshold:
                 ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="k", lw=1))
-    ax.set_title(f"correlation of the identified parameters (|rho| > {threshold:g} boxed)")
+                # the sign in words too: red and blue are both dark on a grey printer
+                ax.text(j, i, "+" if C[i, j] > 0 else "−", ha="center", va="center",
+                        color="w", fontsize=6, fontweight="bold")
+    ax.set_title(f"correlation of the identified parameters (|rho| > {threshold:g} boxed, "
+                 "sign marked)")
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="correlation rho")
     return png(fig)
 
