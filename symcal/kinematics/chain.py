@@ -10,6 +10,8 @@ the file units (degrees) and evaluate over many poses at once with
 
 from __future__ import annotations
 
+import functools
+
 import casadi as ca
 import numpy as np
 
@@ -61,6 +63,29 @@ def transform_from_mdh_sx(q, theta, d, a, alpha, beta):
     )
 
 
+@functools.lru_cache(maxsize=32)
+def _symbolic(n: int, base_bytes: bytes) -> tuple:
+    """The symbolic chain of `n` joints on a base frame (its 16 float64 bytes).
+
+    It depends on nothing else of a model (the parameters are symbols), so
+    every :class:`Chain` of the same arm shares it: a new identification of an
+    arm already seen in this process skips the graph construction.
+    """
+    base = np.frombuffer(base_bytes, dtype=float).reshape(4, 4)
+    q = ca.SX.sym("q", n)
+    p = ca.SX.sym("p", 5 * (n + 1))
+    T = ca.SX(ca.DM(base))
+    for i in range(n):
+        T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
+    flange = T
+    link = transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)])
+    tool = ca.mtimes(T, link)
+    return (q, p, flange, tool,
+            ca.Function("fk_flange", [q, p], [flange], ["q", "p"], ["T"]),
+            ca.Function("tool_link", [p], [link], ["p"], ["T"]),
+            ca.Function("fk_tool", [q, p], [tool], ["q", "p"], ["T"]))
+
+
 class Chain:
     """Symbolic forward kinematics of a :class:`RobotModel`.
 
@@ -77,19 +102,8 @@ class Chain:
         n = model.n_joints
         self.n_joints = n
         self.n_params = 5 * (n + 1)
-        q = ca.SX.sym("q", n)
-        p = ca.SX.sym("p", self.n_params)
-        T = ca.SX(ca.DM(model.base))
-        for i in range(n):
-            T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
-        flange = T
-        tool = ca.mtimes(T, transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)]))
-        self.q_sym, self.p_sym = q, p
-        self.flange_sx, self.tool_sx = flange, tool
-        self.fk_flange = ca.Function("fk_flange", [q, p], [flange], ["q", "p"], ["T"])
-        self.tool_link = ca.Function("tool_link", [p], [transform_from_mdh_sx(
-            0, *[p[5 * n + k] for k in range(5)])], ["p"], ["T"])
-        self.fk_tool = ca.Function("fk_tool", [q, p], [tool], ["q", "p"], ["T"])
+        (self.q_sym, self.p_sym, self.flange_sx, self.tool_sx, self.fk_flange, self.tool_link,
+         self.fk_tool) = _symbolic(n, np.asarray(model.base, float).tobytes())
         self.p_nominal = params_to_internal(model.nominal_vector(), n + 1)
 
     # -- unit conversion -------------------------------------------------------
