@@ -140,7 +140,7 @@ def _parameters(inp) -> str:
                    f"(empirical Bayes, {_e(prior.get('iterations'))} solves): "
                    f"{_e(prior.get('reason', ''))}.</p>")
     elif prior:
-        out.append(f"<p>Prior sd of the deviations: as declared in the model file.</p>")
+        out.append("<p>Prior sd of the deviations: as declared in the model file.</p>")
     if any(p.get("at_bound") for p in r.parameters.values()):
         out.append('<p class="note">AT BOUND: the bound holds this parameter, not the data; '
                    "its value is the bound's, not a measurement.</p>")
