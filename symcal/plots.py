@@ -6,8 +6,9 @@ import numpy as np
 
 from ._io import atomic_write
 
-__all__ = ["plot_singular_values", "plot_correlation", "analysis_figure", "solve_figure", "verify_figure",
-           "save_figure", "plan_figure"]
+__all__ = ["plot_singular_values", "plot_correlation", "plot_deviations", "plot_verification",
+           "unit_for", "analysis_figure", "solve_figure", "verify_figure", "save_figure",
+           "plan_figure"]
 
 
 def _plt():
@@ -51,13 +52,18 @@ def plot_correlation(ax, analysis: dict):
     im = ax.imshow(C, vmin=-1, vmax=1, cmap="RdBu_r")
     ax.set_xticks(range(len(names)), names, rotation=90, fontsize=7)
     ax.set_yticks(range(len(names)), names, fontsize=7)
-    ax.set_title("correlation (|rho| > 0.9 boxed)")
+    from .analysis.identifiability import CORRELATED
+
+    ax.set_title(f"correlation (|rho| > {CORRELATED:g} boxed, sign marked)")
     from matplotlib.patches import Rectangle
 
     for p in analysis["correlated_pairs"]:
         i, j = names.index(p["a"]), names.index(p["b"])
         for a, b in ((i, j), (j, i)):
             ax.add_patch(Rectangle((b - 0.5, a - 0.5), 1, 1, fill=False, ec="k", lw=1))
+            # the sign in words too: red and blue are both dark on a grey printer
+            ax.text(b, a, "+" if C[a, b] > 0 else "−", ha="center", va="center", color="w",
+                    fontsize=6, fontweight="bold")
     return im
 
 
@@ -81,6 +87,75 @@ def analysis_figure(analysis: dict, path) -> None:
     plt.close(fig)
 
 
+#: Before (light, hatched or hollow) and after (dark): apart in lightness, not only in hue,
+#: so that a grey printer keeps them apart.
+BEFORE, AFTER = "#f4a582", "#08306b"
+
+
+def unit_for(values_mm) -> tuple:
+    """``(scale, label)``: µm when every finite value is below 1 mm, else mm."""
+    v = np.abs(np.asarray(values_mm, dtype=float))
+    v = v[np.isfinite(v)]
+    return (1000.0, "µm") if (not v.size or v.max() < 1.0) else (1.0, "mm")
+
+
+def plot_deviations(ax, parameters: dict, unit: str) -> None:
+    """Identified deviations of the parameters in `unit` (mm or deg) with ±2 std bars."""
+    names = [n for n, v in parameters.items() if v["unit"] == unit]
+    if not names:
+        ax.set_axis_off()
+        return
+    dev = np.array([parameters[n]["deviation"] for n in names])
+    std = np.array([np.nan if parameters[n]["std"] is None else parameters[n]["std"]
+                    for n in names])
+    at = np.array([bool(parameters[n]["at_bound"]) for n in names])
+    x = np.arange(len(names))
+    ax.errorbar(x[~at], dev[~at], yerr=2 * std[~at], fmt="o", ms=4, capsize=3, color=AFTER,
+                label="identified deviation ± 2 std")
+    if at.any():
+        ax.plot(x[at], dev[at], "s", mfc="none", mec="#b2182b", ms=6, label="at a bound")
+    ax.axhline(0, color="k", lw=0.5)
+    ax.set_xticks(x, names, rotation=90, fontsize=7)
+    ax.set_ylabel(f"deviation from nominal [{unit}]")
+    ax.set_title("lengths" if unit == "mm" else "angles", fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(True, alpha=0.3)
+
+
+def plot_verification(a1, a2, before: dict, after: dict) -> None:
+    """The paper's two protocols, before and after: gauge-move errors against the commanded
+    length, and the scatter of each configuration-test pose; each panel in µm or mm."""
+    eb = np.asarray(before["gauge"]["errors_mm"])
+    ea = np.asarray(after["gauge"]["errors_mm"])
+    scale, unit = unit_for(np.r_[eb, ea])
+    a1.plot(before["gauge"]["lengths_mm"], eb * scale, "s", ms=4, mfc=BEFORE, mec="0.3",
+            label=f"before (nominal): mean |e| {np.abs(eb).mean() * scale:.3g} {unit}")
+    a1.plot(after["gauge"]["lengths_mm"], ea * scale, "o", ms=3, color=AFTER,
+            label=f"after (calibrated): mean |e| {np.abs(ea).mean() * scale:.3g} {unit}")
+    a1.axhline(0, color="k", lw=0.6)
+    a1.set_xlabel("commanded gauge length [mm]")
+    a1.set_ylabel(f"executed minus commanded length [{unit}]")
+    a1.set_title("gauge moves (Fig. 13)")
+    pb = np.asarray(before["configuration"]["per_pose_mm"])
+    pa = np.asarray(after["configuration"]["per_pose_mm"])
+    scale, unit = unit_for(np.r_[pb, pa])
+    x = np.arange(1, len(pb) + 1)
+    a2.bar(x - 0.2, pb * scale, 0.4, color=BEFORE, hatch="///", ec="0.3",
+           label=f"before: mean {pb.mean() * scale:.3g} {unit}")
+    a2.bar(x + 0.2, pa * scale, 0.4, color=AFTER,
+           label=f"after: mean {pa.mean() * scale:.3g} {unit}")
+    nb = [len(b) for b in before["configuration"].get("branches", [])]
+    a2.set_xticks(x, [f"{k}\n({n} br.)" if nb else str(k) for k, n in
+                      zip(x, nb or [0] * len(x))], fontsize=7)
+    a2.set_xlabel("tool pose of the configuration test (IK branches reaching it)")
+    a2.set_ylabel(f"mean distance from the centroid [{unit}]")
+    a2.set_title("one tool pose in every IK branch (Fig. 14)")
+    a2.set_ylim(0, 1.3 * max(pb.max(), pa.max()) * scale)
+    for ax, loc in ((a1, "lower left"), (a2, "upper left")):
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=7, loc=loc, framealpha=0.9)
+
+
 def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
                  contact_residuals_mm=None) -> None:
     """Identified deviations with 2-std bars, and the residual distributions.
@@ -96,25 +171,7 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
     fig, (a_len, a_ang, a2) = plt.subplots(1, 3, figsize=(16, 4.8),
                                            gridspec_kw={"width_ratios": [1.2, 1.2, 1]})
     for ax, unit in ((a_len, "mm"), (a_ang, "deg")):
-        names = [n for n, v in result.parameters.items() if v["unit"] == unit]
-        if not names:
-            ax.set_axis_off()
-            continue
-        dev = np.array([result.parameters[n]["deviation"] for n in names])
-        std = np.array([np.nan if result.parameters[n]["std"] is None
-                        else result.parameters[n]["std"] for n in names])
-        at = np.array([result.parameters[n]["at_bound"] for n in names])
-        x = np.arange(len(names))
-        ax.errorbar(x[~at], dev[~at], yerr=2 * std[~at], fmt="o", ms=4, capsize=3,
-                    label="identified deviation ± 2 std")
-        if at.any():
-            ax.plot(x[at], dev[at], "rs", label="at a bound")
-        ax.axhline(0, color="k", lw=0.5)
-        ax.set_xticks(x, names, rotation=90, fontsize=8)
-        ax.set_ylabel(f"deviation from nominal [{unit}]")
-        ax.set_title("lengths" if unit == "mm" else "angles", fontsize=10)
-        ax.legend(fontsize=8)
-        ax.grid(True, alpha=0.3)
+        plot_deviations(ax, result.parameters, unit)
     fig.suptitle(f"verdict: {result.verdict} (IPOPT: {result.status})", fontsize=11)
     r = np.asarray(point_residuals_mm).ravel()
     if r.size:
@@ -140,38 +197,11 @@ def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
 
 
 def verify_figure(before: dict, after: dict, path) -> None:
-    """Gauge-move errors and configuration scatter, before and after calibration.
-
-    Both panels have linear axes in µm below 1 mm after calibration; the
-    before/after ratio is in the legends.
-    """
+    """Gauge-move errors and configuration scatter, before and after calibration
+    (:func:`plot_verification`); the means are in the legends."""
     plt = _plt()
     fig, (a1, a2) = plt.subplots(1, 2, figsize=(13, 4.8))
-    eb = np.asarray(before["gauge"]["errors_mm"])
-    ea = np.asarray(after["gauge"]["errors_mm"])
-    a1.plot(before["gauge"]["lengths_mm"], eb, "o", ms=4, color="C3",
-            label=f"before (nominal): mean |e| {np.abs(eb).mean():.3f} mm")
-    a1.plot(after["gauge"]["lengths_mm"], ea, "o", ms=4, color="C0",
-            label=f"after (calibrated): mean |e| {np.abs(ea).mean() * 1e3:.1f} µm")
-    a1.axhline(0, color="k", lw=0.6)
-    a1.set_xlabel("commanded gauge length [mm]")
-    a1.set_ylabel("executed minus commanded length [mm]")
-    a1.set_title("gauge moves (Fig. 13)")
-    pb = np.asarray(before["configuration"]["per_pose_mm"])
-    pa = np.asarray(after["configuration"]["per_pose_mm"])
-    x = np.arange(1, len(pb) + 1)
-    a2.bar(x - 0.2, pb, 0.4, color="C3", label=f"before: mean {pb.mean():.3f} mm")
-    a2.bar(x + 0.2, pa, 0.4, color="C0", label=f"after: mean {pa.mean() * 1e3:.1f} µm")
-    nb = [len(b) for b in before["configuration"].get("branches", [])]
-    a2.set_xticks(x, [f"{k}\n({n} br.)" if nb else str(k) for k, n in
-                      zip(x, nb or [0] * len(x))], fontsize=8)
-    a2.set_xlabel("tool pose of the configuration test (IK branches reaching it)")
-    a2.set_ylabel("mean distance from the centroid [mm]")
-    a2.set_title("one tool pose in every IK branch (Fig. 14)")
-    a2.set_ylim(0, 1.3 * max(pb.max(), pa.max()))
-    for ax, loc in ((a1, "lower left"), (a2, "upper left")):
-        ax.grid(True, alpha=0.3)
-        ax.legend(fontsize=8, loc=loc, framealpha=0.9)
+    plot_verification(a1, a2, before, after)
     fig.tight_layout()
     save_figure(fig, path)
     plt.close(fig)

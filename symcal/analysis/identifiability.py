@@ -43,6 +43,10 @@ from ..fit.information import (NULL_PARTICIPATION, RANK_RTOL, WEAK_RTOL, ZERO_CO
                           tool_position_std, weak_directions)
 
 
+#: |rho| above which two parameters are named a strongly correlated pair.
+CORRELATED = 0.9
+
+
 def describe_direction(direction: dict, model, not_seen: bool = False) -> str:
     """Words for an unidentifiable direction ``{name: weight}`` (weights of a unit vector)."""
     names = list(direction)
@@ -248,7 +252,7 @@ def _covariance_figures(Jr, names, free, std_scale):
     pairs = []
     for i in range(len(fnames)):
         for j in range(i + 1, len(fnames)):
-            if np.isfinite(corr[i, j]) and abs(corr[i, j]) > 0.9:
+            if np.isfinite(corr[i, j]) and abs(corr[i, j]) > CORRELATED:
                 pairs.append({"a": fnames[i], "b": fnames[j], "rho": float(corr[i, j])})
     pairs.sort(key=lambda p: -abs(p["rho"]))
     return std, corr, fnames, pairs, cov, fdec
@@ -319,10 +323,10 @@ def format_analysis(a: dict, units: dict | None = None) -> str:
         u = (units or {}).get(name, "")
         out.append(f"{name:<10}{(f'{sd:.5f}' if sd is not None else 'n/a'):>12} {u}")
     if a["correlated_pairs"]:
-        out.append("correlated pairs (|rho| > 0.9): " + ", ".join(
+        out.append(f"correlated pairs (|rho| > {CORRELATED}): " + ", ".join(
             f"{p['a']}/{p['b']} {p['rho']:+.3f}" for p in a["correlated_pairs"]))
     else:
-        out.append("correlated pairs (|rho| > 0.9): none")
+        out.append(f"correlated pairs (|rho| > {CORRELATED}): none")
     t = a["tool_position_std"]
     if t["rms_mm"] is None:
         out.append(f"predicted tool-position std over {t['n_poses']} random poses: unbounded "

@@ -53,13 +53,10 @@ def cmd_demo(args) -> int:
     print(f"\nfiles in {out}/: campaign.csv truth.json result.json verify.json"
           + (" tx60-calibrated.toml" if wrote else ""))
     if args.report:
-        from ..report.page import Inputs, build_report
-        page = build_report(Inputs(result, out / "result.json", model, campaign,
-                                   out / "campaign.csv", "tx60", {"before": before,
-                                                                   "after": after},
-                                   command=" ".join(args.argv)))
-        with atomic_write(args.report) as fh:
-            fh.write(page)
+        from ..report.page import Inputs, write_report
+        write_report(Inputs(result, out / "result.json", model, campaign, out / "campaign.csv",
+                            "tx60", {"before": before, "after": after},
+                            command=" ".join(args.argv)), args.report)
         print(f"wrote {args.report}: the calibration report (open it in a browser)")
     return EXIT_OK if result.calibrated else EXIT_NOT_CONVERGED
 

@@ -29,10 +29,9 @@ def _verify_json(path) -> dict:
 
 
 def cmd_report(args) -> int:
-    from .._io import atomic_write
     from ..fit.result import result_from_json
     from ..report.content import check_result_matches
-    from ..report.page import Inputs, build_report
+    from ..report.page import Inputs, write_report
 
     out = Path(args.out)
     if out.suffix.lower() not in (".html", ".htm"):
@@ -53,12 +52,10 @@ def cmd_report(args) -> int:
                                      ("consistency_rms_mm",))) for p in args.evaluate or []]
     plan = _json(args.plan, "a symcal plan report (plan --report)", ("criterion",)) \
         if args.plan else None
-    page = build_report(Inputs(result, args.result, model, campaign, args.data, args.model,
-                               verify, evaluate, plan, " ".join(args.argv)))
-    with atomic_write(out) as fh:
-        fh.write(page)
+    size = write_report(Inputs(result, args.result, model, campaign, args.data, args.model,
+                               verify, evaluate, plan, " ".join(args.argv)), out)
     print(f"verdict: {result.verdict}: {result.verdict_reason}")
-    print(f"wrote {out} ({len(page.encode()) / 1e6:.2f} MB, one self-contained page)")
+    print(f"wrote {out} ({size / 1e6:.2f} MB, one self-contained page)")
     return EXIT_OK
 
 

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.identifiability import CORRELATED  # |rho| of a named pair: analyze's own
 from ..errors import InputError
 
 __all__ = ["NEXT_STEP", "check_result_matches", "residual_groups", "rejected_lines",
@@ -34,8 +35,6 @@ NEXT_STEP = {
                      "below): check the data for gross errors, then solve again.",
 }
 
-#: |rho| above which a pair of parameters is named as strongly correlated.
-CORRELATED = 0.9
 
 
 def check_result_matches(result, model, result_path) -> None:
@@ -121,13 +120,11 @@ def workspace_std(model, result, n: int = 2000, seed: int = 0) -> dict | None:
     from ..kinematics.chain import Chain
     from ..use.errormap import tool_position_std_from_covariance
 
-    if correlations(result) is None:
-        return None
     cal = model.with_deviations(result.deviations())
     lim = np.asarray(model.limits, float)
     q = np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], (n, model.n_joints))
     std = tool_position_std_from_covariance(model, cal, result.covariance, q)
-    if not np.all(np.isfinite(std)):
+    if not np.all(np.isfinite(std)):  # no covariance, or an unidentifiable entry in it
         return None
     xyz = Chain(cal).tool_pose(q)[:, :3, 3]
     return {"xyz": xyz, "std": std, "median": float(np.median(std)),

@@ -1,7 +1,9 @@
 """The report's figures, as PNG bytes: sized for an A4 or Letter page, readable in grey.
 
-Every figure picks its unit (µm below 1 mm, else mm) from its own values, and
-before/after pairs differ in marker, hatch and lightness, not only in hue.
+The panels are :mod:`symcal.plots`' own (the same drawing as the command line's
+``--plot`` files), at the page's width. Every figure picks its unit (µm below
+1 mm, else mm) from its own values, and before/after pairs differ in marker,
+hatch and lightness, not only in hue.
 """
 
 from __future__ import annotations
@@ -10,13 +12,11 @@ import io
 
 import numpy as np
 
-__all__ = ["png", "unit_for", "residual_figure", "parameter_figure", "correlation_figure",
+__all__ = ["png", "residual_figure", "parameter_figure", "correlation_figure",
            "accuracy_figure", "verify_figure"]
 
 #: Page-wide figure width [in]: 17 cm, inside A4 and Letter with 15 mm margins.
 WIDTH = 6.7
-#: Before (light, hatched) and after (dark): apart in lightness for a grey printer.
-BEFORE, AFTER = "#f4a582", "#08306b"
 
 
 def _plt():
@@ -38,13 +38,6 @@ def png(fig, dpi: int = 150) -> bytes:
     return buf.getvalue()
 
 
-def unit_for(values_mm) -> tuple:
-    """``(scale, label)``: µm when every finite value is below 1 mm, else mm."""
-    v = np.abs(np.asarray(values_mm, dtype=float))
-    v = v[np.isfinite(v)]
-    return (1000.0, "µm") if (not v.size or v.max() < 1.0) else (1.0, "mm")
-
-
 def residual_figure(groups: list, kind_label: str) -> bytes:
     """|residual| per group: a box per group, the rejected rows as crosses.
 
@@ -54,25 +47,25 @@ def residual_figure(groups: list, kind_label: str) -> bytes:
     kind_label : str
         What a residual is (for the axis label).
     """
+    from ..plots import unit_for
+
     plt = _plt()
-    allv = np.concatenate([np.r_[u, r] for _, u, r in groups]) if groups else np.zeros(1)
-    scale, unit = unit_for(allv)
-    fig, ax = plt.subplots(figsize=(WIDTH, 2.2 + 0.0 * len(groups)))
-    data = [np.asarray(u) * scale for _, u, _ in groups]
-    ax.boxplot(data, whis=(5, 95), showfliers=True, widths=0.6,
+    scale, unit = unit_for(np.concatenate([np.r_[u, r] for _, u, r in groups]))
+    fig, ax = plt.subplots(figsize=(WIDTH, 2.2))
+    ax.boxplot([np.asarray(u) * scale for _, u, _ in groups], whis=(5, 95), widths=0.6,
                flierprops={"marker": ".", "ms": 3, "mfc": "0.4", "mec": "0.4"},
                medianprops={"color": "k"})
-    for k, (_, _, rej) in enumerate(groups):
-        if len(rej):
-            ax.plot(np.full(len(rej), k + 1), np.asarray(rej) * scale, "x", color="#b2182b",
-                    ms=6, mew=1.5, label="rejected row" if k == next(
-                        i for i, g in enumerate(groups) if len(g[2])) else None)
+    rejected = [(k + 1, np.asarray(r) * scale) for k, (_, _, r) in enumerate(groups) if len(r)]
+    for n, (k, r) in enumerate(rejected):
+        ax.plot(np.full(len(r), k), r, "x", color="#b2182b", ms=6, mew=1.5,
+                label="rejected row" if n == 0 else None)
     names = [n for n, _, _ in groups]
-    ax.set_xticks(range(1, len(names) + 1), names, rotation=60 if len(names) > 8 else 0,
-                  ha="right" if len(names) > 8 else "center", fontsize=7)
+    many = len(names) > 8
+    ax.set_xticks(range(1, len(names) + 1), names, rotation=60 if many else 0,
+                  ha="right" if many else "center", fontsize=7)
     ax.set_ylabel(f"{kind_label} [{unit}]")
     ax.set_title("residuals per group (box: quartiles, whiskers 5-95%)")
-    if any(len(g[2]) for g in groups):
+    if rejected:
         ax.legend(loc="upper right")
     ax.grid(True, axis="y", alpha=0.3)
     return png(fig)
@@ -80,58 +73,37 @@ def residual_figure(groups: list, kind_label: str) -> bytes:
 
 def parameter_figure(parameters: dict) -> bytes:
     """Identified deviations with ±2 std bars, lengths and angles side by side."""
+    from ..plots import plot_deviations
+
     plt = _plt()
     fig, axes = plt.subplots(1, 2, figsize=(WIDTH, 2.6))
     for ax, unit in zip(axes, ("mm", "deg")):
-        names = [n for n, v in parameters.items() if v["unit"] == unit]
-        if not names:
-            ax.set_axis_off()
-            continue
-        dev = np.array([parameters[n]["deviation"] for n in names])
-        std = np.array([np.nan if parameters[n]["std"] is None else parameters[n]["std"]
-                        for n in names])
-        at = np.array([bool(parameters[n]["at_bound"]) for n in names])
-        x = np.arange(len(names))
-        ax.errorbar(x[~at], dev[~at], yerr=2 * np.nan_to_num(std[~at]), fmt="o", ms=3,
-                    capsize=2, color=AFTER, label="deviation ± 2 std")
-        if at.any():
-            ax.plot(x[at], dev[at], "s", mfc="none", mec="#b2182b", ms=6, label="at a bound")
-        ax.axhline(0, color="k", lw=0.5)
-        ax.set_xticks(x, names, rotation=90, fontsize=6)
-        ax.set_ylabel(f"deviation from nominal [{unit}]")
-        ax.set_title("lengths" if unit == "mm" else "angles")
-        ax.legend(loc="best")
-        ax.grid(True, alpha=0.3)
+        plot_deviations(ax, parameters, unit)
     fig.tight_layout()
     return png(fig)
 
 
-def correlation_figure(names: list, C: np.ndarray, threshold: float) -> bytes:
-    """Heat map of the parameter correlations; pairs above `threshold` boxed."""
-    from matplotlib.patches import Rectangle
+def correlation_figure(corr: dict) -> bytes:
+    """Heat map of the parameter correlations (:func:`symcal.plots.plot_correlation`);
+    `corr` is :func:`symcal.report.content.correlations`' output."""
+    from ..plots import plot_correlation
 
     plt = _plt()
-    n = len(names)
-    side = min(WIDTH * 0.8, 2.0 + 0.16 * n)
+    side = min(WIDTH * 0.8, 2.0 + 0.16 * len(corr["names"]))
     fig, ax = plt.subplots(figsize=(side + 0.8, side))
-    im = ax.imshow(C, vmin=-1, vmax=1, cmap="RdBu_r")
-    ax.set_xticks(range(n), names, rotation=90, fontsize=6)
-    ax.set_yticks(range(n), names, fontsize=6)
-    for i in range(n):
-        for j in range(n):
-            if i != j and abs(C[i, j]) > threshold:
-                ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, ec="k", lw=1))
-                # the sign in words too: red and blue are both dark on a grey printer
-                ax.text(j, i, "+" if C[i, j] > 0 else "−", ha="center", va="center",
-                        color="w", fontsize=6, fontweight="bold")
-    ax.set_title(f"correlation of the identified parameters (|rho| > {threshold:g} boxed, "
-                 "sign marked)")
+    im = plot_correlation(ax, {"correlation": {"names": corr["names"],
+                                               "matrix": corr["matrix"].tolist()},
+                               "correlated_pairs": [{"a": a, "b": b} for a, b, _ in
+                                                    corr["pairs"]]})
+    ax.tick_params(labelsize=6)
     fig.colorbar(im, ax=ax, fraction=0.046, pad=0.04, label="correlation rho")
     return png(fig)
 
 
 def accuracy_figure(xyz_mm: np.ndarray, std_mm: np.ndarray) -> bytes:
     """Predicted tool-position std over the workspace: its distribution, and a top view."""
+    from ..plots import AFTER, unit_for
+
     plt = _plt()
     scale, unit = unit_for(std_mm)
     s = std_mm * scale
@@ -155,32 +127,11 @@ def accuracy_figure(xyz_mm: np.ndarray, std_mm: np.ndarray) -> bytes:
 
 
 def verify_figure(before: dict, after: dict) -> bytes:
-    """The paper's two protocols, before and after calibration."""
+    """The paper's two protocols, before and after (:func:`symcal.plots.plot_verification`)."""
+    from ..plots import plot_verification
+
     plt = _plt()
-    fig, (a1, a2) = plt.subplots(1, 2, figsize=(WIDTH, 2.8))
-    eb = np.asarray(before["gauge"]["errors_mm"])
-    ea = np.asarray(after["gauge"]["errors_mm"])
-    scale, unit = unit_for(np.r_[eb, ea])
-    a1.plot(before["gauge"]["lengths_mm"], eb * scale, "s", ms=4, mfc=BEFORE, mec="0.3",
-            label="before (nominal)")
-    a1.plot(after["gauge"]["lengths_mm"], ea * scale, "o", ms=3, color=AFTER,
-            label="after (calibrated)")
-    a1.axhline(0, color="k", lw=0.6)
-    a1.set_xlabel("commanded gauge length [mm]")
-    a1.set_ylabel(f"executed minus commanded [{unit}]")
-    a1.set_title("gauge moves: distance error")
-    pb = np.asarray(before["configuration"]["per_pose_mm"])
-    pa = np.asarray(after["configuration"]["per_pose_mm"])
-    scale, unit = unit_for(np.r_[pb, pa])
-    x = np.arange(1, len(pb) + 1)
-    a2.bar(x - 0.2, pb * scale, 0.4, color=BEFORE, hatch="///", ec="0.3", label="before")
-    a2.bar(x + 0.2, pa * scale, 0.4, color=AFTER, label="after")
-    a2.set_xticks(x)
-    a2.set_xlabel("tool pose of the configuration test")
-    a2.set_ylabel(f"mean distance from the centroid [{unit}]")
-    a2.set_title("one pose in every IK branch: scatter")
-    for ax in (a1, a2):
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="best")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(WIDTH, 3.0))
+    plot_verification(a1, a2, before, after)
     fig.tight_layout()
     return png(fig)

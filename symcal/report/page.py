@@ -14,7 +14,7 @@ import numpy as np
 
 from . import content, figures
 
-__all__ = ["Inputs", "build_report", "CSS"]
+__all__ = ["Inputs", "build_report", "write_report", "CSS"]
 
 CSS = """
 @page { size: auto; margin: 15mm; }
@@ -148,8 +148,7 @@ def _parameters(inp) -> str:
                     "Identified deviations from the nominal model with ±2 std."))
     corr = content.correlations(r)
     if corr is not None:
-        out.append(_img(figures.correlation_figure(corr["names"], corr["matrix"],
-                                                   content.CORRELATED), "correlation heat map",
+        out.append(_img(figures.correlation_figure(corr), "correlation heat map",
                         "Correlation of the identified parameters (from the covariance)."))
         if corr["pairs"]:
             words = [f"{_e(a)} and {_e(b)} (rho {rho:+.3f}): the data tell them apart poorly; "
@@ -260,3 +259,13 @@ def build_report(inp: Inputs) -> str:
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<title>{_e(title)}</title><style>{CSS}</style></head><body>"
             f"<h1>{_e(title)}</h1>" + "\n".join(parts) + "</body></html>\n")
+
+
+def write_report(inp: Inputs, path) -> int:
+    """Build the page and write it atomically to `path`; returns its size in bytes."""
+    from .._io import atomic_write
+
+    page = build_report(inp)
+    with atomic_write(path) as fh:
+        fh.write(page)
+    return len(page.encode())
