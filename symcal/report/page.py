@@ -108,7 +108,8 @@ def _data(inp) -> str:
             out.append(_table(["group", "rows", "rejected", "RMS |r| of used rows [mm]"],
                               counts))
             out.append(_img(figures.residual_figure(groups, label), "residuals per group",
-                            "Residual of every row at the calibrated model, per sphere or "
+                            "Residual of every row the fit used, at the calibrated model (not "
+                            "held out: see Accuracy for rows the fit never saw), per sphere or "
                             "socket; rejected rows as crosses."))
     rej = content.rejected_lines(r, inp.data_path)
     if rej:
