@@ -56,7 +56,8 @@ def cmd_measure(args) -> int:
 
 
 def cmd_camera_calibrate(args) -> int:
-    from ..vision.calibrate import board_from_spec, calibrate_camera, write_camera_file
+    from ..vision.boards import board_from_spec
+    from ..vision.calibrate import calibrate_camera, write_camera_file
 
     board = board_from_spec(args.board)
     missing = [p for p in args.images if not Path(p).is_file()]
@@ -71,7 +72,9 @@ def cmd_camera_calibrate(args) -> int:
     K, d = r.camera.K, r.camera.dist
     print(f"{len(r.per_view_rms_px)} of {len(args.images)} views used; reprojection RMS "
           f"{r.rms_px:.4f} px (worst view {max(r.per_view_rms_px.values()):.4f} px)")
-    print(f"fx {K[0, 0]:.3f}  fy {K[1, 1]:.3f}  cx {K[0, 2]:.3f}  cy {K[1, 2]:.3f} px; "
+    sd = r.std
+    print(f"fx {K[0, 0]:.3f} ± {sd['fx']:.3f}  fy {K[1, 1]:.3f} ± {sd['fy']:.3f}  "
+          f"cx {K[0, 2]:.3f} ± {sd['cx']:.3f}  cy {K[1, 2]:.3f} ± {sd['cy']:.3f} px (1 std); "
           f"distortion {' '.join(f'{v:+.5g}' for v in d)}")
     if r.rms_px > 1.0:
         _warn(f"reprojection RMS {r.rms_px:.2f} px is high: check the board spec "
@@ -101,12 +104,15 @@ def add_parsers(sub) -> None:
                                     outputs=("out",),
                                     positional=("images",)))
 
-    s = sub.add_parser("camera", help="camera tools: calibrate from chessboard views")
+    s = sub.add_parser("camera", help="camera tools: calibrate from chessboard or ChArUco views")
     csub = s.add_subparsers(dest="camera_command", required=True)
-    s = csub.add_parser("calibrate", help="intrinsics and distortion from chessboard images "
-                                          "(OpenCV), written as OpenCV's FileStorage file")
-    s.add_argument("--board", required=True, metavar="chessboard:COLSxROWS:SQUARE_MM",
-                   help="inner-corner counts and square size, e.g. chessboard:9x6:25")
+    s = csub.add_parser("calibrate", help="intrinsics and distortion from chessboard or ChArUco "
+                                          "images (OpenCV), written as OpenCV's FileStorage file")
+    s.add_argument("--board", required=True, metavar="SPEC",
+                   help="chessboard:COLSxROWS:SQUARE_MM with the inner-corner counts, e.g. "
+                        "chessboard:9x6:25; or charuco:COLSxROWS:SQUARE_MM:MARKER_MM[:DICT]"
+                        "[:legacy] with the square counts, e.g. charuco:10x7:30:22:5X5_100 "
+                        "(DICT default 6X6_250; legacy: OpenCV < 4.6 and calib.io boards)")
     s.add_argument("images", nargs="+", metavar="IMAGE")
     s.add_argument("--out", required=True, help="camera file to write (.yaml or .json)")
     s.add_argument("--k3", action="store_true", help="also estimate the radial term k3")

@@ -44,7 +44,7 @@ def _camera():
 def _board_views(folder: Path, camera, rng, n: int = 14) -> list:
     import cv2
 
-    from ..vision.calibrate import board_from_spec, render_chessboard
+    from ..vision.boards import board_from_spec, render_board
 
     board = board_from_spec("chessboard:9x6:25")
     folder.mkdir(parents=True, exist_ok=True)
@@ -57,7 +57,7 @@ def _board_views(folder: Path, camera, rng, n: int = 14) -> list:
         centre = np.array([4 * 25.0, 2.5 * 25.0, 0.0])
         tv = np.array([rng.uniform(-30, 30), rng.uniform(-20, 20), rng.uniform(520, 620)]) \
             - R @ centre
-        img = render_chessboard(camera, board, rv, tv, supersample=2, noise=1.0, rng=rng)
+        img = render_board(camera, board, rv, tv, supersample=2, noise=1.0, rng=rng)
         p = folder / f"view{k:02d}.png"
         cv2.imwrite(str(p), img)
         paths.append(p)
