@@ -252,7 +252,21 @@ def _shading(f: Path) -> str:
             "renderer, 2048 x 1536 with distortion, stand-off 150-200 mm, up to 40% of the "
             "half-width off axis, noise 2 grey levels). The predicted std is each image's own "
             "(edge noise, and for the limb model the half rims' disagreement).\n\n"
-            + render_table(v["rows"]) + "\n" + _closed_loop(f))
+            + render_table(v["rows"]) + "\n" + _closed_loop(f) + _pbr(f))
+
+
+def _pbr(f: Path) -> str:
+    v = _load(f, "vision_pbr")
+    if not v:
+        return ""
+    from vision_shading import render_table
+
+    return ("\n## Vision on physically based images\n\n"
+            "`studies/vision_pbr.py` on `tests/data/pbr/` (Mitsuba 3 path tracing, a ceramic "
+            "sphere: rough diffuse with a specular coat; the example camera, 1280 x 960 with "
+            "distortion; stand-off 150-200 mm; sensor noise 2 grey levels). The self-luminous "
+            "sphere is a flat disc: it checks the set's geometry.\n\n"
+            + render_table(v["rows"]) + "\n")
 
 
 def _closed_loop(f: Path) -> str:

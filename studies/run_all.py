@@ -23,6 +23,7 @@ HERE = Path(__file__).resolve().parent
 STUDIES = {
     "vision_accuracy": ([], ["--images", "6"]),
     "vision_shading": ([], ["--images", "2"]),
+    "vision_pbr": ([], []),
     "closed_loop_lighting": (["--poses", "20", "--pairs", "8"],
                              ["--poses", "8", "--pairs", "6", "--lightings", "flat disc"]),
     "fig07_initial_centre": ([], []),

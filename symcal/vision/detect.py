@@ -152,6 +152,11 @@ def _candidates(img, camera: Camera, radius_mm, settings: DetectSettings):
     H, W = img.shape
     scale = max(1, int(np.ceil(max(H, W) / 640)))
     small = cv2.resize(img, (W // scale, H // scale), interpolation=cv2.INTER_AREA)
+    # Pixel noise (a sensor's, a path tracer's) frays the thresholded outline and
+    # inflates its perimeter, so a disc looks less circular than it is: the
+    # candidates are found on a lightly smoothed copy (the edges are placed later,
+    # on the full image).
+    small = cv2.GaussianBlur(small, (0, 0), 1.5)
     t, _ = cv2.threshold(small, 0, 255, cv2.THRESH_BINARY + cv2.THRESH_OTSU)
     f = camera.f
     r_min = f * radius_mm / settings.z_range[1] / scale
@@ -168,7 +173,11 @@ def _candidates(img, camera: Camera, radius_mm, settings: DetectSettings):
             contours, _ = cv2.findContours(comp, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
             perim = max(cv2.arcLength(contours[0], True), 1.0)
             circ = 4 * np.pi * area / perim ** 2
-            touches = x0 <= 0 or y0 <= 0 or x0 + w >= small.shape[1] or y0 + h >= small.shape[0]
+            sides = int(x0 <= 0) + int(y0 <= 0) + int(x0 + w >= small.shape[1]) \
+                + int(y0 + h >= small.shape[0])
+            touches = sides > 0
+            if sides >= 3:  # the background round a disc, not a disc cut by the border
+                continue
             inside = small[labels == i].astype(float)
             ring = cv2.dilate(comp, np.ones((5, 5), np.uint8), iterations=2) - comp
             outside = small[y0:y0 + h, x0:x0 + w][ring > 0].astype(float)
@@ -235,7 +244,8 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
         # not where the silhouette is, and the conic still fits it perfectly. The limb model
         # places the silhouette instead; where even it does not hold (a terminator across the
         # disc, a side light), the half rims disagree and the status says so.
-        xs, ys, contrast, rays, blur = _shaded_edge_points(img, blob["centre"], blob["r"])
+        xs, ys, contrast, rays, blur, half_window = _shaded_edge_points(img, blob["centre"],
+                                                                        blob["r"])
         n_rays, max_blur = len(rays), 0.99 * LIMB_SIGMAS[-1]
     if st.max_blur_px is not None:
         max_blur = st.max_blur_px
@@ -269,8 +279,10 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     std = np.sqrt(np.clip(np.diag(cov), 0, None)) if cov is not None else np.full(3, np.nan)
     if shaded:
         # The limb model's own error: under a correct edge model opposite half rims give one
-        # centre up to noise; their disagreement bounds the bias of the whole rim's centre.
+        # centre up to noise, and so do profiles of half the length; their disagreement
+        # bounds the bias of the whole rim's centre (laterally and in depth).
         std[:2] = np.hypot(std[:2], 0.5 * spread_mm)
+        std = np.hypot(std, _window_shift(camera, half_window, c, R))
     quality = {"blur_px": blur, "rim_fraction": rim_fraction,
                "contrast": float(np.median(contrast))}
     status = _gate(std, quality, max_blur, st)
@@ -303,6 +315,17 @@ def _gate(std, quality, max_blur, st) -> str:
     if not max(std[0], std[1]) <= st.max_std_mm:
         return "uncertain"
     return "ok"
+
+
+def _window_shift(camera, points, c, radius_mm) -> np.ndarray:
+    """|centre from the half-length profiles - centre `c`| per coordinate [mm] (inf: none)."""
+    import cv2
+
+    pts = np.column_stack(points).astype(np.float64).reshape(-1, 1, 2)
+    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
+    und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
+    c_half = centre_from_conic(fit_conic_robust(und[:, 0], und[:, 1])[0], radius_mm)
+    return np.full(3, np.inf) if c_half is None else np.abs(c_half - c)
 
 
 def _half_rim_spread(und, th, radius_mm):

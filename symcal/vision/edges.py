@@ -20,6 +20,8 @@ BLUR_SETTLED = 2.326
 REFINE_SIGMA = 3
 #: The blurs [px] the limb model chooses from.
 LIMB_SIGMAS = (0.6, 1.0, 1.6, 2.5, 3.5)
+#: The limb model's profiles reach this far either side of the coarse silhouette [px].
+LIMB_HALF_SPAN = 16.0
 
 
 
@@ -227,8 +229,13 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     cosine at the limb) and a ramp in the depth ``u``, all blurred by one
     Gaussian whose width is chosen for the image (variable projection over
     a grid of edge positions, refined by a parabola). Returns the points,
-    the rim contrast, the angle of each ray and the blur [px] the model chose
-    (the largest of :data:`LIMB_SIGMAS` means the blur is at least that).
+    the rim contrast, the angle of each ray, the blur [px] the model chose
+    (the largest of :data:`LIMB_SIGMAS` means the blur is at least that), and
+    the points the same model places from profiles half as long
+    (:data:`LIMB_HALF_SPAN` / 2): where the model describes the rim, both
+    give one silhouette up to noise; where it does not (a profile that
+    shading shapes otherwise, a light off the axis), the edge moves with the
+    window, and their disagreement is the model's own error.
     """
     I = img.astype(np.float64)
     cx, cy = centre
@@ -236,13 +243,16 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
         cx, cy, r = _coarse_silhouette(I, cx, cy, r, reach=reach)
     th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
     cs, sn = np.cos(th), np.sin(th)
-    t = np.arange(-16, 16.01, 0.5)
+    t = np.arange(-LIMB_HALF_SPAN, LIMB_HALF_SPAN + 0.01, 0.5)
     prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
     t0, sigma, _ = _fit_limb_edges(prof, t)
-    re = r + t0
+    inner = np.abs(t) <= 0.5 * LIMB_HALF_SPAN
+    t_half, _, _ = _fit_limb_edges(prof[:, inner], t[inner])
+    re, re_half = r + t0, r + t_half
     k = max(3, len(t) // 8)
     contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
-    return cx + re * cs, cy + re * sn, contrast, th, float(sigma)
+    return (cx + re * cs, cy + re * sn, contrast, th, float(sigma),
+            (cx + re_half * cs, cy + re_half * sn))
 
 
 def _shading(I, cx, cy, r, span, contrast, blur: float = 0.0, sectors: int = 16) -> float:
