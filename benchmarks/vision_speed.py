@@ -6,6 +6,10 @@ in the same run: Otsu threshold, the largest external contour and
 ``cv2.fitEllipse`` with the ellipse centre back-projected (the usual
 "fit an ellipse to the blob" approach). Rates are medians over the images.
 
+Shaded spheres (coaxial light with a highlight, the analytic renderer): the limb
+model that symcal chooses for them, against the flat-disc edge model forced on
+the same images (fast, and biased by the shading), in the same run.
+
     python benchmarks/vision_speed.py [--images 10]
 """
 
@@ -21,7 +25,7 @@ import cv2
 import numpy as np
 
 from symcal.vision.camera import Camera
-from symcal.vision.detect import measure_sphere
+from symcal.vision.detect import DetectSettings, measure_sphere
 from symcal.vision.measure import _read
 from symcal.vision.render import render_sphere
 
@@ -71,6 +75,33 @@ def run(cam, n, rng, tmp):
             "base": 1 / statistics.median(t_base), "rms": rms(err), "rms_base": rms(err_b)}
 
 
+SHADED = {"light": "coaxial", "ambient": 0.3, "diffuse": 0.5, "specular": 0.6, "shininess": 60}
+
+
+def run_shaded(cam, n, rng):
+    """Limb model (symcal's choice) against the flat-disc model forced, on shaded spheres."""
+    z = rng.uniform(150, 200, n)
+    off = rng.uniform(0, 0.4, n) * (cam.width / 2) / cam.f * z
+    ang = rng.uniform(0, 2 * np.pi, n)
+    C = np.column_stack([off * np.cos(ang), 0.75 * off * np.sin(ang), z])
+    imgs = [render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, shading=SHADED) for c in C]
+    flat = DetectSettings(max_shading=np.inf)
+    out = {}
+    for key, st in (("limb", None), ("flat", flat)):
+        t, err, ok = [], [], 0
+        for im, c in zip(imgs, C):
+            t0 = time.perf_counter()
+            m = measure_sphere(im, cam, D, st)
+            t.append(time.perf_counter() - t0)
+            if m.ok:
+                ok += 1
+                err.append(m.xyz - c)
+        e = np.array(err) if err else np.full((1, 3), np.nan)
+        out[key] = (1 / statistics.median(t), ok, float(np.sqrt(np.mean(e[:, :2] ** 2))),
+                    float(np.sqrt(np.mean(e[:, 2] ** 2))))
+    return out
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--images", type=int, default=10)
@@ -88,6 +119,14 @@ def main(argv=None):
             print(f"    ratio symcal / baseline speed: {r['mem'] / r['base']:.2f}x; "
                   f"accuracy gain lateral {r['rms_base'][0] / r['rms'][0]:.0f}x, "
                   f"z {r['rms_base'][1] / r['rms'][1]:.0f}x")
+        cam = Camera.ideal(2500, 2048, 1536)
+        r = run_shaded(cam, args.images, rng)
+        for key, label in (("limb", "limb model (symcal's choice)"),
+                           ("flat", "flat-disc model forced")):
+            rate, ok, lat, dz = r[key]
+            print(f"shaded sphere 2048x1536, {label}: {rate:.1f} images/s, {ok}/{args.images} ok, "
+                  f"lateral rms {lat:.4f} mm, z rms {dz:.4f} mm")
+        print(f"    ratio limb / flat speed: {r['limb'][0] / r['flat'][0]:.2f}x")
 
 
 if __name__ == "__main__":

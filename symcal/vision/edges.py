@@ -231,7 +231,7 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     a grid of edge positions, refined by a parabola). Returns the points,
     the rim contrast, the angle of each ray, the blur [px] the model chose
     (the largest of :data:`LIMB_SIGMAS` means the blur is at least that), and
-    the points the same model places from profiles half as long
+    the points the same model (and blur) places from profiles half as long
     (:data:`LIMB_HALF_SPAN` / 2): where the model describes the rim, both
     give one silhouette up to noise; where it does not (a profile that
     shading shapes otherwise, a light off the axis), the edge moves with the
@@ -247,7 +247,7 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
     t0, sigma, _ = _fit_limb_edges(prof, t)
     inner = np.abs(t) <= 0.5 * LIMB_HALF_SPAN
-    t_half, _, _ = _fit_limb_edges(prof[:, inner], t[inner])
+    t_half, _, _ = _fit_limb_edges(prof[:, inner], t[inner], sigmas=(sigma,))
     re, re_half = r + t0, r + t_half
     k = max(3, len(t) // 8)
     contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
