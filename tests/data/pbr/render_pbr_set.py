@@ -96,29 +96,22 @@ def scene_dict(centre, lighting: dict, rng, spp: int, crop=None) -> dict:
     ceramic = {"type": "roughplastic", "distribution": "ggx",
                "alpha": float(rng.uniform(0.08, 0.25)), "int_ior": 1.6,
                "diffuse_reflectance": {"type": "rgb", "value": 0.85}}
-    if lighting["table"] == "panel":  # a diffuse light panel behind the sphere
-        d = {"type": "scene", "integrator": {"type": "path", "max_depth": 5}, "sensor": sensor,
+    scene = {"type": "scene", "integrator": {"type": "path", "max_depth": 5}, "sensor": sensor,
              "sphere": {"type": "sphere", "center": c.tolist(), "radius": DIAMETER / 2,
-                        "bsdf": ceramic},
-             "panel": {"type": "rectangle",
-                       "to_world": T().translate([c[0], c[1], table_z]).rotate([1, 0, 0], 180)
-                       .scale(400),
-                       "emitter": {"type": "area", "radiance": {"type": "rgb", "value": 1.0}}}}
-        return d
+                        "bsdf": ceramic}}
+    # behind the sphere: a table or a light panel (a rectangle faces +z: turned to the camera)
+    back = {"type": "rectangle",
+            "to_world": T().translate([c[0], c[1], table_z]).rotate([1, 0, 0], 180).scale(400)}
+    if lighting["table"] == "panel":  # a diffuse light panel: the sphere seen against it
+        back["emitter"] = {"type": "area", "radiance": {"type": "rgb", "value": 1.0}}
+        return {**scene, "panel": back}
     if lighting["table"] == "textured":
-        table_bsdf = {"type": "diffuse", "reflectance": {"type": "bitmap",
-                                                         "bitmap": _table_texture(rng)}}
+        back["bsdf"] = {"type": "diffuse", "reflectance": {"type": "bitmap",
+                                                           "bitmap": _table_texture(rng)}}
     else:
         grey = {"dark": 0.04, "bright": 0.55}[lighting["table"]]
-        table_bsdf = {"type": "diffuse", "reflectance": {"type": "rgb", "value": grey}}
-    d = {"type": "scene", "integrator": {"type": "path", "max_depth": 5}, "sensor": sensor,
-         "sphere": {"type": "sphere", "center": c.tolist(), "radius": DIAMETER / 2,
-                    "bsdf": ceramic},
-         "table": {"type": "rectangle",
-                   # a rectangle faces +z: turned to face the camera
-                   "to_world": T().translate([c[0], c[1], table_z]).rotate([1, 0, 0], 180)
-                   .scale(400),
-                   "bsdf": table_bsdf},
+        back["bsdf"] = {"type": "diffuse", "reflectance": {"type": "rgb", "value": grey}}
+    d = {**scene, "table": back,
          "fill": {"type": "constant", "radiance": {"type": "rgb", "value": 0.02}}}
     if lighting["light"] == "ring":
         r_ring = rng.uniform(20, 35)
