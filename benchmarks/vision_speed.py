@@ -45,11 +45,16 @@ def baseline(img, cam):
     return d * ray / np.linalg.norm(ray)
 
 
-def run(cam, n, rng, tmp):
+def positions(cam, n, rng):
+    """`n` sphere centres at 150-200 mm, up to 40% of the half-width off axis [mm]."""
     z = rng.uniform(150, 200, n)
     off = rng.uniform(0, 0.4, n) * (cam.width / 2) / cam.f * z
     ang = rng.uniform(0, 2 * np.pi, n)
-    C = np.column_stack([off * np.cos(ang), 0.75 * off * np.sin(ang), z])
+    return np.column_stack([off * np.cos(ang), 0.75 * off * np.sin(ang), z])
+
+
+def run(cam, n, rng, tmp):
+    C = positions(cam, n, rng)
     imgs = [render_sphere(cam, c, D, noise_sigma=2.0, rng=rng) for c in C]
     paths = []
     for k, im in enumerate(imgs):
@@ -80,10 +85,7 @@ SHADED = {"light": "coaxial", "ambient": 0.3, "diffuse": 0.5, "specular": 0.6, "
 
 def run_shaded(cam, n, rng):
     """Limb model (symcal's choice) against the flat-disc model forced, on shaded spheres."""
-    z = rng.uniform(150, 200, n)
-    off = rng.uniform(0, 0.4, n) * (cam.width / 2) / cam.f * z
-    ang = rng.uniform(0, 2 * np.pi, n)
-    C = np.column_stack([off * np.cos(ang), 0.75 * off * np.sin(ang), z])
+    C = positions(cam, n, rng)
     imgs = [render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, shading=SHADED) for c in C]
     flat = DetectSettings(max_shading=np.inf)
     out = {}

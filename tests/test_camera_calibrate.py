@@ -110,7 +110,7 @@ def test_charuco_partial_views_recover_the_camera():
     board = board_from_spec(CHARUCO)
     views = _charuco_views(TRUE, board, 14, np.random.default_rng(3), distance=(330, 420))
     found = [board.find(img) for _, img in views]
-    counts = [0 if f is None else len(f[0]) for f in found]
+    counts = [0 if isinstance(f, str) else len(f[0]) for f in found]
     assert min(counts) >= 6 and min(counts) < len(board.object_points())  # some are partial
     r = calibrate_camera(views, board, progress=False)
     assert not r.failed and r.rms_px < 0.3

@@ -16,6 +16,7 @@ synthetic views of them.
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass
 
@@ -25,7 +26,7 @@ from ..errors import InputError
 from .camera import Camera
 
 __all__ = ["Board", "CharucoBoard", "MIN_CHARUCO_CORNERS", "board_from_spec", "find_corners",
-           "not_found", "render_board"]
+           "render_board"]
 
 _SPEC = re.compile(r"^chessboard:(\d+)x(\d+):([0-9.eE+-]+)$")
 _CHARUCO = re.compile(r"^charuco:(\d+)x(\d+):([^:]+):([^:]+)((?::[A-Za-z0-9_]+)*)$")
@@ -72,9 +73,9 @@ class Board:
         return ((a + b) % 2 == 1) | ~inside
 
     def find(self, image):
-        """``(object_points, image_points)`` of the board in a grey image, or None."""
+        """``(object_points, image_points)`` of the board in a grey image, or why not (str)."""
         corners = find_corners(image, self)
-        return None if corners is None else (self.object_points(), corners)
+        return f"no {self.name} found" if corners is None else (self.object_points(), corners)
 
 
 @dataclass(frozen=True)
@@ -104,8 +105,9 @@ class CharucoBoard:
     def name(self) -> str:
         return f"{self.cols}x{self.rows} ChArUco board ({self.dictionary})"
 
+    @functools.cached_property
     def cv(self):
-        """The ``cv2.aruco.CharucoBoard``."""
+        """The ``cv2.aruco.CharucoBoard`` (built once per board)."""
         import cv2
 
         d = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, "DICT_" + self.dictionary))
@@ -115,7 +117,7 @@ class CharucoBoard:
 
     def object_points(self) -> np.ndarray:
         """Every inner corner in the board frame, by id, shape (n, 3), [mm]."""
-        return np.asarray(self.cv().getChessboardCorners(), np.float32)
+        return np.asarray(self.cv.getChessboardCorners(), np.float32)
 
     def extent(self):
         """One square of white margin round the printed squares (a marker's quiet zone)."""
@@ -125,7 +127,7 @@ class CharucoBoard:
     def pattern(self, x, y, px_per_square: int = 64) -> np.ndarray:
         """True where the board is white at board-frame points `x`, `y` [mm]: OpenCV's own
         drawing of the board (``generateImage``), looked up at `px_per_square`."""
-        img = self.cv().generateImage((self.cols * px_per_square, self.rows * px_per_square),
+        img = self.cv.generateImage((self.cols * px_per_square, self.rows * px_per_square),
                                       marginSize=0, borderBits=1)
         i = np.floor(y / self.square * px_per_square).astype(int)
         j = np.floor(x / self.square * px_per_square).astype(int)
@@ -135,16 +137,15 @@ class CharucoBoard:
         return out
 
     def find(self, image):
-        """``(object_points, image_points)`` of the corners its markers name, or None when
-        fewer than :data:`MIN_CHARUCO_CORNERS` are found."""
+        """``(object_points, image_points)`` of the corners its markers name, or why not (str):
+        fewer than :data:`MIN_CHARUCO_CORNERS` corners, or all on one line."""
         import cv2
 
-        board = self.cv()
-        corners, ids, _, _ = cv2.aruco.CharucoDetector(board).detectBoard(image)
-        if ids is None or len(ids) < MIN_CHARUCO_CORNERS:
-            return None
-        if board.checkCharucoCornersCollinear(ids):
-            return None
+        board = self.cv
+        corners, ids, _, marker_ids = cv2.aruco.CharucoDetector(board).detectBoard(image)
+        if ids is None or len(ids) < MIN_CHARUCO_CORNERS or \
+                board.checkCharucoCornersCollinear(ids):
+            return self._why_not(0 if marker_ids is None else len(marker_ids))
         obj, img = board.matchImagePoints(corners, ids)
         obj = np.asarray(obj, np.float32).reshape(-1, 3)
         img = np.asarray(img, np.float32).reshape(-1, 1, 2)
@@ -161,12 +162,14 @@ class CharucoBoard:
             img = cv2.cornerSubPix(image, img, (half, half), (-1, -1), criteria)
         return obj, img
 
-    def markers_seen(self, image) -> int:
-        """ArUco markers of the board's dictionary found in `image` (for an error message)."""
-        import cv2
-
-        _, _, _, marker_ids = cv2.aruco.CharucoDetector(self.cv()).detectBoard(image)
-        return 0 if marker_ids is None else len(marker_ids)
+    def _why_not(self, seen: int) -> str:
+        if seen == 0:
+            return f"no marker of the {self.name} found (check the dictionary)"
+        hint = ("; with an even number of rows, try the other pattern (':legacy' in --board, "
+                "or without it)" if self.rows % 2 == 0 else "")
+        return (f"{seen} markers of the {self.name} found, but fewer than {MIN_CHARUCO_CORNERS} "
+                f"corners (or all on one line): check COLSxROWS (squares along the board's x, "
+                f"then y){hint}")
 
 
 def board_from_spec(spec: str):
@@ -244,20 +247,6 @@ def find_corners(image: np.ndarray, board: Board):
     half = int(np.clip(0.3 * spacing, 3, 15))
     criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 50, 1e-4)
     return cv2.cornerSubPix(image, corners, (half, half), (-1, -1), criteria)
-
-
-def not_found(board, img) -> str:
-    """Why `board` was not found in `img`, in words a user can act on."""
-    if isinstance(board, Board):
-        return f"no {board.name} found"
-    seen = board.markers_seen(img)
-    if seen == 0:
-        return f"no marker of the {board.name} found (check the dictionary)"
-    hint = ("; with an even number of rows, try the other pattern (':legacy' in --board, "
-            "or without it)" if board.rows % 2 == 0 else "")
-    return (f"{seen} markers of the {board.name} found, but fewer than {MIN_CHARUCO_CORNERS} "
-            f"corners (or all on one line): check COLSxROWS (squares along the board's x, "
-            f"then y){hint}")
 
 
 def render_board(camera: Camera, board, rvec, tvec, supersample: int = 3,

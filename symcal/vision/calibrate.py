@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from .boards import Board, not_found
+from .boards import Board
 from .camera import Camera
 
 __all__ = ["CalibrationResult", "calibrate_camera", "write_camera_file"]
@@ -84,8 +84,8 @@ def calibrate_camera(images, board: Board, k3: bool = False,
             raise InputError(f"{name}: {img.shape[1]}x{img.shape[0]} px, but the first view is "
                              f"{size[0]}x{size[1]} px: all views must come from one camera mode")
         found = board.find(img)
-        if found is None:
-            failed.append(f"{name}: {not_found(board, img)}")
+        if isinstance(found, str):
+            failed.append(f"{name}: {found}")
             continue
         object_points.append(found[0])
         image_points.append(found[1])

@@ -252,9 +252,7 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     refused = _refuse(img, blob, xs, ys, contrast, st)
     if refused:
         return Measurement(refused)
-    pts = np.column_stack([xs, ys]).astype(np.float64).reshape(-1, 1, 2)
-    crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-    und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
+    und = _undistort(camera, xs, ys)
     a, keep = fit_conic_robust(und[:, 0], und[:, 1])
     c = centre_from_conic(a, R)
     rim_fraction = float(keep.sum()) / n_rays
@@ -317,13 +315,18 @@ def _gate(std, quality, max_blur, st) -> str:
     return "ok"
 
 
-def _window_shift(camera, points, c, radius_mm) -> np.ndarray:
-    """|centre from the half-length profiles - centre `c`| per coordinate [mm] (inf: none)."""
+def _undistort(camera, xs, ys) -> np.ndarray:
+    """Edge points [px] -> normalized undistorted image coordinates, shape (n, 2)."""
     import cv2
 
-    pts = np.column_stack(points).astype(np.float64).reshape(-1, 1, 2)
+    pts = np.column_stack([xs, ys]).astype(np.float64).reshape(-1, 1, 2)
     crit = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 50, 1e-12)
-    und = cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
+    return cv2.undistortPoints(pts, camera.K, camera.dist, criteria=crit).reshape(-1, 2)
+
+
+def _window_shift(camera, points, c, radius_mm) -> np.ndarray:
+    """|centre from the half-length profiles - centre `c`| per coordinate [mm] (inf: none)."""
+    und = _undistort(camera, *points)
     c_half = centre_from_conic(fit_conic_robust(und[:, 0], und[:, 1])[0], radius_mm)
     return np.full(3, np.inf) if c_half is None else np.abs(c_half - c)
 
