@@ -2,6 +2,7 @@
 
 Takes a model and a campaign (and optionally a result); gives the rank, the
 unidentifiable directions in words, pivoted-QR base parameters, O1..O5 and the
-parameter selection for imported arms. Imports ``fit`` below it; never
+parameter selection for imported arms, and the joint-error terms the data ask for
+(:mod:`.nongeometric`). Imports ``fit`` below it; never
 ``planning``, ``use``, ``sim`` or ``cli``.
 """

@@ -23,10 +23,17 @@ KIND_PREFERENCE = ("theta", "a", "alpha", "d", "beta")
 
 
 def _preference_order(names):
+    """Most preferred first: the MDH kinds in :data:`KIND_PREFERENCE`, then the joint-error
+    terms (a geometric parameter is kept before a term it cannot be told from)."""
     import re
+    from ..kinematics.model import parse_term
+
     def key(i):
+        t = parse_term(names[i])
+        if t is not None:
+            return (len(KIND_PREFERENCE), -t[2], -t[0])
         kind, idx = re.match(r"^([a-z]+)(\d+)$", names[i]).groups()
-        return (KIND_PREFERENCE.index(kind), -int(idx))  # most preferred first
+        return (KIND_PREFERENCE.index(kind), -int(idx))
     return sorted(range(len(names)), key=key)
 
 

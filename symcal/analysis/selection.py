@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.model import RobotModel
 
-__all__ = ["synthetic_contact_campaign", "select_identified"]
+__all__ = ["synthetic_contact_campaign", "select_identified", "select_terms"]
 
 
 def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: int = 30,
@@ -89,19 +89,59 @@ def select_identified(model: RobotModel, campaign=None) -> tuple:
     base : dict
         :func:`symcal.analysis.base.base_parameters` output.
     """
+    campaign = campaign if campaign is not None else synthetic_contact_campaign(model)
+    b = _base_of(model, campaign)
+    return _keep(model, b["base"]), b
+
+
+def _base_of(model, campaign, compiled: bool = True) -> dict:
+    """:func:`base_parameters` of `model`'s identified set on `campaign`, at nominal."""
     from .base import base_parameters
     from ..fit.identify import Identification, SolveOptions, initial_sphere_centres
     from ..fit.information import eliminate_nuisance
 
-    campaign = campaign if campaign is not None else synthetic_contact_campaign(model)
-    ident = Identification(model, campaign)
+    ident = Identification(model, campaign, compiled=compiled)
     C0 = initial_sphere_centres(ident.chain, campaign)
     data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), SolveOptions(), C0)
     _, J = ident.evaluate(np.zeros(ident.nx), data)
     J[:, :ident.nid] /= ident.x_to_file
-    b = base_parameters(eliminate_nuisance(J, ident.nid), list(ident.names))
-    bounds = {k: v for k, v in model.bound_overrides.items() if k in b["base"]}
-    prior = {k: v for k, v in model.prior.items() if k in b["base"]}
-    return replace(model.with_identified(b["base"]), bound_overrides=bounds, prior=prior), b
+    return base_parameters(eliminate_nuisance(J, ident.nid), list(ident.names))
+
+
+def _keep(model: RobotModel, names) -> RobotModel:
+    names = set(names)
+    bounds = {k: v for k, v in model.bound_overrides.items() if k in names}
+    prior = {k: v for k, v in model.prior.items() if k in names}
+    return replace(model.with_identified(names), bound_overrides=bounds, prior=prior)
+
+
+def select_terms(model: RobotModel, campaign) -> tuple:
+    """`model` without the joint-error terms that `campaign` cannot tell apart.
+
+    The same base-parameter analysis as :func:`select_identified`, on the
+    campaign's own rows at nominal; a term is dropped when it is redundant
+    (``cos q`` of a joint that hardly moves is its zero offset; every term of
+    a joint whose axis passes through a ball tool does nothing). The
+    geometric parameters are left as they are.
+
+    Returns
+    -------
+    model : RobotModel
+        With only the separable terms (dropped terms leave the chain too).
+    dropped : dict
+        ``{term: {base_name: coefficient}}``: what each dropped term is
+        confused with (empty: it has no effect at all).
+    """
+    from ..kinematics.model import is_term
+
+    if not model.terms:
+        return model, {}
+    b = _base_of(model, campaign, compiled=False)
+    dropped = {k: v for k, v in b["redundant"].items() if is_term(k)}
+    if not dropped:
+        return model, {}
+    kept = {k: v for k, v in model.terms.items() if k not in dropped}
+    m = _keep(model, [n for n in model.identified if n not in dropped])
+    return replace(m, terms=kept), dropped
 
 

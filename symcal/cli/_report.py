@@ -47,6 +47,9 @@ def _summary(result) -> str:
                                                         " (not converged)"))
     elif prior:
         parts.append("prior sd: as declared in the model file (--prior fixed)")
+    ng = s.get("nongeometric")
+    if ng and ng["mode"] != "none" and (ng["terms"] or ng["mode"] == "auto"):
+        parts.append(f"joint-error terms: {len(ng['terms'])} ({ng['mode']}): {ng['reason']}")
     parts.append(f"verdict: {result.verdict}: {result.verdict_reason}")
     return "\n".join(parts)
 

@@ -140,6 +140,7 @@ def _contact_sigma_options(args) -> dict:
 def cmd_solve(args) -> int:
     from ..measurements.campaign_csv import campaign_from_csv
     from ..fit.identify import Identification, SolveOptions
+    from ..analysis.nongeometric import parse_mode, solve_nongeometric
 
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
@@ -148,10 +149,25 @@ def cmd_solve(args) -> int:
                            hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
                            sigma_spacing=args.sigma_spacing, prior=args.prior,
                            **_contact_sigma_options(args))
-    problem = Identification(model, campaign)
-    result = replace(problem.solve(options),
-                     provenance=provenance({"model": args.model, "data": args.data},
-                                           args.argv))
+    mode = parse_mode(args.nongeometric)
+    if mode == "model":
+        problem = Identification(model, campaign)
+        result = problem.solve(options)
+    else:
+        def solve(m, c, o):
+            nonlocal problem
+            problem = Identification(m, c)
+            return problem.solve(o)
+
+        problem = None
+        progress = None if args.quiet else (lambda msg: print(f"nongeometric auto: {msg}",
+                                                               flush=True))
+        model, result = solve_nongeometric(model, campaign, options, mode, progress=progress,
+                                           solve=solve)
+        if mode == "auto":  # the chosen order's problem, for the plot
+            problem = Identification(model, campaign)
+    result = replace(result, provenance=provenance({"model": args.model, "data": args.data},
+                                                   args.argv))
     result.to_json(args.out)
     if args.plot:
         from ..plots import solve_figure
@@ -230,6 +246,11 @@ def add_parsers(sub) -> None:
                    help="scales of the model's prior on the deviations: 'evidence' (default) "
                         "chooses one for the lengths and one for the angles from the data "
                         "(empirical Bayes); 'fixed' uses the model file's sds")
+    s.add_argument("--nongeometric", default="model", metavar="MODE",
+                   help="joint-error terms a sin(k q) + b cos(k q) on every joint: 'model' "
+                        "(default: what the model file's [nongeometric] table declares, "
+                        "geometric without one), 'none' (geometric), 'h1'..'h4' (harmonics up "
+                        "to that order), 'auto' (the order of the largest evidence)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "

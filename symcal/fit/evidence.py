@@ -38,6 +38,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.model import is_term
+
 __all__ = ["RTOL", "MAX_ITER", "PriorGroups", "prior_groups", "EvidenceStep", "evidence_step",
            "variance_component"]
 
@@ -57,7 +59,7 @@ class PriorGroups:
     Attributes
     ----------
     names : tuple of str
-        ``"length"`` [mm], ``"angle"`` [deg].
+        ``"length"`` [mm], ``"angle"`` [deg], ``"harmonic"`` [deg].
     index : tuple of ndarray
         Decision-vector indices of each group.
     start : tuple of float
@@ -77,13 +79,36 @@ class PriorGroups:
         return p
 
 
+import os
+_HG = os.environ.get("SYMCAL_HGROUPS", "one")
+
+
+def group_of(model, name: str) -> str:
+    """``"length"``, ``"angle"`` (MDH angles) or ``"harmonic"`` (joint-error terms)."""
+    if is_term(name):
+        if name.startswith("c"):
+            return "compliance"
+        if _HG == "joint":
+            return f"harmonic{name[1:].split('s')[0].split('c')[0]}"
+        if _HG == "order":
+            return f"harmonic_k{name[-1]}"
+        return "harmonic"
+    return "angle" if model.is_angle(name) else "length"
+
+
 def prior_groups(model, names) -> PriorGroups | None:
-    """Length and angle groups of the parameters that carry a prior, None without a prior."""
+    """Length, angle and joint-error groups of the parameters with a prior (None: no prior).
+
+    The joint-error terms have a scale of their own: how large they are says
+    nothing about the manufacturing tolerances of the links, and the evidence
+    of a term the data do not support drives its scale (and the terms) to zero.
+    """
     names = list(names)
     out_names, out_idx, out_start = [], [], []
-    for group, is_angle in (("length", False), ("angle", True)):
+    kinds = ["length", "angle"] + sorted({group_of(model, n) for n in names if is_term(n)})
+    for group in kinds:
         idx = np.array([k for k, n in enumerate(names)
-                        if n in model.prior and bool(model.is_angle(n)) == is_angle], int)
+                        if n in model.prior and group_of(model, n) == group], int)
         if len(idx):
             out_names.append(group)
             out_idx.append(idx)

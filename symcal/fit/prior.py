@@ -15,7 +15,8 @@ from . import evidence
 
 __all__ = ["declared_prior", "evidence_loop"]
 
-_UNIT = {"length": "mm", "angle": "deg"}
+def _unit(group: str) -> str:
+    return "mm" if group == "length" else "deg"
 
 
 def declared_prior(model, names) -> dict | None:
@@ -93,8 +94,8 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
     info = {"method": "evidence",
             "reason": "the widths that make this fit's own data most probable (empirical "
                       "Bayes: the marginal likelihood, MacKay's fixed point)",
-            "scale": {f"{g}_{_UNIT[g]}": s for g, s in zip(groups.names, scales)},
-            "start": {f"{g}_{_UNIT[g]}": s for g, s in zip(groups.names, groups.start)},
+            "scale": {f"{g}_{_unit(g)}": s for g, s in zip(groups.names, scales)},
+            "start": {f"{g}_{_unit(g)}": s for g, s in zip(groups.names, groups.start)},
             "determined": {g: float(v) for g, v in zip(groups.names, gamma)} if history else {},
             "n_parameters": {g: int(len(i)) for g, i in zip(groups.names, groups.index)},
             "iterations": len(history), "converged": converged,

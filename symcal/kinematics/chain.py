@@ -2,7 +2,10 @@
 
 Inside the chain everything is in millimetres and **radians**: ``q`` is the
 joint vector, shape (n,), and ``p`` the full parameter vector, shape
-(5 (n + 1),), ordered as :attr:`symcal.kinematics.model.RobotModel.parameter_names`.
+(5 (n + 1) + m,), ordered as :attr:`symcal.kinematics.model.RobotModel.parameter_names`:
+the MDH parameters, then the model's ``m`` joint-error terms, which add
+``a sin(k q_j)`` or ``b cos(k q_j)`` to joint ``j``'s angle before its MDH
+transform.
 The numeric helpers (:meth:`Chain.tool_pose`, :meth:`Chain.flange_pose`) take
 the file units (degrees) and evaluate over many poses at once with
 ``Function.map``.
@@ -22,21 +25,24 @@ __all__ = ["Chain", "transform_from_mdh_sx", "params_to_internal", "params_from_
 DEG = np.pi / 180.0
 
 
-def _angle_mask(n_frames: int) -> np.ndarray:
-    return np.tile(np.array([True, False, False, True, True]), n_frames)
+def _angle_mask(n_frames: int, length: int) -> np.ndarray:
+    """The angles of a parameter vector: MDH theta, alpha, beta; every joint-error term."""
+    mask = np.ones(length, bool)
+    mask[:5 * n_frames] = np.tile(np.array([True, False, False, True, True]), n_frames)
+    return mask
 
 
 def params_to_internal(p, n_frames: int) -> np.ndarray:
     """mm/deg parameter vector (or rows of them) -> mm/rad."""
     p = np.array(p, dtype=float)
-    p[..., _angle_mask(n_frames)] *= DEG
+    p[..., _angle_mask(n_frames, p.shape[-1])] *= DEG
     return p
 
 
 def params_from_internal(p, n_frames: int) -> np.ndarray:
     """mm/rad parameter vector (or rows of them) -> mm/deg."""
     p = np.array(p, dtype=float)
-    p[..., _angle_mask(n_frames)] /= DEG
+    p[..., _angle_mask(n_frames, p.shape[-1])] /= DEG
     return p
 
 
@@ -63,20 +69,71 @@ def transform_from_mdh_sx(q, theta, d, a, alpha, beta):
     )
 
 
+#: Gravity [m/s^2] of the compliance proxy's torques.
+G = 9.81
+
+
+def gravity_torques_sx(base, q, p, n: int):
+    """Proxy gravity torques [N m] of every joint: 1 kg at the middle of every link.
+
+    A "link" is the segment between consecutive frame origins of the chain (the
+    last one ends at the tool); gravity is along -z of the base frame. Only the
+    shape of ``tau_j(q)`` matters: each compliance ``c_j`` scales its own.
+    """
+    T = ca.SX(ca.DM(base))
+    origins, axes = [], []  # joint i turns about z of the frame before its transform
+    for i in range(n):
+        origins.append(T[:3, 3])
+        axes.append(T[:3, 2])
+        T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
+    tool = ca.mtimes(T, transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)]))
+    points = origins + [T[:3, 3], tool[:3, 3]]
+    mids = [0.5 * (points[i] + points[i + 1]) for i in range(n + 1)]
+    weight = ca.DM([0.0, 0.0, -G])  # 1 kg
+    tau = []
+    for j in range(n):
+        moment = sum((ca.cross((mids[i] - origins[j]) * 1e-3, weight)
+                      for i in range(j, n + 1)), ca.SX.zeros(3))
+        tau.append(ca.dot(axes[j], moment))
+    return tau
+
+
+def joint_angles_sx(q, p, n: int, terms: tuple, base=None):
+    """The joint angles the MDH transforms see: `q` plus the joint-error `terms`.
+
+    `terms` is :attr:`RobotModel.term_spec`; term ``t`` is ``p[5 (n + 1) + t]``.
+    A compliance term ``c_j`` adds ``c_j tau_j(q)`` (:func:`gravity_torques_sx`,
+    on the chain at the commanded angles).
+    """
+    q_eff = [q[i] for i in range(n)]
+    tau = None
+    for t, (j, kind, k) in enumerate(terms):
+        if kind == "g":
+            if tau is None:
+                tau = gravity_torques_sx(np.eye(4) if base is None else base, q, p, n)
+            q_eff[j - 1] = q_eff[j - 1] + p[5 * (n + 1) + t] * tau[j - 1]
+            continue
+        f = ca.sin if kind == "s" else ca.cos
+        q_eff[j - 1] = q_eff[j - 1] + p[5 * (n + 1) + t] * f(k * q[j - 1])
+    return q_eff
+
+
 @functools.lru_cache(maxsize=32)
-def _symbolic(n: int, base_bytes: bytes) -> tuple:
+def _symbolic(n: int, base_bytes: bytes, terms: tuple = ()) -> tuple:
     """The symbolic chain of `n` joints on a base frame (its 16 float64 bytes).
 
-    It depends on nothing else of a model (the parameters are symbols), so
-    every :class:`Chain` of the same arm shares it: a new identification of an
-    arm already seen in this process skips the graph construction.
+    It depends on nothing else of a model but its joint-error `terms` (the
+    parameters are symbols), so every :class:`Chain` of the same arm shares
+    it: a new identification of an arm already seen in this process skips the
+    graph construction.
     """
     base = np.frombuffer(base_bytes, dtype=float).reshape(4, 4)
     q = ca.SX.sym("q", n)
-    p = ca.SX.sym("p", 5 * (n + 1))
+    p = ca.SX.sym("p", 5 * (n + 1) + len(terms))
+    q_eff = joint_angles_sx(q, p, n, terms, base)
     T = ca.SX(ca.DM(base))
     for i in range(n):
-        T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
+        T = ca.mtimes(T, transform_from_mdh_sx(q_eff[i], *[p[5 * i + k] for k in range(5)]))
     flange = T
     link = transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)])
     tool = ca.mtimes(T, link)
@@ -101,9 +158,9 @@ class Chain:
         self.model = model
         n = model.n_joints
         self.n_joints = n
-        self.n_params = 5 * (n + 1)
+        self.n_params = model.n_params
         (self.q_sym, self.p_sym, self.flange_sx, self.tool_sx, self.fk_flange, self.tool_link,
-         self.fk_tool) = _symbolic(n, np.asarray(model.base, float).tobytes())
+         self.fk_tool) = _symbolic(n, np.asarray(model.base, float).tobytes(), model.term_spec)
         self.p_nominal = params_to_internal(model.nominal_vector(), n + 1)
 
     # -- unit conversion -------------------------------------------------------
@@ -130,7 +187,7 @@ class Chain:
         Parameters
         ----------
         q_deg : array_like, shape (n_poses, n_joints), [deg]
-        p_file : array_like, shape (5 (n_joints + 1),), [mm, deg], optional
+        p_file : array_like, shape (n_params,), [mm, deg], optional
             Full parameter vector; the model's nominal one by default.
 
         Returns
@@ -153,7 +210,7 @@ class Chain:
 
         Returns
         -------
-        J : ndarray, shape (n_poses, 3, 5 (n_joints + 1)), [mm per mm or per rad]
+        J : ndarray, shape (n_poses, 3, n_params), [mm per mm or per rad]
         """
         if not hasattr(self, "_pos_jac"):
             self._pos_jac = ca.Function("tool_position_jacobian", [self.q_sym, self.p_sym],

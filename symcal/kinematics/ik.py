@@ -143,7 +143,7 @@ class IK:
         # How far [mm] a target may lie outside the nominal reach and still be
         # handed to the refinement on the actual parameters.
         self.reach_tol_mm = 5.0
-        self._nom = chain.internal(model.nominal_vector()).reshape(7, 5)
+        self._nom = chain.internal(model.nominal.reshape(-1)).reshape(7, 5)
         self._limits = np.radians(model.limits)
         q, p = chain.q_sym, chain.p_sym
         Tt = ca.SX.sym("T_target", 4, 4)

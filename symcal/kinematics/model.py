@@ -9,6 +9,12 @@ The parameter vector of a model with ``n`` joints holds, for each of the
 ``n + 1`` frames (the joints and then the tool), the five MDH parameters
 ``theta, d, a, alpha, beta`` in that order. Names carry the frame index:
 ``theta2``, ``d3``, ``a7`` (the tool of a 6-joint robot is frame 7).
+
+After them come the model's optional **joint-error terms** (non-geometric):
+``h{j}s{k}`` and ``h{j}c{k}`` add ``a sin(k q_j)`` and ``b cos(k q_j)`` [deg]
+to joint ``j``'s angle (encoder and bearing eccentricity, transmission error,
+the part of gravity compliance that follows the joint's own angle), ``k`` from
+1 to :data:`MAX_HARMONIC`. ``h2s1`` is joint 2, ``sin(q_2)``.
 """
 
 from __future__ import annotations
@@ -22,7 +28,8 @@ import numpy as np
 from ..errors import InputError
 from ..models import MODELS_DIR
 
-__all__ = ["KINDS", "ANGLE_KINDS", "TOOL_KINDS", "RobotModel", "builtin_model_path"]
+__all__ = ["KINDS", "ANGLE_KINDS", "TOOL_KINDS", "MAX_HARMONIC", "HARMONIC_PRIOR_DEG", "COMPLIANCE_PRIOR_DEG_PER_NM", "RobotModel",
+           "builtin_model_path", "harmonic_names", "compliance_names", "parse_term", "is_term"]
 
 #: The five MDH parameter kinds of one frame, in vector order.
 KINDS = ("theta", "d", "a", "alpha", "beta")
@@ -30,6 +37,52 @@ ANGLE_KINDS = frozenset({"theta", "alpha", "beta"})
 _NAME_RE = re.compile(r"^(theta|d|a|alpha|beta)([1-9][0-9]*)$")
 #: What the tool frame stands for: a 6-D frame (a camera) or a point (a ball, a probe tip).
 TOOL_KINDS = ("frame", "point")
+#: The highest harmonic order a joint-error term may have.
+MAX_HARMONIC = 4
+#: Start [deg] of the joint-error terms' prior scale. The evidence loop moves
+#: it to what the data say (tests/test_nongeometric.py checks that the chosen
+#: scale does not depend on it); with ``--prior fixed`` it is the prior sd.
+HARMONIC_PRIOR_DEG = 0.1
+#: Start [deg/(N m)] of the compliance terms' prior scale, as
+#: :data:`HARMONIC_PRIOR_DEG`: a harmonic-drive joint of 1e4 N m/rad under the
+#: proxy's torques.
+COMPLIANCE_PRIOR_DEG_PER_NM = 0.01
+_TERM_RE = re.compile(r"^h([1-9][0-9]*)([sc])([1-9][0-9]*)$|^c([1-9][0-9]*)$")
+
+
+def parse_term(name: str):
+    """``(joint, kind, order)`` of a joint-error term name, or None.
+
+    ``kind`` is ``"s"`` or ``"c"`` for a harmonic (``h2s1`` -> ``(2, "s", 1)``)
+    and ``"g"`` for a gravity compliance (``c2`` -> ``(2, "g", 1)``).
+    """
+    m = _TERM_RE.match(name)
+    if not m:
+        return None
+    if m.group(4):
+        return (int(m.group(4)), "g", 1)
+    return (int(m.group(1)), m.group(2), int(m.group(3)))
+
+
+def is_term(name: str) -> bool:
+    """True for a joint-error term (``h2s1``, ``c2``), False for an MDH parameter."""
+    return _TERM_RE.match(name) is not None
+
+
+def _term_order(name: str):
+    j, sc, k = parse_term(name)
+    return (sc == "g", j, k, sc != "s")
+
+
+def compliance_names(joints) -> list[str]:
+    """The compliance terms of `joints` (1-based): ``c1, c2, ...``."""
+    return [f"c{j}" for j in joints]
+
+
+def harmonic_names(joints, order: int) -> list[str]:
+    """The sin and cos terms of `joints` (1-based) up to `order`, in vector order."""
+    return sorted((f"h{j}{sc}{k}" for j in joints for k in range(1, order + 1) for sc in "sc"),
+                  key=_term_order)
 
 
 def builtin_model_path(name: str) -> Path | None:
@@ -74,6 +127,10 @@ class RobotModel:
         ``point``: only the tool origin matters (a ball or probe tip; its
         offset from the last joint frame is ``a_n, a_{n+1}, d_{n+1}`` when
         imported from a URDF); ``frame``: a 6-D tool such as a camera.
+    terms : dict
+        ``{name: value}`` [deg]: the joint-error terms of the chain (see the
+        module's docstring), in vector order after the MDH parameters. Empty
+        by default: a purely geometric model.
     """
 
     name: str
@@ -86,6 +143,7 @@ class RobotModel:
     base: np.ndarray = field(default_factory=lambda: np.eye(4))
     prior: dict = field(default_factory=dict)
     tool_kind: str = "frame"
+    terms: dict = field(default_factory=dict)
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)
@@ -97,11 +155,34 @@ class RobotModel:
         object.__setattr__(self, "nominal", nominal)
         object.__setattr__(self, "limits", limits)
         object.__setattr__(self, "base", base)
+        n = nominal.shape[0] - 1
+        for name in self.terms:
+            t = parse_term(name)
+            if t is None:
+                raise InputError(f"unknown joint-error term {name!r}: names are h<joint>s<k>, "
+                                 "h<joint>c<k> (h2s1: joint 2, sin q) or c<joint> (c2: "
+                                 "compliance of joint 2)")
+            if not 1 <= t[0] <= n:
+                raise InputError(f"joint-error term {name!r} is on joint {t[0]}, but the model "
+                                 f"has joints 1..{n}")
+            if not 1 <= t[2] <= MAX_HARMONIC:
+                raise InputError(f"joint-error term {name!r} has order {t[2]}: orders are "
+                                 f"1..{MAX_HARMONIC}")
+        terms = {k: float(self.terms[k]) for k in sorted(self.terms, key=_term_order)}
+        object.__setattr__(self, "terms", terms)
+
+    @property
+    def term_spec(self) -> tuple:
+        """``((joint, "s" | "c", order), ...)`` of the joint-error terms, in vector order."""
+        return tuple(parse_term(n) for n in self.terms)
 
     @property
     def kinematic_key(self) -> bytes:
-        """Bytes that identify the kinematics (nominal values and base), for caches."""
-        return self.nominal.tobytes() + self.base.tobytes()
+        """Bytes that identify the kinematics (nominal values, base, terms), for caches."""
+        key = self.nominal.tobytes() + self.base.tobytes()
+        if self.terms:
+            key += repr(tuple(self.terms.items())).encode()
+        return key
 
     # -- names ---------------------------------------------------------------
     @property
@@ -109,26 +190,46 @@ class RobotModel:
         return self.nominal.shape[0] - 1
 
     @property
+    def n_geometric(self) -> int:
+        """``5 (n_joints + 1)``: the MDH parameters, first in the vector."""
+        return 5 * (self.n_joints + 1)
+
+    @property
+    def n_params(self) -> int:
+        """Length of the full parameter vector: MDH parameters and joint-error terms."""
+        return self.n_geometric + len(self.terms)
+
+    @property
     def parameter_names(self) -> tuple[str, ...]:
-        """All ``5 (n_joints + 1)`` parameter names in vector order."""
-        return tuple(f"{k}{i + 1}" for i in range(self.n_joints + 1) for k in KINDS)
+        """All parameter names in vector order: ``5 (n_joints + 1)`` MDH, then the terms."""
+        return (tuple(f"{k}{i + 1}" for i in range(self.n_joints + 1) for k in KINDS)
+                + tuple(self.terms))
 
     def index(self, name: str) -> int:
         """Position of parameter `name` in the full parameter vector."""
+        if name in self.terms:
+            return self.n_geometric + list(self.terms).index(name)
         m = _NAME_RE.match(name)
         if not m or int(m.group(2)) > self.n_joints + 1:
+            hint = (f"; joint-error terms of this model: {' '.join(self.terms)}"
+                    if self.terms else "")
             raise InputError(
                 f"unknown parameter {name!r}: names are theta|d|a|alpha|beta "
-                f"followed by 1..{self.n_joints + 1}")
+                f"followed by 1..{self.n_joints + 1}{hint}")
         return (int(m.group(2)) - 1) * 5 + KINDS.index(m.group(1))
 
     @staticmethod
     def is_angle(name: str) -> bool:
-        """True for theta, alpha and beta parameters (degrees)."""
+        """True for theta, alpha and beta parameters and the joint-error terms (degrees)."""
+        if _TERM_RE.match(name):
+            return True
         return _NAME_RE.match(name).group(1) in ANGLE_KINDS
 
     @staticmethod
     def unit(name: str) -> str:
+        t = parse_term(name)
+        if t is not None and t[1] == "g":
+            return "deg/Nm"
         return "deg" if RobotModel.is_angle(name) else "mm"
 
     @property
@@ -138,11 +239,12 @@ class RobotModel:
 
     # -- values --------------------------------------------------------------
     def nominal_vector(self) -> np.ndarray:
-        """Full parameter vector, shape (5 (n_joints + 1),), [mm, deg]."""
-        return self.nominal.reshape(-1).copy()
+        """Full parameter vector, shape (:attr:`n_params`,), [mm, deg]."""
+        return np.concatenate([self.nominal.reshape(-1),
+                               np.fromiter(self.terms.values(), float, len(self.terms))])
 
     def value(self, name: str) -> float:
-        return float(self.nominal.reshape(-1)[self.index(name)])
+        return float(self.nominal_vector()[self.index(name)])
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Deviation bounds of the identified parameters, [mm or deg].
@@ -177,8 +279,27 @@ class RobotModel:
         flat = self.nominal_vector()
         for key, dev in deviations.items():
             flat[self.index(key)] += float(dev)
-        return replace(self, nominal=flat.reshape(self.nominal.shape),
-                       name=name or self.name)
+        g = self.n_geometric
+        return replace(self, nominal=flat[:g].reshape(self.nominal.shape),
+                       terms=dict(zip(self.terms, flat[g:].tolist())), name=name or self.name)
+
+    def with_terms(self, names, *, identify: bool = True) -> "RobotModel":
+        """A copy with joint-error terms `names` added (value 0 where new).
+
+        With `identify`, the new terms join the identified parameters.
+        """
+        names = list(names)
+        terms = {**{n: 0.0 for n in names}, **self.terms}
+        model = replace(self, terms=terms)
+        return model.with_identified([*self.identified, *names]) if identify else model
+
+    def geometric(self) -> "RobotModel":
+        """A copy without joint-error terms (and without them in `identified` and `prior`)."""
+        return replace(self, terms={},
+                       identified=tuple(n for n in self.identified if not is_term(n)),
+                       prior={k: v for k, v in self.prior.items() if not is_term(k)},
+                       bound_overrides={k: v for k, v in self.bound_overrides.items()
+                                        if not is_term(k)})
 
     def with_identified(self, names) -> "RobotModel":
         """A copy that identifies `names` (put in parameter-vector order)."""

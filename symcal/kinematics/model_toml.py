@@ -17,7 +17,9 @@ from .._io import atomic_write
 from ..errors import InputError, ModelError
 from ..models import MODELS_DIR
 from .frames import rotation_from_rpy
-from .model import _NAME_RE, KINDS, TOOL_KINDS, RobotModel, builtin_model_path
+from .model import (_NAME_RE, COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, KINDS,
+                    MAX_HARMONIC, TOOL_KINDS, RobotModel, builtin_model_path, compliance_names,
+                    harmonic_names, parse_term)
 
 __all__ = ["model_from_toml", "model_from_dict", "model_to_toml", "load_model",
            "bounds_from_specs", "builtin_models", "bounds_from_toml"]
@@ -29,7 +31,7 @@ _LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
 _TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify", "kind"}
 
 
-_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior"}
+_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior", "nongeometric"}
 
 
 # -- loading ---------------------------------------------------------------------
@@ -165,7 +167,63 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
         if not lo <= 0.0 <= hi or lo == hi:
             raise ModelError(f"bounds [{lo}, {hi}] must enclose 0 (the nominal value)", file, key)
         overrides[pname] = (lo, hi)
-    return replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind)
+    model = replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind)
+    return _nongeometric_from_table(data.get("nongeometric"), model, file)
+
+
+def _nongeometric_from_table(table, model, file) -> RobotModel:
+    """``[nongeometric]``: ``harmonics`` (order), ``compliance`` (true/false), ``joints``,
+    ``prior`` [deg] and ``prior_compliance`` [deg/(N m)], and ``values`` (``name = value``,
+    a calibrated model's terms). Every term is identified."""
+    if table is None:
+        return model
+    _check_keys(table, {"harmonics", "compliance", "joints", "prior", "prior_compliance",
+                        "values"}, file, "nongeometric")
+    n = model.n_joints
+    order = table.get("harmonics", 0)
+    if isinstance(order, bool) or not isinstance(order, int) or not 0 <= order <= MAX_HARMONIC:
+        raise ModelError(f"expected a harmonic order 0..{MAX_HARMONIC}", file,
+                         "nongeometric.harmonics")
+    compliance = table.get("compliance", False)
+    if not isinstance(compliance, bool):
+        raise ModelError("expected true or false", file, "nongeometric.compliance")
+    joints = table.get("joints", list(range(1, n + 1)))
+    if not isinstance(joints, list) or not all(isinstance(j, int) and not isinstance(j, bool)
+                                               for j in joints):
+        raise ModelError("expected a list of joint numbers", file, "nongeometric.joints")
+    for j in joints:
+        if not 1 <= j <= n:
+            raise ModelError(f"joint {j} does not exist (the model has joints 1..{n})", file,
+                             "nongeometric.joints")
+    values = table.get("values", {})
+    if not isinstance(values, dict):
+        raise ModelError("expected a table {name = value}", file, "nongeometric.values")
+    names = harmonic_names(joints, order) + (compliance_names(joints) if compliance else [])
+    terms = {name: 0.0 for name in names}
+    for name, v in values.items():
+        t = parse_term(name)
+        key = f"nongeometric.values.{name}"
+        if t is None:
+            raise ModelError("not a joint-error term (h<joint>s<k> or h<joint>c<k>: h2s1 is "
+                             "joint 2, sin q; c<joint>: its compliance)", file, key)
+        if not 1 <= t[0] <= n:
+            raise ModelError(f"joint {t[0]} does not exist (the model has joints 1..{n})",
+                             file, key)
+        if not 1 <= t[2] <= MAX_HARMONIC:
+            raise ModelError(f"order {t[2]}: orders are 1..{MAX_HARMONIC}", file, key)
+        terms[name] = _number(v, file, key)
+    sds = {}
+    for key, default, kind in (("prior", HARMONIC_PRIOR_DEG, "hs"),
+                               ("prior_compliance", COMPLIANCE_PRIOR_DEG_PER_NM, "g")):
+        sd = _number(table.get(key, default), file, f"nongeometric.{key}")
+        if sd < 0:
+            raise ModelError("a prior sd must be positive (or 0 for none)", file,
+                             f"nongeometric.{key}")
+        if sd > 0:
+            sds.update({k: sd for k in terms if (parse_term(k)[1] == "g") == (kind == "g")})
+    model = replace(model, terms=terms)
+    model = model.with_identified([*model.identified, *terms])
+    return replace(model, prior={**model.prior, **sds})
 
 
 def _prior_from_table(table, model, file) -> dict:
@@ -176,6 +234,8 @@ def _prior_from_table(table, model, file) -> dict:
     _check_keys(table, {"length", "angle", "parameter"}, file, "prior")
     out = {}
     for name in model.identified:
+        if parse_term(name):
+            continue  # the joint-error terms' prior is [nongeometric].prior
         key = "angle" if model.is_angle(name) else "length"
         if key in table:
             out[name] = _number(table[key], file, f"prior.{key}")
@@ -270,11 +330,23 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
     if model.bound_overrides:
         lines += ["", "[bounds.parameter]"]
         lines += [f"{k} = [{_fmt(lo)}, {_fmt(hi)}]" for k, (lo, hi) in model.bound_overrides.items()]
-    prior = {k: v for k, v in model.prior.items() if k in model.identified}
+    prior = {k: v for k, v in model.prior.items() if k in model.identified and not parse_term(k)}
     if prior:
         lines += ["", "# Gaussian prior sd of the deviations [mm or deg] (a MAP solve)",
                   "[prior.parameter]"]
         lines += [f"{k} = {_fmt(v)}" for k, v in prior.items()]
+    if model.terms:
+        lines += ["", "# joint-error terms: joint j's angle + h<j>s<k> sin(k q_j) + h<j>c<k> "
+                  "cos(k q_j) [deg]", "# + c<j> tau_j(q) [deg/(N m)], tau_j the gravity torque "
+                  "of 1 kg at the middle of every link (symcal.kinematics.chain)",
+                  "[nongeometric]"]
+        for key, comp in (("prior", False), ("prior_compliance", True)):
+            sds = [model.prior.get(k, 0.0) for k in model.terms
+                   if (parse_term(k)[1] == "g") == comp]
+            if sds:
+                lines.append(f"{key} = {_fmt(max(sds, key=sds.count))}")
+        lines += ["", "[nongeometric.values]"]
+        lines += [f"{k} = {_fmt(v)}" for k, v in model.terms.items()]
     with atomic_write(path) as fh:
         fh.write("\n".join(lines) + "\n")
 

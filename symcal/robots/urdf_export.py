@@ -15,7 +15,7 @@ def _mdh_frames(model: RobotModel) -> list:
     """World frames at q = 0 of the MDH chain: F_0 (base), F_1 .. F_n, and the tool."""
     from ..kinematics.chain import params_to_internal
 
-    p = params_to_internal(model.nominal_vector(), model.n_joints + 1).reshape(-1, 5)
+    p = params_to_internal(model.nominal.reshape(-1), model.n_joints + 1).reshape(-1, 5)
     F = [np.array(model.base, float)]
     for row in p:
         F.append(F[-1] @ _mdh(*row))
@@ -127,7 +127,7 @@ def urdf_from_model(model: RobotModel, out_path, robot_name: str = "symcal_robot
     from ..kinematics.chain import params_to_internal
     from .._io import atomic_write
 
-    p = params_to_internal(model.nominal_vector(), model.n_joints + 1).reshape(-1, 5)
+    p = params_to_internal(model.nominal.reshape(-1), model.n_joints + 1).reshape(-1, 5)
     root = etree.Element("robot", name=robot_name)
     names = ["base"] + [f"link{i}" for i in range(1, model.n_joints + 1)] + ["tool"]
     for n in names:

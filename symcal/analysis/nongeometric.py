@@ -1,0 +1,217 @@
+"""Joint-error terms chosen by the data: ``--nongeometric none | h<k> | compliance | auto``.
+
+A geometric model (fixed link transforms and joint-zero offsets) has a floor:
+what the joints do between their zero and their angle is not in it. Two kinds
+of joint-error terms (:mod:`symcal.kinematics.model`) add to each joint angle:
+
+- **harmonics** ``a sin(k q_j) + b cos(k q_j)``: encoder and bearing
+  eccentricity, transmission error;
+- **compliance** ``c_j tau_j(q)``: the joint yields under the gravity torque
+  of the links beyond it (:func:`symcal.kinematics.chain.gravity_torques_sx`,
+  a documented proxy of 1 kg at the middle of every link: ``c_j`` scales its
+  joint's torque, so only the torque's shape over the configurations counts).
+
+How many? Not a constant chosen on the arms at hand. The terms of each kind
+carry a Gaussian prior with one scale, chosen with the prior's other scales
+by the evidence (:mod:`symcal.fit.evidence`): a kind the data do not support
+has its scale driven towards zero. ``auto`` then compares candidate models by
+that same marginal likelihood (the evidence of each model at its own best
+scales: Occam's factor counts every added term): the harmonic orders
+``0, 1, 2, ...`` without and with compliance, each order search stopping at the
+first order that does not raise the evidence, and keeps the largest.
+
+The only numbers here are the starts of the evidence loop for the terms'
+scales (:data:`HARMONIC_PRIOR_DEG`, :data:`COMPLIANCE_PRIOR_DEG_PER_NM`); the
+loop moves them to what the data say.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from ..errors import InputError
+from ..kinematics.model import (COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, MAX_HARMONIC,
+                                compliance_names, harmonic_names)
+
+__all__ = ["HARMONIC_PRIOR_DEG", "COMPLIANCE_PRIOR_DEG_PER_NM", "Terms", "parse_mode",
+           "with_terms", "with_harmonics", "solve_nongeometric"]
+
+def parse_mode(text: str):
+    """``"none"``, ``"model"``, ``"auto"`` or a :class:`Terms` (``"compliance+h2"``).
+
+    Raises
+    ------
+    InputError
+        For anything else, or an order outside ``1..MAX_HARMONIC``.
+    """
+    t = str(text).strip().lower()
+    if t in ("none", "model", "auto"):
+        return t
+    order, compliance = 0, False
+    for part in t.split("+"):
+        part = part.strip()
+        if part in ("c", "compliance"):
+            compliance = True
+        elif part.startswith("h") and part[1:].isdigit():
+            order = int(part[1:])
+            if not 1 <= order <= MAX_HARMONIC:
+                raise InputError(f"--nongeometric {text}: the harmonic order must be "
+                                 f"1..{MAX_HARMONIC}")
+        else:
+            raise InputError(
+                f"--nongeometric {text!r}: expected none, model, auto, h1..h{MAX_HARMONIC} "
+                "(sin and cos of k q on every joint, k up to the order), compliance, or "
+                "compliance+h<k>")
+    return Terms(order, compliance)
+
+
+@dataclass(frozen=True)
+class Terms:
+    """Which joint-error terms: harmonics up to `order` (0: none) and gravity `compliance`."""
+
+    order: int = 0
+    compliance: bool = False
+
+    @property
+    def label(self) -> str:
+        parts = (["compliance"] if self.compliance else []) + \
+            ([f"h{self.order}"] if self.order else [])
+        return "+".join(parts) or "geometric"
+
+
+def with_terms(model, terms: Terms, joints=None, prior_deg: float = HARMONIC_PRIOR_DEG,
+               prior_compliance: float = COMPLIANCE_PRIOR_DEG_PER_NM):
+    """A copy of the geometric part of `model` with the joint-error `terms`, identified.
+
+    Parameters
+    ----------
+    terms : Terms
+    joints : iterable of int, optional
+        1-based joints that get terms; every joint by default.
+    prior_deg, prior_compliance : float
+        The start of the terms' prior scales [deg, deg/(N m)] (the evidence
+        chooses the scales).
+    """
+    base = model.geometric()
+    joints = list(range(1, model.n_joints + 1) if joints is None else joints)
+    for j in joints:
+        if not 1 <= int(j) <= model.n_joints:
+            raise InputError(f"joint-error terms on joint {j}, but {model.name} has joints "
+                             f"1..{model.n_joints}")
+    names = harmonic_names(joints, terms.order)
+    prior = {n: float(prior_deg) for n in names}
+    if terms.compliance:
+        comp = compliance_names(joints)
+        names += comp
+        prior.update({n: float(prior_compliance) for n in comp})
+    if not names:
+        return base
+    m = base.with_terms(names)
+    return replace(m, prior={**m.prior, **prior})
+
+
+def with_harmonics(model, order: int, joints=None, prior_deg: float = HARMONIC_PRIOR_DEG):
+    """:func:`with_terms` with harmonics up to `order` alone."""
+    return with_terms(model, Terms(order), joints, prior_deg)
+
+
+def _default_solve(m, c, o, compiled=True):
+    from ..fit.identify import Identification
+
+    return Identification(m, c, compiled=compiled).solve(o)
+
+
+def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=None):
+    """Solve with the joint-error terms `mode` asks for.
+
+    Parameters
+    ----------
+    mode : {"none", "model", "auto"} or Terms
+        ``none``: the geometric part of `model`; ``model``: `model` as it is
+        (with the terms its file declares); a :class:`Terms`: those terms on
+        every joint; ``auto``: the terms of the largest evidence.
+    progress : callable, optional
+        ``progress(message)`` after each candidate of ``auto``.
+    solve : callable, optional
+        ``solve(model, campaign, options) -> Result``. The default builds an
+        :class:`~symcal.fit.identify.Identification`; ``auto`` runs its
+        candidates on CasADi's virtual machine (no C compile for each).
+
+    Returns
+    -------
+    (model, result) : the model that was solved and its :class:`Result`,
+    whose ``solver["nongeometric"]`` says what was chosen and why.
+    """
+    if mode == "model":
+        result = (solve or _default_solve)(model, campaign, options)
+        info = {"mode": "model", "terms": list(model.terms),
+                "reason": "the terms the model file declares"}
+        return model, _with_info(result, info)
+    if mode == "none":
+        m = model.geometric()
+        return m, _with_info((solve or _default_solve)(m, campaign, options),
+                             {"mode": "none", "terms": [], "reason": "geometric model"})
+    if mode != "auto":
+        m, dropped = _separable(with_terms(model, mode), campaign)
+        info = {"mode": mode.label, "terms": list(m.terms), "dropped": dropped,
+                "reason": f"{mode.label} on every joint, as asked" + _dropped_text(dropped)}
+        return m, _with_info((solve or _default_solve)(m, campaign, options), info)
+    if options.prior != "evidence":
+        raise InputError("--nongeometric auto compares models by the evidence: it needs "
+                         "--prior evidence")
+    if solve is None:
+        def solve(m, c, o):
+            return _default_solve(m, c, o, compiled=False)
+    table, tried = [], []
+    for compliance in (False, True):
+        best_here = None
+        for order in range(0, MAX_HARMONIC + 1):
+            terms = Terms(order, compliance)
+            m, dropped = _separable(with_terms(model, terms), campaign)
+            r = solve(m, campaign, options)
+            prior = r.solver.get("prior") or {}
+            ev = prior.get("log_evidence") if r.success else None
+            table.append({"terms": terms.label, "n_terms": len(m.terms),
+                          "success": bool(r.success), "log_evidence": ev,
+                          "scale": prior.get("scale")})
+            if progress:
+                progress(f"{terms.label}: log evidence "
+                         f"{'-' if ev is None else format(ev, '.1f')}")
+            if ev is None or (best_here is not None and ev <= best_here):
+                break
+            best_here = ev
+            tried.append((ev, m, r, terms, dropped))
+    if not tried:
+        raise InputError("--nongeometric auto: the geometric solve did not converge; solve "
+                         "with --nongeometric none to see why")
+    ev, m, r, terms, dropped = max(tried, key=lambda t: t[0])
+    ev0 = table[0]["log_evidence"]
+    gain = [f"{t['terms']}: {t['log_evidence'] - ev0:+.1f}" for t in table[1:]
+            if t["log_evidence"] is not None and ev0 is not None]
+    info = {"mode": "auto", "chosen": terms.label, "order": terms.order,
+            "compliance": terms.compliance, "terms": list(m.terms), "candidates": table,
+            "dropped": dropped,
+            "reason": (f"{terms.label}: the largest evidence of the candidates (log evidence "
+                       f"against the geometric model: {', '.join(gain) or 'none'}; each "
+                       "search over the harmonic order stops at the first order that does "
+                       "not raise it)" + _dropped_text(dropped))}
+    return m, _with_info(r, info)
+
+
+def _separable(model, campaign):
+    """`model` without the terms `campaign` cannot tell from the others (and which)."""
+    from .selection import select_terms
+
+    m, dropped = select_terms(model, campaign)
+    return m, {k: sorted(v) for k, v in dropped.items()}
+
+
+def _dropped_text(dropped) -> str:
+    if not dropped:
+        return ""
+    return ("; not separable on this campaign, left out: "
+            + ", ".join(f"{k} (~ {' '.join(v) or 'no effect'})" for k, v in dropped.items()))
+
+
+def _with_info(result, info):
+    return replace(result, solver={**result.solver, "nongeometric": info})
