@@ -263,3 +263,82 @@ def test_result_json_names_the_terms(tmp_path, truth):
     assert ng["mode"] == "h1" and "h3s1" in ng["terms"] and "h3s2" not in ng["terms"]
     assert d["parameters"]["h3s1"]["unit"] == "deg"
     assert "harmonic_deg" in d["solver"]["prior"]["scale"]
+
+
+def test_compensation_uses_the_terms():
+    """Joint commands from a calibration with terms put the true tool on the target."""
+    from symcal.kinematics.frames import camera_frames_looking_at
+    from symcal.use.compensate import Targets, compensate
+
+    nominal = load_model("tx60")
+    true = with_terms(nominal, Terms(1, True)).with_deviations(
+        {"h2s1": 0.05, "h3c1": -0.04, "c2": 0.003, "c3": 0.002, "theta2": 0.1})
+    rng = np.random.default_rng(0)
+    n = 40
+    P = rng.uniform([300, -250, -250], [500, 250, 0], (n, 3))
+    T = camera_frames_looking_at(P, np.zeros(n), rng.uniform(0, 20, n), rng.uniform(0, 360, n),
+                                 rng.uniform(-90, 90, n))
+    out = compensate(nominal, true, Targets(T, np.full((n, 6), np.nan), np.arange(n), "rpy",
+                                            "mem"), q_ref=(0, 30, 100, 0, 50, 0))
+    ok = [r for r in out["rows"] if r["ok"]]
+    assert len(ok) >= 0.9 * n
+    q = np.array([r["q"] for r in ok])
+    got = Chain(true).tool_pose(q)[:, :3, 3]
+    want = T[[r["line"] for r in ok], :3, 3]
+    assert np.abs(got - want).max() < 1e-6  # mm
+    # and the nominal commands miss by the terms' effect
+    ok0 = [r for r in compensate(nominal, nominal, Targets(
+        T, np.full((n, 6), np.nan), np.arange(n), "rpy", "mem"), q_ref=(0, 30, 100, 0, 50, 0))
+        ["rows"] if r["ok"]]
+    miss = Chain(true).tool_pose(np.array([r["q"] for r in ok0]))[:, :3, 3] \
+        - T[[r["line"] for r in ok0], :3, 3]
+    assert np.linalg.norm(miss, axis=1).mean() > 0.1
+
+
+def test_urdf_export_writes_the_terms_beside_the_urdf(tmp_path, panda):
+    """The URDF holds the geometric part; its side file, applied as its comments say, gives
+    the full model's forward kinematics."""
+    import yaml
+
+    from symcal.robots.urdf import chain_from_urdf
+
+    urdf = MUKCA / "urdf" / "panda.urdf"
+    cal = with_terms(panda, Terms(2, True)).with_deviations(
+        {"a2": 0.3, "theta3": 0.05, "h2s1": 0.04, "h4c2": -0.03, "c2": 0.01, "c4": -0.005})
+    model_to_toml(cal, tmp_path / "cal.toml")
+    p = _cli("urdf", "export", "--model", "cal.toml", "--urdf", str(urdf), "--out", "cal.urdf",
+             cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "cal.joint_errors.yaml: the 35 joint-error terms" in p.stdout
+    side = yaml.safe_load((tmp_path / "cal.joint_errors.yaml").read_text())
+    assert side["format"] == "symcal-joint-errors-1" and len(side["terms"]) == 35
+    q = np.random.default_rng(4).uniform(cal.limits[:, 0], cal.limits[:, 1], (30, 7))
+    qr = np.radians(q)
+    # the gravity torques from the side file's proxy masses and the URDF alone
+    links = [m["link"] for m in side["proxy_masses"]]
+    order = list(dict.fromkeys(links))
+    frames = {name: chain_from_urdf(tmp_path / "cal.urdf", name).fk(q[:, :k + 1])
+              for k, name in enumerate(order)}
+    axis_in_link = chain_from_urdf(tmp_path / "cal.urdf", "ball_link").axes
+    tau = np.zeros((len(q), 7))
+    for j in range(7):
+        Tj = frames[order[j]]
+        axis, o = Tj[:, :3, :3] @ axis_in_link[j], Tj[:, :3, 3] / 1000
+        for m in side["proxy_masses"]:
+            if order.index(m["link"]) < j:
+                continue
+            Tm = frames[m["link"]]
+            pw = (Tm[:, :3, :3] @ np.array(m["xyz_m"]) * 1000 + Tm[:, :3, 3]) / 1000
+            tau[:, j] += np.einsum("ni,ni->n", axis, np.cross(pw - o, [0, 0, -9.81 * m["mass_kg"]]))
+    np.testing.assert_allclose(tau, _gravity_torques(cal.geometric(), q), rtol=0, atol=1e-9)
+    q_eff = qr.copy()
+    for t in side["terms"].values():
+        j = t["joint_index"] - 1
+        if t["kind"] == "compliance":
+            q_eff[:, j] += t["value_rad_per_Nm"] * tau[:, j]
+        else:
+            f = np.sin if t["kind"] == "sin" else np.cos
+            q_eff[:, j] += t["value_rad"] * f(t["order"] * qr[:, j])
+    got = chain_from_urdf(tmp_path / "cal.urdf", "ball_link").fk(np.degrees(q_eff))[:, :3, 3]
+    want = Chain(cal).tool_pose(q)[:, :3, 3]
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)

@@ -6,7 +6,7 @@ import json
 from pathlib import Path
 
 from ._paths import FileRoles
-from ._common import EXIT_OK
+from ._common import EXIT_OK, _warn
 from ..errors import InputError
 
 
@@ -55,12 +55,15 @@ def cmd_urdf_export(args) -> int:
     from ..use.compensate import check_compatible
     from ..kinematics.model_toml import load_model
     from ..robots.urdf import chain_from_urdf, model_from_urdf
-    from ..robots.urdf_export import export_urdf
+    from ..robots.urdf_export import export_urdf, joint_errors_path, write_joint_errors
 
+    side = joint_errors_path(args.out)
     for role, p in (("--urdf", args.urdf), ("--model", args.model)):
-        if Path(args.out).resolve() == Path(p).resolve():
-            raise InputError(f"--out {args.out} is the same file as {role}")
-    calibrated = load_model(args.model)
+        for what, path in (("--out", args.out), (f"the joint-error file {side}", side)):
+            if Path(path).resolve() == Path(p).resolve():
+                raise InputError(f"{what} is the same file as {role} ({p})")
+    full = load_model(args.model)
+    calibrated = full.geometric()
     nominal, ch = model_from_urdf(args.urdf, args.tip, args.base, tool=args.tool)
     if calibrated.n_joints != nominal.n_joints:
         raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
@@ -74,6 +77,13 @@ def cmd_urdf_export(args) -> int:
                                       - exported.fk(q)[:, :3, 3], axis=1)))
     print(f"wrote {args.out}: origins of {', '.join(info['joints'])} and {info['tip_joint']} "
           "changed; every other element kept")
+    if full.terms:
+        write_joint_errors(full, side, info)
+        print(f"wrote {side}: the {len(full.terms)} joint-error terms a URDF cannot hold, with "
+              "the formula to apply them (the URDF alone is the geometric part)")
+    elif side.exists():
+        _warn(f"{side} is from an earlier export: this model has no joint-error terms, so it "
+              f"does not belong to {args.out}")
     print(f"largest FK difference, exported URDF against {args.model}, over 200 random "
           f"configurations: {err:.3g} mm")
     return EXIT_OK

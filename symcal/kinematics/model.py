@@ -293,6 +293,14 @@ class RobotModel:
         model = replace(self, terms=terms)
         return model.with_identified([*self.identified, *names]) if identify else model
 
+    def with_term_structure(self, other: "RobotModel") -> "RobotModel":
+        """A copy whose chain has `other`'s joint-error terms (values kept where present,
+        0 where new), so that `other`'s parameter vector fits this model's chain: a
+        nominal model beside a calibrated one with terms."""
+        if tuple(self.terms) == tuple(other.terms):
+            return self
+        return replace(self, terms={k: self.terms.get(k, 0.0) for k in other.terms})
+
     def geometric(self) -> "RobotModel":
         """A copy without joint-error terms (and without them in `identified` and `prior`)."""
         return replace(self, terms={},

@@ -8,7 +8,67 @@ from ..errors import InputError
 from ..kinematics.model import RobotModel
 from ._urdfxml import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
 
-__all__ = ["export_urdf", "urdf_from_model"]
+__all__ = ["export_urdf", "urdf_from_model", "joint_errors_path", "write_joint_errors"]
+
+
+def joint_errors_path(urdf_out) -> "Path":
+    """Where the joint-error terms of an exported URDF go: ``<out>.joint_errors.yaml``."""
+    from pathlib import Path
+
+    out = Path(urdf_out)
+    return out.with_name(out.stem + ".joint_errors.yaml")
+
+
+def write_joint_errors(model: RobotModel, path, info: dict) -> None:
+    """The joint-error terms a URDF cannot hold, as YAML, with the formula to apply them.
+
+    `info` is what :func:`export_urdf` returned: the URDF names of joints
+    1..n, their child links and the compliance proxy's points. Values in
+    radians (what a URDF consumer's joint angles are in) and, beside them, in
+    the model file's degrees.
+    """
+    joint_names = info["joints"]
+    from .._io import atomic_write
+    from ..kinematics.model import parse_term
+
+    lines = [f"# joint-error terms of {model.name}, written by symcal beside its URDF,",
+             "# which holds the geometric part only. Before the URDF's forward kinematics,",
+             "# replace every joint angle q_j [rad] by",
+             "#   q_j + sum over the terms of joint j of",
+             "#     sin: value_rad * sin(order * q_j)",
+             "#     cos: value_rad * cos(order * q_j)",
+             "#     compliance: value_rad_per_Nm * tau_j(q)",
+             "# tau_j(q) [N m]: the gravity torque about joint j's axis of the point masses",
+             "# of proxy_masses beyond joint j (1 kg each, xyz in the frame of their link of",
+             "# this URDF), gravity 9.81 m/s^2 along -z of the base link, all at the commanded",
+             "# angles q (symcal.kinematics.chain.gravity_torques_sx).",
+             "format: symcal-joint-errors-1",
+             f"model: {json_str(model.name)}",
+             "terms:"]
+    for name, value in model.terms.items():
+        j, kind, k = parse_term(name)
+        kind = {"s": "sin", "c": "cos", "g": "compliance"}[kind]
+        unit = "rad_per_Nm" if kind == "compliance" else "rad"
+        lines += [f"  {name}:", f"    joint: {json_str(joint_names[j - 1])}",
+                  f"    joint_index: {j}", f"    kind: {kind}"]
+        if kind != "compliance":
+            lines.append(f"    order: {k}")
+        lines += [f"    value_{unit}: {float(np.radians(value))!r}",
+                  f"    value_{'deg_per_Nm' if kind == 'compliance' else 'deg'}: {value!r}"]
+    if any(parse_term(n)[1] == "g" for n in model.terms):
+        lines += ["proxy_masses:"]
+        for m in info["proxy_masses"]:
+            lines += [f"  - link: {json_str(m['link'])}", "    mass_kg: 1.0",
+                      f"    xyz_m: [{', '.join(repr(v) for v in m['xyz_m'])}]"]
+    with atomic_write(path) as fh:
+        fh.write("\n".join(lines) + "\n")
+
+
+def json_str(text: str) -> str:
+    """A YAML scalar that is safe whatever the text: a JSON string is valid YAML."""
+    import json
+
+    return json.dumps(str(text))
 
 
 def _mdh_frames(model: RobotModel) -> list:
@@ -113,7 +173,29 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     text = etree.tostring(tree, xml_declaration=True, encoding="utf-8", pretty_print=True)
     with atomic_write(out_path, "wb") as fh:
         fh.write(text)
-    return {"joints": changed, "tip_joint": tip_joint.name}
+    links = [j.child for j in order if j.type in ("revolute", "continuous")]
+    return {"joints": changed, "tip_joint": tip_joint.name, "links": links,
+            "proxy_masses": _proxy_masses(F_cal, links, new_world)}
+
+
+def _proxy_masses(F, links, link_world) -> list:
+    """The compliance proxy's 1 kg points in the exported URDF's link frames [m].
+
+    The proxy puts 1 kg at the middle of every segment between consecutive
+    MDH frame origins (the last one ends at the tool). Segment ``i`` joins the
+    origin of MDH frame ``i`` (on joint ``i + 1``'s axis) to that of frame
+    ``i + 1``: both are rigid in the child link of joint ``i + 1``; the last
+    one (flange to tool) is rigid in the last link.
+    """
+    n = len(links)
+    points = [f[:3, 3] for f in F]  # F_0 .. F_n and the tool
+    out = []
+    for i in range(n + 1):
+        link = links[min(i, n - 1)]
+        mid = np.append(0.5 * (points[i] + points[i + 1]), 1.0)
+        local = np.linalg.inv(link_world[link]) @ mid
+        out.append({"link": link, "xyz_m": [float(v) / M_TO_MM for v in local[:3]]})
+    return out
 
 
 def urdf_from_model(model: RobotModel, out_path, robot_name: str = "symcal_robot") -> None:

@@ -207,7 +207,7 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
         raise InputError(f"--mode must be joints or cartesian, got {mode!r}")
     if branch not in ("nearest", "all") and branch not in BRANCHES:
         raise InputError(f"--branch {branch!r}: use nearest, all, or one of {', '.join(BRANCHES)}")
-    chain = Chain(nominal)
+    chain = Chain(nominal.with_term_structure(calibrated))
     ik = ik or IK(chain)
     p_cal = calibrated.nominal_vector()
     res = ik.solve(targets.T, p_cal, q_ref_deg=q_ref)
@@ -296,6 +296,7 @@ def joint_offsets_only(nominal: RobotModel, calibrated: RobotModel, n_poses: int
 
     rng = np.random.default_rng(seed)
     q = rng.uniform(nominal.limits[:, 0], nominal.limits[:, 1], (n_poses, nominal.n_joints))
+    nominal = nominal.with_term_structure(calibrated)
     chain = Chain(nominal)
     target = chain.tool_pose(q, calibrated.nominal_vector())[:, :3, 3]
     names = [f"theta{i}" for i in range(1, nominal.n_joints + 1)]

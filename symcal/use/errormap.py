@@ -39,6 +39,7 @@ def tool_position_std_from_covariance(model: RobotModel, calibrated: RobotModel,
     C = np.array(covariance["matrix"], dtype=float)
     if not np.all(np.isfinite(C)):
         return np.full(len(np.atleast_2d(q_deg)), np.nan)
+    model = model.with_term_structure(calibrated)
     chain = Chain(model)
     cols = [model.parameter_names.index(n) for n in names]
     unit = np.where([model.is_angle(n) for n in names], np.pi / 180.0, 1.0)
@@ -72,14 +73,14 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
     rng = np.random.default_rng(seed)
     lim = nominal.limits
     q = rng.uniform(lim[:, 0], lim[:, 1], (n_poses, nominal.n_joints))
-    chain = Chain(nominal)
+    chain = Chain(nominal.with_term_structure(calibrated))
     T_nom = chain.tool_pose(q)
     T_cal = chain.tool_pose(q, calibrated.nominal_vector())
     e_nom = np.linalg.norm(T_cal[:, :3, 3] - T_nom[:, :3, 3], axis=1)
     r_nom = _rotation_angle(T_cal[:, :3, :3], T_nom[:, :3, :3])
     e_res = None
     if truth is not None:
-        T_true = chain.tool_pose(q, truth.nominal_vector())
+        T_true = Chain(nominal.with_term_structure(truth)).tool_pose(q, truth.nominal_vector())
         e_res = np.linalg.norm(T_cal[:, :3, 3] - T_true[:, :3, 3], axis=1)
     e_std = None
     if covariance:
