@@ -45,11 +45,11 @@ def fit_all(model, train, test) -> dict:
     """Every variant on one training set, scored on `test`; one solve per distinct model."""
     memo = {}
 
-    def solve(m, c, o):
+    def solve(m, c, o, x0=None):
         key = tuple(m.terms)
-        if key not in memo:
+        if key not in memo:  # auto's candidates reuse the variants' solves where they are one
             t0 = time.perf_counter()
-            memo[key] = (Identification(m, c).solve(o), time.perf_counter() - t0)
+            memo[key] = (Identification(m, c).solve(o, x0=x0), time.perf_counter() - t0)
         return memo[key][0]
 
     out = {}

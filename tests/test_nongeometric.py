@@ -158,8 +158,8 @@ def test_auto_chooses_by_evidence(panda, truth):
     m, devs, campaign = truth
     geometric = {n: v for n, v in devs.items() if n in panda.identified}
 
-    def solve(model, c, o):
-        return Identification(model, c, compiled=False).solve(o)
+    def solve(model, c, o, x0=None):
+        return Identification(model, c, compiled=False).solve(o, x0=x0)
 
     # the geometric truth's own configurations
     c0 = synthetic_contact_campaign(panda.with_deviations(geometric), n_positions=4, rows=40,

@@ -18,7 +18,9 @@ has its scale driven towards zero. ``auto`` then compares candidate models by
 that same marginal likelihood (the evidence of each model at its own best
 scales: Occam's factor counts every added term): the harmonic orders
 ``0, 1, 2, ...`` without and with compliance, each order search stopping at the
-first order that does not raise the evidence, and keeps the largest.
+first order that does not raise the evidence (or whose new terms the data
+determine less than one parameter's worth of: MacKay's ``gamma`` below 1, a
+kind the evidence has switched off), and keeps the largest.
 
 The only numbers here are the starts of the evidence loop for the terms'
 scales (:data:`HARMONIC_PRIOR_DEG`, :data:`COMPLIANCE_PRIOR_DEG_PER_NM`); the
@@ -115,10 +117,35 @@ def with_harmonics(model, order: int, joints=None, prior_deg: float = HARMONIC_P
     return with_terms(model, Terms(order), joints, prior_deg)
 
 
-def _default_solve(m, c, o, compiled=True):
+def _default_solve(m, c, o, x0=None, compiled=True):
     from ..fit.identify import Identification
 
-    return Identification(m, c, compiled=compiled).solve(o)
+    return Identification(m, c, compiled=compiled).solve(o, x0=x0)
+
+
+def _warm_start(m, prev_model, prev):
+    """`m` with its prior scales starting where `prev`'s evidence ended, and the decision
+    vector of `prev` mapped onto `m`'s (same names, same centres; new terms at 0).
+
+    Only the starts change: the evidence's fixed point does not depend on them
+    (tests/test_nongeometric.py), and fewer MAP solves reach it.
+    """
+    import numpy as np
+
+    from ..fit.evidence import group_of
+
+    scale = (prev.solver.get("prior") or {}).get("scale") or {}
+    by_group = {k.rsplit("_", 1)[0]: v for k, v in scale.items()}
+    prior = {n: by_group.get(group_of(m, n), sd) for n, sd in m.prior.items()}
+    m = replace(m, prior=prior)
+    old = list(prev_model.identified)
+    xp = np.asarray(prev.x, float)
+    x0 = np.zeros(len(m.identified) + len(xp) - len(old))
+    for i, n in enumerate(m.identified):
+        if n in old:
+            x0[i] = xp[old.index(n)]
+    x0[len(m.identified):] = xp[len(old):]
+    return m, x0
 
 
 def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=None):
@@ -133,9 +160,10 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
     progress : callable, optional
         ``progress(message)`` after each candidate of ``auto``.
     solve : callable, optional
-        ``solve(model, campaign, options) -> Result``. The default builds an
-        :class:`~symcal.fit.identify.Identification`; ``auto`` runs its
-        candidates on CasADi's virtual machine (no C compile for each).
+        ``solve(model, campaign, options, x0=None) -> Result``. The default
+        builds an :class:`~symcal.fit.identify.Identification`; ``auto`` runs
+        its candidates on CasADi's virtual machine (no C compile for each),
+        each warm-started from the one before it (:func:`_warm_start`).
 
     Returns
     -------
@@ -160,15 +188,23 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
         raise InputError("--nongeometric auto compares models by the evidence: it needs "
                          "--prior evidence")
     if solve is None:
-        def solve(m, c, o):
-            return _default_solve(m, c, o, compiled=False)
-    table, tried = [], []
+        def solve(m, c, o, x0=None):
+            return _default_solve(m, c, o, x0, compiled=False)
+    table, tried, prev, geometric = [], [], None, None
     for compliance in (False, True):
-        best_here = None
+        # each chain starts from the geometric fit, and must beat it
+        best_here, prev = (None, None) if geometric is None else (table[0]["log_evidence"],
+                                                                  geometric)
         for order in range(0, MAX_HARMONIC + 1):
             terms = Terms(order, compliance)
             m, dropped = _separable(with_terms(model, terms), campaign)
-            r = solve(m, campaign, options)
+            x0 = None
+            if prev is not None and prev[1].success:
+                m, x0 = _warm_start(m, *prev)
+            r = solve(m, campaign, options, x0)
+            prev = (m, r)
+            if geometric is None:
+                geometric = prev
             prior = r.solver.get("prior") or {}
             ev = prior.get("log_evidence") if r.success else None
             table.append({"terms": terms.label, "n_terms": len(m.terms),
@@ -177,7 +213,11 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
             if progress:
                 progress(f"{terms.label}: log evidence "
                          f"{'-' if ev is None else format(ev, '.1f')}")
-            if ev is None or (best_here is not None and ev <= best_here):
+            new = "compliance" if (compliance and order == 0) else "harmonic"
+            if order == 0 and not compliance:
+                new = None  # the geometric fit
+            used = new is None or (prior.get("determined") or {}).get(new, 0.0) >= 1.0
+            if ev is None or not used or (best_here is not None and ev <= best_here):
                 break
             best_here = ev
             tried.append((ev, m, r, terms, dropped))
@@ -194,7 +234,8 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
             "reason": (f"{terms.label}: the largest evidence of the candidates (log evidence "
                        f"against the geometric model: {', '.join(gain) or 'none'}; each "
                        "search over the harmonic order stops at the first order that does "
-                       "not raise it)" + _dropped_text(dropped))}
+                       "not raise it, or whose new terms the data do not determine: less "
+                       "than one parameter's worth)" + _dropped_text(dropped))}
     return m, _with_info(r, info)
 
 

@@ -150,22 +150,22 @@ def cmd_solve(args) -> int:
                            sigma_spacing=args.sigma_spacing, prior=args.prior,
                            **_contact_sigma_options(args))
     mode = parse_mode(args.nongeometric)
+    problem = None
     if mode == "model":
         problem = Identification(model, campaign)
         result = problem.solve(options)
     else:
-        def solve(m, c, o):
+        def solve(m, c, o, x0=None):
             nonlocal problem
             problem = Identification(m, c)
-            return problem.solve(o)
+            return problem.solve(o, x0=x0)
 
-        problem = None
         progress = None if args.quiet else (lambda msg: print(f"nongeometric auto: {msg}",
                                                                flush=True))
         model, result = solve_nongeometric(model, campaign, options, mode, progress=progress,
-                                           solve=solve)
-        if mode == "auto":  # the chosen order's problem, for the plot
-            problem = Identification(model, campaign)
+                                           solve=None if mode == "auto" else solve)
+        if problem is None and args.plot:  # auto: its candidates ran without a C compile
+            problem = Identification(model, campaign, compiled=False)
     result = replace(result, provenance=provenance({"model": args.model, "data": args.data},
                                                    args.argv))
     result.to_json(args.out)

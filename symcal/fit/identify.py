@@ -81,8 +81,10 @@ class Identification:
         #: multiply a decision variable by these to get the internal deviation [mm, rad]
         #: and the file deviation [mm, deg]
         self.x_to_internal, self.x_to_file = decision_units(model)
-        self.rows = row_functions(self.chain, self.x_to_internal, compiled)
         self.layout = lay = Layout(campaign, self.nid)
+        kinds = [k for k, present in (("point", len(lay.point_rows)), ("distance", len(lay.pairs)),
+                                      ("contact", len(lay.contact_rows))) if present]
+        self.rows = row_functions(self.chain, self.x_to_internal, compiled, kinds)
         self.nx, self.groups, self.point_rows, self.pairs = lay.nx, lay.groups, lay.point_rows, lay.pairs
         self._prior_precision = prior_precision(model, self.names, self.x_to_file, self.nx)
         self.problem = Problem(model, lay, self.rows, self.x_to_file)

@@ -60,8 +60,9 @@ class RowFunctions:
         Whether the functions run as compiled code.
     """
 
-    def __init__(self, chain, x_to_internal, compiled: bool = True):
+    def __init__(self, chain, x_to_internal, compiled: bool = True, kinds=KINDS):
         model = chain.model
+        self.kinds = tuple(k for k in KINDS if k in kinds)
         idx = model.identified_index
         nid = len(idx)
         n = model.n_joints
@@ -80,6 +81,9 @@ class RowFunctions:
             "distance": ([q, y, q2, y2, L, d, w], ["q1", "y1", "q2", "y2", "L", "d", "w"], rd, d),
             "contact": ([q, y, d, c, w], ["q", "y", "d", "c", "w"], rc, ca.vertcat(d, c)),
         }
+        # Only the kinds a campaign has are built and compiled: a contact campaign
+        # compiles a third of the code.
+        self._sym = {k: v for k, v in self._sym.items() if k in self.kinds}
         self.point, self.distance, self.contact = {}, {}, {}
         for kind, (ins, names, r, z) in self._sym.items():
             J = ca.jacobian(r, z)
@@ -92,13 +96,14 @@ class RowFunctions:
                                      ["f", "g", "H"])
             out["rj"] = ca.Function(f"{kind}_rj", ins, [r, J], names, ["r", "J"])
         self.compiled = False
-        self._tag = f"rows_{model.n_joints}j_{nid}p"
+        self._tag = (f"rows_{model.n_joints}j_{nid}p"
+                     + ("" if self.kinds == KINDS else "_" + "".join(k[0] for k in self.kinds)))
         if compiled:
-            funcs = [f for kind in KINDS for f in getattr(self, kind).values()]
+            funcs = [f for kind in self.kinds for f in getattr(self, kind).values()]
             # The f functions need their Jacobian in the library: the NLP's own
             # derivative machinery asks for it once at construction.
-            funcs += [getattr(self, kind)["f"].jacobian() for kind in KINDS]
-            self._load(funcs, self._tag, list(self.point))
+            funcs += [getattr(self, kind)["f"].jacobian() for kind in self.kinds]
+            self._load(funcs, self._tag, ["f", "fg", "fgh", "rj"])
 
     def _load(self, funcs, tag, keys):
         try:
@@ -107,7 +112,7 @@ class RowFunctions:
             warnings.warn(f"symcal: compiling the row functions failed ({exc}); using CasADi's "
                           "SX virtual machine (same results, slower)", RuntimeWarning, stacklevel=3)
             return False
-        for kind in KINDS:
+        for kind in self.kinds:
             table = getattr(self, kind)
             for k in keys:
                 if k in table:
@@ -125,7 +130,7 @@ class RowFunctions:
                 getattr(self, k)["fgh_exact"] = ca.Function(f"{k}_fgh_exact", ins, [f, g, H],
                                                             names, ["f", "g", "H"])
             if self.compiled:
-                self._load([getattr(self, k)["fgh_exact"] for k in KINDS],
+                self._load([getattr(self, k)["fgh_exact"] for k in self.kinds],
                            self._tag + "_exact", ["fgh_exact"])
         return table["fgh_exact"]
 
@@ -141,10 +146,15 @@ def decision_units(model) -> tuple[np.ndarray, np.ndarray]:
     return np.where(is_angle, 1e-3, 1.0), np.where(is_angle, 1e-3 / np.radians(1.0), 1.0)
 
 
-def row_functions(chain, x_to_internal, compiled: bool = True) -> RowFunctions:
-    """Row functions for `chain`'s model, memoised by the model's kinematic content."""
+def row_functions(chain, x_to_internal, compiled: bool = True, kinds=KINDS) -> RowFunctions:
+    """Row functions of `kinds` for `chain`'s model, memoised by the model's kinematic
+    content (a memoised set of more kinds serves too)."""
     m = chain.model
-    key = (m.kinematic_key, m.identified, tuple(np.asarray(x_to_internal).tolist()), compiled)
-    if key not in _memo:
-        _memo[key] = RowFunctions(chain, x_to_internal, compiled)
+    base = (m.kinematic_key, m.identified, tuple(np.asarray(x_to_internal).tolist()), compiled)
+    want = set(kinds)
+    for key, rows in _memo.items():
+        if key[:4] == base and want <= set(rows.kinds):
+            return rows
+    key = (*base, tuple(k for k in KINDS if k in want))
+    _memo[key] = RowFunctions(chain, x_to_internal, compiled, kinds)
     return _memo[key]
