@@ -19,12 +19,17 @@ solves) is timed beside it.
 Medians of several runs; the ratio is baseline time / symcal time. The goal is
 20x or more.
 
+``--terms h2`` also times the same fits with joint-error terms (``symcal solve
+--nongeometric h2``: harmonics of order 2 on every joint, their compiled
+derivatives) in the same run, against the geometric fit: the goal is within 2x.
+
 ``--busy`` runs a CPU-bound process beside the fits (on a 2-core machine it
 holds one core) and times symcal's default fit quiet and busy in the same run,
 with its single BLAS thread (``symcal.fit._threads``) and with the BLAS's own
 thread count: the goal is busy within 2x of quiet.
 
     python benchmarks/contact_speed.py [--repeats 5] [--data DIR] [--urdf FILE] [--busy]
+        [--terms h2]
 """
 
 from __future__ import annotations
@@ -55,6 +60,8 @@ def main(argv=None):
     ap.add_argument("--urdf", default=str(SHARED / "urdf" / "panda.urdf"))
     ap.add_argument("--busy", action="store_true",
                     help="time the default fit beside a CPU-bound process, against quiet")
+    ap.add_argument("--terms", default="h2",
+                    help="joint-error terms timed against the geometric fit ('none': skip)")
     args = ap.parse_args(argv)
 
     model, _ = model_from_urdf(args.urdf, "ball_link")
@@ -98,6 +105,23 @@ def main(argv=None):
           f"{res_default.solver['prior']['iterations']} MAP solves")
     print(f"ratio baseline / symcal: {t_base / t_symcal:.1f}x "
           f"({t_base / (t_symcal + t_build):.1f}x with the build)")
+    if args.terms != "none":
+        terms(model, campaign, args.terms, opts, t_symcal, t_default, args.repeats)
+
+
+def terms(model, campaign, spec, opts, t_fixed, t_default, repeats):
+    """The same fits with joint-error terms, against the geometric ones of this run."""
+    from symcal.analysis.nongeometric import parse_mode, with_terms
+
+    m = with_terms(model, parse_mode(spec))
+    t0 = time.perf_counter()
+    ident = Identification(m, campaign)
+    build = time.perf_counter() - t0
+    t_f, _ = median_time(lambda: ident.solve(opts), repeats)
+    t_d, r = median_time(lambda: ident.solve(), repeats)
+    print(f"with joint-error terms {spec} ({len(m.terms)} terms, build {build:.1f} s): fixed-prior "
+          f"fit {t_f:.3f} s ({t_f / t_fixed:.2f}x the geometric), default fit {t_d:.3f} s "
+          f"({t_d / t_default:.2f}x the geometric; {r.solver['prior']['iterations']} MAP solves)")
 
 
 def busy(ident, repeats):

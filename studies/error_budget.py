@@ -104,6 +104,18 @@ COMBINED = {
                                   "backlash": 0.002, "compliance": 0.03, "thermal": 5e-5,
                                   "gauge": 0.002, "form": 0.001, "slip": 0.01,
                                   "transmission": 0.02, "dial_tip": 70.0},
+    # the real arm again, calibrated with joint-error terms (symcal solve --nongeometric
+    # compliance+h2): harmonics of order 2 and the compliance proxy on every joint
+    "real-arm cell, fit compliance+h2": {"centring": 0.02, "z": 0.2, "encoder": 0.001,
+                                         "backlash": 0.002, "compliance": 0.03,
+                                         "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
+                                         "slip": 0.01, "transmission": 0.02,
+                                         "fit": "compliance+h2"},
+    "paper-matching cell, fit compliance+h2": {"centring": 0.02, "z": 0.2, "encoder": 0.001,
+                                               "backlash": 0.002, "compliance": 0.21,
+                                               "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
+                                               "slip": 0.01, "transmission": 0.022,
+                                               "fit": "compliance+h2"},
     # or the real arm plus a length reference that is systematically 0.2 mm long
     "real arm + gauge bias": {"centring": 0.02, "z": 0.2, "encoder": 0.001, "backlash": 0.002,
                               "compliance": 0.03, "thermal": 5e-5, "gauge": 0.002, "form": 0.001,
@@ -118,9 +130,11 @@ class BudgetStudy:
 
     def __init__(self, sources: dict, seed: int = 0):
         self.sources, self.seed = dict(sources), int(seed)
+        #: the joint-error terms the calibration fits (``--nongeometric``), none by default
+        self.fit = self.sources.pop("fit", None)
 
     def describe(self):
-        return {"sources": self.sources, "seed": self.seed}
+        return {"sources": self.sources, "seed": self.seed, "fit": self.fit}
 
     def setup(self):
         from symcal.kinematics.chain import Chain
@@ -140,8 +154,15 @@ class BudgetStudy:
         P = np.einsum("nij,nj->ni", T[:, :3, :3], clean.xyz) + T[:, :3, 3]
         rng = np.random.default_rng(99)
         q_map = rng.uniform(model.limits[:, 0], model.limits[:, 1], (200, 6))
+        fit = model
+        if self.fit:  # the calibrated model carries joint-error terms
+            from symcal.analysis.nongeometric import parse_mode, with_terms
+            from symcal.analysis.selection import select_terms
+
+            fit, _ = select_terms(with_terms(model, parse_mode(self.fit)), clean)
         return {"model": model, "chain": chain, "clean": clean, "P": P, "p_true": p_true,
-                "ident": Identification(model, clean), "vs": VerifySettings(), "q_map": q_map,
+                "fit": fit, "fit_chain": Chain(fit),
+                "ident": Identification(fit, clean), "vs": VerifySettings(), "q_map": q_map,
                 "standoff": np.round(np.linalg.norm(clean.xyz, axis=1))}
 
     # -- the cell's error sources -------------------------------------------------------
@@ -186,7 +207,9 @@ class BudgetStudy:
         xyz[:, :2] += rng.normal(0, s.get("centring", 0.0), (len(xyz), 2))
         xyz[:, 2] += rng.normal(0, s.get("z", 0.0), len(xyz))
         r = state["ident"].solve(xyz=xyz)
-        p_cal = model.with_deviations(r.deviations()).nominal_vector()
+        # the model under test: geometric, or with the fitted joint-error terms
+        fit, fit_chain = state["fit"], state["fit_chain"]
+        p_cal = fit.with_deviations(r.deviations()).nominal_vector()
         # the cell at verification time: thermal growth, the slipped mount
         p_ver = p_true.copy()
         if s.get("thermal"):
@@ -207,30 +230,30 @@ class BudgetStudy:
             # tool axis touches the block and its stop, so the block length is what the
             # tip really moved; the distance is computed from the recorded joints with
             # the model under test, for the tool frame.
-            jog = plan_gauge_moves(model, model.nominal_vector(), state["vs"])
+            jog = plan_gauge_moves(fit, fit.nominal_vector(), state["vs"])
             tip = np.array([0.0, 0.0, s["dial_tip"], 1.0])
-        for label, p_cmd in (("before", model.nominal_vector()), ("after", p_cal)):
+        for label, p_cmd in (("before", fit.nominal_vector()), ("after", p_cal)):
             if s.get("dial_tip"):
                 mv = jog
                 reference = np.linalg.norm(real(mv["qa"], tip) - real(mv["qb"], tip), axis=1)
-                moved = np.linalg.norm(chain.tool_pose(mv["qa"], p_cmd)[:, :3, 3]
-                                       - chain.tool_pose(mv["qb"], p_cmd)[:, :3, 3], axis=1)
+                moved = np.linalg.norm(fit_chain.tool_pose(mv["qa"], p_cmd)[:, :3, 3]
+                                       - fit_chain.tool_pose(mv["qb"], p_cmd)[:, :3, 3], axis=1)
             else:
                 # moves commanded on the model under test; the dial reads the real move
-                mv = plan_gauge_moves(model, p_cmd, state["vs"])
+                mv = plan_gauge_moves(fit, p_cmd, state["vs"])
                 moved = np.linalg.norm(real(mv["qa"]) - real(mv["qb"]), axis=1)
                 reference = mv["lengths_mm"]
             if s.get("misalign"):  # the dial gauge reads the move along a misaligned block
                 phi = np.radians(rng.normal(0, s["misalign"], len(moved)))
                 moved = moved * np.cos(phi)
             out[f"gauge_{label}_mm"] = gauge_statistics(moved, reference)["mean_mm"]
-            poses = plan_configurations(model, p_cmd, state["vs"])
+            poses = plan_configurations(fit, p_cmd, state["vs"])
             out[f"scatter_{label}_mm"] = configuration_statistics(
                 [real(p["q"]) for p in poses])["mean_mm"]
         # what the calibrated model predicts against where the cell really goes
         qm = state["q_map"]
         out["calibration_error_mm"] = float(np.mean(np.linalg.norm(
-            chain.tool_pose(qm, p_cal)[:, :3, 3] - real(qm), axis=1)))
+            fit_chain.tool_pose(qm, p_cal)[:, :3, 3] - real(qm), axis=1)))
         return out
 
 
@@ -309,7 +332,8 @@ def main(argv=None):
             path.unlink()
         res = run(BudgetStudy(src, args.seed), draws, seed=args.seed + 1, results=path,
                   resume=args.resume, n_jobs=args.jobs, scheduler=args.scheduler, desc=label)
-        table[label] = {"sources": src, **_summary(res)}
+        table[label] = {"sources": {k: v for k, v in src.items() if k != "fit"},
+                        "fit": src.get("fit"), **_summary(res)}
         t = table[label]
         print(f"{label:>24}: gauge {t['gauge_before_mm']:.3f} -> {t['gauge_after_mm']:.4f} mm, "
               f"scatter {t['scatter_before_mm']:.3f} -> {t['scatter_after_mm']:.4f} mm, "

@@ -224,6 +224,24 @@ def _beyond(f: Path) -> str:
             f"chosen on the other robots gives {fc:.4f} mm consistency and {fs:.3f} mm spacing "
             f"error (mean over the robots left out), the evidence (symcal's default, tuned on no "
             f"robot) {ec:.4f} and {es:.3f} mm.")
+    v = _load(f, "nongeometric")
+    if v:
+        from nongeometric import summary
+
+        s = summary(v["results"])
+        a, b = s["split"].get("auto"), s["fit_on"].get("auto")
+        if a:
+            out.append(
+                f"- **Beyond geometry** ([nongeometric.md](nongeometric.md)): joint-error terms "
+                f"(harmonics of each joint angle, gravity compliance) chosen by the evidence "
+                f"(`--nongeometric auto`) change the held-out consistency by "
+                f"{100 * a['consistency_change_mean']:+.1f}% on average over the robots "
+                f"(worst robot {100 * a['consistency_change_worst']:+.1f}%) and the spacing error "
+                f"by {1000 * a['spacing_change_mean_mm']:+.1f} µm against the geometric fit "
+                "(70/30 splits)" + (
+                    f"; fitted on one position, by {100 * b['consistency_change_mean']:+.1f}% "
+                    f"(worst {100 * b['consistency_change_worst']:+.1f}%) and "
+                    f"{1000 * b['spacing_change_mean_mm']:+.1f} µm" if b else "") + ".")
     return ("\n## Beyond the paper\n\n" + "\n".join(out) + "\n") if out else ""
 
 
