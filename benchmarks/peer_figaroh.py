@@ -6,6 +6,9 @@ the training rows, each scored on the test rows by one function (the MUKCa
 README's criteria: held-out consistency RMS and spacing error, mm):
 
 - **symcal**: the default ``solve`` (evidence prior, outlier rejection);
+- **symcal auto** (a line under each robot's row): ``solve --nongeometric
+  auto``, the joint-error terms (harmonics, gravity compliance) chosen by the
+  evidence; its time includes every candidate it compares;
 - **FIGAROH**: its ``full_params`` model (6 placement offsets per joint,
   additive roll-pitch-yaw, pinocchio FK through ``calc_updated_fkm``), its
   structural parameter selection (``calculate_base_kinematics_regressor``)
@@ -236,6 +239,7 @@ def main(argv=None):
     from symcal.fit.identify import Identification, SolveOptions
     from symcal.measurements.importers.mukca import campaign_from_mukca
     from symcal.robots.urdf import model_from_urdf
+    from symcal.analysis.nongeometric import solve_nongeometric
     from symcal.analysis.selection import select_identified
 
     data = Path(args.data)
@@ -252,7 +256,8 @@ def main(argv=None):
             model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
             campaign, _ = campaign_from_mukca(data / robot, 50.0)
             peer = FigarohSockets(stripped_urdf(urdf, work), work)
-            acc = {k: [] for k in ("symcal", "figaroh", "figaroh_map")}
+            acc = {k: [] for k in ("symcal", "figaroh", "figaroh_map", "symcal_auto")}
+            chosen = []
             times = {k: [] for k in acc}
             Identification(model, campaign).solve()  # warm the compile cache
             for seed in range(args.seeds):
@@ -266,6 +271,13 @@ def main(argv=None):
                 T = Chain(model.with_deviations(r.deviations())).tool_pose(test.q[rows])
                 acc["symcal"].append(scores(T[:, :3, 3], groups, spacings))
                 sigma_c, sigma_s = r.solver["sigma_contact_mm"], r.solver["sigma_spacing_mm"]
+                # symcal beyond geometry: joint-error terms chosen by the evidence
+                t0 = time.perf_counter()
+                m_auto, r_auto = solve_nongeometric(model, train, SolveOptions(), "auto")
+                times["symcal_auto"].append(time.perf_counter() - t0)
+                chosen.append(r_auto.solver["nongeometric"]["chosen"])
+                T = Chain(m_auto.with_deviations(r_auto.deviations())).tool_pose(test.q[rows])
+                acc["symcal_auto"].append(scores(T[:, :3, 3], groups, spacings))
                 for key, prior in (("figaroh", False), ("figaroh_map", True)):
                     t0 = time.perf_counter()
                     p, _ = peer.fit(train, sigma_c, sigma_s, prior)
@@ -281,7 +293,11 @@ def main(argv=None):
                 print(HEAD, flush=True)
             rows_out.append(row)
             print(_row(row), flush=True)
-    for k in ("symcal", "figaroh", "figaroh_map"):
+            a = row["symcal_auto"]
+            print(f"{'':<20}symcal --nongeometric auto: consistency {a[0]:.4f} mm, spacing "
+                  f"error {a[1]:.4f} mm, fit {a[2]:.2f} s (chose {', '.join(chosen)})",
+                  flush=True)
+    for k in ("symcal", "figaroh", "figaroh_map", "symcal_auto"):
         print(f"mean {k:<12} consistency {np.mean([r[k][0] for r in rows_out]):.4f} mm, "
               f"spacing error {np.nanmean([r[k][1] for r in rows_out]):.4f} mm")
     return 0

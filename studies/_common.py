@@ -52,3 +52,41 @@ def bars_by_unit(ax_len, ax_ang, names, series: dict, ylabel: str, log: bool = T
         ax.set_ylabel(f"{ylabel} [{unit}]")
         ax.set_title("lengths" if not is_ang else "angles", fontsize=10)
         ax.grid(True, axis="y", which="both", alpha=0.3)
+
+
+def protocol_figure(robots, ylabels, bars, path, note: str, ncol: int, zero: bool = False):
+    """The held-out figure of the real-robot studies: the 70/30 split (left) and the fit on
+    one position (right), one row per criterion, grouped bars per robot.
+
+    `bars(proto, row) -> [(label, colour, values per robot)]`; `ylabels` one per row;
+    `zero` draws the zero line (bars of a change).
+    """
+    import numpy as np
+
+    plt = pyplot()
+    fig, axes = plt.subplots(len(ylabels), 2, figsize=(14, 7.5), sharex=True)
+    x = np.arange(len(robots))
+    for col, proto in enumerate(("split", "fit_on")):
+        for row, ylabel in enumerate(ylabels):
+            ax = axes[row, col]
+            series = bars(proto, row)
+            w = 0.8 / len(series)
+            for k, (label, colour, vals) in enumerate(series):
+                ax.bar(x + (k - (len(series) - 1) / 2) * w, vals, w, color=colour, label=label,
+                       edgecolor="k", linewidth=0.3)
+            if zero:
+                ax.axhline(0, color="k", lw=0.8)
+            ax.set_ylabel(ylabel)
+            ax.grid(True, axis="y", alpha=0.3)
+            if row == 0:
+                ax.set_title("70/30 split of every socket (mean of seeds)" if proto == "split"
+                             else "fit on the authors' position, test on the others",
+                             fontsize=10)
+            ax.set_xticks(x, robots, rotation=30, ha="right", fontsize=8)
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="upper center", ncol=ncol, fontsize=9, frameon=False)
+    fig.text(0.5, 0.005, note, ha="center", fontsize=8)
+    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return axes

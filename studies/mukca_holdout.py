@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import parse, pyplot
+from _common import parse, protocol_figure
 from symcal.analysis.identifiability import analyze_campaign
 from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
 from symcal.fit.identify import Identification, SolveOptions
@@ -208,39 +208,26 @@ def summary_table(results) -> str:
 
 def plot(results, path):
     """Held-out consistency (top) and spacing error (bottom), both protocols."""
-    plt = pyplot()
     robots = list(results)
-    fig, axes = plt.subplots(2, 2, figsize=(14, 7.5), sharex=True)
     who_style = (("authors", "C1", "authors' calibrated URDF"),
                  ("previous", "0.6", "symcal, previous default (fixed prior)"),
                  ("symcal", "C0", "symcal (default: evidence prior)"))
-    for col, proto in enumerate(("split", "fit_on")):
-        for row, (key, ylabel) in enumerate((("consistency_mm", "held-out consistency RMS [mm]"),
-                                             ("spacing_mm", "held-out spacing error [mm]"))):
-            ax = axes[row, col]
-            x = np.arange(len(robots))
-            for k, (who, colour, label) in enumerate(who_style):
-                vals = []
-                for r in robots:
-                    rows = results[r]["split"] if proto == "split" else [results[r].get("fit_on")]
-                    rows = [q for q in rows if q]
-                    vals.append(_mean(rows, who, key) if rows else np.nan)
-                ax.bar(x + (k - 1) * 0.27, vals, 0.27, color=colour, label=label,
-                       edgecolor="k", linewidth=0.3)
-            ax.set_ylabel(ylabel)
-            ax.grid(True, axis="y", alpha=0.3)
-            if row == 0:
-                ax.set_title("70/30 split of every socket (mean of seeds)" if proto == "split"
-                             else "fit on the authors' position, test on the others",
-                             fontsize=10)
-            ax.set_xticks(x, robots, rotation=30, ha="right", fontsize=8)
-    handles, labels = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="upper center", ncol=3, fontsize=9, frameon=False)
-    fig.text(0.5, 0.005, "no bar: no authors' URDF for that robot, or a single plate position "
-             "(no fit-on protocol)", ha="center", fontsize=8)
-    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    keys = ("consistency_mm", "spacing_mm")
+
+    def bars(proto, row):
+        out = []
+        for who, colour, label in who_style:
+            vals = []
+            for r in robots:
+                rows = results[r]["split"] if proto == "split" else [results[r].get("fit_on")]
+                rows = [q for q in rows if q]
+                vals.append(_mean(rows, who, keys[row]) if rows else np.nan)
+            out.append((label, colour, vals))
+        return out
+
+    protocol_figure(robots, ("held-out consistency RMS [mm]", "held-out spacing error [mm]"),
+                    bars, path, "no bar: no authors' URDF for that robot, or a single plate "
+                    "position (no fit-on protocol)", ncol=3)
 
 
 if __name__ == "__main__":

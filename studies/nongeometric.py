@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from _common import parse, pyplot
+from _common import parse, protocol_figure
 from mukca_holdout import SHARED, fit_position, nominal_urdf
 from symcal.analysis.nongeometric import Terms, solve_nongeometric
 from symcal.analysis.selection import select_identified
@@ -170,43 +170,30 @@ def summary_table(results) -> str:
 
 def plot(results, path):
     """Held-out consistency and spacing error of every variant, relative to the geometric fit."""
-    plt = pyplot()
     robots = list(results)
     labels = [k for k in VARIANTS if k != "geometric"]
-    fig, axes = plt.subplots(2, 2, figsize=(14, 7.5), sharex=True)
-    for col, proto in enumerate(("split", "fit_on")):
-        for row, (key, ylabel) in enumerate((
-                ("consistency_mm", "held-out consistency,\nchange against geometric [%]"),
-                ("spacing_mm", "held-out spacing error,\nchange against geometric [µm]"))):
-            ax = axes[row, col]
-            x = np.arange(len(robots))
-            w = 0.8 / len(labels)
-            for k, label in enumerate(labels):
-                vals = []
-                for r in robots:
-                    rows = _rows(results[r], proto)
-                    if not rows:
-                        vals.append(np.nan)
-                        continue
-                    g, v = _mean(rows, "geometric", key), _mean(rows, label, key)
-                    vals.append(100 * (v / g - 1) if row == 0 else 1000 * (v - g))
-                ax.bar(x + (k - (len(labels) - 1) / 2) * w, vals, w, label=label,
-                       color="k" if label == "auto" else f"C{k}", edgecolor="k", linewidth=0.3)
-            ax.axhline(0, color="k", lw=0.8)
-            ax.set_ylabel(ylabel)
-            ax.grid(True, axis="y", alpha=0.3)
-            if row == 0:
-                ax.set_title("70/30 split of every socket (mean of seeds)" if proto == "split"
-                             else "fit on the authors' position, test on the others",
-                             fontsize=10)
-            ax.set_xticks(x, robots, rotation=30, ha="right", fontsize=8)
-    handles, names = axes[0, 0].get_legend_handles_labels()
-    fig.legend(handles, names, loc="upper center", ncol=len(labels), fontsize=9, frameon=False)
-    fig.text(0.5, 0.005, "below zero: better than the geometric fit. No bar: a single plate "
-             "position (no fit-on protocol)", ha="center", fontsize=8)
-    fig.tight_layout(rect=(0, 0.02, 1, 0.95))
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    keys = ("consistency_mm", "spacing_mm")
+
+    def bars(proto, row):
+        out = []
+        for k, label in enumerate(labels):
+            vals = []
+            for r in robots:
+                rows = _rows(results[r], proto)
+                if not rows:
+                    vals.append(np.nan)
+                    continue
+                g, v = _mean(rows, "geometric", keys[row]), _mean(rows, label, keys[row])
+                vals.append(100 * (v / g - 1) if row == 0 else 1000 * (v - g))
+            out.append((label, "k" if label == "auto" else f"C{k}", vals))
+        return out
+
+    axes = protocol_figure(
+        robots, ("held-out consistency,\nchange against geometric [%]",
+                 "held-out spacing error,\nchange against geometric [µm]"), bars, path,
+        "below zero: better than the geometric fit. No bar: a single plate position "
+        "(no fit-on protocol)", ncol=len(labels), zero=True)
+    return axes
 
 
 if __name__ == "__main__":
