@@ -59,7 +59,8 @@ class PriorGroups:
     Attributes
     ----------
     names : tuple of str
-        ``"length"`` [mm], ``"angle"`` [deg], ``"harmonic"`` [deg].
+        ``"length"`` [mm], ``"angle"`` [deg], ``"harmonic"`` [deg],
+        ``"compliance"`` [deg/(N m)].
     index : tuple of ndarray
         Decision-vector indices of each group.
     start : tuple of float
@@ -79,34 +80,27 @@ class PriorGroups:
         return p
 
 
-import os
-_HG = os.environ.get("SYMCAL_HGROUPS", "one")
-
-
 def group_of(model, name: str) -> str:
-    """``"length"``, ``"angle"`` (MDH angles) or ``"harmonic"`` (joint-error terms)."""
+    """``"length"``, ``"angle"`` (MDH angles), ``"harmonic"`` or ``"compliance"`` (the
+    joint-error terms)."""
     if is_term(name):
-        if name.startswith("c"):
-            return "compliance"
-        if _HG == "joint":
-            return f"harmonic{name[1:].split('s')[0].split('c')[0]}"
-        if _HG == "order":
-            return f"harmonic_k{name[-1]}"
-        return "harmonic"
+        return "compliance" if name.startswith("c") else "harmonic"
     return "angle" if model.is_angle(name) else "length"
 
 
 def prior_groups(model, names) -> PriorGroups | None:
     """Length, angle and joint-error groups of the parameters with a prior (None: no prior).
 
-    The joint-error terms have a scale of their own: how large they are says
-    nothing about the manufacturing tolerances of the links, and the evidence
-    of a term the data do not support drives its scale (and the terms) to zero.
+    The joint-error terms have a scale of their own per kind: how large they
+    are says nothing about the manufacturing tolerances of the links, and the
+    evidence of a kind the data do not support drives its scale (and its
+    terms) to zero. (One scale per joint or per harmonic order, tried on the
+    shared robots, moved the mean held-out change of the harmonics by under one
+    percentage point.)
     """
     names = list(names)
     out_names, out_idx, out_start = [], [], []
-    kinds = ["length", "angle"] + sorted({group_of(model, n) for n in names if is_term(n)})
-    for group in kinds:
+    for group in ("length", "angle", "harmonic", "compliance"):
         idx = np.array([k for k, n in enumerate(names)
                         if n in model.prior and group_of(model, n) == group], int)
         if len(idx):

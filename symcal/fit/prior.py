@@ -16,7 +16,7 @@ from . import evidence
 __all__ = ["declared_prior", "evidence_loop"]
 
 def _unit(group: str) -> str:
-    return "mm" if group == "length" else "deg"
+    return {"length": "mm", "compliance": "deg/Nm"}.get(group, "deg")
 
 
 def declared_prior(model, names) -> dict | None:
