@@ -342,3 +342,23 @@ def test_urdf_export_writes_the_terms_beside_the_urdf(tmp_path, panda):
     got = chain_from_urdf(tmp_path / "cal.urdf", "ball_link").fk(np.degrees(q_eff))[:, :3, 3]
     want = Chain(cal).tool_pose(q)[:, :3, 3]
     np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+
+
+def test_auto_on_a_model_without_prior():
+    """The TX60 model declares no prior: the geometric fit's evidence is the flat one, and
+    auto still compares it with the candidates (geometric truth: geometric; a truth with
+    transmission-like harmonics: harmonics)."""
+    from symcal.sim.simulate import SimulationSettings, simulate_campaign
+
+    tx60 = load_model("tx60")
+    settings = SimulationSettings(n_spheres=3, poses_per_sphere=30, seed=1)
+    c, _ = simulate_campaign(tx60, None, settings)
+    _, r = solve_nongeometric(tx60, c, SolveOptions(), "auto")
+    assert r.solver["nongeometric"]["chosen"] == "geometric", r.solver["nongeometric"]["reason"]
+    assert r.solver["nongeometric"]["candidates"][0]["log_evidence"] is not None
+    devs = {"theta2": 0.01, "h2s1": 0.03, "h3c1": -0.03, "h5s1": 0.04}
+    c2, _ = simulate_campaign(with_terms(tx60, Terms(1)), devs, settings)
+    picked, r2 = solve_nongeometric(tx60, c2, SolveOptions(), "auto")
+    assert r2.solver["nongeometric"]["order"] >= 1, r2.solver["nongeometric"]["reason"]
+    for n in ("h2s1", "h3c1", "h5s1"):
+        assert abs(r2.deviations()[n] - devs[n]) < 4 * r2.std()[n], (n, r2.deviations()[n])

@@ -45,7 +45,7 @@ def _summary(result) -> str:
         parts.append(f"prior sd: {scales}, chosen by the evidence (empirical Bayes) in "
                      f"{prior['iterations']} solves" + ("" if prior["converged"] else
                                                         " (not converged)"))
-    elif prior:
+    elif prior and prior.get("method") == "fixed":
         parts.append("prior sd: as declared in the model file (--prior fixed)")
     ng = s.get("nongeometric")
     if ng and ng["mode"] != "none" and (ng["terms"] or ng["mode"] == "auto"):

@@ -35,7 +35,7 @@ from ..measurements.centres import initial_sphere_centres
 from .layout import Layout
 from .options import AT_BOUND_RTOL, DEFAULT_IPOPT, SolveOptions
 from .polish import polish_flat_directions
-from .prior import declared_prior, evidence_loop
+from .prior import declared_prior, evidence_loop, flat_evidence
 from .problem import Problem, prior_precision
 from .robust import contact_sigma, reject_rows
 from .summary import SolveRun, assemble_result
@@ -172,6 +172,8 @@ class Identification:
             if prior_info["sigma_contact_mm"] is not None:
                 shown = prior_info["sigma_contact_mm"]
         data = self._data(xyz, keep, options, C0, precision)
+        if options.prior == "evidence" and not self.model.prior and stats["success"]:
+            prior_info = flat_evidence(self.problem, x, data, keep, options)
         if options.bounded and stats["success"]:
             polished = polish_flat_directions(self.problem, x, data, lbx, ubx)
             if polished is not None:

@@ -13,7 +13,7 @@ import numpy as np
 
 from . import evidence
 
-__all__ = ["declared_prior", "evidence_loop"]
+__all__ = ["declared_prior", "evidence_loop", "flat_evidence"]
 
 def _unit(group: str) -> str:
     return {"length": "mm", "compliance": "deg/Nm"}.get(group, "deg")
@@ -26,6 +26,29 @@ def declared_prior(model, names) -> dict | None:
     sds = {n: float(model.prior[n]) for n in names if n in model.prior}
     return {"method": "fixed", "reason": "the sds declared in the model file",
             "sd": sds, "sigma_contact_mm": None}
+
+
+def flat_evidence(problem, x, data, keep, options) -> dict:
+    """The log evidence of a solve whose model declares no prior (flat on every parameter).
+
+    Up to the flat prior's constant, which every candidate of
+    ``--nongeometric auto`` that adds proper-prior terms to the same model
+    shares: so the geometric fit can be compared with them.
+    """
+    lay = problem.layout
+    res, J = problem.evaluate(x, data)
+    rss = float(sum(np.sum(v ** 2) for v in res.values()))
+    contact = None
+    if len(lay.contact_rows):
+        kept_c = np.repeat(keep[lay.contact_rows], 3)
+        rows_c = lay.row0["contact"] + np.flatnonzero(kept_c)
+        sigma = options.sigma_contact
+        contact = (rows_c, res["contact"].ravel()[kept_c] * sigma, sigma)
+    empty = evidence.PriorGroups((), (), ())
+    step = evidence.evidence_step(J, x, rss, np.zeros(problem.nx), empty, problem.x_to_file, (),
+                                  contact)
+    return {"method": "none", "reason": "the model declares no prior (flat)",
+            "log_evidence": step.log_evidence, "sigma_contact_mm": None}
 
 
 def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats,

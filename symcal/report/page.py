@@ -140,8 +140,12 @@ def _parameters(inp) -> str:
         out.append(f"<p>Prior sd of the deviations: {_e(scales)}, chosen by the evidence "
                    f"(empirical Bayes, {_e(prior.get('iterations'))} solves): "
                    f"{_e(prior.get('reason', ''))}.</p>")
-    elif prior:
+    elif prior and prior.get("method") == "fixed":
         out.append("<p>Prior sd of the deviations: as declared in the model file.</p>")
+    ng = (r.solver or {}).get("nongeometric")
+    if ng and ng.get("terms"):
+        out.append(f"<p>Joint-error terms ({len(ng['terms'])}, {_e(ng['mode'])}): "
+                   f"{_e(ng.get('reason', ''))}.</p>")
     if any(p.get("at_bound") for p in r.parameters.values()):
         out.append('<p class="note">AT BOUND: the bound holds this parameter, not the data; '
                    "its value is the bound's, not a measurement.</p>")
