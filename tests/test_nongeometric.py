@@ -315,7 +315,8 @@ def test_urdf_export_writes_the_terms_beside_the_urdf(tmp_path, panda):
     q = np.random.default_rng(4).uniform(cal.limits[:, 0], cal.limits[:, 1], (30, 7))
     qr = np.radians(q)
     # the gravity torques from the side file's proxy masses and the URDF alone
-    links = [m["link"] for m in side["proxy_masses"]]
+    assert side["masses_from"] == "proxy"
+    links = [m["link"] for m in side["masses"]]
     order = list(dict.fromkeys(links))
     frames = {name: chain_from_urdf(tmp_path / "cal.urdf", name).fk(q[:, :k + 1])
               for k, name in enumerate(order)}
@@ -324,7 +325,7 @@ def test_urdf_export_writes_the_terms_beside_the_urdf(tmp_path, panda):
     for j in range(7):
         Tj = frames[order[j]]
         axis, o = Tj[:, :3, :3] @ axis_in_link[j], Tj[:, :3, 3] / 1000
-        for m in side["proxy_masses"]:
+        for m in side["masses"]:
             if order.index(m["link"]) < j:
                 continue
             Tm = frames[m["link"]]
@@ -362,3 +363,83 @@ def test_auto_on_a_model_without_prior():
     assert r2.solver["nongeometric"]["order"] >= 1, r2.solver["nongeometric"]["reason"]
     for n in ("h2s1", "h3c1", "h5s1"):
         assert abs(r2.deviations()[n] - devs[n]) < 4 * r2.std()[n], (n, r2.deviations()[n])
+
+
+def test_compliance_uses_the_urdf_inertials():
+    """Gen3 lite's URDF has <inertial> elements: the gravity torques the chain uses are theirs,
+    against an independent computation on the URDF with yourdfpy's own kinematics."""
+    import casadi as ca
+
+    from symcal.kinematics.chain import gravity_torques_sx
+    from symcal.robots._urdfxml import _load
+    from symcal.robots.urdf import model_from_urdf
+
+    path = MUKCA / "urdf" / "gen3lite.urdf"
+    model, ch = model_from_urdf(path, "ball_link")
+    assert len(model.masses) >= 6
+    n = model.n_joints
+    q_sym, p_sym = ca.SX.sym("q", n), ca.SX.sym("p", model.n_geometric)
+    tau_fun = ca.Function("tau", [q_sym, p_sym], [ca.vertcat(*gravity_torques_sx(
+        np.asarray(model.base), q_sym, p_sym, n, model.masses))])
+    urdf = _load(path)
+    robot = urdf.robot
+    parent = {j.child: j for j in robot.joints}
+    joints = [next(j for j in robot.joints if j.name == name) for name in ch.joints]
+
+    def below(link, ancestor):
+        while True:
+            if link == ancestor:
+                return True
+            if link not in parent:
+                return False
+            link = parent[link].parent
+
+    rng = np.random.default_rng(2)
+    p = Chain(model).p_nominal[:model.n_geometric]
+    for q in rng.uniform(np.radians(model.limits[:, 0]), np.radians(model.limits[:, 1]),
+                         (10, n)):
+        urdf.update_cfg(dict(zip(ch.joints, q)))
+        want = np.zeros(n)
+        for j, joint in enumerate(joints):
+            Tj = urdf.get_transform(joint.child)
+            axis, o = Tj[:3, :3] @ np.asarray(joint.axis, float), Tj[:3, 3]
+            for lk in robot.links:
+                if lk.inertial is None or not lk.inertial.mass or not below(lk.name, joint.child):
+                    continue
+                c = (urdf.get_transform(lk.name) @ lk.inertial.origin)[:3, 3]
+                want[j] += axis @ np.cross(c - o, [0, 0, -9.81 * lk.inertial.mass])
+        got = np.asarray(tau_fun(q, p)).ravel()
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-9)
+    # and the compliance terms of this model use them
+    m = with_terms(model, Terms(0, True)).with_deviations({"c2": 0.02})
+    assert m.gravity_masses == model.masses and Chain(m).n_params == model.n_geometric + n
+
+
+def test_masses_survive_the_model_file_and_the_export(tmp_path):
+    """urdf import -> model file -> urdf export keeps the inertial masses: the torques are the
+    same after the round trip, and the side file names them."""
+    import yaml
+
+    from symcal.robots.urdf import model_from_urdf
+
+    path = MUKCA / "urdf" / "gen3lite.urdf"
+    model, _ = model_from_urdf(path, "ball_link")
+    cal = with_terms(model, Terms(0, True)).with_deviations({"c2": 0.01, "c3": -0.004})
+    model_to_toml(cal, tmp_path / "cal.toml")
+    back = model_from_toml(tmp_path / "cal.toml")
+    np.testing.assert_allclose(np.array(back.masses), np.array(cal.masses), rtol=0, atol=1e-12)
+    assert back.terms == cal.terms
+    q = np.random.default_rng(5).uniform(cal.limits[:, 0], cal.limits[:, 1], (10, 6))
+    np.testing.assert_allclose(Chain(back).tool_pose(q), Chain(cal).tool_pose(q), atol=1e-9)
+    p = _cli("urdf", "export", "--model", "cal.toml", "--urdf", str(path), "--out", "cal.urdf",
+             cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    side = yaml.safe_load((tmp_path / "cal.joint_errors.yaml").read_text())
+    assert side["masses_from"] == "inertials"
+    assert sum(m["mass_kg"] for m in side["masses"]) == pytest.approx(
+        sum(m[1] for m in model.masses))
+    bad = tmp_path / "bad.toml"
+    bad.write_text((tmp_path / "cal.toml").read_text() + "\n[[mass]]\nframe = 9\nkg = 1.0\n"
+                   "xyz = [0, 0, 0]\n")
+    with pytest.raises(ModelError, match=r"mass\[\d+\]\.frame: expected a frame number 1\.\.6"):
+        model_from_toml(bad)

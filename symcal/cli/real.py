@@ -44,6 +44,9 @@ def cmd_urdf_import(args) -> int:
         print(f"not identified (redundant for contact data with free socket centres): {red}")
     print(f"largest FK difference, URDF against model, over {args.check} random configurations: "
           f"{err:.3g} mm" + (f", rotation {rot:.3g}" if rot is not None else ""))
+    if model.masses:
+        print(f"masses for --nongeometric compliance: {len(model.masses)} <inertial> elements, "
+              f"{sum(m[1] for m in model.masses):.3g} kg on the moving links")
     print(f"wrote {args.out}")
     return EXIT_OK
 

@@ -73,32 +73,43 @@ def transform_from_mdh_sx(q, theta, d, a, alpha, beta):
 G = 9.81
 
 
-def gravity_torques_sx(base, q, p, n: int):
-    """Proxy gravity torques [N m] of every joint: 1 kg at the middle of every link.
+def gravity_torques_sx(base, q, p, n: int, masses: tuple = ()):
+    """Gravity torques [N m] about every joint's axis, at the commanded angles `q`.
 
-    A "link" is the segment between consecutive frame origins of the chain (the
-    last one ends at the tool); gravity is along -z of the base frame. Only the
-    shape of ``tau_j(q)`` matters: each compliance ``c_j`` scales its own.
+    `masses` are :attr:`RobotModel.masses` (point masses in the MDH frames, from
+    the URDF's ``<inertial>`` or a model file); without them a documented
+    proxy: 1 kg at the middle of every "link", the segment between consecutive
+    frame origins of the chain (the last one ends at the tool). Gravity is along
+    -z of the base frame. Each compliance ``c_j`` scales its own joint's torque,
+    so with the proxy only the torque's shape over the configurations matters.
     """
     T = ca.SX(ca.DM(base))
-    origins, axes = [], []  # joint i turns about z of the frame before its transform
+    origins, axes, frames = [], [], [T]  # joint i turns about z of the frame before it
     for i in range(n):
         origins.append(T[:3, 3])
         axes.append(T[:3, 2])
         T = ca.mtimes(T, transform_from_mdh_sx(q[i], *[p[5 * i + k] for k in range(5)]))
-    tool = ca.mtimes(T, transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)]))
-    points = origins + [T[:3, 3], tool[:3, 3]]
-    mids = [0.5 * (points[i] + points[i + 1]) for i in range(n + 1)]
-    weight = ca.DM([0.0, 0.0, -G])  # 1 kg
+        frames.append(T)
+    if masses:
+        # (body k, point [m], weight [N]): body k moves with joint k
+        points = [(k, (ca.mtimes(frames[k][:3, :3], ca.DM([x, y, z])) + frames[k][:3, 3]) * 1e-3,
+                   ca.DM([0.0, 0.0, -G * kg])) for k, kg, x, y, z in masses]
+    else:
+        tool = ca.mtimes(T, transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)]))
+        ends = origins + [T[:3, 3], tool[:3, 3]]
+        # segment i joins origin i (on joint i+1's axis) to origin i+1: body i+1 (the
+        # last, flange to tool, body n)
+        points = [(min(i + 1, n), 0.5 * (ends[i] + ends[i + 1]) * 1e-3, ca.DM([0.0, 0.0, -G]))
+                  for i in range(n + 1)]
     tau = []
-    for j in range(n):
-        moment = sum((ca.cross((mids[i] - origins[j]) * 1e-3, weight)
-                      for i in range(j, n + 1)), ca.SX.zeros(3))
+    for j in range(n):  # joint j + 1 carries bodies j + 1 .. n
+        moment = sum((ca.cross(pt - origins[j] * 1e-3, w) for k, pt, w in points if k >= j + 1),
+                     ca.SX.zeros(3))
         tau.append(ca.dot(axes[j], moment))
     return tau
 
 
-def joint_angles_sx(q, p, n: int, terms: tuple, base=None):
+def joint_angles_sx(q, p, n: int, terms: tuple, base=None, masses: tuple = ()):
     """The joint angles the MDH transforms see: `q` plus the joint-error `terms`.
 
     `terms` is :attr:`RobotModel.term_spec`; term ``t`` is ``p[5 (n + 1) + t]``.
@@ -110,7 +121,7 @@ def joint_angles_sx(q, p, n: int, terms: tuple, base=None):
     for t, (j, kind, k) in enumerate(terms):
         if kind == "g":
             if tau is None:
-                tau = gravity_torques_sx(np.eye(4) if base is None else base, q, p, n)
+                tau = gravity_torques_sx(np.eye(4) if base is None else base, q, p, n, masses)
             q_eff[j - 1] = q_eff[j - 1] + p[5 * (n + 1) + t] * tau[j - 1]
             continue
         f = ca.sin if kind == "s" else ca.cos
@@ -119,7 +130,7 @@ def joint_angles_sx(q, p, n: int, terms: tuple, base=None):
 
 
 @functools.lru_cache(maxsize=32)
-def _symbolic(n: int, base_bytes: bytes, terms: tuple = ()) -> tuple:
+def _symbolic(n: int, base_bytes: bytes, terms: tuple = (), masses: tuple = ()) -> tuple:
     """The symbolic chain of `n` joints on a base frame (its 16 float64 bytes).
 
     It depends on nothing else of a model but its joint-error `terms` (the
@@ -130,7 +141,7 @@ def _symbolic(n: int, base_bytes: bytes, terms: tuple = ()) -> tuple:
     base = np.frombuffer(base_bytes, dtype=float).reshape(4, 4)
     q = ca.SX.sym("q", n)
     p = ca.SX.sym("p", 5 * (n + 1) + len(terms))
-    q_eff = joint_angles_sx(q, p, n, terms, base)
+    q_eff = joint_angles_sx(q, p, n, terms, base, masses)
     T = ca.SX(ca.DM(base))
     for i in range(n):
         T = ca.mtimes(T, transform_from_mdh_sx(q_eff[i], *[p[5 * i + k] for k in range(5)]))
@@ -160,7 +171,8 @@ class Chain:
         self.n_joints = n
         self.n_params = model.n_params
         (self.q_sym, self.p_sym, self.flange_sx, self.tool_sx, self.fk_flange, self.tool_link,
-         self.fk_tool) = _symbolic(n, np.asarray(model.base, float).tobytes(), model.term_spec)
+         self.fk_tool) = _symbolic(n, np.asarray(model.base, float).tobytes(), model.term_spec,
+                                   model.gravity_masses)
         self.p_nominal = params_to_internal(model.nominal_vector(), n + 1)
 
     # -- unit conversion -------------------------------------------------------

@@ -131,6 +131,12 @@ class RobotModel:
         ``{name: value}`` [deg]: the joint-error terms of the chain (see the
         module's docstring), in vector order after the MDH parameters. Empty
         by default: a purely geometric model.
+    masses : tuple
+        ``((frame, kg, x, y, z), ...)``: point masses [kg] at ``x, y, z`` [mm]
+        in MDH frame ``frame`` (1..n: the body that joint ``frame`` moves), for
+        the gravity torques of the compliance terms: the URDF's ``<inertial>``
+        elements, or a model file's ``[[mass]]`` tables. Empty: the proxy of
+        1 kg at the middle of every link (:func:`symcal.kinematics.chain.gravity_torques_sx`).
     """
 
     name: str
@@ -144,6 +150,7 @@ class RobotModel:
     prior: dict = field(default_factory=dict)
     tool_kind: str = "frame"
     terms: dict = field(default_factory=dict)
+    masses: tuple = ()
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)
@@ -170,6 +177,21 @@ class RobotModel:
                                  f"1..{MAX_HARMONIC}")
         terms = {k: float(self.terms[k]) for k in sorted(self.terms, key=_term_order)}
         object.__setattr__(self, "terms", terms)
+        masses = tuple((int(m[0]), *(float(v) for v in m[1:5])) for m in self.masses)
+        for m in masses:
+            if not 1 <= m[0] <= n or not m[1] > 0 or not np.all(np.isfinite(m[1:])):
+                raise InputError(f"mass {m}: expected (frame 1..{n}, kg > 0, x, y, z mm)")
+        object.__setattr__(self, "masses", masses)
+
+    @property
+    def has_compliance(self) -> bool:
+        return any(parse_term(n)[1] == "g" for n in self.terms)
+
+    @property
+    def gravity_masses(self) -> tuple:
+        """The masses the chain's gravity torques use: ``masses`` when it has compliance
+        terms, else () (the chain does not depend on them)."""
+        return self.masses if self.has_compliance else ()
 
     @property
     def term_spec(self) -> tuple:
@@ -181,7 +203,7 @@ class RobotModel:
         """Bytes that identify the kinematics (nominal values, base, terms), for caches."""
         key = self.nominal.tobytes() + self.base.tobytes()
         if self.terms:
-            key += repr(tuple(self.terms.items())).encode()
+            key += repr((tuple(self.terms.items()), self.gravity_masses)).encode()
         return key
 
     # -- names ---------------------------------------------------------------

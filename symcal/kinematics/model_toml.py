@@ -31,7 +31,7 @@ _LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
 _TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify", "kind"}
 
 
-_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior", "nongeometric"}
+_TOP_KEYS = {"name", "units", "base", "link", "tool", "bounds", "prior", "nongeometric", "mass"}
 
 
 # -- loading ---------------------------------------------------------------------
@@ -167,8 +167,38 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
         if not lo <= 0.0 <= hi or lo == hi:
             raise ModelError(f"bounds [{lo}, {hi}] must enclose 0 (the nominal value)", file, key)
         overrides[pname] = (lo, hi)
-    model = replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind)
+    model = replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind,
+                    masses=_masses_from_tables(data.get("mass"), n, file))
     return _nongeometric_from_table(data.get("nongeometric"), model, file)
+
+
+def _masses_from_tables(tables, n, file) -> tuple:
+    """``[[mass]]``: ``frame`` (1..n, the body joint ``frame`` moves), ``kg``, ``xyz`` [mm]
+    in that MDH frame: the gravity torques of the compliance terms."""
+    if tables is None:
+        return ()
+    if not isinstance(tables, list):
+        raise ModelError("expected [[mass]] tables", file, "mass")
+    out = []
+    for i, t in enumerate(tables, start=1):
+        where = f"mass[{i}]"
+        if not isinstance(t, dict):
+            raise ModelError("expected a table", file, where)
+        _check_keys(t, {"frame", "kg", "xyz"}, file, where)
+        for key in ("frame", "kg", "xyz"):
+            if key not in t:
+                raise ModelError("missing key", file, f"{where}.{key}")
+        frame = t["frame"]
+        if isinstance(frame, bool) or not isinstance(frame, int) or not 1 <= frame <= n:
+            raise ModelError(f"expected a frame number 1..{n}", file, f"{where}.frame")
+        kg = _number(t["kg"], file, f"{where}.kg")
+        if not kg > 0:
+            raise ModelError("expected a positive mass [kg]", file, f"{where}.kg")
+        xyz = t["xyz"]
+        if not isinstance(xyz, list) or len(xyz) != 3:
+            raise ModelError("expected [x, y, z] in mm", file, f"{where}.xyz")
+        out.append((frame, kg, *(_number(v, file, f"{where}.xyz") for v in xyz)))
+    return tuple(out)
 
 
 def _nongeometric_from_table(table, model, file) -> RobotModel:
@@ -338,7 +368,7 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
     if model.terms:
         lines += ["", "# joint-error terms: joint j's angle + h<j>s<k> sin(k q_j) + h<j>c<k> "
                   "cos(k q_j) [deg]", "# + c<j> tau_j(q) [deg/(N m)], tau_j the gravity torque "
-                  "of 1 kg at the middle of every link (symcal.kinematics.chain)",
+                  "of the [[mass]] tables (without: 1 kg at the middle of every link)",
                   "[nongeometric]"]
         for key, comp in (("prior", False), ("prior_compliance", True)):
             sds = [model.prior.get(k, 0.0) for k in model.terms
@@ -347,6 +377,12 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
                 lines.append(f"{key} = {_fmt(max(sds, key=sds.count))}")
         lines += ["", "[nongeometric.values]"]
         lines += [f"{k} = {_fmt(v)}" for k, v in model.terms.items()]
+    if model.masses:
+        lines += ["", "# point masses for the compliance terms' gravity torques: kg at xyz [mm] in",
+                  "# MDH frame `frame` (the body joint `frame` moves); from the URDF's <inertial>"]
+        for frame, kg, x, y, z in model.masses:
+            lines += ["[[mass]]", f"frame = {frame}", f"kg = {_fmt(kg)}",
+                      f"xyz = [{_fmt(x)}, {_fmt(y)}, {_fmt(z)}]"]
     with atomic_write(path) as fh:
         fh.write("\n".join(lines) + "\n")
 

@@ -171,7 +171,66 @@ def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point"
     # the tool's offsets none.
     prior = {p: PRIOR_ANGLE_DEG if model.is_angle(p) else PRIOR_LENGTH_MM
              for p in model.identified if p not in tool_offsets}
-    return replace(model, prior=prior, tool_kind=tool), ch
+    model = replace(model, prior=prior, tool_kind=tool)
+    return replace(model, masses=urdf_masses(path, ch, model)), ch
+
+
+def urdf_masses(path, ch, model) -> tuple:
+    """The URDF's ``<inertial>`` masses as point masses in `model`'s MDH frames.
+
+    Every link below the chain's base counts, with the body of the nearest
+    link of the chain it hangs from (a hand and its fingers move with the
+    last joint; a finger's own joint is taken at 0); the base's own links do
+    not move and are left out. Returns ``((frame, kg, x, y, z [mm]), ...)``
+    (:attr:`RobotModel.masses`), empty when the URDF has no inertials.
+    """
+    from ..kinematics.chain import params_to_internal
+    from ._urdfxml import _origin
+
+    robot = _load(path).robot
+    parent_joint = {j.child: j for j in robot.joints}
+    # the chain's links from the base to the tip, with their body (revolute joints passed)
+    chain_links, link = [ch.tip], ch.tip
+    while link != ch.base:
+        link = parent_joint[link].parent
+        chain_links.append(link)
+    body, k = {}, 0
+    for link in reversed(chain_links):
+        if link != ch.base and parent_joint[link].type in ("revolute", "continuous"):
+            k += 1
+        body[link] = k
+    # world poses at q = 0 of every link below the base
+    world = {ch.base: np.eye(4)}
+
+    def pose(name):
+        if name not in world:
+            j = parent_joint.get(name)
+            if j is None:
+                return None
+            up = pose(j.parent)
+            world[name] = None if up is None else up @ _origin(j, path)
+        return world[name]
+
+    p = params_to_internal(model.nominal.reshape(-1), model.n_joints + 1).reshape(-1, 5)
+    F = [np.asarray(model.base, float)]
+    for row in p[:-1]:
+        F.append(F[-1] @ _mdh(*row))
+    out = []
+    for lk in robot.links:
+        inertial = getattr(lk, "inertial", None)
+        if inertial is None or inertial.mass is None or not float(inertial.mass) > 0:
+            continue
+        a = lk.name
+        while a not in body and a in parent_joint:
+            a = parent_joint[a].parent
+        W = pose(lk.name)
+        if a not in body or body[a] == 0 or W is None:
+            continue
+        com = np.eye(4) if inertial.origin is None else np.array(inertial.origin, float)
+        c_world = W @ np.append(com[:3, 3] * M_TO_MM, 1.0)
+        x, y, z = (np.linalg.inv(F[body[a]]) @ c_world)[:3]
+        out.append((body[a], float(inertial.mass), float(x), float(y), float(z)))
+    return tuple(out)
 
 
 def candidate_parameters(model: RobotModel, tool: str) -> list:

@@ -39,9 +39,10 @@ def write_joint_errors(model: RobotModel, path, info: dict) -> None:
              "#     cos: value_rad * cos(order * q_j)",
              "#     compliance: value_rad_per_Nm * tau_j(q)",
              "# tau_j(q) [N m]: the gravity torque about joint j's axis of the point masses",
-             "# of proxy_masses beyond joint j (1 kg each, xyz in the frame of their link of",
-             "# this URDF), gravity 9.81 m/s^2 along -z of the base link, all at the commanded",
-             "# angles q (symcal.kinematics.chain.gravity_torques_sx).",
+             "# of `masses` beyond joint j (xyz in the frame of their link of this URDF),",
+             "# gravity 9.81 m/s^2 along -z of the base link, all at the commanded angles q",
+             "# (symcal.kinematics.chain.gravity_torques_sx; masses_from: the URDF's",
+             "# <inertial> elements, or the proxy of 1 kg at the middle of every link).",
              "format: symcal-joint-errors-1",
              f"model: {json_str(model.name)}",
              "terms:"]
@@ -56,9 +57,9 @@ def write_joint_errors(model: RobotModel, path, info: dict) -> None:
         lines += [f"    value_{unit}: {float(np.radians(value))!r}",
                   f"    value_{'deg_per_Nm' if kind == 'compliance' else 'deg'}: {value!r}"]
     if any(parse_term(n)[1] == "g" for n in model.terms):
-        lines += ["proxy_masses:"]
-        for m in info["proxy_masses"]:
-            lines += [f"  - link: {json_str(m['link'])}", "    mass_kg: 1.0",
+        lines += [f"masses_from: {'inertials' if model.masses else 'proxy'}", "masses:"]
+        for m in info["masses"]:
+            lines += [f"  - link: {json_str(m['link'])}", f"    mass_kg: {m['mass_kg']!r}",
                       f"    xyz_m: [{', '.join(repr(v) for v in m['xyz_m'])}]"]
     with atomic_write(path) as fh:
         fh.write("\n".join(lines) + "\n")
@@ -175,26 +176,32 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
         fh.write(text)
     links = [j.child for j in order if j.type in ("revolute", "continuous")]
     return {"joints": changed, "tip_joint": tip_joint.name, "links": links,
-            "proxy_masses": _proxy_masses(F_cal, links, new_world)}
+            "masses": _mass_points(F_cal, links, new_world, calibrated.masses)}
 
 
-def _proxy_masses(F, links, link_world) -> list:
-    """The compliance proxy's 1 kg points in the exported URDF's link frames [m].
+def _mass_points(F, links, link_world, masses=()) -> list:
+    """The gravity torques' point masses in the exported URDF's link frames [m, kg].
 
-    The proxy puts 1 kg at the middle of every segment between consecutive
-    MDH frame origins (the last one ends at the tool). Segment ``i`` joins the
-    origin of MDH frame ``i`` (on joint ``i + 1``'s axis) to that of frame
-    ``i + 1``: both are rigid in the child link of joint ``i + 1``; the last
-    one (flange to tool) is rigid in the last link.
+    `masses` (:attr:`RobotModel.masses`, in the MDH frames) where the model has
+    them; else the proxy's: 1 kg at the middle of every segment between
+    consecutive MDH frame origins (the last one ends at the tool). Segment
+    ``i`` joins the origin of MDH frame ``i`` (on joint ``i + 1``'s axis) to
+    that of frame ``i + 1``: both are rigid in the child link of joint
+    ``i + 1``; the last one (flange to tool) is rigid in the last link.
     """
     n = len(links)
-    points = [f[:3, 3] for f in F]  # F_0 .. F_n and the tool
+    if masses:
+        world = [(k, kg, F[k] @ np.array([x, y, z, 1.0])) for k, kg, x, y, z in masses]
+    else:
+        ends = [f[:3, 3] for f in F]  # F_0 .. F_n and the tool
+        world = [(min(i + 1, n), 1.0, np.append(0.5 * (ends[i] + ends[i + 1]), 1.0))
+                 for i in range(n + 1)]
     out = []
-    for i in range(n + 1):
-        link = links[min(i, n - 1)]
-        mid = np.append(0.5 * (points[i] + points[i + 1]), 1.0)
-        local = np.linalg.inv(link_world[link]) @ mid
-        out.append({"link": link, "xyz_m": [float(v) / M_TO_MM for v in local[:3]]})
+    for k, kg, point in world:
+        link = links[k - 1]
+        local = np.linalg.inv(link_world[link]) @ point
+        out.append({"link": link, "mass_kg": float(kg),
+                    "xyz_m": [float(v) / M_TO_MM for v in local[:3]]})
     return out
 
 
