@@ -174,7 +174,7 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
         result = (solve or _default_solve)(model, campaign, options)
         info = {"mode": "model", "terms": list(model.terms),
                 "reason": "the terms the model file declares"}
-        return model, _with_info(result, info)
+        return model, _with_info(result, info, model)
     if mode == "none":
         m = model.geometric()
         return m, _with_info((solve or _default_solve)(m, campaign, options),
@@ -183,7 +183,7 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
         m, dropped = _separable(with_terms(model, mode), campaign)
         info = {"mode": mode.label, "terms": list(m.terms), "dropped": dropped,
                 "reason": f"{mode.label} on every joint, as asked" + _dropped_text(dropped)}
-        return m, _with_info((solve or _default_solve)(m, campaign, options), info)
+        return m, _with_info((solve or _default_solve)(m, campaign, options), info, m)
     if options.prior != "evidence":
         raise InputError("--nongeometric auto compares models by the evidence: it needs "
                          "--prior evidence")
@@ -236,7 +236,7 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
                        "search over the harmonic order stops at the first order that does "
                        "not raise it, or whose new terms the data do not determine: less "
                        "than one parameter's worth)" + _dropped_text(dropped))}
-    return m, _with_info(r, info)
+    return m, _with_info(r, info, m)
 
 
 def _separable(model, campaign):
@@ -254,5 +254,12 @@ def _dropped_text(dropped) -> str:
             + ", ".join(f"{k} (~ {' '.join(v) or 'no effect'})" for k, v in dropped.items()))
 
 
-def _with_info(result, info):
+def _with_info(result, info, model=None):
+    if model is not None and model.has_compliance:
+        info = {**info, "masses": "model" if model.masses else "proxy",
+                "reason": info["reason"] + ("; gravity torques from the model's masses"
+                                            if model.masses else
+                                            "; gravity torques from the proxy (1 kg at the "
+                                            "middle of every link: the model has no masses, "
+                                            "from a URDF's <inertial> or [[mass]] tables)")}
     return replace(result, solver={**result.solver, "nongeometric": info})
