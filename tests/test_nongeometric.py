@@ -13,7 +13,7 @@ import pytest
 from symcal.analysis.selection import select_identified, select_terms, synthetic_contact_campaign
 from symcal.errors import InputError, ModelError
 from symcal.fit.identify import Identification, SolveOptions
-from symcal.analysis.nongeometric import Terms, parse_mode, solve_nongeometric, with_harmonics, with_terms
+from symcal.analysis.nongeometric import Terms, parse_mode, solve_nongeometric, with_terms
 from symcal.kinematics.chain import Chain
 from symcal.kinematics.model_toml import load_model, model_from_toml, model_to_toml
 from symcal.robots.urdf import model_from_urdf
@@ -59,7 +59,7 @@ def _noisy(model, devs, campaign, seed):
 
 def test_terms_shift_the_joint_angles(panda):
     """The chain with terms equals the geometric chain at q + sum a sin(kq) + b cos(kq)."""
-    m = with_harmonics(panda, 2)
+    m = with_terms(panda, Terms(2))
     rng = np.random.default_rng(0)
     values = {n: rng.normal(0, 0.5) for n in m.terms}
     m = m.with_deviations(values)
@@ -144,7 +144,7 @@ def test_noisy_recovery_within_4_std(truth):
 def test_joint7_terms_have_the_std_of_unseen_terms(panda, truth):
     """The ball 0.09 mm off axis 7: the data cannot see joint 7's terms, and the std says so."""
     _, devs, campaign = truth
-    m = with_harmonics(panda, 1, joints=[6, 7])
+    m = with_terms(panda, Terms(1), joints=[6, 7])
     r = Identification(replace(m, prior={}), campaign).solve(SolveOptions(
         prior="fixed", reject_outliers=False, estimate_sigma_contact=False, sigma_contact=SIGMA))
     std = r.std()

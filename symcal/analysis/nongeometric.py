@@ -36,7 +36,7 @@ from ..kinematics.model import (COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG,
                                 compliance_names, harmonic_names)
 
 __all__ = ["HARMONIC_PRIOR_DEG", "COMPLIANCE_PRIOR_DEG_PER_NM", "Terms", "parse_mode",
-           "with_terms", "with_harmonics", "solve_nongeometric"]
+           "with_terms", "solve_nongeometric"]
 
 def parse_mode(text: str):
     """``"none"``, ``"model"``, ``"auto"`` or a :class:`Terms` (``"compliance+h2"``).
@@ -110,11 +110,6 @@ def with_terms(model, terms: Terms, joints=None, prior_deg: float = HARMONIC_PRI
         return base
     m = base.with_terms(names)
     return replace(m, prior={**m.prior, **prior})
-
-
-def with_harmonics(model, order: int, joints=None, prior_deg: float = HARMONIC_PRIOR_DEG):
-    """:func:`with_terms` with harmonics up to `order` alone."""
-    return with_terms(model, Terms(order), joints, prior_deg)
 
 
 def _default_solve(m, c, o, x0=None, compiled=True):

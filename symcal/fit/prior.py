@@ -28,6 +28,12 @@ def declared_prior(model, names) -> dict | None:
             "sd": sds, "sigma_contact_mm": None}
 
 
+def _kept_contact(lay, keep):
+    """The kept contact residuals: a mask over the contact coordinates and their rows in J."""
+    kept_c = np.repeat(keep[lay.contact_rows], 3)
+    return kept_c, lay.row0["contact"] + np.flatnonzero(kept_c)
+
+
 def flat_evidence(problem, x, data, keep, options) -> dict:
     """The log evidence of a solve whose model declares no prior (flat on every parameter).
 
@@ -35,13 +41,11 @@ def flat_evidence(problem, x, data, keep, options) -> dict:
     ``--nongeometric auto`` that adds proper-prior terms to the same model
     shares: so the geometric fit can be compared with them.
     """
-    lay = problem.layout
     res, J = problem.evaluate(x, data)
     rss = float(sum(np.sum(v ** 2) for v in res.values()))
     contact = None
-    if len(lay.contact_rows):
-        kept_c = np.repeat(keep[lay.contact_rows], 3)
-        rows_c = lay.row0["contact"] + np.flatnonzero(kept_c)
+    if len(problem.layout.contact_rows):
+        kept_c, rows_c = _kept_contact(problem.layout, keep)
         sigma = options.sigma_contact
         contact = (rows_c, res["contact"].ravel()[kept_c] * sigma, sigma)
     empty = evidence.PriorGroups((), (), ())
@@ -79,8 +83,7 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
     lay, (lbx, ubx) = problem.layout, bounds
     scales, sigma_c = list(groups.start), options.sigma_contact
     estimate = options.estimate_sigma_contact and len(lay.contact_rows) > 0
-    kept_c = np.repeat(keep[lay.contact_rows], 3)
-    rows_c = lay.row0["contact"] + np.flatnonzero(kept_c)
+    kept_c, rows_c = _kept_contact(lay, keep)
     iterations, converged, history = 0, False, []
     used = (list(scales), sigma_c)
     for _ in range(evidence.MAX_ITER):

@@ -29,7 +29,8 @@ from ..errors import InputError
 from ..models import MODELS_DIR
 
 __all__ = ["KINDS", "ANGLE_KINDS", "TOOL_KINDS", "MAX_HARMONIC", "HARMONIC_PRIOR_DEG", "COMPLIANCE_PRIOR_DEG_PER_NM", "RobotModel",
-           "builtin_model_path", "harmonic_names", "compliance_names", "parse_term", "is_term"]
+           "builtin_model_path", "harmonic_names", "compliance_names", "parse_term", "is_term",
+           "term_problem"]
 
 #: The five MDH parameter kinds of one frame, in vector order.
 KINDS = ("theta", "d", "a", "alpha", "beta")
@@ -62,6 +63,19 @@ def parse_term(name: str):
     if m.group(4):
         return (int(m.group(4)), "g", 1)
     return (int(m.group(1)), m.group(2), int(m.group(3)))
+
+
+def term_problem(name: str, n_joints: int) -> str | None:
+    """Why `name` is not a joint-error term of an `n_joints`-joint model, or None."""
+    t = parse_term(name)
+    if t is None:
+        return ("not a joint-error term (h<joint>s<k> or h<joint>c<k>: h2s1 is joint 2, sin q; "
+                "c<joint>: its compliance)")
+    if not 1 <= t[0] <= n_joints:
+        return f"joint {t[0]} does not exist (the model has joints 1..{n_joints})"
+    if not 1 <= t[2] <= MAX_HARMONIC:
+        return f"order {t[2]}: orders are 1..{MAX_HARMONIC}"
+    return None
 
 
 def is_term(name: str) -> bool:
@@ -164,17 +178,9 @@ class RobotModel:
         object.__setattr__(self, "base", base)
         n = nominal.shape[0] - 1
         for name in self.terms:
-            t = parse_term(name)
-            if t is None:
-                raise InputError(f"unknown joint-error term {name!r}: names are h<joint>s<k>, "
-                                 "h<joint>c<k> (h2s1: joint 2, sin q) or c<joint> (c2: "
-                                 "compliance of joint 2)")
-            if not 1 <= t[0] <= n:
-                raise InputError(f"joint-error term {name!r} is on joint {t[0]}, but the model "
-                                 f"has joints 1..{n}")
-            if not 1 <= t[2] <= MAX_HARMONIC:
-                raise InputError(f"joint-error term {name!r} has order {t[2]}: orders are "
-                                 f"1..{MAX_HARMONIC}")
+            why = term_problem(name, n)
+            if why:
+                raise InputError(f"joint-error term {name!r}: {why}")
         terms = {k: float(self.terms[k]) for k in sorted(self.terms, key=_term_order)}
         object.__setattr__(self, "terms", terms)
         masses = tuple((int(m[0]), *(float(v) for v in m[1:5])) for m in self.masses)

@@ -19,7 +19,7 @@ from ..models import MODELS_DIR
 from .frames import rotation_from_rpy
 from .model import (_NAME_RE, COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, KINDS,
                     MAX_HARMONIC, TOOL_KINDS, RobotModel, builtin_model_path, compliance_names,
-                    harmonic_names, parse_term)
+                    harmonic_names, parse_term, term_problem)
 
 __all__ = ["model_from_toml", "model_from_dict", "model_to_toml", "load_model",
            "bounds_from_specs", "builtin_models", "bounds_from_toml"]
@@ -231,16 +231,10 @@ def _nongeometric_from_table(table, model, file) -> RobotModel:
     names = harmonic_names(joints, order) + (compliance_names(joints) if compliance else [])
     terms = {name: 0.0 for name in names}
     for name, v in values.items():
-        t = parse_term(name)
         key = f"nongeometric.values.{name}"
-        if t is None:
-            raise ModelError("not a joint-error term (h<joint>s<k> or h<joint>c<k>: h2s1 is "
-                             "joint 2, sin q; c<joint>: its compliance)", file, key)
-        if not 1 <= t[0] <= n:
-            raise ModelError(f"joint {t[0]} does not exist (the model has joints 1..{n})",
-                             file, key)
-        if not 1 <= t[2] <= MAX_HARMONIC:
-            raise ModelError(f"order {t[2]}: orders are 1..{MAX_HARMONIC}", file, key)
+        why = term_problem(name, n)
+        if why:
+            raise ModelError(why, file, key)
         terms[name] = _number(v, file, key)
     sds = {}
     for key, default, kind in (("prior", HARMONIC_PRIOR_DEG, "hs"),

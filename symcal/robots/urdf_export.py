@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from ..errors import InputError
@@ -11,10 +13,8 @@ from ._urdfxml import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
 __all__ = ["export_urdf", "urdf_from_model", "joint_errors_path", "write_joint_errors"]
 
 
-def joint_errors_path(urdf_out) -> "Path":
+def joint_errors_path(urdf_out) -> Path:
     """Where the joint-error terms of an exported URDF go: ``<out>.joint_errors.yaml``."""
-    from pathlib import Path
-
     out = Path(urdf_out)
     return out.with_name(out.stem + ".joint_errors.yaml")
 
