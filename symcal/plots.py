@@ -318,3 +318,33 @@ def plan_figure(plan, path) -> None:
                  f"criterion {r['criterion']}", fontsize=12)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def choose_figure(report: dict, path) -> None:
+    """A chosen subset of recorded rows against random subsets of every size."""
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    curve = report.get("random_curve")
+    task = report["criterion"] == "task"
+    key = "median_rms_mm" if task else "median"
+    scale = 1e3 if task else 1.0
+    if curve:
+        ax.plot(curve["rows"], np.asarray(curve[key]) * scale, "o-", color="0.45",
+                label=f"random subsets (median of {report['random']['draws']})")
+    mine = report["predicted_rms_mm"] * scale if task else report["value"]
+    ax.plot([report["rows"]], [mine], "*", ms=14, color="C3",
+            label=f"chosen {report['rows']} rows ({report['criterion']})")
+    allv = report["all_rows_predicted_rms_mm"] * scale if task else report["all_rows_value"]
+    ax.axhline(allv, ls="--", color="C0", label=f"all {report['candidates']} recorded rows")
+    eq = report.get("equivalent_random_rows")
+    if eq:
+        ax.axvline(eq, ls=":", color="C3", lw=1)
+        ax.annotate(f"random needs ~{eq} rows", (eq, mine), textcoords="offset points",
+                    xytext=(5, 8), color="C3", fontsize=9)
+    ax.set_xlabel(f"{report['kind']} rows kept")
+    ax.set_ylabel("predicted error of a recorded row\nfrom the parameters, RMS [µm]" if task
+                  else f"criterion {report['criterion']} (larger is better)")
+    ax.set_title(f"which {report['rows']} of {report['candidates']} recorded rows", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    save_figure(fig, path)

@@ -26,6 +26,12 @@ def cmd_plan(args) -> int:
     from ..planning.plan import PlanSettings, plan_campaign
 
     model = load_model(args.model)
+    if args.choose_from:
+        return _cmd_choose(args, model)
+    if args.rows is not None:
+        raise InputError("--rows is the size of a subset of recorded rows: give --choose-from "
+                         "CAMPAIGN.csv (or --n-poses for a planned camera campaign)")
+    args.criterion = args.criterion or "ds"
     deviations = None
     if args.calibrated or args.result:
         from ._common import _calibrated
@@ -88,6 +94,79 @@ def cmd_plan(args) -> int:
     if extra:
         print("wrote " + " and ".join(extra))
     return EXIT_OK
+
+
+def _cmd_choose(args, model) -> int:
+    """``--choose-from``: which K recorded rows would have been enough."""
+    from .._io import atomic_write
+    from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
+    from ..planning.choose import choose_rows, min_rows
+
+    clash = [f for f, v in (("--augment", args.augment), ("--spheres", args.spheres),
+                            ("--sphere-candidates", args.sphere_candidates),
+                            ("--sphere-grid", args.sphere_grid), ("--calibrated", args.calibrated),
+                            ("--result", args.result)) if v]
+    if clash:
+        raise InputError(f"--choose-from takes the recorded rows as they are; drop {', '.join(clash)}")
+    if args.rows is None:
+        raise InputError("--choose-from needs --rows K: how many rows to keep")
+    campaign = campaign_from_csv(args.choose_from, model.n_joints)
+    kinds = set(map(str, campaign.kind))
+    need = min_rows("contact" if "contact" in kinds else "point")
+    if args.rows < need:
+        raise InputError(f"--rows {args.rows}: a kept socket (sphere) needs at least {need} rows")
+    choice = choose_rows(model, campaign, args.rows, args.criterion or "task",
+                         random_draws=args.random_draws if args.random_draws else 0,
+                         seed=args.seed, progress=_progress(not args.quiet))
+    r = choice.report
+    sub = choice.campaign
+    comments = [f"symcal plan --choose-from {args.choose_from}: {r['rows']} of {r['candidates']} "
+                f"{r['kind']} rows, criterion {r['criterion']}, model {model.name}",
+                "each row's line in " + str(args.choose_from) + ", in order: "
+                + ",".join(str(x) for x in r["source_lines"])]
+    campaign_to_csv(sub, args.out, comments=comments)
+    if args.report:
+        with atomic_write(args.report) as fh:
+            json.dump(r, fh, indent=1, default=_json_default)
+            fh.write("\n")
+    if args.plot:
+        from ..plots import choose_figure
+        choose_figure(r, args.plot)
+    print(_choose_summary(r, args))
+    return EXIT_OK
+
+
+def _choose_summary(r, args) -> str:
+    groups = "sockets" if r["kind"] == "contact" else "spheres"
+    kept = (f"{r['spacings_kept']} spacing{'s' if r['spacings_kept'] != 1 else ''} kept"
+            if r["kind"] == "contact" else f"{r['distance_pairs_kept']} distance pairs kept")
+    lines = [f"wrote {args.out}: {r['rows']} of {r['candidates']} {r['kind']} rows "
+             f"({r['groups_kept']} of {r['groups']} {groups}: "
+             + ", ".join(f"{g} {n}" for g, n in r["rows_per_group"].items()) + f"; {kept})"]
+    crit = r["criterion"]
+    eff = f", efficiency {r['efficiency']:.3f}" if r.get("efficiency") is not None else ""
+    if crit == "task":
+        lines.append(f"  predicted error of a recorded row from the parameters: "
+                     f"{r['predicted_rms_mm'] * 1e3:.0f} µm RMS (all {r['candidates']} rows: "
+                     f"{r['all_rows_predicted_rms_mm'] * 1e3:.0f} µm; relaxed bound "
+                     f"{r['bound_rms_mm'] * 1e3:.0f} µm{eff})")
+    else:
+        lines.append(f"  criterion {crit}: {r['value']:.6g} (all rows {r['all_rows_value']:.6g}; "
+                     f"relaxed bound {r['bound']:.6g}{eff})")
+    rd = r.get("random")
+    if rd:
+        if crit == "task":
+            lines.append(f"  random {r['rows']}-row subsets (median of {rd['draws']}): "
+                         f"{rd['median_rms_mm'] * 1e3:.0f} µm")
+        else:
+            lines.append(f"  random {r['rows']}-row subsets (median of {rd['draws']}): "
+                         f"{rd['median']:.6g}")
+        eq = r.get("equivalent_random_rows")
+        lines.append(f"  a random subset needs about {eq} rows to match ({eq / r['rows']:.1f}x)"
+                     if eq else f"  no random subset of the {r['candidates']} rows matches it")
+    if args.report:
+        lines.append(f"  report: {args.report}")
+    return "\n".join(lines)
 
 
 def _task_poses(path, n):
@@ -171,7 +250,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--pairs", type=int, default=10, help="distance pairs (default 10)")
     s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
     s.add_argument("--max-tilt", type=float, default=40.0, help="deg from the downward vertical")
-    s.add_argument("--criterion", choices=("ds", "a", "task", "e"), default="ds")
+    s.add_argument("--criterion", choices=("ds", "a", "task", "e"),
+                   help="ds (default), or task (default with --choose-from: the mean predicted "
+                        "error over the recorded rows)")
     s.add_argument("--candidates", type=int, default=120,
                    help="camera orientations per sphere and stand-off (each in every usable "
                         "IK branch; default 120)")
@@ -185,6 +266,10 @@ def add_parsers(sub) -> None:
     s.add_argument("--sigma", type=float, default=0.02, help="centring noise [mm]")
     s.add_argument("--task-poses", help="CSV with q1..qn [deg]: task poses of --criterion task")
     s.add_argument("--augment", help="existing campaign CSV: plan the poses to add to it")
+    s.add_argument("--choose-from", metavar="CAMPAIGN.csv",
+                   help="recorded campaign: keep --rows K of its contact (or point) rows, "
+                        "chosen by the criterion, with the spacings (distance pairs) they need")
+    s.add_argument("--rows", type=int, help="rows to keep with --choose-from")
     s.add_argument("--random-draws", type=int, default=100,
                    help="random campaigns in the comparison (default 100; 0 skips it)")
     s.add_argument("--seed", type=int, default=0)
@@ -193,6 +278,6 @@ def add_parsers(sub) -> None:
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
     s.set_defaults(func=cmd_plan, force=False,
-                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment"),
+                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment", "choose_from"),
                                     outputs=("out", "report"),
                                     plots=("plot",)))  # a plan is never made at a forced result

@@ -26,6 +26,14 @@ class Blocks:
         Multiply a decision-unit std by this for mm / deg.
     Q : ndarray (p, p) or None
         Task matrix: mean of J_t^T J_t over task poses (tool position).
+    coupling : ndarray (3 G, 3 G) or None
+        Information on the stacked nuisance centres from rows that carry no
+        robot parameter and are always kept (the socket spacings of a contact
+        campaign): it couples the groups, so the centres are eliminated
+        jointly instead of one group at a time.
+    prior : ndarray (p, p) or None
+        Prior precision of the parameters (decision units), added to every
+        design's information: the Bayesian criterion of a MAP fit.
     """
 
     A: np.ndarray
@@ -36,6 +44,8 @@ class Blocks:
     names: list
     x_to_file: np.ndarray
     Q: np.ndarray | None = None
+    coupling: np.ndarray | None = None
+    prior: np.ndarray | None = None
 
     @property
     def p(self) -> int:
@@ -51,7 +61,8 @@ class Blocks:
 
     def take(self, points, pairs) -> "Blocks":
         return Blocks(self.A[points], self.B[points], self.group[points], self.a[pairs],
-                      self.n_groups, self.names, self.x_to_file, self.Q)
+                      self.n_groups, self.names, self.x_to_file, self.Q, self.coupling,
+                      self.prior)
 
 
 def blocks_from_campaign(model, campaign, centres: dict, sigma_point: float | None = None,
@@ -144,3 +155,72 @@ def gauge_task_matrix(model, qa, qb, ident_names) -> np.ndarray:
     u = (Pa - Pb) / np.linalg.norm(Pa - Pb, axis=1, keepdims=True)
     g = np.einsum("tk,tkp->tp", u, Ja - Jb)
     return g.T @ g / len(g)
+
+
+def contact_blocks_from_campaign(model, campaign, sigma_contact: float | None = None,
+                                 sigma_spacing: float | None = None,
+                                 prior: bool = True) -> tuple[Blocks, list]:
+    """Blocks of every contact row of `campaign`, its socket spacings as the coupling.
+
+    A contact row gives three whitened residual rows ``[A_i  -I / sigma]``
+    (robot parameters, socket centre), from the solve's compiled row
+    functions at the model's parameters. A spacing ``|c_a - c_b| = L`` is a
+    row on the centres alone, ``u^T (c_a - c_b) / sigma_spacing`` with ``u``
+    the direction between the sockets' mean contact points on the model: it
+    is always kept (it costs no measurement), so it enters as the coupling of
+    the centres. With `prior`, the model's declared prior sds give the prior
+    precision (the Bayesian criterion of the solve's MAP fit).
+
+    Returns
+    -------
+    blocks : Blocks
+        Contact blocks in campaign row order (``m = 0`` pairs).
+    groups : list of str
+        The socket of each group index (first appearance).
+    """
+    from ..kinematics.chain import Chain
+    from ..fit.options import SolveOptions
+    from ..fit.rowfuns import decision_units, row_functions
+
+    opts = SolveOptions()
+    sc = opts.sigma_contact if sigma_contact is None else float(sigma_contact)
+    ss = opts.sigma_spacing if sigma_spacing is None else float(sigma_spacing)
+    names = list(model.identified)
+    nid = len(names)
+    x_to_internal, x_to_file = decision_units(model)
+    chain = Chain(model)
+    rows_ = np.flatnonzero(campaign.kind == "contact")
+    groups = [str(g) for g in dict.fromkeys(campaign.group[rows_])]
+    gidx = {g: k for k, g in enumerate(groups)}
+    group = np.array([gidx[g] for g in campaign.group[rows_]], int)
+    m = len(rows_)
+    A = np.zeros((m, 3, nid))
+    if m:
+        # the virtual machine: one evaluation does not repay a compilation
+        rows = row_functions(chain, x_to_internal, compiled=False, kinds=("contact",))
+        qr = np.radians(campaign.q[rows_]).T
+        _, J = rows.contact["rj"].map(m)(qr, campaign.xyz[rows_].T, np.zeros(nid),
+                                         np.zeros((3, m)), np.full((1, m), 1.0 / sc))
+        A = np.asarray(J).reshape(3, m, nid + 3).transpose(1, 0, 2)[:, :, :nid]
+    B = np.broadcast_to(-np.eye(3) / sc, (m, 3, 3)).copy()
+    G = len(groups)
+    coupling = None
+    spacings = [(a, b) for _, a, b, _ in campaign.spacing_pairs() if a in gidx and b in gidx]
+    if spacings:
+        T = chain.tool_pose(campaign.q[rows_])
+        x = np.einsum("nij,nj->ni", T[:, :3, :3], campaign.xyz[rows_]) + T[:, :3, 3]
+        means = np.array([x[group == g].mean(axis=0) for g in range(G)])
+        D = np.zeros((len(spacings), 3 * G))
+        for s, (a, b) in enumerate(spacings):
+            ia, ib = gidx[a], gidx[b]
+            u = means[ia] - means[ib]
+            u = u / max(np.linalg.norm(u), 1e-12)
+            D[s, 3 * ia:3 * ia + 3] = u / ss
+            D[s, 3 * ib:3 * ib + 3] = -u / ss
+        coupling = D.T @ D
+    P0 = None
+    if prior and model.prior:
+        sd = np.array([float(model.prior.get(n, np.inf)) for n in names]) / x_to_file
+        P0 = np.diag(np.where(np.isfinite(sd), 1.0 / sd ** 2, 0.0))
+    return (Blocks(A, B, group, np.zeros((0, nid)), G, names, x_to_file, coupling=coupling,
+                   prior=P0), groups)

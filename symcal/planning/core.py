@@ -23,11 +23,11 @@ class Design:
 
 
 def _group_sums(blk: Blocks, w):
-    G, p = blk.n_groups, blk.p
+    G, p, r = blk.n_groups, blk.p, blk.B.shape[2]
     BB = np.einsum("i,ikr,iks->irs", w, blk.B, blk.B)
     BA = np.einsum("i,ikr,ikp->irp", w, blk.B, blk.A)
-    M22 = np.zeros((G, 3, 3))
-    M21 = np.zeros((G, 3, p))
+    M22 = np.zeros((G, r, r))
+    M21 = np.zeros((G, r, p))
     np.add.at(M22, blk.group, BB)
     np.add.at(M21, blk.group, BA)
     return M22, M21
@@ -40,21 +40,37 @@ def design(blk: Blocks, w, v) -> Design:
     if len(iw) < len(w) or len(iv) < len(v):
         blk, w, v = blk.take(iw, iv), w[iw], v[iv]
     M11 = np.einsum("i,ikp,ikq->pq", w, blk.A, blk.A) + np.einsum("j,jp,jq->pq", v, blk.a, blk.a)
+    if blk.prior is not None:  # constant in the weights: the line search's mixtures keep it
+        M11 = M11 + blk.prior
     M22, M21 = _group_sums(blk, w)
-    return _finish(M11, M22, M21)
+    return _finish(M11, M22, M21, blk.coupling)
 
 
-def _finish(M11, M22, M21) -> Design:
-    G = M22.shape[0]
-    M22inv = np.zeros_like(M22)
-    for g in range(G):
-        if np.trace(M22[g]) > 0:
-            M22inv[g] = np.linalg.pinv(M22[g], rcond=1e-12, hermitian=True)
-    H = M22inv @ M21
+def _finish(M11, M22, M21, coupling=None) -> Design:
+    """The Schur complement from the block sums; `coupling` (3G, 3G) joins the groups'
+    centres (see :class:`Blocks`), which are then eliminated together."""
+    G, r = M22.shape[0], M22.shape[1]
+    if coupling is None:
+        M22inv = np.zeros_like(M22)
+        for g in range(G):
+            if np.trace(M22[g]) > 0:
+                M22inv[g] = np.linalg.pinv(M22[g], rcond=1e-12, hermitian=True)
+        H = M22inv @ M21
+    else:
+        full = coupling.copy()
+        for g in range(G):
+            full[g * r:(g + 1) * r, g * r:(g + 1) * r] += M22[g]
+        # a group without rows keeps a free centre: a vanishing ridge makes that exact limit
+        # (the spacings to it then carry nothing) computable
+        full += 1e-10 * max(float(np.max(np.diag(full))), 1e-300) * np.eye(G * r)
+        inv = np.linalg.inv(full)
+        H = (inv @ M21.reshape(G * r, -1)).reshape(G, r, -1)
+        M22inv = np.stack([inv[g * r:(g + 1) * r, g * r:(g + 1) * r] for g in range(G)])
     S = M11 - np.einsum("grp,grq->pq", M21, H)
     S = 0.5 * (S + S.T)
     d = Design(S, M22, M21, H, M22inv)
     d.extra["M11"] = M11
+    d.extra["coupling"] = coupling
     return d
 
 
@@ -96,7 +112,7 @@ def _criterion_gradient_matrix(S, criterion, Q=None):
 
 
 def eliminated(blk: Blocks, d: Design) -> np.ndarray:
-    """C_i = A_i - B_i H_g, shape (n, 2, p)."""
+    """C_i = A_i - B_i H_g, shape (n, rows, p)."""
     return blk.A - np.einsum("ikr,irp->ikp", blk.B, d.H[blk.group])
 
 

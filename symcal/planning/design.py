@@ -38,14 +38,14 @@ numpy over *all* candidates, so it is certified independently of the solver.
 """
 
 
-from .blocks import (CRITERIA, Blocks, blocks_from_campaign, gauge_task_matrix,  # noqa: F401
-                     task_matrix)
+from .blocks import (CRITERIA, Blocks, blocks_from_campaign,  # noqa: F401
+                     contact_blocks_from_campaign, gauge_task_matrix, task_matrix)
 from .core import (Design, _chol, _finish, criterion_value, design, eliminated,  # noqa: F401
                    gradient)
 from .exchange import (Rules, _lowrank, _pair_gain, _rank_update_gain, exchange,  # noqa: F401
                        exchange_from_scratch, greedy, round_design)
 from .relax import certified_bound, relax  # noqa: F401
 
-__all__ = ["Blocks", "blocks_from_campaign", "task_matrix", "gauge_task_matrix", "Design",
+__all__ = ["Blocks", "blocks_from_campaign", "contact_blocks_from_campaign", "task_matrix", "gauge_task_matrix", "Design",
            "CRITERIA", "criterion_value", "design", "gradient", "relax", "certified_bound",
            "Rules", "round_design", "exchange", "exchange_from_scratch", "greedy"]

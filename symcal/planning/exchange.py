@@ -79,7 +79,7 @@ def _lowrank(blk, d, idx, sign, criterion, Q):
     """Criterion change of adding (sign +1) or removing (-1) each point candidate in `idx`."""
     A, B, g = blk.A[idx], blk.B[idx], blk.group[idx]
     C = A - np.einsum("ikr,irp->ikp", B, d.H[g])
-    K = np.eye(2) + sign * np.einsum("ikr,irs,ils->ikl", B, d.M22inv[g], B)  # (k, 2, 2)
+    K = np.eye(B.shape[1]) + sign * np.einsum("ikr,irs,ils->ikl", B, d.M22inv[g], B)  # (k, r, r)
     return _rank_update_gain(d, C, np.linalg.inv(K), sign, criterion, Q)
 
 

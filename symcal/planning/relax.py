@@ -53,7 +53,7 @@ def _line_search(blk, d0, d1, criterion, Q, iters=40):
         M11 = (1 - t) * d0.extra["M11"] + t * d1.extra["M11"]
         M22 = (1 - t) * d0.M22 + t * d1.M22
         M21 = (1 - t) * d0.M21 + t * d1.M21
-        return criterion_value(_finish(M11, M22, M21).S, criterion, Q)
+        return criterion_value(_finish(M11, M22, M21, d0.extra["coupling"]).S, criterion, Q)
 
     a, b = 0.0, 1.0
     gr = (np.sqrt(5) - 1) / 2
@@ -128,7 +128,7 @@ def relax(blk: Blocks, N: int, P: int, criterion: str = "ds", forced_w=None, for
             break
         w, v = (1 - t) * w + t * uw, (1 - t) * v + t * uv
         d = _finish((1 - t) * d.extra["M11"] + t * du.extra["M11"], (1 - t) * d.M22 + t * du.M22,
-                    (1 - t) * d.M21 + t * du.M21)
+                    (1 - t) * d.M21 + t * du.M21, blk.coupling)
         f = ft
         info["iterations"] = it + 1
         if progress is not None:
@@ -137,7 +137,8 @@ def relax(blk: Blocks, N: int, P: int, criterion: str = "ds", forced_w=None, for
     # each bound is valid on its own: keep the smallest (see certified_bound)
     kw = dict(forced_w=forced_w, forced_v=forced_v, allowed_w=allowed_w)
     info["bound"] = certified_bound(blk, w, v, N_new, P_new, criterion, **kw)
-    if polish and criterion == "ds":
+    if polish and criterion == "ds" and blk.coupling is None and blk.prior is None:
+        # (the LMI form eliminates one sphere at a time, without a prior)
         w, v = _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info)
         info["bound"] = min(info["bound"], certified_bound(blk, w, v, N_new, P_new, criterion,
                                                            **kw))
