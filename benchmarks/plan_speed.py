@@ -12,7 +12,15 @@ trial design's Schur complement and log det are rebuilt from all its rows.
 Both exchanges must end in the same design; the ratio is baseline / low-rank.
 Medians of several runs.
 
+Choosing from recorded rows (``plan --choose-from``): 30 of the 300 contact
+rows of a simulated Panda campaign (5 plate positions, 2 sockets 50 mm apart,
+30 rows each; the MUKCa nominal URDF), criterion ``task``, goal <= 2 s.
+Baseline: greedy forward selection, every trial's criterion rebuilt from its
+rows (what one writes without the relaxation and the rank-3 updates); the
+ratio is baseline time / choice time, and both criterion values are printed.
+
     python benchmarks/plan_speed.py [--repeats 3] [--views 58] [--slow-repeats 1]
+        [--only plan|choose]
 """
 
 from __future__ import annotations
@@ -37,7 +45,12 @@ def main():
     ap.add_argument("--views", type=int, default=58, help="views per sphere and stand-off")
     ap.add_argument("--slow-repeats", type=int, default=1,
                     help="runs of the from-scratch exchange (about 2 min each)")
+    ap.add_argument("--only", choices=("plan", "choose"))
     args = ap.parse_args()
+    if args.only != "plan":
+        choose_speed(args)
+    if args.only == "choose":
+        return
     model = load_model("tx60")
     spheres = {k: np.array(v) for k, v in SPHERES.items()}
     cs = CandidateSettings(views_per_sphere=args.views)
@@ -64,6 +77,54 @@ def main():
           f"rank-2 updates {t_fast:.3f} s (median of {args.repeats}), from scratch {t_slow:.2f} s "
           f"({args.slow_repeats} run{'s' if args.slow_repeats > 1 else ''}): "
           f"{t_slow / t_fast:.0f}x; same design: {same}")
+
+
+def _greedy_from_scratch(blk, k, criterion):
+    """The baseline: add the row that improves the criterion most, recomputing it from the
+    selected rows for every trial (a tiny ridge keeps the first, singular, steps finite)."""
+    sel = np.zeros(blk.n, bool)
+    ridge = 1e-9 * np.trace(D.design(blk, np.ones(blk.n), np.zeros(blk.m)).S) * np.eye(blk.p)
+    for _ in range(k):
+        best, best_v = -1, -np.inf
+        for i in np.flatnonzero(~sel):
+            sel[i] = True
+            v = D.criterion_value(D.design(blk, sel * 1.0, np.zeros(blk.m)).S + ridge,
+                                  criterion, blk.Q)
+            sel[i] = False
+            if v > best_v:
+                best, best_v = i, v
+        sel[best] = True
+    return np.flatnonzero(sel), best_v
+
+
+def choose_speed(args):
+    from pathlib import Path
+
+    from symcal.analysis.selection import select_identified, synthetic_contact_campaign
+    from symcal.planning.choose import choose_rows
+    from symcal.robots.urdf import model_from_urdf
+
+    urdf = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca" / "urdf" / "panda.urdf"
+    if not urdf.is_file():
+        print(f"choose: skipped ({urdf} not present)")
+        return
+    model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
+    camp = synthetic_contact_campaign(model, n_positions=5, rows=30, seed=0, sigma=0.05)
+    n = int(np.sum(camp.kind == "contact"))
+    choose_rows(model, camp, 30, random_draws=0)  # warm
+    t_choose, ch = median_time(lambda: choose_rows(model, camp, 30, random_draws=0),
+                               args.repeats)
+    blk, _ = D.contact_blocks_from_campaign(model, camp)
+    blk.Q = (D.design(blk, np.ones(blk.n), np.zeros(0)).S - blk.prior) / blk.n
+    t_base, (_, v_base) = median_time(lambda: _greedy_from_scratch(blk, 30, "task"),
+                                      args.slow_repeats)
+    r = ch.report
+    print(f"choose 30 of {n} recorded contact rows (Panda, {blk.p} parameters, criterion task): "
+          f"median {t_choose:.2f} s over {args.repeats} runs (goal <= 2 s); "
+          f"stages of the last: " + ", ".join(f"{k} {v:.2f}" for k, v in r["timings_s"].items()))
+    print(f"  greedy from scratch: {t_base:.2f} s ({args.slow_repeats} run"
+          f"{'s' if args.slow_repeats > 1 else ''}): {t_base / t_choose:.1f}x; criterion "
+          f"{r['value']:.4f} (choice) vs {v_base:.4f} (greedy); relaxed bound {r['bound']:.4f}")
 
 
 if __name__ == "__main__":

@@ -28,6 +28,8 @@ COMMANDS = {
     "evaluate": ["evaluate", "--model", "IN", "--data", "IN2", "--json", "OUT"],
     "plan": ["plan", "--model", "tx60", "--spheres", "IN", "--out", "OUT", "--report", "OUT2",
              "--plot", "PLOT"],
+    "plan --choose-from": ["plan", "--model", "tx60", "--choose-from", "IN", "--rows", "20",
+                           "--out", "OUT", "--report", "OUT2", "--plot", "PLOT"],
     "compensate": ["compensate", "--model", "tx60", "--result", "IN", "--targets", "IN2",
                    "--out", "OUT"],
     "compensate --table": ["compensate", "--model", "tx60", "--result", "IN", "--table",

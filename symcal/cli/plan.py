@@ -100,7 +100,7 @@ def _cmd_choose(args, model) -> int:
     """``--choose-from``: which K recorded rows would have been enough."""
     from .._io import atomic_write
     from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
-    from ..planning.choose import choose_rows, min_rows
+    from ..planning.choose import candidate_kind, choose_rows, min_rows
 
     clash = [f for f, v in (("--augment", args.augment), ("--spheres", args.spheres),
                             ("--sphere-candidates", args.sphere_candidates),
@@ -111,8 +111,7 @@ def _cmd_choose(args, model) -> int:
     if args.rows is None:
         raise InputError("--choose-from needs --rows K: how many rows to keep")
     campaign = campaign_from_csv(args.choose_from, model.n_joints)
-    kinds = set(map(str, campaign.kind))
-    need = min_rows("contact" if "contact" in kinds else "point")
+    need = min_rows(candidate_kind(campaign))
     if args.rows < need:
         raise InputError(f"--rows {args.rows}: a kept socket (sphere) needs at least {need} rows")
     choice = choose_rows(model, campaign, args.rows, args.criterion or "task",

@@ -37,7 +37,8 @@ import numpy as np
 from ..errors import InputError
 from . import design as D
 
-__all__ = ["Choice", "choose_rows", "random_subset", "min_rows", "CHOOSE_CRITERIA"]
+__all__ = ["Choice", "choose_rows", "random_subset", "min_rows", "candidate_kind",
+           "CHOOSE_CRITERIA"]
 
 CHOOSE_CRITERIA = ("task", "ds", "a", "e")
 
@@ -70,7 +71,8 @@ def _blocks(model, campaign, kind, sigma):
     return blk, groups, campaign.point_rows, np.ones(blk.m, bool)
 
 
-def _kind_of(campaign) -> str:
+def candidate_kind(campaign) -> str:
+    """``contact`` or ``point``: the kind of row a campaign's choice is made of."""
     kinds = set(map(str, campaign.kind))
     if "contact" in kinds:
         if "point" in kinds:
@@ -112,7 +114,7 @@ def choose_rows(model, campaign, k: int, criterion: str = "task", sigma: float |
     if criterion not in CHOOSE_CRITERIA:
         raise InputError(f"--criterion must be one of {', '.join(CHOOSE_CRITERIA)} for "
                          f"--choose-from, got {criterion!r}")
-    kind = _kind_of(campaign)
+    kind = candidate_kind(campaign)
     t0 = time.perf_counter()
     blk, groups, cand_rows, forced_v = _blocks(model, campaign, kind, sigma)
     n = blk.n
