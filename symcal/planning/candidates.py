@@ -194,9 +194,11 @@ def _halton(n: int, seed: int) -> np.ndarray:
     return qmc.Halton(d=3, scramble=True, seed=seed).random(n)
 
 
-def _usable(ik: IK, T, s: CandidateSettings, z_min: float, p_file=None):
+def _usable(ik, T, s: CandidateSettings, z_min: float, p_file=None):
     """All-branch IK of camera frames T on parameters `p_file` (nominal by default):
-    q (N, 8, n) and the usable mask (N, 8)."""
+    q (N, B, n) and the usable mask (N, B). B is the closed form's 8 branches, or the
+    numerical IK's solution slots (:class:`~symcal.kinematics.numik.SelfMotionIK`,
+    self-motion included), whose joint-limit margin stands for the wrist rule."""
     model = ik.chain.model
     res = ik.solve(T, p_file, q_ref_deg=s.q_home)
     ok = res.ok.copy()
@@ -204,8 +206,10 @@ def _usable(ik: IK, T, s: CandidateSettings, z_min: float, p_file=None):
         q = res.q[ok]
         flange = ik.chain.flange_pose(q, p_file)[:, 2, 3]
         cam = ik.chain.tool_pose(q, p_file)[:, 2, 3]
-        wrist = np.abs(np.sin(np.radians(q[:, 4] + model.value("theta5"))))
-        good = (flange >= z_min) & (cam >= z_min) & (wrist >= np.sin(np.radians(s.min_wrist)))
+        good = (flange >= z_min) & (cam >= z_min)
+        if isinstance(ik, IK):  # the 6R wrist singularity: q5 + theta5 away from 0, 180
+            wrist = np.abs(np.sin(np.radians(q[:, 4] + model.value("theta5"))))
+            good &= wrist >= np.sin(np.radians(s.min_wrist))
         ok[ok] = good
     return res.q, ok
 
@@ -231,16 +235,11 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         can be seen from.
     """
     from ..kinematics.chain import Chain
-
-    from ..errors import ModelError
+    from ..kinematics.numik import ik_for
 
     s = settings or CandidateSettings()
     s.check()
-    try:
-        ik = ik or IK(Chain(model))
-    except ModelError as exc:
-        raise InputError(f"pose planning reaches its candidates with the closed-form IK of a 6R "
-                         f"spherical-wrist arm: {exc}") from None
+    ik = ik or ik_for(Chain(model))
     names = list(spheres)
     C = np.array([spheres[k] for k in names], float).reshape(-1, 3)
     z_min = float(C[:, 2].min()) if s.z_min is None else float(s.z_min)
@@ -288,7 +287,8 @@ def make_candidates(model, spheres: dict, settings: CandidateSettings | None = N
         pair_length=np.asarray(Ls, float), pair_standoff=np.asarray(phs, float),
         counts={"per_sphere": per_sphere,
                 "per_standoff": {f"{h:g}": v for h, v in per_standoff.items()},
-                "branches": list(BRANCHES), "z_min_mm": z_min})
+                "branches": list(getattr(ik, "labels", BRANCHES)), "z_min_mm": z_min,
+                "ik": "closed form" if isinstance(ik, IK) else "numerical (self-motion sampled)"})
 
 
 def _pair_candidates(ik, s, C, z_min, p_file):

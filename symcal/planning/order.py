@@ -45,7 +45,9 @@ def _path_length(q):
 
 def _order(cands, cs, keep, new_pts, new_prs):
     """The execution order: sphere by sphere from home, nearest pose next, then the pairs."""
-    home = np.asarray(cs.q_home)
+    home = np.asarray(cs.q_home, float)
+    if len(home) != cands.q.shape[1]:  # a 6R home for another arm: the middle of the ranges
+        home = np.nanmedian(cands.q, axis=0)
     ordered, pos = [], home
     total_motion = 0.0
     for g in keep:

@@ -332,7 +332,8 @@ def _baselines(model, blk, st, cs, cands, names, keep, allowed, fig, n_cand, for
                                         st.n_pairs, st.random_draws, rng, forced_w, forced_v,
                                         st.n_poses)
     sim = None
-    if augment is None and st.random_draws > 0:
+    if augment is None and st.random_draws > 0 and cands.counts.get("ik") == "closed form":
+        # (symcal simulate draws its random views with the closed-form IK)
         chosen = {names[g]: cands.spheres[names[g]] for g in keep}
         sim = _simulate_baseline(model, chosen, st.n_poses, st.n_pairs, cs, st.random_draws,
                                  st.seed + 7, st.sigma_point, deviations=deviations)
