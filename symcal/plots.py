@@ -348,3 +348,50 @@ def choose_figure(report: dict, path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     save_figure(fig, path)
+
+
+def contact_plan_figure(plan, model, path) -> None:
+    """A contact plan: predicted std per parameter, and the joint angles along the plan."""
+    plt = _plt()
+    r = plan.report
+    names = r["parameters"]
+    from .kinematics.model import RobotModel
+
+    angle = np.array([RobotModel.is_angle(n) for n in names])
+    std = np.asarray(r["plan"]["std"])
+    fig, axes = plt.subplots(2, 1, figsize=(11, 8.5), gridspec_kw={"height_ratios": [1, 1.2]})
+    ax = axes[0]
+    x = np.arange(len(names))
+    ax.bar(x[~angle], std[~angle] * 1e3, color="C0", label="lengths [µm]")
+    ax.bar(x[angle], std[angle] * 1e3, color="C1", label="angles [mdeg]")
+    ax.set_xticks(x, names, rotation=60, fontsize=8)
+    ax.set_ylabel("predicted std [µm or mdeg]")
+    eff = r.get("efficiency")
+    ax.set_title(f"predicted std at 0.2 mm seating noise; D_s {r['value']:.2f}"
+                 + (f", D-efficiency {eff:.3f} (certified bound)" if eff else ""), fontsize=10)
+    ax.grid(True, axis="y", alpha=0.3)
+    ax.legend(fontsize=8)
+    ax = axes[1]
+    lim = model.limits
+    frac = (plan.q - lim[:, 0]) / (lim[:, 1] - lim[:, 0])
+    k = np.arange(1, len(frac) + 1)
+    for j in range(frac.shape[1]):
+        ax.plot(k, frac[:, j], "-o", ms=2.5, lw=1, label=f"q{j + 1}")
+    m = r["settings"]["margin_deg"] / (lim[:, 1] - lim[:, 0])
+    ax.axhspan(0, float(m.max()), color="0.9"), ax.axhspan(1 - float(m.max()), 1, color="0.9")
+    names_s = list(r["sockets"])
+    starts = np.flatnonzero(np.r_[True, np.diff(plan.group) != 0])
+    for s0 in starts:
+        ax.axvline(s0 + 0.5, color="0.4", lw=0.8, ls=":")
+        ax.text(s0 + 1, 1.02, names_s[plan.group[s0]], fontsize=8, va="bottom")
+    ax.set_ylim(-0.02, 1.1)
+    ax.set_xlabel("row of the plan (execution order)")
+    ax.set_ylabel("joint angle, fraction of its range\n(grey: within the margin of a limit)")
+    ax.set_title(f"joint motion: {r['joint_motion_deg']:.0f} deg along the plan, socket by socket",
+                 fontsize=10)
+    ax.legend(fontsize=7, ncol=frac.shape[1], loc="lower right")
+    ax.grid(alpha=0.3)
+    fig.suptitle(f"symcal plan --kind contact: {r['model']}, {r['rows']} rows on "
+                 f"{len(r['sockets'])} sockets", fontsize=12)
+    fig.tight_layout()
+    save_figure(fig, path)

@@ -28,6 +28,10 @@ def cmd_plan(args) -> int:
     model = load_model(args.model)
     if args.choose_from:
         return _cmd_choose(args, model)
+    if args.kind == "contact":
+        return _cmd_contact(args, model)
+    if args.sockets or args.spacings:
+        raise InputError("--sockets and --spacings plan a contact campaign: add --kind contact")
     if args.rows is not None:
         raise InputError("--rows is the size of a subset of recorded rows: give --choose-from "
                          "CAMPAIGN.csv (or --n-poses for a planned camera campaign)")
@@ -62,9 +66,9 @@ def cmd_plan(args) -> int:
     q_task = None
     if args.task_poses:
         q_task = _task_poses(args.task_poses, model.n_joints)
-    cs = CandidateSettings(views_per_sphere=args.candidates,
+    cs = CandidateSettings(views_per_sphere=120 if args.candidates is None else args.candidates,
                            standoffs=_floats(args.standoffs, "--standoffs"),
-                           max_tilt=args.max_tilt, z_min=args.z_min, min_wrist=args.min_wrist,
+                           max_tilt=40.0 if args.max_tilt is None else args.max_tilt, z_min=args.z_min, min_wrist=args.min_wrist,
                            pair_views=args.pair_candidates,
                            gauges=_floats(args.gauges, "--gauges"), seed=args.seed)
     st = PlanSettings(n_poses=args.n_poses, n_pairs=args.pairs, criterion=args.criterion,
@@ -94,6 +98,81 @@ def cmd_plan(args) -> int:
     if extra:
         print("wrote " + " and ".join(extra))
     return EXIT_OK
+
+
+def _cmd_contact(args, model) -> int:
+    """``--kind contact``: which configurations to record in each socket."""
+    from .._io import atomic_write
+    from ..measurements.campaign_csv import campaign_to_csv
+    from ..planning.candidates import spheres_from_csv
+    from ..planning.contact import ContactSettings, parse_axis, parse_spacings, plan_contact
+
+    clash = [f for f, v in (("--augment", args.augment), ("--spheres", args.spheres),
+                            ("--sphere-candidates", args.sphere_candidates),
+                            ("--sphere-grid", args.sphere_grid), ("--calibrated", args.calibrated),
+                            ("--result", args.result), ("--task-poses", args.task_poses))
+             if v]
+    if clash:
+        raise InputError(f"--kind contact plans from --sockets; drop {', '.join(clash)}")
+    if not args.sockets:
+        raise InputError("--kind contact needs --sockets SOCKETS.csv (name,x,y,z in mm)")
+    if args.rows is None:
+        raise InputError("--kind contact needs --rows N: how many contact rows to plan")
+    sockets = spheres_from_csv(args.sockets)
+    spacings = parse_spacings(args.spacings, sockets)
+    st = ContactSettings(candidates=500 if args.candidates is None else args.candidates,
+                         max_tilt=30.0 if args.max_tilt is None else args.max_tilt,
+                         socket_axis=parse_axis(args.socket_axis), margin=args.margin,
+                         min_per_socket=args.min_per_sphere, criterion=args.criterion or "ds",
+                         random_draws=min(args.random_draws, 20), seed=args.seed)
+    plan = plan_contact(model, sockets, spacings, args.rows, st, progress=_progress(not args.quiet))
+    r = plan.report
+    comments = [f"symcal plan --kind contact for {model.name}: {r['rows']} contact rows on "
+                f"{len(sockets)} sockets, criterion {r['criterion']}, seed {args.seed}",
+                "x, y, z = 0, 0, 0: the ball at the tool point; record the joint angles with "
+                "the ball seated in the socket",
+                "sockets [mm]: " + "; ".join(f"{k} {', '.join(f'{c:g}' for c in v)}"
+                                            for k, v in r["sockets"].items())]
+    campaign_to_csv(plan.campaign, args.out, comments=comments)
+    if args.report:
+        with atomic_write(args.report) as fh:
+            json.dump(r, fh, indent=1, default=_json_default)
+            fh.write("\n")
+    if args.plot:
+        from ..plots import contact_plan_figure
+        contact_plan_figure(plan, model, args.plot)
+    print(_contact_summary(r, args))
+    return EXIT_OK
+
+
+def _contact_summary(r, args) -> str:
+    p = r["plan"]
+    lines = [f"wrote {args.out}: {r['rows']} contact rows on {len(r['sockets'])} sockets ("
+             + ", ".join(f"{k} {v}" for k, v in r["rows_per_socket"].items())
+             + f"), {len(r['spacings'])} spacing{'s' if len(r['spacings']) != 1 else ''}",
+             f"  candidates: {r['candidates']['configurations']} configurations "
+             f"(numerical IK, self-motion sampled)"]
+    if r["efficiency"] is not None:
+        lines.append(f"  D_s {r['value']:.3f} (relaxed {r['relaxed_value']:.3f}, certified bound "
+                     f"{r['bound']:.3f}): D-efficiency {r['efficiency']:.3f}")
+    else:
+        lines.append(f"  criterion {r['criterion']}: {r['value']:.6g} (bound {r['bound']:.6g})")
+    lines.append(f"  worst std: {p['worst_length_std_mm'] * 1e3:.1f} µm, "
+                 f"{p['worst_angle_std_deg'] * 1e3:.2f} mdeg")
+    rd, r2 = r.get("random_same_rows"), r.get("random_twice_the_rows")
+    if rd:
+        text = f"  random {r['rows']} rows (median of {rd['draws']}): {rd['median']:.3f}"
+        if r2:
+            text += f"; random {2 * r['rows']} rows: {r2['median']:.3f}"
+        lines.append(text)
+        eq = r.get("equivalent_random_rows")
+        lines.append(f"  a random campaign from the same candidates needs about {eq} rows to "
+                     f"match ({eq / r['rows']:.1f}x)" if eq else
+                     "  no random campaign of the candidates matches it")
+    lines.append(f"  joint motion along the plan: {r['joint_motion_deg']:.0f} deg")
+    if args.report:
+        lines.append(f"  report: {args.report}")
+    return "\n".join(lines)
 
 
 def _cmd_choose(args, model) -> int:
@@ -248,13 +327,15 @@ def add_parsers(sub) -> None:
     s.add_argument("--n-poses", type=int, default=60, help="point rows to plan (default 60)")
     s.add_argument("--pairs", type=int, default=10, help="distance pairs (default 10)")
     s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
-    s.add_argument("--max-tilt", type=float, default=40.0, help="deg from the downward vertical")
+    s.add_argument("--max-tilt", type=float,
+                   help="deg: the optical axis from the downward vertical (camera, default 40), "
+                        "the tool axis from the socket axis (contact, default 30)")
     s.add_argument("--criterion", choices=("ds", "a", "task", "e"),
                    help="ds (default), or task (default with --choose-from: the mean predicted "
                         "error over the recorded rows)")
-    s.add_argument("--candidates", type=int, default=120,
+    s.add_argument("--candidates", type=int,
                    help="camera orientations per sphere and stand-off (each in every usable "
-                        "IK branch; default 120)")
+                        "IK branch; default 120); contact: configurations per socket (500)")
     s.add_argument("--pair-candidates", type=int, default=200, help="pair starts (default 200)")
     s.add_argument("--gauges", default="100,200,300,400", help="gauge lengths [mm]")
     s.add_argument("--z-min", type=float, help="table plane [mm]: flange and camera stay above "
@@ -273,10 +354,20 @@ def add_parsers(sub) -> None:
                    help="random campaigns in the comparison (default 100; 0 skips it)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--quiet", action="store_true", help="no stage messages on stderr")
+    s.add_argument("--kind", choices=("camera", "contact"), default="camera",
+                   help="camera (point + distance rows, default) or contact (a ball in sockets)")
+    s.add_argument("--sockets", help="with --kind contact: CSV name,x,y,z [mm] of the socket "
+                                     "centres")
+    s.add_argument("--spacings", metavar="A~B:L,...",
+                   help="with --kind contact: known socket distances [mm]")
+    s.add_argument("--socket-axis", default="0,0,1",
+                   help="with --kind contact: the sockets' axis, base frame (default vertical)")
+    s.add_argument("--margin", type=float, default=5.0,
+                   help="with --kind contact: degrees inside every joint limit (default 5)")
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
     s.set_defaults(func=cmd_plan, force=False,
-                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment", "choose_from"),
+                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment", "choose_from", "sockets"),
                                     outputs=("out", "report"),
                                     plots=("plot",)))  # a plan is never made at a forced result

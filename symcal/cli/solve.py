@@ -62,12 +62,19 @@ def _simulate_from_plan(args, model) -> int:
     import numpy as np
 
     from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
-    from ..sim.simulate import measurements_for_plan
+    from ..sim.simulate import contact_measurements_for_plan, measurements_for_plan
     from ..sim.truth import truth_to_json
 
     plan = campaign_from_csv(args.from_plan, model.n_joints)
-    campaign, truth = measurements_for_plan(model, plan, _deviations(args, model), args.sigma,
-                                            args.sigma_z, np.random.default_rng(args.seed))
+    if np.any(plan.kind == "contact"):  # a contact plan: the ball seated by the true robot
+        if args.deviations == "paper" and (model.n_joints != 6 or "Staubli" not in model.name):
+            args.deviations = "random"
+        campaign, truth = contact_measurements_for_plan(
+            model, plan, _deviations(args, model), args.sigma, np.random.default_rng(args.seed))
+    else:
+        campaign, truth = measurements_for_plan(model, plan, _deviations(args, model),
+                                                args.sigma, args.sigma_z,
+                                                np.random.default_rng(args.seed))
     campaign_to_csv(campaign, args.out, comments=[
         f"simulated measurements of the plan {args.from_plan}: {model.name}, sigma "
         f"{args.sigma} mm, sigma_z {args.sigma_z} mm, seed {args.seed}"])

@@ -161,16 +161,21 @@ class SelfMotionIK:
     slots : int
         Solutions kept per target (the IKResult's branch count).
     starts : int
-        Random starts per target.
+        Starts per target: the reference configuration, then random ones.
     margin : float, [deg]
+    max_iter : int
+        Damped least-squares iterations per start: a start that has not converged
+        by then is dropped (there are others; converged ones take about ten).
     """
 
     def __init__(self, chain: Chain, slots: int = 8, starts: int = 4, margin: float = 5.0,
-                 null_step: float = 25.0, distinct: float = 5.0, seed: int = 0):
+                 null_step: float = 25.0, distinct: float = 5.0, seed: int = 0,
+                 max_iter: int = 25):
         self.chain = chain
         self.nik = NumericalIK(chain, compiled=True)
         self.slots, self.starts, self.margin = slots, starts, margin
         self.null_step, self.distinct, self.seed = null_step, distinct, seed
+        self.max_iter = max_iter
         self.labels = tuple(f"s{k + 1}" for k in range(slots))
         lim = chain.model.limits
         if np.any(lim[:, 1] - lim[:, 0] <= 2 * margin):
@@ -184,7 +189,8 @@ class SelfMotionIK:
         n = Vt[:, -1, :]  # the null direction of the 6 x n Jacobian (n > 6)
         n = n / np.maximum(np.max(np.abs(n), axis=1, keepdims=True), 1e-12)
         out = np.concatenate([q + self.null_step * n, q - self.null_step * n])
-        return self.nik.refine(out, np.concatenate([T, T]), p_file, "pose")
+        return self.nik.refine(out, np.concatenate([T, T]), p_file, "pose",
+                               max_iter=self.max_iter)
 
     def solve(self, T_target, p_file=None, frame: str = "tool", q_ref_deg=None):
         from .ik import IKResult, pose_error
@@ -201,7 +207,7 @@ class SelfMotionIK:
         q0 = np.concatenate([np.broadcast_to(ref, (N, n))]
                             + [rng.uniform(lo, hi, (N, n)) for _ in range(self.starts - 1)])
         TT = np.tile(T, (self.starts, 1, 1))
-        q, ok = self.nik.refine(q0, TT, p_file, "pose")
+        q, ok = self.nik.refine(q0, TT, p_file, "pose", max_iter=self.max_iter)
         qs, oks, owner = [q], [ok], [np.tile(np.arange(N), self.starts)]
         if n > 6 and self.null_step > 0 and np.any(ok):
             q2, ok2 = self._null_steps(q[ok], TT[ok], p_file)

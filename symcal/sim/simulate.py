@@ -321,6 +321,46 @@ def measurements_for_plan(model: RobotModel, plan: Campaign, deviations: dict, s
     return plan.with_xyz(meas), truth
 
 
+def contact_measurements_for_plan(model: RobotModel, plan: Campaign, deviations: dict,
+                                  sigma: float, rng):
+    """A contact plan (``symcal plan --kind contact``) recorded on a true robot.
+
+    The sockets are where the plan put them (the nominal ball position of each
+    socket's rows), the second socket of every spacing moved along the spacing
+    to exactly its length. From each planned configuration the true robot seats
+    the ball in its socket (plus Gaussian seating noise of sd `sigma` per
+    coordinate): the recorded joint angles are the true robot's, found by the
+    numerical IK from the planned ones. Returns ``(campaign, truth)``.
+    """
+    from ..kinematics.numik import NumericalIK
+
+    plan.validate(model.n_joints)
+    rows = np.flatnonzero(plan.kind == "contact")
+    chain = Chain(model)
+    P = chain.tool_pose(plan.q[rows])
+    P = np.einsum("nij,nj->ni", P[:, :3, :3], plan.xyz[rows]) + P[:, :3, 3]
+    sockets = {g: P[plan.group[rows] == g].mean(axis=0) for g in plan.contact_groups}
+    for _, a, b, L in plan.spacing_pairs():
+        u = sockets[b] - sockets[a]
+        sockets[b] = sockets[a] + L * u / np.linalg.norm(u)
+    true = Chain(model.with_deviations(deviations))
+    T = np.repeat(np.eye(4)[None], len(rows), 0)
+    T[:, :3, 3] = np.array([sockets[g] for g in plan.group[rows]]) + rng.normal(0, sigma,
+                                                                             (len(rows), 3))
+    q, ok = NumericalIK(true).refine(plan.q[rows], T)
+    if not np.all(ok):
+        bad = rows[~ok][0]
+        raise InputError(f"{plan.source}, line {int(plan.line[bad])}: the true robot cannot seat "
+                         "the ball in the socket from the planned configuration")
+    Q = plan.q.copy()
+    Q[rows] = q
+    camp = Campaign(plan.kind, plan.group, Q, plan.xyz, plan.length, plan.line, plan.source)
+    truth = Truth(model.name, {k: float(v) for k, v in deviations.items()},
+                  {g: c.tolist() for g, c in sockets.items()},
+                  {"from_plan": plan.source, "sigma": sigma, "kind": "contact"})
+    return camp, truth
+
+
 def add_noise(campaign: Campaign, sigma: float, sigma_z: float, rng) -> np.ndarray:
     """Measurements of `campaign` plus fresh Gaussian noise, shape (n_rows, 3), [mm].
 
