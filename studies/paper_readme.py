@@ -242,6 +242,19 @@ def _beyond(f: Path) -> str:
                     f"; fitted on one position, by {100 * b['consistency_change_mean']:+.1f}% "
                     f"(worst {100 * b['consistency_change_worst']:+.1f}%) and "
                     f"{1000 * b['spacing_change_mean_mm']:+.1f} µm" if b else "") + ".")
+    v = _load(f, "plan_real")
+    if v:
+        from plan_real import summary as plan_summary
+
+        s = plan_summary(v["results"])
+        out.append(
+            f"- **Which recorded rows would have been enough** ([plan_real.md](plan_real.md)): "
+            f"on the 70/30 splits of every MUKCa robot ({v['seeds']} seeds), `symcal plan "
+            f"--choose-from` keeps K of the recorded rows; fitted on them, the held-out "
+            f"consistency is at most the median random K-row subset's for every robot and "
+            f"K <= 40: {'yes' if s['chosen_beats_random_every_robot_K_le_40'] else 'no'}. At "
+            f"K = 30 a random subset needs {s['equivalent_rows_K30_mean']:.1f} rows on average "
+            f"to match ({s['equivalent_ratio_K30_mean']:.2f} x 30).")
     return ("\n## Beyond the paper\n\n" + "\n".join(out) + "\n") if out else ""
 
 

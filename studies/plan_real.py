@@ -126,10 +126,22 @@ def main(argv=None):
                  seeds=(int, 5, "seeds of the 70/30 split"),
                  draws=(int, 20, "random subsets per size"),
                  robots=(str, "", "comma-separated robot folders (default: all)"),
-                 jobs=(int, 2, "worker processes"))
+                 jobs=(int, 2, "worker processes"),
+                 replot=(bool, False, "redraw the table and figure from --out's plan_real.json"))
     from joblib import Parallel, delayed
 
     out = Path(args.out)
+    if args.replot:
+        saved = json.loads((out / "plan_real.json").read_text())
+        results = saved["results"]
+        s = summary(results)
+        table = summary_table(results, s)
+        print(table)
+        (out / "plan_real.md").write_text(table + "\n")
+        saved["summary"] = s
+        (out / "plan_real.json").write_text(json.dumps(saved, indent=1) + "\n")
+        plot(results, out / "plan_real.png")
+        return results
     robots = sorted(p.name for p in Path(args.data).iterdir() if p.is_dir())
     if args.robots:
         robots = [r for r in robots if r in args.robots.split(",")]
@@ -184,9 +196,13 @@ def summary(results) -> dict:
     eq30 = [v["K"]["30"]["equivalent_rows"] for v in per.values() if "30" in v["K"]]
     won = all(v["chosen_mm"] <= v["random_median_mm"] for p in per.values()
               for k, v in p["K"].items() if int(k) <= 40)
+    dsp = [v["chosen_spacing_mm"] - v["random_spacing_mm"] for p in per.values()
+           for k, v in p["K"].items() if int(k) <= 40]
     return {"per_robot": per, "chosen_beats_random_every_robot_K_le_40": bool(won),
             "equivalent_rows_K30_mean": float(np.mean(eq30)) if eq30 else None,
-            "equivalent_ratio_K30_mean": float(np.mean(eq30) / 30) if eq30 else None}
+            "equivalent_ratio_K30_mean": float(np.mean(eq30) / 30) if eq30 else None,
+            "spacing_change_K_le_40_mean_mm": float(np.mean(dsp)) if dsp else None,
+            "spacing_change_K_le_40_worst_mm": float(np.max(dsp)) if dsp else None}
 
 
 def summary_table(results, s) -> str:
@@ -212,8 +228,16 @@ def summary_table(results, s) -> str:
               f"{'yes' if s['chosen_beats_random_every_robot_K_le_40'] else 'no'}",
               f"- K = 30: the matching random size, averaged over the robots: "
               f"{s['equivalent_rows_K30_mean']:.1f} rows "
-              f"({s['equivalent_ratio_K30_mean']:.2f} × 30)"]
+              f"({s['equivalent_ratio_K30_mean']:.2f} × 30)",
+              f"- held-out spacing error, chosen minus median random, over robots and K ≤ 40: "
+              f"{1000 * s['spacing_change_K_le_40_mean_mm']:+.1f} µm on average (worst "
+              f"{1000 * s['spacing_change_K_le_40_worst_mm']:+.1f} µm)"]
     return "\n".join(lines)
+
+
+def _no_label():
+    from matplotlib.ticker import NullFormatter
+    return NullFormatter()
 
 
 def plot(results, path):
@@ -239,6 +263,9 @@ def plot(results, path):
         ax.axhline(np.mean([r["all"]["consistency_mm"] for r in runs]), ls="--", color="C0",
                    lw=1, label="all rows of the 70%")
         ax.set_xscale("log")
+        ticks = [t for t in (15, 20, 30, 40, 60, 100, 200, 400) if t <= max(sizes)]
+        ax.set_xticks(ticks, [str(t) for t in ticks])
+        ax.xaxis.set_minor_formatter(_no_label())
         ax.set_title(f"{robot} ({runs[0]['candidates']} candidate rows)", fontsize=9)
         ax.set_xlabel("contact rows fitted")
         ax.set_ylabel("held-out consistency [mm]")

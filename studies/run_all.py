@@ -38,8 +38,9 @@ STUDIES = {
     "mukca_holdout": ([], ["--seeds", "1"]),
     "mukca_prior": ([], ["--priors", "0.6/0.3,0.4/0.25"]),
     "nongeometric": ([], ["--robots", "panda_7", "--seeds", "1"]),
+    "plan_real": ([], ["--robots", "panda_7", "--seeds", "1", "--draws", "3"]),
 }
-JOBS = {"fig10_fig12_noise", "error_budget", "plan_gain"}
+JOBS = {"fig10_fig12_noise", "error_budget", "plan_gain", "plan_real"}
 
 
 def main(argv=None):
@@ -64,7 +65,7 @@ def main(argv=None):
         extra = (quick if args.quick else full) + ["--out", args.out, "--seed", str(args.seed)]
         if name in JOBS:
             extra += ["--jobs", str(args.jobs)]
-        if (name.startswith("mukca") or name == "nongeometric") and not (HERE.parents[1] / "shared" / "data" / "mukca").is_dir():
+        if (name.startswith("mukca") or name in ("nongeometric", "plan_real")) and not (HERE.parents[1] / "shared" / "data" / "mukca").is_dir():
             print(f"== {name}: skipped (no ../shared/data/mukca)")
             continue
         print(f"== {name}", flush=True)
