@@ -19,8 +19,14 @@ Baseline: greedy forward selection, every trial's criterion rebuilt from its
 rows (what one writes without the relaxation and the rank-3 updates); the
 ratio is baseline time / choice time, and both criterion values are printed.
 
+Contact planning (``plan --kind contact``): 4 sockets x 500 candidate
+configurations on the Panda (two pairs of sockets 50 mm apart), 40 rows,
+goal <= 15 s. Baseline: the same plan with the numerical IK's residuals and
+Jacobians in CasADi's SX virtual machine instead of compiled C (the same
+configurations); the ratio is baseline / compiled.
+
     python benchmarks/plan_speed.py [--repeats 3] [--views 58] [--slow-repeats 1]
-        [--only plan|choose]
+        [--only plan|choose|contact]
 """
 
 from __future__ import annotations
@@ -45,11 +51,13 @@ def main():
     ap.add_argument("--views", type=int, default=58, help="views per sphere and stand-off")
     ap.add_argument("--slow-repeats", type=int, default=1,
                     help="runs of the from-scratch exchange (about 2 min each)")
-    ap.add_argument("--only", choices=("plan", "choose"))
+    ap.add_argument("--only", choices=("plan", "choose", "contact"))
     args = ap.parse_args()
-    if args.only != "plan":
+    if args.only in (None, "contact"):
+        contact_speed(args)
+    if args.only in (None, "choose"):
         choose_speed(args)
-    if args.only == "choose":
+    if args.only in ("choose", "contact"):
         return
     model = load_model("tx60")
     spheres = {k: np.array(v) for k, v in SPHERES.items()}
@@ -97,18 +105,59 @@ def _greedy_from_scratch(blk, k, criterion):
     return np.flatnonzero(sel), best_v
 
 
-def choose_speed(args):
+def _panda():
     from pathlib import Path
 
-    from symcal.analysis.selection import select_identified, synthetic_contact_campaign
-    from symcal.planning.choose import choose_rows
+    from symcal.analysis.selection import select_identified
     from symcal.robots.urdf import model_from_urdf
 
     urdf = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca" / "urdf" / "panda.urdf"
     if not urdf.is_file():
-        print(f"choose: skipped ({urdf} not present)")
+        return None
+    return select_identified(model_from_urdf(urdf, "ball_link")[0])[0]
+
+
+def contact_speed(args):
+    from symcal.kinematics.chain import Chain
+    from symcal.kinematics.numik import NumericalIK, SelfMotionIK
+    from symcal.planning.contact import ContactSettings, plan_contact
+
+    model = _panda()
+    if model is None:
+        print("contact: skipped (the MUKCa Panda URDF is not present)")
         return
-    model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
+    sockets = {"A0": (400.0, -175.0, 100.0), "A1": (400.0, -125.0, 100.0),
+               "B0": (400.0, 125.0, 100.0), "B1": (400.0, 175.0, 100.0)}
+    spacings = [("A0", "A1", 50.0), ("B0", "B1", 50.0)]
+    st = ContactSettings(candidates=500, random_draws=0)
+    chain = Chain(model)
+    fast = SelfMotionIK(chain)  # compiles (cached) once per model
+    slow = SelfMotionIK(chain)
+    slow.nik = NumericalIK(chain, compiled=False)
+    plan_contact(model, sockets, spacings, 40, st, ik=fast)  # warm
+    t_fast, p = median_time(lambda: plan_contact(model, sockets, spacings, 40, st, ik=fast),
+                            args.repeats)
+    t_slow, q = median_time(lambda: plan_contact(model, sockets, spacings, 40, st, ik=slow),
+                            args.slow_repeats)
+    r = p.report
+    print(f"contact plan (Panda, 4 sockets x {st.candidates} candidates, 40 rows): median "
+          f"{t_fast:.2f} s over {args.repeats} runs (goal <= 15 s), D-efficiency "
+          f"{r['efficiency']:.3f}; stages of the last: "
+          + ", ".join(f"{k} {v:.2f}" for k, v in r["timings_s"].items()))
+    same = bool(np.allclose(p.q, q.q))
+    print(f"  the same plan, numerical IK in the SX virtual machine: {t_slow:.2f} s "
+          f"({args.slow_repeats} run{'s' if args.slow_repeats > 1 else ''}): "
+          f"{t_slow / t_fast:.1f}x; same plan: {same}")
+
+
+def choose_speed(args):
+    from symcal.analysis.selection import synthetic_contact_campaign
+    from symcal.planning.choose import choose_rows
+
+    model = _panda()
+    if model is None:
+        print("choose: skipped (the MUKCa Panda URDF is not present)")
+        return
     camp = synthetic_contact_campaign(model, n_positions=5, rows=30, seed=0, sigma=0.05)
     n = int(np.sum(camp.kind == "contact"))
     choose_rows(model, camp, 30, random_draws=0)  # warm

@@ -212,7 +212,7 @@ def _campaign(model, sockets, q, group, spacings, lines=None):
 
 
 def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
-                 settings: ContactSettings | None = None, progress=None) -> ContactPlan:
+                 settings: ContactSettings | None = None, progress=None, ik=None) -> ContactPlan:
     """Plan `n_rows` contact rows over `sockets` (``{name: (x, y, z)}`` [mm]).
 
     Parameters
@@ -220,6 +220,8 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     spacings : list of (a, b, L)
         Known socket distances [mm] (at least one: contact rows alone leave the
         length scale free).
+    ik : SelfMotionIK, optional
+        The numerical IK the candidates are found with (built once per model).
     """
     from .baselines import design_figures
     from .choose import _equivalent_size, _random_values
@@ -236,7 +238,7 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
                          f"{s.min_per_socket} rows for each of {G} sockets")
     t0 = time.perf_counter()
     timings = {}
-    q, group, counts = contact_candidates(model, sockets, s, progress=progress)
+    q, group, counts = contact_candidates(model, sockets, s, ik=ik, progress=progress)
     timings["candidates_s"] = time.perf_counter() - t0
     cand = _campaign(model, sockets, q, group, spacings)
     t = time.perf_counter()
