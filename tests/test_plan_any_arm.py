@@ -182,3 +182,62 @@ def test_a_socket_out_of_reach_is_named(tmp_path, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "socket FAR is out of reach" in err and "Traceback" not in err, err
     assert not (tmp_path / "p.csv").exists()
+
+
+def test_verify_on_the_panda_plan_and_measured_reproduce_truth(tmp_path):
+    """The truth plays the real Panda: it executes the planned joints of verify --plan-moves,
+    its readings go through verify --measured, and the gauge-move and configuration figures
+    equal verify --truth's to 1e-6 mm."""
+    import csv
+    import json
+
+    from symcal.cli.main import main
+    from symcal.kinematics.model_toml import model_to_toml
+    from symcal.sim.truth import truth_to_json
+
+    model = _arm("panda")
+    model_to_toml(model, tmp_path / "panda.toml")
+    plan = plan_contact(model, SOCKETS, parse_spacings("A0~A1:50,B0~B1:50", SOCKETS), 30,
+                        ContactSettings(candidates=120, random_draws=0))
+    truth = random_deviations(model, np.random.default_rng(31))
+    meas, t = contact_measurements_for_plan(model, plan.campaign, truth, 0.05,
+                                            np.random.default_rng(32))
+    truth_to_json(t, tmp_path / "truth.json")
+    Identification(model, meas).solve(SolveOptions()).to_json(tmp_path / "r.json")
+    m_, r_, pl = (str(tmp_path / f) for f in ("panda.toml", "r.json", "plan.csv"))
+    common = ["--moves", "12", "--n-poses", "4"]
+    assert main(["verify", "--model", m_, "--result", r_, "--plan-moves", pl, *common]) == 0
+    true_p = model.with_deviations(truth).nominal_vector()
+    chain = Chain(model)
+    lines = (tmp_path / "plan.csv").read_text().splitlines()
+    comments = [x for x in lines if x.startswith("#")]
+    rows = list(csv.reader([x for x in lines if not x.startswith("#")]))
+    header, body = rows[0], rows[1:]
+    h = {c: i for i, c in enumerate(header)}
+    qcols = [h[f"q{i}"] for i in range(1, model.n_joints + 1)]
+    starts, branches = {}, set()
+    for r in body:  # the real robot: executed positions
+        P = chain.tool_pose(np.array([[float(r[c]) for c in qcols]]), true_p)[0, :3, 3]
+        if r[h["protocol"]] == "gauge":
+            key = (r[h["model"]], r[h["id"]])
+            if r[h["point"]] == "start":
+                starts[key] = P
+            else:
+                r[h["measured_length"]] = repr(float(np.linalg.norm(P - starts[key])))
+        else:
+            branches.add(r[h["point"]])
+            r[h["measured_x"]], r[h["measured_y"]], r[h["measured_z"]] = map(repr, map(float, P))
+    assert len(branches) >= 2  # the configuration test spreads over the self-motion
+    with open(tmp_path / "measured.csv", "w", newline="") as fh:
+        fh.write("\n".join(comments) + "\n")
+        csv.writer(fh, lineterminator="\n").writerows([header] + body)
+    assert main(["verify", "--measured", str(tmp_path / "measured.csv"), "--json",
+                 str(tmp_path / "m.json")]) == 0
+    assert main(["verify", "--model", m_, "--result", r_, "--truth", str(tmp_path / "truth.json"),
+                 *common, "--json", str(tmp_path / "t.json")]) == 0
+    m, tt = (json.loads((tmp_path / f).read_text()) for f in ("m.json", "t.json"))
+    for side in ("before", "after"):
+        for proto in ("gauge", "configuration"):
+            for stat in ("mean_mm", "max_mm"):
+                assert abs(m[side][proto][stat] - tt[side][proto][stat]) <= 1e-6
+    assert tt["after"]["gauge"]["mean_mm"] < 0.5 * tt["before"]["gauge"]["mean_mm"]

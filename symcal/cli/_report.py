@@ -104,10 +104,10 @@ def format_iso9283(before: dict, after: dict) -> str:
 
 def _verify(model, deviations: dict, truth_devs: dict, settings):
     from ..kinematics.chain import Chain
-    from ..kinematics.ik import IK
+    from ..kinematics.numik import ik_for
     from ..use.verify import verify_parameters
 
-    ik = IK(Chain(model))
+    ik = ik_for(Chain(model))
     p_true = model.with_deviations(truth_devs).nominal_vector()
     before = verify_parameters(model, model.nominal_vector(), p_true, settings, ik)
     after = verify_parameters(model, model.with_deviations(deviations).nominal_vector(), p_true,

@@ -32,7 +32,8 @@ def cmd_verify(args) -> int:
         model.index(name)
     if not result.success:
         _warn(f"{args.result} did not converge (status {result.status}); verifying it anyway")
-    settings = VerifySettings(n_moves=args.moves, n_poses=args.n_poses, seed=args.seed)
+    settings = VerifySettings(n_moves=args.moves, n_poses=args.n_poses, seed=args.seed,
+                              box=_verify_box(args.box, model))
     if args.plan_moves:
         from ..use.verify_plan import write_plan
         if args.cycles < 1:
@@ -58,6 +59,28 @@ def cmd_verify(args) -> int:
     print(format_verification(before, after))
     _write_verify(args, before, after)
     return EXIT_OK
+
+
+def _verify_box(text, model):
+    """``--box``: the paper's TX60 cell for a 6R spherical-wrist arm, ``auto`` (the middle
+    half of the model's reachable workspace) for any other, or six numbers [mm]."""
+    from ..kinematics.chain import Chain
+    from ..kinematics.ik import IK
+    from ..kinematics.numik import ik_for
+    from ..use.verify import VerifySettings
+
+    if text is None:
+        return VerifySettings().box if isinstance(ik_for(Chain(model)), IK) else None
+    if text.strip().lower() == "auto":
+        return None
+    try:
+        v = [float(x) for x in text.split(",")]
+    except ValueError:
+        v = []
+    if len(v) != 6 or v[0] >= v[1] or v[2] >= v[3] or v[4] >= v[5]:
+        raise InputError(f"--box {text!r}: expected auto or XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX [mm] "
+                         "with each minimum below its maximum")
+    return ((v[0], v[1]), (v[2], v[3]), (v[4], v[5]))
 
 
 def _write_verify(args, before, after):
@@ -94,6 +117,10 @@ def add_parsers(sub) -> None:
     s.add_argument("--moves", type=int, default=50)
     s.add_argument("--n-poses", type=int, default=10)
     s.add_argument("--seed", type=int, default=12345)
+    s.add_argument("--box", metavar="auto|XMIN,XMAX,YMIN,YMAX,ZMIN,ZMAX",
+                   help="where the moves and test poses go [mm, base frame]; default: the "
+                        "paper's cell for a 6R spherical-wrist arm, auto (the middle half of "
+                        "the reachable workspace) for any other")
     s.add_argument("--json", help="write the figures as JSON here")
     s.add_argument("--plot", help="write before/after errors as a PNG here")
     s.set_defaults(func=cmd_verify,

@@ -27,7 +27,7 @@ from .iso9283 import configuration_figures, gauge_figures
 
 __all__ = ["VerifySettings", "gauge_moves", "configuration_scatter", "verify_parameters",
            "plan_gauge_moves", "plan_configurations", "gauge_statistics",
-           "configuration_statistics"]
+           "configuration_statistics", "reachable_box"]
 
 
 @dataclass(frozen=True)
@@ -41,12 +41,15 @@ class VerifySettings:
     gauge_range : tuple of float, [mm]
     n_poses : int
         Number of tool poses for the configuration test.
-    box : tuple of 3 (low, high) pairs, [mm]
-        Where start points and test poses are drawn (base frame).
+    box : tuple of 3 (low, high) pairs, [mm], or None
+        Where start points and test poses are drawn (base frame). The default
+        is the paper's TX60 cell; None: :func:`reachable_box` of the model
+        (the middle half of where its tool reaches with the test's tilt).
     max_tilt : float, [deg]
         Largest angle of the tool z axis from the downward vertical.
     q_home : tuple of float, [deg]
-        Gauge moves use the IK branch closest to this pose.
+        Gauge moves use the IK branch closest to this pose (for an arm with
+        another joint count, the middle of its joint ranges).
     seed : int
     """
 
@@ -76,10 +79,37 @@ def _closest_branch(res, q_home):
 
 
 def _ik_for(model, ik):
+    """The given IK, or the closed form where the model has its geometry, else the
+    numerical IK (:class:`~symcal.kinematics.numik.SelfMotionIK`: its solutions spread over
+    the self-motion of a redundant arm, so the configuration test does too)."""
+    from ..kinematics.numik import ik_for
+
     if ik is not None:
         return ik.chain, ik
     chain = Chain(model)
-    return chain, IK(chain)
+    return chain, ik_for(chain)
+
+
+def _home(model, s):
+    q = np.asarray(s.q_home, float)
+    return q if len(q) == model.n_joints else model.limits.mean(axis=1)
+
+
+def reachable_box(model, max_tilt: float = 20.0, samples: int = 4000, seed: int = 0):
+    """The middle half (quartiles per axis) of the tool positions of random configurations
+    inside the joint limits whose tool z axis is within `max_tilt` of the downward
+    vertical: where the verification moves of an arm nobody chose a box for go."""
+    rng = np.random.default_rng(seed)
+    lim = model.limits
+    T = Chain(model).tool_pose(rng.uniform(lim[:, 0], lim[:, 1], (samples, model.n_joints)))
+    down = -T[:, 2, 2] >= np.cos(np.radians(max_tilt))
+    P = T[down, :3, 3] if down.sum() >= 50 else T[:, :3, 3]
+    lo, hi = np.quantile(P, 0.25, axis=0), np.quantile(P, 0.75, axis=0)
+    return tuple((float(a), float(b)) for a, b in zip(lo, hi))
+
+
+def _box(model, s):
+    return np.array(reachable_box(model, s.max_tilt) if s.box is None else s.box, dtype=float)
 
 
 def plan_gauge_moves(model: RobotModel, p_test, settings: VerifySettings | None = None,
@@ -95,7 +125,8 @@ def plan_gauge_moves(model: RobotModel, p_test, settings: VerifySettings | None 
     s = settings or VerifySettings()
     rng = np.random.default_rng(s.seed)
     chain, ik = _ik_for(model, ik)
-    box = np.array(s.box, dtype=float)
+    box = _box(model, s)
+    home = _home(model, s)
     out = {"Ta": [], "Tb": [], "qa": [], "qb": [], "lengths_mm": []}
     for _ in range(20):
         need = s.n_moves - len(out["lengths_mm"])
@@ -109,8 +140,8 @@ def plan_gauge_moves(model: RobotModel, p_test, settings: VerifySettings | None 
         Ta = _frames(rng, A, s.max_tilt)
         Tb = Ta.copy()
         Tb[:, :3, 3] = B
-        qa, oka = _closest_branch(ik.solve(Ta, p_test, q_ref_deg=s.q_home), s.q_home)
-        qb, okb = _closest_branch(ik.solve(Tb, p_test, q_ref_deg=s.q_home), s.q_home)
+        qa, oka = _closest_branch(ik.solve(Ta, p_test, q_ref_deg=home), home)
+        qb, okb = _closest_branch(ik.solve(Tb, p_test, q_ref_deg=home), home)
         ok = np.flatnonzero(oka & okb)[:need]
         for key, v in (("Ta", Ta), ("Tb", Tb), ("qa", qa), ("qb", qb), ("lengths_mm", L)):
             out[key] += list(v[ok])
@@ -161,7 +192,7 @@ def plan_configurations(model: RobotModel, p_test, settings: VerifySettings | No
     s = settings or VerifySettings()
     rng = np.random.default_rng(s.seed + 1)
     _, ik = _ik_for(model, ik)
-    box = np.array(s.box, dtype=float)
+    box = _box(model, s)
     poses = []
     for _ in range(50):
         if len(poses) >= s.n_poses:
