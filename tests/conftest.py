@@ -49,3 +49,34 @@ def noisy_result(model, noisy_campaign):
 @pytest.fixture
 def rng():
     return np.random.default_rng(20261212)
+
+
+def execute_verify_plan(plan, measured, chain, true_p) -> set:
+    """The real robot of a test: it executes every row of a ``verify --plan-moves`` file with
+    the true parameters, and its readings (moved lengths, tool positions) are written to
+    `measured`. Returns the configuration rows' branch labels."""
+    import csv
+    from pathlib import Path
+
+    lines = Path(plan).read_text().splitlines()
+    comments = [x for x in lines if x.startswith("#")]
+    rows = list(csv.reader([x for x in lines if not x.startswith("#")]))
+    header, body = rows[0], rows[1:]
+    h = {c: i for i, c in enumerate(header)}
+    qcols = [h[f"q{i}"] for i in range(1, chain.n_joints + 1)]
+    starts, branches = {}, set()
+    for r in body:
+        P = chain.tool_pose(np.array([[float(r[c]) for c in qcols]]), true_p)[0, :3, 3]
+        if r[h["protocol"]] == "gauge":
+            key = (r[h["model"]], r[h["id"]])
+            if r[h["point"]] == "start":
+                starts[key] = P
+            else:
+                r[h["measured_length"]] = repr(float(np.linalg.norm(P - starts[key])))
+        else:
+            branches.add(r[h["point"]])
+            r[h["measured_x"]], r[h["measured_y"]], r[h["measured_z"]] = map(repr, map(float, P))
+    with open(measured, "w", newline="") as fh:
+        fh.write("\n".join(comments) + "\n")
+        csv.writer(fh, lineterminator="\n").writerows([header] + body)
+    return branches

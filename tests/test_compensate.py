@@ -171,7 +171,7 @@ def test_errormap(tmp_path, model, noisy_campaign, noisy_result):
 def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, noisy_result):
     """The truth (Table 2) plays the real robot: it executes the planned joints, its readings
     go through verify --measured, and the figures equal verify --truth to 1e-6 mm."""
-    import csv
+    from conftest import execute_verify_plan
     truth_file, res = tmp_path / "truth.json", tmp_path / "r.json"
     from symcal.sim.truth import truth_to_json
     truth_to_json(noisy_campaign[1], truth_file)
@@ -179,28 +179,11 @@ def test_verify_plan_measured_reproduces_truth(tmp_path, model, noisy_campaign, 
     plan = tmp_path / "plan.csv"
     assert main(["verify", "--model", "tx60", "--result", str(res), "--plan-moves", str(plan)]) == 0
     true_p = model.with_deviations(noisy_campaign[1].deviations).nominal_vector()
-    chain = Chain(model)
-    lines = plan.read_text().splitlines()
-    comments = [l for l in lines if l.startswith("#")]
-    rows = list(csv.reader([l for l in lines if not l.startswith("#")]))
-    header, body = rows[0], rows[1:]
-    h = {c: i for i, c in enumerate(header)}
-    qcols = [h[f"q{i}"] for i in range(1, 7)]
-    starts = {}
-    for r in body:  # the real robot: executed positions
-        P = chain.tool_pose(np.array([[float(r[c]) for c in qcols]]), true_p)[0, :3, 3]
-        if r[h["protocol"]] == "gauge":
-            key = (r[h["model"]], r[h["id"]])
-            if r[h["point"]] == "start":
-                starts[key] = P
-            else:
-                r[h["measured_length"]] = repr(float(np.linalg.norm(P - starts[key])))
-        else:
-            r[h["measured_x"]], r[h["measured_y"]], r[h["measured_z"]] = map(repr, map(float, P))
     measured = tmp_path / "measured.csv"
-    with open(measured, "w", newline="") as fh:
-        fh.write("\n".join(comments) + "\n")
-        csv.writer(fh, lineterminator="\n").writerows([header] + body)
+    chain = Chain(model)
+    execute_verify_plan(plan, measured, chain, true_p)
+    header = next(l for l in measured.read_text().splitlines() if not l.startswith("#"))
+    h = {c: i for i, c in enumerate(header.split(","))}
     assert main(["verify", "--measured", str(measured), "--json", str(tmp_path / "m.json")]) == 0
     assert main(["verify", "--model", "tx60", "--result", str(res), "--truth", str(truth_file),
                  "--json", str(tmp_path / "t.json")]) == 0

@@ -188,9 +188,9 @@ def test_verify_on_the_panda_plan_and_measured_reproduce_truth(tmp_path):
     """The truth plays the real Panda: it executes the planned joints of verify --plan-moves,
     its readings go through verify --measured, and the gauge-move and configuration figures
     equal verify --truth's to 1e-6 mm."""
-    import csv
     import json
 
+    from conftest import execute_verify_plan
     from symcal.cli.main import main
     from symcal.kinematics.model_toml import model_to_toml
     from symcal.sim.truth import truth_to_json
@@ -208,29 +208,8 @@ def test_verify_on_the_panda_plan_and_measured_reproduce_truth(tmp_path):
     common = ["--moves", "12", "--n-poses", "4"]
     assert main(["verify", "--model", m_, "--result", r_, "--plan-moves", pl, *common]) == 0
     true_p = model.with_deviations(truth).nominal_vector()
-    chain = Chain(model)
-    lines = (tmp_path / "plan.csv").read_text().splitlines()
-    comments = [x for x in lines if x.startswith("#")]
-    rows = list(csv.reader([x for x in lines if not x.startswith("#")]))
-    header, body = rows[0], rows[1:]
-    h = {c: i for i, c in enumerate(header)}
-    qcols = [h[f"q{i}"] for i in range(1, model.n_joints + 1)]
-    starts, branches = {}, set()
-    for r in body:  # the real robot: executed positions
-        P = chain.tool_pose(np.array([[float(r[c]) for c in qcols]]), true_p)[0, :3, 3]
-        if r[h["protocol"]] == "gauge":
-            key = (r[h["model"]], r[h["id"]])
-            if r[h["point"]] == "start":
-                starts[key] = P
-            else:
-                r[h["measured_length"]] = repr(float(np.linalg.norm(P - starts[key])))
-        else:
-            branches.add(r[h["point"]])
-            r[h["measured_x"]], r[h["measured_y"]], r[h["measured_z"]] = map(repr, map(float, P))
+    branches = execute_verify_plan(pl, tmp_path / "measured.csv", Chain(model), true_p)
     assert len(branches) >= 2  # the configuration test spreads over the self-motion
-    with open(tmp_path / "measured.csv", "w", newline="") as fh:
-        fh.write("\n".join(comments) + "\n")
-        csv.writer(fh, lineterminator="\n").writerows([header] + body)
     assert main(["verify", "--measured", str(tmp_path / "measured.csv"), "--json",
                  str(tmp_path / "m.json")]) == 0
     assert main(["verify", "--model", m_, "--result", r_, "--truth", str(tmp_path / "truth.json"),

@@ -19,8 +19,7 @@ def _progress(enabled: bool):
 def cmd_plan(args) -> int:
     import numpy as np
 
-    from .._io import atomic_write
-    from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
+    from ..measurements.campaign_csv import campaign_from_csv
     from ..kinematics.model_toml import load_model
     from ..planning.candidates import CandidateSettings, sphere_grid, spheres_from_csv
     from ..planning.plan import PlanSettings, plan_campaign
@@ -83,16 +82,13 @@ def cmd_plan(args) -> int:
                 f"criterion {r['criterion']}, seed {args.seed}",
                 "x, y, z = 0, 0, stand-off: what a perfectly centred camera measures; "
                 "replace them with the measurements",
-                "spheres [mm]: " + "; ".join(f"{k} {', '.join(f'{c:g}' for c in v)}"
-                                            for k, v in r["spheres"].items())]
-    campaign_to_csv(plan.campaign, args.out, comments=comments)
-    if args.report:
-        with atomic_write(args.report) as fh:
-            json.dump(r, fh, indent=1, default=_json_default)
-            fh.write("\n")
-    if args.plot:
+                "spheres [mm]: " + _centres(r["spheres"])]
+
+    def figure(path):
         from ..plots import plan_figure
-        plan_figure(plan, args.plot)
+        plan_figure(plan, path)
+
+    _write_outputs(args, plan.campaign, comments, r, figure)
     print(_summary(r, args))
     extra = [p for p in (args.report, args.plot) if p]
     if extra:
@@ -100,10 +96,26 @@ def cmd_plan(args) -> int:
     return EXIT_OK
 
 
-def _cmd_contact(args, model) -> int:
-    """``--kind contact``: which configurations to record in each socket."""
+def _centres(centres: dict) -> str:
+    return "; ".join(f"{k} {', '.join(f'{c:g}' for c in v)}" for k, v in centres.items())
+
+
+def _write_outputs(args, campaign, comments, report, figure) -> None:
+    """The plan CSV, then the JSON report and the figure when asked for (each atomic)."""
     from .._io import atomic_write
     from ..measurements.campaign_csv import campaign_to_csv
+
+    campaign_to_csv(campaign, args.out, comments=comments)
+    if args.report:
+        with atomic_write(args.report) as fh:
+            json.dump(report, fh, indent=1, default=_json_default)
+            fh.write("\n")
+    if args.plot:
+        figure(args.plot)
+
+
+def _cmd_contact(args, model) -> int:
+    """``--kind contact``: which configurations to record in each socket."""
     from ..planning.candidates import spheres_from_csv
     from ..planning.contact import ContactSettings, parse_axis, parse_spacings, plan_contact
 
@@ -131,16 +143,13 @@ def _cmd_contact(args, model) -> int:
                 f"{len(sockets)} sockets, criterion {r['criterion']}, seed {args.seed}",
                 "x, y, z = 0, 0, 0: the ball at the tool point; record the joint angles with "
                 "the ball seated in the socket",
-                "sockets [mm]: " + "; ".join(f"{k} {', '.join(f'{c:g}' for c in v)}"
-                                            for k, v in r["sockets"].items())]
-    campaign_to_csv(plan.campaign, args.out, comments=comments)
-    if args.report:
-        with atomic_write(args.report) as fh:
-            json.dump(r, fh, indent=1, default=_json_default)
-            fh.write("\n")
-    if args.plot:
+                "sockets [mm]: " + _centres(r["sockets"])]
+
+    def figure(path):
         from ..plots import contact_plan_figure
-        contact_plan_figure(plan, model, args.plot)
+        contact_plan_figure(plan, model, path)
+
+    _write_outputs(args, plan.campaign, comments, r, figure)
     print(_contact_summary(r, args))
     return EXIT_OK
 
@@ -177,8 +186,7 @@ def _contact_summary(r, args) -> str:
 
 def _cmd_choose(args, model) -> int:
     """``--choose-from``: which K recorded rows would have been enough."""
-    from .._io import atomic_write
-    from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
+    from ..measurements.campaign_csv import campaign_from_csv
     from ..planning.choose import candidate_kind, choose_rows, min_rows
 
     clash = [f for f, v in (("--augment", args.augment), ("--spheres", args.spheres),
@@ -202,14 +210,12 @@ def _cmd_choose(args, model) -> int:
                 f"{r['kind']} rows, criterion {r['criterion']}, model {model.name}",
                 "each row's line in " + str(args.choose_from) + ", in order: "
                 + ",".join(str(x) for x in r["source_lines"])]
-    campaign_to_csv(sub, args.out, comments=comments)
-    if args.report:
-        with atomic_write(args.report) as fh:
-            json.dump(r, fh, indent=1, default=_json_default)
-            fh.write("\n")
-    if args.plot:
+
+    def figure(path):
         from ..plots import choose_figure
-        choose_figure(r, args.plot)
+        choose_figure(r, path)
+
+    _write_outputs(args, sub, comments, r, figure)
     print(_choose_summary(r, args))
     return EXIT_OK
 

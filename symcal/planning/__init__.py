@@ -9,6 +9,10 @@
   low-rank updates.
 - :mod:`.plan`: the whole plan (sphere choice, augmentation, execution order,
   report against random campaigns).
+- :mod:`.contact`: contact campaigns (a ball in sockets) for any chain: the
+  numerical IK's candidates, the socket centres eliminated jointly through
+  the spacings.
+- :mod:`.choose`: which K rows of a recorded campaign would have been enough.
 
 Takes a model and the sphere positions; gives a campaign to measure
 (``plan.csv``). Imports the stages below it (``fit``'s row functions and
