@@ -268,3 +268,19 @@ def test_rows_without_choose_from_is_refused(recorded, capsys):
     d = recorded
     code = main(["plan", "--model", "tx60", "--rows", "20", "--out", str(d / "p.csv")])
     assert code == 2 and "--choose-from" in _err(capsys)
+
+
+def test_choice_from_a_camera_campaign_keeps_every_distance_pair(clean_campaign):
+    from symcal.kinematics.model_toml import load_model
+    from symcal.measurements.campaign import MIN_POINT_ROWS
+
+    model = load_model("tx60")
+    camp, _ = clean_campaign
+    ch = choose_rows(model, camp, 40, random_draws=20, seed=1)
+    sub, r = ch.campaign, ch.report
+    pts = sub.kind == "point"
+    assert r["kind"] == "point" and pts.sum() == 40
+    assert min(int(np.sum(sub.group[pts] == g)) for g in sub.sphere_groups) >= MIN_POINT_ROWS
+    assert len(sub.distance_pairs) == len(camp.distance_pairs) == r["distance_pairs_kept"]
+    sub.validate(model.n_joints)
+    assert r["random"]["median"] < r["value"] <= r["bound"] + 1e-9

@@ -52,7 +52,8 @@ def run_document(path: Path, folder: Path):
     assert commands, f"no shell block in {path.name}"
     script = ["cd " + shlex.quote(str(folder))]
     for n, (line, cmd, _) in enumerate(commands):
-        script += [cmd + " > /dev/null 2> " + shlex.quote(str(folder / f".err{n}")),
+        # braces: a command's own redirection (printf ... > file) stays its own
+        script += ["{ " + cmd + "\n} > /dev/null 2> " + shlex.quote(str(folder / f".err{n}")),
                    f'echo "__rc__ {n} $?"']
     env = dict(os.environ, PATH=str(Path(sys.executable).parent) + os.pathsep
                + os.environ.get("PATH", ""), SYMCAL_MUKCA=str(MUKCA), MPLBACKEND="Agg")
