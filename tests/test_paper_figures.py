@@ -12,7 +12,8 @@ FIGS = ROOT / "paper_figures"
 STUDIES = ROOT / "studies"
 EXPECTED = ["fig06_edge_fit.png", "vision_bias.png", "fig07_initial_centre.png", "fig08_collapse.png",
             "fig09_focus.png", "fig10_fig12_noise.png", "fig11_scale_drift.png", "table2.md",
-            "fig13_fig14_verify.png", "error_budget.png", "error_budget.md", "plan_gain.png"]
+            "fig13_fig14_verify.png", "error_budget.png", "error_budget.md", "plan_gain.png",
+            "plan_real.png", "plan_real.md"]
 
 
 @pytest.fixture(autouse=True)

@@ -38,3 +38,13 @@ def test_fig09_shows_the_focus_effect(tmp_path):
     for n in ("theta5", "alpha5", "theta7", "a7"):
         assert fixed["std"][n] > 5 * changed["std"][n], n
     assert fixed["condition_number"] > 5 * changed["condition_number"]
+
+
+def test_plan_real_equivalent_size_interpolates_the_random_medians():
+    mod = importlib.import_module("plan_real")
+    random = {str(k): {"consistency_median_mm": v} for k, v in
+              ((15, 0.40), (30, 0.30), (60, 0.20), (120, 0.18))}
+    assert mod.equivalent_size(0.25, random) == pytest.approx(45.0)  # halfway 30 -> 60
+    assert mod.equivalent_size(0.45, random) == 15.0   # no worse than the smallest drawn
+    assert mod.equivalent_size(0.19, random) == pytest.approx(90.0)
+    assert mod.equivalent_size(0.10, random) is None   # even all the rows do not match
