@@ -64,13 +64,11 @@ def cmd_verify(args) -> int:
 def _verify_box(text, model):
     """``--box``: the paper's TX60 cell for a 6R spherical-wrist arm, ``auto`` (the middle
     half of the model's reachable workspace) for any other, or six numbers [mm]."""
-    from ..kinematics.chain import Chain
-    from ..kinematics.ik import IK
-    from ..kinematics.numik import ik_for
+    from ..kinematics.ik import closed_form_problem
     from ..use.verify import VerifySettings
 
     if text is None:
-        return VerifySettings().box if isinstance(ik_for(Chain(model)), IK) else None
+        return None if closed_form_problem(model) else VerifySettings().box
     if text.strip().lower() == "auto":
         return None
     try:

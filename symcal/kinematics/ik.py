@@ -33,7 +33,7 @@ import numpy as np
 from .chain import Chain
 from ..errors import ModelError
 
-__all__ = ["IK", "IKResult", "BRANCHES", "pose_error"]
+__all__ = ["IK", "IKResult", "BRANCHES", "pose_error", "closed_form_problem"]
 
 BRANCHES = tuple(f"{s}-{e}-{w}" for s, e, w in
                  itertools.product(("front", "back"), ("up", "down"), ("noflip", "flip")))
@@ -100,6 +100,28 @@ def pose_error(T, T_target):
     return dp, np.arctan2(s, c)
 
 
+def closed_form_problem(model) -> str | None:
+    """Why the closed-form IK does not apply to `model` (None: it does, a 6R spherical wrist)."""
+    if model.n_joints != 6:
+        return f"closed-form IK needs 6 joints, the model has {model.n_joints}"
+    P = model.nominal  # (7, 5): theta d a alpha beta, mm/deg
+    checks = {
+        "alpha1 = +-90": abs(abs(P[0, 3]) - 90) < 1e-9,
+        "alpha2 = 0": abs(P[1, 3]) < 1e-9,
+        "alpha3 = +-90": abs(abs(P[2, 3]) - 90) < 1e-9,
+        "alpha4 = +-90": abs(abs(P[3, 3]) - 90) < 1e-9,
+        "alpha5 = +-90": abs(abs(P[4, 3]) - 90) < 1e-9,
+        "a4 = a5 = a6 = 0": abs(P[3, 2]) + abs(P[4, 2]) + abs(P[5, 2]) < 1e-12,
+        "d5 = 0": abs(P[4, 1]) < 1e-12,
+        "beta1..6 = 0": np.all(np.abs(P[:6, 4]) < 1e-12),
+    }
+    failed = [k for k, v in checks.items() if not v]
+    if failed:
+        return "closed-form IK needs a spherical-wrist arm; nominal model violates " + \
+            ", ".join(failed)
+    return None
+
+
 class IK:
     """Inverse kinematics of one model.
 
@@ -121,24 +143,9 @@ class IK:
     def __init__(self, chain: Chain, rotation_weight: float = 100.0, compiled: bool = True):
         self.chain = chain
         model = chain.model
-        if model.n_joints != 6:
-            raise ModelError(f"closed-form IK needs 6 joints, the model has {model.n_joints}",
-                             model.source)
-        P = model.nominal  # (7, 5): theta d a alpha beta, mm/deg
-        checks = {
-            "alpha1 = +-90": abs(abs(P[0, 3]) - 90) < 1e-9,
-            "alpha2 = 0": abs(P[1, 3]) < 1e-9,
-            "alpha3 = +-90": abs(abs(P[2, 3]) - 90) < 1e-9,
-            "alpha4 = +-90": abs(abs(P[3, 3]) - 90) < 1e-9,
-            "alpha5 = +-90": abs(abs(P[4, 3]) - 90) < 1e-9,
-            "a4 = a5 = a6 = 0": abs(P[3, 2]) + abs(P[4, 2]) + abs(P[5, 2]) < 1e-12,
-            "d5 = 0": abs(P[4, 1]) < 1e-12,
-            "beta1..6 = 0": np.all(np.abs(P[:6, 4]) < 1e-12),
-        }
-        failed = [k for k, v in checks.items() if not v]
-        if failed:
-            raise ModelError("closed-form IK needs a spherical-wrist arm; nominal model "
-                             "violates " + ", ".join(failed), model.source)
+        problem = closed_form_problem(model)
+        if problem:
+            raise ModelError(problem, model.source)
         self.rotation_weight = float(rotation_weight)
         # How far [mm] a target may lie outside the nominal reach and still be
         # handed to the refinement on the actual parameters.

@@ -242,10 +242,6 @@ class SelfMotionIK:
 def ik_for(chain: Chain, **numerical):
     """The closed-form IK where the model has its geometry (a 6R spherical wrist), else
     :class:`SelfMotionIK` (with the keyword arguments given)."""
-    from ..errors import ModelError
-    from .ik import IK
+    from .ik import IK, closed_form_problem
 
-    try:
-        return IK(chain)
-    except ModelError:
-        return SelfMotionIK(chain, **numerical)
+    return SelfMotionIK(chain, **numerical) if closed_form_problem(chain.model) else IK(chain)

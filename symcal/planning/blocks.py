@@ -218,9 +218,15 @@ def contact_blocks_from_campaign(model, campaign, sigma_contact: float | None = 
             D[s, 3 * ia:3 * ia + 3] = u / ss
             D[s, 3 * ib:3 * ib + 3] = -u / ss
         coupling = D.T @ D
-    P0 = None
-    if prior and model.prior:
-        sd = np.array([float(model.prior.get(n, np.inf)) for n in names]) / x_to_file
-        P0 = np.diag(np.where(np.isfinite(sd), 1.0 / sd ** 2, 0.0))
+    P0 = prior_precision(model, names, x_to_file) if prior else None
     return (Blocks(A, B, group, np.zeros((0, nid)), G, names, x_to_file, coupling=coupling,
                    prior=P0), groups)
+
+
+def prior_precision(model, names, x_to_file):
+    """The model's declared prior as a precision in decision units (None without a prior);
+    a parameter it declares no sd for is flat, as in the solve."""
+    if not model.prior:
+        return None
+    sd = np.array([float(model.prior.get(n, np.inf)) for n in names]) / x_to_file
+    return np.diag(np.where(np.isfinite(sd), 1.0 / sd ** 2, 0.0))

@@ -65,9 +65,7 @@ def _blocks(model, campaign, kind, sigma):
     C0 = initial_sphere_centres(Chain(model), campaign)
     centres = {g: np.asarray(c, float) for g, c in zip(campaign.sphere_groups, C0)}
     blk, groups = D.blocks_from_campaign(model, campaign, centres, sigma)
-    if model.prior:
-        sd = np.array([float(model.prior.get(n, np.inf)) for n in blk.names]) / blk.x_to_file
-        blk.prior = np.diag(np.where(np.isfinite(sd), 1.0 / sd ** 2, 0.0))
+    blk.prior = D.prior_precision(model, blk.names, blk.x_to_file)
     return blk, groups, campaign.point_rows, np.ones(blk.m, bool)
 
 
@@ -217,13 +215,8 @@ def min_rows(kind: str) -> int:
 
 
 def _value(blk, sel, prs, criterion):
-    return D.criterion_value(D.design(blk, sel * 1.0, _mask(blk.m, prs)).S, criterion, blk.Q)
+    return D.criterion_value(D.design(blk, sel * 1.0, D.mask(blk.m, prs)).S, criterion, blk.Q)
 
-
-def _mask(n, idx):
-    m = np.zeros(n)
-    m[np.asarray(idx, int)] = 1.0
-    return m
 
 
 def _best(blk, sel, prs, idx, sign, criterion):
@@ -320,7 +313,7 @@ def _kept_rows(campaign, kind, chosen):
 def _random_values(blk, k, draws, rng, criterion, forced_v, need):
     vals = []
     for _ in range(draws):
-        w = _mask(blk.n, random_subset(blk.group, k, need, rng))
+        w = D.mask(blk.n, random_subset(blk.group, k, need, rng))
         vals.append(D.criterion_value(D.design(blk, w, forced_v * 1.0).S, criterion, blk.Q))
     vals = np.array(vals)
     return {"draws": int(draws), "median": float(np.median(vals)),

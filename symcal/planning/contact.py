@@ -272,7 +272,7 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     timings["exchange_s"] = time.perf_counter() - t
     value, bound = xinfo["value"], rinfo.get("bound", np.inf)
     eff = math.exp((value - bound) / blk.p) if s.criterion == "ds" and np.isfinite(bound) else None
-    fig = design_figures(blk, _mask(n, pts), np.zeros(0), 3 * len(pts))
+    fig = design_figures(blk, D.mask(n, pts), np.zeros(0), 3 * len(pts))
     report = {"kind": "contact", "model": model.name, "criterion": s.criterion,
               "rows": int(n_rows), "sockets": {k: list(map(float, c)) for k, c in sockets.items()},
               "spacings": [[a, b, L] for a, b, L in spacings],
@@ -315,8 +315,3 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     camp = _campaign(model, sockets, cand.q[order], grp, spacings)
     return ContactPlan(camp, cand.q[order], grp, report)
 
-
-def _mask(n, idx):
-    m = np.zeros(n)
-    m[np.asarray(idx, int)] = 1.0
-    return m

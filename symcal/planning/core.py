@@ -74,6 +74,13 @@ def _finish(M11, M22, M21, coupling=None) -> Design:
     return d
 
 
+def mask(n: int, idx) -> np.ndarray:
+    """The 0/1 weights of a design that takes the candidates `idx` of `n`."""
+    m = np.zeros(n)
+    m[np.asarray(idx, int)] = 1.0
+    return m
+
+
 def _chol(S):
     try:
         return np.linalg.cholesky(S)

@@ -39,9 +39,10 @@ numpy over *all* candidates, so it is certified independently of the solver.
 
 
 from .blocks import (CRITERIA, Blocks, blocks_from_campaign,  # noqa: F401
-                     contact_blocks_from_campaign, gauge_task_matrix, task_matrix)
+                     contact_blocks_from_campaign, gauge_task_matrix, prior_precision,
+                     task_matrix)
 from .core import (Design, _chol, _finish, criterion_value, design, eliminated,  # noqa: F401
-                   gradient)
+                   gradient, mask)
 from .exchange import (Rules, _lowrank, _pair_gain, _rank_update_gain, exchange,  # noqa: F401
                        exchange_from_scratch, greedy, round_design)
 from .relax import certified_bound, relax  # noqa: F401

@@ -152,7 +152,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     pts, prs, w, v, rinfo, xinfo, rounded, warnings_ = _design(
         blk, st, cands, ex["standoff"], forced_w, forced_v, allowed, keep, timings, progress)
     # -- figures -----------------------------------------------------------------------
-    sel_w, sel_v = _mask(blk.n, pts), _mask(blk.m, prs)
+    sel_w, sel_v = D.mask(blk.n, pts), D.mask(blk.m, prs)
     fig = design_figures(blk, sel_w, sel_v, int(2 * sel_w.sum() + sel_v.sum()))
     bound = rinfo.get("bound", np.inf)
     eff = (math.exp((xinfo["value"] - bound) / blk.p) if st.criterion == "ds"
@@ -309,7 +309,7 @@ def _design(blk, st, cands, standoff, forced_w, forced_v, allowed, keep, timings
     else:
         warnings_.append("the relaxation failed; the plan starts from a greedy design")
         pts, prs = D.greedy(blk, st.n_poses, st.n_pairs, rules, st.criterion)
-    rounded = D.criterion_value(D.design(blk, _mask(blk.n, pts), _mask(blk.m, prs)).S,
+    rounded = D.criterion_value(D.design(blk, D.mask(blk.n, pts), D.mask(blk.m, prs)).S,
                                 st.criterion, blk.Q)
     pts, prs, xinfo = D.exchange(blk, pts, prs, rules, st.criterion)
     timings["exchange_s"] = time.perf_counter() - t
@@ -344,11 +344,6 @@ def _say(progress, what, seconds):
     if progress:
         progress(f"{what}: {seconds:.1f} s")
 
-
-def _mask(n, idx):
-    m = np.zeros(n)
-    m[np.asarray(idx, int)] = 1.0
-    return m
 
 
 def _sqrt_psd(S):
