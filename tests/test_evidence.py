@@ -103,3 +103,37 @@ def test_a_bad_prior_option_is_an_input_error():
 
     with pytest.raises(InputError, match="prior must be"):
         SolveOptions(prior="wide").check()
+
+
+def test_linear_fixed_point_maximises_the_exact_evidence_of_a_linear_model():
+    """On residuals linear in the parameters the Laplace evidence is exact: the fixed point
+    of :func:`evidence.linear_fixed_point` is the maximum of ``log N(y; 0, J D J^T + s^2 I)``,
+    found here by a general-purpose optimiser over the two scales and the sigma."""
+    from scipy.optimize import minimize
+
+    rng = np.random.default_rng(3)
+    m, n1, n2 = 120, 6, 4
+    J = rng.normal(size=(m, n1 + n2))
+    true = np.concatenate([rng.normal(0, 0.5, n1), rng.normal(0, 0.05, n2)])
+    y = J @ true + rng.normal(0, 0.2, m)
+    groups = evidence.PriorGroups(("length", "angle"), (np.arange(n1), n1 + np.arange(n2)),
+                                  (1.0, 1.0))
+    sigma0 = 1.0  # residuals r = (J x - y) / sigma0 at x = 0
+    scales, sigma = evidence.linear_fixed_point(J / sigma0, -y / sigma0, np.zeros(n1 + n2),
+                                                groups, np.ones(n1 + n2), (1.0, 1.0),
+                                                (np.arange(m), sigma0))
+
+    def neg_log_ml(v):
+        s1, s2, s = np.exp(v)
+        C = (J * np.r_[np.full(n1, s1 ** 2), np.full(n2, s2 ** 2)]) @ J.T + s ** 2 * np.eye(m)
+        _, logdet = np.linalg.slogdet(C)
+        return 0.5 * (logdet + y @ np.linalg.solve(C, y))
+
+    best = np.exp(minimize(neg_log_ml, np.log([1.0, 1.0, 1.0]), method="Nelder-Mead",
+                           options={"xatol": 1e-7, "fatol": 1e-10, "maxiter": 4000}).x)
+    np.testing.assert_allclose([*scales, sigma], best, rtol=5e-3)
+    # and the answer does not depend on where the iteration starts
+    again, sigma2 = evidence.linear_fixed_point(J, -y, np.zeros(n1 + n2), groups,
+                                                np.ones(n1 + n2), (0.01, 3.0),
+                                                (np.arange(m), 1.0))
+    np.testing.assert_allclose([*again, sigma2], [*scales, sigma], rtol=5e-3)

@@ -25,8 +25,10 @@ and Machine Learning*, Sec. 3.5.2), one update per group ``g``:
 covariance, ``gamma_g`` the number of the group's parameters that the data
 determine, ``e_c`` the contact residuals in mm and ``N_c - gamma_c`` their
 redundancy (the sum of ``1 - h_ii`` over the hat matrix's diagonal, the
-variance-component estimate). Each update is followed by a new MAP solve
-(warm-started), until the scales change by less than :data:`RTOL`.
+variance-component estimate). The update is iterated to its fixed point on the
+Gauss-Newton model of the last MAP solve (:func:`linear_fixed_point`, no
+nonlinear solve), then a new MAP solve (warm-started) linearises again, until a
+MAP solve's own update changes no scale by more than :data:`RTOL`.
 
 Nothing here was tuned on a robot: the only numbers are a convergence
 tolerance, an iteration cap and a guard against a zero scale.
@@ -41,12 +43,15 @@ import numpy as np
 from ..kinematics.model import is_term
 
 __all__ = ["RTOL", "MAX_ITER", "PriorGroups", "prior_groups", "EvidenceStep", "evidence_step",
-           "variance_component"]
+           "variance_component", "linear_fixed_point", "MAX_INNER"]
 
 #: The fixed point has converged when no scale changes by more than this, relatively.
 RTOL = 1e-3
 #: MAP solves at most in the evidence loop.
 MAX_ITER = 30
+#: Updates at most on one linearisation (:func:`linear_fixed_point`); each costs a
+#: linear solve of the decision vector's size, no MAP solve.
+MAX_INNER = 200
 #: A scale never falls below this fraction of its start (a guard: the evidence
 #: of a group the data cannot see at all has its optimum at zero width).
 MIN_FRACTION = 1e-3
@@ -158,7 +163,18 @@ def evidence_step(J, x, rss, precision, groups: PriorGroups, x_to_file, scales,
         residuals among the rows of `J`, their residuals [mm] and the sigma
         they were whitened with. Estimates the contact sigma too.
     """
-    H = J.T @ J + np.diag(precision)
+    gram_c = None
+    if contact is not None:
+        rows, e_mm, sigma = contact
+        Jc = J[rows]
+        gram_c = (Jc.T @ Jc, float(np.sum(np.asarray(e_mm) ** 2)), len(rows), sigma)
+    return _step(J.T @ J, x, rss, precision, groups, x_to_file, scales, gram_c)
+
+
+def _step(G, x, rss, precision, groups, x_to_file, scales, gram_c) -> EvidenceStep:
+    """:func:`evidence_step` from the Gram matrix ``G = J^T J`` (and ``gram_c``, the
+    contact rows' ``(Jc^T Jc, sum e_mm^2, n, sigma)``)."""
+    H = G + np.diag(precision)
     sign, logdet = np.linalg.slogdet(H)
     S = np.linalg.pinv(H, rcond=1e-12, hermitian=True)
     new, gamma = [], []
@@ -171,11 +187,69 @@ def evidence_step(J, x, rss, precision, groups: PriorGroups, x_to_file, scales,
     log_ev = -0.5 * rss - 0.5 * float(x @ (precision * x))
     log_ev += -0.5 * (logdet if sign > 0 else np.inf)
     log_ev += 0.5 * float(np.sum(np.log(precision[precision > 0])))
-    if contact is not None:
-        rows, e_mm, sigma = contact
-        sigma_new = variance_component(J[rows], S, e_mm)
-        log_ev -= len(rows) * np.log(sigma)
+    if gram_c is not None:
+        Gc, e2, n, sigma = gram_c
+        redundancy = n - float(np.sum(S * Gc))  # sum of 1 - h_ii over the contact rows
+        sigma_new = float(np.sqrt(e2 / redundancy)) if redundancy > 1.0 else None
+        log_ev -= n * np.log(sigma)
     return EvidenceStep(tuple(new), tuple(gamma), sigma_new, float(log_ev))
+
+
+def linear_fixed_point(J, r, x, groups: PriorGroups, x_to_file, scales, contact=None):
+    """MacKay's fixed point on the Gauss-Newton model of the residuals at `x`.
+
+    Between two MAP solves of :func:`symcal.fit.prior.evidence_loop`, the
+    residuals are taken as linear in the decision vector, ``r + J dx``: the MAP
+    estimate of every trial scale is then one linear solve, and the fixed point
+    of that model costs no nonlinear solve at all. The loop's next MAP solve
+    starts from the scales this returns, and it stops when a MAP solve's own
+    update no longer moves them (so the answer is the fixed point of the full
+    model, as before; only the number of MAP solves changes).
+
+    Parameters
+    ----------
+    J, r : ndarray
+        Jacobian and whitened residuals at `x` (rows as :meth:`Problem.evaluate`).
+    x : ndarray
+        The MAP estimate the model is taken at.
+    groups, x_to_file : as :func:`evidence_step`
+    scales : sequence of float
+        Where the iteration starts.
+    contact : tuple, optional
+        ``(rows, sigma)``: the kept contact residuals' rows and the sigma `r` was
+        whitened with; the contact sigma is estimated with the scales.
+
+    Returns
+    -------
+    ``(scales, sigma_contact)`` (``sigma_contact`` None without `contact`).
+    """
+    A, b, rr = J.T @ J, J.T @ r, float(r @ r)
+    s, sigma = list(scales), None
+    if contact is not None:
+        rows, sigma0 = contact
+        Jc, rc = J[rows], r[rows]
+        Ac, bc, rrc = Jc.T @ Jc, Jc.T @ rc, float(rc @ rc)
+        A, b, rr = A - Ac, b - bc, rr - rrc  # the other rows keep their weights
+        sigma = sigma0
+    for _ in range(MAX_INNER):
+        P = groups.precision(s, x_to_file, len(x))
+        G, g, gram_c = A, b, None
+        if sigma is not None:  # the contact rows reweighted from sigma0 to sigma
+            w2 = (sigma0 / sigma) ** 2
+            G, g = A + w2 * Ac, b + w2 * bc
+        dx = -np.linalg.lstsq(G + np.diag(P), g + P * x, rcond=None)[0]
+        rss = rr + 2.0 * dx @ b + dx @ A @ dx
+        if sigma is not None:
+            e2 = sigma0 ** 2 * (rrc + 2.0 * dx @ bc + dx @ Ac @ dx)  # contact residuals, mm^2
+            rss += e2 / sigma ** 2
+            gram_c = (w2 * Ac, e2, len(rows), sigma)
+        step = _step(G, x + dx, rss, P, groups, x_to_file, s, gram_c)
+        old, s = [*s, sigma], list(step.scales)
+        if sigma is not None and step.sigma_contact:
+            sigma = step.sigma_contact
+        if max(abs(u / v - 1.0) for u, v in zip([*s, sigma], old) if v) < RTOL / 10:
+            break
+    return s, sigma
 
 
 def variance_component(Jk, S, e_mm) -> float | None:

@@ -2,7 +2,10 @@
 
 :func:`evidence_loop` alternates MAP solves with MacKay's fixed-point update
 of :mod:`symcal.fit.evidence` (one width for the lengths, one for the angles,
-and the contact sigma) until the widths settle.
+one per kind of joint-error term, and the contact sigma) until the widths
+settle. Between two MAP solves the update is iterated to its fixed point on the
+Gauss-Newton model of the last solve (:func:`symcal.fit.evidence.linear_fixed_point`),
+so the loop needs a few MAP solves, not one per update.
 """
 
 from __future__ import annotations
@@ -53,6 +56,15 @@ def flat_evidence(problem, x, data, keep, options) -> dict:
                                   contact)
     return {"method": "none", "reason": "the model declares no prior (flat)",
             "log_evidence": step.log_evidence, "sigma_contact_mm": None}
+
+
+def _stacked(res, lay) -> np.ndarray:
+    """The residuals of :meth:`Problem.evaluate` as one vector, in the rows of its Jacobian."""
+    r = np.zeros(lay.n_residuals)
+    for kind, v in res.items():
+        v = np.asarray(v).ravel()
+        r[lay.row0[kind]: lay.row0[kind] + len(v)] = v
+    return r
 
 
 def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats,
@@ -111,7 +123,13 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
         if change < evidence.RTOL:
             converged = True
             break
-        scales, sigma_c = list(step.scales), new_sigma
+        # The fixed point of the linearised residuals, from the update just made:
+        # the next MAP solve starts there (a few MAP solves instead of one per update).
+        scales, sigma_c = evidence.linear_fixed_point(
+            J, _stacked(res, lay), x, groups, problem.x_to_file, step.scales,
+            (rows_c, sigma_c) if estimate else None)
+        if not estimate:
+            sigma_c = new_sigma
     scales, sigma_c = used  # what the last converged solve used
     options = replace(options, sigma_contact=sigma_c)
     precision = groups.precision(scales, problem.x_to_file, problem.nx)
