@@ -10,6 +10,8 @@ the detector checks that the two halves of the rim agree.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 from .quality import step_blur
@@ -22,6 +24,9 @@ REFINE_SIGMA = 3
 LIMB_SIGMAS = (0.6, 1.0, 1.6, 2.5, 3.5)
 #: The limb model's profiles reach this far either side of the coarse silhouette [px].
 LIMB_HALF_SPAN = 16.0
+#: The limb model tries edge positions this far [px] beyond those found on its coarse grid
+#: (the coarse grid's step and the blur's pull on the edge, about a pixel, twice over).
+WINDOW_MARGIN = 2.0
 
 
 
@@ -38,6 +43,16 @@ def _bilinear(I, u, v):
     top = flat[idx] + du * (flat[idx + 1] - flat[idx])
     bot = flat[idx + W] + du * (flat[idx + W + 1] - flat[idx + W])
     return top + dv * (bot - top)
+
+
+def _remap(I, u, v):
+    """Bilinear samples as :func:`_bilinear`, by ``cv2.remap`` (weights in steps of 1/32 px:
+    for the coarse silhouette, whose circle needs a pixel's precision, not a hundredth),
+    the image's edge repeated beyond it."""
+    import cv2
+
+    return cv2.remap(np.asarray(I, np.float32), u.astype(np.float32), v.astype(np.float32),
+                     cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
 
 
 def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
@@ -103,6 +118,7 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     return xs, ys, np.abs(inner - outer)[i], flat, blur, 0.75 * span / BLUR_SETTLED
 
 
+@lru_cache(maxsize=32)
 def _basis_table(sigma: float, half: float, step: float = 0.02):
     """The limb model's blurred basis on a fine grid ``x`` [px] (edge at 0, inside x < 0):
     the step ``H(-x)``, the limb ``H(-x) sqrt(-x)`` and the ramp ``H(-x) (-x)``, each
@@ -118,7 +134,17 @@ def _basis_table(sigma: float, half: float, step: float = 0.02):
         np.convolve(u, g, mode="same")
 
 
-def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
+def _edge_window(sub, t, grid, PPs, sigma):
+    """The stretch of `grid` [px] where the edges lie: every 4th grid point tried on the
+    rays `sub` at blur `sigma`; their 1st-99th percentile widened by :data:`WINDOW_MARGIN`."""
+    coarse = grid[::4]
+    j = np.argmin(_limb_rss(sub, t, sigma, coarse, PPs), axis=0)
+    lo, hi = np.percentile(coarse[j], [1, 99])
+    keep = (grid >= lo - WINDOW_MARGIN) & (grid <= hi + WINDOW_MARGIN)
+    return (float(grid[keep][0]), float(grid[keep][-1])) if keep.sum() >= 3 else None
+
+
+def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1, window=None):
     """The edge position on every profile under the limb model (variable projection).
 
     Parameters
@@ -137,6 +163,12 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
     sigma : float, [px]
     rss : ndarray, shape (n_rays,)
         Residual sum of squares at the chosen grid point.
+    window : (float, float)
+        The stretch of positions [px] the candidates covered (pass it on to place
+        edges of the same rim under other settings). Only positions where the edges
+        lie are tried: found on a 4 times coarser grid (:func:`_edge_window`), or
+        `window` when given; a ray whose edge lies outside (an outlier of the rim)
+        gets the window's end.
     """
     grid = np.arange(t[0] + 4, t[-1] - 3, step)
     PP = np.sum(prof * prof, axis=1)
@@ -144,6 +176,12 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
     # k-th, about 256 of them), then place every ray's edge under it.
     k = max(1, len(prof) // 256)
     sub, PPs = prof[::k], PP[::k]
+    if window is None:
+        window = _edge_window(sub, t, grid, PPs, sigmas[len(sigmas) // 2])
+    if window is not None:
+        inside = (grid >= window[0] - 1e-9) & (grid <= window[1] + 1e-9)
+        if inside.sum() >= 3:
+            grid = grid[inside]
     curves = {sigma: _limb_rss(sub, t, sigma, grid, PPs) for sigma in sigmas}
     total = {s_: float(np.sum(np.min(c_, axis=0))) for s_, c_ in curves.items()}
     order = sorted(curves)
@@ -175,7 +213,7 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
     y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
-    return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1
+    return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1, (float(grid[0]), float(grid[-1]))
 
 
 def _limb_rss(prof, t, sigma, grid, PP):
@@ -197,7 +235,7 @@ def _coarse_silhouette(I, cx, cy, r, n_rays: int = 720, reach: float = 1.6):
     th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
     cs, sn = np.cos(th), np.sin(th)
     t = np.arange(0.2 * r, reach * r, 0.5)
-    prof = _bilinear(I, cx + t[None, :] * cs[:, None], cy + t[None, :] * sn[:, None])
+    prof = _remap(I, cx + t[None, :] * cs[:, None], cy + t[None, :] * sn[:, None])
     k = max(5, len(t) // 6)
     bg = np.median(prof[:, -k:], axis=1)
     noise = 1.4826 * np.median(np.abs(prof[:, -k:] - bg[:, None]), axis=1) + 1e-6
@@ -237,20 +275,26 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     shading shapes otherwise, a light off the axis), the edge moves with the
     window, and their disagreement is the model's own error.
     """
-    I = img.astype(np.float64)
-    cx, cy = centre
+    # Work on the region the coarse silhouette's rays reach (2 r) only.
+    H, W = img.shape
+    m = int(2.0 * r) + 8
+    x0, y0 = max(int(centre[0]) - m, 0), max(int(centre[1]) - m, 0)
+    I = img[y0:min(int(centre[1]) + m + 2, H), x0:min(int(centre[0]) + m + 2, W)]
+    I = I.astype(np.float64)
+    cx, cy = centre[0] - x0, centre[1] - y0
     for reach in (2.0, 1.4):
         cx, cy, r = _coarse_silhouette(I, cx, cy, r, reach=reach)
     th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
     cs, sn = np.cos(th), np.sin(th)
     t = np.arange(-LIMB_HALF_SPAN, LIMB_HALF_SPAN + 0.01, 0.5)
     prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
-    t0, sigma, _ = _fit_limb_edges(prof, t)
+    t0, sigma, _, window = _fit_limb_edges(prof, t)
     inner = np.abs(t) <= 0.5 * LIMB_HALF_SPAN
-    t_half, _, _ = _fit_limb_edges(prof[:, inner], t[inner], sigmas=(sigma,))
+    t_half, _, _, _ = _fit_limb_edges(prof[:, inner], t[inner], sigmas=(sigma,), window=window)
     re, re_half = r + t0, r + t_half
     k = max(3, len(t) // 8)
     contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
+    cx, cy = cx + x0, cy + y0
     return (cx + re * cs, cy + re * sn, contrast, th, float(sigma),
             (cx + re_half * cs, cy + re_half * sn))
 
