@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import statistics
 import subprocess
 import sys
 import time
@@ -106,22 +107,34 @@ def main(argv=None):
     print(f"ratio baseline / symcal: {t_base / t_symcal:.1f}x "
           f"({t_base / (t_symcal + t_build):.1f}x with the build)")
     if args.terms != "none":
-        terms(model, campaign, args.terms, opts, t_symcal, t_default, args.repeats)
+        terms(model, campaign, args.terms, opts, ident, args.repeats)
 
 
-def terms(model, campaign, spec, opts, t_fixed, t_default, repeats):
-    """The same fits with joint-error terms, against the geometric ones of this run."""
+def terms(model, campaign, spec, opts, geometric, repeats):
+    """The same fits with joint-error terms, against the geometric ones (`geometric`, its
+    Identification), timed pair by pair: each repeat times the geometric fit and then the
+    one with terms, so a machine that slows down meanwhile slows both; the ratio is the
+    median of the pairs' ratios."""
     from symcal.analysis.nongeometric import parse_mode, with_terms
 
     m = with_terms(model, parse_mode(spec))
     t0 = time.perf_counter()
     ident = Identification(m, campaign)
     build = time.perf_counter() - t0
-    t_f, _ = median_time(lambda: ident.solve(opts), repeats)
-    t_d, r = median_time(lambda: ident.solve(), repeats)
-    print(f"with joint-error terms {spec} ({len(m.terms)} terms, build {build:.1f} s): fixed-prior "
-          f"fit {t_f:.3f} s ({t_f / t_fixed:.2f}x the geometric), default fit {t_d:.3f} s "
-          f"({t_d / t_default:.2f}x the geometric; {r.solver['prior']['iterations']} MAP solves)")
+    out = {}
+    for key, o in (("fixed", opts), ("default", None)):
+        pairs = []
+        for _ in range(repeats):
+            t_g, _ = median_time(lambda: geometric.solve(o), 1)
+            t_t, r = median_time(lambda: ident.solve(o), 1)
+            pairs.append((t_g, t_t))
+        out[key] = (statistics.median(t for _, t in pairs),
+                    statistics.median(t / g for g, t in pairs), r)
+    (t_f, q_f, _), (t_d, q_d, r) = out["fixed"], out["default"]
+    print(f"with joint-error terms {spec} ({len(m.terms)} terms, build {build:.1f} s), timed pair "
+          f"by pair with the geometric fit ({repeats} pairs, medians): fixed-prior fit {t_f:.3f} s "
+          f"({q_f:.2f}x the geometric), default fit {t_d:.3f} s ({q_d:.2f}x the geometric; "
+          f"{r.solver['prior']['iterations']} MAP solves)")
 
 
 def busy(ident, repeats):

@@ -171,12 +171,22 @@ def evidence_step(J, x, rss, precision, groups: PriorGroups, x_to_file, scales,
     return _step(J.T @ J, x, rss, precision, groups, x_to_file, scales, gram_c)
 
 
-def _step(G, x, rss, precision, groups, x_to_file, scales, gram_c) -> EvidenceStep:
+def _inverse(H):
+    """``(S, log det H)`` of a symmetric ``H`` from one eigendecomposition: ``S`` its
+    pseudo-inverse (eigenvalues below 1e-12 of the largest dropped), the log-determinant
+    ``inf`` unless ``H`` is positive definite."""
+    w, V = np.linalg.eigh(H)
+    keep = w > 1e-12 * max(float(w[-1]), 0.0)
+    S = (V[:, keep] / w[keep]) @ V[:, keep].T
+    logdet = float(np.sum(np.log(w))) if w[0] > 0 else np.inf
+    return S, logdet
+
+
+def _step(G, x, rss, precision, groups, x_to_file, scales, gram_c, inverse=None) -> EvidenceStep:
     """:func:`evidence_step` from the Gram matrix ``G = J^T J`` (and ``gram_c``, the
-    contact rows' ``(Jc^T Jc, sum e_mm^2, n, sigma)``)."""
-    H = G + np.diag(precision)
-    sign, logdet = np.linalg.slogdet(H)
-    S = np.linalg.pinv(H, rcond=1e-12, hermitian=True)
+    contact rows' ``(Jc^T Jc, sum e_mm^2, n, sigma)``; ``inverse``: :func:`_inverse` of
+    ``G + diag(precision)`` when the caller has it)."""
+    S, logdet = inverse if inverse is not None else _inverse(G + np.diag(precision))
     new, gamma = [], []
     for idx, s, s0 in zip(groups.index, scales, groups.start):
         u = x[idx] * x_to_file[idx]
@@ -185,7 +195,7 @@ def _step(G, x, rss, precision, groups, x_to_file, scales, gram_c) -> EvidenceSt
         new.append(max(float(np.sqrt(np.sum(u ** 2) / g)) if g > 1e-9 else s, MIN_FRACTION * s0))
     sigma_new = None
     log_ev = -0.5 * rss - 0.5 * float(x @ (precision * x))
-    log_ev += -0.5 * (logdet if sign > 0 else np.inf)
+    log_ev += -0.5 * logdet
     log_ev += 0.5 * float(np.sum(np.log(precision[precision > 0])))
     if gram_c is not None:
         Gc, e2, n, sigma = gram_c
@@ -237,13 +247,14 @@ def linear_fixed_point(J, r, x, groups: PriorGroups, x_to_file, scales, contact=
         if sigma is not None:  # the contact rows reweighted from sigma0 to sigma
             w2 = (sigma0 / sigma) ** 2
             G, g = A + w2 * Ac, b + w2 * bc
-        dx = -np.linalg.lstsq(G + np.diag(P), g + P * x, rcond=None)[0]
+        inverse = _inverse(G + np.diag(P))
+        dx = -inverse[0] @ (g + P * x)
         rss = rr + 2.0 * dx @ b + dx @ A @ dx
         if sigma is not None:
             e2 = sigma0 ** 2 * (rrc + 2.0 * dx @ bc + dx @ Ac @ dx)  # contact residuals, mm^2
             rss += e2 / sigma ** 2
             gram_c = (w2 * Ac, e2, len(rows), sigma)
-        step = _step(G, x + dx, rss, P, groups, x_to_file, s, gram_c)
+        step = _step(G, x + dx, rss, P, groups, x_to_file, s, gram_c, inverse)
         old, s = [*s, sigma], list(step.scales)
         if sigma is not None and step.sigma_contact:
             sigma = step.sigma_contact
