@@ -12,6 +12,8 @@ Sensor noise (2 grey levels) is added before quantisation.
 
     pip install mitsuba   # or: pip install "symcal[pbr]"
     python tests/data/pbr/render_pbr_set.py [--n 50] [--spp 32] [--seed 0]
+    python tests/data/pbr/render_pbr_set.py --centres centres.json --lighting "backlight panel" \
+        --out DIR    # the sphere at given centres (studies/closed_loop_pbr.py)
 
 Only a window round the sphere is rendered and stored (``NN_<lighting>.png``, a
 few tens of kB); :func:`full_frame` puts it back into the camera's whole frame,
@@ -227,6 +229,41 @@ def random_centre(rng) -> np.ndarray:
     return np.array([(u - K[0, 2]) / K[0, 0] * z, (v - K[1, 2]) / K[1, 1] * z, z])
 
 
+def render_one(centre, lighting: str, rng, spp: int):
+    """One image of the sphere at `centre` [mm, camera frame] under `lighting`: the uint8
+    window round it (exposed so that the diffuse middle is near 200 grey levels, highlights
+    clip; sensor noise 2 grey levels) and the window ``(x0, y0, w, h)`` in the camera frame."""
+    import cv2  # noqa: F401  (OpenCV does the resampling)
+    import mitsuba as mi
+
+    target, rcrop = windows(centre)
+    img = np.array(mi.render(mi.load_dict(scene_dict(centre, LIGHTINGS[lighting], rng, spp,
+                                                     rcrop))))[..., 0]
+    img = to_camera(img, target, rcrop)
+    exposure = 200.0 / max(float(np.percentile(img, 99.5)), 1e-6)
+    grey = img * exposure + rng.normal(0, 2.0, img.shape)
+    return np.clip(np.rint(grey), 0, 255).astype(np.uint8), target
+
+
+def render_centres(centres, lighting: str, out: Path, spp: int = 16, seed: int = 1):
+    """Render the sphere at each of `centres` (e.g. a simulated campaign's, for a closed loop)
+    into ``out/<k>.png``, with ``out/windows.json`` listing each window's offset [px]."""
+    import cv2
+
+    rng = np.random.default_rng(seed)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for k, c in enumerate(np.asarray(centres, float)):
+        crop, target = render_one(c, lighting, rng, spp)
+        cv2.imwrite(str(out / f"{k}.png"), crop)
+        rows.append({"image": f"{k}.png", "centre_mm": c.tolist(),
+                     "offset_px": [target[0], target[1]]})
+        (out / "windows.json").write_text(json.dumps(
+            {"camera": CAMERA, "diameter_mm": DIAMETER, "lighting": lighting, "spp": spp,
+             "seed": seed, "images": rows}, indent=1) + "\n")
+        print(f"{k + 1}/{len(centres)}", flush=True)
+
+
 def main(argv=None):
     import cv2
     import mitsuba as mi
@@ -237,24 +274,24 @@ def main(argv=None):
                     help="samples per render pixel (SUPER^2 of them per camera pixel)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=str(HERE))
+    ap.add_argument("--centres", help="a JSON list of sphere centres [mm, camera frame]: render "
+                    "those (under --lighting) instead of the test set")
+    ap.add_argument("--lighting", default="backlight panel", choices=list(LIGHTINGS))
     args = ap.parse_args(argv)
     mi.set_variant("scalar_rgb")
-    rng = np.random.default_rng(args.seed)
     out = Path(args.out)
+    if args.centres:
+        return render_centres(json.loads(Path(args.centres).read_text()), args.lighting, out,
+                              args.spp, args.seed)
+    rng = np.random.default_rng(args.seed)
     out.mkdir(parents=True, exist_ok=True)
     names, rows = list(LIGHTINGS), []
     for i in range(args.n):
         light = names[i % len(names)]
         centre = random_centre(rng)
-        target, rcrop = windows(centre)
-        img = np.array(mi.render(mi.load_dict(scene_dict(centre, LIGHTINGS[light], rng,
-                                                         args.spp, rcrop))))[..., 0]
-        img = to_camera(img, target, rcrop)
-        # exposure: the sphere's diffuse middle near 200 grey levels, highlights clip
-        exposure = 200.0 / max(float(np.percentile(img, 99.5)), 1e-6)
-        grey = img * exposure + rng.normal(0, 2.0, img.shape)
+        crop, target = render_one(centre, light, rng, args.spp)
         name = f"{i:02d}_{slug(light)}.png"
-        cv2.imwrite(str(out / name), np.clip(np.rint(grey), 0, 255).astype(np.uint8))
+        cv2.imwrite(str(out / name), crop)
         rows.append({"image": name, "lighting": light, "centre_mm": centre.tolist(),
                      "offset_px": [target[0], target[1]]})
         print(f"{name}: {light}, centre {np.round(centre, 3).tolist()}", flush=True)
