@@ -39,6 +39,12 @@ def closed_loop(model, campaign, truth, cam, kw, rng) -> dict:
     results = [(f"{i}.png", measure_sphere(render_sphere(cam, campaign.xyz[i], D, noise_sigma=2.0,
                                                          rng=rng, **kw), cam, D))
                for i in tqdm(range(campaign.n_rows), leave=False, unit="image")]
+    return calibrate_from_images(model, campaign, truth, results)
+
+
+def calibrate_from_images(model, campaign, truth, results) -> dict:
+    """Solve the campaign of the images measured ``ok`` (``results``: ``(f"{row}.png",
+    Measurement)`` per row of `campaign`) and score every parameter against `truth`."""
     poses = {f"{i}.png": (campaign.kind[i], campaign.group[i], campaign.q[i].tolist(),
                           float(campaign.length[i]), int(campaign.line[i]))
              for i in range(campaign.n_rows)}
@@ -46,6 +52,9 @@ def closed_loop(model, campaign, truth, cam, kw, rng) -> dict:
     r = Identification(model, measured).solve(SolveOptions(sigma_point=0.02))
     z = {n: (p["deviation"] - truth.deviations[n]) / p["std"] for n, p in r.parameters.items()
          if p["std"]}
+    if not z:
+        raise SystemExit(f"the solve gave no standard deviations (verdict {r.verdict}, "
+                         f"{measured.n_rows} rows): too few rows; use more --poses")
     worst = max(z, key=lambda n: abs(z[n]))
     return {"images": campaign.n_rows, "ok": int(sum(m.ok for _, m in results)),
             "rows_solved": int(measured.n_rows), "groups_dropped": len(dropped),

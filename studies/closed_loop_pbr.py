@@ -28,13 +28,12 @@ from pathlib import Path
 import numpy as np
 
 from _common import parse
+from closed_loop_lighting import calibrate_from_images
 
-from symcal.fit.identify import Identification, SolveOptions
 from symcal.kinematics.model_toml import load_model
 from symcal.sim.simulate import SimulationSettings, simulate_campaign
 from symcal.vision.camera import Camera
 from symcal.vision.detect import measure_sphere
-from symcal.vision.measure import campaign_from_measurements
 
 PBR = Path(__file__).resolve().parents[1] / "tests" / "data" / "pbr"
 #: the renders' own random stream (noise, path tracing), apart from the simulation's
@@ -89,36 +88,23 @@ def main(argv=None):
             errors.append((float(np.hypot(e[0], e[1])), float(abs(e[2])),
                            float(np.hypot(e[0], e[1]) / np.hypot(s[0], s[1])),
                            float(abs(e[2]) / s[2])))
-    poses = {f"{i}.png": (campaign.kind[i], campaign.group[i], campaign.q[i].tolist(),
-                          float(campaign.length[i]), int(campaign.line[i]))
-             for i in range(campaign.n_rows)}
-    measured, _, dropped = campaign_from_measurements(results, poses)
-    r = Identification(model, measured).solve(SolveOptions(sigma_point=0.02))
-    z = {n: (p["deviation"] - truth.deviations[n]) / p["std"] for n, p in r.parameters.items()
-         if p["std"]}
-    if not z:
-        raise SystemExit(f"the solve gave no standard deviations (verdict {r.verdict}, "
-                         f"{measured.n_rows} rows): too few rows; use more --poses")
-    worst = max(z, key=lambda n: abs(z[n]))
     statuses = {}
     for _, m in results:
         statuses[m.status] = statuses.get(m.status, 0) + 1
+    fit = calibrate_from_images(model, campaign, truth, results)
     lat, dz, lat_z, dz_z = (np.array(v) for v in zip(*errors))
     out = {"lighting": args.lighting, "renderer": "mitsuba 3 (tests/data/pbr/render_pbr_set.py)",
-           "images": campaign.n_rows, "statuses": statuses, "rows_solved": int(measured.n_rows),
-           "groups_dropped": len(dropped),
+           "statuses": statuses,
            "lateral_um": {"median": float(np.median(lat)), "worst": float(lat.max())},
            "depth_um": {"median": float(np.median(dz)), "worst": float(dz.max())},
            "worst_lateral_over_std": float(lat_z.max()), "worst_depth_over_std": float(dz_z.max()),
-           "verdict": r.verdict, "max_abs_error_over_std": abs(z[worst]), "worst": worst,
-           "rms_error_over_std": float(np.sqrt(np.mean(np.square(list(z.values()))))),
-           "sigma_posterior": r.analysis["sigma_posterior"]}
+           **fit}
     print(f"{args.lighting}: {statuses}; lateral {out['lateral_um']['median']:.2f} / "
           f"{out['lateral_um']['worst']:.2f} µm (median / worst, worst {out['worst_lateral_over_std']:.2f} "
           f"std), depth {out['depth_um']['median']:.1f} / {out['depth_um']['worst']:.1f} µm (worst "
-          f"{out['worst_depth_over_std']:.2f} std); {out['rows_solved']} rows solved: verdict "
-          f"{r.verdict}, max |error/std| {out['max_abs_error_over_std']:.2f} ({worst}), rms "
-          f"{out['rms_error_over_std']:.2f}, sigma factor {out['sigma_posterior']:.2f}")
+          f"{out['worst_depth_over_std']:.2f} std); {fit['rows_solved']} rows solved: verdict "
+          f"{fit['verdict']}, max |error/std| {fit['max_abs_error_over_std']:.2f} ({fit['worst']}), "
+          f"rms {fit['rms_error_over_std']:.2f}, sigma factor {fit['sigma_posterior']:.2f}")
     path = Path(args.out)
     path.mkdir(parents=True, exist_ok=True)
     (path / "closed_loop_pbr.json").write_text(json.dumps(out, indent=1) + "\n")
