@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import json
 import subprocess
+from collections import Counter
 import sys
 from pathlib import Path
 
@@ -88,9 +89,7 @@ def main(argv=None):
             errors.append((float(np.hypot(e[0], e[1])), float(abs(e[2])),
                            float(np.hypot(e[0], e[1]) / np.hypot(s[0], s[1])),
                            float(abs(e[2]) / s[2])))
-    statuses = {}
-    for _, m in results:
-        statuses[m.status] = statuses.get(m.status, 0) + 1
+    statuses = dict(Counter(m.status for _, m in results))
     fit = calibrate_from_images(model, campaign, truth, results)
     lat, dz, lat_z, dz_z = (np.array(v) for v in zip(*errors))
     out = {"lighting": args.lighting, "renderer": "mitsuba 3 (tests/data/pbr/render_pbr_set.py)",

@@ -199,8 +199,7 @@ def _step(G, x, rss, precision, groups, x_to_file, scales, gram_c, inverse=None)
     log_ev += 0.5 * float(np.sum(np.log(precision[precision > 0])))
     if gram_c is not None:
         Gc, e2, n, sigma = gram_c
-        redundancy = n - float(np.sum(S * Gc))  # sum of 1 - h_ii over the contact rows
-        sigma_new = float(np.sqrt(e2 / redundancy)) if redundancy > 1.0 else None
+        sigma_new = _component(e2, n - float(np.sum(S * Gc)))  # n - tr(S Gc) = sum of 1 - h_ii
         log_ev -= n * np.log(sigma)
     return EvidenceStep(tuple(new), tuple(gamma), sigma_new, float(log_ev))
 
@@ -272,7 +271,9 @@ def variance_component(Jk, S, e_mm) -> float | None:
     degrees of freedom those rows hold. None when it is 1 or less.
     """
     h = np.sum((Jk @ S) * Jk, axis=1)
-    redundancy = float(np.sum(1.0 - h))
-    if redundancy <= 1.0:
-        return None
-    return float(np.sqrt(float(np.sum(np.asarray(e_mm) ** 2)) / redundancy))
+    return _component(float(np.sum(np.asarray(e_mm) ** 2)), float(np.sum(1.0 - h)))
+
+
+def _component(e2: float, redundancy: float) -> float | None:
+    """``sqrt(e2 / redundancy)``, None when the redundancy is 1 or less."""
+    return float(np.sqrt(e2 / redundancy)) if redundancy > 1.0 else None

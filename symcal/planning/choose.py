@@ -218,7 +218,6 @@ def _value(blk, sel, prs, criterion):
     return D.criterion_value(D.design(blk, sel * 1.0, D.mask(blk.m, prs)).S, criterion, blk.Q)
 
 
-
 def _best(blk, sel, prs, idx, sign, criterion):
     """The candidate of `idx` whose addition (sign +1) or removal (-1) pays most (exact)."""
     vals = []

@@ -233,7 +233,6 @@ def render_one(centre, lighting: str, rng, spp: int):
     """One image of the sphere at `centre` [mm, camera frame] under `lighting`: the uint8
     window round it (exposed so that the diffuse middle is near 200 grey levels, highlights
     clip; sensor noise 2 grey levels) and the window ``(x0, y0, w, h)`` in the camera frame."""
-    import cv2  # noqa: F401  (OpenCV does the resampling)
     import mitsuba as mi
 
     target, rcrop = windows(centre)
@@ -258,10 +257,12 @@ def render_centres(centres, lighting: str, out: Path, spp: int = 16, seed: int =
         cv2.imwrite(str(out / f"{k}.png"), crop)
         rows.append({"image": f"{k}.png", "centre_mm": c.tolist(),
                      "offset_px": [target[0], target[1]]})
-        (out / "windows.json").write_text(json.dumps(
-            {"camera": CAMERA, "diameter_mm": DIAMETER, "lighting": lighting, "spp": spp,
-             "seed": seed, "images": rows}, indent=1) + "\n")
         print(f"{k + 1}/{len(centres)}", flush=True)
+    # written once all are rendered (then renamed): an interrupted run leaves no index
+    tmp = out / "windows.json.tmp"
+    tmp.write_text(json.dumps({"camera": CAMERA, "diameter_mm": DIAMETER, "lighting": lighting,
+                               "spp": spp, "seed": seed, "images": rows}, indent=1) + "\n")
+    tmp.replace(out / "windows.json")
 
 
 def main(argv=None):
