@@ -22,7 +22,7 @@ BLUR_SETTLED = 2.326
 REFINE_SIGMA = 3
 #: The blurs [px] the limb model chooses from.
 LIMB_SIGMAS = (0.6, 1.0, 1.6, 2.5, 3.5)
-#: The limb model's profiles reach this far either side of the silhouette [px].
+#: The limb model's profiles reach this far either side of the coarse silhouette [px].
 LIMB_HALF_SPAN = 16.0
 #: The limb model tries edge positions this far [px] beyond those found on its coarse grid
 #: (the coarse grid's step and the blur's pull on the edge, about a pixel, twice over).
@@ -144,7 +144,7 @@ def _edge_window(sub, t, grid, PPs, sigma):
     return (float(grid[keep][0]), float(grid[keep][-1])) if keep.sum() >= 3 else None
 
 
-def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
+def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1, window=None):
     """The edge position on every profile under the limb model (variable projection).
 
     Parameters
@@ -163,21 +163,21 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
     sigma : float, [px]
     rss : ndarray, shape (n_rays,)
         Residual sum of squares at the chosen grid point.
-
-    Only positions where the edges lie are tried, found on a 4 times coarser grid
-    (:func:`_edge_window`); a ray whose edge lies outside (an outlier of the rim) gets
-    the window's end.
+    window : (float, float)
+        The stretch of positions [px] the candidates covered (pass it on to place
+        edges of the same rim under other settings). Only positions where the edges
+        lie are tried: found on a 4 times coarser grid (:func:`_edge_window`), or
+        `window` when given; a ray whose edge lies outside (an outlier of the rim)
+        gets the window's end.
     """
     grid = np.arange(t[0] + 4, t[-1] - 3, step)
     PP = np.sum(prof * prof, axis=1)
-    # The blur is one number for the whole image: choose it on about 256 profiles, each the
-    # mean of k neighbouring rays (the noise of single rays biases the blur), then place
-    # every ray's edge under it.
+    # The blur is one number for the whole image: choose it on a subset of the rays (every
+    # k-th, about 256 of them), then place every ray's edge under it.
     k = max(1, len(prof) // 256)
-    n_b = len(prof) // k
-    sub = prof[:n_b * k].reshape(n_b, k, -1).mean(axis=1)
-    PPs = np.sum(sub * sub, axis=1)
-    window = _edge_window(sub, t, grid, PPs, sigmas[len(sigmas) // 2])
+    sub, PPs = prof[::k], PP[::k]
+    if window is None:
+        window = _edge_window(sub, t, grid, PPs, sigmas[len(sigmas) // 2])
     if window is not None:
         inside = (grid >= window[0] - 1e-9) & (grid <= window[1] + 1e-9)
         if inside.sum() >= 3:
@@ -213,7 +213,7 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1):
     y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
     den = y0 - 2 * y1 + y2
     frac = np.where(den > 0, 0.5 * (y0 - y2) / np.where(den > 0, den, 1.0), 0.0)
-    return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1
+    return grid[j] + np.clip(frac, -1, 1) * step, sigma, y1, (float(grid[0]), float(grid[-1]))
 
 
 def _limb_rss(prof, t, sigma, grid, PP):
@@ -245,14 +245,9 @@ def _coarse_silhouette(I, cx, cy, r, n_rays: int = 720, reach: float = 1.6):
     dep = (prof - bg[:, None]) * sign > thr[:, None]
     idx = np.where(dep.any(axis=1), len(t) - 1 - np.argmax(dep[:, ::-1], axis=1), -1)
     ok = idx > 0
-    return _circle(cx + t[idx[ok]] * cs[ok], cy + t[idx[ok]] * sn[ok])
-
-
-def _circle(x, y, rounds: int = 3):
-    """Centre and radius of the circle through the points (x, y) [px]: an algebraic fit,
-    points beyond three robust sds (and a pixel) of it left out, `rounds` times."""
+    x, y = cx + t[idx[ok]] * cs[ok], cy + t[idx[ok]] * sn[ok]
     keep = np.ones(len(x), bool)
-    for _ in range(rounds):
+    for _ in range(3):  # algebraic circle fit, outliers out
         A = np.column_stack([x[keep], y[keep], np.ones(keep.sum())])
         sol = np.linalg.lstsq(A, x[keep] ** 2 + y[keep] ** 2, rcond=None)[0]
         xc, yc = sol[0] / 2, sol[1] / 2
@@ -268,27 +263,17 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     The coarse disc is refined to the outermost departure from the local
     background (a shaded limb is dimmer than the disc's middle), then on
     every radial profile the edge is fitted with a limb model: background
-    ``b0 + b1 x`` outside, and inside a jump plus ``sqrt(u)`` and ``u`` in
-    the depth ``u`` inside the silhouette, all blurred by one Gaussian whose
-    width is chosen for the image (variable projection over a grid of edge
-    positions, refined by a parabola). These are the first terms of the
-    series any smooth shading has at a limb: the surface normal's component
-    along the line of sight grows as ``sqrt(u)``, so a brightness that is a
-    smooth function of the normal is a power series in ``sqrt(u)`` (Lambert's
-    cosine under a coaxial light is its ``sqrt`` term alone).
-
-    The profiles are taken twice: round the coarse silhouette, then round the
-    circle through the first pass's edges (on a quarter of the rays), so that
-    the final profiles reach as far either side of the edge.
-
-    Returns the points, the rim contrast, the angle of each ray, the blur [px]
-    the model chose (the largest of :data:`LIMB_SIGMAS` means the blur is at
-    least that), and the points the same model (and blur) places from profiles
-    half as long (:data:`LIMB_HALF_SPAN` / 2) centred on the edges found: where
-    the model describes the rim, both give one silhouette up to noise; where
-    it does not (a profile that shading shapes otherwise, a light off the
-    axis), the edge moves with the window, and their disagreement is the
-    model's own error.
+    ``b0 + b1 x`` outside, and inside a jump plus ``sqrt(u)`` (Lambert's
+    cosine at the limb) and a ramp in the depth ``u``, all blurred by one
+    Gaussian whose width is chosen for the image (variable projection over
+    a grid of edge positions, refined by a parabola). Returns the points,
+    the rim contrast, the angle of each ray, the blur [px] the model chose
+    (the largest of :data:`LIMB_SIGMAS` means the blur is at least that), and
+    the points the same model (and blur) places from profiles half as long
+    (:data:`LIMB_HALF_SPAN` / 2): where the model describes the rim, both
+    give one silhouette up to noise; where it does not (a profile that
+    shading shapes otherwise, a light off the axis), the edge moves with the
+    window, and their disagreement is the model's own error.
     """
     # Work on the region the coarse silhouette's rays reach (2 r) only.
     H, W = img.shape
@@ -299,23 +284,14 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     cx, cy = centre[0] - x0, centre[1] - y0
     for reach in (2.0, 1.4):
         cx, cy, r = _coarse_silhouette(I, cx, cy, r, reach=reach)
-    t = np.arange(-LIMB_HALF_SPAN, LIMB_HALF_SPAN + 0.01, 0.5)
-
-    def profiles(cx, cy, radius, th, t):
-        rr = np.broadcast_to(radius, th.shape)[:, None] + t[None, :]
-        return _bilinear(I, cx + rr * np.cos(th)[:, None], cy + rr * np.sin(th)[:, None])
-
-    first = np.linspace(0, 2 * np.pi, n_rays // 4, endpoint=False)
-    t0, _, _ = _fit_limb_edges(profiles(cx, cy, r, first, t), t)
-    cx, cy, r = _circle(cx + (r + t0) * np.cos(first), cy + (r + t0) * np.sin(first))
     th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
     cs, sn = np.cos(th), np.sin(th)
-    prof = profiles(cx, cy, r, th, t)
-    t0, sigma, _ = _fit_limb_edges(prof, t)
-    re = r + t0
-    t_in = t[np.abs(t) <= 0.5 * LIMB_HALF_SPAN]
-    t_half, _, _ = _fit_limb_edges(profiles(cx, cy, re, th, t_in), t_in, sigmas=(sigma,))
-    re_half = re + t_half
+    t = np.arange(-LIMB_HALF_SPAN, LIMB_HALF_SPAN + 0.01, 0.5)
+    prof = _bilinear(I, cx + (r + t)[None, :] * cs[:, None], cy + (r + t)[None, :] * sn[:, None])
+    t0, sigma, _, window = _fit_limb_edges(prof, t)
+    inner = np.abs(t) <= 0.5 * LIMB_HALF_SPAN
+    t_half, _, _, _ = _fit_limb_edges(prof[:, inner], t[inner], sigmas=(sigma,), window=window)
+    re, re_half = r + t0, r + t_half
     k = max(3, len(t) // 8)
     contrast = np.abs(np.median(prof[:, :k], axis=1) - np.median(prof[:, -k:], axis=1))
     cx, cy = cx + x0, cy + y0
