@@ -60,8 +60,22 @@ def test_blur_does_not_move_the_depth(blur):
     assert abs(np.mean(dz)) < 0.02  # was 0.033 mm (1 px) and 0.091 mm (2 px) uncorrected
 
 
-def test_heavy_blur_is_blurred_not_ok():
-    m = measure_sphere(render_sphere(CAM, C, D, noise_sigma=2.0, blur_sigma=5.0,
+def test_heavy_blur_is_measured_on_longer_profiles():
+    """A 5 px blur on a 64 px disc does not fit in the default profiles (+-8 px): they are
+    taken again, long enough to hold it, and the centre is right within its own std."""
+    for seed in range(3):
+        m = measure_sphere(render_sphere(CAM, C, D, noise_sigma=2.0, blur_sigma=5.0,
+                                         rng=np.random.default_rng(seed)), CAM, D)
+        assert m.ok and m.blur_px == pytest.approx(np.hypot(5.0, 0.5), abs=0.35), m.status
+        e = m.xyz - C
+        assert np.hypot(e[0], e[1]) <= 3 * np.hypot(*m.std_xyz[:2]) and abs(e[2]) <= 0.05
+        assert abs(e[2]) <= 3 * m.std_xyz[2], (e, m.std_xyz)
+
+
+def test_blur_beyond_half_the_radius_is_blurred_not_ok():
+    """A 12 px blur on a 64 px disc: profiles long enough to hold it would reach past half
+    the radius, so the edge model does not hold and the status says so."""
+    m = measure_sphere(render_sphere(CAM, C, D, noise_sigma=2.0, blur_sigma=12.0,
                                      rng=np.random.default_rng(2)), CAM, D)
     assert m.status == "blurred" and np.all(np.isnan(m.xyz))
 

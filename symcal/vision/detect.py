@@ -234,7 +234,8 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     if blob is None:
         return Measurement(status)
     xs, ys, contrast, flatness, blur, max_blur = _edge_points(img, blob["centre"], blob["r"],
-                                                              st.n_rays)
+                                                              st.n_rays,
+                                                              max_shading=st.max_shading)
     if len(xs) < 20:
         return Measurement("no edge")
     shaded = flatness > st.max_shading
@@ -259,6 +260,10 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     if rim_fraction < st.min_rim_fraction:  # before the half rims: a cut rim also biases them
         return Measurement("partial rim", n_edge=int(keep.sum()), rim_fraction=rim_fraction)
     spread_mm = 0.0
+    if shaded and not blur <= max_blur:
+        # blurred beyond the limb model's widest blur: its half rims cannot agree either
+        return Measurement("blurred", n_edge=int(keep.sum()), blur_px=blur,
+                           rim_fraction=rim_fraction)
     if shaded and c is not None:
         spread_mm = _half_rim_spread(und, rays, R)
         spread_px = spread_mm * camera.f / c[2]

@@ -27,6 +27,9 @@ LIMB_HALF_SPAN = 16.0
 #: The limb model tries edge positions this far [px] beyond those found on its coarse grid
 #: (the coarse grid's step and the blur's pull on the edge, about a pixel, twice over).
 WINDOW_MARGIN = 2.0
+#: The flat-disc profiles are taken again, this many times longer than the blur needs, when
+#: the blur measured on them is more than 1 / WIDEN_AT of the longest they can hold.
+WIDEN_AT = 1.5
 
 
 
@@ -55,7 +58,7 @@ def _remap(I, u, v):
                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
 
 
-def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
+def _edge_points(img, centre, r, n_rays, half_window: float = 3.0, max_shading: float = 0.0):
     """Sub-pixel edge points on radial profiles.
 
     On each ray from the coarse centre, the half-level crossing nearest the
@@ -65,10 +68,30 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     (I - outer) / (inner - outer)`` over ``[a, b]``. That estimator is
     insensitive to where the samples fall, so the pixel-locking of a single
     interpolated crossing (about 0.05 px per point) is halved and averages out.
+
+    The profiles reach 8 px or 8% of the radius either side, whichever is more;
+    where the blur measured on them is near the most they can hold (which
+    underestimates it: their ends are not yet the levels), and the disc is
+    flat (within `max_shading`) even for a blur :data:`WIDEN_AT` times wider,
+    they are taken again, that many times longer than the blur needs, reaching
+    at most half-way to the disc's centre. A shaded disc is left to the limb
+    model.
     """
+    span = max(8.0, 0.08 * r)
+    out = _edge_points_span(img, centre, r, n_rays, half_window, span, WIDEN_AT)
+    near_limit = np.isfinite(out[4]) and out[4] * WIDEN_AT > out[5]
+    if near_limit and out[3] <= max_shading and span < 0.5 * r:
+        wide = min(WIDEN_AT * BLUR_SETTLED * out[4] / 0.75, 0.5 * r)
+        out = _edge_points_span(img, centre, r, n_rays, half_window, max(wide, span))
+    return out
+
+
+def _edge_points_span(img, centre, r, n_rays, half_window, span, widen=1.0):
+    """:func:`_edge_points` on profiles of +-`span` px. With `widen` > 1, the flatness is
+    judged as for a blur that many times the measured one, where that blur is near the
+    most the profiles hold."""
     th = np.linspace(0, 2 * np.pi, n_rays, endpoint=False)
     c, s = np.cos(th), np.sin(th)
-    span = max(8.0, 0.08 * r)
     dt = 0.5
     t = np.arange(-span, span + dt, dt)  # samples along the ray, px
     # Work on a float copy of the region around the sphere only.
@@ -100,7 +123,11 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     r_edge = r0 - half_window + np.trapezoid(level, tw, axis=1)
     # The blur from the whole profile (+-span), which holds the blurred step entirely.
     full = (prof[i] - outer[i, None]) / (inner - outer)[i, None]
-    blur = float(np.median(step_blur(full, t))) if len(i) else float("nan")
+    # the samples' noise [level units] from the profiles' ends, where the levels are read
+    ends = np.concatenate([full[:, :k] - np.median(full[:, :k], axis=1, keepdims=True),
+                           full[:, -k:] - np.median(full[:, -k:], axis=1, keepdims=True)], axis=1)
+    noise_var = float(np.mean(ends ** 2)) if len(i) else 0.0
+    blur = float(np.median(step_blur(full, t, noise_var))) if len(i) else float("nan")
     if np.isfinite(blur):
         # A blurred disc's step sits inside its rim by s^2 / (2 r) (the curvature of the
         # blurred edge), s the sd of the blur in the image plane: the measured width less
@@ -112,7 +139,10 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     # in units of the rim contrast. A flat disc gives the noise; a shaded sphere (Lambert's
     # cosine falls to the limb), a highlight or a gradient gives much more.
     contrast = max(float(np.median(np.abs(inner - outer)[i])), 1e-9)
-    flat = _shading(I, cx, cy, r, span, contrast, blur if np.isfinite(blur) else 0.0)
+    band_blur = blur if np.isfinite(blur) else 0.0
+    if band_blur * widen > 0.75 * span / BLUR_SETTLED:
+        band_blur *= widen
+    flat = _shading(I, cx, cy, r, span, contrast, band_blur)
     # The levels are read at |t| >= 3/4 span: a blur wider than BLUR_SETTLED there is not
     # the step the moment estimator assumes (its level still 1% off).
     return xs, ys, np.abs(inner - outer)[i], flat, blur, 0.75 * span / BLUR_SETTLED
@@ -304,7 +334,9 @@ def _shading(I, cx, cy, r, span, contrast, blur: float = 0.0, sectors: int = 16)
     half-way to the centre (0.35-0.65 r) minus that of a rim annulus (half a profile span
     wide) inside the edge window or, if wider, where the blurred step has settled (3 blur sds), as a
     fraction of the rim contrast; the worst sector counts. A sector whose difference is
-    within 5 standard errors of its pixels' noise counts as flat."""
+    within 5 standard errors of its pixels' noise counts as flat. The rim annulus stops at
+    the half-way band; infinite when less than half of it is left (a blur that wide leaves
+    no flat part to compare with)."""
     H, W = I.shape
     yy, xx = np.mgrid[0:H, 0:W]
     dx, dy = xx - cx, yy - cy
@@ -312,7 +344,11 @@ def _shading(I, cx, cy, r, span, contrast, blur: float = 0.0, sectors: int = 16)
     sec = ((np.arctan2(dy, dx) + np.pi) / (2 * np.pi) * sectors).astype(int) % sectors
     worst = 0.0
     inner = r - max(0.5 * span, 3.0 * blur)
-    bands = [(rad >= 0.35 * r) & (rad <= 0.65 * r), (rad >= inner - 0.5 * span) & (rad <= inner)]
+    outer_edge = max(inner - 0.5 * span, 0.65 * r)
+    if inner - outer_edge < 0.25 * span:
+        # the rim's transition reaches the half-way band: nothing there to call flat
+        return float("inf")
+    bands = [(rad >= 0.35 * r) & (rad <= 0.65 * r), (rad >= outer_edge) & (rad <= inner)]
     stats = []
     for band in bands:
         k, v = sec[band], I[band]

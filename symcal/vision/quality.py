@@ -92,12 +92,16 @@ def centre_covariance(x, y, a, radius_mm: float):
     return cov, sigma, n_eff
 
 
-def step_blur(level, t) -> np.ndarray:
+def step_blur(level, t, noise_var=0.0) -> np.ndarray:
     """The sd [px] of a Gaussian-blurred step from its normalized profiles.
 
     `level` (rays, samples) runs from 1 inside to 0 outside across the edge,
     sampled at `t` [px]; for ``level = Phi(-(t - t0) / s)`` the integral of
-    ``level (1 - level)`` is ``s / sqrt(pi)``.
+    ``level (1 - level)`` is ``s / sqrt(pi)``. With noise of variance
+    `noise_var` (in level units) on every sample, ``E[L (1 - L)]`` is the noise-free
+    value less ``noise_var``, added back here, so that the estimate does not grow
+    with the length of the profile.
     """
-    lv = np.clip(level, 0.0, 1.0)
-    return np.sqrt(np.pi) * np.trapezoid(lv * (1.0 - lv), t, axis=-1)
+    lv = np.asarray(level, float)
+    return np.sqrt(np.pi) * np.clip(np.trapezoid(lv * (1.0 - lv) + noise_var, t, axis=-1),
+                                    0.0, None)
