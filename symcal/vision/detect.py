@@ -234,8 +234,7 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     if blob is None:
         return Measurement(status)
     xs, ys, contrast, flatness, blur, max_blur = _edge_points(img, blob["centre"], blob["r"],
-                                                              st.n_rays,
-                                                              max_shading=st.max_shading)
+                                                              st.n_rays)
     if len(xs) < 20:
         return Measurement("no edge")
     shaded = flatness > st.max_shading

@@ -58,7 +58,7 @@ def _remap(I, u, v):
                      cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE).astype(np.float64)
 
 
-def _edge_points(img, centre, r, n_rays, half_window: float = 3.0, max_shading: float = 0.0):
+def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     """Sub-pixel edge points on radial profiles.
 
     On each ray from the coarse centre, the half-level crossing nearest the
@@ -72,15 +72,16 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0, max_shading: 
     The profiles reach 8 px or 8% of the radius either side, whichever is more;
     where the blur measured on them is near the most they can hold (which
     underestimates it: their ends are not yet the levels), and the disc is
-    flat (within `max_shading`) even for a blur :data:`WIDEN_AT` times wider,
-    they are taken again, that many times longer than the blur needs, reaching
-    at most half-way to the disc's centre. A shaded disc is left to the limb
-    model.
+    flat within its noise even for a blur :data:`WIDEN_AT` times wider, they
+    are taken again, that many times longer than the blur needs, reaching at
+    most half-way to the disc's centre. A disc with any shading keeps its short
+    profiles: the limb model measures it, and where the flat-disc model is
+    forced on it (``max_shading``), its blur gate refuses it.
     """
     span = max(8.0, 0.08 * r)
     out = _edge_points_span(img, centre, r, n_rays, half_window, span, WIDEN_AT)
     near_limit = np.isfinite(out[4]) and out[4] * WIDEN_AT > out[5]
-    if near_limit and out[3] <= max_shading and span < 0.5 * r:
+    if near_limit and out[3] <= 0.0 and span < 0.5 * r:
         wide = min(WIDEN_AT * BLUR_SETTLED * out[4] / 0.75, 0.5 * r)
         out = _edge_points_span(img, centre, r, n_rays, half_window, max(wide, span))
     return out
