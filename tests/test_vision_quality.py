@@ -31,6 +31,22 @@ def test_step_blur_of_a_gaussian_step(s):
     assert step_blur(level[None], t)[0] == pytest.approx(s, rel=1e-3)
 
 
+def test_step_blur_of_noisy_steps_does_not_grow_with_the_profile():
+    """With the samples' noise variance added back, the blur of a noisy Gaussian step is the
+    step's own (2%) on a short and on a four times longer profile; left out, the estimate
+    drifts with the profile's length."""
+    rng = np.random.default_rng(0)
+    s, noise = 2.0, 0.05
+    est, raw = [], []
+    for half in (10.0, 40.0):
+        t = np.arange(-half, half + 0.25, 0.5)
+        level = ndtr(-(t[None, :] - 0.2) / s) + rng.normal(0, noise, (4000, len(t)))
+        est.append(np.median(step_blur(level, t, noise ** 2)))
+        raw.append(np.median(step_blur(level, t)))
+    np.testing.assert_allclose(est, s, rtol=0.02)
+    assert abs(raw[1] - raw[0]) > 0.1 * s
+
+
 def test_predicted_std_matches_the_spread_of_200_renders():
     """Over 200 noisy renders of one scene the centre's spread is the predicted std (25%)."""
     rng = np.random.default_rng(7)
