@@ -22,8 +22,8 @@ from __future__ import annotations
 
 import json
 import subprocess
-from collections import Counter
 import sys
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -90,6 +90,8 @@ def main(argv=None):
                            float(np.hypot(e[0], e[1]) / np.hypot(s[0], s[1])),
                            float(abs(e[2]) / s[2])))
     statuses = dict(Counter(m.status for _, m in results))
+    if not errors:
+        raise SystemExit(f"no image of {args.images} was measured ok ({statuses}): nothing to solve")
     fit = calibrate_from_images(model, campaign, truth, results)
     lat, dz, lat_z, dz_z = (np.array(v) for v in zip(*errors))
     out = {"lighting": args.lighting, "renderer": "mitsuba 3 (tests/data/pbr/render_pbr_set.py)",
