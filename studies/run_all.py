@@ -37,6 +37,7 @@ STUDIES = {
     "plan_gain": ([], ["--draws", "2", "--mc-draws", "3", "--views", "12", "--copt-iters", "20"]),
     "mukca_holdout": ([], ["--seeds", "1"]),
     "mukca_prior": ([], ["--priors", "0.6/0.3,0.4/0.25"]),
+    "prior_rules": ([], ["--rules", "evidence,student:1"]),
     "nongeometric": ([], ["--robots", "panda_7", "--seeds", "1"]),
     "plan_real": ([], ["--robots", "panda_7", "--seeds", "1", "--draws", "3"]),
 }
@@ -65,7 +66,7 @@ def main(argv=None):
         extra = (quick if args.quick else full) + ["--out", args.out, "--seed", str(args.seed)]
         if name in JOBS:
             extra += ["--jobs", str(args.jobs)]
-        if (name.startswith("mukca") or name in ("nongeometric", "plan_real")) and not (HERE.parents[1] / "shared" / "data" / "mukca").is_dir():
+        if (name.startswith("mukca") or name in ("nongeometric", "plan_real", "prior_rules")) and not (HERE.parents[1] / "shared" / "data" / "mukca").is_dir():
             print(f"== {name}: skipped (no ../shared/data/mukca)")
             continue
         print(f"== {name}", flush=True)

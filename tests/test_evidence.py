@@ -137,3 +137,25 @@ def test_linear_fixed_point_maximises_the_exact_evidence_of_a_linear_model():
                                                 np.ones(n1 + n2), (0.01, 3.0),
                                                 (np.arange(m), 1.0))
     np.testing.assert_allclose([*again, sigma2], [*scales, sigma], rtol=5e-3)
+
+
+@needs_data
+def test_student_t_em_at_infinite_dof_is_the_evidence_fixed_point(problem, monkeypatch):
+    """``studies/prior_rules.py``'s Student-t rule is EM on a scale mixture; with infinite
+    degrees of freedom its prior is Gaussian, and EM's fixed point (``s^2 = sum(u^2 + S_ii)
+    / n``) must be MacKay's (``s^2 = sum u^2 / gamma``): two derivations of one maximum of the
+    evidence, reached by different iterations."""
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "studies"))
+    import prior_rules
+
+    model, c, _, _, r = problem
+    with prior_rules.rule_loop("student:1e12"):
+        t = Identification(model, c).solve(SolveOptions(reject_outliers=False))
+    assert t.success and r.success
+    for n in model.identified:
+        assert abs(t.deviations()[n] - r.deviations()[n]) <= 0.02 * r.std()[n], n
+    assert t.solver["sigma_contact_mm"] == pytest.approx(r.solver["sigma_contact_mm"], rel=2e-3)
+    # The loop is restored afterwards.
+    from symcal.fit import identify
+    from symcal.fit.prior import evidence_loop
+    assert identify.evidence_loop is evidence_loop
