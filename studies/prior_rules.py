@@ -20,17 +20,11 @@ robots; the fixed widths are multiples of the import's declared sds.
 - ``gcv``: generalised cross-validation over a log grid of the two widths
   (``N rss / (N - tr H)^2`` of the whitened residuals, the hat matrix counting
   the prior).
-- ``gp`` and ``gp:grid`` change the error model, not the prior: the default
-  solve (evidence widths), then generalised least squares in which the
-  contact errors of one socket are correlated over the joint configurations
-  (white noise ``sigma`` plus a Gaussian process of amplitude ``a`` and length
-  scale ``l`` [rad], its constant part removed, since a socket's constant is
-  its centre's), three Gauss-Newton steps. ``gp`` takes ``(sigma, a, l)`` at
-  the maximum of the Laplace evidence (a grid, then Nelder-Mead); ``gp:grid``
-  holds ``sigma^2 + a^2`` at the mean square of the iid fit's contact
-  residuals and takes the best of a 4 x 6 grid of ``a^2 / (sigma^2 + a^2)`` and
-  ``l``. The held-out rows are scored with the geometric model alone, as for
-  every rule.
+- ``gp`` changes the error model, not the prior: ``--errors correlated``
+  (:mod:`symcal.fit.correlated`), the contact errors of one socket correlated
+  over the joint angles, sizes by the evidence, generalised least squares.
+- ``compliance``: ``--nongeometric compliance``, a gravity-compliance term on
+  every joint, its prior width by the evidence; ``compliance+gp``: both.
 
 Every alternative replaces :func:`symcal.fit.prior.evidence_loop` for the fits
 of its own rows (the solve, the outlier rejection and the scoring are
@@ -45,7 +39,7 @@ benchmark; FIGAROH was not re-run here: 27 min alone).
 
 Writes ``prior_rules.json`` and ``prior_rules.md`` into ``--out``.
 
-    python studies/prior_rules.py [--rules evidence,fixed:1,fixed:5,fixed:1000,ard,student:1,gcv,gp]
+    python studies/prior_rules.py [--rules evidence,fixed:1,...,compliance+gp]
         [--reference paper_figures/peer_figaroh_2026-12-17.json] [--out paper_figures]
 """
 
@@ -65,12 +59,11 @@ from symcal.analysis.selection import select_identified
 from symcal.fit import evidence, identify
 from symcal.fit.identify import Identification, SolveOptions
 from symcal.fit.prior import _kept_contact
-from symcal.measurements.centres import initial_sphere_centres
 from symcal.measurements.importers.mukca import campaign_from_mukca
 from symcal.robots.urdf import model_from_urdf
 from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
 
-RULES = "evidence,fixed:1,fixed:5,fixed:1000,ard,student:1,gcv,gp,gp:grid"
+RULES = "evidence,fixed:1,fixed:5,fixed:1000,ard,student:1,gcv,gp,compliance,compliance+gp"
 REFERENCE = Path(__file__).resolve().parents[1] / "paper_figures" / "peer_figaroh_2026-12-17.json"
 #: EM / fixed-point iterations at most, and their relative tolerance.
 MAX_ITER, RTOL = 200, 1e-3
@@ -171,89 +164,6 @@ def _gcv_loop(problem, solver, pack, x, options, keep, bounds, groups, stats, mo
     return x, options, P, info, stats, 0
 
 
-#: ``a^2 / (sigma^2 + a^2)`` and the length scale [rad] of the ``gp:grid`` rule's grid.
-GP_SHARES, GP_LENGTHS = (0.0, 0.3, 0.6, 0.85), (0.1, 0.25, 0.5, 1.0, 2.0, 4.0)
-
-
-def _gls(parts, x, P, hyp, blocks):
-    """One Gauss-Newton step of generalised least squares with correlated contact errors.
-
-    `parts` = ``(e, Jc, r_s, Js)``: the contact residuals [mm] and their Jacobian [mm per
-    decision unit], the whitened spacing residuals and theirs. `hyp` = ``(sigma, a, l)``.
-    Each socket's contact errors (per coordinate) have covariance ``sigma^2 I + H K H``,
-    ``K`` the squared-exponential kernel of amplitude `a` over the joint angles [rad] with
-    length `l`, ``H`` the centring (a socket's constant part is its centre's). Returns the
-    step and the Laplace log evidence of the linearised model (up to a constant).
-    """
-    sig, a, ell = hyp
-    e, Jc, r_s, Js = parts
-    A = Js.T @ Js + np.diag(P)
-    b = Js.T @ r_s + P * x
-    quad, logdet_c = float(r_s @ r_s), 0.0
-    for rows, d2 in blocks:
-        K = a * a * np.exp(-0.5 * d2 / ell ** 2)
-        K = K - K.mean(axis=0, keepdims=True) - K.mean(axis=1, keepdims=True) + K.mean()
-        L = np.linalg.cholesky(K + sig * sig * np.eye(len(rows)))
-        logdet_c += 3 * 2 * float(np.sum(np.log(np.diag(L))))
-        for k in range(3):
-            idx = 3 * rows + k
-            Wj, We = np.linalg.solve(L, Jc[idx]), np.linalg.solve(L, e[idx])
-            A += Wj.T @ Wj
-            b += Wj.T @ We
-            quad += float(We @ We)
-    w, V = np.linalg.eigh(A)
-    Sb = (V / w) @ (V.T @ b)
-    objective = quad - float(b @ Sb) + float(x @ (P * x))
-    log_ev = -0.5 * (objective + float(np.sum(np.log(w))) + logdet_c)
-    return -Sb, log_ev + 0.5 * float(np.sum(np.log(P[P > 0])))
-
-
-def gp_refine(model, train, result, continuous: bool) -> dict:
-    """The deviations of the ``gp`` (or, `continuous` False, ``gp:grid``) rule from the
-    default solve `result` of `model` on `train` (see the module's docstring)."""
-    from scipy.optimize import minimize
-
-    sc = result.solver["prior"]["scale"]
-    m = replace(model, prior={n: sc["angle_deg"] if model.is_angle(n) else sc["length_mm"]
-                              for n in model.prior})
-    ident = Identification(m, train)
-    options = replace(SolveOptions(), sigma_contact=result.solver["sigma_contact_mm"])
-    keep = ~np.isin(train.line, result.residuals.get("rejected_lines", []))
-    data = ident._data(train.xyz, keep, options, initial_sphere_centres(ident.chain, train))
-    P = np.asarray(data["prior"], float)
-    lay = ident.layout
-    group = train.group[lay.contact_rows]
-    kept = keep[lay.contact_rows]
-    q = np.radians(train.q[lay.contact_rows])
-    blocks = []
-    for g in np.unique(group):
-        sel = (group == g) & kept
-        Q = q[sel]
-        blocks.append((np.flatnonzero(sel), np.sum((Q[:, None] - Q[None]) ** 2, axis=-1)))
-
-    def parts(x):
-        res, J = ident.evaluate(x, data)
-        rc, rs, nc = lay.row0["contact"], lay.row0["spacing"], 3 * len(lay.contact_rows)
-        r_s = np.asarray(res.get("spacing", np.zeros(0)), float).ravel()
-        s = options.sigma_contact
-        return (res["contact"].ravel() * s, J[rc:rc + nc] * s, r_s, J[rs:rs + len(r_s)])
-
-    x = np.asarray(result.x, float)
-    p0 = parts(x)
-    v = float(np.mean(p0[0] ** 2))
-    grid = [(np.sqrt(v * (1 - f)), np.sqrt(v * f), ell) for f in GP_SHARES
-            for ell in (GP_LENGTHS if f else GP_LENGTHS[:1])]
-    hyp = max(grid, key=lambda h: _gls(p0, x, P, h, blocks)[1])
-    if continuous:
-        z = minimize(lambda z: -_gls(p0, x, P, tuple(np.exp(z)), blocks)[1],
-                     np.log(np.maximum(hyp, 1e-4)), method="Nelder-Mead",
-                     options={"xatol": 1e-3, "fatol": 1e-3, "maxfev": 300}).x
-        hyp = tuple(np.exp(z))
-    for _ in range(3):
-        x = x + _gls(parts(x), x, P, hyp, blocks)[0]
-    return {n: float(x[k] * ident.x_to_file[k]) for k, n in enumerate(ident.names)}
-
-
 @contextmanager
 def rule_loop(rule: str):
     """The prior rule `rule` in place of the evidence loop, for the fits inside."""
@@ -274,18 +184,19 @@ def rule_loop(rule: str):
 
 
 def fit_scores(model, rule, train, test) -> dict:
+    from symcal.analysis.nongeometric import Terms, solve_nongeometric
+
+    options = SolveOptions(errors="correlated" if rule.endswith("gp") else "independent")
     if rule.startswith("fixed:"):
         k = float(rule.split(":")[1])
         model = replace(model, prior={n: v * k for n, v in model.prior.items()})
-        options = SolveOptions(prior="fixed")
+        options = replace(options, prior="fixed")
+    if rule.startswith("compliance"):
+        model, r = solve_nongeometric(model, train, options, Terms(compliance=True))
     else:
-        options = SolveOptions()
-    with rule_loop(rule):
-        r = Identification(model, train).solve(options)
-    deviations = r.deviations()
-    if rule in ("gp", "gp:grid"):
-        deviations = gp_refine(model, train, r, continuous=rule == "gp")
-    e = evaluate_contacts(model.with_deviations(deviations), test)
+        with rule_loop(rule):
+            r = Identification(model, train).solve(options)
+    e = evaluate_contacts(model.with_deviations(r.deviations()), test)
     return {"consistency_mm": e["consistency_rms_mm"], "spacing_mm": e["spacing_mean_mm"],
             "verdict": r.verdict}
 

@@ -47,6 +47,15 @@ def _summary(result) -> str:
                                                         " (not converged)"))
     elif prior and prior.get("method") == "fixed":
         parts.append("prior sd: as declared in the model file (--prior fixed)")
+    errors = s.get("errors")
+    if errors and errors.get("model") != "independent":
+        parts.append(f"contact errors correlated within a socket: white {errors['sigma_mm']:.3g} "
+                     f"mm + process {errors['amplitude_mm']:.3g} mm over "
+                     f"{errors['length_rad']:.2g} rad of joint angle, chosen by the evidence "
+                     f"({errors['log_evidence'] - errors['log_evidence_independent']:+.1f} "
+                     "against independent errors)")
+    elif errors:
+        parts.append(f"contact errors: independent ({errors['reason']})")
     ng = s.get("nongeometric")
     if ng and ng["mode"] != "none" and (ng["terms"] or ng["mode"] == "auto"):
         parts.append(f"joint-error terms: {len(ng['terms'])} ({ng['mode']}): {ng['reason']}")

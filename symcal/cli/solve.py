@@ -155,7 +155,7 @@ def cmd_solve(args) -> int:
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
                            hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
                            sigma_spacing=args.sigma_spacing, prior=args.prior,
-                           **_contact_sigma_options(args))
+                           errors=args.errors, **_contact_sigma_options(args))
     mode = parse_mode(args.nongeometric)
     problem = None
     if mode == "model":
@@ -253,6 +253,11 @@ def add_parsers(sub) -> None:
                    help="scales of the model's prior on the deviations: 'evidence' (default) "
                         "chooses one for the lengths and one for the angles from the data "
                         "(empirical Bayes); 'fixed' uses the model file's sds")
+    s.add_argument("--errors", choices=("independent", "correlated"), default="independent",
+                   help="contact rows' error model: 'independent' (default) or 'correlated' "
+                        "within a socket over the joint angles (white noise plus a Gaussian "
+                        "process, sizes by the evidence; generalised least squares, and its "
+                        "std count the correlation)")
     s.add_argument("--nongeometric", default="model", metavar="MODE",
                    help="joint-error terms a sin(k q) + b cos(k q) on every joint: 'model' "
                         "(default: what the model file's [nongeometric] table declares, "

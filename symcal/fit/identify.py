@@ -191,9 +191,29 @@ class Identification:
             if shown > options.sigma_contact:
                 options = replace(options, sigma_contact=shown)
                 data = self._data(xyz, keep, options, C0, precision)
+        whiten, errors = None, None
+        if options.errors == "correlated" and stats["success"] and len(self.layout.contact_rows):
+            x, errors, whiten = self._correlated(x, data, keep, options, precision, lbx, ubx)
         run = SolveRun(stats, time.perf_counter() - t0, iterations, rounds, floor_contact, shown,
                        prior_info, self.build_time)
-        return assemble_result(self.problem, self.names, x, data, keep, options, run)
+        result = assemble_result(self.problem, self.names, x, data, keep, options, run, whiten)
+        if options.errors == "correlated":
+            result.solver["errors"] = errors.as_dict() if errors is not None else {
+                "model": "independent", "reason": "no contact row, or the solve did not converge"}
+        return result
+
+    def _correlated(self, x, data, keep, options, precision, lbx, ubx):
+        """Generalised least squares with contact errors correlated within a socket
+        (:func:`symcal.fit.correlated.fit_correlated`) from the converged `x`."""
+        from .correlated import fit_correlated
+
+        _, J = self.evaluate(x, data)
+        w, V = np.linalg.eigh(J.T @ J + np.diag(precision))
+        keep_w = w > 1e-12 * w[-1]
+        std = np.sqrt(np.sum(V[:, keep_w] ** 2 / w[keep_w], axis=1))
+        out = fit_correlated(self.problem, x, data, keep, options.sigma_contact, precision,
+                             (lbx, ubx), std)
+        return (x, None, None) if out is None else out
 
     def _rounds(self, solver, x, xyz, keep, options, C0, lbx, ubx):
         """Solve, reject outliers, solve again, until no row is rejected (`keep` in place)."""

@@ -34,7 +34,7 @@ DEFAULT_IPOPT = {
 FLAGS = {"sigma_point": "--sigma", "sigma_distance": "--sigma-distance",
          "sigma_contact": "--sigma-contact", "sigma_spacing": "--sigma-spacing",
          "max_sigma_contact": "--max-sigma-contact", "max_sigma_factor": "--max-sigma-factor",
-         "prior": "--prior", "hessian": "--hessian", "outlier_alpha": "outlier_alpha",
+         "prior": "--prior", "errors": "--errors", "hessian": "--hessian", "outlier_alpha": "outlier_alpha",
          "outlier_alpha_contact": "outlier_alpha_contact"}
 
 
@@ -116,6 +116,14 @@ class SolveOptions:
         same loop (with `estimate_sigma_contact`). The model's sds are the
         start. ``"fixed"``: the model's sds as declared. Models without a prior
         are not affected.
+    errors : {"independent", "correlated"}
+        The contact rows' error model. ``"independent"`` (default): every
+        coordinate of every row has its own error of sd `sigma_contact`.
+        ``"correlated"``: within a socket, errors change smoothly with the joint
+        angles (white noise plus a Gaussian process; :mod:`symcal.fit.correlated`),
+        their sizes chosen by the evidence; the fit is then generalised least squares,
+        and its standard deviations count the correlation. Campaigns without contact
+        rows are not affected.
     max_sigma_factor : float
         The verdict is ``poor fit`` when the posterior sigma factor
         ``sqrt(chi^2 / dof)`` exceeds this: the residuals are this many times
@@ -138,6 +146,7 @@ class SolveOptions:
     ipopt: dict = field(default_factory=dict)
     max_sigma_factor: float = 3.0
     prior: str = "evidence"
+    errors: str = "independent"
 
     @property
     def sigma_distance_value(self) -> float:
@@ -158,6 +167,9 @@ class SolveOptions:
                 raise InputError(f"{flag(name)} must be in (0, 1), got {getattr(self, name)}")
         if self.prior not in ("evidence", "fixed"):
             raise InputError(f"{flag('prior')} must be 'evidence' or 'fixed', got {self.prior!r}")
+        if self.errors not in ("independent", "correlated"):
+            raise InputError(f"{flag('errors')} must be 'independent' or 'correlated', got "
+                             f"{self.errors!r}")
         if self.hessian not in ("gauss-newton", "exact"):
             raise InputError(f"{flag('hessian')} must be 'gauss-newton' or 'exact', got "
                              f"{self.hessian!r}")

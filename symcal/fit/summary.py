@@ -120,17 +120,29 @@ def _solver_info(run: SolveRun, options, compiled: bool) -> dict:
             "max_sigma_factor": options.max_sigma_factor}
 
 
-def assemble_result(problem, names, x, data, keep, options, run: SolveRun) -> Result:
-    """The :class:`Result` of the solve that ended at decision vector `x`."""
+def assemble_result(problem, names, x, data, keep, options, run: SolveRun, whiten=None) -> Result:
+    """The :class:`Result` of the solve that ended at decision vector `x`.
+
+    `whiten`, given, maps ``(J, r)`` (the stacked whitened residuals) to the Jacobian
+    and residuals the covariance and the sigma factor come from (a generalised fit:
+    :mod:`symcal.fit.correlated`); the residual statistics stay in mm per row.
+    """
     model, lay = problem.model, problem.layout
     c, nid, stats = lay.campaign, problem.nid, run.stats
     dev = x[:nid] * problem.x_to_file
     lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
     res_w, J = problem.evaluate(x, data)
+    rss = float(sum(np.sum(v ** 2) for v in res_w.values()))
+    if whiten is not None:
+        r = np.zeros(lay.n_residuals)
+        for kind, v in res_w.items():
+            v = np.asarray(v).ravel()
+            r[lay.row0[kind]: lay.row0[kind] + len(v)] = v
+        J, r = whiten(J, r)
+        rss = float(r @ r)
     # Covariance needs the Jacobian in file units (per mm, per deg).
     J_file = J.copy()
     J_file[:, :nid] /= problem.x_to_file
-    rss = float(sum(np.sum(v ** 2) for v in res_w.values()))
     kept = lay.kept(keep)
     m_used = (2 * int(kept["point"].sum()) + 3 * int(kept["contact"].sum())
               + int(kept["distance"].sum()) + int(kept["spacing"].sum()))
