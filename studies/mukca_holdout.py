@@ -81,6 +81,21 @@ def authors_urdf(robot: str, folder: Path) -> Path | None:
     return None
 
 
+def load_robot(folder: Path, urdf_dir: Path, calibrated_dir: Path):
+    """``(urdf, model, authors_path, authors, campaign, positions)`` of a robot folder: its
+    nominal URDF imported with the identifiable parameters, the authors' URDF (or None), the
+    contact campaign with 50 mm spacings and its plate positions; None without a nominal URDF."""
+    urdf = nominal_urdf(folder.name, urdf_dir)
+    if urdf is None:
+        return None
+    model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
+    a_path = authors_urdf(folder.name, calibrated_dir)
+    authors = model_from_urdf(a_path, "ball_link")[0] if a_path else None
+    campaign, _ = campaign_from_mukca(folder, 50.0)
+    positions = sorted({position_of(g) for g in campaign.contact_groups})
+    return urdf, model, a_path, authors, campaign, positions
+
+
 def fit_position(positions) -> str:
     """The position the authors fitted on: the front (centre) one, else the first."""
     for want in ("front_center", "frontcenter", "front"):
@@ -127,15 +142,11 @@ def main(argv=None):
     robots = sorted(p for p in Path(args.data).iterdir() if p.is_dir())
     results, analysis_note = {}, None
     for folder in robots:
-        urdf = nominal_urdf(folder.name, Path(args.urdf))
-        if urdf is None:
+        loaded = load_robot(folder, Path(args.urdf), Path(args.calibrated))
+        if loaded is None:
             print(f"{folder.name}: no nominal URDF in {args.urdf}; skipped")
             continue
-        model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
-        a_path = authors_urdf(folder.name, Path(args.calibrated))
-        authors = model_from_urdf(a_path, "ball_link")[0] if a_path else None
-        campaign, _ = campaign_from_mukca(folder, 50.0)
-        positions = sorted({position_of(g) for g in campaign.contact_groups})
+        urdf, model, a_path, authors, campaign, positions = loaded
         res = {"urdf": urdf.name, "authors_urdf": str(a_path) if a_path else None,
                "positions": positions, "identified": len(model.identified), "split": []}
         for seed in range(args.seeds):

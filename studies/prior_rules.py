@@ -54,14 +54,11 @@ from pathlib import Path
 import numpy as np
 
 from _common import parse
-from mukca_holdout import PREVIOUS, SHARED, authors_urdf, fit_position, nominal_urdf
-from symcal.analysis.selection import select_identified
+from mukca_holdout import PREVIOUS, SHARED, fit_position, load_robot
 from symcal.fit import evidence, identify
 from symcal.fit.identify import Identification, SolveOptions
 from symcal.fit.prior import _kept_contact
-from symcal.measurements.importers.mukca import campaign_from_mukca
-from symcal.robots.urdf import model_from_urdf
-from symcal.use.evaluate import evaluate_contacts, position_of, split_campaign
+from symcal.use.evaluate import evaluate_contacts, split_campaign
 
 RULES = "evidence,fixed:1,fixed:5,fixed:1000,ard,student:1,gcv,gp,compliance,compliance+gp"
 REFERENCE = Path(__file__).resolve().parents[1] / "paper_figures" / "peer_figaroh_2026-12-17.json"
@@ -212,14 +209,10 @@ def main(argv=None):
     ref = json.loads(Path(args.reference).read_text())["robots"]
     out = {}
     for folder in sorted(p for p in Path(args.data).iterdir() if p.is_dir()):
-        urdf = nominal_urdf(folder.name, Path(args.urdf))
-        if urdf is None:
+        loaded = load_robot(folder, Path(args.urdf), Path(args.calibrated))
+        if loaded is None:
             continue
-        model, _ = select_identified(model_from_urdf(urdf, "ball_link")[0])
-        a_path = authors_urdf(folder.name, Path(args.calibrated))
-        authors = model_from_urdf(a_path, "ball_link")[0] if a_path else None
-        campaign, _ = campaign_from_mukca(folder, 50.0)
-        positions = sorted({position_of(g) for g in campaign.contact_groups})
+        _, model, _, authors, campaign, positions = loaded
         folds = {f"split{s}": split_campaign(campaign, 0.7, s) for s in (0, 1)}
         if len(positions) > 1:
             folds["one"] = split_campaign(campaign, fit_on=fit_position(positions))
