@@ -198,8 +198,10 @@ class Identification:
                        prior_info, self.build_time)
         result = assemble_result(self.problem, self.names, x, data, keep, options, run, whiten)
         if options.errors == "correlated":
+            why = ("the campaign has no contact rows, the only rows it models"
+                   if not len(self.layout.contact_rows) else "the solve did not converge")
             result.solver["errors"] = errors.as_dict() if errors is not None else {
-                "model": "independent", "reason": "no contact row, or the solve did not converge"}
+                "model": "independent", "reason": why}
         return result
 
     def _correlated(self, x, data, keep, options, precision, lbx, ubx):
