@@ -37,16 +37,20 @@ def test_the_set_has_every_lighting(measured):
 
 def test_the_sets_geometry_on_self_luminous_spheres(measured):
     """A self-luminous sphere is a flat disc: measured to the micrometre, which checks the
-    renderer's camera, the distortion resampling and the stored centres."""
+    renderer's camera, the distortion resampling and the stored centres. Its ground is black,
+    its noise cut off at 0: without the cut-off's correction (``edges._censored_level``) every
+    depth came out long, by +3.8 µm on average, and the worst lateral error was 3.5 of its
+    std."""
     check = [(m, c) for _, light, m, c in measured if light.startswith("uniform")]
     assert len(check) >= 7
+    depth = []
     for m, c in check:
         assert m.ok, m.status
-        lat, dz = _errors_um(m, c)
-        # within 4 of its predicted std: on these path-traced discs the worst is 3.4 (1.0 against
-        # 0.30 µm), above the analytic renderer's 2.2, and the issue's 3 (see the note)
-        assert lat <= 5.0 and lat <= 4 * np.hypot(*m.std_xyz[:2]) * 1000, (lat, m.std_xyz)
-        assert dz <= 15.0, dz
+        lat, _ = _errors_um(m, c)
+        assert lat <= 5.0 and lat <= 3 * np.hypot(*m.std_xyz[:2]) * 1000, (lat, m.std_xyz)
+        depth.append((m.xyz[2] - c[2]) * 1000)
+    assert max(np.abs(depth)) <= 15.0, depth
+    assert abs(np.mean(depth)) <= 1.5, depth  # 7 images, each depth std 1.3-2.7 µm
 
 
 def test_no_status_misreads_the_scene(measured):
@@ -57,10 +61,11 @@ def test_no_status_misreads_the_scene(measured):
 
 
 def test_never_confidently_wrong(measured):
-    """Every shaded image measured ``ok`` is within 3 predicted std and 50 µm laterally, and
-    within 3 predicted std in depth (the limb model's own error is in its std)."""
+    """Every image measured ``ok``, the self-luminous checks included, is within 3 predicted
+    std and 50 µm laterally, and within 3 predicted std in depth (the limb model's own error
+    is in its std)."""
     for name, light, m, c in measured:
-        if m.ok and not light.startswith("uniform"):
+        if m.ok:
             lat, _ = _errors_um(m, c)
             s_lat = float(np.hypot(*m.std_xyz[:2])) * 1000
             assert lat <= 50.0 and lat <= 3 * s_lat, (name, light, lat, s_lat)

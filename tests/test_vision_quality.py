@@ -112,3 +112,31 @@ def test_partial_rim():
     m = measure_sphere(img, CAM, D)
     assert 0.75 < m.rim_fraction < 0.9
     assert measure_sphere(img, CAM, D, DetectSettings(min_rim_fraction=0.9)).status == "partial rim"
+
+
+def test_a_ground_cut_off_at_black_has_its_level_fitted_not_its_median():
+    """Sensor noise on a black ground, cut at 0 and rounded: the Tobit fit finds the level
+    (0) and the noise (2 grey levels), where the median says 0.7; and the cut-off pixel's mean
+    agrees with a Monte-Carlo average of the same process at every level."""
+    from symcal.vision.edges import _censored_level, _censored_mean
+
+    rng = np.random.default_rng(3)
+    I = np.clip(np.rint(rng.normal(0.0, 2.0, (200, 200))), 0, 255)
+    ring = (50.0, 90.0)
+    level, sd, end, sign = _censored_level(I, 100.0, 100.0, *ring, np.iinfo(np.uint8))
+    yy, xx = np.mgrid[0:200, 0:200]
+    d = np.hypot(xx - 100.0, yy - 100.0)
+    sel = (d >= ring[0]) & (d <= ring[1])
+    assert np.median(_bilinear_like(I)[sel]) > 0.5  # what the median of samples would say
+    assert abs(level) < 0.1 and abs(sd - 2.0) < 0.1 and (end, sign) == (0, 1.0)
+    for mu in (-1.0, 0.0, 1.5, 4.0, 10.0):
+        mc = np.mean(np.clip(np.rint(mu + rng.normal(0, 2.0, 400000)), 0, 255))
+        assert abs(float(_censored_mean(mu, 2.0, 0, 1.0)) - mc) < 0.01, mu
+    # an uncut ground leaves the median in charge
+    J = np.rint(30.0 + rng.normal(0.0, 2.0, (200, 200)))
+    assert _censored_level(J, 100.0, 100.0, *ring, np.iinfo(np.uint8)) is None
+
+
+def _bilinear_like(I):
+    """The mean of each pixel's 2 x 2 neighbourhood: what bilinear samples average."""
+    return 0.25 * (I + np.roll(I, 1, 0) + np.roll(I, 1, 1) + np.roll(np.roll(I, 1, 0), 1, 1))

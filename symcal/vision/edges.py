@@ -27,6 +27,9 @@ LIMB_HALF_SPAN = 16.0
 #: The limb model tries edge positions this far [px] beyond those found on its coarse grid
 #: (the coarse grid's step and the blur's pull on the edge, about a pixel, twice over).
 WINDOW_MARGIN = 2.0
+#: The ground's level is fitted as censored when at least this share of its pixels sits at
+#: an end of the integer range (below it the median is the level either way).
+CENSORED_SHARE = 0.05
 #: The flat-disc profiles are taken again, this many times longer than the blur needs, when
 #: the blur measured on them is more than 1 / WIDEN_AT of the longest they can hold.
 WIDEN_AT = 1.5
@@ -87,6 +90,68 @@ def _edge_points(img, centre, r, n_rays, half_window: float = 3.0):
     return out
 
 
+def _censored_level(I, cx, cy, r_in, r_out, info, min_share: float = CENSORED_SHARE):
+    """The ground's grey level in the annulus ``r_in..r_out`` [px] round (cx, cy) when its
+    noise is cut off at an end of the integer range (`info`): the mean of a normal
+    distribution fitted to the pixels by maximum likelihood, those at the end counted as
+    censored there (a Tobit fit; the end's pixels stand for values below end + 0.5). None
+    when fewer than `min_share` of the pixels sit at either end (the median is then the
+    level, as for any ground)."""
+    from scipy.optimize import minimize
+    from scipy.special import log_ndtr
+
+    H, W = I.shape
+    y0, y1 = int(max(cy - r_out - 1, 0)), int(min(cy + r_out + 2, H))
+    x0, x1 = int(max(cx - r_out - 1, 0)), int(min(cx + r_out + 2, W))
+    yy, xx = np.mgrid[y0:y1, x0:x1]
+    d = np.hypot(xx - cx, yy - cy)
+    v = I[y0:y1, x0:x1][(d >= r_in) & (d <= r_out)]
+    if len(v) < 50:
+        return None
+    for end, sign in ((info.min, 1.0), (info.max, -1.0)):
+        at = v == end
+        if at.mean() < min_share:
+            continue
+        free = sign * (v[~at] - end)  # distances from the end, into the range
+        if len(free) < 10:
+            return None
+
+        def nll(z):
+            mu, sd = z[0], np.exp(z[1])
+            return (0.5 * np.sum(((free - mu) / sd) ** 2) + len(free) * z[1]
+                    - at.sum() * log_ndtr((0.5 - mu) / sd))
+
+        z = minimize(nll, [float(np.mean(free)), np.log(max(float(np.std(free)), 0.5))],
+                     method="Nelder-Mead", options={"xatol": 1e-4, "fatol": 1e-6}).x
+        return float(end + sign * z[0]), float(np.exp(z[1])), float(end), sign
+    return None
+
+
+def _censored_mean(mu, sd, end, sign):
+    """Expected grey level of a pixel whose value is ``rint(mu + noise)`` cut at `end`
+    (`sign` +1: the range's minimum), for `mu` [grey levels] and noise sd `sd`."""
+    from scipy.special import ndtr
+
+    u = sign * (np.asarray(mu, float) - end)  # into the range
+    k = np.arange(1, int(np.max(u) + 8 * sd) + 2)
+    # a non-negative integer variable's mean is the sum over k >= 1 of P(X >= k)
+    tail = ndtr((u[..., None] - (k - 0.5)) / sd).sum(axis=-1)
+    return end + sign * tail
+
+
+def _censored_lift(censored, contrast, blur, d):
+    """How much a cut-off end lifts the mean of a blurred step's pixels at distances `d`
+    [px] from the edge (outside d > 0): ``g(mu(d)) - mu(d)``, ``mu`` the step from the
+    ground's level to ``level + contrast`` at the pixels' own blur (the measured one less the
+    bilinear samples' 1/6 px^2), ``g`` :func:`_censored_mean`."""
+    from scipy.special import ndtr
+
+    level, sd, end, sign = censored
+    s_pix = np.sqrt(max(blur * blur - 1.0 / 6.0, 0.05))
+    mu = level + contrast * ndtr(-np.asarray(d, float) / s_pix)
+    return _censored_mean(mu, sd, end, sign) - mu
+
+
 def _edge_points_span(img, centre, r, n_rays, half_window, span, widen=1.0):
     """:func:`_edge_points` on profiles of +-`span` px. With `widen` > 1, the flatness is
     judged as for a blur that many times the measured one, where that blur is near the
@@ -106,6 +171,14 @@ def _edge_points_span(img, centre, r, n_rays, half_window, span, widen=1.0):
     k = max(3, len(t) // 8)
     inner = np.median(prof[:, :k], axis=1)
     outer = np.median(prof[:, -k:], axis=1)
+    censored = None
+    if img.dtype.kind in "ui":
+        # A ground at the black (or white) end of the range has its noise cut off there:
+        # the samples' median is then not the level the edge pixels, well inside the
+        # range, are seen against.
+        censored = _censored_level(I, cx, cy, r + 0.75 * span, r + span, np.iinfo(img.dtype))
+        if censored is not None:
+            outer = np.full_like(outer, censored[0])
     half = 0.5 * (inner + outer)
     above = (prof - half[:, None]) * np.sign(inner - outer)[:, None] > 0  # sphere side
     cross = above[:, :-1] & ~above[:, 1:]
@@ -128,7 +201,21 @@ def _edge_points_span(img, centre, r, n_rays, half_window, span, widen=1.0):
     ends = np.concatenate([full[:, :k] - np.median(full[:, :k], axis=1, keepdims=True),
                            full[:, -k:] - np.median(full[:, -k:], axis=1, keepdims=True)], axis=1)
     noise_var = float(np.mean(ends ** 2)) if len(i) else 0.0
+    if censored is not None:  # the cut-off end's scatter is not the noise's: the other end's
+        noise_var = float(np.mean(ends[:, :k] ** 2)) if len(i) else 0.0
     blur = float(np.median(step_blur(full, t, noise_var))) if len(i) else float("nan")
+    if censored is not None and np.isfinite(blur):
+        # The edge's dark tail is cut off too, which lifts its mean: the pixels across the
+        # profile see g(mu(d)), g the cut-off pixel's mean and mu(d) the blurred step, where
+        # the estimators assume mu(d). The lift of the step with the blur measured so far is
+        # removed from the profiles before the blur is measured again, and from the moment
+        # estimate of the edge (the same for every ray).
+        contrast_i = float(np.median((inner - outer)[i]))
+        lift = _censored_lift(censored, contrast_i, blur, t)
+        blur = float(np.median(step_blur(full - lift[None, :] / contrast_i, t, noise_var)))
+        tw_fine = np.linspace(-half_window, half_window, 601)
+        r_edge = r_edge - np.trapezoid(_censored_lift(censored, contrast_i, blur, tw_fine),
+                                       tw_fine) / contrast_i
     if np.isfinite(blur):
         # A blurred disc's step sits inside its rim by s^2 / (2 r) (the curvature of the
         # blurred edge), s the sd of the blur in the image plane: the measured width less
