@@ -5,7 +5,10 @@ A flat disc's edge is the half-level crossing refined by the first moment
 to each profile (:func:`_shaded_edge_points`): a blurred step plus the
 ``sqrt`` fall-off of Lambert's cosine at the limb, so that smooth shading
 cannot move the edge; :func:`_shading` tells the two cases apart and
-the detector checks that the two halves of the rim agree.
+the detector checks that the two halves of the rim agree. A ground at the
+black (or white) end of an integer image's range has its noise cut off
+there; the flat-disc model then takes its level from a censored fit and
+removes the cut-off's lift of the edge's tail (:func:`_censored_level`).
 """
 
 from __future__ import annotations
