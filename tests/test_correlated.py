@@ -89,8 +89,10 @@ def test_independent_errors_leave_the_fit_as_it_was(model):
     cor = Identification(model, c).solve(SolveOptions(errors="correlated", reject_outliers=False))
     e = cor.solver["errors"]
     # No structure to find: the evidence gains a few nats at most (a process shorter than the
-    # rows' spacing is white noise by another name), and the deviations stay put.
-    assert e["log_evidence"] - e["log_evidence_independent"] < 5.0
+    # rows' spacing is white noise by another name), or prefers the independent model; the
+    # deviations stay put either way.
+    assert (e["model"] == "independent" and "prefers independent" in e["reason"]) or \
+        e["log_evidence"] - e["log_evidence_independent"] < 5.0
     for n in model.identified:
         assert abs(cor.deviations()[n] - ind.deviations()[n]) < 0.3 * ind.std()[n], n
 
@@ -156,3 +158,18 @@ def test_cli_on_a_real_arm_prefers_correlated_errors_and_extrapolates_better(tmp
     assert e["log_evidence"] > e["log_evidence_independent"] + 10
     assert "contact errors correlated within a socket" in capsys.readouterr().out
     assert scores["correlated"] < 0.9 * scores["independent"]
+
+
+def test_an_undetermined_fit_falls_back_to_independent_errors_and_says_why(model):
+    """Every candidate parameter, no prior: the base rotation (theta1) and height (d1) are
+    held by no row. The solve itself is 'not identifiable'; the generalised fit is not made,
+    and the result says so instead of reporting sizes from a singular system."""
+    from dataclasses import replace as dc_replace
+
+    full = model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")[0]
+    flat = dc_replace(full, prior={})
+    c, _ = campaign(model, 6, AMPLITUDE)
+    r = Identification(flat, c).solve(SolveOptions(errors="correlated", reject_outliers=False))
+    assert r.verdict == "not identifiable"
+    e = r.solver["errors"]
+    assert e["model"] == "independent" and "held by no row" in e["reason"]

@@ -301,7 +301,9 @@ def fit_correlated(problem, x, data, keep, sigma_contact, precision, bounds, std
     (x, ErrorModel, whiten) : the generalised estimate, the error model, and
     ``whiten(J, res)`` giving the Jacobian and the stacked residuals of the
     generalised fit (contact rows whitened by each socket's covariance), for
-    its covariance and sigma factor; or None when there is no contact row.
+    its covariance and sigma factor. None when there is no contact row; a string saying why
+    when the independent model stands (the evidence prefers it, or some direction of the
+    decision vector is held by no row and no prior).
     """
     lay = problem.layout
     blocks = socket_blocks(lay, keep)
@@ -320,6 +322,11 @@ def fit_correlated(problem, x, data, keep, sigma_contact, precision, bounds, std
         if settled:
             break
     _, ev = log_evidence(lin, P, blocks, basis, sigma, amp)
+    if not (np.isfinite(ev) and np.isfinite(ev_indep)):
+        return ("the generalised fit is not determined: some direction of the parameters is "
+                "held by no row and no prior")
+    if ev < ev_indep:
+        return f"the evidence prefers independent errors (by {ev_indep - ev:.1f})"
     c0, nc = lay.row0["contact"], 3 * len(lay.contact_rows)
     root_w = 1.0 / np.sqrt(sigma * sigma + amp * amp * basis.lam)
 

@@ -191,31 +191,40 @@ class Identification:
             if shown > options.sigma_contact:
                 options = replace(options, sigma_contact=shown)
                 data = self._data(xyz, keep, options, C0, precision)
-        whiten, errors = None, None
-        if options.errors == "correlated" and stats["success"] and len(self.layout.contact_rows):
-            x, errors, whiten = self._correlated(x, data, keep, options, precision, lbx, ubx)
+        whiten, errors, why = None, None, None
+        if options.errors == "correlated":
+            if not len(self.layout.contact_rows):
+                why = "the campaign has no contact rows, the only rows it models"
+            elif not stats["success"]:
+                why = "the solve did not converge"
+            else:
+                out = self._correlated(x, data, keep, options, precision, lbx, ubx)
+                if out is None:
+                    why = "every contact row was rejected"
+                elif isinstance(out, str):
+                    why = out
+                else:
+                    x, errors, whiten = out
         run = SolveRun(stats, time.perf_counter() - t0, iterations, rounds, floor_contact, shown,
                        prior_info, self.build_time)
         result = assemble_result(self.problem, self.names, x, data, keep, options, run, whiten)
         if options.errors == "correlated":
-            why = ("the campaign has no contact rows, the only rows it models"
-                   if not len(self.layout.contact_rows) else "the solve did not converge")
             result.solver["errors"] = errors.as_dict() if errors is not None else {
                 "model": "independent", "reason": why}
         return result
 
     def _correlated(self, x, data, keep, options, precision, lbx, ubx):
         """Generalised least squares with contact errors correlated within a socket
-        (:func:`symcal.fit.correlated.fit_correlated`) from the converged `x`."""
+        (:func:`symcal.fit.correlated.fit_correlated`) from the converged `x`: ``(x, model,
+        whiten)``, or a string saying why the independent model stands."""
         from .correlated import fit_correlated
 
         _, J = self.evaluate(x, data)
         w, V = np.linalg.eigh(J.T @ J + np.diag(precision))
         keep_w = w > 1e-12 * w[-1]
         std = np.sqrt(np.sum(V[:, keep_w] ** 2 / w[keep_w], axis=1))
-        out = fit_correlated(self.problem, x, data, keep, options.sigma_contact, precision,
-                             (lbx, ubx), std)
-        return (x, None, None) if out is None else out
+        return fit_correlated(self.problem, x, data, keep, options.sigma_contact, precision,
+                              (lbx, ubx), std)
 
     def _rounds(self, solver, x, xyz, keep, options, C0, lbx, ubx):
         """Solve, reject outliers, solve again, until no row is rejected (`keep` in place)."""
