@@ -66,14 +66,6 @@ REFERENCE = Path(__file__).resolve().parents[1] / "paper_figures" / "peer_figaro
 MAX_ITER, RTOL = 200, 1e-3
 
 
-def _variance_component(J, S, res, rows_c, kept_c, sigma_c):
-    """The contact sigma [mm] the residuals show (as :func:`evidence.evidence_step`)."""
-    Jc = J[rows_c]
-    e2 = float(np.sum((res["contact"].ravel()[kept_c] * sigma_c) ** 2))
-    red = len(rows_c) - float(np.sum(S * (Jc.T @ Jc)))
-    return float(np.sqrt(e2 / red)) if red > 1 else sigma_c
-
-
 def _student_loop(nu: float, per_parameter: bool):
     """An `evidence_loop` whose prior is a Student-t with `nu` dof per parameter (EM), or
     with `per_parameter` an ARD Gaussian (one width each, MacKay's fixed point)."""
@@ -115,7 +107,8 @@ def _student_loop(nu: float, per_parameter: bool):
                     tau[o:o + len(i)] = s / np.sqrt(w)
                     o += len(i)
             if estimate:
-                sigma_c = _variance_component(J, S, res, rows_c, kept_c, sigma_c)
+                sigma_c = evidence.variance_component(
+                    J[rows_c], S, res["contact"].ravel()[kept_c] * sigma_c) or sigma_c
             if np.max(np.abs(np.r_[tau, sigma_c] / old - 1.0)) < RTOL:
                 converged = True
                 break

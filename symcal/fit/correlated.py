@@ -140,14 +140,8 @@ class _Linear:
 
     def __init__(self, problem, x, data, sigma_contact):
         res, J = problem.evaluate(x, data)
-        lay = problem.layout
-        r = np.zeros(lay.n_residuals)
-        for kind, v in res.items():
-            v = np.asarray(v).ravel()
-            r[lay.row0[kind]: lay.row0[kind] + len(v)] = v
-        c0, nc = lay.row0["contact"], 3 * len(lay.contact_rows)
-        other = np.ones(lay.n_residuals, bool)
-        other[c0:c0 + nc] = False
+        r = problem.layout.stack(res)
+        c0, nc, other = problem.layout.contact_span()
         self.e = r[c0:c0 + nc] * sigma_contact
         self.Jc = J[c0:c0 + nc] * sigma_contact
         self.r_o, self.J_o = r[other], J[other]
@@ -162,6 +156,14 @@ class _Linear:
         return self._proj[basis.ell]
 
 
+def _normal(lin, P, Jp, ep, w):
+    """``(Jw, A, b)``: the projected contact Jacobian `Jp` weighted by `w` (the inverse
+    covariance, diagonal in the basis) and the normal equations ``A dx = -b`` of the
+    linearised generalised fit with the prior precision `P`."""
+    Jw = Jp * w[:, None]
+    return Jw, lin.A_o + Jw.T @ Jp + np.diag(P), lin.b_o + Jw.T @ ep + P * lin.x
+
+
 def log_evidence(lin, P, blocks, basis, sigma, a):
     """``(step, log evidence)`` of the generalised fit linearised at ``lin.x``, with white
     noise `sigma` and process amplitude `a` [mm] at the length scale of `basis`.
@@ -172,9 +174,7 @@ def log_evidence(lin, P, blocks, basis, sigma, a):
     """
     Jp, ep = lin.projected(blocks, basis)
     w = 1.0 / (sigma * sigma + a * a * basis.lam)
-    Jw = Jp * w[:, None]
-    A = lin.A_o + Jw.T @ Jp + np.diag(P)
-    b = lin.b_o + Jw.T @ ep + P * lin.x
+    _, A, b = _normal(lin, P, Jp, ep, w)
     quad = lin.q_o + float(np.sum(w * ep * ep))
     try:
         L = np.linalg.cholesky(A)
@@ -206,9 +206,7 @@ def _sizes(lin, P, blocks, basis, sigma, a):
     current = evidence_of(theta)
     for _ in range(MAX_SIZE_ITER):
         w = 1.0 / (D.T @ theta)
-        Jw = Jp * w[:, None]
-        A = lin.A_o + Jw.T @ Jp + np.diag(P)
-        b = lin.b_o + Jw.T @ ep + P * lin.x
+        Jw, A, b = _normal(lin, P, Jp, ep, w)
         try:
             S = np.linalg.inv(A)
         except np.linalg.LinAlgError:
@@ -327,13 +325,11 @@ def fit_correlated(problem, x, data, keep, sigma_contact, precision, bounds, std
                 "held by no row and no prior")
     if ev < ev_indep:
         return f"the evidence prefers independent errors (by {ev_indep - ev:.1f})"
-    c0, nc = lay.row0["contact"], 3 * len(lay.contact_rows)
+    c0, nc, other = lay.contact_span()
     root_w = 1.0 / np.sqrt(sigma * sigma + amp * amp * basis.lam)
 
     def whiten(J, r):
         """The generalised fit's Jacobian and residuals (whitened; contact rows by socket)."""
-        other = np.ones(lay.n_residuals, bool)
-        other[c0:c0 + nc] = False
         Jp, ep = basis.project(blocks, J[c0:c0 + nc] * sigma_contact, r[c0:c0 + nc] * sigma_contact)
         return np.vstack([J[other], Jp * root_w[:, None]]), np.concatenate([r[other], ep * root_w])
 

@@ -220,9 +220,8 @@ class Identification:
         from .correlated import fit_correlated
 
         _, J = self.evaluate(x, data)
-        w, V = np.linalg.eigh(J.T @ J + np.diag(precision))
-        keep_w = w > 1e-12 * w[-1]
-        std = np.sqrt(np.sum(V[:, keep_w] ** 2 / w[keep_w], axis=1))
+        S, _ = evidence._inverse(J.T @ J + np.diag(precision))  # the settling scale of a step
+        std = np.sqrt(np.clip(np.diag(S), 0.0, None))
         return fit_correlated(self.problem, x, data, keep, options.sigma_contact, precision,
                               (lbx, ubx), std)
 

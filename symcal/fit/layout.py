@@ -122,6 +122,23 @@ class Layout:
         s = self.sigma_rows(kind, options)
         return r_weighted * (s[:, None] if np.ndim(s) and np.ndim(r_weighted) == 2 else s)
 
+    def stack(self, res) -> np.ndarray:
+        """The residuals of :meth:`Problem.evaluate` (``{kind: rows}``) as one vector, in
+        the rows of its Jacobian."""
+        r = np.zeros(self.n_residuals)
+        for kind, v in res.items():
+            v = np.asarray(v).ravel()
+            r[self.row0[kind]: self.row0[kind] + len(v)] = v
+        return r
+
+    def contact_span(self):
+        """``(first row, number of rows, mask of the other rows)`` of the contact residuals
+        in the rows of the Jacobian."""
+        c0, nc = self.row0["contact"], 3 * len(self.contact_rows)
+        other = np.ones(self.n_residuals, bool)
+        other[c0:c0 + nc] = False
+        return c0, nc, other
+
     def kept(self, keep) -> dict:
         """Which residual rows of each kind are kept (a distance pair: both rows)."""
         return {"point": keep[self.point_rows], "contact": keep[self.contact_rows],

@@ -58,15 +58,6 @@ def flat_evidence(problem, x, data, keep, options) -> dict:
             "log_evidence": step.log_evidence, "sigma_contact_mm": None}
 
 
-def _stacked(res, lay) -> np.ndarray:
-    """The residuals of :meth:`Problem.evaluate` as one vector, in the rows of its Jacobian."""
-    r = np.zeros(lay.n_residuals)
-    for kind, v in res.items():
-        v = np.asarray(v).ravel()
-        r[lay.row0[kind]: lay.row0[kind] + len(v)] = v
-    return r
-
-
 def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats,
                   model_precision):
     """MAP solves under the prior scales (and contact sigma) the evidence chooses.
@@ -126,7 +117,7 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
         # The fixed point of the linearised residuals, from the update just made:
         # the next MAP solve starts there (a few MAP solves instead of one per update).
         scales, sigma_c = evidence.linear_fixed_point(
-            J, _stacked(res, lay), x, groups, problem.x_to_file, step.scales,
+            J, lay.stack(res), x, groups, problem.x_to_file, step.scales,
             (rows_c, sigma_c) if estimate else None)
         if not estimate:
             sigma_c = new_sigma

@@ -134,11 +134,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     res_w, J = problem.evaluate(x, data)
     rss = float(sum(np.sum(v ** 2) for v in res_w.values()))
     if whiten is not None:
-        r = np.zeros(lay.n_residuals)
-        for kind, v in res_w.items():
-            v = np.asarray(v).ravel()
-            r[lay.row0[kind]: lay.row0[kind] + len(v)] = v
-        J, r = whiten(J, r)
+        J, r = whiten(J, lay.stack(res_w))
         rss = float(r @ r)
     # Covariance needs the Jacobian in file units (per mm, per deg).
     J_file = J.copy()
