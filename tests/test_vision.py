@@ -263,3 +263,66 @@ def test_the_limb_model_measures_shaded_spheres(light):
         assert m.ok, (diffuse, m.status)
         e = (m.xyz - c) * 1000
         assert np.hypot(e[0], e[1]) <= 5 and abs(e[2]) <= 60, (diffuse, e)
+
+
+@pytest.mark.parametrize("ambient, background, step", [(0.3, 20, 40.0), (0.45, 30, 60.0),
+                                                       (0.1, 20, 0.0)])
+def test_the_rim_contrast_is_the_step_at_the_silhouette(ambient, background, step):
+    """Under a coaxial light Lambert's term is zero at the limb, so the step at the
+    silhouette is the ambient level less the table's, ``ambient * 200 - background``,
+    however bright the disc's middle. The limb model reports that step as the rim contrast,
+    to 10% (or 3 grey levels); a limb that fades into the table (no step) is `low contrast`,
+    not a centre placed on nothing."""
+    cam = Camera.ideal(dist=DIST)
+    rng = np.random.default_rng(11)
+    for c in field_positions(rng, 2):
+        img = render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, background=background,
+                            shading={"light": "coaxial", "ambient": ambient,
+                                     "diffuse": 1 - ambient})
+        m = measure_sphere(img, cam, D)
+        assert abs(m.contrast - step) <= max(0.1 * step, 3.0), (m.contrast, step)
+        assert (m.status == "low contrast") == (step < DetectSettings().min_contrast), m.status
+
+
+def test_a_side_lit_sphere_is_measured_on_its_dark_limb():
+    """A hard side light leaves one side of the limb at the ambient level only, 25 grey
+    levels above the table, while the lit side is 200 above it: the silhouette is found by
+    its departure from the table's noise there too (a share of the disc's contrast stopped
+    at the terminator, 30 px inside). Measured `ok` to 5 um laterally and 60 um in depth."""
+    cam = Camera.ideal(dist=DIST)
+    rng = np.random.default_rng(0)
+    kw = dict(shading={"light": (0.7, 0.2, -0.7), "ambient": 0.25, "diffuse": 0.75},
+              background=25)
+    ok = 0
+    for c in field_positions(rng, 4):
+        m = measure_sphere(render_sphere(cam, c, D, noise_sigma=2.0, rng=rng, **kw), cam, D)
+        if m.ok:
+            ok += 1
+            e = (m.xyz - c) * 1000
+            assert np.hypot(e[0], e[1]) <= 5 and abs(e[2]) <= 60, e
+    assert ok >= 3, ok
+
+
+def test_the_limb_models_bounded_step_is_the_constrained_least_squares():
+    """Where the free fit's step at the silhouette has the sign opposite to the sphere's
+    contrast, the limb model's residual is that of the fit without a step: checked against
+    numpy's lstsq on each ray, with and without the step's column."""
+    from symcal.vision.edges import _limb_basis, _limb_rss, _polarity
+
+    rng = np.random.default_rng(2)
+    t = np.arange(-16, 16.01, 0.5)
+    grid = np.arange(-2.0, 2.01, 0.5)
+    # rays: a limb rising out of a negative step, a positive step, and noise
+    u = np.clip(-t, 0, None)
+    prof = np.stack([10 + 30 * np.sqrt(u) - 12 * (t < 0), 10 + 20 * (t < 0) + 5 * np.sqrt(u),
+                     10 + 25 * np.sqrt(u)]) + rng.normal(0, 1, (3, len(t)))
+    PP = np.sum(prof * prof, axis=1)
+    rss = _limb_rss(prof, t, 0.8, grid, PP)
+    B = _limb_basis(t, 0.8, grid)
+    pol = _polarity(prof)
+    for g in range(len(grid)):
+        for r in range(len(prof)):
+            coef, res, *_ = np.linalg.lstsq(B[g], prof[r], rcond=None)
+            if coef[2] * pol[r] < 0:
+                _, res, *_ = np.linalg.lstsq(B[g][:, [0, 1, 3, 4]], prof[r], rcond=None)
+            assert rss[g, r] == pytest.approx(res[0], rel=1e-9, abs=1e-6)

@@ -50,6 +50,8 @@ class DetectSettings:
         Plausible stand-offs; a blob whose apparent size implies a distance
         outside is rejected as "wrong apparent size".
     min_contrast : float, [grey levels]
+        Status ``low contrast`` below this median step across the rim (on a shaded
+        sphere, the step at the silhouette: see :attr:`Measurement.contrast`).
     min_circularity : float
         ``4 pi area / perimeter^2`` of the coarse blob (1 for a disc).
     saturation_fraction : float
@@ -126,7 +128,9 @@ class Measurement:
     rim_fraction : float
         The share of the rays around the silhouette whose edge point the conic kept.
     contrast : float, [grey levels]
-        The median step across the rim.
+        The median step across the rim: on a shaded sphere, the limb model's step at
+        the silhouette (the limb's own grey level against the ground's), which a limb
+        that fades into the ground has none of, however bright the disc's middle.
     """
 
     status: str
@@ -251,7 +255,7 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
         max_blur = st.max_blur_px
     refused = _refuse(img, blob, xs, ys, contrast, st)
     if refused:
-        return Measurement(refused)
+        return Measurement(refused, blur_px=blur, contrast=float(np.median(contrast)))
     und = _undistort(camera, xs, ys)
     a, keep = fit_conic_robust(und[:, 0], und[:, 1])
     c = centre_from_conic(a, R)
