@@ -30,7 +30,8 @@ from symcal.vision.detect import measure_sphere
 from symcal.vision.measure import campaign_from_measurements
 from symcal.vision.render import render_sphere
 
-DEFAULT = "flat disc;coaxial light + highlight;soft shading 10%, coaxial;soft shading 20%, side light"
+DEFAULT = ("flat disc;coaxial light + highlight;soft shading 10%, coaxial;"
+           "soft shading 20%, side light;hard side light")
 
 
 def closed_loop(model, campaign, truth, cam, kw, rng) -> dict:

@@ -23,11 +23,11 @@ def cmd_measure(args) -> int:
         raise InputError(f"--standoff-range: expected LOW:HIGH in mm, got {args.standoff_range!r}")
     camera = camera_from_file(args.camera)
     poses = read_poses(args.poses) if args.poses else None
-    results = measure_images(args.images, camera, args.diameter,
-                             DetectSettings(z_range=(lo, hi), max_std_mm=args.max_std))
+    settings = DetectSettings(z_range=(lo, hi), max_std_mm=args.max_std)
+    results = measure_images(args.images, camera, args.diameter, settings)
     failed = [(n, m) for n, m in results if not m.ok]
     for n, m in failed:
-        _warn(f"{n}: {m.status}")
+        _warn(f"{n}: {_why(m, settings)}")
     if len(failed) == len(results):
         raise InputError(f"none of the {len(results)} images was measured (first: "
                          f"{failed[0][0]}: {failed[0][1].status}); nothing written")
@@ -53,6 +53,20 @@ def cmd_measure(args) -> int:
     unseen_any = poses is not None and bool(unseen)
     return (EXIT_NOT_CONVERGED if failed or (poses is not None and (missing or dropped))
             or unseen_any else EXIT_OK)
+
+
+def _why(m, settings) -> str:
+    """The status of a measurement that is not ``ok``, with the figure behind it."""
+    import math
+
+    if m.status == "low contrast" and math.isfinite(m.contrast):
+        return (f"low contrast (the rim's step against the table is {m.contrast:.0f} grey "
+                f"levels, at least {settings.min_contrast:.0f} needed: where the sphere's limb "
+                "fades into the table its silhouette cannot be placed; light the rim, e.g. "
+                "a backlight, or a table darker or brighter than the limb)")
+    if m.status == "blurred" and math.isfinite(m.blur_px):
+        return f"blurred (the rim's blur is {m.blur_px:.1f} px sd)"
+    return m.status
 
 
 def cmd_camera_calibrate(args) -> int:
