@@ -220,6 +220,9 @@ SHADINGS = [
                               background=30)),
     ("low contrast", dict(shading={"light": "coaxial", "ambient": 0.05, "diffuse": 0.95},
                           background=60, foreground=120)),
+    # the shadowed side of the limb as dark as the table, the lit side 180 above it
+    ("side light, one side lost", dict(shading={"light": (0.7, 0.2, -0.7), "ambient": 0.1,
+                                                "diffuse": 0.9}, background=20)),
 ]
 
 
@@ -326,3 +329,31 @@ def test_the_limb_models_bounded_step_is_the_constrained_least_squares():
             if coef[2] * pol[r] < 0:
                 _, res, *_ = np.linalg.lstsq(B[g][:, [0, 1, 3, 4]], prof[r], rcond=None)
             assert rss[g, r] == pytest.approx(res[0], rel=1e-9, abs=1e-6)
+
+
+def test_the_cone_of_half_a_rim_gives_the_exact_centre():
+    """The sphere's three coordinates from the tangent rays of half its rim, exactly (a
+    general conic's five are barely fixed by half a rim), from a start 5 mm away; with noise
+    on the whole rim, the same centre as the conic's to within its noise."""
+    from symcal.vision.conic import fit_cone
+
+    c = np.array([20.0, -15.0, 170.0])
+    R = D / 2
+    n = c / np.linalg.norm(c)
+    e1 = np.cross(n, [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(n, e1)
+    alpha = np.arcsin(R / np.linalg.norm(c))
+    phi = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    d = (np.cos(alpha) * n[None, :]
+         + np.sin(alpha) * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2))
+    x, y = d[:, 0] / d[:, 2], d[:, 1] / d[:, 2]
+    half = np.cos(phi) > 0
+    got, keep = fit_cone(x[half], y[half], R, c + np.array([1.0, 1.0, 5.0]))
+    assert keep.all() and np.allclose(got, c, atol=1e-9)
+    rng = np.random.default_rng(4)
+    xn, yn = x + rng.normal(0, 1e-5, len(x)), y + rng.normal(0, 1e-5, len(y))
+    a, _ = fit_conic_robust(xn, yn)
+    c_conic = centre_from_conic(a, R)
+    got, _ = fit_cone(xn, yn, R, c_conic)
+    assert np.linalg.norm(got - c) < 0.01 and np.linalg.norm(got - c_conic) < 0.01

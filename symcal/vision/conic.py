@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["fit_conic_robust", "centre_from_conic", "naive_centre"]
+__all__ = ["fit_conic_robust", "centre_from_conic", "naive_centre", "fit_cone"]
 
 
 # -- geometry -------------------------------------------------------------------------
@@ -115,3 +115,44 @@ def naive_centre(a, radius_mm: float):
     d = radius_mm / np.sin(alpha)
     ray = np.array([centre[0], centre[1], 1.0])
     return d * ray / np.linalg.norm(ray), centre, axes
+
+
+def fit_cone(x, y, radius_mm: float, c0, rounds: int = 4, k: float = 3.5,
+             iterations: int = 20):
+    """The centre [mm] of the sphere of known radius whose cone of tangent rays best fits the
+    points (x, y) (normalized image coordinates), from the start `c0`.
+
+    A sphere's centre has three coordinates, where a general conic has five, so part of
+    a rim (a half, say) still fixes it. Each point's unit ray ``d`` meets the cone where
+    ``d . c = sqrt(|c|^2 - R^2)``: Gauss-Newton on those residuals [mm], the points beyond
+    `k` robust sds out, `rounds` times.
+
+    Returns
+    -------
+    c : ndarray, shape (3,), or None when the fit leaves the sphere behind the camera or
+        around it
+    keep : ndarray of bool, shape (n,)
+    """
+    d = np.column_stack([x, y, np.ones_like(x)])
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    c = np.asarray(c0, float).copy()
+    keep = np.ones(len(d), bool)
+    for r in range(rounds + 1):
+        for _ in range(iterations):
+            h2 = c @ c - radius_mm ** 2
+            if not h2 > 0:
+                return None, keep
+            h = np.sqrt(h2)
+            step = np.linalg.lstsq(d[keep] - c / h, h - d[keep] @ c, rcond=None)[0]
+            c = c + step
+            if np.linalg.norm(step) < 1e-12 * np.linalg.norm(c):
+                break
+        h2 = c @ c - radius_mm ** 2
+        if not (h2 > 0 and c[2] > 0 and np.all(np.isfinite(c))):
+            return None, keep
+        res = np.abs(d @ c - np.sqrt(h2))
+        new = res <= k * (1.4826 * np.median(res[keep]) + 1e-15)
+        if r == rounds or new.sum() < 6 or np.array_equal(new, keep):
+            break
+        keep = new
+    return c, keep

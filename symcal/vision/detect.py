@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .camera import Camera
-from .conic import _sampson, centre_from_conic, fit_conic_robust, naive_centre
+from .conic import _sampson, centre_from_conic, fit_cone, fit_conic_robust, naive_centre
 from .edges import LIMB_SIGMAS, _edge_points, _shaded_edge_points
 from .quality import centre_covariance
 
@@ -268,7 +268,7 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
         return Measurement("blurred", n_edge=int(keep.sum()), blur_px=blur,
                            rim_fraction=rim_fraction)
     if shaded and c is not None:
-        spread_mm = _half_rim_spread(und, rays, R)
+        spread_mm = _half_rim_spread(und, rays, c, R)
         spread_px = spread_mm * camera.f / c[2]
         if not spread_px <= st.max_half_rim_spread_px:
             return Measurement("shaded sphere", n_edge=int(keep.sum()))
@@ -339,14 +339,18 @@ def _window_shift(camera, points, c, radius_mm) -> np.ndarray:
     return np.full(3, np.inf) if c_half is None else np.abs(c_half - c)
 
 
-def _half_rim_spread(und, th, radius_mm):
+def _half_rim_spread(und, th, c, radius_mm):
     """Largest lateral distance [mm] between the centres fitted to opposite half rims
     (left against right, top against bottom). A correctly placed silhouette gives the same
-    centre from every half; an edge biased by a terminator or a side light does not."""
+    centre from every half, up to the halves' noise; an edge biased by a terminator or a
+    side light does not. Each half's centre is the cone of its points, from the whole
+    rim's centre `c` (:func:`symcal.vision.conic.fit_cone`: the three coordinates that half
+    a rim fixes, where a general conic's five are barely fixed by it, so the halves' noise
+    is that of the rim's, not many times it)."""
     out = 0.0
     for a, b in ((np.cos(th) > 0, np.cos(th) < 0), (np.sin(th) > 0, np.sin(th) < 0)):
-        ca = centre_from_conic(fit_conic_robust(und[a, 0], und[a, 1])[0], radius_mm)
-        cb = centre_from_conic(fit_conic_robust(und[b, 0], und[b, 1])[0], radius_mm)
+        ca = fit_cone(und[a, 0], und[a, 1], radius_mm, c)[0]
+        cb = fit_cone(und[b, 0], und[b, 1], radius_mm, c)[0]
         if ca is None or cb is None:
             return np.inf
         out = max(out, float(np.hypot(*(ca - cb)[:2])))
