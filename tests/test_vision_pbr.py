@@ -71,3 +71,18 @@ def test_never_confidently_wrong(measured):
             assert lat <= 50.0 and lat <= 3 * s_lat, (name, light, lat, s_lat)
             _, dz = _errors_um(m, c)
             assert dz <= 3 * m.std_xyz[2] * 1000, (name, light, dz, m.std_xyz[2])
+
+
+def test_the_exact_silhouette_is_where_a_flat_disc_has_its_rim():
+    """The study's exact silhouette (the tangent cone of the stored centre through the
+    camera's distortion, by bisection) against the rim of the self-luminous checks, a flat
+    disc, placed by the limb model at the blur the flat-disc model measures on them: within
+    0.03 px on every check (0.03 px is a 0.04 mm error in depth at 170 mm)."""
+    from vision_pbr import rim_offset
+
+    cam, D, items = load_set()
+    for name, light, img, centre in items:
+        if light.startswith("uniform"):
+            blur = measure_sphere(img, cam, D).blur_px
+            offset, step, _ = rim_offset(cam, D, img, centre, (blur,))
+            assert abs(offset) <= 0.03 and step > 150, (name, offset, step)

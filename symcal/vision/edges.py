@@ -423,7 +423,7 @@ def _robust_circle(x, y, floor: float = 0.5):
     return xc, yc, rc
 
 
-def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
+def _shaded_edge_points(img, centre, r, n_rays: int = 1440, sigmas=LIMB_SIGMAS):
     """Edge points of a shaded sphere: the silhouette, not the half-level step.
 
     The coarse disc is refined to the outermost departure from the local
@@ -442,7 +442,8 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
     (:data:`LIMB_HALF_SPAN` / 2): where the model describes the rim, both
     give one silhouette up to noise; where it does not (a profile that
     shading shapes otherwise, a light off the axis), the edge moves with the
-    window, and their disagreement is the model's own error.
+    window, and their disagreement is the model's own error. `sigmas`: the
+    blurs [px] the model chooses from (one: a blur known otherwise).
     """
     # Work on the region the coarse silhouette's rays reach (2 r) only.
     H, W = img.shape
@@ -460,7 +461,7 @@ def _shaded_edge_points(img, centre, r, n_rays: int = 1440):
                          cy + (r + t)[None, :] * sn[rays, None])
         # the first pass only centres the profiles: one blur, the middle of the grid's
         t0, sigma, _, window, step = _fit_limb_edges(
-            prof, t, sigmas=(LIMB_SIGMAS[len(LIMB_SIGMAS) // 2],) if rays.step else LIMB_SIGMAS)
+            prof, t, sigmas=(sigmas[len(sigmas) // 2],) if rays.step else sigmas)
         if rays.step:
             # The coarse circle is where the limb first departs from the ground beyond its
             # noise: inside a limb that fades into the ground, by as much as the half-length
