@@ -310,8 +310,9 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1, window=None)
         inside = (grid >= window[0] - 1e-9) & (grid <= window[1] + 1e-9)
         if inside.sum() >= 3:
             grid = grid[inside]
-    curves = {sigma: _limb_rss(sub, t, sigma, grid, PPs, pols) for sigma in sigmas}
-    total = {s_: float(np.sum(np.min(c_, axis=0))) for s_, c_ in curves.items()}
+    # (rss, step) per blur tried; on every ray already when the subset is every ray
+    curves = {sigma: _limb_rss(sub, t, sigma, grid, PPs, pols, with_step=True) for sigma in sigmas}
+    total = {s_: float(np.sum(np.min(c_[0], axis=0))) for s_, c_ in curves.items()}
     order = sorted(curves)
     b = order.index(min(total, key=total.get))
     for _ in range(REFINE_SIGMA):
@@ -330,12 +331,13 @@ def _fit_limb_edges(prof, t, sigmas=LIMB_SIGMAS, step: float = 0.1, window=None)
         s_new = float(np.exp(np.clip(-Bc / (2 * A), xs[0], xs[2])))
         if min(abs(s_new / s_ - 1) for s_ in order) < 1e-3:
             break
-        curves[s_new] = _limb_rss(sub, t, s_new, grid, PPs, pols)
-        total[s_new] = float(np.sum(np.min(curves[s_new], axis=0)))
+        curves[s_new] = _limb_rss(sub, t, s_new, grid, PPs, pols, with_step=True)
+        total[s_new] = float(np.sum(np.min(curves[s_new][0], axis=0)))
         order = sorted(curves)
         b = order.index(min(total, key=total.get))
     sigma = order[b]
-    rss, jump = _limb_rss(prof, t, sigma, grid, PP, pol, with_step=True)
+    rss, jump = curves[sigma] if k == 1 else _limb_rss(prof, t, sigma, grid, PP, pol,
+                                                       with_step=True)
     j = np.clip(np.argmin(rss, axis=0), 1, len(grid) - 2)
     cols = np.arange(len(prof))
     y0, y1, y2 = rss[j - 1, cols], rss[j, cols], rss[j + 1, cols]
