@@ -10,6 +10,22 @@ from ._common import EXIT_OK, _warn
 from ..errors import InputError
 
 
+def _urdf(args, dest: str = "urdf"):
+    """The URDF argument `dest` with its ``--xacro-arg`` and ``--package-path``."""
+    from ..robots.urdf import urdf_source
+
+    return urdf_source(getattr(args, dest), args.xacro_arg, args.package_path)
+
+
+def add_urdf_source_options(s) -> None:
+    """``--xacro-arg`` and ``--package-path``: what a xacro file needs to be expanded."""
+    s.add_argument("--xacro-arg", action="append", default=[], metavar="NAME:=VALUE",
+                   help="an argument of a xacro file (repeat for several)")
+    s.add_argument("--package-path", action="append", default=[], metavar="[NAME=]DIR",
+                   help="where a xacro's $(find pkg) and package://pkg are: DIR holds the "
+                   "packages, or NAME=DIR is the package NAME (repeat; also ROS_PACKAGE_PATH)")
+
+
 def cmd_urdf_import(args) -> int:
     import numpy as np
 
@@ -20,7 +36,7 @@ def cmd_urdf_import(args) -> int:
 
     if Path(args.out).resolve() == Path(args.urdf).resolve():
         raise InputError(f"--out {args.out} is the input URDF")
-    model, ch = model_from_urdf(args.urdf, args.tip, args.base, tool=args.tool, name=args.name)
+    model, ch = model_from_urdf(_urdf(args), args.tip, args.base, tool=args.tool, name=args.name)
     if not args.all:
         model, b = select_identified(model)
         red = ", ".join(sorted(b["redundant"]))
@@ -67,12 +83,13 @@ def cmd_urdf_export(args) -> int:
                 raise InputError(f"{what} is the same file as {role} ({p})")
     full = load_model(args.model)
     calibrated = full.geometric()
-    nominal, ch = model_from_urdf(args.urdf, args.tip, args.base, tool=args.tool)
+    urdf = _urdf(args)
+    nominal, ch = model_from_urdf(urdf, args.tip, args.base, tool=args.tool)
     if calibrated.n_joints != nominal.n_joints:
         raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
                          f"{ch.base} -> {ch.tip} of {args.urdf} has {nominal.n_joints}")
     check_compatible(nominal, calibrated, f"{args.model} (against {args.urdf}, --tool {args.tool})")
-    info = export_urdf(nominal, calibrated, args.urdf, args.out, args.tip, args.base, args.tool)
+    info = export_urdf(nominal, calibrated, urdf, args.out, args.tip, args.base, args.tool)
     rng = np.random.default_rng(0)
     q = rng.uniform(calibrated.limits[:, 0], calibrated.limits[:, 1], (200, calibrated.n_joints))
     exported = chain_from_urdf(args.out, args.tip, args.base)
@@ -140,7 +157,7 @@ def cmd_evaluate(args) -> int:
         raise InputError("give --model MODEL.toml or --urdf ROBOT.urdf (with --tip)")
     if args.urdf:
         from ..robots.urdf import model_from_urdf
-        model, _ = model_from_urdf(args.urdf, args.tip, args.base, tool="point")
+        model, _ = model_from_urdf(_urdf(args), args.tip, args.base, tool="point")
     else:
         model = load_model(args.model)
     c = campaign_from_csv(args.data, n_joints=model.n_joints)
@@ -165,7 +182,8 @@ def add_parsers(sub) -> None:
     s = sub.add_parser("urdf", help="URDF in: an exact MDH model of a revolute chain")
     usub = s.add_subparsers(dest="urdf_command", required=True)
     s = usub.add_parser("import", help="convert the chain base -> tip of a URDF into a model TOML")
-    s.add_argument("urdf", metavar="ROBOT.urdf")
+    s.add_argument("urdf", metavar="ROBOT.urdf", help="a URDF, or a xacro file (*.xacro)")
+    add_urdf_source_options(s)
     s.add_argument("--tip", required=True, help="the tip link (e.g. ball_link)")
     s.add_argument("--base", help="the base link (default: the URDF's root)")
     s.add_argument("--tool", choices=("point", "frame"), default="point",
@@ -183,7 +201,9 @@ def add_parsers(sub) -> None:
     s = usub.add_parser("export", help="write a calibrated model into the URDF's joint origins")
     s.add_argument("--model", required=True, help="the calibrated model TOML (symcal solve "
                    "--model-out) of a model imported from --urdf")
-    s.add_argument("--urdf", required=True, help="the original URDF")
+    s.add_argument("--urdf", required=True, help="the original URDF (or xacro: the output is "
+                   "then its expansion, a plain URDF)")
+    add_urdf_source_options(s)
     s.add_argument("--tip", default="ball_link")
     s.add_argument("--base")
     s.add_argument("--tool", choices=("point", "frame"), default="point")
@@ -220,7 +240,8 @@ def add_parsers(sub) -> None:
 
     s = sub.add_parser("evaluate", help="consistency and spacing error on contact rows")
     s.add_argument("--model", help="model TOML (or a built-in name)")
-    s.add_argument("--urdf", help="a URDF instead of a model")
+    s.add_argument("--urdf", help="a URDF (or xacro) instead of a model")
+    add_urdf_source_options(s)
     s.add_argument("--tip", default="ball_link", help="tip link of --urdf (ball_link)")
     s.add_argument("--base", help="base link of --urdf")
     s.add_argument("--data", required=True, help="campaign CSV (held-out rows)")

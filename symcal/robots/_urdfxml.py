@@ -14,10 +14,16 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ._urdfsource import UrdfSource, load_urdf_document, load_yourdfpy, urdf_source
 
-__all__ = ["M_TO_MM", "UrdfChain", "chain_from_urdf"]
+__all__ = ["M_TO_MM", "UrdfChain", "chain_from_urdf", "UrdfSource", "urdf_source"]
 
 M_TO_MM = 1000.0
+#: The longest chain of an arm read as metres [mm]: the links' offsets from the first
+#: joint to the tip added up. The longest-reach industrial arms reach under 5 m and their
+#: offsets add up to less than twice that; an arm written in mm instead reads 1000 times
+#: too long, so that even a 2 cm one passes this.
+MAX_CHAIN_MM = 20000.0
 _LOADED: dict = {}
 
 
@@ -70,80 +76,21 @@ class UrdfChain:
 
 
 def _load(path):
-    """Parse a URDF with yourdfpy; every failure is an InputError naming the file."""
-    import yourdfpy
-
-    from lxml import etree
-
-    from .._io import read_input_bytes
-
-    path = Path(path)
-    text = read_input_bytes(path, "URDF file")
-
-    try:
-        etree.fromstring(text)
-    except etree.XMLSyntaxError as exc:
-        line, col = exc.position if exc.position else (None, None)
-        where = f", line {line}, column {col}" if line else ""
-        msg = " ".join(str(exc.msg).split())[:150]
-        raise InputError(f"{path}{where}: malformed XML ({msg})") from None
-    except ValueError as exc:  # e.g. an encoding declaration in a str
-        raise InputError(f"{path}: malformed XML ({' '.join(str(exc).split())[:150]})") from None
-    key = (str(path.resolve()), text)
-    if key in _LOADED:
-        return _LOADED[key]
-    _check_numbers(etree.fromstring(text), path)
-    try:
-        urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
-                                  build_collision_scene_graph=False, load_collision_meshes=False)
-    except Exception as exc:  # noqa: BLE001 - yourdfpy raises many types on bad input
-        first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
-        raise InputError(f"{path}: not a valid URDF ({type(exc).__name__}: {first})") from None
-    _LOADED.clear()  # keep one: a CLI run reads one URDF several times
-    _LOADED[key] = urdf
-    return urdf
-
-
-def _check_numbers(root, path) -> None:
-    """Every number yourdfpy will parse, checked first so that the error names the element,
-    its joint or link, and the line."""
-    for el in root.iter():
-        for attr, n in (("xyz", 3), ("rpy", 3), ("lower", 1), ("upper", 1), ("value", 1)):
-            if attr not in el.attrib or (attr == "value" and el.tag not in ("mass",)):
-                continue
-            owner = el.getparent()
-            while owner is not None and owner.tag not in ("joint", "link"):
-                owner = owner.getparent()
-            who = f"{owner.tag} {owner.get('name')!r}, " if owner is not None else ""
-            parts = el.attrib[attr].split()
-            try:
-                vals = [float(v) for v in parts]
-            except ValueError:
-                raise InputError(f"{path}, line {el.sourceline}: {who}<{el.tag} {attr}="
-                                 f"\"{el.attrib[attr]}\">: not {n} number(s)") from None
-            if len(vals) != n or not all(np.isfinite(vals)):
-                raise InputError(f"{path}, line {el.sourceline}: {who}<{el.tag} {attr}="
-                                 f"\"{el.attrib[attr]}\">: expected {n} finite number(s)")
-    for j in root.iter("joint"):
-        kind = j.get("type")
-        if kind not in ("revolute", "continuous", "prismatic", "fixed", "floating", "planar"):
-            raise InputError(f"{path}, line {j.sourceline}: joint {j.get('name')!r}: unknown "
-                             f"type {kind!r} (revolute, continuous, prismatic, fixed, floating "
-                             "or planar)")
+    """The yourdfpy model of a URDF or xacro (a path or a :class:`UrdfSource`), its
+    extensions dropped and every number and the tree checked first; cached for one source."""
+    doc = load_urdf_document(path)
+    key = (doc.source, doc.text)
+    if key not in _LOADED:
+        urdf = load_yourdfpy(doc)
+        _LOADED.clear()  # keep one: a CLI run reads one URDF several times
+        _LOADED[key] = urdf
+    return _LOADED[key]
 
 
 def _where(path, joint_name: str) -> str:
     """``PATH, line N`` of the joint `joint_name` (``PATH`` alone when it cannot be found)."""
-    from lxml import etree
-
-    try:
-        root = etree.fromstring(Path(path).read_bytes())
-    except (OSError, etree.XMLSyntaxError):
-        return str(path)
-    for j in root.iter("joint"):
-        if j.get("name") == joint_name:
-            return f"{path}, line {j.sourceline}"
-    return str(path)
+    doc = load_urdf_document(path)
+    return doc.at(doc.joint_line(joint_name))
 
 
 def _origin(joint, path) -> np.ndarray:
@@ -189,19 +136,22 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
     origins, axes, limits, names = [np.eye(4)], [], [], []
     for j in path_joints:
         if j.mimic is not None:
-            raise InputError(f"{_where(path, j.name)}: joint {j.name!r} mimics {j.mimic.joint!r}: mimic joints "
-                             "on the chain are not supported")
+            raise InputError(f"{_where(path, j.name)}: joint {j.name!r} mimics "
+                             f"{j.mimic.joint!r}: a mimic joint on the chain {base} -> {tip} is "
+                             "not supported (choose a --tip before it)")
         if j.type == "fixed":
             origins[-1] = origins[-1] @ _origin(j, path)
             continue
         if j.type not in ("revolute", "continuous"):
-            raise InputError(f"{_where(path, j.name)}: joint {j.name!r} is {j.type}: symcal models revolute "
-                             "chains only (prismatic, floating and planar joints are not supported)")
+            raise InputError(f"{_where(path, j.name)}: joint {j.name!r} is {j.type}: symcal "
+                             f"models revolute chains only, and {j.name!r} is on the chain "
+                             f"{base} -> {tip} (choose a --base after it or a --tip before it)")
         origins[-1] = origins[-1] @ _origin(j, path)
         axis = np.array([0.0, 0.0, 1.0] if j.axis is None else j.axis, dtype=float)
         norm = np.linalg.norm(axis)
         if not np.isfinite(norm) or norm < 1e-12:
-            raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: zero or malformed axis")
+            raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: zero or malformed "
+                             "axis")
         axes.append(axis / norm)
         if j.type == "continuous" or j.limit is None or j.limit.lower is None \
                 or j.limit.upper is None:
@@ -209,13 +159,19 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
         else:
             lim = (np.degrees(float(j.limit.lower)), np.degrees(float(j.limit.upper)))
             if not lim[0] < lim[1]:
-                raise InputError(f"{path}: joint {j.name!r}: lower limit {lim[0]:g} deg is not "
+                raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: lower limit {lim[0]:g} deg is not "
                                  f"below the upper {lim[1]:g} deg")
         limits.append(lim)
         names.append(j.name)
         origins.append(np.eye(4))
     if not names:
         raise InputError(f"{path}: no revolute joint between {base!r} and {tip!r}")
+    length = float(sum(np.linalg.norm(T[:3, 3]) for T in origins[1:]))
+    if length > MAX_CHAIN_MM:
+        raise InputError(f"{path}: the chain {base} -> {tip} is {length / M_TO_MM:.4g} m long "
+                         f"(its offsets from {names[0]!r} on, added up), longer than any arm "
+                         f"({MAX_CHAIN_MM / M_TO_MM:g} m): its lengths look like mm, but a "
+                         "URDF's are metres (divide every xyz by 1000)")
     return UrdfChain(names, np.array(origins), np.array(axes), np.array(limits), base, tip,
                      str(path))
 

@@ -24,6 +24,10 @@ Fixed joints fold into their neighbours; side branches (fingers) are not on
 the chain and are ignored. A continuous joint is a revolute joint with the
 limits [-360, 360] deg. Prismatic, floating and planar joints, and mimic
 joints on the chain, are refused.
+
+Every function takes a URDF path, a xacro path (expanded with its defaults)
+or a :class:`UrdfSource` (a xacro with ``--xacro-arg`` and ``--package-path``);
+only ``<robot>``'s own links and joints are read (:mod:`._urdfsource`).
 """
 
 from __future__ import annotations
@@ -33,12 +37,13 @@ from pathlib import Path
 
 import numpy as np
 
-from ._urdfxml import M_TO_MM, UrdfChain, _load, _mdh, _rz, chain_from_urdf
+from ._urdfxml import (M_TO_MM, UrdfChain, UrdfSource, _load, _mdh, _rz, chain_from_urdf,
+                       urdf_source)
 from ..errors import InputError
 from ..kinematics.model import KINDS, RobotModel
 
-__all__ = ["UrdfChain", "chain_from_urdf", "model_from_urdf", "PARALLEL_DEG", "urdf_fk",
-           "candidate_parameters"]
+__all__ = ["UrdfChain", "UrdfSource", "urdf_source", "chain_from_urdf", "model_from_urdf",
+           "PARALLEL_DEG", "urdf_fk", "candidate_parameters"]
 
 #: Consecutive joint axes closer to parallel than this use the beta form.
 PARALLEL_DEG = 5.0
@@ -158,7 +163,8 @@ def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point"
     nominal = np.array(rows, dtype=float)
     nominal[:, [0, 3, 4]] = np.degrees(nominal[:, [0, 3, 4]])
     nominal = np.where(np.abs(nominal) < 1e-12, 0.0, nominal)
-    model = RobotModel(name=name or f"{Path(path).stem} ({ch.base} -> {ch.tip})",
+    stem = Path(path).name.removesuffix(".xacro").removesuffix(".urdf")
+    model = RobotModel(name=name or f"{stem} ({ch.base} -> {ch.tip})",
                        nominal=nominal, limits=ch.limits, identified=(),
                        source=str(path), base=base_T)
     model = model.with_identified(candidate_parameters(model, tool))

@@ -8,6 +8,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..kinematics.model import RobotModel
+from ._urdfsource import load_urdf_document
 from ._urdfxml import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
 
 __all__ = ["export_urdf", "urdf_from_model", "joint_errors_path", "write_joint_errors"]
@@ -105,6 +106,9 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
                 tip: str, base: str | None = None, tool: str = "point") -> dict:
     """Write `calibrated`'s kinematics into a copy of the URDF at `urdf_path`.
 
+    `urdf_path` may be a xacro (a path or a :class:`~._urdfsource.UrdfSource`):
+    the copy is then its expansion, a plain URDF.
+
     Every revolute joint of the chain gets the origin that makes the URDF's
     forward kinematics equal the calibrated model's; the link frames move
     with the calibrated joints (each keeps the pose it had relative to its
@@ -142,8 +146,10 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     # The link of revolute joint i keeps its pose relative to MDH frame i-1.
     new_world = {ch.base: np.eye(4)}
     changed = []
-    tree = etree.parse(str(urdf_path))
-    by_name = {el.get("name"): el for el in tree.getroot().iter("joint")}
+    # The whole file (a xacro's expansion), extensions and all; only <robot>'s own
+    # <joint> children are joints (a transmission's <joint> is not).
+    tree = etree.fromstring(load_urdf_document(urdf_path).text)
+    by_name = {el.get("name"): el for el in tree.findall("joint")}
     k = 0
     for j in order:
         O_old = _origin(j, urdf_path)
