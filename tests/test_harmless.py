@@ -23,6 +23,7 @@ COMMANDS = {
                          "--out", "OUT"],
     "urdf import": ["urdf", "import", "IN", "--tip", "ball_link", "--out", "OUT"],
     "urdf export": ["urdf", "export", "--model", "IN", "--urdf", "IN2", "--out", "OUT"],
+    "urdf expand": ["urdf", "expand", "IN", "--out", "OUT"],
     "import mukca": ["import", "mukca", "IN", "--out", "OUT"],
     "split": ["split", "IN", "--out-train", "OUT", "--out-test", "OUT2"],
     "evaluate": ["evaluate", "--model", "IN", "--data", "IN2", "--json", "OUT"],

@@ -108,6 +108,8 @@ EXAMPLES = {
     "urdf": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
     "urdf import": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
     "urdf export": "symcal urdf export --model cal.toml --urdf robot.urdf --out calibrated.urdf",
+    "urdf expand": "symcal urdf expand robot.urdf.xacro --xacro-arg prefix:=arm_ "
+                   "--package-path ~/ws/src --out robot.urdf",
     "import": "symcal import mukca data/panda_3 --spacing 50 --out panda_3.csv",
     "import mukca": "symcal import mukca data/panda_3 --spacing 50 --out panda_3.csv",
     "split": "symcal split panda_3.csv --train 0.7 --seed 0 --out-train train.csv "

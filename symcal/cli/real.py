@@ -67,6 +67,18 @@ def cmd_urdf_import(args) -> int:
     return EXIT_OK
 
 
+def cmd_urdf_expand(args) -> int:
+    from .._io import atomic_write
+    from ..robots.urdf import expanded_urdf
+
+    text = expanded_urdf(_urdf(args))
+    with atomic_write(args.out, "wb") as fh:
+        fh.write(text)
+    print(f"wrote {args.out}: {args.urdf} as a plain URDF (the lines the import's messages "
+          "name)")
+    return EXIT_OK
+
+
 def cmd_urdf_export(args) -> int:
     import numpy as np
 
@@ -198,6 +210,12 @@ def add_parsers(sub) -> None:
                     files=FileRoles(inputs=("urdf",),
                                     outputs=("out",),
                                     positional=("urdf",)))
+    s = usub.add_parser("expand", help="a xacro file expanded into a plain URDF")
+    s.add_argument("urdf", metavar="ROBOT.urdf.xacro")
+    add_urdf_source_options(s)
+    s.add_argument("--out", required=True, help="the URDF to write")
+    s.set_defaults(func=cmd_urdf_expand,
+                   files=FileRoles(inputs=("urdf",), outputs=("out",), positional=("urdf",)))
     s = usub.add_parser("export", help="write a calibrated model into the URDF's joint origins")
     s.add_argument("--model", required=True, help="the calibrated model TOML (symcal solve "
                    "--model-out) of a model imported from --urdf")

@@ -265,4 +265,16 @@ def _xacro_error(xacro, path, exc) -> InputError:
         return InputError(f"{where}, line {exc.lineno}, column {exc.offset}: malformed XML "
                           f"({xml.parsers.expat.ErrorString(exc.code)})")
     msg = " ".join(str(exc).split()) or type(exc).__name__
-    return InputError(f"{where}: xacro cannot expand it ({msg[:200]})")
+    old = [f for f in [path, *xacro.all_includes] if _old_syntax(f)]
+    hint = (f"; {Path(old[0]).name} uses <property> or <macro> without the xacro: prefix, "
+            "which xacro 2 no longer reads: write <xacro:property>, <xacro:macro>") if old else ""
+    return InputError(f"{where}: xacro cannot expand it ({msg[:200]}){hint}")
+
+
+def _old_syntax(file) -> bool:
+    """A file of the first xacro syntax: ``<property>`` or ``<macro>`` without a prefix."""
+    try:
+        text = Path(file).read_bytes()
+    except OSError:
+        return False
+    return re.search(rb"<(property|macro)\s", text) is not None

@@ -43,7 +43,7 @@ from ..errors import InputError
 from ..kinematics.model import KINDS, RobotModel
 
 __all__ = ["UrdfChain", "UrdfSource", "urdf_source", "chain_from_urdf", "model_from_urdf",
-           "PARALLEL_DEG", "urdf_fk", "candidate_parameters"]
+           "PARALLEL_DEG", "urdf_fk", "candidate_parameters", "expanded_urdf"]
 
 #: Consecutive joint axes closer to parallel than this use the beta form.
 PARALLEL_DEG = 5.0
@@ -263,6 +263,14 @@ def candidate_parameters(model: RobotModel, tool: str) -> list:
     else:
         out += [f"{k}{n}" for k in ("theta", "d", "a", "alpha")] + [f"theta{n + 1}", f"d{n + 1}"]
     return out
+
+
+def expanded_urdf(path) -> bytes:
+    """The whole text of a URDF, or of a xacro's expansion (a plain URDF), checked as the
+    import checks it (``symcal urdf expand``)."""
+    from ._urdfsource import load_urdf_document
+
+    return load_urdf_document(path).text
 
 
 def urdf_fk(path, tip: str, q_deg, base: str | None = None) -> np.ndarray:
