@@ -17,10 +17,14 @@ Outcomes per chain: ``imported`` (with its FK error), ``refused`` (as the rules
 say), and the two failures, ``refused but revolute`` and ``imported but
 should be refused``, and ``FK mismatch`` (above 1e-6 mm).
 
-Writes ``urdf_zoo.json`` into ``--out`` and prints the table.
+Writes ``urdf_zoo.json`` and ``urdf_zoo.md`` (``urdf_zoo_TAG.*`` with ``--tag``) into
+``--out`` and prints the table. On pinocchio's example-robot-data (69 URDFs; its
+wheel from PyPI unzipped, meshes left out)::
+
+    python studies/urdf_zoo.py .../share/example-robot-data/robots --tag example_robot_data
 
     python studies/urdf_zoo.py [PATH ...] [--package-path [NAME=]DIR ...] [--configs 20]
-        [--seed 0] [--out paper_figures]
+        [--seed 0] [--out paper_figures] [--tag NAME]
 """
 
 from __future__ import annotations
@@ -56,7 +60,8 @@ def rtb_data() -> tuple:
     root = Path(rtbdata.__file__).parent
     folders = [root / "xacro", root / "armer_xarm" / "data" / "xacro"]
     kuka = root / "xacro" / "kuka_description"
-    packages = [f"{d.name}_support={d}" for d in sorted(kuka.glob("kuka_*")) if d.is_dir()]
+    packages = [f"{d.name}_support={d}" for d in sorted(kuka.glob("kuka_*"))
+                if d.is_dir() and d.name != "kuka_resources"]
     packages.append(f"abb_irb140={root / 'xacro' / 'abb_irb140_description'}")
     return folders, packages
 
@@ -200,22 +205,37 @@ def main(argv=None) -> dict:
     ap.add_argument("--configs", type=int, default=20, help="random configurations per chain")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="paper_figures")
+    ap.add_argument("--tag", default="", help="outputs urdf_zoo_TAG.json/.md (another collection)")
     args = ap.parse_args(argv)
-    paths, packages = (args.paths, args.package_path) if args.paths else rtb_data()
     if args.paths:
-        packages = args.package_path
+        paths, packages = args.paths, args.package_path
     else:
-        packages = packages + args.package_path
-    base = os.path.commonpath([str(Path(p).resolve()) for p in paths]) if paths else None
+        paths, packages = rtb_data()
+        packages += args.package_path
+    base = os.path.commonpath([str(Path(p).resolve().parent if Path(p).is_file() else
+                                   Path(p).resolve()) for p in paths])
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     entries = [survey_file(f, packages, rng, args.configs) for f in description_files(paths)]
     result = {"totals": totals(entries), "seconds": round(time.perf_counter() - t0, 1),
               "tolerance_mm": TOL_MM, "configs": args.configs, "seed": args.seed,
               "package_paths": packages, "files": entries}
+    result["collection"] = base
+    stem = "urdf_zoo" + (f"_{args.tag}" if args.tag else "")
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "urdf_zoo.json").write_text(json.dumps(result, indent=1))
+    text = json.dumps(result, indent=1)
+    if base:  # file names relative to the collection, as the table shows them
+        text = text.replace(json.dumps(base + os.sep)[1:-1], "")
+    (Path(args.out) / f"{stem}.json").write_text(text)
+    t = result["totals"]
+    summary = (f"{t['files']} files ({t['files_refused']} refused whole), {t['chains']} chains "
+               f"with >= 3 revolute joints: {t.get('imported', 0)} imported (worst FK "
+               f"{t['worst_fk_mm']:.1e} mm against yourdfpy), {t.get('refused', 0)} refused "
+               f"({', '.join(f'{v} {k}' for k, v in t['refused_because'].items())}), "
+               f"{t['chains'] - t.get('imported', 0) - t.get('refused', 0)} failed")
+    (Path(args.out) / f"{stem}.md").write_text(table(entries, base) + "\n\n" + summary + "\n")
     print(table(entries, base))
+    print(summary)
     print(json.dumps(result["totals"]))
     return result
 

@@ -77,7 +77,8 @@ def _rtb_packages():
     """rtb-data keeps ROS-Industrial's kuka_<arm>_support packages as kuka_description/
     kuka_<arm> and abb_irb140 as abb_irb140_description, without a package.xml."""
     kuka = RTB / "xacro" / "kuka_description"
-    out = [f"{d.name}_support={d}" for d in sorted(kuka.glob("kuka_*")) if d.is_dir()]
+    out = [f"{d.name}_support={d}" for d in sorted(kuka.glob("kuka_*"))
+           if d.is_dir() and d.name != "kuka_resources"]
     return out + [f"abb_irb140={RTB / 'xacro' / 'abb_irb140_description'}"]
 
 
@@ -218,10 +219,22 @@ def test_extensions_inside_links_and_joints_are_ignored_too(capsys, tmp_path):
 def test_an_error_names_the_line_of_the_users_file(capsys, tmp_path):
     path = _variant(tmp_path, '<origin xyz="0 0.093 0" rpy="0 0 0"/>',
                     '<origin xyz="0 0.093 zero" rpy="0 0 0"/>')
+    # a URDF that xacro wrote keeps the source's comments, ${...} and all: still plain URDF
+    path.write_text(path.read_text().replace(
+        "<mujoco>", '<!-- <limit lower="${-15 * deg}" upper="$(arg up)"/> -->\n  <mujoco>'))
     code, _, err = _cli(capsys, "urdf", "import", path, "--tip", "tool0", "--out",
                         tmp_path / "m.toml")
     assert code == 2 and len(err) == 1, err
     assert f"line {_line_of(path, 'zero')}: joint 'wrist_2_joint'" in err[0]
+
+
+def test_a_mimic_on_a_fixed_joint_moves_nothing_and_imports(capsys, tmp_path):
+    path = _variant(tmp_path, '<origin xyz="0 0.0823 0" rpy="0 0 1.570796327"/>',
+                    '<origin xyz="0 0.0823 0" rpy="0 0 1.570796327"/>'
+                    '<mimic joint="wrist_3_joint" multiplier="1"/>')
+    err_mm, _ = _fk_error(path, _yourdfpy(path.read_bytes()), "tool0", ARM_JOINTS,
+                          np.random.default_rng(5))
+    assert err_mm < TOL_MM
 
 
 WORLD = ('<link name="world"/><joint name="base_joint" type="{}"><parent link="world"/>'
@@ -407,3 +420,15 @@ def test_evaluate_and_expand_take_a_xacro(capsys, tmp_path):
                           tmp_path / "arm.urdf")
     assert code == 0, err
     assert _yourdfpy((tmp_path / "arm.urdf").read_bytes()).base_link == "a_base_link"
+
+
+def test_the_survey_study_runs_on_the_ros_style_arm(tmp_path, monkeypatch, capsys):
+    import importlib
+    import json
+
+    monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "studies"))
+    importlib.import_module("urdf_zoo").main([str(ROS_ARM), "--out", str(tmp_path)])
+    t = json.loads((tmp_path / "urdf_zoo.json").read_text())["totals"]
+    assert (t["chains"], t["imported"], t["refused"]) == (3, 1, 2), t
+    assert t["refused_because"] == {"prismatic": 1, "mimic": 1} and t["worst_fk_mm"] < TOL_MM
+    assert "| ros_arm |" in capsys.readouterr().out

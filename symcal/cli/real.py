@@ -47,7 +47,9 @@ def cmd_urdf_import(args) -> int:
     err = float(np.max(np.linalg.norm(T_model[:, :3, 3] - T_urdf[:, :3, 3], axis=1)))
     rot = float(np.max(np.abs(T_model[:, :3, :3] - T_urdf[:, :3, :3]))) if args.tool == "frame" \
         else None
-    header = (f"Imported by symcal from {args.urdf} ({ch.base} -> {ch.tip}, tool {args.tool}).\n"
+    xacro = "".join(f" --xacro-arg {n}:={v}" for n, v in _urdf(args).xacro_args)
+    header = (f"Imported by symcal from {args.urdf}{xacro} ({ch.base} -> {ch.tip}, tool "
+              f"{args.tool}).\n"
               f"Joints: {', '.join(ch.joints)}.\n"
               f"Largest FK difference against the URDF over {args.check} random configurations: "
               f"{err:.3g} mm.")

@@ -135,7 +135,7 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
     path_joints.reverse()
     origins, axes, limits, names = [np.eye(4)], [], [], []
     for j in path_joints:
-        if j.mimic is not None:
+        if j.mimic is not None and j.type != "fixed":  # a fixed joint's mimic moves nothing
             raise InputError(f"{_where(path, j.name)}: joint {j.name!r} mimics "
                              f"{j.mimic.joint!r}: a mimic joint on the chain {base} -> {tip} is "
                              "not supported (choose a --tip before it)")

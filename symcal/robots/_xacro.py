@@ -38,10 +38,27 @@ _NAME_RE = re.compile(rb"<name>\s*([^<\s]+)\s*</name>")
 
 
 def is_xacro(path, text: bytes) -> bool:
-    """A file to expand: named ``*.xacro``, or using xacro elements or ``${...}``."""
+    """A file to expand: named ``*.xacro``, or with an element of the xacro namespace or an
+    attribute holding ``${...}`` or ``$(...)`` (not a comment: a URDF that xacro wrote
+    keeps the xacro source's comments)."""
     if str(path).endswith(".xacro"):
         return True
-    return b"wiki/xacro" in text and (b"<xacro:" in text or b"${" in text)
+    if b"${" not in text and b"$(" not in text and b"xacro" not in text:
+        return False
+    from lxml import etree
+
+    try:
+        root = etree.fromstring(text)
+    except (etree.XMLSyntaxError, ValueError):
+        return False  # the import's own parse names the error
+    for el in root.iter():
+        if not isinstance(el.tag, str):
+            continue
+        if "xacro" in (etree.QName(el).namespace or ""):
+            return True
+        if any("${" in v or "$(" in v for v in el.attrib.values()):
+            return True
+    return False
 
 
 def parse_xacro_args(items) -> tuple:
