@@ -32,6 +32,7 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import logging
 import os
 import time
 from pathlib import Path
@@ -64,6 +65,12 @@ def rtb_data() -> tuple:
                 if d.is_dir() and d.name != "kuka_resources"]
     packages.append(f"abb_irb140={root / 'xacro' / 'abb_irb140_description'}")
     return folders, packages
+
+
+def rtb_version() -> str:
+    from importlib.metadata import version
+
+    return version("rtb-data")
 
 
 def description_files(paths) -> list:
@@ -207,6 +214,8 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default="paper_figures")
     ap.add_argument("--tag", default="", help="outputs urdf_zoo_TAG.json/.md (another collection)")
     args = ap.parse_args(argv)
+    # yourdfpy logs every mimic of an unactuated joint at each configuration (humanoid hands)
+    logging.getLogger("yourdfpy").setLevel(logging.ERROR)
     if args.paths:
         paths, packages = args.paths, args.package_path
     else:
@@ -220,12 +229,13 @@ def main(argv=None) -> dict:
     result = {"totals": totals(entries), "seconds": round(time.perf_counter() - t0, 1),
               "tolerance_mm": TOL_MM, "configs": args.configs, "seed": args.seed,
               "package_paths": packages, "files": entries}
-    result["collection"] = base
+    result["collection"] = Path(base).name if args.paths else f"rtb-data {rtb_version()}"
     stem = "urdf_zoo" + (f"_{args.tag}" if args.tag else "")
     Path(args.out).mkdir(parents=True, exist_ok=True)
     text = json.dumps(result, indent=1)
     if base:  # file names relative to the collection, as the table shows them
         text = text.replace(json.dumps(base + os.sep)[1:-1], "")
+        text = text.replace(json.dumps(base)[1:-1], "<collection>")
     (Path(args.out) / f"{stem}.json").write_text(text)
     t = result["totals"]
     summary = (f"{t['files']} files ({t['files_refused']} refused whole), {t['chains']} chains "

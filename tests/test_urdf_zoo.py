@@ -345,7 +345,7 @@ def test_xacro_package_found_by_package_path_or_ros_package_path(capsys, tmp_pat
 
 def test_xacro_argument_errors_are_one_line(capsys, tmp_path):
     xacro = _workspace(tmp_path)
-    for arg, says in (("colour:=red", "declares no <xacro:arg name=\"colour\">"),
+    for arg, says in (("colour:=red", "has no <xacro:arg name=\"colour\"> nor $(arg colour)"),
                       ("prefix", "expected NAME:=VALUE"),
                       ("sim_gazebo:=true", "ROS package 'ros_arm_gazebo' not found")):
         code, _, err = _cli(capsys, "urdf", "import", xacro, "--xacro-arg", arg, "--tip", "tool0",

@@ -199,15 +199,17 @@ def _ros_free_xacro(finder: _Finder):
 
 
 def _declared_args(files) -> set:
-    """The names of every ``<xacro:arg>`` in the xacro `files`."""
+    """The names of every ``<xacro:arg>`` and every ``$(arg NAME)`` in the xacro `files`."""
     from lxml import etree
 
     out = set()
     for f in files:
         try:
-            root = etree.parse(str(f)).getroot()
-        except (OSError, etree.XMLSyntaxError):
+            text = Path(f).read_bytes()
+            root = etree.fromstring(text)
+        except (OSError, etree.XMLSyntaxError, ValueError):
             continue
+        out |= {m.decode() for m in re.findall(rb"\$\(arg\s+([^)\s]+)\s*\)", text)}
         for el in root.iter():
             if isinstance(el.tag, str) and el.tag.endswith("}arg") and "xacro" in el.tag:
                 out.add(el.get("name"))
@@ -260,8 +262,9 @@ def expand_xacro(path, xacro_args: tuple = (), package_paths: tuple = ()) -> byt
     unknown = [n for n, _ in xacro_args if n not in declared]
     if unknown:
         known = ", ".join(sorted(d for d in declared if d)) or "none"
-        raise InputError(f"--xacro-arg {unknown[0]}: {path} declares no <xacro:arg "
-                         f"name=\"{unknown[0]}\"> (its arguments: {known})")
+        raise InputError(f"--xacro-arg {unknown[0]}: {path} has no <xacro:arg "
+                         f"name=\"{unknown[0]}\"> nor $(arg {unknown[0]}) (its arguments: "
+                         f"{known})")
     text = doc.toprettyxml(indent="  ", encoding="utf-8")
     _CACHE[key] = (text, includes, _mtimes(includes))
     return text
@@ -278,6 +281,8 @@ def _xacro_error(xacro, path, exc) -> InputError:
     if isinstance(inner, ArgException):
         return InputError(f"{where}: xacro argument {str(inner)!r} is not set: give "
                           f"--xacro-arg {inner}:=VALUE")
+    if isinstance(inner, OSError) and getattr(inner, "filename", None):
+        return InputError(f"{where}: xacro cannot read {inner.filename} ({inner.strerror})")
     if isinstance(exc, xml.parsers.expat.ExpatError):
         return InputError(f"{where}, line {exc.lineno}, column {exc.offset}: malformed XML "
                           f"({xml.parsers.expat.ErrorString(exc.code)})")
