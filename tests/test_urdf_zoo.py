@@ -432,3 +432,33 @@ def test_the_survey_study_runs_on_the_ros_style_arm(tmp_path, monkeypatch, capsy
     assert (t["chains"], t["imported"], t["refused"]) == (3, 1, 2), t
     assert t["refused_because"] == {"prismatic": 1, "mimic": 1} and t["worst_fk_mm"] < TOL_MM
     assert "| ros_arm |" in capsys.readouterr().out
+
+
+def _documented_rtb_commands():
+    """``(command, exit status, first line it prints)`` of every rtb-data command of the
+    how-to page, as written there (continuation lines joined)."""
+    import shlex
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "howto" / "import_your_robot.md"
+    out = []
+    for block in re.findall(r"```console\n(.*?)```", doc.read_text(), re.S):
+        lines = block.replace("\\\n", " ").splitlines()
+        for k, line in enumerate(lines):
+            if line.startswith("$ symcal") and "$RTB" in line:
+                cmd, _, comment = line[2:].partition("  #")
+                code = re.search(r"exit (\d+)", comment)
+                shown = lines[k + 1] if k + 1 < len(lines) else ""
+                out.append((shlex.split(cmd.replace("$RTB", str(RTB)))[1:],
+                            int(code.group(1)) if code else 0, shown))
+    return out
+
+
+def test_the_how_to_pages_rtb_data_commands_run_as_written(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    commands = _documented_rtb_commands()
+    assert len(commands) >= 3
+    for argv, status, shown in commands:
+        code, out, err = _cli(capsys, *argv)
+        assert code == status, (argv, err)
+        printed = (out.splitlines() + err)[0]
+        assert shown.split("...")[-1] in printed, (shown, printed)
