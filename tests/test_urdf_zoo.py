@@ -462,3 +462,20 @@ def test_the_how_to_pages_rtb_data_commands_run_as_written(capsys, tmp_path, mon
         assert code == status, (argv, err)
         printed = (out.splitlines() + err)[0]
         assert shown.split("...")[-1] in printed, (shown, printed)
+
+
+@pytest.mark.parametrize("body, xacro", [
+    ('<link name="a"/>', False),
+    ('<!-- <limit lower="${-pi}"/> --><link name="a"/>', False),  # a comment xacro left
+    ('<gazebo><plugin filename="$(find p)/x.so"/></gazebo><link name="a"/>', False),
+    ('<link name="${prefix}a"/>', True),
+    ('<xacro:property name="x" value="1"/><link name="a"/>', True),
+    ('<link name="a"><visual><geometry><mesh filename="$(find p)/m.stl"/></geometry></visual>'
+     '</link>', True),
+])
+def test_a_urdf_is_expanded_only_when_it_is_a_xacro(body, xacro):
+    from symcal.robots._xacro import is_xacro
+
+    text = f'<robot name="r" xmlns:xacro="http://www.ros.org/wiki/xacro">{body}</robot>'
+    assert is_xacro("r.urdf", text.encode()) is xacro
+    assert is_xacro("r.urdf.xacro", text.encode())

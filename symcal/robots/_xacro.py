@@ -38,9 +38,9 @@ _NAME_RE = re.compile(rb"<name>\s*([^<\s]+)\s*</name>")
 
 
 def is_xacro(path, text: bytes) -> bool:
-    """A file to expand: named ``*.xacro``, or with an element of the xacro namespace or an
-    attribute holding ``${...}`` or ``$(...)`` (not a comment: a URDF that xacro wrote
-    keeps the xacro source's comments)."""
+    """A file to expand: named ``*.xacro``, or with an element of the xacro namespace or a
+    link's or joint's attribute holding ``${...}`` or ``$(...)`` (not a comment: a URDF
+    that xacro wrote keeps the xacro source's comments)."""
     if str(path).endswith(".xacro"):
         return True
     if b"${" not in text and b"$(" not in text and b"xacro" not in text:
@@ -52,13 +52,13 @@ def is_xacro(path, text: bytes) -> bool:
     except (etree.XMLSyntaxError, ValueError):
         return False  # the import's own parse names the error
     for el in root.iter():
-        if not isinstance(el.tag, str):
-            continue
-        if "xacro" in (etree.QName(el).namespace or ""):
+        if isinstance(el.tag, str) and "xacro" in (etree.QName(el).namespace or ""):
             return True
-        if any("${" in v or "$(" in v for v in el.attrib.values()):
-            return True
-    return False
+    # ${...} in the kinematics (not in a gazebo plugin's attribute, which xacro never saw)
+    kinematic = [e for e in root if e.tag in ("link", "joint", "material")]
+    values = list(root.attrib.values()) + [v for k in kinematic for el in k.iter()
+                                           if isinstance(el.tag, str) for v in el.attrib.values()]
+    return any("${" in v or "$(" in v for v in values)
 
 
 def parse_xacro_args(items) -> tuple:

@@ -146,8 +146,7 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     # The link of revolute joint i keeps its pose relative to MDH frame i-1.
     new_world = {ch.base: np.eye(4)}
     changed = []
-    # The whole file (a xacro's expansion), extensions and all; only <robot>'s own
-    # <joint> children are joints (a transmission's <joint> is not).
+    # The whole file (a xacro's expansion); only <robot>'s own <joint> children are joints
     tree = etree.fromstring(load_urdf_document(urdf_path).text)
     by_name = {el.get("name"): el for el in tree.findall("joint")}
     k = 0
