@@ -27,8 +27,10 @@ def _summary(result) -> str:
     parts = [f"success: {result.success} ({result.status}), {s['iterations']} iterations, "
              f"solve {s['solve_time_s']:.3f} s (build {s['build_time_s']:.3f} s)"]
     rms = ", ".join(f"{k} {r[k + '_rms_mm']:.4f} mm" for k in ("point", "distance", "contact",
-                                                                 "spacing")
+                                                                 "spacing", "tracker")
                     if r.get(k + "_rms_mm") is not None)
+    if r.get("tracker_angle_rms_deg") is not None:
+        rms += f", orientation {r['tracker_angle_rms_deg']:.4f} deg"
     parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
     if a["n_parameters"]:

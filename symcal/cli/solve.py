@@ -36,6 +36,8 @@ def cmd_simulate(args) -> int:
     model = load_model(args.model)
     if args.kind == "contact":
         return _simulate_contact(args, model)
+    if args.kind in ("tracker", "tracker_pose"):
+        return _simulate_tracker(args, model)
     if args.from_plan:
         return _simulate_from_plan(args, model)
     settings = SimulationSettings(
@@ -113,6 +115,56 @@ def _simulate_contact(args, model) -> int:
     return EXIT_OK
 
 
+def _simulate_tracker(args, model) -> int:
+    """An external instrument's rows (stations, a target nest), with known truth."""
+    from ..measurements.campaign_csv import campaign_to_csv
+    from ..sim.tracker import TrackerSettings, simulate_tracker_campaign
+    from ..sim.truth import truth_to_json
+
+    if args.deviations == "paper" and (model.n_joints != 6 or "Staubli" not in model.name):
+        args.deviations = "random"
+    settings = TrackerSettings(kind=args.kind, poses=args.poses, stations=args.stations,
+                               targets=args.targets, sigma=args.sigma, ppm=args.ppm,
+                               sigma_angle=args.sigma_angle, seed=args.seed)
+    campaign, truth = simulate_tracker_campaign(model, _deviations(args, model), settings)
+    campaign_to_csv(campaign, args.out, comments=[
+        f"simulated by symcal: {model.name}, {args.kind} rows, {args.poses} poses x "
+        f"{args.stations} station(s) x {args.targets} target(s), noise {args.sigma} mm + "
+        f"{args.ppm} ppm, seed {args.seed}"])
+    truth_to_json(truth, args.truth)
+    print(f"wrote {args.out}: {campaign.n_rows} {args.kind} rows from {args.stations} "
+          f"station(s) on {args.targets} target(s); truth in {args.truth}")
+    return EXIT_OK
+
+
+def _solve_tracker(args, model, campaign) -> int:
+    """``symcal solve`` on a tracker campaign."""
+    from ..fit.identify import SolveOptions
+    from ..fit.tracker import TrackerIdentification
+
+    options = SolveOptions(bounded=not args.no_bounds, max_sigma_factor=args.max_sigma_factor,
+                           sigma_tracker=args.tracker_sigma, tracker_ppm=args.tracker_ppm,
+                           sigma_tracker_angle=args.tracker_sigma_angle)
+    result = TrackerIdentification(model, campaign).solve(options)
+    result = replace(result, provenance=provenance({"model": args.model, "data": args.data},
+                                                   args.argv))
+    result.to_json(args.out)
+    if not args.quiet:
+        print(format_parameter_table(result))
+        print(_summary(result))
+    for w in result.warnings:
+        _warn(w)
+    wrote = _write_calibrated(model, result, args.model_out,
+                              f"Calibrated by symcal from {args.data} (result {args.out}).\n"
+                              f"Nominal model: {model.source}. Values in mm and deg.", args.force)
+    print(f"wrote {args.out}" + (f" and {args.model_out}" if wrote else ""))
+    if not result.calibrated:
+        if args.quiet:
+            _warn(f"verdict: {result.verdict}: {result.verdict_reason}")
+        return EXIT_NOT_CONVERGED
+    return EXIT_OK
+
+
 def _solve_model(args):
     from ..kinematics.model_toml import bounds_from_specs, bounds_from_toml, load_model
 
@@ -151,6 +203,8 @@ def cmd_solve(args) -> int:
 
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
+    if len(campaign.tracker_rows):
+        return _solve_tracker(args, model, campaign)
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
                            bounded=not args.no_bounds, reject_outliers=not args.no_reject,
                            hessian=args.hessian, max_sigma_factor=args.max_sigma_factor,
@@ -217,10 +271,21 @@ def add_parsers(sub) -> None:
     s.add_argument("--sigma-z", type=float, default=0.05, help="noise on z [mm]")
     s.add_argument("--pairs", type=int, default=10, help="distance pairs")
     s.add_argument("--branches", choices=("random", "home"), default="random")
-    s.add_argument("--kind", choices=("camera", "contact"), default="camera",
+    s.add_argument("--kind", choices=("camera", "contact", "tracker", "tracker_pose"),
+                   default="camera",
                    help="camera: spheres and gauge pairs (the paper); contact: a ball in pairs "
                         "of sockets, for any chain (--spheres plates, --poses-per-sphere rows "
-                        "per socket, --sigma seating noise)")
+                        "per socket, --sigma seating noise); tracker, tracker_pose: an external "
+                        "instrument (--poses, --stations, --targets, --sigma + --ppm, "
+                        "--sigma-angle)")
+    s.add_argument("--poses", type=int, default=60, help="robot poses per station (tracker)")
+    s.add_argument("--stations", type=int, default=1,
+                   help="instrument stations, each with its own frame (tracker)")
+    s.add_argument("--targets", type=int, default=1, help="targets on the flange (tracker)")
+    s.add_argument("--ppm", type=float, default=5.0,
+                   help="instrument noise proportional to distance [um/m] (tracker)")
+    s.add_argument("--sigma-angle", type=float, default=0.01,
+                   help="orientation noise [deg] (tracker_pose)")
     s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
     s.add_argument("--from-plan", metavar="PLAN.csv",
                    help="measure the rows of a `symcal plan` CSV instead of drawing poses")
@@ -263,6 +328,13 @@ def add_parsers(sub) -> None:
                         "(default: what the model file's [nongeometric] table declares, "
                         "geometric without one), 'none' (geometric), 'h1'..'h4' (harmonics up "
                         "to that order), 'auto' (the order of the largest evidence)")
+    s.add_argument("--tracker-sigma", type=float, default=0.02,
+                   help="tracker rows: the instrument's constant sigma a per coordinate [mm] "
+                        "of a + b * distance (default 0.02)")
+    s.add_argument("--tracker-ppm", type=float, default=5.0,
+                   help="tracker rows: b of a + b * distance [um/m] (default 5)")
+    s.add_argument("--tracker-sigma-angle", type=float, default=0.01,
+                   help="tracker_pose rows: orientation sigma [deg] (default 0.01)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "

@@ -35,7 +35,8 @@ FLAGS = {"sigma_point": "--sigma", "sigma_distance": "--sigma-distance",
          "sigma_contact": "--sigma-contact", "sigma_spacing": "--sigma-spacing",
          "max_sigma_contact": "--max-sigma-contact", "max_sigma_factor": "--max-sigma-factor",
          "prior": "--prior", "errors": "--errors", "hessian": "--hessian", "outlier_alpha": "outlier_alpha",
-         "outlier_alpha_contact": "outlier_alpha_contact"}
+         "outlier_alpha_contact": "outlier_alpha_contact", "sigma_tracker": "--tracker-sigma",
+         "tracker_ppm": "--tracker-ppm", "sigma_tracker_angle": "--tracker-sigma-angle"}
 
 
 @dataclass(frozen=True)
@@ -129,6 +130,13 @@ class SolveOptions:
         ``sqrt(chi^2 / dof)`` exceeds this: the residuals are this many times
         larger than the sigmas say, so the model, the data or the sigmas are
         wrong (see :data:`VERDICTS`).
+    sigma_tracker : float, [mm]
+        The constant part ``a`` of an external instrument's position sigma per
+        coordinate, ``a + b * distance`` as tracker data sheets give it.
+    tracker_ppm : float, [um/m]
+        Its part proportional to the target's distance from the instrument, ``b``.
+    sigma_tracker_angle : float, [deg]
+        The sigma of a ``tracker_pose`` row's orientation about each axis.
     """
 
     sigma_point: float = 0.02
@@ -147,6 +155,9 @@ class SolveOptions:
     max_sigma_factor: float = 3.0
     prior: str = "evidence"
     errors: str = "independent"
+    sigma_tracker: float = 0.02
+    tracker_ppm: float = 5.0
+    sigma_tracker_angle: float = 0.01
 
     @property
     def sigma_distance_value(self) -> float:
@@ -157,7 +168,10 @@ class SolveOptions:
         def flag(name):
             return FLAGS.get(name, name)
 
-        for name in ("sigma_point", "sigma_contact", "sigma_spacing", "max_sigma_contact"):
+        if not self.tracker_ppm >= 0:
+            raise InputError(f"{flag('tracker_ppm')} must be >= 0, got {self.tracker_ppm}")
+        for name in ("sigma_point", "sigma_contact", "sigma_spacing", "max_sigma_contact",
+                     "sigma_tracker", "sigma_tracker_angle"):
             if not getattr(self, name) > 0:
                 raise InputError(f"{flag(name)} must be positive, got {getattr(self, name)}")
         if not self.sigma_distance_value > 0:

@@ -63,6 +63,11 @@ class Result:
     provenance : dict
         What made it: symcal's version, the command line, the date (UTC), and
         the path and SHA-256 of each input file (written by the command line).
+    instruments : dict
+        For a tracker campaign: ``stations`` (each instrument <- base transform:
+        ``rotation``, ``rotation_vector_deg``, ``translation_mm``) and ``targets``
+        (each offset in the flange frame, ``offset_mm``, and a pose target's
+        ``rotation`` and ``quaternion``); empty otherwise.
     """
 
     success: bool
@@ -80,6 +85,7 @@ class Result:
     x: list = field(default_factory=list)
     covariance: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    instruments: dict = field(default_factory=dict)
 
     @property
     def calibrated(self) -> bool:
@@ -101,6 +107,7 @@ class Result:
             "residuals": self.residuals, "analysis": self.analysis, "warnings": self.warnings,
             "solver": self.solver, "covariance": self.covariance, "x": self.x,
             "provenance": self.provenance,
+            **({"instruments": self.instruments} if self.instruments else {}),
         })
 
     def to_json(self, path) -> None:
@@ -152,4 +159,6 @@ def result_from_json(path) -> Result:
                   covariance=data.get("covariance", {}) if isinstance(data.get("covariance", {}),
                                                                        dict) else {},
                   provenance=data.get("provenance", {}) if isinstance(data.get("provenance", {}),
-                                                                       dict) else {})
+                                                                       dict) else {},
+                  instruments=data.get("instruments", {}) if isinstance(
+                      data.get("instruments", {}), dict) else {})

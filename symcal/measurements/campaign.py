@@ -15,6 +15,14 @@ followed by ``std_xy,std_z``: each point or distance row's own predicted std
 - ``spacing`` rows: the known distance ``length`` [mm] between the centres of
   two sockets, named in ``group`` as ``A~B`` (two contact groups); the joint
   and x, y, z fields are empty.
+- ``tracker`` rows: an external instrument (laser tracker, optical CMM, motion
+  capture) measured the position ``x, y, z`` [mm] of a target on the flange,
+  in the instrument's own frame. ``group`` is ``STATION/TARGET``: the station
+  (one placement of the instrument, with its own unknown frame) and the target
+  (one reflector of a nest, with its own unknown offset on the flange).
+- ``tracker_pose`` rows: the same with the target's orientation too, as a unit
+  quaternion in the optional columns ``qw,qx,qy,qz`` (scalar first) after
+  ``length`` (see :mod:`symcal.measurements.campaign_csv`).
 
 Lines starting with ``#`` and blank lines are ignored. Every error names the
 file, the line and the column.
@@ -28,13 +36,17 @@ import numpy as np
 
 from ..errors import CampaignError
 
-__all__ = ["Campaign", "KINDS",
+__all__ = ["Campaign", "KINDS", "TRACKER_KINDS", "TRACKER_SEP",
            "POSE_KINDS", "SPACING_SEP", "MIN_POINT_ROWS", "MIN_CONTACT_ROWS"]
 
 #: Measurement kinds this version understands.
-KINDS = ("point", "distance", "contact", "spacing")
+KINDS = ("point", "distance", "contact", "spacing", "tracker", "tracker_pose")
 #: Kinds whose rows carry joint angles (a spacing row carries none).
-POSE_KINDS = ("point", "distance", "contact")
+POSE_KINDS = ("point", "distance", "contact", "tracker", "tracker_pose")
+#: Kinds measured by an external instrument in its own frame.
+TRACKER_KINDS = ("tracker", "tracker_pose")
+#: Separator of station and target in a tracker row's group: ``S1/T2``.
+TRACKER_SEP = "/"
 #: Separator of the two contact groups a spacing row joins: ``front/0~front/1``.
 SPACING_SEP = "~"
 #: A sphere group needs at least this many point rows (3 unknowns per sphere).
@@ -64,6 +76,9 @@ class Campaign:
         The measurement's own predicted std per row (``symcal measure``), lateral
         (of x and y) and along z; NaN where a row has none. The solve adds it in
         quadrature to the kind's sigma (the robot's and the setup's share).
+    quat : ndarray, shape (n_rows, 4), or None
+        The measured orientation of a ``tracker_pose`` row's target in the
+        instrument frame, a unit quaternion ``(qw, qx, qy, qz)``; NaN elsewhere.
     """
 
     kind: np.ndarray
@@ -74,6 +89,7 @@ class Campaign:
     line: np.ndarray
     source: str = "<memory>"
     std: np.ndarray | None = None
+    quat: np.ndarray | None = None
 
     def __post_init__(self):
         for name in ("kind", "group", "q", "xyz", "length", "line"):
@@ -87,6 +103,10 @@ class Campaign:
             else:
                 arr.setflags(write=False)
             object.__setattr__(self, "std", arr)
+        if self.quat is not None:
+            arr = np.array(self.quat, dtype=float).reshape(-1, 4)
+            arr.setflags(write=False)
+            object.__setattr__(self, "quat", arr if np.any(np.isfinite(arr)) else None)
 
     def row_std(self, column: int = 0) -> np.ndarray:
         """Each row's own std [mm] (0 where it has none): column 0 lateral, 1 along z."""
@@ -153,12 +173,35 @@ class Campaign:
         rows = rows[np.lexsort((rows, order))]
         return rows.reshape(-1, 2) if len(rows) % 2 == 0 else rows[: len(rows) // 2 * 2].reshape(-1, 2)
 
+    @property
+    def tracker_rows(self) -> np.ndarray:
+        """Rows measured by an external instrument (``tracker``, ``tracker_pose``)."""
+        return np.flatnonzero(np.isin(self.kind, TRACKER_KINDS))
+
+    def station_target(self, rows=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(station, target)`` names of the tracker rows (or of `rows`)."""
+        rows = self.tracker_rows if rows is None else np.asarray(rows, int)
+        parts = [str(g).partition(TRACKER_SEP) for g in self.group[rows]]
+        return (np.array([a for a, _, _ in parts], dtype=str),
+                np.array([b for _, _, b in parts], dtype=str))
+
+    @property
+    def stations(self) -> tuple[str, ...]:
+        """Instrument stations in order of first appearance."""
+        return tuple(map(str, dict.fromkeys(self.station_target()[0])))
+
+    @property
+    def targets(self) -> tuple[str, ...]:
+        """Tracker targets in order of first appearance."""
+        return tuple(map(str, dict.fromkeys(self.station_target()[1])))
+
     def subset(self, rows) -> "Campaign":
         """A campaign with only the given row indices (line numbers are kept)."""
         rows = np.asarray(rows, dtype=int)
         return Campaign(self.kind[rows], self.group[rows], self.q[rows], self.xyz[rows],
                         self.length[rows], self.line[rows], self.source,
-                        None if self.std is None else self.std[rows])
+                        None if self.std is None else self.std[rows],
+                        None if self.quat is None else self.quat[rows])
 
     def with_xyz(self, xyz) -> "Campaign":
         """The same poses with other measurements (e.g. a new noise draw)."""
@@ -166,7 +209,7 @@ class Campaign:
         if xyz.shape != self.xyz.shape:
             raise ValueError(f"xyz must have shape {self.xyz.shape}, got {xyz.shape}")
         return Campaign(self.kind, self.group, self.q, xyz, self.length, self.line, self.source,
-                        self.std)
+                        self.std, self.quat)
 
     def validate(self, n_joints: int | None = None) -> "Campaign":
         """Check the structure; raise :class:`CampaignError` naming the row."""
@@ -230,6 +273,7 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
                                     "contact group of this campaign", file, line, 2)
         if not (np.isfinite(L) and L > 0):
             raise CampaignError(f"spacing length must be positive, got {L}", file, line, "length")
+    _validate_tracker(c)
     pairs = c.distance_pairs
     if len(pairs):
         L1, L2 = c.length[pairs[:, 0]], c.length[pairs[:, 1]]
@@ -239,6 +283,36 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
             raise CampaignError(f"distance group {_show(str(c.group[a]))}: length "
                                 f"{float(c.length[b])} differs from {float(c.length[a])} on line "
                                 f"{int(c.line[a])}", file, int(c.line[b]), "length")
+
+
+def _validate_tracker(c: Campaign) -> None:
+    """Tracker groups are ``STATION/TARGET``; a target is a position or a pose target, not
+    both; tracker rows are not mixed with camera or contact rows; pose rows carry a
+    quaternion."""
+    rows = c.tracker_rows
+    if not len(rows):
+        return
+    other = np.flatnonzero(~np.isin(c.kind, TRACKER_KINDS))
+    if len(other):
+        i = other[0]
+        raise CampaignError(f"a {c.kind[i]} row in a tracker campaign: this version solves "
+                            "tracker rows on their own (put them in a campaign of their own)",
+                            c.source, int(c.line[i]), 1)
+    station, target = c.station_target(rows)
+    kind_of = {}
+    for i, s, t in zip(rows, station, target):
+        if not s or not t or TRACKER_SEP in t:
+            raise CampaignError(f"a tracker row's group is STATION{TRACKER_SEP}TARGET (e.g. "
+                                f"S1{TRACKER_SEP}T1), got {_show(str(c.group[i]))}", c.source,
+                                int(c.line[i]), 2)
+        k = kind_of.setdefault(t, str(c.kind[i]))
+        if k != c.kind[i]:
+            raise CampaignError(f"target {_show(t)} is measured by both {k} and {c.kind[i]} "
+                                "rows: a target is a position or a pose target", c.source,
+                                int(c.line[i]), 1)
+        if c.kind[i] == "tracker_pose" and (c.quat is None or not np.all(np.isfinite(c.quat[i]))):
+            raise CampaignError("a tracker_pose row needs its orientation qw,qx,qy,qz",
+                                c.source, int(c.line[i]), 1)
 
 
 def _show(text: str, most: int = 40) -> str:

@@ -1,6 +1,11 @@
 """The campaign CSV: reading (with an error that names the file, line and column) and writing.
 
-The format is described in :mod:`symcal.measurements.campaign`.
+The format is described in :mod:`symcal.measurements.campaign`. Two groups of
+optional columns may follow ``length``, in this order: ``qw,qx,qy,qz``, the
+measured orientation of a ``tracker_pose`` row's target in the instrument frame
+as a unit quaternion, scalar first (what tracker and motion-capture software
+export; its norm must be 1 within 1e-3, it is normalised, and ``q`` and ``-q``
+are the same rotation), empty on other rows; then ``std_xy,std_z``.
 """
 
 from __future__ import annotations
@@ -16,10 +21,15 @@ from .._io import atomic_write
 from ..errors import CampaignError
 from .campaign import KINDS, Campaign, _show, header_for, validate_structure
 
-__all__ = ["campaign_from_csv", "campaign_to_csv", "csv_rows", "csv_table", "STD_COLUMNS"]
+__all__ = ["campaign_from_csv", "campaign_to_csv", "csv_rows", "csv_table", "STD_COLUMNS",
+           "QUAT_COLUMNS"]
 
 #: Optional last columns: each measured row's own predicted std [mm], lateral and along z.
 STD_COLUMNS = ["std_xy", "std_z"]
+#: Optional columns after ``length``: a tracker_pose row's orientation (unit quaternion).
+QUAT_COLUMNS = ["qw", "qx", "qy", "qz"]
+#: How far from 1 a quaternion's norm may be (rounding in the instrument's export).
+QUAT_NORM_TOL = 1e-3
 
 
 def _sniff_binary(data: bytes, file: str) -> str:
@@ -111,8 +121,9 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
     if not rows:
         raise CampaignError("no observations: the file has a header only", file, header_line)
     n_std = len(STD_COLUMNS) if header[-len(STD_COLUMNS):] == STD_COLUMNS else 0
-    nq = len(header) - 6 - n_std
-    kinds, groups, q, xyz, length, lines, std = [], [], [], [], [], [], []
+    n_quat = len(QUAT_COLUMNS) if _has_quat(header) else 0
+    nq = len(header) - 6 - n_std - n_quat
+    kinds, groups, q, xyz, length, lines, std, quat = [], [], [], [], [], [], [], []
     for line, fields in rows:
         if len(fields) != len(header):
             what = "short" if len(fields) < len(header) else "long"
@@ -127,6 +138,8 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
             raise CampaignError("empty group name", file, line, 2)
         std.append(_row_std(fields, header, n_std, kind, file, line))
         fields = fields[:len(fields) - n_std]
+        quat.append(_row_quat(fields, header, n_quat, kind, file, line))
+        fields = fields[:len(fields) - n_quat]
         raw_len = fields[-1].strip()
         if kind == "spacing":
             for j in range(2, 2 + nq + 3):
@@ -136,7 +149,7 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
             nums = [math.nan] * (nq + 3)
         else:
             nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
-        if kind in ("point", "contact"):
+        if kind in ("point", "contact", "tracker", "tracker_pose"):
             if raw_len:
                 raise CampaignError(f"a {kind} row has no length, got {_show(raw_len)}", file,
                                     line, len(fields))
@@ -157,9 +170,44 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
         lines.append(line)
     c = Campaign(np.array(kinds), np.array(groups), np.array(q, dtype=float).reshape(-1, nq),
                  np.array(xyz, dtype=float), np.array(length), np.array(lines), file,
-                 np.array(std, dtype=float) if n_std else None)
+                 np.array(std, dtype=float) if n_std else None,
+                 np.array(quat, dtype=float) if n_quat else None)
     validate_structure(c, n_joints)
     return c
+
+
+def _has_quat(header) -> bool:
+    if header[-len(STD_COLUMNS):] == STD_COLUMNS:
+        header = header[:-len(STD_COLUMNS)]
+    return header[-len(QUAT_COLUMNS):] == QUAT_COLUMNS
+
+
+def _row_quat(fields, header, n_quat, kind, file, line) -> list:
+    """The row's unit quaternion ``qw, qx, qy, qz`` (NaN when the row has none), checked
+    and normalised."""
+    if not n_quat:
+        return [math.nan] * 4
+    cols = range(len(fields) - n_quat, len(fields))
+    raw = [fields[j].strip() for j in cols]
+    if kind != "tracker_pose":
+        for j, r in zip(cols, raw):
+            if r:
+                raise CampaignError(f"{header[j]} is for tracker_pose rows (a measured "
+                                    f"orientation); a {kind} row has none, got {_show(r)}",
+                                    file, line, j + 1)
+        return [math.nan] * 4
+    for j, r in zip(cols, raw):
+        if not r:
+            raise CampaignError(f"a tracker_pose row needs its orientation: {header[j]} is "
+                                "empty", file, line, j + 1)
+    v = [_number(r, file, line, j + 1, header[j]) for j, r in zip(cols, raw)]
+    norm = math.sqrt(sum(x * x for x in v))
+    if abs(norm - 1.0) > QUAT_NORM_TOL:
+        raise CampaignError(f"the quaternion qw,qx,qy,qz has norm {norm:.6g}, not 1 (a unit "
+                            "quaternion, scalar first; degrees or a rotation vector in these "
+                            "columns?)", file, line, cols[0] + 1)
+    s = 1.0 if v[0] >= 0 else -1.0  # q and -q are one rotation: keep qw >= 0
+    return [s * x / norm for x in v]
 
 
 def _row_std(fields, header, n_std, kind, file, line) -> list:
@@ -187,11 +235,13 @@ def _row_std(fields, header, n_std, kind, file, line) -> list:
 def _check_header(header, n_joints, file, line):
     if header[-len(STD_COLUMNS):] == STD_COLUMNS:
         header = header[:-len(STD_COLUMNS)]
+    if header[-len(QUAT_COLUMNS):] == QUAT_COLUMNS:
+        header = header[:-len(QUAT_COLUMNS)]
     if header[:2] != ["kind", "group"]:
         raise CampaignError(f"the header must start with kind,group; got "
                             f"{_show(','.join(header[:2]))}", file, line, 1)
     if len(header) < 7 or header[-4:] != ["x", "y", "z", "length"]:
-        raise CampaignError("the header must end with x,y,z,length (optionally followed by "
+        raise CampaignError("the header must end with x,y,z,length (optionally followed by qw,qx,qy,qz and "
                             f"{','.join(STD_COLUMNS)}); got {_show(','.join(header[-4:]))}", file,
                             line, max(1, len(header) - 3))
     nq = len(header) - 6
@@ -230,7 +280,9 @@ def campaign_to_csv(c: Campaign, path, comments=()) -> None:
             for line in str(text).splitlines() or [""]:
                 fh.write(f"# {line}".rstrip() + "\n")
         w = csv.writer(fh, lineterminator="\n")
-        w.writerow(header_for(c.n_joints) + (STD_COLUMNS if c.std is not None else []))
+        w.writerow(header_for(c.n_joints) + (QUAT_COLUMNS if c.quat is not None else [])
+                   + (STD_COLUMNS if c.std is not None else []))
         for i in range(c.n_rows):
             w.writerow([c.kind[i], c.group[i], *map(_fmt, c.q[i]), *map(_fmt, c.xyz[i]),
-                        _fmt(c.length[i])] + ([] if c.std is None else [*map(_fmt, c.std[i])]))
+                        _fmt(c.length[i])] + ([] if c.quat is None else [*map(_fmt, c.quat[i])])
+                       + ([] if c.std is None else [*map(_fmt, c.std[i])]))

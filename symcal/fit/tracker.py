@@ -1,0 +1,230 @@
+"""Identification from an external instrument's rows (``tracker``, ``tracker_pose``).
+
+``TrackerIdentification(model, campaign).solve(options) -> Result``.
+
+Decision vector: the identified deviations (mm, mrad), then every target's
+offset on the flange (mm; a pose target also its orientation, mrad), then
+every station's increment from its closed-form start (mrad, mm). The
+stations and targets are nuisance unknowns: the analysis eliminates them
+(:func:`symcal.fit.information.eliminate_nuisance`, the Schur complement),
+like the sphere and socket centres. The residuals and their Jacobian come
+from one compiled row function per kind (:mod:`symcal.fit.tracker_rows`)
+mapped over the rows of every (station, target) group; the bounded
+least-squares problem is solved by a trust-region reflective method
+(``scipy.optimize.least_squares``) with that analytic Jacobian.
+
+What these rows cannot see, by structure: the base transform and ``theta1,
+d1`` (each station's frame absorbs them), and the last joint's and the tool's
+parameters (each target's offset absorbs them, a position target as a point,
+a pose target as a frame): they are left out of the identified set, with a
+warning naming them.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..errors import InputError
+from ..kinematics.chain import Chain
+from ..kinematics.model import KINDS as MDH_KINDS
+from ..measurements.tracker import initial_tracker_frames, rotation_from_quaternion
+from .options import SolveOptions
+from .rowfuns import decision_units
+from .tracker_rows import RESIDUAL_DIM, STATION_DIM, TARGET_DIM, tracker_rows
+from .tracker_result import tracker_result
+
+__all__ = ["TrackerIdentification", "absorbed_parameters", "row_sigmas"]
+
+
+def absorbed_parameters(model) -> list[str]:
+    """Parameters an instrument's rows cannot see whatever the poses: ``theta1, d1`` (the
+    station absorbs the base), the last joint's and the tool's (the target absorbs them)."""
+    n = model.n_joints
+    return ["theta1", "d1"] + [f"{k}{i}" for i in (n, n + 1) for k in MDH_KINDS]
+
+
+def row_sigmas(campaign, options: SolveOptions, rows) -> np.ndarray:
+    """Each row's position sigma [mm]: ``a + b * distance`` (the instrument's accuracy)."""
+    dist = np.linalg.norm(campaign.xyz[rows], axis=1)
+    return options.sigma_tracker + options.tracker_ppm * 1e-6 * dist
+
+
+class TrackerIdentification:
+    """The identification problem of one model and one tracker campaign.
+
+    Parameters
+    ----------
+    model : RobotModel
+    campaign : Campaign
+        Only ``tracker`` and ``tracker_pose`` rows.
+    bounds : dict, optional
+        ``{name: (lower, upper)}`` deviation overrides [mm or deg].
+    compiled : bool
+    """
+
+    def __init__(self, model, campaign, bounds: dict | None = None, compiled: bool = True):
+        t0 = time.perf_counter()
+        if bounds:
+            model = model.with_bounds(bounds)
+        campaign.validate(model.n_joints)
+        if len(campaign.tracker_rows) != campaign.n_rows:
+            raise InputError(f"{campaign.source}: not a tracker campaign")
+        absorbed = set(absorbed_parameters(model))
+        self.dropped = [n for n in model.identified if n in absorbed]
+        kept = [n for n in model.identified if n not in absorbed]
+        if not kept:
+            raise InputError(f"{model.source}: the model identifies no parameter a tracker "
+                             f"can see (its identified ones, {', '.join(self.dropped)}, are "
+                             "absorbed by the stations and targets)")
+        self.model = model = model.with_identified(kept)
+        self.campaign, self.chain = campaign, Chain(model)
+        self.names, self.nid = model.identified, len(model.identified)
+        self.x_to_internal, self.x_to_file = decision_units(model)
+        self.rows = tracker_rows(self.chain, self.x_to_internal, compiled)
+        self._layout()
+        self.build_time = time.perf_counter() - t0
+
+    def _layout(self):
+        c = self.campaign
+        station, target = c.station_target(np.arange(c.n_rows))
+        self.stations, self.targets = c.stations, c.targets
+        self.target_kind = {t: str(c.kind[np.flatnonzero(target == t)[0]]) for t in self.targets}
+        col = self.nid
+        self.target_cols = {}
+        for t in self.targets:
+            self.target_cols[t] = col
+            col += TARGET_DIM[self.target_kind[t]]
+        self.station_cols = {}
+        for s in self.stations:
+            self.station_cols[s] = col
+            col += STATION_DIM
+        self.nx = col
+        self.groups, r0 = [], 0  # (kind, rows, station, target, first residual)
+        for s in self.stations:
+            for t in self.targets:
+                rows = np.flatnonzero((station == s) & (target == t))
+                if len(rows):
+                    kind = self.target_kind[t]
+                    self.groups.append((kind, rows, s, t, r0))
+                    r0 += RESIDUAL_DIM[kind] * len(rows)
+        self.n_residuals = r0
+
+    # -- numbers -----------------------------------------------------------------------------
+    def start(self, p_file=None) -> dict:
+        """The closed-form start of the stations and targets (nominal kinematics)."""
+        stations, targets = initial_tracker_frames(self.chain, self.campaign, p_file)
+        return {"stations": stations, "targets": targets}
+
+    def pack(self, start: dict, options: SolveOptions, xyz=None) -> list:
+        """The numeric inputs of every group's mapped call."""
+        c = self.campaign
+        xyz = c.xyz if xyz is None else xyz
+        out = []
+        for kind, rows, s, t, _ in self.groups:
+            R0, t0 = start["stations"][s]
+            S0 = np.concatenate([R0.ravel(order="F"), t0])
+            w = 1.0 / row_sigmas(c.with_xyz(xyz), options, rows)
+            Y = xyz[rows].T
+            extra = []
+            if kind == "tracker_pose":
+                Rm = rotation_from_quaternion(c.quat[rows])  # (m, 3, 3)
+                Y = np.vstack([Y, Rm.transpose(0, 2, 1).reshape(len(rows), 9).T])
+                extra = [start["targets"][t][1].ravel(order="F")]
+                w = np.vstack([w, np.full(len(rows), 1.0 / np.radians(options.sigma_tracker_angle))])
+            out.append((np.radians(c.q[rows]).T, Y, S0, extra, np.atleast_2d(w)))
+        return out
+
+    def residuals(self, x, data):
+        """Weighted residuals, shape (n_residuals,), and their Jacobian (n_residuals, nx)."""
+        r = np.zeros(self.n_residuals)
+        J = np.zeros((self.n_residuals, self.nx))
+        d = x[:self.nid]
+        for (kind, rows, s, t, r0), (Q, Y, S0, extra, W) in zip(self.groups, data):
+            m, k = len(rows), RESIDUAL_DIM[kind]
+            jt, js, nt = self.target_cols[t], self.station_cols[s], TARGET_DIM[kind]
+            o, st = x[jt:jt + nt], x[js:js + STATION_DIM]
+            rk, Jk = self.rows.mapped(kind, m)(Q, Y, d, o, st, S0, *extra, W)
+            r[r0:r0 + k * m] = np.asarray(rk).T.ravel()
+            Jk = np.asarray(Jk).reshape(k, m, -1).transpose(1, 0, 2).reshape(k * m, -1)
+            J[r0:r0 + k * m, :self.nid] = Jk[:, :self.nid]
+            J[r0:r0 + k * m, jt:jt + nt] = Jk[:, self.nid:self.nid + nt]
+            J[r0:r0 + k * m, js:js + STATION_DIM] = Jk[:, self.nid + nt:]
+        return r, J
+
+    def bounds(self, bounded: bool):
+        lb, ub = np.full(self.nx, -np.inf), np.full(self.nx, np.inf)
+        if bounded:
+            lo, hi = self.model.bounds()
+            lb[:self.nid], ub[:self.nid] = lo / self.x_to_file, hi / self.x_to_file
+        return lb, ub
+
+    def solve(self, options: SolveOptions | None = None, xyz=None):
+        """Identify the parameters, the stations and the targets; see :class:`Result`."""
+        options = options or SolveOptions()
+        options.check()
+        t0 = time.perf_counter()
+        xyz = self.campaign.xyz if xyz is None else np.asarray(xyz, float)
+        start = self.start() if xyz is self.campaign.xyz else \
+            TrackerIdentification.start(self._with_xyz(xyz))
+        data = self.pack(start, options, xyz)
+        x0 = np.zeros(self.nx)
+        for t in self.targets:
+            x0[self.target_cols[t]:self.target_cols[t] + 3] = start["targets"][t][0]
+        lb, ub = self.bounds(options.bounded)
+        x, success, status, iterations = levenberg_marquardt(lambda x: self.residuals(x, data),
+                                                             x0, lb, ub)
+        r, J = self.residuals(x, data)
+        run = {"success": success, "status": status, "iterations": iterations,
+               "solve_time_s": time.perf_counter() - t0,
+               "build_time_s": self.build_time, "compiled": self.rows.compiled}
+        return tracker_result(self, x, r, J, start, options, run)
+
+    def _with_xyz(self, xyz):
+        view = object.__new__(TrackerIdentification)
+        view.__dict__.update(self.__dict__)
+        view.campaign = self.campaign.with_xyz(xyz)
+        return view
+
+
+def levenberg_marquardt(fun, x0, lb, ub, max_iter: int = 100, rtol: float = 1e-12):
+    """Minimise ``|r(x)|^2`` inside the box ``[lb, ub]`` (steps projected onto it).
+
+    `fun` returns ``(r, J)``. Marquardt's damping ``lam diag(J^T J)``; converged when a
+    step lowers the cost by less than `rtol` of it or moves no variable by more than
+    `rtol` of its scale.
+
+    Returns
+    -------
+    x : ndarray
+    success : bool
+    status : str
+    iterations : int
+    """
+    x = np.clip(np.asarray(x0, float), lb, ub)
+    r, J = fun(x)
+    cost, lam = float(r @ r), 1e-3
+    for it in range(1, max_iter + 1):
+        g, H = J.T @ r, J.T @ J
+        D = np.maximum(np.diag(H), 1e-12 * max(np.diag(H).max(), 1e-300))
+        while True:
+            try:
+                step = -np.linalg.solve(H + lam * np.diag(D), g)
+            except np.linalg.LinAlgError:
+                step = -np.linalg.lstsq(H + lam * np.diag(D), g, rcond=None)[0]
+            xn = np.clip(x + step, lb, ub)
+            rn, Jn = fun(xn)
+            cn = float(rn @ rn)
+            if cn <= cost:
+                break
+            lam *= 10.0
+            if lam > 1e16:  # no step lowers the cost: a stationary point
+                return x, True, "Solve_Succeeded", it
+        moved = np.abs(xn - x).max() <= rtol * (1.0 + np.abs(x).max()) * 1e3
+        small = cost - cn <= rtol * max(cost, 1e-300)
+        x, r, J, cost = xn, rn, Jn, cn
+        lam = max(lam / 10.0, 1e-12)
+        if moved or small:
+            return x, True, "Solve_Succeeded", it
+    return x, False, "Maximum_Iterations_Exceeded", max_iter
