@@ -1,0 +1,55 @@
+"""Held-out evaluation of a tracker calibration: predicted against measured target positions.
+
+A row no fit has seen is predicted from a model (the identified one, or the
+truth), the station's frame and the target's offset (a result's
+``instruments``, or the truth's), and compared with what the instrument
+measured: the 3-D position error [mm]. The truth's own error on the same rows
+is the noise floor a calibration is judged against.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import InputError
+from ..kinematics.chain import Chain
+
+__all__ = ["tracker_position_errors", "instruments_from_truth"]
+
+
+def instruments_from_truth(truth) -> dict:
+    """The ``instruments`` table (stations, targets) of a simulated campaign's truth."""
+    s = truth.settings
+    return {"stations": s["stations"], "targets": s["targets"]}
+
+
+def tracker_position_errors(model, instruments: dict, campaign, p_file=None) -> np.ndarray:
+    """The 3-D error [mm] of every tracker row's predicted target position.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The kinematics to predict with (``p_file`` overrides its nominal vector).
+    instruments : dict
+        ``stations`` (``rotation`` 3x3 and ``translation_mm``: instrument <- base) and
+        ``targets`` (``offset_mm`` in the flange frame), as a result or a truth gives them.
+    campaign : Campaign
+
+    Returns
+    -------
+    ndarray, shape (n_tracker_rows,), [mm]
+    """
+    rows = campaign.tracker_rows
+    station, target = campaign.station_target(rows)
+    for name, table in ((station, "stations"), (target, "targets")):
+        missing = sorted(set(name) - set(instruments.get(table, {})))
+        if missing:
+            raise InputError(f"{campaign.source}: no {table[:-1]} {', '.join(missing)} in the "
+                             "result: it was not solved on this instrument's rows")
+    T = Chain(model).flange_pose(campaign.q[rows], p_file)
+    R = np.array([instruments["stations"][s]["rotation"] for s in station], float)
+    t = np.array([instruments["stations"][s]["translation_mm"] for s in station], float)
+    o = np.array([instruments["targets"][g]["offset_mm"] for g in target], float)
+    P = np.einsum("nij,nj->ni", T[:, :3, :3], o) + T[:, :3, 3]
+    pred = np.einsum("nij,nj->ni", R, P) + t
+    return np.linalg.norm(pred - campaign.xyz[rows], axis=1)

@@ -1,0 +1,232 @@
+"""Tracker rows (an external instrument): CSV, closed-form start, solve against truth, held-out.
+
+Truth: the TX60 perturbed and measured by the plain-numpy reference FK
+(:mod:`symcal.kinematics.reference`), and a Panda URDF perturbed in its joint
+origins and measured by yourdfpy's FK; noise 0.02 mm + 5 ppm per coordinate.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+import numpy as np
+import pytest
+
+from symcal.errors import CampaignError
+from symcal.fit.tracker import TrackerIdentification
+from symcal.kinematics.chain import Chain, params_to_internal
+from symcal.kinematics.model_toml import load_model
+from symcal.kinematics.reference import fk_numpy
+from symcal.measurements.campaign_csv import campaign_from_csv, campaign_to_csv
+from symcal.measurements.tracker import (initial_tracker_frames, quaternion_from_rotation,
+                                         rotation_from_quaternion)
+from symcal.sim.tracker import (TrackerSettings, place_stations, random_joint_angles,
+                                target_nest, tracker_campaign_from_flanges,
+                                _random_rotation)
+from symcal.sim.truth import random_deviations
+from symcal.use.tracker_eval import tracker_position_errors
+
+PANDA = "/work/shared/data/mukca/urdf/panda.urdf"
+
+
+def _campaign(model, flange_fn, kind, n_st, n_tg, seed, n_train=60, n_test=30):
+    """A campaign of `n_train + n_test` poses per station; returns it, the training and
+    held-out rows, and the true instruments."""
+    rng = np.random.default_rng(seed)
+    per = n_train + n_test
+    q = random_joint_angles(model, per * n_st, rng)
+    station_of = np.repeat(np.arange(n_st), per)
+    stations = place_stations(n_st, 2500.0, rng)
+    offsets = target_nest(n_tg, rng)
+    orient = [_random_rotation(rng) for _ in offsets] if kind == "tracker_pose" else None
+    c = tracker_campaign_from_flanges(q, flange_fn(q), stations, offsets,
+                                      TrackerSettings(kind=kind), rng, orient, station_of)
+    pose = np.arange(c.n_rows) // n_tg
+    train = (pose % per) < n_train
+    truth = {"stations": {f"S{k + 1}": {"rotation": R, "translation_mm": t}
+                          for k, (R, t) in enumerate(stations)},
+             "targets": {f"T{j + 1}": {"offset_mm": o} for j, o in enumerate(offsets)}}
+    return c, np.flatnonzero(train), np.flatnonzero(~train), truth
+
+
+def _judge(model, true_model, c, train, test, truth, true_p=None, held_out=1.10):
+    """Every identified parameter within 3 std of the truth; the held-out error within
+    `held_out` of the truth's own. Returns (max |z|, held-out rms, truth's rms)."""
+    r = TrackerIdentification(model, c.subset(train)).solve()
+    assert r.verdict == "calibrated", r.verdict_reason
+    z = []
+    for name, e in r.parameters.items():
+        diff = e["identified"] - true_model.value(name)
+        if model.is_angle(name):  # the importer may name an angle 360 deg apart
+            diff = (diff + 180.0) % 360.0 - 180.0
+        z.append(diff / e["std"])
+    held = c.subset(test)
+    fit = tracker_position_errors(model.with_deviations(r.deviations()), r.instruments, held)
+    own = tracker_position_errors(true_model, truth, held, true_p)
+    rms_fit, rms_own = np.sqrt(np.mean(fit ** 2)), np.sqrt(np.mean(own ** 2))
+    assert np.max(np.abs(z)) < 3.0, dict(zip(r.parameters, np.round(z, 2)))
+    assert rms_fit <= held_out * rms_own, (rms_fit, rms_own)
+    return float(np.max(np.abs(z))), rms_fit, rms_own
+
+
+def _tx60_truth(seed):
+    m = load_model("tx60")
+    true = m.with_deviations(random_deviations(m, np.random.default_rng(seed)))
+    p = params_to_internal(true.nominal_vector(), m.n_joints + 1)
+
+    def flange(q):  # the plain-numpy reference FK, not the CasADi chain
+        return np.asarray(true.base) @ fk_numpy(np.radians(q), p, tool=False)
+    return m, true, flange
+
+
+@pytest.mark.parametrize("kind,n_st,n_tg", [("tracker", 1, 2), ("tracker", 2, 3),
+                                            ("tracker_pose", 1, 1), ("tracker_pose", 2, 2)])
+def test_tx60_tracker_recovers_truth(kind, n_st, n_tg):
+    m, true, flange = _tx60_truth(11)
+    c, train, test, truth = _campaign(m, flange, kind, n_st, n_tg, seed=6)
+    _judge(m, true, c, train, test, truth)
+
+
+def test_tx60_single_target_held_out_as_statistics_allow():
+    """One target, 60 poses: 27 unknowns (18 + 3 + 6) on 180 residuals. Held-out error
+    inflation is then about sqrt(1 + 27/153) = 1.085 (12 seeds: mean 1.10, 1.04-1.16), so
+    10% is not a fair bound here; 20% (about 3 sd of the ratio) is."""
+    m, true, flange = _tx60_truth(11)
+    c, train, test, truth = _campaign(m, flange, "tracker", 1, 1, seed=5)
+    _judge(m, true, c, train, test, truth, held_out=1.20)
+
+
+def _perturbed_urdf(path, out, rng, mm=0.3, deg=0.05):
+    """The URDF with every revolute joint's origin moved by ~`mm` and turned by ~`deg`."""
+    tree = ET.parse(path)
+    for j in tree.getroot().iter("joint"):
+        if j.get("type") not in ("revolute", "continuous") or j.find("origin") is None:
+            continue
+        o = j.find("origin")
+        xyz = np.array([float(v) for v in o.get("xyz", "0 0 0").split()])
+        rpy = np.array([float(v) for v in o.get("rpy", "0 0 0").split()])
+        o.set("xyz", " ".join(repr(float(v)) for v in xyz + rng.normal(0, mm * 1e-3, 3)))
+        o.set("rpy", " ".join(repr(float(v)) for v in rpy + np.radians(rng.normal(0, deg, 3))))
+    tree.write(out)
+    return out
+
+
+@pytest.mark.parametrize("kind,n_st", [("tracker", 1), ("tracker", 2), ("tracker_pose", 2)])
+def test_panda_tracker_truth_by_yourdfpy(tmp_path, kind, n_st):
+    """22 parameters; over six seeds (perturbation 3..8, campaign 8..13, one station)
+    the largest |z| was 1.66-3.10 (one of six above 3, as chance gives for 22) and the
+    held-out ratio 1.005-1.082: this test uses the second of them."""
+    pytest.importorskip("yourdfpy")
+    from symcal.robots.urdf import model_from_urdf, urdf_fk
+
+    nominal, _ = model_from_urdf(PANDA, "panda_link8")
+    bad = _perturbed_urdf(PANDA, tmp_path / "perturbed.urdf", np.random.default_rng(4))
+    true, _ = model_from_urdf(bad, "panda_link8")
+    c, train, test, truth = _campaign(nominal, lambda q: urdf_fk(bad, "panda_link8", q), kind,
+                                      n_st, 2, seed=9)
+    # The truth's own error on held-out rows, by yourdfpy too: the flange offset of the
+    # imported chain is absorbed by the target, so predict with the perturbed URDF's model.
+    _judge(nominal, true, c, train, test, _truth_in_model_flange(true, bad, truth, c))
+
+
+def _truth_in_model_flange(true, urdf, truth, c):
+    """The true targets re-expressed in the MDH model's flange frame (yourdfpy's tip frame
+    and the model's flange differ by a fixed transform)."""
+    from symcal.robots.urdf import urdf_fk
+
+    q0 = c.q[:1]
+    T_tip = urdf_fk(urdf, "panda_link8", q0)[0]
+    T_fl = Chain(true).flange_pose(q0)[0]
+    F = np.linalg.inv(T_fl) @ T_tip
+    out = {"stations": truth["stations"], "targets": {}}
+    for k, v in truth["targets"].items():
+        out["targets"][k] = {"offset_mm": F[:3, :3] @ v["offset_mm"] + F[:3, 3]}
+    return out
+
+
+def test_station_without_enough_poses_is_not_identifiable():
+    m, true, flange = _tx60_truth(4)
+    rng = np.random.default_rng(2)
+    q = random_joint_angles(m, 62, rng)
+    c = tracker_campaign_from_flanges(q, flange(q), place_stations(2, 2500.0, rng),
+                                      target_nest(1, rng), TrackerSettings(), rng,
+                                      station_of=np.r_[np.zeros(60, int), [1, 1]])
+    r = TrackerIdentification(m, c).solve()
+    assert r.verdict == "not identifiable"
+    assert "station 'S2'" in r.verdict_reason and "frame" in r.verdict_reason
+    assert all(e["std"] is None for e in r.parameters.values())
+
+
+def test_closed_form_start_recovers_frames_exactly():
+    m = load_model("tx60")
+    rng = np.random.default_rng(0)
+    q = random_joint_angles(m, 20, rng)
+    st, off = place_stations(2, 2000.0, rng), target_nest(3, rng)
+    c = tracker_campaign_from_flanges(q, Chain(m).flange_pose(q), st, off,
+                                      TrackerSettings(sigma=0.0, ppm=0.0), rng)
+    stations, targets = initial_tracker_frames(Chain(m), c)
+    for k, (R, t) in enumerate(st):
+        np.testing.assert_allclose(stations[f"S{k + 1}"][0], R, atol=1e-9)
+        np.testing.assert_allclose(stations[f"S{k + 1}"][1], t, atol=1e-6)
+    for j, o in enumerate(off):
+        np.testing.assert_allclose(targets[f"T{j + 1}"][0], o, atol=1e-6)
+
+
+def test_quaternion_round_trip_against_scipy():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(1)
+    q = rng.normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    R = rotation_from_quaternion(q)
+    ref = Rotation.from_quat(q[:, [1, 2, 3, 0]]).as_matrix()  # scipy is scalar last
+    np.testing.assert_allclose(R, ref, atol=1e-12)
+    back = quaternion_from_rotation(R)
+    np.testing.assert_allclose(np.abs(np.sum(back * q, axis=1)), 1.0, atol=1e-12)
+    assert np.all(back[:, 0] >= 0)
+
+
+def _write(tmp_path, text):
+    p = tmp_path / "c.csv"
+    p.write_text(text)
+    return p
+
+
+HEAD = "kind,group,q1,q2,q3,q4,q5,q6,x,y,z,length,qw,qx,qy,qz\n"
+ROW = "tracker_pose,S1/T1,1,2,3,4,5,6,1000,20,30,,{}\n"
+
+
+def test_csv_round_trip_with_quaternions(tmp_path):
+    m, true, flange = _tx60_truth(1)
+    c, *_ = _campaign(m, flange, "tracker_pose", 2, 2, seed=1, n_train=3, n_test=0)
+    campaign_to_csv(c, tmp_path / "r.csv")
+    back = campaign_from_csv(tmp_path / "r.csv", 6)
+    np.testing.assert_allclose(back.quat, c.quat, rtol=0, atol=1e-15)  # renormalised
+    np.testing.assert_array_equal(back.xyz, c.xyz)
+    assert back.stations == ("S1", "S2") and back.targets == ("T1", "T2")
+
+
+@pytest.mark.parametrize("quat,col,words", [
+    ("0.5,0.5,0.5,0.6", 13, "norm"), ("1,0,0,", 16, "empty"), ("1,0,x,0", 15, "not a number")])
+def test_csv_refuses_bad_quaternions(tmp_path, quat, col, words):
+    with pytest.raises(CampaignError) as e:
+        campaign_from_csv(_write(tmp_path, HEAD + ROW.format(quat)), 6)
+    assert e.value.line == 2 and e.value.column == col and words in str(e.value)
+
+
+def test_csv_quaternion_normalised_and_sign_fixed(tmp_path):
+    c = campaign_from_csv(_write(tmp_path, HEAD + ROW.format("-1.0004,0,0,0")), 6)
+    np.testing.assert_allclose(c.quat[0], [1, 0, 0, 0])
+
+
+@pytest.mark.parametrize("rows,words", [
+    ("tracker,S1,1,2,3,4,5,6,1,2,3,,,,,\n", "STATION/TARGET"),
+    ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,,,,\n" + ROW.format("1,0,0,0").replace("S1/T1", "S2/T1"),
+     "both tracker and tracker_pose"),
+    ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,1,0,0,0\n", "tracker_pose rows"),
+    ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,,,,\ncontact,A,1,2,3,4,5,6,0,0,0,,,,,\n"
+     "contact,A,1,2,3,4,5,7,0,0,0,,,,,\n", "tracker campaign")])
+def test_csv_refuses_bad_tracker_rows(tmp_path, rows, words):
+    with pytest.raises(CampaignError) as e:
+        campaign_from_csv(_write(tmp_path, HEAD + rows), 6)
+    assert words in str(e.value)
