@@ -230,3 +230,41 @@ def test_csv_refuses_bad_tracker_rows(tmp_path, rows, words):
     with pytest.raises(CampaignError) as e:
         campaign_from_csv(_write(tmp_path, HEAD + rows), 6)
     assert words in str(e.value)
+
+
+def test_analysis_measures_what_tracker_rows_cannot_see():
+    from symcal.analysis.identifiability import analyze_campaign
+
+    m, true, flange = _tx60_truth(2)
+    for kind in ("tracker", "tracker_pose"):
+        c, *_ = _campaign(m, flange, kind, 2, 2, seed=3, n_train=30, n_test=0)
+        a = analyze_campaign(m, c)
+        assert a["rank"] == a["n_parameters"] == 18
+        assert a["absorbed"] == {"theta1": "station", "d1": "station",
+                                 **{f"{k}{i}": "target" for i in (6, 7)
+                                    for k in ("theta", "d", "a", "alpha", "beta")}}
+        assert a["not_identified"] == ["theta7", "a7", "alpha7", "beta7"]
+        assert "theta1, d1" in a["tool_note"] and "joint 6" in a["tool_note"]
+        # the analysis' std at nominal equal the solve's to a few percent (same information)
+        r = TrackerIdentification(m, c).solve()
+        for n, sd in a["std"].items():
+            assert abs(sd / r.parameters[n]["std"] - 1) < 0.05
+
+
+def test_cli_simulate_solve_analyze(tmp_path, capsys):
+    from symcal.cli.main import main
+
+    out = tmp_path
+    assert main(["simulate", "--model", "tx60", "--kind", "tracker", "--stations", "2",
+                 "--targets", "2", "--poses", "40", "--out", str(out / "t.csv"),
+                 "--truth", str(out / "truth.json")]) == 0
+    assert main(["solve", "--model", "tx60", "--data", str(out / "t.csv"), "--out",
+                 str(out / "r.json"), "--quiet"]) == 0
+    from symcal.fit.result import result_from_json
+    r = result_from_json(out / "r.json")
+    assert set(r.instruments["stations"]) == {"S1", "S2"}
+    assert main(["simulate", "--model", "tx60", "--kind", "tracker", "--poses", "2",
+                 "--out", str(out / "few.csv"), "--truth", str(out / "few.json")]) == 0
+    assert main(["solve", "--model", "tx60", "--data", str(out / "few.csv"), "--out",
+                 str(out / "few_r.json"), "--quiet"]) == 1
+    assert "station 'S1'" in capsys.readouterr().err

@@ -134,6 +134,9 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
     st = settings or AnalysisSettings()
     if st.scaling not in ("norm", "range"):
         raise InputError(f"scaling must be 'norm' or 'range', got {st.scaling!r}")
+    if len(campaign.tracker_rows):
+        from .tracker import analyze_tracker
+        return analyze_tracker(model, campaign, result, st)
     ident = Identification(model, campaign)
     names, nid = list(ident.names), ident.nid
     at = _evaluation_point(ident, campaign, result, st)

@@ -62,16 +62,20 @@ class TrackerIdentification:
     bounds : dict, optional
         ``{name: (lower, upper)}`` deviation overrides [mm or deg].
     compiled : bool
+    keep_absorbed : bool
+        Keep the parameters of :func:`absorbed_parameters` (for the analysis, which
+        measures that the rows do not see them).
     """
 
-    def __init__(self, model, campaign, bounds: dict | None = None, compiled: bool = True):
+    def __init__(self, model, campaign, bounds: dict | None = None, compiled: bool = True,
+                 keep_absorbed: bool = False):
         t0 = time.perf_counter()
         if bounds:
             model = model.with_bounds(bounds)
         campaign.validate(model.n_joints)
         if len(campaign.tracker_rows) != campaign.n_rows:
             raise InputError(f"{campaign.source}: not a tracker campaign")
-        absorbed = set(absorbed_parameters(model))
+        absorbed = set() if keep_absorbed else set(absorbed_parameters(model))
         self.dropped = [n for n in model.identified if n in absorbed]
         kept = [n for n in model.identified if n not in absorbed]
         if not kept:
