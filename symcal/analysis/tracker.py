@@ -52,7 +52,7 @@ def _absorbed(model, campaign, options) -> dict:
     Jr = eliminate_nuisance(J, ext.nid)
     raw = np.linalg.norm(J[:, :ext.nid], axis=0)
     left = np.linalg.norm(Jr, axis=0)
-    base = {"theta1", "d1"}
+    base = {"theta1", "d1", "a1", "d2"}
     return {n: ("station" if n in base else "target") for n, a, b in zip(ext.names, left, raw)
             if a <= ABSORBED_RTOL * max(b, 1e-300)}
 

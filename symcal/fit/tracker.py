@@ -40,9 +40,14 @@ __all__ = ["TrackerIdentification", "absorbed_parameters", "row_sigmas"]
 
 def absorbed_parameters(model) -> list[str]:
     """Parameters an instrument's rows cannot see whatever the poses: ``theta1, d1`` (the
-    station absorbs the base), the last joint's and the tool's (the target absorbs them)."""
+    station absorbs the base and what commutes with joint 1's motion), the last joint's and
+    the tool's (the target absorbs them). A prismatic joint 1 sets a direction, not a line:
+    the translations ``a1`` and, before a revolute joint 2, ``d2`` commute with it too."""
     n = model.n_joints
-    return ["theta1", "d1"] + [f"{k}{i}" for i in (n, n + 1) for k in MDH_KINDS]
+    out = ["theta1", "d1"]
+    if model.is_prismatic(1):
+        out += ["a1"] + (["d2"] if n > 1 and not model.is_prismatic(2) else [])
+    return out + [f"{k}{i}" for i in (n, n + 1) for k in MDH_KINDS]
 
 
 def row_sigmas(campaign, options: SolveOptions, rows) -> np.ndarray:

@@ -1,7 +1,8 @@
 """The symbolic MDH chain: named CasADi functions ``fk(q, p) -> T``.
 
 Inside the chain everything is in millimetres and **radians**: ``q`` is the
-joint vector, shape (n,), and ``p`` the full parameter vector, shape
+joint vector, shape (n,) (every joint's file value times pi/180: a prismatic
+joint's mm too, turned back into mm by the chain), and ``p`` the full parameter vector, shape
 (5 (n + 1) + m,), ordered as :attr:`symcal.kinematics.model.RobotModel.parameter_names`:
 the MDH parameters, then the model's ``m`` joint-error terms, which add
 ``a sin(k q_j)`` or ``b cos(k q_j)`` to joint ``j``'s angle before its MDH
@@ -129,8 +130,23 @@ def joint_angles_sx(q, p, n: int, terms: tuple, base=None, masses: tuple = ()):
     return q_eff
 
 
+def joint_transform_sx(q, params, prismatic: bool = False):
+    """Joint ``i``'s MDH transform at joint value `q` (internal units).
+
+    Revolute: ``Rz(theta + q) Tz(d) Tx(a) Rx(alpha) Ry(beta)``, `q` [rad]. Prismatic:
+    ``Rz(theta) Tz(d + q) Tx(a) Rx(alpha) Ry(beta)``, where the internal `q` is the
+    file value [mm] times pi/180 (every joint value is converted alike) and is
+    turned back into mm here.
+    """
+    theta, d, a, alpha, beta = params
+    if prismatic:
+        return transform_from_mdh_sx(0, theta, d + q / DEG, a, alpha, beta)
+    return transform_from_mdh_sx(q, theta, d, a, alpha, beta)
+
+
 @functools.lru_cache(maxsize=32)
-def _symbolic(n: int, base_bytes: bytes, terms: tuple = (), masses: tuple = ()) -> tuple:
+def _symbolic(n: int, base_bytes: bytes, terms: tuple = (), masses: tuple = (),
+              prismatic: tuple = ()) -> tuple:
     """The symbolic chain of `n` joints on a base frame (its 16 float64 bytes).
 
     It depends on nothing else of a model but its joint-error `terms` (the
@@ -143,8 +159,10 @@ def _symbolic(n: int, base_bytes: bytes, terms: tuple = (), masses: tuple = ()) 
     p = ca.SX.sym("p", 5 * (n + 1) + len(terms))
     q_eff = joint_angles_sx(q, p, n, terms, base, masses)
     T = ca.SX(ca.DM(base))
+    prismatic = prismatic or (False,) * n
     for i in range(n):
-        T = ca.mtimes(T, transform_from_mdh_sx(q_eff[i], *[p[5 * i + k] for k in range(5)]))
+        T = ca.mtimes(T, joint_transform_sx(q_eff[i], [p[5 * i + k] for k in range(5)],
+                                            prismatic[i]))
     flange = T
     link = transform_from_mdh_sx(0, *[p[5 * n + k] for k in range(5)])
     tool = ca.mtimes(T, link)
@@ -172,7 +190,8 @@ class Chain:
         self.n_params = model.n_params
         (self.q_sym, self.p_sym, self.flange_sx, self.tool_sx, self.fk_flange, self.tool_link,
          self.fk_tool) = _symbolic(n, np.asarray(model.base, float).tobytes(), model.term_spec,
-                                   model.gravity_masses)
+                                   model.gravity_masses,
+                                   model.prismatic if model.joint_types else ())
         self.p_nominal = params_to_internal(model.nominal_vector(), n + 1)
 
     # -- unit conversion -------------------------------------------------------

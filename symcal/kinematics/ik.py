@@ -104,6 +104,8 @@ def closed_form_problem(model) -> str | None:
     """Why the closed-form IK does not apply to `model` (None: it does, a 6R spherical wrist)."""
     if model.n_joints != 6:
         return f"closed-form IK needs 6 joints, the model has {model.n_joints}"
+    if any(model.prismatic):
+        return "closed-form IK covers revolute arms; the model has a prismatic joint"
     P = model.nominal  # (7, 5): theta d a alpha beta, mm/deg
     checks = {
         "alpha1 = +-90": abs(abs(P[0, 3]) - 90) < 1e-9,

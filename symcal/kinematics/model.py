@@ -15,6 +15,11 @@ After them come the model's optional **joint-error terms** (non-geometric):
 to joint ``j``'s angle (encoder and bearing eccentricity, transmission error,
 the part of gravity compliance that follows the joint's own angle), ``k`` from
 1 to :data:`MAX_HARMONIC`. ``h2s1`` is joint 2, ``sin(q_2)``.
+
+A joint is **revolute** (``T = Rz(theta + q) Tz(d) Tx(a) Rx(alpha) Ry(beta)``,
+``q`` in degrees) or **prismatic** (``T = Rz(theta) Tz(d + q) Tx(a) Rx(alpha)
+Ry(beta)``, ``q`` in mm, limits in mm). A revolute joint's zero offset is its
+``theta``, a prismatic joint's is its ``d`` (:func:`joint_offset_name`).
 """
 
 from __future__ import annotations
@@ -30,7 +35,10 @@ from ..models import MODELS_DIR
 
 __all__ = ["KINDS", "ANGLE_KINDS", "TOOL_KINDS", "MAX_HARMONIC", "HARMONIC_PRIOR_DEG", "COMPLIANCE_PRIOR_DEG_PER_NM", "RobotModel",
            "builtin_model_path", "harmonic_names", "compliance_names", "parse_term", "is_term",
-           "term_problem"]
+           "term_problem", "JOINT_TYPES", "joint_offset_name"]
+
+#: The joint types a model may have.
+JOINT_TYPES = ("revolute", "prismatic")
 
 #: The five MDH parameter kinds of one frame, in vector order.
 KINDS = ("theta", "d", "a", "alpha", "beta")
@@ -99,6 +107,12 @@ def harmonic_names(joints, order: int) -> list[str]:
                   key=_term_order)
 
 
+def joint_offset_name(model, j: int) -> str:
+    """The parameter that is joint `j`'s (1-based) zero offset: ``theta{j}`` for a revolute
+    joint, ``d{j}`` for a prismatic one (its ``theta`` is then a fixed twist of the frame)."""
+    return f"d{j}" if model.is_prismatic(j) else f"theta{j}"
+
+
 def builtin_model_path(name: str) -> Path | None:
     """Path of a model shipped with symcal (``"tx60"``), or None."""
     path = MODELS_DIR / f"{name}.toml"
@@ -151,6 +165,11 @@ class RobotModel:
         the gravity torques of the compliance terms: the URDF's ``<inertial>``
         elements, or a model file's ``[[mass]]`` tables. Empty: the proxy of
         1 kg at the middle of every link (:func:`symcal.kinematics.chain.gravity_torques_sx`).
+    joint_types : tuple of str
+        ``"revolute"`` or ``"prismatic"`` per joint; empty: every joint revolute. A
+        prismatic joint's value and limits are in mm (the chain's internal joint vector
+        carries every joint's file value times pi/180, undone inside the chain for a
+        prismatic joint, so every caller converts joint values alike).
     """
 
     name: str
@@ -165,6 +184,7 @@ class RobotModel:
     tool_kind: str = "frame"
     terms: dict = field(default_factory=dict)
     masses: tuple = ()
+    joint_types: tuple = ()
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)
@@ -188,6 +208,20 @@ class RobotModel:
             if not 1 <= m[0] <= n or not m[1] > 0 or not np.all(np.isfinite(m[1:])):
                 raise InputError(f"mass {m}: expected (frame 1..{n}, kg > 0, x, y, z mm)")
         object.__setattr__(self, "masses", masses)
+        types = tuple(str(t) for t in self.joint_types)
+        if types and (len(types) != n or any(t not in JOINT_TYPES for t in types)):
+            raise InputError(f"joint_types: expected {n} of {', '.join(JOINT_TYPES)}, got "
+                             f"{types}")
+        object.__setattr__(self, "joint_types", types if "prismatic" in types else ())
+
+    @property
+    def prismatic(self) -> tuple:
+        """Which joints are prismatic, shape (n_joints,) of bool."""
+        return tuple(t == "prismatic" for t in self.joint_types) or (False,) * self.n_joints
+
+    def is_prismatic(self, j: int) -> bool:
+        """Whether joint `j` (1-based) is prismatic."""
+        return bool(self.joint_types) and self.joint_types[j - 1] == "prismatic"
 
     @property
     def has_compliance(self) -> bool:
@@ -208,6 +242,8 @@ class RobotModel:
     def kinematic_key(self) -> bytes:
         """Bytes that identify the kinematics (nominal values, base, terms), for caches."""
         key = self.nominal.tobytes() + self.base.tobytes()
+        if self.joint_types:
+            key += repr(self.joint_types).encode()
         if self.terms:
             key += repr((tuple(self.terms.items()), self.gravity_masses)).encode()
         return key

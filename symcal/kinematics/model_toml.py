@@ -17,7 +17,7 @@ from .._io import atomic_write
 from ..errors import InputError, ModelError
 from ..models import MODELS_DIR
 from .frames import rotation_from_rpy
-from .model import (_NAME_RE, COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, KINDS,
+from .model import (_NAME_RE, COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, JOINT_TYPES, KINDS,
                     MAX_HARMONIC, TOOL_KINDS, RobotModel, builtin_model_path, compliance_names,
                     harmonic_names, parse_term, term_problem)
 
@@ -25,7 +25,7 @@ __all__ = ["model_from_toml", "model_from_dict", "model_to_toml", "load_model",
            "bounds_from_specs", "builtin_models", "bounds_from_toml"]
 
 
-_LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify"}
+_LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify", "type"}
 
 
 _TOOL_KEYS = {"theta", "d", "a", "alpha", "beta", "identify", "kind"}
@@ -116,10 +116,14 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     links = data.get("link")
     if not isinstance(links, list) or not links:
         raise ModelError("expected at least one [[link]] table", file, "link")
-    rows, limits, identified = [], [], []
+    rows, limits, identified, types = [], [], [], []
     for i, link in enumerate(links, start=1):
         where = f"link[{i}]"
         values, ident = _frame(link, _LINK_KEYS, file, where)
+        types.append(link.get("type", "revolute"))
+        if types[-1] not in JOINT_TYPES:
+            raise ModelError(f"expected one of {', '.join(JOINT_TYPES)}, got {types[-1]!r}", file,
+                             f"{where}.type")
         lim = link.get("limits")
         if lim is None:
             raise ModelError("missing key", file, f"{where}.limits")
@@ -150,7 +154,8 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
         if w <= 0:
             raise ModelError("expected a positive half-width", file, key)
     model = RobotModel(name=name, nominal=np.array(rows), limits=np.array(limits),
-                       identified=(), default_bounds=default, source=source, base=base)
+                       identified=(), default_bounds=default, source=source, base=base,
+                       joint_types=tuple(types))
     model = model.with_identified(identified)
     overrides = {}
     per = bounds.get("parameter", {})
@@ -343,6 +348,8 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
             lines.append(f"{k} = {_fmt(v)}")
         if i < n:
             lo, hi = model.limits[i]
+            if model.is_prismatic(i + 1):
+                lines.append('type = "prismatic"')
             lines.append(f"limits = [{_fmt(lo)}, {_fmt(hi)}]")
         kinds = [k for k in KINDS if f"{k}{i + 1}" in ident]
         lines.append("identify = [" + ", ".join(f'"{k}"' for k in kinds) + "]")

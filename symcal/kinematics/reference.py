@@ -50,7 +50,7 @@ def link_transforms(q, theta, d, a, alpha, beta):
             @ rot_x(zero + alpha) @ rot_y(zero + beta))
 
 
-def fk_numpy(q, p, tool: bool = True):
+def fk_numpy(q, p, tool: bool = True, prismatic=None):
     """Forward kinematics for many poses.
 
     Parameters
@@ -59,6 +59,8 @@ def fk_numpy(q, p, tool: bool = True):
     p : ndarray, shape (5 (n_joints + 1),), [mm, rad]
     tool : bool
         Include the tool frame (the last five parameters).
+    prismatic : sequence of bool, optional
+        Prismatic joints: ``Rz(theta) Tz(d + q) ...`` with `q` in mm.
 
     Returns
     -------
@@ -68,6 +70,10 @@ def fk_numpy(q, p, tool: bool = True):
     n = q.shape[1]
     T = np.broadcast_to(np.eye(4), (q.shape[0], 4, 4)).copy()
     for i in range(n):
+        if prismatic is not None and prismatic[i]:
+            th, d, a, al, be = p[5 * i:5 * i + 5]
+            T = T @ link_transforms(np.zeros(q.shape[0]), th, d + q[:, i], a, al, be)
+            continue
         T = T @ link_transforms(q[:, i], *p[5 * i:5 * i + 5])
     if tool:
         T = T @ link_transforms(np.zeros(q.shape[0]), *p[5 * n:5 * n + 5])

@@ -32,8 +32,9 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
     - contact rows with a tool offset of a few thousandths: metres.
     """
     out = []
-    q = np.asarray(campaign.q, float)[campaign.pose_rows]
-    span = np.max(np.abs(model.limits), axis=1)
+    revolute = ~np.array(model.prismatic, bool)  # a prismatic joint's value is in mm
+    q = np.asarray(campaign.q, float)[campaign.pose_rows][:, revolute]
+    span = np.max(np.abs(model.limits[revolute]), axis=1)
     moving = np.ptp(q, axis=0) > 0 if q.size else np.zeros(len(span), bool)
     # Angles that all fit inside the joint limits read as radians.
     bound = max(RADIANS_BOUND, float(np.radians(span.max())) + 1e-6)
@@ -84,8 +85,9 @@ def campaign_warnings(model, campaign) -> list[str]:
         if len(outside):
             i = outside[0]
             j = int(np.flatnonzero((c.q[i] < lo - 1e-9) | (c.q[i] > hi + 1e-9))[0])
+            unit = "mm" if model.is_prismatic(j + 1) else "deg"
             out.append(f"{len(outside)} row(s) outside the joint limits (lines {_lines(c, outside)});"
-                       f" e.g. line {int(c.line[i])}: q{j + 1} = {float(c.q[i, j]):g} deg, limits "
+                       f" e.g. line {int(c.line[i])}: q{j + 1} = {float(c.q[i, j]):g} {unit}, limits "
                        f"[{float(lo[j]):g}, {float(hi[j]):g}]")
     cam = np.flatnonzero(np.isin(c.kind, ("point", "distance")) & (c.xyz[:, 2] <= 0))
     if len(cam):
