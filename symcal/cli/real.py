@@ -104,6 +104,25 @@ def cmd_import_mukca(args) -> int:
     return EXIT_OK
 
 
+def cmd_import_motive(args) -> int:
+    from ..measurements.campaign_csv import campaign_to_csv
+    from ..measurements.importers.motive import campaign_from_motive
+
+    if len(args.take) != len(args.poses):
+        raise InputError(f"give one --poses joint log per --take ({len(args.take)} takes, "
+                         f"{len(args.poses)} joint logs)")
+    stations = args.station or None
+    if stations and len(stations) != len(args.take):
+        raise InputError("give one --station name per --take, or none (S1, S2, ...)")
+    c, comments = campaign_from_motive(args.take, args.poses, stations, args.units,
+                                       args.min_frames, args.position_only)
+    campaign_to_csv(c, args.out, comments=comments)
+    print(f"wrote {args.out}: {c.n_rows} rows ({int((c.kind == 'tracker_pose').sum())} "
+          f"tracker_pose, {int((c.kind == 'tracker').sum())} tracker) from "
+          f"{len(c.stations)} station(s), targets {', '.join(c.targets)}")
+    return EXIT_OK
+
+
 def cmd_split(args) -> int:
     from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
     from ..use.evaluate import split_campaign
@@ -203,6 +222,24 @@ def add_parsers(sub) -> None:
                     files=FileRoles(inputs=("folder",),
                                     outputs=("out",),
                                     positional=("folder",)))
+
+    s = isub.add_parser("motive", help="OptiTrack Motive CSV takes and the robot's joint logs "
+                        "(tracker rows)")
+    s.add_argument("--take", action="append", required=True, metavar="TAKE.csv",
+                   help="a Motive CSV export (one per station; repeatable)")
+    s.add_argument("--poses", action="append", required=True, metavar="LOG.csv",
+                   help="its joint log: time_start,time_end,q1,...,qn [s in the take's clock, "
+                        "deg; mm for a prismatic joint]")
+    s.add_argument("--station", action="append", help="station name per take (default S1, ...)")
+    s.add_argument("--units", choices=("millimeters", "centimeters", "meters"),
+                   help="override the take's Length Units")
+    s.add_argument("--min-frames", type=int, default=5,
+                   help="frames an object must be seen in at a pose (default 5)")
+    s.add_argument("--position-only", action="store_true",
+                   help="rigid bodies as position targets (tracker rows) too")
+    s.add_argument("--out", required=True, help="campaign CSV to write")
+    s.set_defaults(func=cmd_import_motive,
+                    files=FileRoles(inputs=("take", "poses"), outputs=("out",)))
 
     s = sub.add_parser("split", help="split a campaign into train and test rows")
     s.add_argument("data", metavar="CAMPAIGN.csv")
