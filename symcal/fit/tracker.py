@@ -50,9 +50,10 @@ def absorbed_parameters(model) -> list[str]:
     return out + [f"{k}{i}" for i in (n, n + 1) for k in MDH_KINDS]
 
 
-def row_sigmas(campaign, options: SolveOptions, rows) -> np.ndarray:
-    """Each row's position sigma [mm]: ``a + b * distance`` (the instrument's accuracy)."""
-    dist = np.linalg.norm(campaign.xyz[rows], axis=1)
+def row_sigmas(xyz, options: SolveOptions) -> np.ndarray:
+    """The position sigma [mm] of rows measured at `xyz` (m, 3) [mm]: ``a + b * distance``
+    from the instrument (its accuracy as data sheets give it)."""
+    dist = np.linalg.norm(xyz, axis=1)
     return options.sigma_tracker + options.tracker_ppm * 1e-6 * dist
 
 
@@ -134,7 +135,7 @@ class TrackerIdentification:
         for kind, rows, s, t, _ in self.groups:
             R0, t0 = start["stations"][s]
             S0 = np.concatenate([R0.ravel(order="F"), t0])
-            w = 1.0 / row_sigmas(c.with_xyz(xyz), options, rows)
+            w = 1.0 / row_sigmas(xyz[rows], options)
             Y = xyz[rows].T
             extra = []
             if kind == "tracker_pose":
@@ -155,8 +156,8 @@ class TrackerIdentification:
             jt, js, nt = self.target_cols[t], self.station_cols[s], TARGET_DIM[kind]
             o, st = x[jt:jt + nt], x[js:js + STATION_DIM]
             rk, Jk = self.rows.mapped(kind, m)(Q, Y, d, o, st, S0, *extra, W)
-            r[r0:r0 + k * m] = np.asarray(rk).T.ravel()
-            Jk = np.asarray(Jk).reshape(k, m, -1).transpose(1, 0, 2).reshape(k * m, -1)
+            r[r0:r0 + k * m] = rk.full().T.ravel()
+            Jk = Jk.full().reshape(k, m, -1).transpose(1, 0, 2).reshape(k * m, -1)
             J[r0:r0 + k * m, :self.nid] = Jk[:, :self.nid]
             J[r0:r0 + k * m, jt:jt + nt] = Jk[:, self.nid:self.nid + nt]
             J[r0:r0 + k * m, js:js + STATION_DIM] = Jk[:, self.nid + nt:]
@@ -200,9 +201,9 @@ class TrackerIdentification:
 def levenberg_marquardt(fun, x0, lb, ub, max_iter: int = 100, rtol: float = 1e-12):
     """Minimise ``|r(x)|^2`` inside the box ``[lb, ub]`` (steps projected onto it).
 
-    `fun` returns ``(r, J)``. Marquardt's damping ``lam diag(J^T J)``; converged when a
-    step lowers the cost by less than `rtol` of it or moves no variable by more than
-    `rtol` of its scale.
+    `fun` returns ``(r, J)``. Marquardt's damping ``lam diag(J^T J)``; converged when the
+    Gauss-Newton model of the next step, or the step taken, lowers the cost by less than
+    `rtol` of it.
 
     Returns
     -------
@@ -213,7 +214,7 @@ def levenberg_marquardt(fun, x0, lb, ub, max_iter: int = 100, rtol: float = 1e-1
     """
     x = np.clip(np.asarray(x0, float), lb, ub)
     r, J = fun(x)
-    cost, lam = float(r @ r), 1e-3
+    cost, lam = float(r @ r), 1e-4
     for it in range(1, max_iter + 1):
         g, H = J.T @ r, J.T @ J
         D = np.maximum(np.diag(H), 1e-12 * max(np.diag(H).max(), 1e-300))
@@ -222,18 +223,21 @@ def levenberg_marquardt(fun, x0, lb, ub, max_iter: int = 100, rtol: float = 1e-1
                 step = -np.linalg.solve(H + lam * np.diag(D), g)
             except np.linalg.LinAlgError:
                 step = -np.linalg.lstsq(H + lam * np.diag(D), g, rcond=None)[0]
-            xn = np.clip(x + step, lb, ub)
-            rn, Jn = fun(xn)
+            step = np.clip(x + step, lb, ub) - x
+            # the Gauss-Newton model's decrease of |r|^2: nothing left to gain ends it
+            predicted = -2.0 * (g @ step) - step @ H @ step
+            if predicted <= rtol * max(cost, 1e-300):
+                return x, True, "Solve_Succeeded", it
+            rn, Jn = fun(x + step)
             cn = float(rn @ rn)
-            if cn <= cost:
+            if cn < cost:
                 break
             lam *= 10.0
             if lam > 1e16:  # no step lowers the cost: a stationary point
                 return x, True, "Solve_Succeeded", it
-        moved = np.abs(xn - x).max() <= rtol * (1.0 + np.abs(x).max()) * 1e3
-        small = cost - cn <= rtol * max(cost, 1e-300)
-        x, r, J, cost = xn, rn, Jn, cn
+        small = cost - cn <= rtol * cost
+        x, r, J, cost = x + step, rn, Jn, cn
         lam = max(lam / 10.0, 1e-12)
-        if moved or small:
+        if small:
             return x, True, "Solve_Succeeded", it
     return x, False, "Maximum_Iterations_Exceeded", max_iter

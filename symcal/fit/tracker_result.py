@@ -95,7 +95,7 @@ def _residual_stats(ident, r, options) -> dict:
     for kind, rows, *_ , r0 in ident.groups:
         k = RESIDUAL_DIM[kind]
         block = r[r0:r0 + k * len(rows)].reshape(len(rows), k)
-        sig = row_sigmas(ident.campaign, options, rows)
+        sig = row_sigmas(ident.campaign.xyz[rows], options)
         pos.append(np.linalg.norm(block[:, :3], axis=1) * sig)
         if k == 6:
             ang.append(np.degrees(np.linalg.norm(block[:, 3:], axis=1)
