@@ -180,6 +180,27 @@ def cmd_evaluate(args) -> int:
     return EXIT_OK
 
 
+def _motive_parser(isub) -> None:
+    """``symcal import motive``."""
+    s = isub.add_parser("motive", help="OptiTrack Motive CSV takes and the robot's joint logs "
+                        "(tracker rows)")
+    s.add_argument("--take", action="append", required=True, metavar="TAKE.csv",
+                   help="a Motive CSV export (one per station; repeatable)")
+    s.add_argument("--poses", action="append", required=True, metavar="LOG.csv",
+                   help="its joint log: time_start,time_end,q1,...,qn [s in the take's clock, "
+                        "deg; mm for a prismatic joint]")
+    s.add_argument("--station", action="append", help="station name per take (default S1, ...)")
+    s.add_argument("--units", choices=("millimeters", "centimeters", "meters"),
+                   help="override the take's Length Units")
+    s.add_argument("--min-frames", type=int, default=5,
+                   help="frames an object must be seen in at a pose (default 5)")
+    s.add_argument("--position-only", action="store_true",
+                   help="rigid bodies as position targets (tracker rows) too")
+    s.add_argument("--out", required=True, help="campaign CSV to write")
+    s.set_defaults(func=cmd_import_motive,
+                    files=FileRoles(inputs=("take", "poses"), outputs=("out",)))
+
+
 def add_parsers(sub) -> None:
     s = sub.add_parser("urdf", help="URDF in: an exact MDH model of a revolute chain")
     usub = s.add_subparsers(dest="urdf_command", required=True)
@@ -223,23 +244,7 @@ def add_parsers(sub) -> None:
                                     outputs=("out",),
                                     positional=("folder",)))
 
-    s = isub.add_parser("motive", help="OptiTrack Motive CSV takes and the robot's joint logs "
-                        "(tracker rows)")
-    s.add_argument("--take", action="append", required=True, metavar="TAKE.csv",
-                   help="a Motive CSV export (one per station; repeatable)")
-    s.add_argument("--poses", action="append", required=True, metavar="LOG.csv",
-                   help="its joint log: time_start,time_end,q1,...,qn [s in the take's clock, "
-                        "deg; mm for a prismatic joint]")
-    s.add_argument("--station", action="append", help="station name per take (default S1, ...)")
-    s.add_argument("--units", choices=("millimeters", "centimeters", "meters"),
-                   help="override the take's Length Units")
-    s.add_argument("--min-frames", type=int, default=5,
-                   help="frames an object must be seen in at a pose (default 5)")
-    s.add_argument("--position-only", action="store_true",
-                   help="rigid bodies as position targets (tracker rows) too")
-    s.add_argument("--out", required=True, help="campaign CSV to write")
-    s.set_defaults(func=cmd_import_motive,
-                    files=FileRoles(inputs=("take", "poses"), outputs=("out",)))
+    _motive_parser(isub)
 
     s = sub.add_parser("split", help="split a campaign into train and test rows")
     s.add_argument("data", metavar="CAMPAIGN.csv")

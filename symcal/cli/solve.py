@@ -255,6 +255,36 @@ def cmd_solve(args) -> int:
     return EXIT_OK
 
 
+KIND_CHOICES = ("camera", "contact", "tracker", "tracker_pose")
+KIND_HELP = ("camera: spheres and gauge pairs (the paper); contact: a ball in pairs of sockets, "
+             "for any chain (--spheres plates, --poses-per-sphere rows per socket, --sigma "
+             "seating noise); tracker, tracker_pose: an external instrument (--poses, "
+             "--stations, --targets, --sigma + --ppm, --sigma-angle)")
+
+
+def _tracker_simulate_args(s) -> None:
+    """``simulate``'s options of the tracker kinds."""
+    s.add_argument("--poses", type=int, default=60, help="robot poses per station (tracker)")
+    s.add_argument("--stations", type=int, default=1,
+                   help="instrument stations, each with its own frame (tracker)")
+    s.add_argument("--targets", type=int, default=1, help="targets on the flange (tracker)")
+    s.add_argument("--ppm", type=float, default=5.0,
+                   help="instrument noise proportional to distance [um/m] (tracker)")
+    s.add_argument("--sigma-angle", type=float, default=0.01,
+                   help="orientation noise [deg] (tracker_pose)")
+
+
+def _tracker_solve_args(s) -> None:
+    """``solve``'s sigmas of the tracker kinds."""
+    s.add_argument("--tracker-sigma", type=float, default=0.02,
+                   help="tracker rows: the instrument's constant sigma a per coordinate [mm] "
+                        "of a + b * distance (default 0.02)")
+    s.add_argument("--tracker-ppm", type=float, default=5.0,
+                   help="tracker rows: b of a + b * distance [um/m] (default 5)")
+    s.add_argument("--tracker-sigma-angle", type=float, default=0.01,
+                   help="tracker_pose rows: orientation sigma [deg] (default 0.01)")
+
+
 def add_parsers(sub) -> None:
     """The ``simulate`` and ``solve`` subcommands."""
     s = sub.add_parser("simulate", help="draw a synthetic campaign with known truth")
@@ -271,21 +301,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--sigma-z", type=float, default=0.05, help="noise on z [mm]")
     s.add_argument("--pairs", type=int, default=10, help="distance pairs")
     s.add_argument("--branches", choices=("random", "home"), default="random")
-    s.add_argument("--kind", choices=("camera", "contact", "tracker", "tracker_pose"),
-                   default="camera",
-                   help="camera: spheres and gauge pairs (the paper); contact: a ball in pairs "
-                        "of sockets, for any chain (--spheres plates, --poses-per-sphere rows "
-                        "per socket, --sigma seating noise); tracker, tracker_pose: an external "
-                        "instrument (--poses, --stations, --targets, --sigma + --ppm, "
-                        "--sigma-angle)")
-    s.add_argument("--poses", type=int, default=60, help="robot poses per station (tracker)")
-    s.add_argument("--stations", type=int, default=1,
-                   help="instrument stations, each with its own frame (tracker)")
-    s.add_argument("--targets", type=int, default=1, help="targets on the flange (tracker)")
-    s.add_argument("--ppm", type=float, default=5.0,
-                   help="instrument noise proportional to distance [um/m] (tracker)")
-    s.add_argument("--sigma-angle", type=float, default=0.01,
-                   help="orientation noise [deg] (tracker_pose)")
+    s.add_argument("--kind", choices=KIND_CHOICES, default="camera", help=KIND_HELP)
+    _tracker_simulate_args(s)
     s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
     s.add_argument("--from-plan", metavar="PLAN.csv",
                    help="measure the rows of a `symcal plan` CSV instead of drawing poses")
@@ -328,13 +345,7 @@ def add_parsers(sub) -> None:
                         "(default: what the model file's [nongeometric] table declares, "
                         "geometric without one), 'none' (geometric), 'h1'..'h4' (harmonics up "
                         "to that order), 'auto' (the order of the largest evidence)")
-    s.add_argument("--tracker-sigma", type=float, default=0.02,
-                   help="tracker rows: the instrument's constant sigma a per coordinate [mm] "
-                        "of a + b * distance (default 0.02)")
-    s.add_argument("--tracker-ppm", type=float, default=5.0,
-                   help="tracker rows: b of a + b * distance [um/m] (default 5)")
-    s.add_argument("--tracker-sigma-angle", type=float, default=0.01,
-                   help="tracker_pose rows: orientation sigma [deg] (default 0.01)")
+    _tracker_solve_args(s)
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "

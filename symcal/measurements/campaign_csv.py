@@ -149,19 +149,7 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
             nums = [math.nan] * (nq + 3)
         else:
             nums = [_number(fields[j], file, line, j + 1, header[j]) for j in range(2, 2 + nq + 3)]
-        if kind in ("point", "contact", "tracker", "tracker_pose"):
-            if raw_len:
-                raise CampaignError(f"a {kind} row has no length, got {_show(raw_len)}", file,
-                                    line, len(fields))
-            L = math.nan
-        else:
-            if not raw_len:
-                raise CampaignError(f"a {kind} row needs its length (mm)", file, line,
-                                    len(fields))
-            L = _number(raw_len, file, line, len(fields), "length")
-            if L <= 0:
-                raise CampaignError(f"the length must be positive, got {L}", file, line,
-                                    len(fields))
+        L = _row_length(kind, raw_len, file, line, len(fields))
         kinds.append(kind)
         groups.append(group)
         q.append(nums[:nq])
@@ -174,6 +162,21 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
                  np.array(quat, dtype=float) if n_quat else None)
     validate_structure(c, n_joints)
     return c
+
+
+def _row_length(kind, raw_len, file, line, col) -> float:
+    """The row's ``length`` [mm]: empty for point, contact and tracker rows, positive else."""
+    if kind in ("point", "contact", "tracker", "tracker_pose"):
+        if raw_len:
+            raise CampaignError(f"a {kind} row has no length, got {_show(raw_len)}", file,
+                                line, col)
+        return math.nan
+    if not raw_len:
+        raise CampaignError(f"a {kind} row needs its length (mm)", file, line, col)
+    L = _number(raw_len, file, line, col, "length")
+    if L <= 0:
+        raise CampaignError(f"the length must be positive, got {L}", file, line, col)
+    return L
 
 
 def _has_quat(header) -> bool:
