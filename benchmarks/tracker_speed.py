@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import os
+from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -95,6 +96,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--no-figaroh", action="store_true", help="skip the FIGAROH comparison")
     args = ap.parse_args(argv)
     m, true, train, test, truth = campaign(args.seed)
     TrackerIdentification(m, train).solve()  # warm the compile cache
@@ -130,6 +132,128 @@ def main(argv=None):
     print(f"ratio baseline / symcal: {t_base / t_sym:.1f}x (median of {args.repeats} runs; "
           f"symcal's includes the build)")
     print(f"held-out rms / truth's own: symcal {h_sym / own:.3f}, baseline {h_base / own:.3f}")
+    if not args.no_figaroh:
+        peer_figaroh(args.repeats, args.seed)
+
+
+PANDA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca" / "urdf" / "panda.urdf"
+
+
+def panda_campaign(seed, work):
+    """One station, one target (FIGAROH's native case: a marker's position in the
+    instrument's frame, unknown base and tip frames), the truth by yourdfpy on the Panda URDF
+    perturbed in its joint origins."""
+    import xml.etree.ElementTree as ET
+
+    from symcal.robots.urdf import model_from_urdf, urdf_fk
+
+    rng = np.random.default_rng(seed)
+    tree = ET.parse(PANDA)
+    for j in tree.getroot().iter("joint"):
+        o = j.find("origin")
+        if j.get("type") != "revolute" or o is None:
+            continue
+        for key, sd in (("xyz", 0.3e-3), ("rpy", np.radians(0.05))):
+            v = np.array([float(x) for x in o.get(key, "0 0 0").split()]) + rng.normal(0, sd, 3)
+            o.set(key, " ".join(repr(float(x)) for x in v))
+    bad = work / "perturbed.urdf"
+    tree.write(bad)
+    nominal, _ = model_from_urdf(PANDA, "panda_link8")
+    q = random_joint_angles(nominal, 90, rng)
+    st, off = place_stations(1, 2500.0, rng), target_nest(1, rng)
+    T = urdf_fk(bad, "panda_link8", q)
+    c = tracker_campaign_from_flanges(q, T, st, off, TrackerSettings(), rng)
+    (R, t), o = st[0], off[0]
+    pred = np.einsum("ij,nj->ni", R, np.einsum("nij,j->ni", T[:, :3, :3], o) + T[:, :3, 3]) + t
+    own = float(np.sqrt(np.mean(np.sum((pred[60:] - c.xyz[60:]) ** 2, axis=1))))
+    return nominal, c.subset(np.arange(60)), c.subset(np.arange(60, 90)), own
+
+
+def figaroh_fit(train, work):
+    """FIGAROH's own pipeline on the rows: its data file, ``initialize`` (structural base
+    parameters, base and tip frames free) and ``solve`` (LM, one round, no outlier removal).
+    Returns the fitted calibration and a predictor of positions [mm]."""
+    import contextlib
+    import io
+    import logging
+    import re
+    import warnings
+
+    import pinocchio as pin
+    import yaml
+    from figaroh.calibration.base_calibration import BaseCalibration
+    from figaroh.calibration.calibration_tools import calc_updated_fkm
+
+    text = PANDA.read_text()
+    for tag in ("visual", "collision"):
+        text = re.sub(rf"<{tag}\b.*?</{tag}>", "", text, flags=re.S)
+    (work / "panda.urdf").write_text(text)
+    robot = pin.RobotWrapper.BuildFromURDF(str(work / "panda.urdf"))
+    names = [robot.model.names[i] for i in range(1, 8)]
+    with open(work / "data.csv", "w") as fh:
+        fh.write(",".join(["x1", "y1", "z1"] + names) + "\n")
+        for y, qd in zip(train.xyz * 1e-3, np.radians(train.q)):
+            fh.write(",".join(repr(float(v)) for v in [*y, *qd]) + "\n")
+    cfg = {"schema_version": "2.0", "robot": {"name": "panda"}, "tasks": {"calibration": {
+        "enabled": True, "type": "calibration",
+        "kinematics": {"base_frame": "universe", "tool_frame": "panda_link8"},
+        "measurements": {"markers": [{"measurable_dof": [True] * 3 + [False] * 3}]},
+        "parameters": {"calibration_level": "full_params"},
+        "data": {"source_file": str(work / "data.csv")}}}}
+    (work / "cfg.yaml").write_text(yaml.safe_dump(cfg))
+    logging.getLogger("figaroh").setLevel(logging.ERROR)
+    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+        warnings.simplefilter("ignore")  # and its quality report on stdout
+        calib = BaseCalibration(robot, str(work / "cfg.yaml"))
+        calib.calib_config["known_baseframe"] = False
+        calib.calib_config["known_tipframe"] = False
+        calib.initialize()
+        calib.solve(max_iterations=1, enable_logging=False)
+    cc = calib.calib_config
+
+    def predict(test):
+        q = np.zeros((test.n_rows, robot.model.nq))
+        q[:, cc["config_idx"]] = np.radians(test.q)
+        P = calc_updated_fkm(robot.model, robot.data, calib.var_, q, dict(cc, NbSample=len(q)))
+        return P.reshape(3, len(q)).T * 1e3
+    return calib, predict
+
+
+def peer_figaroh(repeats, seed):
+    """symcal against FIGAROH on the same Panda tracker rows (if FIGAROH is installed)."""
+    import tempfile
+    import time
+
+    try:
+        import figaroh  # noqa: F401
+        import pinocchio  # noqa: F401
+    except ImportError as exc:
+        print(f"FIGAROH comparison skipped ({exc}): pip install \"symcal[peers]\"")
+        return
+    work = Path(tempfile.mkdtemp(prefix="tracker_figaroh_"))
+    nominal, train, test, own = panda_campaign(seed, work)
+    TrackerIdentification(nominal, train).solve()  # warm the compile cache
+    t_sym, r = median_time(lambda: TrackerIdentification(nominal, train).solve(), repeats)
+    h_sym = held_out(nominal, r.deviations(), r.instruments, test)
+    times, out = [], None
+    for _ in range(max(1, repeats // 2 + 1)):
+        t0 = time.perf_counter()
+        out = figaroh_fit(train, work)
+        times.append(time.perf_counter() - t0)
+    calib, predict = out
+    t_fig = float(np.median(times))
+    h_fig = float(np.sqrt(np.mean(np.sum((predict(test) - test.xyz) ** 2, axis=1))))
+    print(f"\nPanda (truth by yourdfpy, URDF perturbed), {train.n_rows} tracker rows, one "
+          f"station, one target; {test.n_rows} held-out rows")
+    print(f"{'fit':<44}{'time [s]':>10}{'parameters':>12}{'held-out rms [mm]':>19}")
+    print(f"{'symcal (build + solve)':<44}{t_sym:>10.4f}{len(r.parameters):>12}{h_sym:>19.5f}"
+          f"   ({r.verdict})")
+    print(f"{'FIGAROH (initialize + solve, LM)':<44}{t_fig:>10.4f}"
+          f"{len(calib.calib_config['param_name']):>12}{h_fig:>19.5f}"
+          "   (its parameters include the base and tip frames)")
+    print(f"{'the truth (noise floor)':<44}{'':>10}{'':>12}{own:>19.5f}")
+    print(f"ratio FIGAROH / symcal: {t_fig / t_sym:.1f}x; held-out rms / truth's own: symcal "
+          f"{h_sym / own:.3f}, FIGAROH {h_fig / own:.3f}")
 
 
 if __name__ == "__main__":
