@@ -268,3 +268,20 @@ def test_cli_simulate_solve_analyze(tmp_path, capsys):
     assert main(["solve", "--model", "tx60", "--data", str(out / "few.csv"), "--out",
                  str(out / "few_r.json"), "--quiet"]) == 1
     assert "station 'S1'" in capsys.readouterr().err
+
+
+def test_gross_errors_are_rejected_and_named():
+    m, true, flange = _tx60_truth(11)
+    c, train, test, truth = _campaign(m, flange, "tracker", 1, 2, seed=6)
+    c = c.subset(train)
+    xyz = c.xyz.copy()
+    bad = [5, 40, 77]
+    xyz[bad] += [[3.0, 0, 0], [0, -2.0, 0], [0, 0, 1.0]]  # a beam break, a bad reflector
+    r = TrackerIdentification(m, c.with_xyz(xyz)).solve()
+    assert r.verdict == "calibrated", r.verdict_reason
+    assert r.residuals["rejected_lines"] == sorted(int(c.line[i]) for i in bad)
+    z = [(e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items()]
+    assert max(map(abs, z)) < 3.0
+    from symcal.fit.options import SolveOptions
+    kept_all = TrackerIdentification(m, c.with_xyz(xyz)).solve(SolveOptions(reject_outliers=False))
+    assert kept_all.verdict == "poor fit" and kept_all.residuals["rows_rejected"] == 0

@@ -127,22 +127,24 @@ class TrackerIdentification:
         stations, targets = initial_tracker_frames(self.chain, self.campaign, p_file)
         return {"stations": stations, "targets": targets}
 
-    def pack(self, start: dict, options: SolveOptions, xyz=None) -> list:
-        """The numeric inputs of every group's mapped call."""
+    def pack(self, start: dict, options: SolveOptions, xyz=None, keep=None) -> list:
+        """The numeric inputs of every group's mapped call (`keep`: rows kept, default all;
+        a rejected row weighs 0)."""
         c = self.campaign
         xyz = c.xyz if xyz is None else xyz
+        keep = np.ones(c.n_rows, bool) if keep is None else keep
         out = []
         for kind, rows, s, t, _ in self.groups:
             R0, t0 = start["stations"][s]
             S0 = np.concatenate([R0.ravel(order="F"), t0])
-            w = 1.0 / row_sigmas(xyz[rows], options)
+            w = keep[rows] / row_sigmas(xyz[rows], options)
             Y = xyz[rows].T
             extra = []
             if kind == "tracker_pose":
                 Rm = rotation_from_quaternion(c.quat[rows])  # (m, 3, 3)
                 Y = np.vstack([Y, Rm.transpose(0, 2, 1).reshape(len(rows), 9).T])
                 extra = [start["targets"][t][1].ravel(order="F")]
-                w = np.vstack([w, np.full(len(rows), 1.0 / np.radians(options.sigma_tracker_angle))])
+                w = np.vstack([w, keep[rows] / np.radians(options.sigma_tracker_angle)])
             out.append((np.radians(c.q[rows]).T, Y, S0, extra, np.atleast_2d(w)))
         return out
 
@@ -178,18 +180,51 @@ class TrackerIdentification:
         xyz = self.campaign.xyz if xyz is None else np.asarray(xyz, float)
         start = self.start() if xyz is self.campaign.xyz else \
             TrackerIdentification.start(self._with_xyz(xyz))
-        data = self.pack(start, options, xyz)
-        x0 = np.zeros(self.nx)
+        x = np.zeros(self.nx)
         for t in self.targets:
-            x0[self.target_cols[t]:self.target_cols[t] + 3] = start["targets"][t][0]
+            x[self.target_cols[t]:self.target_cols[t] + 3] = start["targets"][t][0]
         lb, ub = self.bounds(options.bounded)
-        x, success, status, iterations = levenberg_marquardt(lambda x: self.residuals(x, data),
-                                                             x0, lb, ub)
+        keep = np.ones(self.campaign.n_rows, bool)
+        iterations, rounds = 0, 0
+        for rounds in range(1, options.max_rounds + 1):
+            data = self.pack(start, options, xyz, keep)
+            x, success, status, it = levenberg_marquardt(lambda x: self.residuals(x, data), x,
+                                                         lb, ub)
+            iterations += it
+            if not success or not options.reject_outliers:
+                break
+            new = self._inliers(x, start, options, xyz, keep)
+            if np.array_equal(new, keep) or rounds == options.max_rounds:
+                break
+            keep = new
         r, J = self.residuals(x, data)
-        run = {"success": success, "status": status, "iterations": iterations,
-               "solve_time_s": time.perf_counter() - t0,
+        run = {"success": success, "status": status, "iterations": iterations, "rounds": rounds,
+               "solve_time_s": time.perf_counter() - t0, "keep": keep,
                "build_time_s": self.build_time, "compiled": self.rows.compiled}
         return tracker_result(self, x, r, J, start, options, run)
+
+    def _inliers(self, x, start, options, xyz, keep) -> np.ndarray:
+        """The rows to keep at `x`: every row (a rejected one may come back once the fit no
+        longer leans on an outlier) but those whose chi-square (3 or 6 dof) is improbable at
+        ``outlier_alpha``, against a robust scale of the kept rows (never below the stated
+        sigmas); a station or a target keeps at least 3 rows."""
+        from scipy.special import chdtri
+
+        r, _ = self.residuals(x, self.pack(start, options, xyz))
+        stat, dof = np.zeros(self.campaign.n_rows), np.zeros(self.campaign.n_rows)
+        for kind, rows, *_, r0 in self.groups:
+            k = RESIDUAL_DIM[kind]
+            stat[rows] = np.sum(r[r0:r0 + k * len(rows)].reshape(len(rows), k) ** 2, axis=1)
+            dof[rows] = k
+        scale = max(1.0, float(np.median(stat[keep] / chdtri(dof[keep], 0.5))))
+        bad = np.flatnonzero(stat / scale > chdtri(np.maximum(dof, 1), options.outlier_alpha))
+        station, target = self.campaign.station_target(np.arange(self.campaign.n_rows))
+        out = np.ones(self.campaign.n_rows, bool)
+        for i in bad[np.argsort(-stat[bad])]:
+            out[i] = False
+            if min(out[station == station[i]].sum(), out[target == target[i]].sum()) < 3:
+                out[i] = True
+        return out
 
     def _with_xyz(self, xyz):
         view = object.__new__(TrackerIdentification)

@@ -88,23 +88,25 @@ def _frames_fixed(ident, J) -> list:
     return out
 
 
-def _residual_stats(ident, r, options) -> dict:
+def _residual_stats(ident, r, options, keep) -> dict:
     from .tracker import row_sigmas
 
     pos, ang = [], []
     for kind, rows, *_ , r0 in ident.groups:
         k = RESIDUAL_DIM[kind]
-        block = r[r0:r0 + k * len(rows)].reshape(len(rows), k)
-        sig = row_sigmas(ident.campaign.xyz[rows], options)
+        block = r[r0:r0 + k * len(rows)].reshape(len(rows), k)[keep[rows]]
+        sig = row_sigmas(ident.campaign.xyz[rows][keep[rows]], options)
         pos.append(np.linalg.norm(block[:, :3], axis=1) * sig)
         if k == 6:
             ang.append(np.degrees(np.linalg.norm(block[:, 3:], axis=1)
                                   * np.radians(options.sigma_tracker_angle)))
     pos = np.concatenate(pos)
+    c = ident.campaign
     return {"tracker_rms_mm": float(np.sqrt(np.mean(pos ** 2))),
             "tracker_angle_rms_deg": float(np.sqrt(np.mean(np.concatenate(ang) ** 2))) if ang
             else None,
-            "rows_used": int(ident.campaign.n_rows), "rows_rejected": 0, "rejected_lines": []}
+            "rows_used": int(keep.sum()), "rows_rejected": int((~keep).sum()),
+            "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep))}
 
 
 def tracker_result(ident, x, r, J, start, options, run) -> Result:
@@ -116,7 +118,9 @@ def tracker_result(ident, x, r, J, start, options, run) -> Result:
     at_bound = np.minimum(dev - lo, hi - dev) < AT_BOUND_RTOL * width
     J_file = J.copy()
     J_file[:, :nid] /= ident.x_to_file
-    rss, m_used = float(r @ r), len(r)
+    keep = run.pop("keep")
+    rss = float(r @ r)
+    m_used = sum(RESIDUAL_DIM[g[0]] * int(keep[g[1]].sum()) for g in ident.groups)
     free = np.concatenate([~at_bound, np.ones(ident.nx - nid, bool)])
     ana = information.solve_figures(J_file, names, free, nid, rss, m_used)
     frames = _frames_fixed(ident, J)
@@ -148,14 +152,14 @@ def tracker_result(ident, x, r, J, start, options, run) -> Result:
                          "lower": float(lo[k]) if np.isfinite(lo[k]) else None,
                          "upper": float(hi[k]) if np.isfinite(hi[k]) else None,
                          "at_bound": bool(at_bound[k]), "unit": model.unit(n)}
-    solver = {**run, "rounds": 1, "bounded": options.bounded, "method": "trust-region reflective "
+    solver = {**run, "bounded": options.bounded, "method": "trust-region reflective "
               "(scipy least_squares) with the compiled analytic Jacobian",
               "sigma_tracker_mm": options.sigma_tracker, "tracker_ppm": options.tracker_ppm,
               "sigma_tracker_angle_deg": options.sigma_tracker_angle,
               "max_sigma_factor": options.max_sigma_factor}
     return Result(
         success=run["success"], status=run["status"], verdict=verdict, verdict_reason=reason,
-        parameters=parameters, spheres={}, residuals=_residual_stats(ident, r, options),
+        parameters=parameters, spheres={}, residuals=_residual_stats(ident, r, options, keep),
         analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
         covariance={} if frames else ana["covariance"], warnings=list(dict.fromkeys(warnings)),
         solver=solver, model=model.name, campaign=ident.campaign.source, x=x.tolist(),
