@@ -24,6 +24,7 @@ COMMANDS = {
     "urdf import": ["urdf", "import", "IN", "--tip", "ball_link", "--out", "OUT"],
     "urdf export": ["urdf", "export", "--model", "IN", "--urdf", "IN2", "--out", "OUT"],
     "import mukca": ["import", "mukca", "IN", "--out", "OUT"],
+    "import motive": ["import", "motive", "--take", "IN", "--poses", "IN2", "--out", "OUT"],
     "split": ["split", "IN", "--out-train", "OUT", "--out-test", "OUT2"],
     "evaluate": ["evaluate", "--model", "IN", "--data", "IN2", "--json", "OUT"],
     "plan": ["plan", "--model", "tx60", "--spheres", "IN", "--out", "OUT", "--report", "OUT2",

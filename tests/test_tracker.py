@@ -285,3 +285,27 @@ def test_gross_errors_are_rejected_and_named():
     from symcal.fit.options import SolveOptions
     kept_all = TrackerIdentification(m, c.with_xyz(xyz)).solve(SolveOptions(reject_outliers=False))
     assert kept_all.verdict == "poor fit" and kept_all.residuals["rows_rejected"] == 0
+
+
+def test_held_out_session_refits_only_the_new_station(tmp_path, capsys):
+    """Train on station S1, evaluate on S2 (the tracker moved): S2's frame comes from its
+    own rows by Kabsch, the robot and targets as identified; the error stays at the noise."""
+    from symcal.cli.main import main
+    from symcal.use.evaluate import split_campaign
+    from symcal.use.tracker_eval import evaluate_tracker
+
+    m, true, flange = _tx60_truth(11)
+    c, _, _, truth = _campaign(m, flange, "tracker", 2, 2, seed=6, n_train=60, n_test=0)
+    train, test = split_campaign(c, leave_out="S2")
+    assert train.stations == ("S1",) and test.stations == ("S2",)
+    r = TrackerIdentification(m, train).solve()
+    fit = evaluate_tracker(m.with_deviations(r.deviations()), r.instruments, test)
+    assert fit["per_station"]["S2"]["refitted"]
+    own = evaluate_tracker(true, {"targets": truth["targets"]}, test)  # S2 refitted too
+    assert own["per_station"]["S2"]["refitted"]
+    assert fit["rms_mm"] <= 1.10 * own["rms_mm"], (fit["rms_mm"], own["rms_mm"])
+    campaign_to_csv(test, tmp_path / "s2.csv")
+    r.to_json(tmp_path / "r.json")
+    assert main(["evaluate", "--model", "tx60", "--data", str(tmp_path / "s2.csv"),
+                 "--result", str(tmp_path / "r.json")]) == 0
+    assert "fitted to these rows" in capsys.readouterr().out

@@ -163,6 +163,8 @@ def cmd_evaluate(args) -> int:
     else:
         model = load_model(args.model)
     c = campaign_from_csv(args.data, n_joints=model.n_joints)
+    if len(c.tracker_rows):
+        return _evaluate_tracker(args, model, c)
     e = evaluate_contacts(model, c)
     print(f"{'socket':<24}{'rows':>6}{'rms [mm]':>11}")
     for g, v in e["per_socket"].items():
@@ -173,6 +175,31 @@ def cmd_evaluate(args) -> int:
         print(f"spacing error {g}: {v:.4f} mm")
     if e["spacing_mean_mm"] is not None:
         print(f"mean spacing error: {e['spacing_mean_mm']:.4f} mm")
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump(e, fh, indent=2)
+        print(f"wrote {args.json}")
+    return EXIT_OK
+
+
+def _evaluate_tracker(args, model, c) -> int:
+    """``symcal evaluate`` on tracker rows: the calibrated model and the result's targets."""
+    from .._io import atomic_write
+    from ..fit.result import result_from_json
+    from ..use.tracker_eval import evaluate_tracker
+
+    if not args.result:
+        raise InputError("tracker rows: give --result RESULT.json (its targets' offsets and "
+                         "stations' frames) with the calibrated --model")
+    r = result_from_json(args.result)
+    if not r.instruments:
+        raise InputError(f"{args.result}: not a result of tracker rows (no 'instruments')")
+    e = evaluate_tracker(model, r.instruments, c)
+    print(f"{'station':<16}{'rows':>6}{'rms [mm]':>11}{'max [mm]':>11}  frame")
+    for s, v in e["per_station"].items():
+        how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"
+        print(f"{s:<16}{v['rows']:>6}{v['rms_mm']:>11.4f}{v['max_mm']:>11.4f}  {how}")
+    print(f"held-out position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
     if args.json:
         with atomic_write(args.json) as fh:
             json.dump(e, fh, indent=2)
@@ -266,7 +293,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--tip", default="ball_link", help="tip link of --urdf (ball_link)")
     s.add_argument("--base", help="base link of --urdf")
     s.add_argument("--data", required=True, help="campaign CSV (held-out rows)")
+    s.add_argument("--result", help="tracker rows: the result JSON (targets, stations)")
     s.add_argument("--json", help="write the figures here")
     s.set_defaults(func=cmd_evaluate,
-                    files=FileRoles(inputs=("model", "urdf", "data"),
+                    files=FileRoles(inputs=("model", "urdf", "data", "result"),
                                     outputs=("json",)))

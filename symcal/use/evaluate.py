@@ -66,12 +66,14 @@ def split_campaign(campaign: Campaign, train: float = 0.7, seed: int = 0,
     training (a distance pair stays whole). With `leave_out`, the groups of
     that plate position are the test set and the others the training set;
     with `fit_on`, the reverse. Spacing rows go to both sides whose sockets
-    they join.
+    they join. For tracker rows a position is a station (``STATION/TARGET``): leave one
+    out to hold out a session; the random split is per (station, target) group.
     """
     c = campaign
     if leave_out is not None and fit_on is not None:
         raise InputError("give --leave-out or --fit-on, not both")
-    positions = sorted({position_of(g) for g in c.contact_groups + c.sphere_groups})
+    positions = sorted({position_of(g) for g in c.contact_groups + c.sphere_groups}
+                       | set(c.stations))
     is_train = np.zeros(c.n_rows, bool)
     rng = np.random.default_rng(seed)
     held = leave_out if leave_out is not None else fit_on
@@ -91,6 +93,10 @@ def split_campaign(campaign: Campaign, train: float = 0.7, seed: int = 0,
             is_train[rng.permutation(rows)[:k]] = True
         for a, b in c.distance_pairs:
             is_train[[a, b]] = rng.uniform() < train
+        for g in dict.fromkeys(c.group[c.tracker_rows]):
+            rows = np.flatnonzero(c.group == g)
+            k = min(max(int(round(train * len(rows))), 3), len(rows) - 1)
+            is_train[rng.permutation(rows)[:k]] = True
     train_rows = np.flatnonzero(is_train & (c.kind != "spacing"))
     test_rows = np.flatnonzero(~is_train & (c.kind != "spacing"))
 

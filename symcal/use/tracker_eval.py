@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.chain import Chain
 
-__all__ = ["tracker_position_errors", "instruments_from_truth"]
+__all__ = ["tracker_position_errors", "instruments_from_truth", "evaluate_tracker"]
 
 
 def instruments_from_truth(truth) -> dict:
@@ -53,3 +53,42 @@ def tracker_position_errors(model, instruments: dict, campaign, p_file=None) -> 
     P = np.einsum("nij,nj->ni", T[:, :3, :3], o) + T[:, :3, 3]
     pred = np.einsum("nij,nj->ni", R, P) + t
     return np.linalg.norm(pred - campaign.xyz[rows], axis=1)
+
+
+def evaluate_tracker(model, instruments: dict, campaign, p_file=None) -> dict:
+    """Held-out figures of tracker rows, per station: rms 3-D error [mm].
+
+    A station the result does not know (a session no fit has seen: the instrument
+    moved) gets its frame from its own rows, by the closed-form rigid fit (Kabsch) of
+    the predicted target positions onto the measured ones, the robot and the targets
+    held as identified: only its 6 unknowns are fitted, and ``refitted`` says so.
+    """
+    from ..measurements.tracker import kabsch
+
+    rows = campaign.tracker_rows
+    station, target = campaign.station_target(rows)
+    missing = sorted(set(target) - set(instruments.get("targets", {})))
+    if missing:
+        raise InputError(f"{campaign.source}: no target {', '.join(missing)} in the result: "
+                         "its offset on the flange was never identified")
+    T = Chain(model).flange_pose(campaign.q[rows], p_file)
+    o = np.array([instruments["targets"][g]["offset_mm"] for g in target], float)
+    P = np.einsum("nij,nj->ni", T[:, :3, :3], o) + T[:, :3, 3]
+    out, sq = {}, []
+    for s in dict.fromkeys(station):
+        sel = station == s
+        known = s in instruments.get("stations", {})
+        if known:
+            R = np.array(instruments["stations"][s]["rotation"], float)
+            t = np.array(instruments["stations"][s]["translation_mm"], float)
+        elif sel.sum() >= 3:
+            R, t = kabsch(P[sel], campaign.xyz[rows[sel]])
+        else:
+            raise InputError(f"{campaign.source}: station {s!r} is not in the result and has "
+                             f"{int(sel.sum())} row(s): its frame needs at least 3")
+        e = np.linalg.norm(P[sel] @ R.T + t - campaign.xyz[rows[sel]], axis=1)
+        sq.append(e ** 2)
+        out[str(s)] = {"rows": int(sel.sum()), "rms_mm": float(np.sqrt(np.mean(e ** 2))),
+                       "max_mm": float(e.max()), "refitted": not known}
+    return {"per_station": out, "rows": int(len(rows)),
+            "rms_mm": float(np.sqrt(np.mean(np.concatenate(sq))))}
