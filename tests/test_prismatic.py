@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symcal.errors import ModelError
+from symcal.errors import InputError, ModelError
 from symcal.fit.tracker import TrackerIdentification
 from symcal.kinematics.chain import Chain, params_to_internal
 from symcal.kinematics.ik import closed_form_problem
@@ -104,3 +104,14 @@ def test_rail_tracker_recovers_truth(kind, n_st):
              "targets": {f"T{j + 1}": {"offset_mm": o} for j, o in enumerate(offsets)}}
     own = tracker_position_errors(true, truth, held)
     assert np.sqrt(np.mean(fit ** 2)) <= 1.10 * np.sqrt(np.mean(own ** 2))
+
+
+def test_joint_error_terms_only_on_revolute_joints():
+    from symcal.analysis.nongeometric import parse_mode, with_terms
+
+    m = load_model(RAIL)
+    with pytest.raises(InputError, match="prismatic"):
+        m.with_terms(["h1s1"])
+    assert m.with_terms(["h2s1"]).terms == {"h2s1": 0.0}
+    h1 = with_terms(m, parse_mode("h1"))  # every revolute joint, not the rail
+    assert sorted(h1.terms) == sorted(f"h{j}{k}1" for j in range(2, 8) for k in "sc")

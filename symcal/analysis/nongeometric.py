@@ -95,7 +95,9 @@ def with_terms(model, terms: Terms, joints=None, prior_deg: float = HARMONIC_PRI
         chooses the scales).
     """
     base = model.geometric()
-    joints = list(range(1, model.n_joints + 1) if joints is None else joints)
+    # a joint-error term follows a joint's angle: revolute joints only by default
+    joints = list([j for j in range(1, model.n_joints + 1) if not model.is_prismatic(j)]
+                  if joints is None else joints)
     for j in joints:
         if not 1 <= int(j) <= model.n_joints:
             raise InputError(f"joint-error terms on joint {j}, but {model.name} has joints "

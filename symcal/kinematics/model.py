@@ -213,6 +213,10 @@ class RobotModel:
             raise InputError(f"joint_types: expected {n} of {', '.join(JOINT_TYPES)}, got "
                              f"{types}")
         object.__setattr__(self, "joint_types", types if "prismatic" in types else ())
+        for name in terms:
+            if self.is_prismatic(parse_term(name)[0]):
+                raise InputError(f"joint-error term {name!r}: joint {parse_term(name)[0]} is "
+                                 "prismatic (the terms follow a revolute joint's angle)")
 
     @property
     def prismatic(self) -> tuple:
