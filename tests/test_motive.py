@@ -50,7 +50,8 @@ def _write_take(path, c, rng, units="Meters", jitter=0.02, occlude=()):
                 q = c.quat[i]
                 row += [repr(float(v)) for v in (q[1], q[2], q[3], q[0])]
                 row += [repr(float(v)) for v in (c.xyz[i] + rng.normal(0, jitter, 3)) * scale]
-                row += ["0.0001"] + [repr(float(v)) for v in (m1 + rng.normal(0, jitter, 3)) * scale]
+                m1n = (m1 + rng.normal(0, jitter, 3)) * scale
+                row += ["0.0001"] + [repr(float(v)) for v in m1n]
             frames.append(row)
             t, k = t + 1 / RATE, k + 1
         t += MOVE

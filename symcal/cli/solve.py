@@ -143,8 +143,16 @@ def _solve_tracker(args, model, campaign) -> int:
     from ..fit.tracker import TrackerIdentification
 
     options = SolveOptions(bounded=not args.no_bounds, max_sigma_factor=args.max_sigma_factor,
-                           sigma_tracker=args.tracker_sigma, tracker_ppm=args.tracker_ppm,
+                           reject_outliers=not args.no_reject, sigma_tracker=args.tracker_sigma,
+                           tracker_ppm=args.tracker_ppm,
                            sigma_tracker_angle=args.tracker_sigma_angle)
+    ignored = [flag for flag, on in (("--plot", args.plot),
+                                     ("--errors", args.errors != "independent"),
+                                     ("--nongeometric", args.nongeometric != "model"),
+                                     ("--prior", args.prior != "evidence")) if on]
+    if ignored:
+        _warn(f"{', '.join(ignored)}: not used with tracker rows in this version (the model's "
+              "prior, if any, applies as declared)")
     result = TrackerIdentification(model, campaign).solve(options)
     result = replace(result, provenance=provenance({"model": args.model, "data": args.data},
                                                    args.argv))

@@ -10,8 +10,10 @@ stations and targets are nuisance unknowns: the analysis eliminates them
 like the sphere and socket centres. The residuals and their Jacobian come
 from one compiled row function per kind (:mod:`symcal.fit.tracker_rows`)
 mapped over the rows of every (station, target) group; the bounded
-least-squares problem is solved by a trust-region reflective method
-(``scipy.optimize.least_squares``) with that analytic Jacobian.
+least-squares problem (with the model's declared prior on the deviations as
+pseudo-rows, if it has one: the evidence does not rescale it for these rows)
+is solved by a projected Levenberg-Marquardt (:func:`levenberg_marquardt`)
+with that analytic Jacobian, in rounds that reject improbable rows.
 
 What these rows cannot see, by structure: the base transform and ``theta1,
 d1`` (each station's frame absorbs them), and the last joint's and the tool's
@@ -93,6 +95,9 @@ class TrackerIdentification:
         self.names, self.nid = model.identified, len(model.identified)
         self.x_to_internal, self.x_to_file = decision_units(model)
         self.rows = tracker_rows(self.chain, self.x_to_internal, compiled)
+        sd = np.array([model.prior.get(n, np.inf) for n in self.names])
+        #: the model's declared prior on the deviations, as pseudo-rows (decision units)
+        self.prior_w = self.x_to_file / sd
         self._layout()
         self.build_time = time.perf_counter() - t0
 
@@ -165,6 +170,16 @@ class TrackerIdentification:
             J[r0:r0 + k * m, js:js + STATION_DIM] = Jk[:, self.nid + nt:]
         return r, J
 
+    def _with_prior(self, x, data):
+        """The residuals and Jacobian with the model's prior rows appended (a MAP fit; the
+        reported std are the data's alone, as for the other kinds)."""
+        r, J = self.residuals(x, data)
+        if not np.any(self.prior_w):
+            return r, J
+        P = np.zeros((self.nid, self.nx))
+        P[np.arange(self.nid), np.arange(self.nid)] = self.prior_w
+        return np.concatenate([r, self.prior_w * x[:self.nid]]), np.vstack([J, P])
+
     def bounds(self, bounded: bool):
         lb, ub = np.full(self.nx, -np.inf), np.full(self.nx, np.inf)
         if bounded:
@@ -188,7 +203,7 @@ class TrackerIdentification:
         iterations, rounds = 0, 0
         for rounds in range(1, options.max_rounds + 1):
             data = self.pack(start, options, xyz, keep)
-            x, success, status, it = levenberg_marquardt(lambda x: self.residuals(x, data), x,
+            x, success, status, it = levenberg_marquardt(lambda x: self._with_prior(x, data), x,
                                                          lb, ub)
             iterations += it
             if not success or not options.reject_outliers:

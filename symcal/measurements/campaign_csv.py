@@ -244,8 +244,8 @@ def _check_header(header, n_joints, file, line):
         raise CampaignError(f"the header must start with kind,group; got "
                             f"{_show(','.join(header[:2]))}", file, line, 1)
     if len(header) < 7 or header[-4:] != ["x", "y", "z", "length"]:
-        raise CampaignError("the header must end with x,y,z,length (optionally followed by qw,qx,qy,qz and "
-                            f"{','.join(STD_COLUMNS)}); got {_show(','.join(header[-4:]))}", file,
+        raise CampaignError("the header must end with x,y,z,length (optionally followed by "
+                            f"qw,qx,qy,qz and {','.join(STD_COLUMNS)}); got {_show(','.join(header[-4:]))}", file,
                             line, max(1, len(header) - 3))
     nq = len(header) - 6
     expected = header_for(nq)
