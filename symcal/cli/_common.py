@@ -110,6 +110,7 @@ EXAMPLES = {
     "urdf export": "symcal urdf export --model cal.toml --urdf robot.urdf --out calibrated.urdf",
     "import": "symcal import mukca data/panda_3 --spacing 50 --out panda_3.csv",
     "import mukca": "symcal import mukca data/panda_3 --spacing 50 --out panda_3.csv",
+    "import motive": "symcal import motive --take east.csv --poses east_log.csv --out mocap.csv",
     "split": "symcal split panda_3.csv --train 0.7 --seed 0 --out-train train.csv "
              "--out-test test.csv",
     "evaluate": "symcal evaluate --model cal.toml --data test.csv --json heldout.json",
