@@ -309,3 +309,17 @@ def test_held_out_session_refits_only_the_new_station(tmp_path, capsys):
     assert main(["evaluate", "--model", "tx60", "--data", str(tmp_path / "s2.csv"),
                  "--result", str(tmp_path / "r.json")]) == 0
     assert "fitted to these rows" in capsys.readouterr().out
+
+
+def test_analysis_names_an_unfixed_station():
+    from symcal.analysis.identifiability import analyze_campaign
+
+    m, true, flange = _tx60_truth(4)
+    rng = np.random.default_rng(2)
+    q = random_joint_angles(m, 42, rng)
+    c = tracker_campaign_from_flanges(q, flange(q), place_stations(2, 2500.0, rng),
+                                      target_nest(1, rng), TrackerSettings(), rng,
+                                      station_of=np.r_[np.zeros(40, int), [1, 1]])
+    a = analyze_campaign(m, c)
+    assert len(a["frames_not_fixed"]) == 1 and "station 'S2'" in a["frames_not_fixed"][0]
+    assert "not fixed: station 'S2'" in a["tool_note"]

@@ -97,6 +97,12 @@ def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
     std_scale = 1.0 if result is None else float(result.analysis.get("std_scale") or 1.0)
     std, corr, fnames, pairs, cov, fdec = _covariance_figures(Jr, names, free, std_scale)
     absorbed = _absorbed(model, campaign, options)
+    from ..fit.tracker_result import frames_not_fixed
+    frames = frames_not_fixed(ident, J)
+    note = _note(model, campaign, absorbed)
+    if frames:
+        note = (note + "\n" if note else "") + "not fixed: " + "; ".join(frames) + \
+            " (the parameters' figures above assume it is)."
     return {
         "n_parameters": nid, "rank": dec.rank, "condition_number": dec.cond,
         "singular_values": [float(v) for v in dec.s], "unidentifiable": unident, "weak": weak,
@@ -108,7 +114,7 @@ def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
         "tool_position_std": _tool_uncertainty(ident.model, ident.chain, names, dev, free, cov,
                                                fdec, st),
         "at_bound_excluded": [], "absorbed": absorbed, "not_identified": ident.dropped,
-        "tool_note": _note(model, campaign, absorbed),
+        "tool_note": note, "frames_not_fixed": frames,
         "settings": {"sigma_mm": options.sigma_tracker, "tracker_ppm": options.tracker_ppm,
                      "sigma_angle_deg": options.sigma_tracker_angle, "std_scale": std_scale,
                      "rows_left_out": 0, "has_contact": False, "scaling": st.scaling,

@@ -17,7 +17,7 @@ from .result import Result
 from .tracker_rows import RESIDUAL_DIM, STATION_DIM, TARGET_DIM
 from .verdict import verdict_of
 
-__all__ = ["tracker_result", "instruments_of", "FRAME_RTOL"]
+__all__ = ["tracker_result", "instruments_of", "frames_not_fixed", "FRAME_RTOL"]
 
 #: A station's or target's columns are of full rank when their smallest singular value
 #: exceeds this fraction of the largest (their units are mm and mrad, of one order).
@@ -67,7 +67,7 @@ def instruments_of(ident, x, start) -> dict:
             "stations": stations, "targets": targets}
 
 
-def _frames_fixed(ident, J) -> list:
+def frames_not_fixed(ident, J) -> list:
     """Sentences naming every station or target that its own rows do not fix."""
     out = []
     blocks = [(f"station {s!r}: its frame (the instrument <- base transform, 6 unknowns)",
@@ -123,7 +123,7 @@ def tracker_result(ident, x, r, J, start, options, run) -> Result:
     m_used = sum(RESIDUAL_DIM[g[0]] * int(keep[g[1]].sum()) for g in ident.groups)
     free = np.concatenate([~at_bound, np.ones(ident.nx - nid, bool)])
     ana = information.solve_figures(J_file, names, free, nid, rss, m_used)
-    frames = _frames_fixed(ident, J)
+    frames = frames_not_fixed(ident, J)
     warnings = list(ana["warnings"])
     if ident.dropped:
         warnings.insert(0, "not identified from tracker rows (the stations' frames and the "
@@ -142,6 +142,7 @@ def tracker_result(ident, x, r, J, start, options, run) -> Result:
             f"rank {ana['rank']} of {ana['n_parameters']}: the campaign cannot tell apart "
             f"{information.describe_null(ana['unidentifiable'])} (the solve wandered along "
             "them and did not converge).")
+    reason = reason.replace("IPOPT", "Levenberg-Marquardt")
     if frames:  # the cause, whether the solve converged or wandered along the free frame
         verdict, reason = "not identifiable", "; ".join(frames) + "."
     parameters = {}
