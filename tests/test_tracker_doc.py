@@ -10,7 +10,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_tracker_tutorial_runs(tmp_path):
     commands = run_document(ROOT / "docs" / "howto" / "tracker.md", tmp_path)
-    assert len(commands) == 13
+    assert len(commands) == 12
     import json
     r = json.loads((tmp_path / "result.json").read_text())
     assert r["verdict"] == "calibrated" and set(r["instruments"]["stations"]) == {"S1", "S2"}
