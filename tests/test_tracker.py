@@ -323,3 +323,21 @@ def test_analysis_names_an_unfixed_station():
     a = analyze_campaign(m, c)
     assert len(a["frames_not_fixed"]) == 1 and "station 'S2'" in a["frames_not_fixed"][0]
     assert "not fixed: station 'S2'" in a["tool_note"]
+
+
+def test_choosing_tracker_rows_beats_random_and_solves():
+    """plan --choose-from on tracker candidates: the stations eliminated as nuisance, the
+    targets' offsets beside the parameters; the choice beats random subsets of its size and
+    its rows solve to the truth."""
+    from symcal.planning.choose import choose_rows
+
+    m, true, flange = _tx60_truth(3)
+    c, *_ = _campaign(m, flange, "tracker", 2, 2, seed=4, n_train=100, n_test=0)
+    ch = choose_rows(m, c, 60, "ds", random_draws=8, seed=0)
+    rep = ch.report
+    assert rep["kind"] == "tracker" and rep["value"] > rep["random"]["best"]
+    assert set(rep["rows_per_group"]) == {"S1", "S2"} and min(rep["rows_per_group"].values()) >= 3
+    r = TrackerIdentification(m, ch.campaign).solve()
+    assert r.verdict == "calibrated", r.verdict_reason
+    z = [(e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items()]
+    assert max(map(abs, z)) < 3.0

@@ -221,9 +221,10 @@ def _cmd_choose(args, model) -> int:
 
 
 def _choose_summary(r, args) -> str:
-    groups = "sockets" if r["kind"] == "contact" else "spheres"
+    groups = {"contact": "sockets", "tracker": "stations"}.get(r["kind"], "spheres")
     kept = (f"{r['spacings_kept']} spacing{'s' if r['spacings_kept'] != 1 else ''} kept"
-            if r["kind"] == "contact" else f"{r['distance_pairs_kept']} distance pairs kept")
+            if r["kind"] == "contact" else "targets' offsets shared" if r["kind"] == "tracker"
+            else f"{r['distance_pairs_kept']} distance pairs kept")
     lines = [f"wrote {args.out}: {r['rows']} of {r['candidates']} {r['kind']} rows "
              f"({r['groups_kept']} of {r['groups']} {groups}: "
              + ", ".join(f"{g} {n}" for g, n in r["rows_per_group"].items()) + f"; {kept})"]

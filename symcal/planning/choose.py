@@ -55,6 +55,9 @@ class Choice:
 
 
 def _blocks(model, campaign, kind, sigma):
+    if kind == "tracker":
+        from .tracker import tracker_blocks
+        return tracker_blocks(model, campaign, sigma)
     if kind == "contact":
         blk, groups = D.contact_blocks_from_campaign(model, campaign, sigma_contact=sigma)
         rows = np.flatnonzero(campaign.kind == "contact")
@@ -70,8 +73,10 @@ def _blocks(model, campaign, kind, sigma):
 
 
 def candidate_kind(campaign) -> str:
-    """``contact`` or ``point``: the kind of row a campaign's choice is made of."""
+    """``contact``, ``point`` or ``tracker``: the kind of row a campaign's choice is made of."""
     kinds = set(map(str, campaign.kind))
+    if len(campaign.tracker_rows):
+        return "tracker"
     if "contact" in kinds:
         if "point" in kinds:
             raise InputError(f"{campaign.source}: the campaign has contact and point rows; "
@@ -204,13 +209,15 @@ def _sigma(kind, sigma):
     if sigma is not None:
         return float(sigma)
     o = SolveOptions()
-    return o.sigma_contact if kind == "contact" else o.sigma_point
+    return {"contact": o.sigma_contact, "tracker": o.sigma_tracker}.get(kind, o.sigma_point)
 
 
 def min_rows(kind: str) -> int:
     """Rows a socket (contact) or sphere (point) needs in a campaign the solve takes."""
     from ..measurements.campaign import MIN_CONTACT_ROWS, MIN_POINT_ROWS
 
+    if kind == "tracker":
+        return 3  # a station's frame: 3 targets' positions not on one line
     return MIN_CONTACT_ROWS if kind == "contact" else MIN_POINT_ROWS
 
 
