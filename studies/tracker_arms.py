@@ -10,7 +10,11 @@ parameters the importer marks, less what the stations and targets absorb);
 the figures are the largest |identified - true| / std over the parameters and
 the held-out rms over the truth's own, per seed.
 
-    python studies/tracker_arms.py [--seeds 3] [--out paper_figures]
+Then the built-in TX60 and TX60 on a rail (``tx60_rail``, a prismatic joint),
+the truth by symcal's plain-numpy reference FK, in five set-ups (position or
+pose targets, 1 or 2 targets, 1 or 2 stations), ``--model-seeds`` seeds each.
+
+    python studies/tracker_arms.py [--seeds 3] [--model-seeds 12] [--out paper_figures]
 """
 
 from __future__ import annotations
@@ -95,8 +99,68 @@ def one(urdf, tip, n_st, seed, work) -> dict:
                                                                      / np.mean(own ** 2)))}
 
 
+SETUPS = (("tracker", 1, 1), ("tracker", 1, 2), ("tracker", 2, 2), ("tracker_pose", 1, 1),
+          ("tracker_pose", 2, 2))
+
+
+def one_model(name, kind, n_st, n_tg, seed) -> dict:
+    """A built-in model, the truth by the numpy reference FK (mm for a prismatic joint)."""
+    from symcal.fit.tracker import TrackerIdentification
+    from symcal.kinematics.chain import params_to_internal
+    from symcal.kinematics.model_toml import load_model
+    from symcal.kinematics.reference import fk_numpy
+    from symcal.sim.tracker import (TrackerSettings, place_stations, random_joint_angles,
+                                    target_nest, tracker_campaign_from_flanges)
+    from symcal.sim.truth import random_deviations
+    from symcal.use.tracker_eval import tracker_position_errors
+
+    m = load_model(name)
+    true = m.with_deviations(random_deviations(m, np.random.default_rng(1000 + seed)))
+    p = params_to_internal(true.nominal_vector(), m.n_joints + 1)
+    pr = np.array(m.prismatic)
+    rng = np.random.default_rng(seed)
+    per = 90
+    q = random_joint_angles(m, per * n_st, rng)
+    T = np.asarray(m.base) @ fk_numpy(np.where(pr, q, np.radians(q)), p, tool=False,
+                                      prismatic=pr)
+    st, off = place_stations(n_st, 2500.0, rng), target_nest(n_tg, rng)
+    orient = [np.linalg.qr(rng.normal(size=(3, 3)))[0] * np.sign(rng.normal()) for _ in off]
+    orient = [o * np.linalg.det(o) for o in orient] if kind == "tracker_pose" else None
+    c = tracker_campaign_from_flanges(q, T, st, off, TrackerSettings(kind=kind), rng, orient,
+                                      np.repeat(np.arange(n_st), per))
+    train = (np.arange(c.n_rows) // n_tg) % per < 60
+    r = TrackerIdentification(m, c.subset(np.flatnonzero(train))).solve()
+    z = max(abs(e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items())
+    held = c.subset(np.flatnonzero(~train))
+    fit = tracker_position_errors(m.with_deviations(r.deviations()), r.instruments, held)
+    truth = {"stations": {f"S{k + 1}": {"rotation": R, "translation_mm": t}
+                          for k, (R, t) in enumerate(st)},
+             "targets": {f"T{j + 1}": {"offset_mm": o} for j, o in enumerate(off)}}
+    own = tracker_position_errors(true, truth, held)
+    return {"verdict": r.verdict, "parameters": len(r.parameters), "max_z": float(z),
+            "held_out_ratio": float(np.sqrt(np.mean(fit ** 2) / np.mean(own ** 2)))}
+
+
+def models_table(seeds, seed0) -> list:
+    rows = []
+    print(f"\n{'model':<12}{'kind':>14}{'st x tg':>9}{'verdicts':>14}{'max |z|':>9}"
+          f"{'runs |z|>3':>11}{'held-out mean':>15}{'range':>15}")
+    for name in ("tx60", "tx60_rail"):
+        for kind, n_st, n_tg in SETUPS:
+            res = [one_model(name, kind, n_st, n_tg, seed0 + s) for s in range(seeds)]
+            rows.append({"model": name, "kind": kind, "stations": n_st, "targets": n_tg,
+                         "runs": res})
+            zs, hs = [x["max_z"] for x in res], [x["held_out_ratio"] for x in res]
+            print(f"{name:<12}{kind:>14}{f'{n_st} x {n_tg}':>9}"
+                  f"{', '.join(sorted({x['verdict'] for x in res})):>14}{max(zs):>9.2f}"
+                  f"{sum(z > 3 for z in zs):>11}{np.mean(hs):>15.3f}"
+                  f"{f'{min(hs):.3f}-{max(hs):.3f}':>15}", flush=True)
+    return rows
+
+
 def main(argv=None):
-    args = parse(__doc__, argv, seeds=(int, 3, "seeds per arm and station count"))
+    args = parse(__doc__, argv, seeds=(int, 3, "seeds per arm and station count"),
+                 model_seeds=(int, 12, "seeds per built-in model set-up"))
     work = Path(tempfile.mkdtemp(prefix="tracker_arms_"))
     rows = []
     print(f"{'arm':<18}{'stations':>9}{'params':>8}{'verdicts':>22}{'max |z|':>10}"
@@ -111,8 +175,10 @@ def main(argv=None):
             hs = [x["held_out_ratio"] for x in res]
             print(f"{name:<18}{n_st:>9}{res[0]['parameters']:>8}{', '.join(verdicts):>22}"
                   f"{max(zs):>10.2f}{min(hs):>11.3f}-{max(hs):.3f}", flush=True)
+    models = models_table(args.model_seeds, args.seed)
     out = Path(args.out) / "tracker_arms.json"
-    out.write_text(json.dumps({"seeds": args.seeds, "seed": args.seed, "rows": rows}, indent=2))
+    out.write_text(json.dumps({"seeds": args.seeds, "seed": args.seed, "rows": rows,
+                               "model_seeds": args.model_seeds, "models": models}, indent=2))
     print(f"wrote {out}")
 
 
