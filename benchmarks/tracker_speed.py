@@ -136,7 +136,12 @@ def main(argv=None):
         peer_figaroh(args.repeats, args.seed)
 
 
-PANDA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca" / "urdf" / "panda.urdf"
+def _panda() -> Path:
+    from symcal.cli.demo import data_path
+    return data_path("mukca") / "urdf" / "panda.urdf"
+
+
+PANDA = _panda()
 
 
 def panda_campaign(seed, work):

@@ -30,7 +30,18 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import parse  # noqa: E402
 
-SHARED = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca" / "urdf"
+
+def _shared() -> Path:
+    from symcal.cli.demo import data_path
+    from symcal.errors import InputError
+
+    try:
+        return data_path("mukca") / "urdf"
+    except InputError:
+        return Path("/nonexistent")
+
+
+SHARED = _shared()
 
 
 def arms() -> list:

@@ -26,7 +26,18 @@ from symcal.sim.tracker import (TrackerSettings, place_stations, random_joint_an
 from symcal.sim.truth import random_deviations
 from symcal.use.tracker_eval import tracker_position_errors
 
-PANDA = "/work/shared/data/mukca/urdf/panda.urdf"
+def _mukca():
+    from symcal.cli.demo import data_path
+    from symcal.errors import InputError
+
+    try:
+        return data_path("mukca")
+    except InputError:
+        return None
+
+
+MUKCA = _mukca()
+PANDA = None if MUKCA is None else MUKCA / "urdf" / "panda.urdf"
 
 
 def _campaign(model, flange_fn, kind, n_st, n_tg, seed, n_train=60, n_test=30):
@@ -117,6 +128,8 @@ def test_panda_tracker_truth_by_yourdfpy(tmp_path, kind, n_st):
     the largest |z| was 1.66-3.10 (one of six above 3, as chance gives for 22) and the
     held-out ratio 1.005-1.082: this test uses the second of them."""
     pytest.importorskip("yourdfpy")
+    if PANDA is None or not PANDA.is_file():
+        pytest.skip("shared/data/mukca (its Panda URDF) not present")
     from symcal.robots.urdf import model_from_urdf, urdf_fk
 
     nominal, _ = model_from_urdf(PANDA, "panda_link8")
