@@ -25,6 +25,7 @@ COMMANDS = {
     "urdf export": ["urdf", "export", "--model", "IN", "--urdf", "IN2", "--out", "OUT"],
     "urdf expand": ["urdf", "expand", "IN", "--out", "OUT"],
     "import mukca": ["import", "mukca", "IN", "--out", "OUT"],
+    "import motive": ["import", "motive", "--take", "IN", "--poses", "IN2", "--out", "OUT"],
     "split": ["split", "IN", "--out-train", "OUT", "--out-test", "OUT2"],
     "evaluate": ["evaluate", "--model", "IN", "--data", "IN2", "--json", "OUT"],
     "plan": ["plan", "--model", "tx60", "--spheres", "IN", "--out", "OUT", "--report", "OUT2",

@@ -135,6 +135,25 @@ def cmd_import_mukca(args) -> int:
     return EXIT_OK
 
 
+def cmd_import_motive(args) -> int:
+    from ..measurements.campaign_csv import campaign_to_csv
+    from ..measurements.importers.motive import campaign_from_motive
+
+    if len(args.take) != len(args.poses):
+        raise InputError(f"give one --poses joint log per --take ({len(args.take)} takes, "
+                         f"{len(args.poses)} joint logs)")
+    stations = args.station or None
+    if stations and len(stations) != len(args.take):
+        raise InputError("give one --station name per --take, or none (S1, S2, ...)")
+    c, comments = campaign_from_motive(args.take, args.poses, stations, args.units,
+                                       args.min_frames, args.position_only)
+    campaign_to_csv(c, args.out, comments=comments)
+    print(f"wrote {args.out}: {c.n_rows} rows ({int((c.kind == 'tracker_pose').sum())} "
+          f"tracker_pose, {int((c.kind == 'tracker').sum())} tracker) from "
+          f"{len(c.stations)} station(s), targets {', '.join(c.targets)}")
+    return EXIT_OK
+
+
 def cmd_split(args) -> int:
     from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
     from ..use.evaluate import split_campaign
@@ -175,6 +194,8 @@ def cmd_evaluate(args) -> int:
     else:
         model = load_model(args.model)
     c = campaign_from_csv(args.data, n_joints=model.n_joints)
+    if len(c.tracker_rows):
+        return _evaluate_tracker(args, model, c)
     e = evaluate_contacts(model, c)
     print(f"{'socket':<24}{'rows':>6}{'rms [mm]':>11}")
     for g, v in e["per_socket"].items():
@@ -190,6 +211,52 @@ def cmd_evaluate(args) -> int:
             json.dump(e, fh, indent=2)
         print(f"wrote {args.json}")
     return EXIT_OK
+
+
+def _evaluate_tracker(args, model, c) -> int:
+    """``symcal evaluate`` on tracker rows: the calibrated model and the result's targets."""
+    from .._io import atomic_write
+    from ..fit.result import result_from_json
+    from ..use.tracker_eval import evaluate_tracker
+
+    if not args.result:
+        raise InputError("tracker rows: give --result RESULT.json (its targets' offsets and "
+                         "stations' frames) with the calibrated --model")
+    r = result_from_json(args.result)
+    if not r.instruments:
+        raise InputError(f"{args.result}: not a result of tracker rows (no 'instruments')")
+    e = evaluate_tracker(model, r.instruments, c)
+    print(f"{'station':<16}{'rows':>6}{'rms [mm]':>11}{'max [mm]':>11}  frame")
+    for s, v in e["per_station"].items():
+        how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"
+        print(f"{s:<16}{v['rows']:>6}{v['rms_mm']:>11.4f}{v['max_mm']:>11.4f}  {how}")
+    print(f"held-out position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
+    if args.json:
+        with atomic_write(args.json) as fh:
+            json.dump(e, fh, indent=2)
+        print(f"wrote {args.json}")
+    return EXIT_OK
+
+
+def _motive_parser(isub) -> None:
+    """``symcal import motive``."""
+    s = isub.add_parser("motive", help="OptiTrack Motive CSV takes and the robot's joint logs "
+                        "(tracker rows)")
+    s.add_argument("--take", action="append", required=True, metavar="TAKE.csv",
+                   help="a Motive CSV export (one per station; repeatable)")
+    s.add_argument("--poses", action="append", required=True, metavar="LOG.csv",
+                   help="its joint log: time_start,time_end,q1,...,qn [s in the take's clock, "
+                        "deg; mm for a prismatic joint]")
+    s.add_argument("--station", action="append", help="station name per take (default S1, ...)")
+    s.add_argument("--units", choices=("millimeters", "centimeters", "meters"),
+                   help="override the take's Length Units")
+    s.add_argument("--min-frames", type=int, default=5,
+                   help="frames an object must be seen in at a pose (default 5)")
+    s.add_argument("--position-only", action="store_true",
+                   help="rigid bodies as position targets (tracker rows) too")
+    s.add_argument("--out", required=True, help="campaign CSV to write")
+    s.set_defaults(func=cmd_import_motive,
+                    files=FileRoles(inputs=("take", "poses"), outputs=("out",)))
 
 
 def add_parsers(sub) -> None:
@@ -244,6 +311,8 @@ def add_parsers(sub) -> None:
                                     outputs=("out",),
                                     positional=("folder",)))
 
+    _motive_parser(isub)
+
     s = sub.add_parser("split", help="split a campaign into train and test rows")
     s.add_argument("data", metavar="CAMPAIGN.csv")
     s.add_argument("--train", type=float, default=None,
@@ -265,7 +334,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--tip", default="ball_link", help="tip link of --urdf (ball_link)")
     s.add_argument("--base", help="base link of --urdf")
     s.add_argument("--data", required=True, help="campaign CSV (held-out rows)")
+    s.add_argument("--result", help="tracker rows: the result JSON (targets, stations)")
     s.add_argument("--json", help="write the figures here")
     s.set_defaults(func=cmd_evaluate,
-                    files=FileRoles(inputs=("model", "urdf", "data"),
+                    files=FileRoles(inputs=("model", "urdf", "data", "result"),
                                     outputs=("json",)))
