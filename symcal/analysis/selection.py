@@ -1,8 +1,19 @@
-"""Which parameters of an imported model contact data can identify.
+"""Which parameters of an imported model contact data can identify: on the real arm.
 
 A synthetic contact + spacing campaign of the model (numerical IK inside the
 joint limits) gives the Jacobian whose base parameters, chosen as
 ``symcal analyze`` chooses them, are the parameters an imported model marks.
+
+The drawing is not the arm. At the nominal's exact geometry (axes exactly
+perpendicular and intersecting, a ball exactly on the last axis) a parameter
+can be redundant that is not on any real arm, whose deviations break the
+coincidence: the xArm7's ``d6`` and ``alpha6`` with the ball on axis 7. So the
+base set is chosen at the nominal and then completed at
+:data:`N_GENERIC` random geometries near it, deviations of the prior's size
+(:func:`generic_perturbations`): every candidate that raises the rank there
+too is kept, as **weak** (the data see it only through the arm's deviations,
+so the prior holds it where they do not). What is redundant at every
+geometry (``theta1``, ``d1`` with free sockets) stays out.
 """
 
 from __future__ import annotations
@@ -14,7 +25,12 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.model import RobotModel
 
-__all__ = ["synthetic_contact_campaign", "select_identified", "select_terms"]
+__all__ = ["synthetic_contact_campaign", "select_identified", "select_terms", "N_GENERIC",
+           "generic_perturbations"]
+
+#: Random geometries near the nominal at which the base set is completed: a
+#: parameter is kept as weak only if it raises the rank at every one of them.
+N_GENERIC = 3
 
 
 def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: int = 30,
@@ -75,37 +91,120 @@ def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: in
     return (c, centres) if return_sockets else c
 
 
-def select_identified(model: RobotModel, campaign=None) -> tuple:
-    """The base parameters of `model`'s marked set for a contact + spacing campaign.
+def select_identified(model: RobotModel, campaign=None, n_generic: int = N_GENERIC,
+                      seed: int = 0) -> tuple:
+    """The parameters of `model`'s marked set that a contact + spacing campaign identifies
+    on the real arm.
 
-    The marked parameters are ranked and regrouped the way ``symcal analyze``
-    chooses base parameters (pivoted QR of the whitened Jacobian with the
-    socket centres eliminated); the redundant ones are unmarked.
+    The marked parameters are ranked and regrouped at the nominal the way
+    ``symcal analyze`` chooses base parameters (pivoted QR of the whitened
+    Jacobian with the socket centres eliminated). The set is then completed
+    at `n_generic` random geometries near the nominal
+    (:func:`generic_perturbations`): a parameter redundant at the nominal that
+    raises the rank at every one of them is kept too, as weak. The rest are
+    unmarked.
 
     Returns
     -------
     model : RobotModel
-        Identifying only the base parameters.
+        Identifying the base parameters and the weak ones.
     base : dict
-        :func:`symcal.analysis.base.base_parameters` output.
+        :func:`symcal.analysis.base.base_parameters` output at the nominal, with
+        ``weak``: ``{name: {base_name: coefficient}}``, the weak parameters and
+        what they are confused with at the nominal's exact geometry, and
+        ``redundant`` without them (what no geometry near the nominal separates).
     """
     campaign = campaign if campaign is not None else synthetic_contact_campaign(model)
-    b = _base_of(model, campaign)
-    return _keep(model, b["base"]), b
+    ident, data = _jacobian_setup(model, campaign)
+    b = _base_of(model, campaign, setup=(ident, data))
+    kw = {"n_positions": max(2, len(campaign.spacing_rows)),
+          "rows": max(10, int((campaign.kind == "contact").sum()) // max(1, len(
+              campaign.contact_groups)))}
+    weak = _generic_additions(model, b["base"], n_generic, seed, kw) if n_generic else []
+    b = {**b, "weak": {n: b["redundant"][n] for n in weak},
+         "redundant": {k: v for k, v in b["redundant"].items() if k not in weak}}
+    return _keep(model, [n for n in ident.names if n in set(b["base"]) | set(weak)]), b
 
 
-def _base_of(model, campaign, compiled: bool = True) -> dict:
-    """:func:`base_parameters` of `model`'s identified set on `campaign`, at nominal."""
-    from .base import base_parameters
+def generic_perturbations(model: RobotModel, n: int, seed: int = 0) -> np.ndarray:
+    """`n` random deviation vectors of `model`'s identified set, of the prior's size.
+
+    Each parameter's deviation is Gaussian with its prior sd (the mean prior sd
+    of its kind, lengths or angles, for the tool offsets that have none; the
+    imported arm's defaults when the model has no prior at all).
+
+    Returns
+    -------
+    ndarray, shape (n, n_identified), [mm or deg]
+    """
+    from ..robots.urdf import PRIOR_ANGLE_DEG, PRIOR_LENGTH_MM
+
+    names = list(model.identified)
+    by_kind = {}
+    for want in (True, False):
+        sds = [v for k, v in model.prior.items() if model.is_angle(k) == want]
+        by_kind[want] = float(np.mean(sds)) if sds else (PRIOR_ANGLE_DEG if want else
+                                                         PRIOR_LENGTH_MM)
+    sd = np.array([model.prior.get(k, by_kind[model.is_angle(k)]) for k in names])
+    return np.random.default_rng(seed).normal(size=(n, len(names))) * sd
+
+
+def _jacobian_setup(model, campaign, compiled: bool = True):
     from ..fit.identify import Identification, SolveOptions, initial_sphere_centres
-    from ..fit.information import eliminate_nuisance
 
     ident = Identification(model, campaign, compiled=compiled)
     C0 = initial_sphere_centres(ident.chain, campaign)
-    data = ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), SolveOptions(), C0)
+    return ident, ident._data(campaign.xyz, np.ones(campaign.n_rows, bool), SolveOptions(), C0)
+
+
+def _reduced_jacobian(ident, data) -> np.ndarray:
+    """The robot Jacobian [per mm, per deg] at the nominal, the socket centres eliminated."""
+    from ..fit.information import eliminate_nuisance
+
     _, J = ident.evaluate(np.zeros(ident.nx), data)
     J[:, :ident.nid] /= ident.x_to_file
-    return base_parameters(eliminate_nuisance(J, ident.nid), list(ident.names))
+    return eliminate_nuisance(J, ident.nid)
+
+
+def _base_of(model, campaign, compiled: bool = True, setup=None) -> dict:
+    """:func:`base_parameters` of `model`'s identified set on `campaign`, at nominal."""
+    from .base import base_parameters
+
+    ident, data = setup if setup is not None else _jacobian_setup(model, campaign, compiled)
+    return base_parameters(_reduced_jacobian(ident, data), list(ident.names))
+
+
+def _generic_additions(model, base, n_generic, seed, campaign_kw) -> list:
+    """The parameters outside `base` that raise the rank at every one of `n_generic`
+    geometries near the nominal (added greedily in :func:`base._preference_order`).
+
+    Each geometry gets its own synthetic campaign (its rows consistent with it:
+    a Jacobian taken off the rows' own geometry would see residuals, not
+    parameters)."""
+    from .base import _preference_order
+    from ..fit.information import RANK_RTOL, scale_columns
+
+    names = list(model.identified)
+    order = [names[j] for j in _preference_order(names) if names[j] not in base]
+    kept = None
+    for k, dev in enumerate(generic_perturbations(model, n_generic, seed)):
+        true = model.with_deviations(dict(zip(names, dev)))
+        c = synthetic_contact_campaign(true, seed=seed + 1 + k, **campaign_kw)
+        Js, _ = scale_columns(_reduced_jacobian(*_jacobian_setup(true, c, compiled=False)), "norm")
+        cols, added = [names.index(n) for n in base], []
+        rank = _rank(Js[:, cols], RANK_RTOL)
+        for n in order:
+            r = _rank(Js[:, cols + [names.index(n)]], RANK_RTOL)
+            if r > rank:
+                cols, rank = cols + [names.index(n)], r
+                added.append(n)
+        kept = added if kept is None else [n for n in kept if n in added]
+    return kept or []
+
+
+def _rank(A, rtol) -> int:
+    s = np.linalg.svd(A, compute_uv=False)
+    return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
 
 
 def _keep(model: RobotModel, names) -> RobotModel:
