@@ -24,6 +24,7 @@ def cmd_urdf_import(args) -> int:
     if not args.all:
         model, b = select_identified(model)
         red = ", ".join(sorted(b["redundant"]))
+        weak = _weak_text(b["weak"])
     rng = np.random.default_rng(0)
     q = rng.uniform(model.limits[:, 0], model.limits[:, 1], (args.check, model.n_joints))
     T_model = Chain(model).tool_pose(q)
@@ -37,11 +38,15 @@ def cmd_urdf_import(args) -> int:
               f"{err:.3g} mm.")
     if not args.all:
         header += f"\nNot identified (redundant for contact data with free sockets): {red}."
+        if weak:
+            header += f"\nWeak (identified; the prior holds them): {weak}."
     model_to_toml(model, args.out, header=header)
     print(f"{len(ch.joints)} revolute joints ({', '.join(ch.joints)}), tool {args.tool}; "
           f"{len(model.identified)} parameters identified")
     if not args.all:
         print(f"not identified (redundant for contact data with free socket centres): {red}")
+        if weak:
+            print(f"weak, identified with the prior holding them: {weak}")
     print(f"largest FK difference, URDF against model, over {args.check} random configurations: "
           f"{err:.3g} mm" + (f", rotation {rot:.3g}" if rot is not None else ""))
     if model.masses:
@@ -49,6 +54,16 @@ def cmd_urdf_import(args) -> int:
               f"{sum(m[1] for m in model.masses):.3g} kg on the moving links")
     print(f"wrote {args.out}")
     return EXIT_OK
+
+
+def _weak_text(weak: dict) -> str:
+    """One line: the weak parameters, what each is confused with at the nominal, and why."""
+    if not weak:
+        return ""
+    parts = [f"{k} (~ {' '.join(sorted(v)) or 'no effect'})" for k, v in sorted(weak.items())]
+    return (", ".join(parts) + ": redundant at the nominal's exact geometry (axes exactly "
+            "intersecting or perpendicular, a tool on an axis), identifiable on a real arm "
+            "only through its deviations")
 
 
 def cmd_urdf_export(args) -> int:
