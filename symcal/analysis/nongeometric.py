@@ -185,37 +185,7 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
     if solve is None:
         def solve(m, c, o, x0=None):
             return _default_solve(m, c, o, x0, compiled=False)
-    table, tried, prev, geometric = [], [], None, None
-    for compliance in (False, True):
-        # each chain starts from the geometric fit, and must beat it
-        best_here, prev = (None, None) if geometric is None else (table[0]["log_evidence"],
-                                                                  geometric)
-        for order in range(0, MAX_HARMONIC + 1):
-            terms = Terms(order, compliance)
-            m, dropped = _separable(with_terms(model, terms), campaign)
-            x0 = None
-            if prev is not None and prev[1].success:
-                m, x0 = _warm_start(m, *prev)
-            r = solve(m, campaign, options, x0)
-            prev = (m, r)
-            if geometric is None:
-                geometric = prev
-            prior = r.solver.get("prior") or {}
-            ev = prior.get("log_evidence") if r.success else None
-            table.append({"terms": terms.label, "n_terms": len(m.terms),
-                          "success": bool(r.success), "log_evidence": ev,
-                          "scale": prior.get("scale")})
-            if progress:
-                progress(f"{terms.label}: log evidence "
-                         f"{'-' if ev is None else format(ev, '.1f')}")
-            new = "compliance" if (compliance and order == 0) else "harmonic"
-            if order == 0 and not compliance:
-                new = None  # the geometric fit
-            used = new is None or (prior.get("determined") or {}).get(new, 0.0) >= 1.0
-            if ev is None or not used or (best_here is not None and ev <= best_here):
-                break
-            best_here = ev
-            tried.append((ev, m, r, terms, dropped))
+    table, tried = _auto_candidates(model, campaign, options, solve, progress)
     if not tried:
         raise InputError("--nongeometric auto: the geometric solve did not converge; solve "
                          "with --nongeometric none to see why")
@@ -223,15 +193,118 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
     ev0 = table[0]["log_evidence"]
     gain = [f"{t['terms']}: {t['log_evidence'] - ev0:+.1f}" for t in table[1:]
             if t["log_evidence"] is not None and ev0 is not None]
+    excluded = [f"{t['terms']} ({t['excluded']})" for t in table if t.get("excluded")]
     info = {"mode": "auto", "chosen": terms.label, "order": terms.order,
             "compliance": terms.compliance, "terms": list(m.terms), "candidates": table,
             "dropped": dropped,
-            "reason": (f"{terms.label}: the largest evidence of the candidates (log evidence "
-                       f"against the geometric model: {', '.join(gain) or 'none'}; each "
-                       "search over the harmonic order stops at the first order that does "
-                       "not raise it, or whose new terms the data do not determine: less "
-                       "than one parameter's worth)" + _dropped_text(dropped))}
+            "reason": (f"{terms.label}: the largest evidence of the identifiable candidates "
+                       f"(log evidence against the geometric model: {', '.join(gain) or 'none'};"
+                       " each search over the harmonic order stops at the first order that "
+                       "does not raise it, whose new terms the data do not determine (less "
+                       "than one parameter's worth), or that is no candidate: a fit not of "
+                       "full rank or not calibrated, or a term whose std exceeds its prior's "
+                       "size)" + (f"; no candidate: {'; '.join(excluded)}" if excluded else "")
+                       + _dropped_text(dropped))}
     return m, _with_info(r, info, m)
+
+
+#: The prior size of each kind of term (:func:`with_terms`' defaults): a kept term whose
+#: std exceeds it is one the data do not determine.
+_TERM_PRIOR = {"harmonic": HARMONIC_PRIOR_DEG, "compliance": COMPLIANCE_PRIOR_DEG_PER_NM}
+
+
+def _undetermined(r) -> list:
+    """The terms of the fit `r` the data do not determine: no std, or a std (the data's
+    own) above the prior's size of its kind."""
+    from ..kinematics.model import parse_term
+
+    out = []
+    for name, p in r.parameters.items():
+        t = parse_term(name)
+        if t is not None:
+            size = _TERM_PRIOR["compliance" if t[1] == "g" else "harmonic"]
+            if p.get("std") is None or p["std"] > size:
+                out.append(name)
+    return out
+
+
+def _without(m, names):
+    """`m` without the joint-error terms `names`."""
+    from .selection import _keep
+
+    names = set(names)
+    kept = _keep(m, [n for n in m.identified if n not in names])
+    return replace(kept, terms={k: v for k, v in m.terms.items() if k not in names})
+
+
+def _not_a_candidate(r, geometric_verdict) -> str:
+    """Why the fit `r` of a candidate is no candidate ('' if it is one): rank deficient,
+    not calibrated where the geometric fit is, or a term the data do not determine."""
+    ana = r.analysis or {}
+    rank = ana.get("rank_all_parameters", ana.get("rank"))
+    n = ana.get("n_parameters")
+    if rank is not None and n is not None and rank < n:
+        return f"rank {rank} of {n}"
+    if geometric_verdict == "calibrated" and r.verdict != "calibrated":
+        return f"verdict {r.verdict}"
+    bad = _undetermined(r)
+    if bad:
+        return f"{len(bad)} term(s) the data do not determine ({', '.join(bad[:3])}...)"
+    return ""
+
+
+def _solve_candidate(model, terms, campaign, options, solve, prev):
+    """Solve one candidate: its separable terms, and once more without the terms the data
+    do not determine (std above the prior's size), if any. ``(model, result, dropped)``,
+    `dropped` ``{term: [what it is confused with]}`` (``["undetermined"]`` for those)."""
+    m, dropped = _separable(with_terms(model, terms), campaign)
+    x0 = None
+    if prev is not None and prev[1].success:
+        m, x0 = _warm_start(m, *prev)
+    r = solve(m, campaign, options, x0)
+    bad = _undetermined(r) if r.success else []
+    if bad and len(bad) < len(m.terms):
+        m2, x2 = _warm_start(_without(m, bad), m, r)
+        r = solve(m2, campaign, options, x2)
+        m, dropped = m2, {**dropped, **{k: ["undetermined"] for k in bad}}
+    return m, r, dropped
+
+
+def _auto_candidates(model, campaign, options, solve, progress):
+    """Solve the candidates of ``auto`` in order; ``(table, tried)``, `tried` the
+    identifiable candidates as ``(log evidence, model, result, terms, dropped)``."""
+    table, tried, prev, geometric = [], [], None, None
+    for compliance in (False, True):
+        # each chain starts from the geometric fit, and must beat it
+        best_here, prev = (None, None) if geometric is None else (table[0]["log_evidence"],
+                                                                  geometric)
+        for order in range(0, MAX_HARMONIC + 1):
+            terms = Terms(order, compliance)
+            m, r, dropped = _solve_candidate(model, terms, campaign, options, solve, prev)
+            prev = (m, r)
+            if geometric is None:
+                geometric = prev
+            prior = r.solver.get("prior") or {}
+            ev = prior.get("log_evidence") if r.success else None
+            row = {"terms": terms.label, "n_terms": len(m.terms), "success": bool(r.success),
+                   "log_evidence": ev, "scale": prior.get("scale"), "verdict": r.verdict}
+            new = "compliance" if (compliance and order == 0) else "harmonic"
+            if order == 0 and not compliance:
+                new = None  # the geometric fit
+            else:
+                row["excluded"] = _not_a_candidate(r, geometric[1].verdict) if r.success else ""
+            table.append(row)
+            if progress:
+                progress(f"{terms.label}: log evidence "
+                         f"{'-' if ev is None else format(ev, '.1f')}"
+                         + (f" (no candidate: {row['excluded']})" if row.get("excluded") else ""))
+            used = new is None or (prior.get("determined") or {}).get(new, 0.0) >= 1.0
+            if (ev is None or not used or row.get("excluded")
+                    or (best_here is not None and ev <= best_here)):
+                break
+            best_here = ev
+            tried.append((ev, m, r, terms, dropped))
+    return table, tried
 
 
 def _separable(model, campaign):
@@ -243,10 +316,24 @@ def _separable(model, campaign):
 
 
 def _dropped_text(dropped) -> str:
+    """One readable clause: how many terms were left out, on which joints, and why
+    (``solver.nongeometric.dropped`` keeps what each is confused with)."""
+    from ..kinematics.model import parse_term
+
     if not dropped:
         return ""
-    return ("; not separable on this campaign, left out: "
-            + ", ".join(f"{k} (~ {' '.join(v) or 'no effect'})" for k, v in dropped.items()))
+    joints = {}
+    for k in dropped:
+        j, kind, order = parse_term(k)
+        joints.setdefault("compliance" if kind == "g" else f"h{order}", set()).add(j)
+    where = ", ".join(f"{kind} of joint{'s' if len(js) > 1 else ''} "
+                      f"{', '.join(map(str, sorted(js)))}" for kind, js in joints.items())
+    silent = sum(1 for v in dropped.values() if not v)
+    loose = sum(1 for v in dropped.values() if list(v) == ["undetermined"])
+    return (f"; left out: {len(dropped)} term(s) ({where}): "
+            f"{len(dropped) - silent - loose} not separable from other parameters, {silent} "
+            f"with no effect, {loose} not determined by the data (std above the prior's size)"
+            " (solver.nongeometric.dropped names what each is confused with)")
 
 
 def _with_info(result, info, model=None):
