@@ -44,7 +44,7 @@ def _summary(result) -> str:
                            for k, v in prior["scale"].items())
         parts.append(f"prior sd: {scales}, chosen by the evidence (empirical Bayes) in "
                      f"{prior['iterations']} solves" + ("" if prior["converged"] else
-                                                        " (not converged)"))
+                                                        " (not converged)") + _collapsed_text(prior))
     elif prior and prior.get("method") == "fixed":
         parts.append("prior sd: as declared in the model file (--prior fixed)")
     errors = s.get("errors")
@@ -61,6 +61,17 @@ def _summary(result) -> str:
         parts.append(f"joint-error terms: {len(ng['terms'])} ({ng['mode']}): {ng['reason']}")
     parts.append(f"verdict: {result.verdict}: {result.verdict_reason}")
     return "\n".join(parts)
+
+
+def _collapsed_text(prior) -> str:
+    """The widths the evidence collapsed and what was done (``solver.prior.collapsed``)."""
+    out = []
+    for g, c in (prior.get("collapsed") or {}).items():
+        why = (f"its width at the floor ({c['scale']:.2g})" if c["at_floor"] else
+               f"width {c['scale']:.3g}") + f", {c['determined']:.2g} parameters determined"
+        out.append(f"{g} ({why}): " + (f"held at the model's own sd {c['start']:.3g}" if c["held"]
+                                       else "switched off"))
+    return ("; collapsed, " + "; ".join(out) + " (solver.prior.floor_rule)") if out else ""
 
 
 def _write_calibrated(model, result, path, header: str, force: bool) -> bool:

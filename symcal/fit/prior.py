@@ -123,6 +123,13 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
             sigma_c = new_sigma
     scales, sigma_c = used  # what the last converged solve used
     options = replace(options, sigma_contact=sigma_c)
+    collapsed = _collapsed(groups, scales, gamma) if history else {}
+    if collapsed:
+        held = _hold(problem, solver, pack, x, options, bounds, groups, scales, collapsed,
+                     (rows_c, kept_c) if estimate else None)
+        if held is not None:
+            x, scales, stats, it, history[-1:] = held
+            iterations += it
     precision = groups.precision(scales, problem.x_to_file, problem.nx)
     if not history:  # not even the first solve converged: the model's own prior stands
         precision = model_precision
@@ -135,5 +142,53 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
             "n_parameters": {g: int(len(i)) for g, i in zip(groups.names, groups.index)},
             "iterations": len(history), "converged": converged,
             "log_evidence": history[-1] if history else None,
-            "sigma_contact_mm": sigma_c if estimate else None}
+            "sigma_contact_mm": sigma_c if estimate else None,
+            "collapsed": collapsed, "floor_rule": FLOOR_RULE}
     return x, options, precision, info, stats, iterations
+
+
+#: How a collapsed width is handled (reported in ``solver.prior.floor_rule``).
+FLOOR_RULE = ("a length or angle width the evidence drives to its floor, or whose group the "
+              "data determine less than one parameter of, is held at the model's own sd "
+              "(manufacturing tolerances) and the fit solved once more; a joint-error kind "
+              "so collapsed is switched off, as the evidence says")
+
+#: The groups the floor rule holds at the model's own sd: the manufacturing tolerances.
+HELD_GROUPS = ("length", "angle")
+
+
+def _collapsed(groups, scales, gamma) -> dict:
+    """``{group: {scale, determined, start, held}}`` of the groups whose width the
+    evidence drove to its floor or that the data determine less than one parameter of."""
+    out = {}
+    for g, s, s0, gm in zip(groups.names, scales, groups.start, gamma):
+        floor = s <= evidence.MIN_FRACTION * s0 * (1 + 1e-6)
+        if floor or gm < 1.0:
+            out[g] = {"scale": float(s), "determined": float(gm), "start": float(s0),
+                      "at_floor": bool(floor), "held": g in HELD_GROUPS}
+    return out
+
+
+def _hold(problem, solver, pack, x, options, bounds, groups, scales, collapsed, contact):
+    """One MAP solve with the collapsed manufacturing groups at the model's own sd:
+    ``(x, scales, stats, iterations, [log_evidence])``, None if nothing is held or the
+    solve fails (the evidence's widths then stand)."""
+    held = [g for g, c in collapsed.items() if c["held"]]
+    if not held:
+        return None
+    new = [s0 if g in held else s for g, s, s0 in zip(groups.names, scales, groups.start)]
+    precision = groups.precision(new, problem.x_to_file, problem.nx)
+    data = pack(options, precision)
+    sol = solver(x0=x, p=data["P"], lbx=bounds[0], ubx=bounds[1])
+    stats = solver.stats()
+    if not stats["success"]:
+        return None
+    x = np.asarray(sol["x"]).ravel()
+    res, J = problem.evaluate(x, data)
+    rss = float(sum(np.sum(v ** 2) for v in res.values()))
+    c = None
+    if contact is not None:
+        c = (contact[0], res["contact"].ravel()[contact[1]] * options.sigma_contact,
+             options.sigma_contact)
+    step = evidence.evidence_step(J, x, rss, precision, groups, problem.x_to_file, new, c)
+    return x, new, stats, int(stats.get("iter_count", 0)), [step.log_evidence]
