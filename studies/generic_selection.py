@@ -8,7 +8,7 @@ For every arm (a URDF nobody here wrote, or the xArm7-like arm of the tests):
 2. the truth: every joint origin of the chain perturbed **in the URDF itself**
    (xyz by 0.4 mm, rpy by 0.08 deg, Gaussian per coordinate), the ball's too;
 3. the data: three socket pairs 50 mm apart, for each socket configurations
-   found by a numerical IK (``scipy.optimize.least_squares``) on **yourdfpy's
+   found by a numerical IK (Levenberg-Marquardt, ``scipy.linalg``) on **yourdfpy's
    FK of the perturbed URDF** (never symcal's chain), the ball at the socket
    plus 0.015 mm of seating noise per coordinate;
 4. symcal imports the *nominal* URDF (``select_identified``: the generic set,
@@ -146,14 +146,36 @@ class YourdfpyFK:
         return np.array(self.urdf.get_transform(BALL, self.base))[:3, 3] * 1000.0
 
 
+def numerical_ik(fk, target, q, lo, hi, tol=1e-6, iterations=40):
+    """Joint angles [rad] within [lo, hi] that put `fk(q)` [mm] at `target` (to `tol` mm),
+    or None: Levenberg-Marquardt on a forward-difference Jacobian of `fk`, the step
+    solved with ``scipy.linalg.lstsq`` (an IK that knows nothing of symcal's chain)."""
+    from scipy.linalg import lstsq
+
+    r = fk(q) - target
+    lam = 1e-3
+    for _ in range(iterations):
+        if np.linalg.norm(r) < tol:
+            return q
+        h = 1e-7
+        J = np.column_stack([(fk(q + h * e) - target - r) / h for e in np.eye(len(q))])
+        A = np.vstack([J, np.sqrt(lam) * np.eye(len(q))])
+        dq = lstsq(A, np.concatenate([-r, np.zeros(len(q))]))[0]
+        q_new = np.clip(q + dq, lo, hi)
+        r_new = fk(q_new) - target
+        if np.linalg.norm(r_new) < np.linalg.norm(r):
+            q, r, lam = q_new, r_new, max(lam / 10, 1e-12)
+        else:
+            lam *= 10
+    return q if np.linalg.norm(r) < tol else None
+
+
 def independent_campaign(truth_fk, limits_deg, seed, n_pairs=3, rows=30, spacing=50.0,
                          noise=0.015):
     """Contact + spacing rows of the truth by a numerical IK on yourdfpy's FK (scipy).
 
     Returns ``(campaign, ball_positions_mm)``; the ball positions are the truth's own.
     """
-    from scipy.optimize import least_squares
-
     rng = np.random.default_rng(seed)
     lo, hi = np.radians(limits_deg[:, 0]), np.radians(limits_deg[:, 1])
     n = len(lo)
@@ -174,10 +196,9 @@ def independent_campaign(truth_fk, limits_deg, seed, n_pairs=3, rows=30, spacing
                     break
                 target = c + rng.normal(0, noise, 3)
                 seed_q = np.clip(q0 + np.radians(rng.normal(0, 30.0, n)), lo, hi)
-                sol = least_squares(lambda q: truth_fk(q) - target, seed_q, bounds=(lo, hi),
-                                    xtol=1e-12, ftol=1e-12, gtol=1e-12, diff_step=1e-7)
-                if np.linalg.norm(sol.fun) < 1e-5:
-                    got.append(np.degrees(sol.x))
+                q = numerical_ik(truth_fk, target, seed_q, lo, hi)
+                if q is not None:
+                    got.append(np.degrees(q))
             if len(got) < rows:
                 break
             sockets.append(got)

@@ -326,7 +326,7 @@ def _dropped_text(dropped) -> str:
     for k in dropped:
         j, kind, order = parse_term(k)
         joints.setdefault("compliance" if kind == "g" else f"h{order}", set()).add(j)
-    where = ", ".join(f"{kind} of joint{'s' if len(js) > 1 else ''} "
+    where = "; ".join(f"{kind} of joint{'s' if len(js) > 1 else ''} "
                       f"{', '.join(map(str, sorted(js)))}" for kind, js in joints.items())
     silent = sum(1 for v in dropped.values() if not v)
     loose = sum(1 for v in dropped.values() if list(v) == ["undetermined"])

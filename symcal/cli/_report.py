@@ -56,6 +56,9 @@ def _summary(result) -> str:
                      "against independent errors)")
     elif errors:
         parts.append(f"contact errors: independent ({errors['reason']})")
+    sel = s.get("selection")
+    if sel:
+        parts.append(f"identified set: {sel['reason']}")
     ng = s.get("nongeometric")
     if ng and ng["mode"] != "none" and (ng["terms"] or ng["mode"] == "auto"):
         parts.append(f"joint-error terms: {len(ng['terms'])} ({ng['mode']}): {ng['reason']}")

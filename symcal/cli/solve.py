@@ -161,6 +161,19 @@ def cmd_solve(args) -> int:
     if mode == "model":
         problem = Identification(model, campaign)
         result = problem.solve(options)
+        if not model.terms and options.errors == "independent":
+            from ..analysis.richer import check_richer
+
+            def solve_rich(m, c, o):
+                nonlocal problem
+                problem = Identification(m, c)
+                return problem.solve(o)
+
+            first = problem
+            model, result = check_richer(model, campaign, options, result, solve_rich)
+            if (result.solver.get("selection") or {}).get("reason", "").startswith(
+                    "the identified set"):
+                problem = first
     else:
         def solve(m, c, o, x0=None):
             nonlocal problem
