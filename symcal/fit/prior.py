@@ -133,18 +133,23 @@ def evidence_loop(problem, solver, pack, x, options, keep, bounds, groups, stats
     precision = groups.precision(scales, problem.x_to_file, problem.nx)
     if not history:  # not even the first solve converged: the model's own prior stands
         precision = model_precision
-    info = {"method": "evidence",
+    info = _loop_info(groups, scales, gamma if history else None, history, converged,
+                      sigma_c if estimate else None, collapsed)
+    return x, options, precision, info, stats, iterations
+
+
+def _loop_info(groups, scales, gamma, history, converged, sigma_c, collapsed) -> dict:
+    """``solver.prior`` of an evidence loop."""
+    return {"method": "evidence",
             "reason": "the widths that make this fit's own data most probable (empirical "
                       "Bayes: the marginal likelihood, MacKay's fixed point)",
             "scale": {f"{g}_{_unit(g)}": s for g, s in zip(groups.names, scales)},
             "start": {f"{g}_{_unit(g)}": s for g, s in zip(groups.names, groups.start)},
-            "determined": {g: float(v) for g, v in zip(groups.names, gamma)} if history else {},
+            "determined": {g: float(v) for g, v in zip(groups.names, gamma)} if gamma else {},
             "n_parameters": {g: int(len(i)) for g, i in zip(groups.names, groups.index)},
             "iterations": len(history), "converged": converged,
             "log_evidence": history[-1] if history else None,
-            "sigma_contact_mm": sigma_c if estimate else None,
-            "collapsed": collapsed, "floor_rule": FLOOR_RULE}
-    return x, options, precision, info, stats, iterations
+            "sigma_contact_mm": sigma_c, "collapsed": collapsed, "floor_rule": FLOOR_RULE}
 
 
 #: How a collapsed width is handled (reported in ``solver.prior.floor_rule``).
