@@ -47,10 +47,26 @@ def test_weak_parameters_are_kept(study, tmp_path):
     assert generic.prior["d6"] == pytest.approx(full.prior["d6"])  # the prior holds it
 
 
-def test_independent_truth_held_out_consistency(study, tmp_path):
-    """Truth made by another engine (the URDF perturbed, yourdfpy's FK, scipy's IK): the
-    fitted model's held-out consistency within 10% of the truth's own (the noise)."""
-    nominal, truth, joints = study.arm_urdfs(XARM, "link7", tmp_path, 3)
+def _puma():
+    try:
+        import rtbdata  # noqa: F401
+    except ImportError:
+        return None
+    from generic_selection import rtb_urdf  # the study module is on the path by then
+
+    return rtb_urdf("unimation_puma560_description/urdf/puma560_robot.urdf")
+
+
+@pytest.mark.parametrize("arm", ["xarm7_like", "puma560"])
+def test_independent_truth_held_out_consistency(study, tmp_path, arm):
+    """Truth made by another engine (the URDF perturbed, yourdfpy's FK, a numerical IK on
+    it): the fitted model's held-out consistency within 10% of the truth's own (the noise).
+    The xArm7-like arm (perpendicular intersecting axes, the ball on axis 7) and the Puma
+    560 of rtb-data (a spherical wrist, parallel shoulder axes, the ball on axis 6)."""
+    urdf, flange = (XARM, "link7") if arm == "xarm7_like" else (_puma(), None)
+    if urdf is None:
+        pytest.skip("rtb-data is not installed")
+    nominal, truth, joints = study.arm_urdfs(urdf, flange, tmp_path, 3)
     full, ch = model_from_urdf(nominal, study.BALL)
     fk = study.YourdfpyFK(truth, joints, ch.base)
     campaign = study.independent_campaign(fk, full.limits, 3, rows=30)
