@@ -31,6 +31,14 @@ __all__ = ["synthetic_contact_campaign", "select_identified", "select_terms", "N
 #: Random geometries near the nominal at which the base set is completed: a
 #: parameter is kept as weak only if it raises the rank at every one of them.
 N_GENERIC = 3
+#: At a geometry near the nominal, a parameter that raises the rank by a singular value
+#: above this fraction of the largest (unit columns) is identifiable there. An exact
+#: redundancy (``theta1`` with free sockets) stays at round-off, 1e-12 and below; a
+#: parameter freed by deviations of the prior's size rises to their square at least,
+#: about 1e-5 (the xArm7's ``d6``: 1e-4 to 7e-4). So this threshold, unlike the rank's
+#: :data:`~symcal.fit.information.RANK_RTOL` (which judges what a campaign determines
+#: well), separates what is redundant on every arm from what is weak.
+STRUCTURAL_RTOL = 1e-8
 
 
 def synthetic_contact_campaign(model: RobotModel, n_positions: int = 4, rows: int = 30,
@@ -117,10 +125,7 @@ def select_identified(model: RobotModel, campaign=None, n_generic: int = N_GENER
     campaign = campaign if campaign is not None else synthetic_contact_campaign(model)
     ident, data = _jacobian_setup(model, campaign)
     b = _base_of(model, campaign, setup=(ident, data))
-    kw = {"n_positions": max(2, len(campaign.spacing_rows)),
-          "rows": max(10, int((campaign.kind == "contact").sum()) // max(1, len(
-              campaign.contact_groups)))}
-    weak = _generic_additions(model, b["base"], n_generic, seed, kw) if n_generic else []
+    weak = _generic_additions(model, b["base"], n_generic, seed, campaign) if n_generic else []
     b = {**b, "weak": {n: b["redundant"][n] for n in weak},
          "redundant": {k: v for k, v in b["redundant"].items() if k not in weak}}
     return _keep(model, [n for n in ident.names if n in set(b["base"]) | set(weak)]), b
@@ -174,27 +179,28 @@ def _base_of(model, campaign, compiled: bool = True, setup=None) -> dict:
     return base_parameters(_reduced_jacobian(ident, data), list(ident.names))
 
 
-def _generic_additions(model, base, n_generic, seed, campaign_kw) -> list:
+def _generic_additions(model, base, n_generic, seed, campaign) -> list:
     """The parameters outside `base` that raise the rank at every one of `n_generic`
     geometries near the nominal (added greedily in :func:`base._preference_order`).
 
-    Each geometry gets its own synthetic campaign (its rows consistent with it:
-    a Jacobian taken off the rows' own geometry would see residuals, not
-    parameters)."""
+    Each geometry gets the campaign's configurations moved onto it (its rows
+    consistent with it: a Jacobian taken off the rows' own geometry would see
+    residuals, not parameters)."""
     from .base import _preference_order
-    from ..fit.information import RANK_RTOL, scale_columns
+    from ..fit.information import scale_columns
 
     names = list(model.identified)
     order = [names[j] for j in _preference_order(names) if names[j] not in base]
     kept = None
     for k, dev in enumerate(generic_perturbations(model, n_generic, seed)):
         true = model.with_deviations(dict(zip(names, dev)))
-        c = synthetic_contact_campaign(true, seed=seed + 1 + k, **campaign_kw)
+        c = _moved_campaign(model, true, campaign)
         Js, _ = scale_columns(_reduced_jacobian(*_jacobian_setup(true, c, compiled=False)), "norm")
+        R = np.linalg.qr(Js, mode="r")  # the columns' geometry in a square factor
         cols, added = [names.index(n) for n in base], []
-        rank = _rank(Js[:, cols], RANK_RTOL)
+        rank = _rank(R, cols)
         for n in order:
-            r = _rank(Js[:, cols + [names.index(n)]], RANK_RTOL)
+            r = _rank(R, cols + [names.index(n)])
             if r > rank:
                 cols, rank = cols + [names.index(n)], r
                 added.append(n)
@@ -202,8 +208,27 @@ def _generic_additions(model, base, n_generic, seed, campaign_kw) -> list:
     return kept or []
 
 
-def _rank(A, rtol) -> int:
-    s = np.linalg.svd(A, compute_uv=False)
+def _moved_campaign(model, true, campaign):
+    """`campaign`'s contact rows moved onto the geometry `true`: each configuration refined
+    by the numerical IK (from where it was) until `true` puts the ball where `model` did,
+    so that every socket's rows meet at one point again; rows that do not converge leave."""
+    from ..kinematics.chain import Chain
+    from ..kinematics.numik import NumericalIK
+
+    rows = np.flatnonzero(campaign.kind == "contact")
+    T = Chain(model).tool_pose(campaign.q[rows])
+    q, ok = NumericalIK(Chain(true)).refine(campaign.q[rows], T)
+    qs = np.array(campaign.q, float)
+    qs[rows] = q
+    keep = np.ones(campaign.n_rows, bool)
+    keep[rows[~ok]] = False
+    return replace(campaign, q=qs).subset(np.flatnonzero(keep))
+
+
+def _rank(R, cols, rtol: float = STRUCTURAL_RTOL) -> int:
+    """Rank of the columns `cols` of the matrix whose QR factor is `R` (the same singular
+    values): those above `rtol` of the largest."""
+    s = np.linalg.svd(R[:, cols], compute_uv=False)
     return int(np.sum(s > rtol * s[0])) if s.size and s[0] > 0 else 0
 
 
