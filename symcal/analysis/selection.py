@@ -32,12 +32,12 @@ __all__ = ["synthetic_contact_campaign", "select_identified", "select_terms", "N
 #: parameter is kept as weak only if it raises the rank at every one of them.
 N_GENERIC = 3
 #: At a geometry near the nominal, a parameter that raises the rank by a singular value
-#: above this fraction of the largest (unit columns) is identifiable there. An exact
+#: above this fraction of the largest (unit columns) is not redundant there. An exact
 #: redundancy (``theta1`` with free sockets) stays at round-off, 1e-12 and below; a
 #: parameter freed by deviations of the prior's size rises to their square at least,
 #: about 1e-5 (the xArm7's ``d6``: 1e-4 to 7e-4). So this threshold, unlike the rank's
-#: :data:`~symcal.fit.information.RANK_RTOL` (which judges what a campaign determines
-#: well), separates what is redundant on every arm from what is weak.
+#: :data:`~symcal.fit.information.RANK_RTOL` (what a fit's rank counts, and so what
+#: is identified), separates what is redundant on every arm from what is faint.
 STRUCTURAL_RTOL = 1e-8
 
 
@@ -109,7 +109,10 @@ def select_identified(model: RobotModel, campaign=None, n_generic: int = N_GENER
     Jacobian with the socket centres eliminated). The set is then completed
     at `n_generic` random geometries near the nominal
     (:func:`generic_perturbations`): a parameter redundant at the nominal that
-    raises the rank at every one of them is kept too, as weak. The rest are
+    raises the rank at every one of them, by more than a fit's rank tolerance,
+    is kept too, as weak. One that raises it only faintly (above round-off,
+    below that tolerance) is real on the arm but no campaign like this one
+    determines it: it is left out and reported as faint. The rest are
     unmarked.
 
     Returns
@@ -119,15 +122,18 @@ def select_identified(model: RobotModel, campaign=None, n_generic: int = N_GENER
     base : dict
         :func:`symcal.analysis.base.base_parameters` output at the nominal, with
         ``weak``: ``{name: {base_name: coefficient}}``, the weak parameters and
-        what they are confused with at the nominal's exact geometry, and
-        ``redundant`` without them (what no geometry near the nominal separates).
+        what they are confused with at the nominal's exact geometry, ``faint``
+        (the same, left out), and ``redundant`` without either (what no
+        geometry near the nominal separates).
     """
     campaign = campaign if campaign is not None else synthetic_contact_campaign(model)
     ident, data = _jacobian_setup(model, campaign)
     b = _base_of(model, campaign, setup=(ident, data))
-    weak = _generic_additions(model, b["base"], n_generic, seed, campaign) if n_generic else []
+    weak, faint = (_generic_additions(model, b["base"], n_generic, seed, campaign)
+                   if n_generic else ([], []))
     b = {**b, "weak": {n: b["redundant"][n] for n in weak},
-         "redundant": {k: v for k, v in b["redundant"].items() if k not in weak}}
+         "faint": {n: b["redundant"][n] for n in faint},
+         "redundant": {k: v for k, v in b["redundant"].items() if k not in weak + faint}}
     return _keep(model, [n for n in ident.names if n in set(b["base"]) | set(weak)]), b
 
 
@@ -179,33 +185,39 @@ def _base_of(model, campaign, compiled: bool = True, setup=None) -> dict:
     return base_parameters(_reduced_jacobian(ident, data), list(ident.names))
 
 
-def _generic_additions(model, base, n_generic, seed, campaign) -> list:
-    """The parameters outside `base` that raise the rank at every one of `n_generic`
-    geometries near the nominal (added greedily in :func:`base._preference_order`).
+def _generic_additions(model, base, n_generic, seed, campaign) -> tuple:
+    """``(weak, faint)``: the parameters outside `base` that raise the rank at every one of
+    `n_generic` geometries near the nominal (added greedily in
+    :func:`base._preference_order`), `weak` by more than the rank tolerance of a fit
+    (:data:`~symcal.fit.information.RANK_RTOL`, so a campaign like this one determines
+    them), `faint` only by more than :data:`STRUCTURAL_RTOL` (real, but too faint to
+    identify from data like these).
 
     Each geometry gets the campaign's configurations moved onto it (its rows
     consistent with it: a Jacobian taken off the rows' own geometry would see
     residuals, not parameters)."""
     from .base import _preference_order
-    from ..fit.information import scale_columns
+    from ..fit.information import RANK_RTOL, scale_columns
 
     names = list(model.identified)
     order = [names[j] for j in _preference_order(names) if names[j] not in base]
-    kept = None
+    kept = {RANK_RTOL: None, STRUCTURAL_RTOL: None}
     for k, dev in enumerate(generic_perturbations(model, n_generic, seed)):
         true = model.with_deviations(dict(zip(names, dev)))
         c = _moved_campaign(model, true, campaign)
         Js, _ = scale_columns(_reduced_jacobian(*_jacobian_setup(true, c, compiled=False)), "norm")
         R = np.linalg.qr(Js, mode="r")  # the columns' geometry in a square factor
-        cols, added = [names.index(n) for n in base], []
-        rank = _rank(R, cols)
-        for n in order:
-            r = _rank(R, cols + [names.index(n)])
-            if r > rank:
-                cols, rank = cols + [names.index(n)], r
-                added.append(n)
-        kept = added if kept is None else [n for n in kept if n in added]
-    return kept or []
+        for rtol, prev in kept.items():
+            cols, added = [names.index(n) for n in base], []
+            rank = _rank(R, cols, rtol)
+            for n in order:
+                r = _rank(R, cols + [names.index(n)], rtol)
+                if r > rank:
+                    cols, rank = cols + [names.index(n)], r
+                    added.append(n)
+            kept[rtol] = added if prev is None else [n for n in prev if n in added]
+    weak = kept[RANK_RTOL] or []
+    return weak, [n for n in kept[STRUCTURAL_RTOL] or [] if n not in weak]
 
 
 def _moved_campaign(model, true, campaign):

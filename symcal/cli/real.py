@@ -25,6 +25,7 @@ def cmd_urdf_import(args) -> int:
         model, b = select_identified(model)
         red = ", ".join(sorted(b["redundant"]))
         weak = _weak_text(b["weak"])
+        faint = _faint_text(b.get("faint") or {})
     rng = np.random.default_rng(0)
     q = rng.uniform(model.limits[:, 0], model.limits[:, 1], (args.check, model.n_joints))
     T_model = Chain(model).tool_pose(q)
@@ -40,6 +41,8 @@ def cmd_urdf_import(args) -> int:
         header += f"\nNot identified (redundant for contact data with free sockets): {red}."
         if weak:
             header += f"\nWeak (identified; the prior holds them): {weak}."
+        if faint:
+            header += f"\nFaint (not identified): {faint}."
     model_to_toml(model, args.out, header=header)
     print(f"{len(ch.joints)} revolute joints ({', '.join(ch.joints)}), tool {args.tool}; "
           f"{len(model.identified)} parameters identified")
@@ -47,6 +50,8 @@ def cmd_urdf_import(args) -> int:
         print(f"not identified (redundant for contact data with free socket centres): {red}")
         if weak:
             print(f"weak, identified with the prior holding them: {weak}")
+        if faint:
+            print(f"faint, not identified: {faint}")
     print(f"largest FK difference, URDF against model, over {args.check} random configurations: "
           f"{err:.3g} mm" + (f", rotation {rot:.3g}" if rot is not None else ""))
     if model.masses:
@@ -64,6 +69,14 @@ def _weak_text(weak: dict) -> str:
     return (", ".join(parts) + ": redundant at the nominal's exact geometry (axes exactly "
             "intersecting or perpendicular, a tool on an axis), identifiable on a real arm "
             "only through its deviations")
+
+
+def _faint_text(faint: dict) -> str:
+    if not faint:
+        return ""
+    return (", ".join(sorted(faint)) + ": redundant at the nominal's exact geometry; a real "
+            "arm's deviations separate them too faintly for contact data like these to "
+            "determine them (below the fit's rank tolerance)")
 
 
 def cmd_urdf_export(args) -> int:
