@@ -145,3 +145,32 @@ def test_collapsed_width_is_held_and_reported():
     assert prior["scale"]["length_mm"] == pytest.approx(col["start"]) == pytest.approx(0.4)
     assert "held at the model's own sd 0.4" in _collapsed_text(prior)
     assert "manufacturing" in prior["floor_rule"]
+
+
+@needs_data
+def test_poor_fit_when_the_richer_set_wins_but_is_no_calibration():
+    """The richer set decisively better by the evidence but itself not calibrated: the
+    identified set's verdict becomes 'poor fit', naming the parameter it misses."""
+    full, _ = model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")
+    model, _ = select_identified(full, n_generic=0)
+    poor = _keep(model, [n for n in model.identified if n != "alpha3"])
+    c = synthetic_contact_campaign(poor, n_positions=2, rows=10, seed=1)
+    ours = _result({"a3": (0.1, 0.01)})
+    ours = type(ours)(**{**ours.__dict__, "solver": {"prior": {"log_evidence": -500.0}}})
+    seen = {}
+
+    def solve(m, campaign, options):
+        seen["names"] = m.identified
+        rich = _result({"alpha3": (0.8, 0.01), "a3": (0.1, 0.01)})
+        return type(rich)(**{**rich.__dict__, "verdict": "not identifiable",
+                             "verdict_reason": "rank 24 of 25",
+                             "solver": {"prior": {"log_evidence": -400.0}}})
+
+    m2, r2 = check_richer(poor, c, SolveOptions(), ours, solve)
+    assert "alpha3" in seen["names"] and m2 is poor
+    assert r2.verdict == "poor fit" and r2.verdict_reason.startswith("the model misses alpha3")
+    assert r2.solver["selection"]["log_evidence_gain"] == pytest.approx(100.0)
+    # a gain below ln(100) leaves the fit as it was
+    ours_close = type(ours)(**{**ours.__dict__, "solver": {"prior": {"log_evidence": -403.0}}})
+    _, r3 = check_richer(poor, c, SolveOptions(), ours_close, solve)
+    assert r3.verdict == "calibrated" and "stands" in r3.solver["selection"]["reason"]
