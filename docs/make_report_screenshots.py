@@ -1,4 +1,4 @@
-"""Screenshots of two calibration reports for README: the demo, and a real Panda (panda_3).
+"""Screenshots of two calibration reports for the docs (gallery, how-to report): the demo, and a real Panda (panda_3).
 
 Run from the repository: ``python docs/make_report_screenshots.py``. Needs Debian's
 Chromium and Playwright (``pip install ".[test]"``). Writes ``docs/report_demo.png``,

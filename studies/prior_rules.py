@@ -34,7 +34,7 @@ The flags of the table are the acceptance items: ``C`` consistency more than
 1% above the best of {symcal of the issue's day, FIGAROH}, ``S`` spacing error
 more than 0.01 mm above FIGAROH's (the split), ``A`` consistency above the
 authors' URDF and ``P`` more than 1% above the previous default (fit on one).
-FIGAROH's figures are those of ``--reference`` (the README's run of the peer
+FIGAROH's figures are those of ``--reference`` (the docs' run of the peer
 benchmark; FIGAROH was not re-run here: 27 min alone).
 
 Writes ``prior_rules.json`` and ``prior_rules.md`` into ``--out``.

@@ -33,7 +33,7 @@ from vision_shading import _row, render_table
 
 from symcal.vision.camera import Camera
 from symcal.vision.detect import DetectSettings, _candidates, _choose, measure_sphere
-from symcal.vision.edges import _shaded_edge_points
+from symcal.vision.limb import _shaded_edge_points
 
 PBR = Path(__file__).resolve().parents[1] / "tests" / "data" / "pbr"
 

@@ -103,7 +103,8 @@ def _fuzz(valid_bytes, suffix, read):
 
 def test_valid_files_read(valid, model):
     from symcal.measurements.campaign_csv import campaign_from_csv
-    from symcal.kinematics.model_toml import bounds_from_toml, model_from_toml
+    from symcal.kinematics.bounds_toml import bounds_from_toml
+    from symcal.kinematics.model_toml import model_from_toml
     from symcal.fit.result import result_from_json
     from symcal.sim.truth import truth_from_json
     from symcal.vision.camera import camera_from_file
@@ -130,7 +131,7 @@ def test_fuzz_model_toml(valid):
 
 
 def test_fuzz_bounds_toml(valid, model):
-    from symcal.kinematics.model_toml import bounds_from_toml
+    from symcal.kinematics.bounds_toml import bounds_from_toml
     _fuzz(valid["bounds"], ".toml", lambda p: bounds_from_toml(p, model))
 
 

@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from symcal.errors import InputError, ModelError
-from symcal.kinematics.model_toml import (bounds_from_specs, bounds_from_toml, model_from_toml,
-    model_to_toml)
+from symcal.kinematics.bounds_toml import bounds_from_specs, bounds_from_toml
+from symcal.kinematics.model_toml import model_from_toml, model_to_toml
 
 TX60_IDENTIFIED = ("a1 alpha1 theta2 a2 alpha2 beta2 theta3 d3 a3 alpha3 theta4 d4 a4 alpha4 "
                    "theta5 d5 a5 alpha5 theta7 a7 alpha7 beta7").split()

@@ -24,3 +24,12 @@ def test_readme_starts_with_the_two_setup_commands():
     lines = README.read_text(encoding="utf-8").splitlines()
     block = lines[lines.index("```bash") + 1: lines.index("```bash") + 3]
     assert block == ['pip install . && symcal demo', 'pip install ".[test]" && pytest']
+
+
+def test_readme_fits_on_a_screen_and_links_into_the_docs():
+    text = README.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= 200
+    assert 'pip install ".[docs]" && python -m sphinx -W -b html docs docs/_build/html' in text
+    root = README.parent
+    for target in re.findall(r"\]\((docs/[^)#]+)\)", text):
+        assert (root / target).is_file(), target  # every link into the docs resolves

@@ -1,6 +1,8 @@
-"""Every shell block of README.md and docs/real_robot.md runs, in order, in an empty folder
-outside the repository, with the installed ``symcal``: each command's exit status is the one
-the text says (0 unless its comment says ``exit N``), and the files it names are written."""
+"""Every shell block of README.md, of the tutorials (docs/tutorials/) and of docs/real_robot.md
+runs, in order, in an empty folder outside the repository, with the installed ``symcal``: each
+command's exit status is the one the text says (0 unless its comment says ``exit N``), and the
+files it names are written. A how-to page that continues a tutorial runs after it, in its
+folder (``CHAINS``); ```console blocks are not run."""
 
 import os
 import re
@@ -12,7 +14,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-MUKCA = ROOT.parent / "shared" / "data" / "mukca"
+MUKCA = Path(os.environ.get("SYMCAL_MUKCA") or ROOT.parent / "shared" / "data" / "mukca")
 #: Options whose value is a file (or, for ``example``/``demo``, a folder) the command writes.
 OUTPUT_FLAGS = {"--out", "--truth", "--json", "--plot", "--model-out", "--report", "--out-train",
                 "--out-test", "--plan-moves"}
@@ -70,11 +72,35 @@ def run_document(path: Path, folder: Path):
     return commands
 
 
+#: Pages run one after another in one empty folder, and the fewest commands each must have:
+#: every tutorial starts a chain; the how-to pages that continue it follow.
+CHAINS = {
+    "readme": [("README.md", 4)],
+    "tx60": [("docs/tutorials/simulated_tx60.md", 7), ("docs/howto/compensate.md", 5),
+             ("docs/howto/choose_poses.md", 6)],
+    "panda": [("docs/tutorials/real_panda.md", 13), ("docs/howto/choose_rows.md", 8)],
+    "camera": [("docs/tutorials/camera_cell.md", 7)],
+    "real_cell": [("docs/real_robot.md", 5)],
+}
+
+
 @pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")
-@pytest.mark.parametrize("doc", ["README.md", "docs/real_robot.md"])
-def test_every_shell_block_runs(tmp_path, doc):
-    commands = run_document(ROOT / doc, tmp_path)
-    assert len(commands) >= (25 if doc == "README.md" else 5)
+@pytest.mark.parametrize("chain", sorted(CHAINS))
+def test_every_shell_block_runs(tmp_path, chain):
+    for doc, at_least in CHAINS[chain]:
+        commands = run_document(ROOT / doc, tmp_path)
+        assert len(commands) >= at_least, doc
+
+
+def test_every_page_with_shell_blocks_is_run():
+    """A tutorial, or any page with a ```bash block, is in a chain (else its blocks would go
+    untested); other pages fence their commands as ```console."""
+    chained = {doc for pages in CHAINS.values() for doc, _ in pages}
+    pages = [p for p in (ROOT / "docs").rglob("*.md") if "_build" not in p.parts]
+    with_blocks = {str(p.relative_to(ROOT)) for p in pages if shell_commands(p)}
+    tutorials = {str(p.relative_to(ROOT)) for p in (ROOT / "docs" / "tutorials").glob("*.md")}
+    assert tutorials and tutorials <= chained
+    assert with_blocks <= chained, sorted(with_blocks - chained)
 
 
 def test_the_parser_reads_continuations_and_expected_codes(tmp_path):

@@ -310,7 +310,7 @@ def test_the_limb_models_bounded_step_is_the_constrained_least_squares():
     """Where the free fit's step at the silhouette has the sign opposite to the sphere's
     contrast, the limb model's residual is that of the fit without a step: checked against
     numpy's lstsq on each ray, with and without the step's column."""
-    from symcal.vision.edges import _limb_basis, _limb_rss, _polarity
+    from symcal.vision.limb import _limb_basis, _limb_rss, _polarity
 
     rng = np.random.default_rng(2)
     t = np.arange(-16, 16.01, 0.5)

@@ -126,7 +126,7 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
         unidentifiable, weak, base_parameters, observability, std,
         correlation, correlated_pairs, tool_position_std``, and the settings
         used. Directions are ``{name: weight}`` in parameter units, sorted by
-        |weight|, each with a sentence in ``meaning``.
+        ``|weight|``, each with a sentence in ``meaning``.
     """
     from ..errors import InputError
     from ..fit.identify import Identification

@@ -111,7 +111,7 @@ def add_parsers(sub) -> None:
     s = sub.add_parser("example", help="write example inputs for the walk-through: chessboard "
                        "views, sphere images with their poses, targets, spheres",
                        description="Example inputs rendered from a simulated TX60 cell, so that "
-                       "every command of README's walk-through runs before a cell exists.",
+                       "every command of the tutorials (docs/tutorials/) runs before a cell exists.",
                        epilog="example: symcal example --out . && symcal camera calibrate "
                        "--board chessboard:9x6:25 board/*.png --out cam.yaml")
     s.add_argument("--out", default=".", help="folder to write into (default: the current one)")

@@ -174,7 +174,8 @@ def _solve_tracker(args, model, campaign) -> int:
 
 
 def _solve_model(args):
-    from ..kinematics.model_toml import bounds_from_specs, bounds_from_toml, load_model
+    from ..kinematics.bounds_toml import bounds_from_specs, bounds_from_toml
+    from ..kinematics.model_toml import load_model
 
     model = load_model(args.model)
     if args.bounds:

@@ -118,6 +118,18 @@ class Result:
 
 
 def result_from_json(path) -> Result:
+    """Read a result JSON written by :meth:`Result.to_json` (``symcal solve --out``).
+
+    Parameters
+    ----------
+    path : str or path
+        The result JSON (lengths in mm, angles in degrees).
+
+    Raises
+    ------
+    InputError
+        Naming the file and the key that is missing or malformed.
+    """
     path = Path(path)
     data = read_json(path, "a symcal result JSON")
     if not isinstance(data, dict):

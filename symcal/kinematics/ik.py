@@ -1,15 +1,14 @@
 """Inverse kinematics: every closed-form branch of the nominal arm, refined on actual parameters.
 
-The closed form covers the usual industrial 6R geometry (Staubli TX, PUMA,
-KUKA, ABB, Fanuc ...): ``alpha1 = +-90``, ``alpha2 = 0`` (joints 2 and 3
-parallel), ``alpha3 = +-90``, a spherical wrist (``a4 = a5 = d5 = a6 = 0``,
-``alpha4, alpha5 = +-90``) and ``beta = 0`` in the nominal model. Any offsets
-``a1, d1, d2, d3, a3, d4, d6`` and any tool are allowed. Whether a model
-qualifies is read from its nominal values, never from its name.
+The closed form covers the usual industrial 6R geometry (Staubli TX, PUMA, KUKA, ABB, Fanuc
+...): ``alpha1 = +-90``, ``alpha2 = 0`` (joints 2 and 3 parallel), ``alpha3 = +-90``, a
+spherical wrist (``a4 = a5 = d5 = a6 = 0``, ``alpha4, alpha5 = +-90``) and ``beta = 0`` in
+the nominal model. Any offsets ``a1, d1, d2, d3, a3, d4, d6`` and any tool are allowed.
+Whether a model qualifies is read from its nominal values, never from its name.
 
-Every nominal solution is then refined by damped Gauss-Newton on the chain
-evaluated with the *actual* parameters, so the result reaches the target on
-the non-nominal robot to about 1e-10 mm and 1e-10 rad.
+Every nominal solution is then refined by damped Gauss-Newton on the chain evaluated with
+the *actual* parameters, so the result reaches the target on the non-nominal robot to about
+1e-10 mm and 1e-10 rad.
 
 Branch labels
 -------------
@@ -108,14 +107,12 @@ def closed_form_problem(model) -> str | None:
         return "closed-form IK covers revolute arms; the model has a prismatic joint"
     P = model.nominal  # (7, 5): theta d a alpha beta, mm/deg
     checks = {
-        "alpha1 = +-90": abs(abs(P[0, 3]) - 90) < 1e-9,
-        "alpha2 = 0": abs(P[1, 3]) < 1e-9,
+        "alpha1 = +-90": abs(abs(P[0, 3]) - 90) < 1e-9, "alpha2 = 0": abs(P[1, 3]) < 1e-9,
         "alpha3 = +-90": abs(abs(P[2, 3]) - 90) < 1e-9,
         "alpha4 = +-90": abs(abs(P[3, 3]) - 90) < 1e-9,
         "alpha5 = +-90": abs(abs(P[4, 3]) - 90) < 1e-9,
         "a4 = a5 = a6 = 0": abs(P[3, 2]) + abs(P[4, 2]) + abs(P[5, 2]) < 1e-12,
-        "d5 = 0": abs(P[4, 1]) < 1e-12,
-        "beta1..6 = 0": np.all(np.abs(P[:6, 4]) < 1e-12),
+        "d5 = 0": abs(P[4, 1]) < 1e-12, "beta1..6 = 0": np.all(np.abs(P[:6, 4]) < 1e-12),
     }
     failed = [k for k, v in checks.items() if not v]
     if failed:

@@ -1,4 +1,5 @@
-"""Model files: a :class:`RobotModel` from TOML (or a dict) and back, and bounds files.
+"""Model files: a :class:`RobotModel` from TOML (or a dict) and back (bounds files:
+:mod:`symcal.kinematics.bounds_toml`).
 
 Every error names the file and the key (``link[2].theta``, ``bounds.length``).
 """
@@ -14,15 +15,15 @@ from pathlib import Path
 import numpy as np
 
 from .._io import atomic_write
-from ..errors import InputError, ModelError
+from ..errors import ModelError
 from ..models import MODELS_DIR
 from .frames import rotation_from_rpy
-from .model import (_NAME_RE, COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, JOINT_TYPES, KINDS,
+from .model import (COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, JOINT_TYPES, KINDS,
                     MAX_HARMONIC, TOOL_KINDS, RobotModel, builtin_model_path, compliance_names,
                     harmonic_names, parse_term, term_problem)
 
 __all__ = ["model_from_toml", "model_from_dict", "model_to_toml", "load_model",
-           "bounds_from_specs", "builtin_models", "bounds_from_toml"]
+           "builtin_models"]
 
 
 _LINK_KEYS = {"theta", "d", "a", "alpha", "beta", "limits", "identify", "type"}
@@ -287,6 +288,11 @@ def _prior_from_table(table, model, file) -> dict:
 def model_from_toml(path) -> RobotModel:
     """Read a model TOML file.
 
+    Parameters
+    ----------
+    path : str or path
+        The model TOML (lengths in mm, angles in degrees; see the file formats reference).
+
     Raises
     ------
     ModelError
@@ -309,7 +315,8 @@ def model_from_toml(path) -> RobotModel:
 
 
 def load_model(spec) -> RobotModel:
-    """A model from a path, or by the name of a built-in model (``"tx60"``)."""
+    """A model (mm, deg) from `spec`: the path of a model TOML, or the name of a built-in
+    model (``"tx60"``, :func:`builtin_models`)."""
     if isinstance(spec, RobotModel):
         return spec
     path = Path(spec)
@@ -331,7 +338,8 @@ def _fmt(x: float) -> str:
 
 
 def model_to_toml(model: RobotModel, path, header: str = "") -> None:
-    """Write `model` as TOML (atomically), with `header` as leading comments."""
+    """Write `model` as TOML [mm, deg] at `path` (atomically), with `header` as leading
+    comments."""
     lines = [f"# {h}" if h else "#" for h in header.splitlines()] if header else []
     lines += [f"name = {json.dumps(model.name)}",
               'units = { length = "mm", angle = "deg" }', ""]
@@ -386,68 +394,3 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
                       f"xyz = [{_fmt(x)}, {_fmt(y)}, {_fmt(z)}]"]
     with atomic_write(path) as fh:
         fh.write("\n".join(lines) + "\n")
-
-
-def bounds_from_specs(specs, model: RobotModel) -> dict:
-    """Parse ``["a2=-3:3", ...]`` into ``{name: (lower, upper)}`` deviation bounds.
-
-    Raises
-    ------
-    InputError
-        Naming the offending specification, and for an unknown name the
-        parameters the model identifies.
-    """
-    out = {}
-    for spec in specs or []:
-        name, eq, rng = (part.strip() for part in spec.partition("="))
-        lo_text, colon, hi_text = rng.partition(":")
-        if not eq or not colon or not name:
-            raise InputError(f"--bound {spec!r}: expected NAME=LOWER:UPPER, e.g. a2=-3:3")
-        if name not in model.identified:
-            known = f"names are theta|d|a|alpha|beta followed by 1..{model.n_joints + 1}; " \
-                if not _NAME_RE.match(name) else ""
-            raise InputError(f"--bound {spec!r}: {name!r} is not a parameter this model "
-                             f"identifies ({known}identified: {' '.join(model.identified)})")
-        try:
-            lo, hi = float(lo_text), float(hi_text)
-        except ValueError:
-            raise InputError(f"--bound {spec!r}: LOWER and UPPER must be numbers") from None
-        if not (math.isfinite(lo) and math.isfinite(hi)) or not lo <= 0.0 <= hi or lo == hi:
-            raise InputError(f"--bound {spec!r}: need LOWER <= 0 <= UPPER (deviation from nominal)")
-        out[name] = (lo, hi)
-    return out
-
-
-def bounds_from_toml(path, model: RobotModel) -> RobotModel:
-    """`model` with the bounds of a bounds file applied.
-
-    The file holds a ``[bounds]`` table as in a model file: ``length`` and
-    ``angle`` half-widths and an optional ``[bounds.parameter]`` table of
-    ``name = [lower, upper]`` deviations.
-    """
-    path = Path(path)
-    try:
-        data = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise ModelError("no such file", str(path)) from None
-    except UnicodeDecodeError as exc:
-        raise ModelError(f"not UTF-8 text (byte {exc.start})", str(path)) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelError(f"malformed TOML: {exc}", str(path)) from None
-    _check_keys(data, {"bounds"}, str(path), "")
-    if "bounds" not in data:
-        raise ModelError("missing [bounds] table", str(path), "bounds")
-    # Reuse the model loader's checks by loading a copy of the model with these bounds.
-    synthetic = {"name": model.name, "link": [], "tool": {}, "bounds": data["bounds"]}
-    ident = set(model.identified)
-    for i in range(model.n_joints + 1):
-        frame = dict(zip(KINDS, (float(v) for v in model.nominal[i])))
-        frame["identify"] = [k for k in KINDS if f"{k}{i + 1}" in ident]
-        if i < model.n_joints:
-            frame["limits"] = [float(v) for v in model.limits[i]]
-            synthetic["link"].append(frame)
-        else:
-            synthetic["tool"] = frame
-    loaded = model_from_dict(synthetic, source=str(path))
-    return replace(model, default_bounds=loaded.default_bounds,
-                   bound_overrides={**model.bound_overrides, **loaded.bound_overrides})

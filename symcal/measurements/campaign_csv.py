@@ -276,7 +276,14 @@ def _fmt(x: float) -> str:
 def campaign_to_csv(c: Campaign, path, comments=()) -> None:
     """Write a campaign CSV atomically (shortest round-trip float repr).
 
-    `comments` are written first, each as a ``#`` line.
+    Parameters
+    ----------
+    c : Campaign
+        The rows (joint angles [deg], x, y, z and length [mm]).
+    path : str or path
+        The CSV to write.
+    comments : sequence of str
+        Written first, each as a ``#`` line.
     """
     with atomic_write(path, newline="") as fh:
         for text in comments:

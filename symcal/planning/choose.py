@@ -103,8 +103,10 @@ def choose_rows(model, campaign, k: int, criterion: str = "task", sigma: float |
     sigma : float, optional, [mm]
         The row noise the information is whitened with (default: the solve's
         default ``sigma_contact`` / ``sigma_point``).
-    random_draws : int
-        Random k-row subsets the choice is compared with (0 skips it).
+    criterion : {"task", "ds", "a"}
+        ``task``: the mean predicted error of a recorded row's point.
+    random_draws, seed : int
+        Random k-row subsets the choice is compared with (0 skips it), and their seed.
 
     Returns
     -------
@@ -135,8 +137,48 @@ def choose_rows(model, campaign, k: int, criterion: str = "task", sigma: float |
     if blk.prior is None and D.criterion_value(everything.S, "ds") == -np.inf:
         raise InputError(f"{campaign.source}: even all its {kind} rows cannot identify every "
                          "parameter of the model (and it declares no prior)")
-    t = time.perf_counter()
     fv = forced_v if len(forced_v) else None
+    need = min_rows(kind)
+    pts, prs, rinfo, xinfo = _select(blk, k, criterion, fv, need, progress, timings)
+    value = xinfo["value"]
+    bound = rinfo.get("bound", np.inf)
+    report = {"kind": kind, "criterion": criterion, "candidates": int(n),
+              "groups": int(blk.n_groups), "rows": int(k), "value": float(value),
+              "relaxed_value": float(rinfo.get("value", np.nan)), "bound": float(bound),
+              "parameters": blk.names}
+    if criterion == "ds" and np.isfinite(bound):
+        report["efficiency"] = float(math.exp((value - bound) / blk.p))
+    elif criterion in ("task", "a") and np.isfinite(bound) and bound < 0:
+        report["efficiency"] = float(bound / value)  # both negative: <= 1
+    report["all_rows_value"] = float(D.criterion_value(everything.S, criterion, blk.Q))
+    if random_draws > 0:
+        t = time.perf_counter()
+        _baselines(report, blk, k, random_draws, seed, criterion, forced_v, need)
+        timings["baselines_s"] = time.perf_counter() - t
+    if criterion == "task":  # -value: the mean variance in units of sigma^2
+        _task_rms(report, _sigma(kind, sigma))
+    chosen = cand_rows[np.sort(pts)]
+    keep = _kept_rows(campaign, kind, chosen)
+    sub = campaign.subset(keep)
+    _kept_report(report, campaign, sub, keep, blk.group[pts], groups)
+    report["timings_s"] = {**timings, "total_s": time.perf_counter() - t0}
+    return Choice(sub, keep, chosen, kind, report)
+
+
+def _kept_report(report, campaign, sub, keep, chosen_groups, groups):
+    """What the kept subset holds, per group, and each kept row's line in the original."""
+    counts = {g: int(np.sum(chosen_groups == i)) for i, g in enumerate(groups)}
+    report["rows_per_group"] = {g: c for g, c in counts.items() if c}
+    report["groups_kept"] = int(sum(1 for c in counts.values() if c))
+    report["spacings_kept"] = int(np.sum(sub.kind == "spacing"))
+    report["distance_pairs_kept"] = int(len(sub.distance_pairs))
+    report["source_lines"] = [int(x) for x in campaign.line[keep]]
+
+
+def _select(blk, k, criterion, fv, need, progress, timings):
+    """Relaxation, rounding and exchange: the `k` rows, with the relaxation's and the
+    exchange's reports (a socket keeps at least `need` rows or none)."""
+    t = time.perf_counter()
     # 60 Frank-Wolfe steps: the bound is then within about 1% of its limit (the rounding
     # and exchange, not the relaxation, set the plan)
     w, v, rinfo = D.relax(blk, k, 0, criterion, forced_v=fv, polish=False, iters=60)
@@ -151,56 +193,39 @@ def choose_rows(model, campaign, k: int, criterion: str = "task", sigma: float |
         pts, prs = D.greedy(blk, k, 0, rules, criterion)
     pts, prs, _ = D.exchange(blk, pts, prs, rules, criterion)
     # a socket (sphere) is kept with at least the rows the solve needs, or dropped
-    need = min_rows(kind)
     pts = _repair(blk, pts, prs, need, criterion)
     used = np.isin(blk.group, np.unique(blk.group[pts]))
     rules = D.Rules(min_per_group=need, forced_v=fv, allowed_w=used)
     pts, prs, xinfo = D.exchange(blk, pts, prs, rules, criterion)
     timings["exchange_s"] = time.perf_counter() - t
     _say(progress, f"rounding and exchange ({xinfo['swaps']} swaps)", timings["exchange_s"])
-    value = xinfo["value"]
-    bound = rinfo.get("bound", np.inf)
-    report = {"kind": kind, "criterion": criterion, "candidates": int(n),
-              "groups": int(blk.n_groups), "rows": int(k), "value": float(value),
-              "relaxed_value": float(rinfo.get("value", np.nan)), "bound": float(bound),
-              "parameters": blk.names}
-    if criterion == "ds" and np.isfinite(bound):
-        report["efficiency"] = float(math.exp((value - bound) / blk.p))
-    elif criterion in ("task", "a") and np.isfinite(bound) and bound < 0:
-        report["efficiency"] = float(bound / value)  # both negative: <= 1
-    report["all_rows_value"] = float(D.criterion_value(everything.S, criterion, blk.Q))
-    if random_draws > 0:
-        t = time.perf_counter()
-        rng = np.random.default_rng(seed)
-        report["random"] = _random_values(blk, k, random_draws, rng, criterion, forced_v, need)
-        report["equivalent_random_rows"] = _equivalent_size(blk, value, k, random_draws, rng,
-                                                            criterion, forced_v, need)
-        sizes = sorted({min(n, int(round(f * k))) for f in (1, 1.25, 1.5, 2, 3, 4)} | {n})
-        report["random_curve"] = {"rows": sizes, "median": [
-            _random_values(blk, m, random_draws, rng, criterion, forced_v, need)["median"]
-            for m in sizes]}
-        timings["baselines_s"] = time.perf_counter() - t
-    if criterion == "task":  # -value: the mean variance in units of sigma^2
-        sig = _sigma(kind, sigma)
-        for key, src in (("predicted_rms_mm", value), ("all_rows_predicted_rms_mm",
-                                                     report["all_rows_value"]),
-                         ("bound_rms_mm", bound)):
-            report[key] = float(sig * math.sqrt(max(-src, 0.0)))
-        if "random" in report:
-            report["random"]["median_rms_mm"] = float(sig * math.sqrt(-report["random"]["median"]))
-            report["random_curve"]["median_rms_mm"] = [float(sig * math.sqrt(-v)) for v in
-                                                       report["random_curve"]["median"]]
-    chosen = cand_rows[np.sort(pts)]
-    keep = _kept_rows(campaign, kind, chosen)
-    sub = campaign.subset(keep)
-    counts = {g: int(np.sum(blk.group[pts] == i)) for i, g in enumerate(groups)}
-    report["rows_per_group"] = {g: c for g, c in counts.items() if c}
-    report["groups_kept"] = int(sum(1 for c in counts.values() if c))
-    report["spacings_kept"] = int(np.sum(sub.kind == "spacing"))
-    report["distance_pairs_kept"] = int(len(sub.distance_pairs))
-    report["source_lines"] = [int(x) for x in campaign.line[keep]]
-    report["timings_s"] = {**timings, "total_s": time.perf_counter() - t0}
-    return Choice(sub, keep, chosen, kind, report)
+    return pts, prs, rinfo, xinfo
+
+
+def _baselines(report, blk, k, random_draws, seed, criterion, forced_v, need):
+    """The median random `k`-row subset, the random size that matches the choice, and the
+    random curve over sizes, into `report`."""
+    n = blk.n
+    rng = np.random.default_rng(seed)
+    report["random"] = _random_values(blk, k, random_draws, rng, criterion, forced_v, need)
+    report["equivalent_random_rows"] = _equivalent_size(blk, report["value"], k, random_draws,
+                                                        rng, criterion, forced_v, need)
+    sizes = sorted({min(n, int(round(f * k))) for f in (1, 1.25, 1.5, 2, 3, 4)} | {n})
+    report["random_curve"] = {"rows": sizes, "median": [
+        _random_values(blk, m, random_draws, rng, criterion, forced_v, need)["median"]
+        for m in sizes]}
+
+
+def _task_rms(report, sig):
+    """The task criterion's values as rms predicted errors [mm] (`sig`: the row noise)."""
+    for key, src in (("predicted_rms_mm", report["value"]), ("all_rows_predicted_rms_mm",
+                                                             report["all_rows_value"]),
+                     ("bound_rms_mm", report["bound"])):
+        report[key] = float(sig * math.sqrt(max(-src, 0.0)))
+    if "random" in report:
+        report["random"]["median_rms_mm"] = float(sig * math.sqrt(-report["random"]["median"]))
+        report["random_curve"]["median_rms_mm"] = [float(sig * math.sqrt(-v)) for v in
+                                                   report["random_curve"]["median"]]
 
 
 def _sigma(kind, sigma):

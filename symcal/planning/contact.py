@@ -217,6 +217,13 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
 
     Parameters
     ----------
+    model : RobotModel
+    sockets : dict
+        ``{name: (x, y, z)}`` socket centres in the base frame [mm].
+    n_rows : int
+        Contact rows to plan.
+    settings : ContactSettings, optional
+        How the candidates are drawn and the plan is made.
     spacings : list of (a, b, L)
         Known socket distances [mm] (at least one: contact rows alone leave the
         length scale free).
@@ -224,8 +231,6 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
         The numerical IK the candidates are found with (built once per model).
     """
     from .baselines import design_figures
-    from .choose import _equivalent_size, _random_values
-    from .order import _path_length, order_rows
 
     s = settings or ContactSettings()
     s.check()
@@ -249,16 +254,7 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     if n_rows > n:
         raise InputError(f"--rows {n_rows}: only {n} candidate configurations reach the sockets "
                          "(raise --candidates or --max-tilt)")
-    S_all = D.design(blk, np.ones(n), np.zeros(0)).S
-    if not np.isfinite(D.criterion_value(S_all, "ds")):
-        from ..fit.information import decompose, describe_null, null_directions
-        from .plan import _sqrt_psd
-
-        dec = decompose(_sqrt_psd(S_all))
-        raise InputError("the candidates cannot identify every parameter of the model (rank "
-                         f"{dec.rank} of {blk.p}; free: "
-                         f"{describe_null(null_directions(dec, blk.names))}); mark fewer "
-                         "parameters, add sockets or spacings, or widen --max-tilt")
+    _check_identifiable(blk, n)
     t = time.perf_counter()
     w, v, rinfo = D.relax(blk, n_rows, 0, s.criterion, polish=False)
     timings["relaxation_s"] = time.perf_counter() - t
@@ -273,40 +269,15 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     value, bound = xinfo["value"], rinfo.get("bound", np.inf)
     eff = math.exp((value - bound) / blk.p) if s.criterion == "ds" and np.isfinite(bound) else None
     fig = design_figures(blk, D.mask(n, pts), np.zeros(0), 3 * len(pts))
-    report = {"kind": "contact", "model": model.name, "criterion": s.criterion,
-              "rows": int(n_rows), "sockets": {k: list(map(float, c)) for k, c in sockets.items()},
-              "spacings": [[a, b, L] for a, b, L in spacings],
-              "candidates": {"configurations": int(n), **counts},
-              "value": float(value), "relaxed_value": float(rinfo.get("value", np.nan)),
-              "bound": float(bound), "efficiency": eff, "parameters": blk.names,
-              "settings": {"max_tilt_deg": s.max_tilt, "socket_axis": list(s.socket_axis),
-                           "margin_deg": s.margin, "min_per_socket": s.min_per_socket}}
+    report = _contact_report(model, s, n_rows, sockets, spacings, n, counts, value, rinfo,
+                             bound, eff, blk.names)
     report["plan"] = fig
     if s.random_draws > 0:
         t = time.perf_counter()
-        rng = np.random.default_rng(s.seed + 7)
-        report["random_same_rows"] = _random_values(blk, n_rows, s.random_draws, rng,
-                                                    s.criterion, np.zeros(0, bool), 2)
-        if 2 * n_rows <= n:
-            report["random_twice_the_rows"] = _random_values(blk, 2 * n_rows, s.random_draws,
-                                                             rng, s.criterion,
-                                                             np.zeros(0, bool), 2)
-        report["equivalent_random_rows"] = _equivalent_size(blk, value, n_rows, s.random_draws,
-                                                            rng, s.criterion,
-                                                            np.zeros(0, bool), 2)
+        _contact_baselines(report, blk, n_rows, value, s)
         timings["baselines_s"] = time.perf_counter() - t
-    # -- execution order: socket by socket, the nearest configuration next -------------
     gsel = blk.group[pts]
-    order, pos, motion = [], None, 0.0
-    for g in range(G):
-        rows = pts[gsel == g]
-        if not len(rows):
-            continue
-        r = rows[order_rows(cand.q[rows], pos)]
-        motion += _path_length(cand.q[r] if pos is None else np.vstack([pos[None], cand.q[r]]))
-        order.append(r)
-        pos = cand.q[r[-1]]
-    order = np.concatenate(order)
+    order, motion = _execution_order(cand.q, pts, gsel, G)
     report["rows_per_socket"] = {k: int(np.sum(gsel == g)) for g, k in enumerate(sockets)}
     report["joint_motion_deg"] = float(motion)
     report["timings_s"] = {**timings, "total_s": time.perf_counter() - t0}
@@ -315,3 +286,61 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     camp = _campaign(model, sockets, cand.q[order], grp, spacings)
     return ContactPlan(camp, cand.q[order], grp, report)
 
+
+def _check_identifiable(blk, n):
+    """Refuse candidates that cannot identify every parameter, naming the free ones."""
+    S_all = D.design(blk, np.ones(n), np.zeros(0)).S
+    if not np.isfinite(D.criterion_value(S_all, "ds")):
+        from ..fit.information import decompose, describe_null, null_directions
+        from .plan import _sqrt_psd
+
+        dec = decompose(_sqrt_psd(S_all))
+        raise InputError("the candidates cannot identify every parameter of the model (rank "
+                         f"{dec.rank} of {blk.p}; free: "
+                         f"{describe_null(null_directions(dec, blk.names))}); mark fewer "
+                         "parameters, add sockets or spacings, or widen --max-tilt")
+
+
+def _contact_baselines(report, blk, n_rows, value, s):
+    """Random plans of the same and of twice the rows, and the random size that matches."""
+    from .choose import _equivalent_size, _random_values
+
+    none = np.zeros(0, bool)
+    rng = np.random.default_rng(s.seed + 7)
+    report["random_same_rows"] = _random_values(blk, n_rows, s.random_draws, rng,
+                                                s.criterion, none, 2)
+    if 2 * n_rows <= blk.n:
+        report["random_twice_the_rows"] = _random_values(blk, 2 * n_rows, s.random_draws,
+                                                         rng, s.criterion, none, 2)
+    report["equivalent_random_rows"] = _equivalent_size(blk, value, n_rows, s.random_draws,
+                                                        rng, s.criterion, none, 2)
+
+
+def _execution_order(q, pts, gsel, n_sockets):
+    """The rows `pts` socket by socket, the nearest configuration next, and the joint
+    motion [deg] of executing them in that order."""
+    from .order import _path_length, order_rows
+
+    order, pos, motion = [], None, 0.0
+    for g in range(n_sockets):
+        rows = pts[gsel == g]
+        if not len(rows):
+            continue
+        r = rows[order_rows(q[rows], pos)]
+        motion += _path_length(q[r] if pos is None else np.vstack([pos[None], q[r]]))
+        order.append(r)
+        pos = q[r[-1]]
+    return np.concatenate(order), motion
+
+
+def _contact_report(model, s, n_rows, sockets, spacings, n, counts, value, rinfo, bound, eff,
+                    names):
+    """The plan's report: what was asked, the candidates, the criterion and its bound."""
+    return {"kind": "contact", "model": model.name, "criterion": s.criterion,
+            "rows": int(n_rows), "sockets": {k: list(map(float, c)) for k, c in sockets.items()},
+            "spacings": [[a, b, L] for a, b, L in spacings],
+            "candidates": {"configurations": int(n), **counts},
+            "value": float(value), "relaxed_value": float(rinfo.get("value", np.nan)),
+            "bound": float(bound), "efficiency": eff, "parameters": names,
+            "settings": {"max_tilt_deg": s.max_tilt, "socket_axis": list(s.socket_axis),
+                         "margin_deg": s.margin, "min_per_socket": s.min_per_socket}}

@@ -103,6 +103,8 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
     ----------
     model : RobotModel
         The nominal model.
+    settings, candidate_settings : PlanSettings, CandidateSettings, optional
+        What to plan (stand-offs [mm], ...), and how the candidate views are drawn.
     deviations : dict, optional
         ``{name: deviation}`` [mm, deg] of a calibration: the poses are reached
         on it and the Jacobian is taken there (default: the nominal model).
@@ -114,8 +116,7 @@ def plan_campaign(model, spheres: dict, settings: PlanSettings | None = None,
         ``n_poses`` / ``n_pairs`` that improve it most. Its sphere groups must
         be named in `spheres`.
     q_task : ndarray (k, n_joints), [deg], optional
-        Task poses of the ``task`` criterion (default: 200 random
-        configurations inside the joint limits).
+        Task poses of the ``task`` criterion (default: 200 random configurations).
     progress : callable, optional
         ``progress(message)`` after each stage (the CLI prints to stderr).
     task_matrix : ndarray (p, p), optional

@@ -118,6 +118,10 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     tip, which takes the calibrated tool offset (its translation for a point
     tool, its whole transform for a frame tool). Every other element is kept.
 
+    `nominal` is the model imported from the URDF, `calibrated` its calibration,
+    `out_path` the copy to write; `tip`, `base` and `tool` as given to
+    :func:`model_from_urdf`.
+
     Returns
     -------
     dict

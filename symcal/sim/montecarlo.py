@@ -115,6 +115,8 @@ def run(study, n_draws: int, seed: int = 0, results=None, resume: bool = False,
     scheduler : str, optional
         ``tcp://HOST:PORT`` of a ``dask.distributed`` scheduler, or a
         ``distributed.Client``: the draws run on that cluster instead.
+    desc : str, optional
+        The progress bar's label.
     """
     if n_draws < 0:
         raise InputError(f"the number of draws must be >= 0, got {n_draws}")

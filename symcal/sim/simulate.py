@@ -366,6 +366,15 @@ def add_noise(campaign: Campaign, sigma: float, sigma_z: float, rng) -> np.ndarr
 
     With a noise-free campaign this draws a new noisy measurement on the same
     poses (a Monte-Carlo trial).
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The rows whose ``x, y, z`` get the noise.
+    sigma, sigma_z : float, [mm]
+        The sd of the lateral (x, y) and of the stand-off (z) noise.
+    rng : numpy.random.Generator
+        The source of the noise.
     """
     n = campaign.n_rows
     noise = np.column_stack([rng.normal(0, sigma, n), rng.normal(0, sigma, n),

@@ -88,6 +88,13 @@ def truth_to_json(truth: Truth, path) -> None:
 
 
 def truth_from_json(path) -> Truth:
+    """Read the truth file of ``symcal simulate --truth`` (deviations [mm, deg], spheres).
+
+    Parameters
+    ----------
+    path : str or path
+        The truth JSON.
+    """
     path = Path(path)
     data = read_json(path, "a symcal truth JSON")
     devs = _deviations_from_data(data, path)

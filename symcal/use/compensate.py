@@ -113,7 +113,17 @@ class Targets:
 
 
 def targets_from_csv(path, convention: str = "rpy", n_joints: int | None = None) -> Targets:
-    """Read ``x,y,z,<angles>[,q1..qn]``; every error names the file, line and column."""
+    """Read ``x,y,z,<angles>[,q1..qn]``; every error names the file, line and column.
+
+    Parameters
+    ----------
+    path : str or path
+        The targets CSV: position [mm], orientation [deg], optional joint references [deg].
+    convention : str
+        The angles' convention (``rpy``, ``staubli``, ...).
+    n_joints : int, optional
+        The robot's joints, for the optional reference columns.
+    """
     from ..measurements.campaign import _show
     from ..measurements.campaign_csv import csv_table
 
@@ -189,11 +199,19 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
 
     Parameters
     ----------
+    nominal, calibrated : RobotModel
+        The controller's model, and the calibration.
+    targets : Targets
+        Tool targets [mm, deg] (:func:`targets_from_csv`).
     mode : {"joints", "cartesian"}
     branch : str
         ``nearest`` (each target takes the solution nearest the previous one,
         the first nearest `q_ref` or the row's own reference), ``all`` (every
         reachable branch), or a branch label such as ``front-up-noflip``.
+    q_ref : ndarray, shape (n_joints,), [deg], optional
+        The configuration the first target's nearest branch is judged from.
+    ik : IK, optional
+        The inverse kinematics of `calibrated`, built once and reused.
 
     Returns
     -------

@@ -62,6 +62,21 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
     tool position (:func:`tool_position_std_from_covariance`) per cell,
     ``std_mm``.
 
+    Parameters
+    ----------
+    nominal, calibrated : RobotModel
+        The controller's model and the calibration.
+    truth : RobotModel, optional
+        The true robot (simulation): adds the residual error.
+    n_poses : int
+        Random configurations inside the joint limits.
+    n_grid : int
+        Cells per axis of each plane.
+    seed : int
+        Seed of the configurations.
+    covariance : dict, optional
+        A result's ``covariance``.
+
     Returns
     -------
     dict

@@ -68,6 +68,21 @@ def split_campaign(campaign: Campaign, train: float = 0.7, seed: int = 0,
     with `fit_on`, the reverse. Spacing rows go to both sides whose sockets
     they join. For tracker rows a position is a station (``STATION/TARGET``): leave one
     out to hold out a session; the random split is per (station, target) group.
+
+    Parameters
+    ----------
+    campaign : Campaign
+        The recorded rows.
+    train : float
+        Share of each group's rows for training (0..1).
+    seed : int
+        Seed of the random split.
+    leave_out, fit_on : str, optional
+        A plate position (the part of a group's name before ``/``).
+
+    Returns
+    -------
+    train, test : Campaign
     """
     c = campaign
     if leave_out is not None and fit_on is not None:

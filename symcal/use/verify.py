@@ -246,6 +246,22 @@ def verify_parameters(model: RobotModel, p_test, p_true, settings: VerifySetting
     """Both protocols for one parameter vector; see :func:`gauge_moves`.
 
     Pass `ik` (built once for `model`) to reuse it across calls.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The robot.
+    p_test : ndarray, shape (n_joints + 1, 5), [mm, deg]
+        The parameters the controller uses (nominal: before; calibrated: after).
+    p_true : ndarray, shape (n_joints + 1, 5), [mm, deg]
+        The robot's true parameters.
+    settings : VerifySettings, optional
+        The protocols' settings.
+
+    Returns
+    -------
+    dict
+        The gauge-move and configuration-scatter figures [mm].
     """
     _, ik = _ik_for(model, ik)
     return {"gauge": gauge_moves(model, p_test, p_true, settings, ik),

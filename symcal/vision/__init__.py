@@ -2,8 +2,10 @@
 
 - :mod:`symcal.vision.camera`: the camera file (OpenCV calibration output).
 - :mod:`symcal.vision.render`: an exact synthetic renderer, independent of the detector.
-- :mod:`symcal.vision.detect`: silhouette detection, sub-pixel edges, robust conic,
+- :mod:`symcal.vision.detect`: silhouette detection, robust conic, the quality gate,
   and the exact 3D centre from the silhouette cone.
+- :mod:`symcal.vision.edges`: the flat-disc rim's sub-pixel edges and the shading test;
+  :mod:`symcal.vision.limb`: the limb model of a shaded sphere's rim.
 - :mod:`symcal.vision.measure`: batches of images to CSV, joins with poses, centring.
 
 Takes images and a camera file; gives sphere centres in the camera frame and

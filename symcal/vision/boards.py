@@ -173,7 +173,13 @@ class CharucoBoard:
 
 
 def board_from_spec(spec: str):
-    """``"chessboard:9x6:25"`` -> :class:`Board`; ``"charuco:7x5:20:15"`` -> :class:`CharucoBoard`."""
+    """``"chessboard:9x6:25"`` -> :class:`Board`; ``"charuco:7x5:20:15"`` -> :class:`CharucoBoard`.
+
+    Parameters
+    ----------
+    spec : str
+        ``chessboard:COLSxROWS:SQUARE_MM`` (inner corners) or
+        ``charuco:COLSxROWS:SQUARE_MM:MARKER_MM[:DICT][:legacy]`` (squares) [mm]."""
     spec = spec.strip()
     if spec.startswith("charuco:"):
         return _charuco_from_spec(spec)

@@ -59,6 +59,11 @@ def camera_from_file(path) -> Camera:
     :mod:`json`; both take OpenCV's matrix layout (``rows, cols, dt, data``)
     or plain (nested) lists.
 
+    Parameters
+    ----------
+    path : str or path
+        The camera file (``symcal camera calibrate --out``).
+
     Raises
     ------
     InputError

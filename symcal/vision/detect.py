@@ -32,7 +32,8 @@ import numpy as np
 
 from .camera import Camera
 from .conic import _sampson, centre_from_conic, fit_cone, fit_conic_robust, naive_centre
-from .edges import LIMB_SIGMAS, _edge_points, _shaded_edge_points
+from .edges import _edge_points
+from .limb import LIMB_SIGMAS, _shaded_edge_points
 from .quality import centre_covariance
 
 __all__ = ["Measurement", "DetectSettings", "measure_sphere"]
@@ -68,7 +69,7 @@ class DetectSettings:
         edge moves inward while the conic still fits it perfectly (5% of
         shading cost 40-55 um in depth on the shaded renderer, unseen by the
         edge residual), so the silhouette is then placed by a limb model
-        (:func:`symcal.vision.edges._shaded_edge_points`).
+        (:func:`symcal.vision.limb._shaded_edge_points`).
     max_half_rim_spread_px : float, [px]
         With the limb model, the centres fitted to opposite half rims must
         agree to this, in image pixels (a correct silhouette gives one centre;
@@ -219,20 +220,24 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     """Detect the sphere in `img` and return its centre in the camera frame.
 
     Never raises for a bad image: the status says what went wrong.
-    """
-    import cv2
 
+    Parameters
+    ----------
+    img : ndarray, shape (height, width) or (height, width, 3)
+        A grey (or BGR) image of the camera's size.
+    camera : Camera
+    diameter_mm : float, [mm]
+    settings : DetectSettings, optional
+
+    Returns
+    -------
+    Measurement
+        The centre ``x, y, z`` [mm] in the camera frame, its predicted std [mm], the status.
+    """
     st = settings or DetectSettings()
-    if img is None:
-        return Measurement("unreadable image")
-    img = np.asarray(img)
-    if img.ndim == 3:
-        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
-    if img.dtype != np.uint8:
-        img = cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
-    if img.shape != (camera.height, camera.width):
-        return Measurement(f"image is {img.shape[1]}x{img.shape[0]}, the camera file says "
-                           f"{camera.width}x{camera.height}")
+    img, refused = _as_grey(img, camera)
+    if refused:
+        return Measurement(refused)
     R = 0.5 * diameter_mm
     blob, status = _choose(_candidates(img, camera, R, st), st)
     if blob is None:
@@ -284,16 +289,40 @@ def measure_sphere(img, camera: Camera, diameter_mm: float,
     cov, _, _ = centre_covariance(und[keep, 0], und[keep, 1], a, R)
     std = np.sqrt(np.clip(np.diag(cov), 0, None)) if cov is not None else np.full(3, np.nan)
     if shaded:
-        # The limb model's own error: under a correct edge model opposite half rims give one
-        # centre up to noise, and so do profiles of half the length; their disagreement
-        # bounds the bias of the whole rim's centre (laterally and in depth).
-        std[:2] = np.hypot(std[:2], 0.5 * spread_mm)
-        std = np.hypot(std, _window_shift(camera, half_window, c, R))
+        std = _limb_std(std, spread_mm, _window_shift(camera, half_window, c, R))
     quality = {"blur_px": blur, "rim_fraction": rim_fraction,
                "contrast": float(np.median(contrast))}
     status = _gate(std, quality, max_blur, st)
     return Measurement(status, c if status == "ok" else np.full(3, np.nan), naive, rms,
                        int(keep.sum()), ellipse, std, **quality)
+
+
+def _as_grey(img, camera):
+    """`img` as a uint8 grey image of the camera's size, or ``None`` and the status."""
+    import cv2
+
+    if img is None:
+        return None, "unreadable image"
+    img = np.asarray(img)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        img = cv2.normalize(img, None, 0, 255, cv2.NORM_MINMAX).astype(np.uint8)
+    if img.shape != (camera.height, camera.width):
+        return None, (f"image is {img.shape[1]}x{img.shape[0]}, the camera file says "
+                      f"{camera.width}x{camera.height}")
+    return img, None
+
+
+def _limb_std(std, spread_mm, window_shift):
+    """The limb model's own error added to the centre's std [mm].
+
+    Under a correct edge model opposite half rims give one centre up to noise, and so do
+    profiles of half the length; their disagreement bounds the bias of the whole rim's
+    centre (laterally and in depth)."""
+    std = std.copy()
+    std[:2] = np.hypot(std[:2], 0.5 * spread_mm)
+    return np.hypot(std, window_shift)
 
 
 def _refuse(img, blob, xs, ys, contrast, st) -> str:

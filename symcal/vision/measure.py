@@ -45,6 +45,17 @@ def measure_images(paths, camera: Camera, diameter_mm: float,
                    settings: DetectSettings | None = None, progress: bool | None = None):
     """Measure every image; never raises for a bad one.
 
+    Parameters
+    ----------
+    paths : iterable of path
+        The images.
+    camera : Camera
+        The calibrated camera.
+    diameter_mm : float, [mm]
+        The sphere's diameter.
+    settings : DetectSettings, optional
+        As for :func:`measure_sphere`.
+
     Returns
     -------
     list of (str, Measurement)
@@ -129,6 +140,15 @@ def _isfloat(v):
 
 def campaign_from_measurements(results, poses: dict, source: str = "<measured>") -> tuple:
     """Join measurements to poses by image file name.
+
+    Parameters
+    ----------
+    results : list of (str, Measurement)
+        As :func:`measure_images` returns them.
+    poses : dict
+        ``{image name: (group, q [deg], length [mm])}`` as read from the poses CSV.
+    source : str
+        The campaign's name in messages.
 
     Returns
     -------
