@@ -6,8 +6,6 @@ from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parents[1] / "symcal"
 MAX_FILE, MAX_FUNCTION = 400, 80
-#: Being shortened on another branch (issue 37 leaves it to that engineer): remove on merge.
-EXEMPT = {("analysis/nongeometric.py", "solve_nongeometric")}
 
 
 def _sizes():
@@ -27,7 +25,7 @@ def test_no_file_above_400_lines():
 
 def test_no_function_above_80_lines():
     long = [(rel, name, n, line) for rel, _, funcs in _sizes() for name, n, line in funcs
-            if n > MAX_FUNCTION and (rel, name) not in EXEMPT]
+            if n > MAX_FUNCTION]
     assert not long, long
 
 

@@ -6,9 +6,8 @@ spherical wrist (``a4 = a5 = d5 = a6 = 0``, ``alpha4, alpha5 = +-90``) and ``bet
 the nominal model. Any offsets ``a1, d1, d2, d3, a3, d4, d6`` and any tool are allowed.
 Whether a model qualifies is read from its nominal values, never from its name.
 
-Every nominal solution is then refined by damped Gauss-Newton on the chain evaluated with
-the *actual* parameters, so the result reaches the target on the non-nominal robot to about
-1e-10 mm and 1e-10 rad.
+Every nominal solution is then refined by damped Gauss-Newton on the chain evaluated with the
+*actual* parameters: the result reaches the target on the non-nominal robot to about 1e-10 mm.
 
 Branch labels
 -------------

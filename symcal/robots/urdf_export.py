@@ -102,6 +102,17 @@ def _set_origin(joint_el, T):
         origin.set(k, v)
 
 
+def _chain_joints(urdf, ch) -> list:
+    """The chain's joints from base to tip, with the fixed joints before each revolute one."""
+    parent_joint = {j.child: j for j in urdf.robot.joints}
+    order, link = [], ch.tip
+    while link != ch.base:
+        j = parent_joint[link]
+        order.append(j)
+        link = j.parent
+    return order[::-1]
+
+
 def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path,
                 tip: str, base: str | None = None, tool: str = "point") -> dict:
     """Write `calibrated`'s kinematics into a copy of the URDF at `urdf_path`.
@@ -133,15 +144,7 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     if calibrated.n_joints != len(ch.joints) or nominal.n_joints != len(ch.joints):
         raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has {len(ch.joints)} "
                          f"revolute joints, the model {calibrated.n_joints}")
-    urdf = _load(urdf_path)
-    parent_joint = {j.child: j for j in urdf.robot.joints}
-    # The chain's joints in order, with the fixed joints before each revolute one.
-    order, link = [], ch.tip
-    while link != ch.base:
-        j = parent_joint[link]
-        order.append(j)
-        link = j.parent
-    order.reverse()
+    order = _chain_joints(_load(urdf_path), ch)
     F_nom, F_cal = _mdh_frames(nominal), _mdh_frames(calibrated)
     # Nominal world poses at q = 0 of every link on the chain.
     world = {ch.base: np.eye(4)}
