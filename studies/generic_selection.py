@@ -279,13 +279,18 @@ def main(argv=None):
     ap.add_argument("--splits", type=int, default=3)
     ap.add_argument("--rows", type=int, default=30, help="rows per socket")
     ap.add_argument("--only", default="", help="a substring of the arms to run")
+    ap.add_argument("--urdf", action="append", default=[], metavar="PATH[@FLANGE]",
+                    help="score this URDF instead of the built-in arms (repeatable); FLANGE is "
+                    "the link the ball is fixed to (default: the last revolute joint's child)")
     ap.add_argument("--out", default="paper_figures")
     args = ap.parse_args(argv)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     results = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for label, urdf, flange in arms():
+        chosen = [(Path(u.split("@")[0]).stem, Path(u.split("@")[0]),
+                   u.split("@")[1] if "@" in u else None) for u in args.urdf] or arms()
+        for label, urdf, flange in chosen:
             if args.only.lower() not in label.lower():
                 continue
             results[label] = score_arm(urdf, flange, Path(tmp), args.seed, args.splits,
