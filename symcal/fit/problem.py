@@ -17,6 +17,7 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
+from .._interrupt import Interruptible
 from ..measurements.centres import _DIM
 from .layout import Layout
 
@@ -161,7 +162,9 @@ class Problem:
             hess = self._hess_built[hessian]
             opts = {"ipopt": ipopt, "print_time": False, "error_on_fail": False,
                     "grad_f": self._fun_grad, "hess_lag": hess, "jac_g": self._jac_g}
-            self._solvers[key] = ca.nlpsol("symcal_identification", "ipopt", self._fun_f, opts)
+            # Ctrl-C inside IPOPT: CasADi swallows it; Interruptible raises it after
+            self._solvers[key] = Interruptible(ca.nlpsol("symcal_identification", "ipopt",
+                                                         self._fun_f, opts))
         return self._solvers[key]
 
     def cost(self, x, data) -> float:
