@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["SymcalError", "ModelError", "CampaignError", "InputError"]
+__all__ = ["SymcalError", "ModelError", "CampaignError", "InputError", "OutputError"]
 
 
 class SymcalError(ValueError):
@@ -59,3 +59,7 @@ class CampaignError(SymcalError):
         if column is not None:
             parts.append(f"column {column}")
         super().__init__(f"{', '.join(parts)}: {message}")
+
+
+class OutputError(SymcalError):
+    """An output that cannot be written (its folder is read-only, the disk is full, ...)."""

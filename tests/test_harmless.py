@@ -5,6 +5,7 @@ import hashlib
 
 import pytest
 
+from symcal._io import check_writable
 from symcal.cli._paths import plot_formats
 from symcal.cli.main import main
 
@@ -42,7 +43,8 @@ COMMANDS = {
 def _argv(template, tmp_path, **swap):
     names = {"IN": "in.csv", "IN2": "in2.json", "OUT": "out.csv", "OUT2": "out2.json",
              "PLOT": "fig.png", **swap}
-    return [str(tmp_path / names[a]) if a in names else a for a in template]
+    return [str(tmp_path / names[a]) + "/" * names[a].endswith("/") if a in names else a
+            for a in template]
 
 
 def _hashes(folder):
@@ -58,6 +60,8 @@ def _cases():
         elif "PLOT" in t:
             yield name, "output = output", {"PLOT": "out.png", "OUT": "out.png"}
         yield name, "missing folder", {"OUT": "no/such/folder/out.csv"}
+        yield name, "unwritable folder", {"OUT": "/sys/out.csv"}  # even root cannot
+        yield name, "named like a folder", {"OUT": "results/"}
         if "PLOT" in t:
             yield name, "bad plot extension", {"PLOT": "fig.txt"}
 
@@ -69,6 +73,8 @@ def test_no_command_harms_a_file(tmp_path, capsys, command, case, swap):
     (tmp_path / "in2.json").write_text("{}\n")
     (tmp_path / "out.csv").write_text("an earlier good output\n")
     before = _hashes(tmp_path)
+    if case == "unwritable folder" and check_writable("/sys") is None:
+        pytest.skip("/sys is writable here")
     code = main(_argv(COMMANDS[command], tmp_path, **swap))
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2, (command, case, err)

@@ -172,7 +172,7 @@ def provenance(files: dict, argv=None) -> dict:
     import sys
 
     from .. import __version__
-    from .._io import file_sha256
+    from .._io import file_sha256, staged
 
     argv = list(sys.argv if argv is None else argv)
     if argv and Path(argv[0]).name in ("symcal", "__main__.py", "-m"):
@@ -182,7 +182,7 @@ def provenance(files: dict, argv=None) -> dict:
         if path is None:
             continue
         p = Path(str(path))
-        entries[role] = ({"path": str(path), "sha256": file_sha256(p)} if p.is_file()
+        entries[role] = ({"path": str(path), "sha256": file_sha256(p)} if staged(p).is_file()
                          else {"path": str(path), "sha256": None, "built_in": True})
     return {"symcal": __version__, "command": shlex.join(argv) if argv else "",
             "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

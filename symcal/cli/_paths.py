@@ -7,7 +7,9 @@ line naming the option:
 
 - an output that is one of the inputs (it would be destroyed), or the same
   file as another output;
-- an output whose folder does not exist, or that is a folder;
+- an output whose folder does not exist or cannot be written (tried with a temporary
+  file), an output that is a folder or is named like one (``models/``), an existing
+  output that is read-only;
 - a plot whose extension matplotlib cannot write.
 
 So a mistyped command line exits 2 and leaves every file as it was.
@@ -62,10 +64,33 @@ def _same(a: Path, b: Path) -> bool:
         return False
 
 
+def _writable(role: str, path: Path, folder: Path) -> None:
+    """Refuse an output that cannot be written: its folder refuses a new file (tried), or
+    the file exists and is read-only."""
+    from .._io import check_writable
+
+    why = check_writable(folder)
+    if why:
+        raise InputError(f"{role} {path}: cannot write in the folder {folder} ({why})")
+    if path.is_file() and not os.access(path, os.W_OK):
+        raise InputError(f"{role} {path}: the file is read-only")
+
+
+def _example_name(dest: str, raw: str) -> str:
+    ext = {"plot": "plot.png", "model_out": "calibrated.toml", "json": "figures.json"}
+    return ext.get(dest, "out" + (Path(raw).suffix or ".csv"))
+
+
 def check_files(args, roles: FileRoles | None):
     """Refuse, before any work, a command line that could harm a file (see the module)."""
     if roles is None:
         return
+
+    def values_raw(dest):
+        v = getattr(args, dest, None)
+        if v is None or v is False:
+            return []
+        return [str(x) for x in (v if isinstance(v, (list, tuple)) else [v])]
 
     def values(dest):
         v = getattr(args, dest, None)
@@ -85,15 +110,21 @@ def check_files(args, roles: FileRoles | None):
                 raise InputError(f"{name(d)} {p}: matplotlib cannot write "
                                  f"{'.' + ext if ext else 'a file without an extension'}; use "
                                  ".png, .pdf or .svg")
+    for d in roles.outputs + roles.plots:
+        for raw in values_raw(d):
+            if raw.endswith(("/", os.sep)) or Path(raw).is_dir():
+                raise InputError(f"{name(d)} {raw} is a folder: give a file name in it, e.g. "
+                                 f"{Path(raw) / _example_name(d, raw)}")
     for role, p in outputs:
         folder = p.parent
         if not folder.is_dir():
             raise InputError(f"{role} {p}: the folder {folder} does not exist")
-        if p.is_dir():
-            raise InputError(f"{role} {p} is a folder, not a file")
+        _writable(role, p, folder)
     for role, p in [(name(d), p) for d in roles.folders for p in values(d)]:
         if p.exists() and not p.is_dir():
             raise InputError(f"{role} {p} exists and is not a folder")
+        existing = next(f for f in (p, *p.absolute().parents) if f.is_dir())
+        _writable(role, p, existing)
         for irole, q in inputs:
             if _same(p, q):
                 raise InputError(f"{role} {p} is the input {irole}")

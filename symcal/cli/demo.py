@@ -62,10 +62,12 @@ def cmd_demo(args) -> int:
 
 
 def cmd_example(args) -> int:
+    from .._io import staged_folder
     from ..sim.examples import write_examples
 
-    written = write_examples(args.out, args.seed)
     out = Path(args.out)
+    with staged_folder(out) as stage:  # the files appear together, at the end of the run
+        written = write_examples(stage, args.seed)
     print(f"wrote {len(written)} files in {out}/: board/ (chessboard views), images/ and "
           "poses.csv (sphere images and their joints), targets.csv, spheres.csv, "
           "my_robot.toml, example_camera_true.yaml")

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .._io import output_batch
 from ..errors import SymcalError
 from ..measurements.units import check_cli_units
 from . import analyze, demo, measure, plan, real, report, solve, use, verify
@@ -40,7 +41,8 @@ def main(argv=None) -> int:
     try:
         check_files(args, getattr(args, "files", None))
         check_cli_units(args)
-        return args.func(args)
+        with output_batch():  # every output renamed into place together, at the end
+            return args.func(args)
     except SymcalError as exc:
         print(f"symcal: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

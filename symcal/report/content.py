@@ -90,7 +90,9 @@ def rejected_lines(result, data_path) -> list:
     lines = sorted(int(v) for v in result.residuals.get("rejected_lines", []) or [])
     if not lines or data_path is None:
         return [(n, "") for n in lines]
-    text = Path(data_path).read_text(encoding="utf-8", errors="replace").splitlines()
+    from .._io import staged  # inside a run, the campaign it is writing (symcal demo)
+
+    text = staged(data_path).read_text(encoding="utf-8", errors="replace").splitlines()
     return [(n, text[n - 1] if 0 < n <= len(text) else "") for n in lines]
 
 
@@ -133,12 +135,12 @@ def workspace_std(model, result, n: int = 2000, seed: int = 0) -> dict | None:
 
 def file_checks(result, given: dict) -> list:
     """``[(role, path, recorded sha256, now sha256, same)]`` for the files given to the report."""
-    from .._io import file_sha256
+    from .._io import file_sha256, staged
 
     recorded = (result.provenance or {}).get("files", {})
     out = []
     for role, path in given.items():
-        if path is None or not Path(path).is_file():  # none, or a built-in model's name
+        if path is None or not staged(path).is_file():  # none, or a built-in model's name
             continue
         now = file_sha256(path)
         rec = (recorded.get(role) or {}).get("sha256")

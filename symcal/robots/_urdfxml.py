@@ -75,7 +75,7 @@ def _load(path):
 
     from lxml import etree
 
-    from .._io import read_input_bytes
+    from .._io import read_input_bytes, staged
 
     path = Path(path)
     text = read_input_bytes(path, "URDF file")
@@ -94,7 +94,7 @@ def _load(path):
         return _LOADED[key]
     _check_numbers(etree.fromstring(text), path)
     try:
-        urdf = yourdfpy.URDF.load(str(path), load_meshes=False, build_scene_graph=True,
+        urdf = yourdfpy.URDF.load(str(staged(path)), load_meshes=False, build_scene_graph=True,
                                   build_collision_scene_graph=False, load_collision_meshes=False)
     except Exception as exc:  # noqa: BLE001 - yourdfpy raises many types on bad input
         first = str(exc).strip().splitlines()[0][:120] if str(exc).strip() else ""
@@ -136,8 +136,10 @@ def _where(path, joint_name: str) -> str:
     """``PATH, line N`` of the joint `joint_name` (``PATH`` alone when it cannot be found)."""
     from lxml import etree
 
+    from .._io import staged
+
     try:
-        root = etree.fromstring(Path(path).read_bytes())
+        root = etree.fromstring(staged(path).read_bytes())
     except (OSError, etree.XMLSyntaxError):
         return str(path)
     for j in root.iter("joint"):

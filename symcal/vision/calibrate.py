@@ -8,8 +8,6 @@ camera file that ``symcal measure`` reads.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -111,13 +109,11 @@ def write_camera_file(camera: Camera, path, comment: str = "") -> None:
     """Write OpenCV's FileStorage camera file atomically (the format from the suffix)."""
     import cv2
 
+    from .._io import atomic_path
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.stem}.", suffix=path.suffix or ".yaml",
-                               dir=path.parent)
-    os.close(fd)
-    try:
-        fs = cv2.FileStorage(tmp, cv2.FILE_STORAGE_WRITE)
+    with atomic_path(path, suffix=path.suffix or ".yaml") as tmp:
+        fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
         if comment and path.suffix.lower() != ".json":
             fs.writeComment(comment)
         fs.write("image_width", int(camera.width))
@@ -125,11 +121,3 @@ def write_camera_file(camera: Camera, path, comment: str = "") -> None:
         fs.write("camera_matrix", camera.K)
         fs.write("distortion_coefficients", camera.dist.reshape(1, -1))
         fs.release()
-        mask = os.umask(0o022)
-        os.umask(mask)
-        os.chmod(tmp, 0o666 & ~mask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise

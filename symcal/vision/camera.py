@@ -179,12 +179,16 @@ def _camera_from_values(values: dict, path) -> Camera:
 
 
 def camera_to_file(camera: Camera, path) -> None:
-    """Write a camera file as ``cv2.FileStorage`` does (the format from the suffix)."""
+    """Write a camera file as ``cv2.FileStorage`` does (the format from the suffix), atomically."""
     import cv2
 
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
-    fs.write("image_width", int(camera.width))
-    fs.write("image_height", int(camera.height))
-    fs.write("camera_matrix", camera.K)
-    fs.write("distortion_coefficients", camera.dist.reshape(1, -1))
-    fs.release()
+    from .._io import atomic_path
+
+    path = Path(path)
+    with atomic_path(path, suffix=path.suffix or ".yaml") as tmp:
+        fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+        fs.write("image_width", int(camera.width))
+        fs.write("image_height", int(camera.height))
+        fs.write("camera_matrix", camera.K)
+        fs.write("distortion_coefficients", camera.dist.reshape(1, -1))
+        fs.release()
