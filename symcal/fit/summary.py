@@ -57,6 +57,42 @@ def _bounds_held(problem, names, J_file, dev, lo, hi, options, rss, m_used):
     return at_bound, free_fig
 
 
+#: A bound holds a parameter against the data when the data put it more than this many
+#: of its bound-free standard deviations beyond the bound (far past noise: 5 std is
+#: one chance in 3.5 million for a bound that the truth respects).
+AGAINST_DATA_STD = 5.0
+
+
+def _held_against_data(problem, names, J, r, dev, lo, hi, at_bound, std_free) -> list:
+    """Sentences for each parameter a bound holds far from where the data put it: the
+    linearised bound-free estimate ``dev + step`` (one Gauss-Newton step from the solution,
+    every unknown free) lies more than AGAINST_DATA_STD bound-free std beyond the bound.
+    Each names the likely unit mistake: a bound in metres (radians) that mm (deg) would
+    have respected."""
+    if not at_bound.any():
+        return []
+    step = np.linalg.lstsq(J, -r, rcond=None)[0][: problem.nid] * problem.x_to_file
+    out = []
+    for k in np.flatnonzero(at_bound):
+        free, sd = dev[k] + step[k], std_free[k]
+        beyond = max(lo[k] - free, free - hi[k])
+        if not (np.isfinite(sd) and sd > 0 and beyond > AGAINST_DATA_STD * sd):
+            continue
+        name, unit = names[k], problem.model.unit(names[k])
+        angle = unit == "deg"
+        scale, other, reads = ((np.pi / 180.0, "radians", "degrees") if angle else
+                               (1e-3, "metres", "mm"))
+        typical = problem.model.default_bounds[1 if angle else 0]
+        read_as = lo[k] / scale <= free <= hi[k] / scale and \
+            max(abs(lo[k]), abs(hi[k])) / scale <= 10 * typical  # a plausible bound then
+        hint = (f"a bound in {other}? symcal reads bounds in {reads}" if read_as else
+                "the bound or the model is wrong")
+        out.append(f"the bound {name} {lo[k]:g}:{hi[k]:g} {unit} holds {name} "
+                   f"{beyond / sd:.0f} std from where the data put it ({free:+.4g} {unit}): "
+                   f"{hint}")
+    return out
+
+
 def _residual_stats(res_w, kept, keep, lay, options) -> dict:
     """Residual statistics, in mm: point rows per coordinate (x, y); contact rows
     the 3-D distance to the socket centre (MUKCa's "consistency")."""
@@ -143,6 +179,10 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     m_used = (2 * int(kept["point"].sum()) + 3 * int(kept["contact"].sum())
               + int(kept["distance"].sum()) + int(kept["spacing"].sum()))
     at_bound, free_fig = _bounds_held(problem, names, J_file, dev, lo, hi, options, rss, m_used)
+    std_free = np.array([np.nan if free_fig is None or free_fig["std"][n] is None
+                         else free_fig["std"][n] for n in names])
+    held = _held_against_data(problem, names, J, lay.stack(res_w), dev, lo, hi, at_bound,
+                              std_free)
     nuisance = np.ones(problem.nx - nid, bool)
     ana = information.solve_figures(J_file, list(names), np.concatenate([~at_bound, nuisance]),
                                     n_identified=nid, rss=rss, n_used=m_used)
@@ -155,9 +195,12 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     if not has_scale:
         warnings.insert(0, _scale_warning(model, names, len(lay.contact_rows) > 0,
                                           options.bounded))
-    if at_bound.any():
+    against = {h.split()[2] for h in held}  # "the bound NAME ..."
+    loose = [n for n, b in zip(names, at_bound) if b and n not in against]
+    if loose:
         warnings.append("parameters at a bound (not identified by the data; the bound "
-                        "decides): " + ", ".join(np.array(names)[at_bound]))
+                        "decides): " + ", ".join(loose))
+    warnings += [f"{h}" for h in held]
     parameters = _parameters(model, names, dev, ana, lo, hi, at_bound)
     success = bool(stats["success"])
     if not success:
@@ -172,6 +215,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
         covariance = {}
         warnings.append("standard deviations not reported: the campaign's numbers look like "
                         "a unit or column mistake (" + "; ".join(hints) + ")")
+    hints = hints or held  # a bound against the data: never 'calibrated', the cause named
     whole = free_fig if free_fig is not None else ana
     shown = run.sigma_contact_shown
     verdict, reason = verdict_of(

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from .units import RANGES
+
 __all__ = ["likely_unit_mistakes", "campaign_warnings"]
 
 #: Joint angles that all lie within this bound [deg] look like radians.
@@ -29,7 +31,8 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
     - every joint angle within +-pi while the model's limits are wider: radians;
     - camera stand-offs (z of point and distance rows) with a median of a few
       units: metres;
-    - contact rows with a tool offset of a few thousandths: metres.
+    - distance (gauge) or spacing lengths outside what a gauge or a plate can be:
+      metres or micrometres.
     """
     out = []
     q = np.asarray(campaign.q, float)[campaign.pose_rows]
@@ -52,6 +55,15 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
         elif 0 < abs(z) < METRES_STANDOFF:
             out.append(f"the camera stand-offs (z) have a median of {z:.4g}: metres? symcal "
                        "reads positions in mm")
+    for kind, quantity in (("distance", "gauge"), ("spacing", "spacing")):
+        L = np.asarray(campaign.length, float)[campaign.kind == kind]
+        L = L[np.isfinite(L)]
+        low, high, what = RANGES[quantity]
+        if L.size and not low <= np.median(L) <= high:
+            med = float(np.median(L))
+            unit = "metres" if med < low else "micrometres"
+            out.append(f"the {kind} lengths have a median of {med:.4g}, not {what} in mm "
+                       f"({low:g}-{high:g}): {unit}? symcal reads lengths in mm")
     return out
 
 

@@ -15,23 +15,43 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["RANGES", "check_value", "check_cli_units", "check_targets_units"]
+__all__ = ["RANGES", "check_value", "check_cli_units", "check_targets_units", "check_box",
+           "check_scale"]
 
-#: ``{quantity: (low, high, what)}``: plausible values in mm.
+#: ``{quantity: (low, high, what)}``: plausible values in mm (angles: degrees).
 RANGES = {
     "standoff": (5.0, 5000.0, "a camera stand-off"),
     "sigma": (1e-5, 5.0, "a measurement sd"),
     "spacing": (1.0, 5000.0, "a socket spacing"),
+    "gauge": (5.0, 5000.0, "a gauge length"),
     "diameter": (0.5, 1000.0, "a sphere diameter"),
     "bound": (0.0, 1000.0, "a deviation bound"),
+    # a cone of less than 5 deg gives a plan no orientations to choose from
+    "tilt": (5.0, 90.0, "a tool tilt"),
+    "wrist": (0.0, 90.0, "a wrist angle"),
+    "margin": (0.0, 45.0, "a joint-limit margin"),
 }
+#: Quantities in degrees: their slip is radians.
+ANGLES = ("tilt", "wrist", "margin")
 #: Command-line options (argparse ``dest``) and their quantity.
-OPTIONS = {"standoffs": "standoff", "sigma": "sigma", "sigma_z": "sigma",
-           "sigma_distance": "sigma", "sigma_contact": "sigma", "sigma_spacing": "sigma",
-           "spacing": "spacing", "diameter": "diameter", "max_std": "sigma"}
+OPTIONS = {"standoffs": "standoff", "standoff_range": "standoff", "sigma": "sigma",
+           "sigma_z": "sigma", "sigma_distance": "sigma", "sigma_contact": "sigma",
+           "sigma_spacing": "sigma", "max_sigma_contact": "sigma", "spacing": "spacing",
+           "gauges": "gauge", "diameter": "diameter", "max_std": "sigma", "max_tilt": "tilt",
+           "min_wrist": "wrist", "margin": "margin"}
+#: Counts on the command line: ``{dest: smallest}``; none may exceed MAX_COUNT.
+COUNTS = {"moves": 1, "n_poses": 1, "poses_per_sphere": 1, "candidates": 1,
+          "pair_candidates": 1, "min_per_sphere": 1, "rows": 1, "n_spheres": 1, "grid": 2,
+          "check": 1, "cycles": 1, "pairs": 0, "random_draws": 0, "spheres": 0, "seed": 0}
+#: More than any campaign, plan or map symcal could compute on one machine.
+MAX_COUNT = 1_000_000
+#: No robot cell reaches this far from its base [mm] (100 m).
+MAX_REACH = 1e5
 
 
-def _hint(value: float, low: float, high: float) -> str:
+def _hint(value: float, low: float, high: float, angle: bool = False) -> str:
+    if angle:
+        return "radians? symcal reads degrees" if value < low else f"at most {high:g} deg"
     if value < low:
         return "metres? symcal reads mm" if value * 1000.0 >= low else "a unit far too large?"
     return "micrometres? symcal reads mm" if value / 1000.0 <= high else "a unit far too small?"
@@ -47,20 +67,24 @@ def check_value(value, quantity: str, flag: str) -> None:
         if abs(v) > high:
             raise InputError(f"{flag}: {v:g} mm is not {what} in mm: {_hint(abs(v), 0, high)}")
         return
-    if not v > 0:
-        raise InputError(f"{flag} {v:g}: must be positive")
+    angle = quantity in ANGLES
+    if not (v >= 0 if low == 0 else v > 0):
+        raise InputError(f"{flag} {v:g}: must be {'0 or more' if low == 0 else 'positive'}")
     if not low <= v <= high:
-        raise InputError(f"{flag} {v:g}: not {what} in mm ({low:g}-{high:g}): "
-                         f"{_hint(v, low, high)}")
+        raise InputError(f"{flag} {v:g}: not {what} in {'degrees' if angle else 'mm'} "
+                         f"({low:g}-{high:g}): {_hint(v, low, high, angle)}")
 
 
 def check_cli_units(args) -> None:
-    """Every length and sigma of a parsed command line, before any work.
+    """Every number of a parsed command line, before any work: lengths, sigmas and angles
+    in their plausible ranges (:data:`OPTIONS`), counts in theirs (:data:`COUNTS`), every
+    number finite, deviation bounds, and the workspace boxes.
 
     A sigma of 0 is a noise-free simulation (``symcal simulate``); everywhere
     else a sigma weights rows and must be positive.
     """
     noise = getattr(getattr(args, "func", None), "__name__", "") == "cmd_simulate"
+    _check_counts_and_finite(args)
     for dest, quantity in OPTIONS.items():
         v = getattr(args, dest, None)
         if v is None or isinstance(v, bool) or v == "auto":
@@ -69,7 +93,7 @@ def check_cli_units(args) -> None:
             continue
         flag = "--" + dest.replace("_", "-")
         if isinstance(v, str):
-            parts = [p for p in v.split(",") if p.strip()]
+            parts = [p for p in v.replace(":", ",").split(",") if p.strip()]
             try:
                 nums = [float(p) for p in parts]
             except ValueError:
@@ -86,6 +110,66 @@ def check_cli_units(args) -> None:
             except ValueError:
                 continue  # the bound reader names the malformed value
             check_value(v, "bound", f"--bound {text}")
+    for dest, n in (("box", 6), ("sphere_grid", 5)):
+        text = getattr(args, dest, None)
+        if isinstance(text, str) and text.strip().lower() != "auto":
+            try:
+                v = [float(x) for x in text.split(",")]
+            except ValueError:
+                continue  # the command's own reader names the malformed value
+            if len(v) >= n:
+                check_box(v[:n], f"--{dest.replace('_', '-')} {text}")
+
+
+def _check_counts_and_finite(args) -> None:
+    for dest, value in vars(args).items():
+        flag = "--" + dest.replace("_", "-")
+        if isinstance(value, float) and not np.isfinite(value):
+            raise InputError(f"{flag} {value}: not a finite number")
+        if dest in COUNTS and isinstance(value, int) and not isinstance(value, bool):
+            if value < COUNTS[dest]:
+                raise InputError(f"{flag} {value}: must be {COUNTS[dest]} or more")
+            if dest != "seed" and value > MAX_COUNT:
+                raise InputError(f"{flag} {value}: more than symcal can compute (at most "
+                                 f"{MAX_COUNT:,})")
+
+
+def check_box(values, flag: str) -> None:
+    """Coordinates of a workspace box or table grid [mm]: a box whose every coordinate and
+    side is below a few mm is in metres; one beyond :data:`MAX_REACH` is in micrometres."""
+    v = np.asarray(values, float)
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{flag}: not finite numbers")
+    big = float(np.max(np.abs(v)))
+    if 0 < big < RANGES["standoff"][0]:
+        raise InputError(f"{flag}: every coordinate is within +-{big:g} mm: metres? symcal "
+                         "reads positions in mm")
+    if big > MAX_REACH:
+        raise InputError(f"{flag}: {big:g} mm is beyond any robot cell: micrometres? symcal "
+                         "reads positions in mm")
+
+
+def check_scale(measured, reference, what: str, where: str) -> None:
+    """Readings `measured` of lengths `reference` [mm] (same shape): their median ratio
+    must be near 1; a ratio near 1e-3 is metres, near 1e3 micrometres.
+
+    Raises
+    ------
+    InputError
+        Naming `where` (the file) and `what` the readings are.
+    """
+    m, r = np.asarray(measured, float).ravel(), np.asarray(reference, float).ravel()
+    ok = np.isfinite(m) & np.isfinite(r) & (np.abs(r) > 0)
+    if not ok.any():
+        return
+    ratio = float(np.median(m[ok] / r[ok]))
+    if 0.5 <= ratio <= 1.5:
+        return
+    hint = ("metres? symcal reads mm" if 2e-4 <= ratio <= 5e-3 else
+            "micrometres? symcal reads mm" if 200 <= ratio <= 5000 else
+            "not readings of these moves and poses?")
+    raise InputError(f"{where}: the {what} are {ratio:.3g} times what the plan commanded "
+                     f"(median): {hint}")
 
 
 def check_targets_units(xyz, angles, file: str, angle_names) -> None:

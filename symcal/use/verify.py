@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import InputError
 from ..kinematics.chain import Chain
 from ..kinematics.ik import IK
 from ..kinematics.model import RobotModel
@@ -60,6 +61,15 @@ class VerifySettings:
     max_tilt: float = 20.0
     q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
     seed: int = 12345
+
+    def __post_init__(self):
+        for name in ("n_moves", "n_poses"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"{name} {getattr(self, name)}: must be 1 or more")
+
+
+def _box_text(box) -> str:
+    return ", ".join(f"{a:g}..{b:g}" for a, b in np.asarray(box, float)) + " mm"
 
 
 def _frames(rng, points, max_tilt):
@@ -145,6 +155,11 @@ def plan_gauge_moves(model: RobotModel, p_test, settings: VerifySettings | None 
         ok = np.flatnonzero(oka & okb)[:need]
         for key, v in (("Ta", Ta), ("Tb", Tb), ("qa", qa), ("qb", qb), ("lengths_mm", L)):
             out[key] += list(v[ok])
+    if not out["lengths_mm"]:
+        raise InputError(f"box {_box_text(box)}: no gauge move of {s.gauge_range[0]:g}-"
+                         f"{s.gauge_range[1]:g} mm from it is within the reach of {model.name} "
+                         f"(the IK found none in {40 * s.n_moves} tries): a box inside the "
+                         "arm's workspace, in mm (or auto)")
     return {k: np.array(v) for k, v in out.items()}
 
 
@@ -208,6 +223,10 @@ def plan_configurations(model: RobotModel, p_test, settings: VerifySettings | No
                 continue
             poses.append({"T": T[i], "q": res.q[i][ok],
                           "branches": [res.labels[k] for k in np.flatnonzero(ok)]})
+    if not poses:
+        raise InputError(f"box {_box_text(box)}: {model.name} reaches no pose in it in two or "
+                         "more IK branches (the configuration test needs them): a box inside "
+                         "the arm's workspace, in mm (or auto)")
     return poses
 
 

@@ -121,7 +121,8 @@ def statistics_from_measured(path, base_frame: bool = False) -> dict:
             raise CampaignError(f"{col}: {_show(text)} is not finite", file, line, at[col] + 1)
         return v
 
-    gauge, conf, target = {}, {}, {}
+    gauge, conf, target, commanded = {}, {}, {}, {}
+    xyz_at = [header.index(c) for c in "xyz"] if set("xyz") <= set(header) else None
     for line, f in body:
         if len(f) != len(header):
             raise CampaignError(f"{len(f)} fields, the header has {len(header)}", file, line,
@@ -134,13 +135,40 @@ def statistics_from_measured(path, base_frame: bool = False) -> dict:
         elif proto == "configuration":
             P = [number(f, c, line) for c in ("measured_x", "measured_y", "measured_z")]
             conf.setdefault(model, {}).setdefault(key, {}).setdefault(point, []).append(P)
+            if xyz_at is not None:
+                try:
+                    commanded.setdefault(model, {})[key] = [float(f[c]) for c in xyz_at]
+                except ValueError:
+                    pass  # the plan's own columns; only --base-frame needs them
             if base_frame:
                 target.setdefault(model, {})[key] = [number(f, c, line) for c in "xyz"]
         else:
             raise CampaignError(f"unknown protocol {_show(proto)} (gauge, configuration)", file,
                                 line, at["protocol"] + 1)
+    _check_reading_units(gauge, conf, commanded, file)
     return {model: _figures(gauge.get(model), conf.get(model), target.get(model))
             for model in sorted(set(gauge) | set(conf))}
+
+
+def _check_reading_units(gauge, conf, commanded, file) -> None:
+    """Readings in the wrong unit are refused: the moved lengths against the commanded
+    ones, and the distances between the poses' measured centroids against those between
+    their commanded positions (in any fixed frame, distances are the same)."""
+    from ..measurements.units import check_scale
+
+    L = [r for m in gauge.values() for rows in m.values() for r in rows]
+    if L:
+        check_scale([r[1] for r in L], [r[0] for r in L], "measured gauge lengths", file)
+    for model, poses in conf.items():
+        keys = [k for k in poses if k in commanded.get(model, {})]
+        if len(keys) < 2:
+            continue
+        C = np.array([np.mean([P for pts in poses[k].values() for P in pts], axis=0)
+                      for k in keys])
+        T = np.array([commanded[model][k] for k in keys])
+        i, j = np.triu_indices(len(keys), 1)
+        check_scale(np.linalg.norm(C[i] - C[j], axis=1), np.linalg.norm(T[i] - T[j], axis=1),
+                    "distances between the measured configuration positions", file)
 
 
 def _figures(gauge, conf, target) -> dict:
