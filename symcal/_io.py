@@ -158,6 +158,8 @@ def atomic_path(path, suffix: str = ".tmp"):
     the end of the output batch. On an exception it is removed and `path` is as it was.
     The file gets the usual permissions (``0666`` less the umask)."""
     path = Path(path)
+    if path.exists() and not path.is_file():  # a device (/dev/null), a fifo, a folder
+        raise _output_error(path, OSError(0, "not a regular file"))
     _make_folder(path.parent)
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.parent)

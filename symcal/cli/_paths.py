@@ -69,6 +69,9 @@ def _writable(role: str, path: Path, folder: Path) -> None:
     the file exists and is read-only."""
     from .._io import check_writable
 
+    if path.exists() and not path.is_file() and not path.is_dir():
+        raise InputError(f"{role} {path}: not a regular file (a device or a pipe); symcal "
+                         "writes its outputs by renaming a new file over the old one")
     why = check_writable(folder)
     if why:
         raise InputError(f"{role} {path}: cannot write in the folder {folder} ({why})")

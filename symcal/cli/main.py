@@ -1,9 +1,10 @@
-"""The ``symcal`` command: thin wrappers that parse arguments and call the library.
+"""The ``symcal`` command: assembles the subcommands' parsers and runs one.
 
-Exit status: 0 on success, 1 when a solve did not converge (its result is
-still written, with ``success: false``) or when ``measure`` could not measure
-some image (the others are still written), 2 for bad input (one line on
-stderr, no traceback, no output written).
+Exit status: 0 done (a solve: ``calibrated``), 1 a verdict other than
+``calibrated`` (the result is still written, with it) or ``measure`` could not
+measure some image, 2 a user error (one line on stderr, no traceback, no output
+written), 130 interrupted (Ctrl-C; no output written). Every output goes to a
+temporary file; all are renamed into place together at the end of the run.
 """
 
 from __future__ import annotations
@@ -18,13 +19,22 @@ from . import analyze, demo, measure, plan, real, report, solve, use, verify
 from ._common import EXIT_INPUT, EXIT_OK, _finish_help
 from ._paths import check_files
 
+DESCRIPTION = ("Kinematic calibration of robot arms: simulate or measure a campaign (camera on "
+               "a sphere, gauge distances, a ball in sockets), solve for the link parameters "
+               "with their standard deviations and a verdict, then verify, compensate or "
+               "export. Lengths in mm, angles in degrees, everywhere.")
+EPILOG = ("A first run: symcal demo --out symcal-demo. Every subcommand has --help, with an "
+          "example. Exit status: 0 done (a solve: calibrated), 1 a verdict other than "
+          "calibrated, 2 a user error (one line, nothing written), 130 interrupted (nothing "
+          "written).")
+
 #: The command groups, in the order of ``symcal --help``: the pipeline's.
 GROUPS = (solve, analyze, plan, measure, real, verify, use, report, demo)
 
 
 # -- parser ------------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="symcal", description=__doc__.split("\n")[0])
+    p = argparse.ArgumentParser(prog="symcal", description=DESCRIPTION, epilog=EPILOG)
     p.add_argument("--version", action="version", version="symcal 0.1.0")
     sub = p.add_subparsers(dest="command", required=True)
 

@@ -8,6 +8,11 @@ from ..errors import InputError
 from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn
 from ._paths import FileRoles
 
+#: OpenCV's distortion coefficients, in its order.
+DISTORTION_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4",
+                    "tx", "ty")
+
+
 def cmd_measure(args) -> int:
     from ..measurements.campaign_csv import campaign_to_csv
     from ..vision.camera import camera_from_file
@@ -89,7 +94,7 @@ def cmd_camera_calibrate(args) -> int:
     sd = r.std
     print(f"fx {K[0, 0]:.3f} ± {sd['fx']:.3f}  fy {K[1, 1]:.3f} ± {sd['fy']:.3f}  "
           f"cx {K[0, 2]:.3f} ± {sd['cx']:.3f}  cy {K[1, 2]:.3f} ± {sd['cy']:.3f} px (1 std); "
-          f"distortion {' '.join(f'{v:+.5g}' for v in d)}")
+          "distortion " + " ".join(f"{k} {v:+.5g}" for k, v in zip(DISTORTION_NAMES, d)))
     if r.rms_px > 1.0:
         _warn(f"reprojection RMS {r.rms_px:.2f} px is high: check the board spec "
               f"({args.board}: inner corners and square size) and the focus")

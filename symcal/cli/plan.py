@@ -329,7 +329,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--sphere-candidates", help="CSV of candidate sphere positions (with --n-spheres)")
     s.add_argument("--sphere-grid", metavar="XMIN,XMAX,YMIN,YMAX,Z,STEP",
                    help="candidate sphere positions on a table grid [mm] (with --n-spheres)")
-    s.add_argument("--n-spheres", type=int, help="how many of the candidate spheres to use")
+    s.add_argument("--n-spheres", type=int, help="how many of the candidate spheres to use "
+                   "(no default: needed with --sphere-candidates and --sphere-grid)")
     s.add_argument("--n-poses", type=int, default=60, help="point rows to plan (default 60)")
     s.add_argument("--pairs", type=int, default=10, help="distance pairs (default 10)")
     s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
@@ -337,8 +338,12 @@ def add_parsers(sub) -> None:
                    help="deg: the optical axis from the downward vertical (camera, default 40), "
                         "the tool axis from the socket axis (contact, default 30)")
     s.add_argument("--criterion", choices=("ds", "a", "task", "e"),
-                   help="ds (default), or task (default with --choose-from: the mean predicted "
-                        "error over the recorded rows)")
+                   help="ds: D-optimal on the robot parameters, the sphere centres as "
+                        "nuisance (log det of the Schur complement; the default); a: the trace "
+                        "of the parameters' covariance (A-optimal); task: the mean predicted "
+                        "tool error over --task-poses (the default with --choose-from: over the "
+                        "recorded rows); e: the smallest eigenvalue (E-optimal, the weakest "
+                        "direction)")
     s.add_argument("--candidates", type=int,
                    help="camera orientations per sphere and stand-off (each in every usable "
                         "IK branch; default 120); contact: configurations per socket (500)")
@@ -355,7 +360,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--choose-from", metavar="CAMPAIGN.csv",
                    help="recorded campaign: keep --rows K of its contact (or point) rows, "
                         "chosen by the criterion, with the spacings (distance pairs) they need")
-    s.add_argument("--rows", type=int, help="rows to keep with --choose-from")
+    s.add_argument("--rows", type=int, help="rows to keep with --choose-from, or contact rows "
+                   "to plan with --kind contact (no default: required there)")
     s.add_argument("--random-draws", type=int, default=100,
                    help="random campaigns in the comparison (default 100; 0 skips it)")
     s.add_argument("--seed", type=int, default=0)
@@ -367,7 +373,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--spacings", metavar="A~B:L,...",
                    help="with --kind contact: known socket distances [mm]")
     s.add_argument("--socket-axis", default="0,0,1",
-                   help="with --kind contact: the sockets' axis, base frame (default vertical)")
+                   help="with --kind contact: the sockets' axis as a direction x,y,z in the "
+                        "base frame (any length, e.g. 0,0,1 for vertical sockets, the default)")
     s.add_argument("--margin", type=float, default=5.0,
                    help="with --kind contact: degrees inside every joint limit (default 5)")
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")

@@ -67,6 +67,7 @@ def cmd_urdf_export(args) -> int:
                 raise InputError(f"{what} is the same file as {role} ({p})")
     full = load_model(args.model)
     calibrated = full.geometric()
+    _chain_ends(args, full)
     nominal, ch = model_from_urdf(args.urdf, args.tip, args.base, tool=args.tool)
     if calibrated.n_joints != nominal.n_joints:
         raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
@@ -90,6 +91,20 @@ def cmd_urdf_export(args) -> int:
     print(f"largest FK difference, exported URDF against {args.model}, over 200 random "
           f"configurations: {err:.3g} mm")
     return EXIT_OK
+
+
+def _chain_ends(args, model) -> None:
+    """--tip, --base and --tool from the model when not given: an imported model's name
+    records its chain (``NAME (BASE -> TIP)``), its [tool] table the tool kind."""
+    import re
+
+    ends = re.search(r"\(([^()]+?) -> ([^()]+?)\)", model.name)
+    if args.tip is None:
+        args.tip = ends.group(2) if ends else "ball_link"
+    if args.base is None and ends:
+        args.base = ends.group(1)
+    if args.tool is None:
+        args.tool = model.tool_kind
 
 
 def cmd_import_mukca(args) -> int:
@@ -170,7 +185,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--base", help="the base link (default: the URDF's root)")
     s.add_argument("--tool", choices=("point", "frame"), default="point",
                    help="point: a ball or probe tip (3 offsets); frame: a camera or 6-D tool")
-    s.add_argument("--name", help="model name")
+    s.add_argument("--name", help="model name (default: the URDF's name with its chain, "
+                   "\"panda (panda_link0 -> ball_link)\", which urdf export reads back)")
     s.add_argument("--all", action="store_true",
                    help="mark every candidate parameter instead of the base parameters")
     s.add_argument("--check", type=int, default=1000,
@@ -184,9 +200,12 @@ def add_parsers(sub) -> None:
     s.add_argument("--model", required=True, help="the calibrated model TOML (symcal solve "
                    "--model-out) of a model imported from --urdf")
     s.add_argument("--urdf", required=True, help="the original URDF")
-    s.add_argument("--tip", default="ball_link")
-    s.add_argument("--base")
-    s.add_argument("--tool", choices=("point", "frame"), default="point")
+    s.add_argument("--tip", help="tip link of the chain (default: the one the model was "
+                   "imported to, from its name, else ball_link)")
+    s.add_argument("--base", help="base link of the chain (default: the model's, else the "
+                   "URDF's root)")
+    s.add_argument("--tool", choices=("point", "frame"),
+                   help="the tip as a point or a frame (default: the model's [tool] kind)")
     s.add_argument("--out", required=True, help="the calibrated URDF to write")
     s.set_defaults(func=cmd_urdf_export,
                     files=FileRoles(inputs=("model", "urdf"),

@@ -232,7 +232,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--data", required=True, help="campaign CSV")
     s.add_argument("--out", required=True, help="result JSON to write")
     s.add_argument("--bound", action="append", metavar="NAME=LO:HI",
-                   help="deviation bound, e.g. a2=-3:3 (repeatable)")
+                   help="bound on a deviation from the nominal [mm for lengths, deg for "
+                        "angles], e.g. a2=-3:3 (repeatable); a bound the data push against is "
+                        "named in the verdict")
     s.add_argument("--bounds", metavar="FILE", help="TOML file with a [bounds] table")
     s.add_argument("--no-bounds", action="store_true",
                    help="no bounds at all (reproduces the paper's unbounded behaviour)")
@@ -262,7 +264,9 @@ def add_parsers(sub) -> None:
                    help="joint-error terms a sin(k q) + b cos(k q) on every joint: 'model' "
                         "(default: what the model file's [nongeometric] table declares, "
                         "geometric without one), 'none' (geometric), 'h1'..'h4' (harmonics up "
-                        "to that order), 'auto' (the order of the largest evidence)")
+                        "to that order), 'compliance' (joint deflection under the links' "
+                        "gravity, from the model's masses), 'compliance+h1'..'compliance+h4' "
+                        "(both), 'auto' (the candidate of the largest evidence)")
     s.add_argument("--no-reject", action="store_true", help="keep every row (no outlier rejection)")
     s.add_argument("--hessian", choices=("gauss-newton", "exact"), default="gauss-newton")
     s.add_argument("--model-out", help="write the calibrated model TOML here (only for the "

@@ -52,9 +52,13 @@ class SolveOptions:
     sigma_contact : float, [mm]
         Standard deviation of each coordinate of a contact row (a ball seated
         in a socket by hand: the seating repeatability plus the arm's
-        unmodelled errors). With `estimate_sigma_contact` (the default) this
-        is the floor: the sigma used is the larger of it and the scatter the
-        contact residuals show. The public MUKCa Panda fits leave 0.2-0.35 mm
+        unmodelled errors). With `estimate_sigma_contact` (the default) it is
+        where the estimate starts, and how it ends depends on the prior: with
+        ``prior="evidence"`` and a model that declares a prior (the default
+        for imported arms) the evidence loop estimates the sigma with the
+        prior scales, and it may end below this value (0.12 mm on a clean
+        Panda campaign); otherwise it is a floor: the sigma used is the larger
+        of it and the scatter the contact residuals show. The public MUKCa Panda fits leave 0.2-0.35 mm
         RMS in 3-D (0.12-0.2 mm per coordinate), so 0.2 mm is used there
         unchanged; a less repeatable arm (a Kinova Gen3 lite scatters about
         1.2 mm per coordinate) gets its own, larger sigma.
@@ -62,7 +66,8 @@ class SolveOptions:
         Estimate the contact sigma from the data (variance-component
         estimation: the contact residuals' sum of squares over their share of
         the residual degrees of freedom, the hat matrix counting the prior),
-        never below `sigma_contact`. Nobody knows in advance how well a
+        never below `sigma_contact` except in the evidence loop (see
+        `sigma_contact`). Nobody knows in advance how well a
         hand-guided ball seats, or how large an arm's non-geometric errors
         are. A fixed sigma too small for the arm calls a calibration that is
         as good as the arm allows a ``poor fit``. The estimate serves the

@@ -62,10 +62,22 @@ def csv_rows(path) -> list:
         for fields in reader:
             if not fields or all(not f.strip() for f in fields) or fields[0].lstrip().startswith("#"):
                 continue
+            if not out:
+                _check_separator(fields, file, reader.line_num)
             out.append((reader.line_num, fields))
     except csv.Error as exc:
         raise CampaignError(f"malformed CSV ({exc})", file, reader.line_num + 1) from None
     return out
+
+
+def _check_separator(fields, file, line) -> None:
+    """A first row that is one field holding semicolons or tabs: another separator."""
+    if len(fields) == 1:
+        for sep, name in ((";", "semicolons"), ("\t", "tabs")):
+            if fields[0].count(sep) >= 1:
+                raise CampaignError(f"the fields are separated by {name}: symcal reads "
+                                    "comma-separated files (export as CSV with commas, and a "
+                                    "point as the decimal mark)", file, line)
 
 
 def csv_table(path, what: str):
@@ -101,10 +113,13 @@ def campaign_from_csv(path, n_joints: int | None = None) -> Campaign:
     header, header_line = None, 0
     rows = []
     for line, fields in csv_rows(path):
-        if header is None:
-            header, header_line = [f.strip() for f in fields], line
+        if header is None:  # the column names in any case: KIND,GROUP,Q1 is kind,group,q1
+            header, header_line = [f.strip().lower() for f in fields], line
             _check_header(header, n_joints, file, line)
             continue
+        if [f.strip().lower() for f in fields] == header:
+            raise CampaignError("the header row again (two files joined?): remove it", file,
+                                line, 1)
         rows.append((line, fields))
     if header is None:
         raise CampaignError("the file has no header", file)

@@ -15,7 +15,7 @@ import numpy as np
 from ..analysis.identifiability import CORRELATED  # |rho| of a named pair: analyze's own
 from ..errors import InputError
 
-__all__ = ["NEXT_STEP", "check_result_matches", "residual_groups", "rejected_lines",
+__all__ = ["NEXT_STEP", "next_step", "check_result_matches", "residual_groups", "rejected_lines",
            "correlations", "workspace_std", "file_checks", "CORRELATED"]
 
 #: What to do next, per verdict.
@@ -34,6 +34,18 @@ NEXT_STEP = {
     "not converged": "Do not use this model. IPOPT stopped before a solution (its status is "
                      "below): check the data for gross errors, then solve again.",
 }
+
+
+def next_step(result) -> str:
+    """:data:`NEXT_STEP` of the result's verdict; ``urdf export`` only for a model imported
+    from a URDF (its name records the chain, ``NAME (BASE -> TIP)``): a built-in model
+    such as the TX60 has no URDF to write into."""
+    text = NEXT_STEP.get(result.verdict, "")
+    if result.verdict == "calibrated" and " -> " not in str(result.model or ""):
+        text = ("Use the calibrated model: the TOML of --model-out (symcal compensate turns "
+                "targets into commands for a controller that knows only the nominal model), "
+                "and check it on rows the fit never saw (symcal evaluate, symcal verify).")
+    return text
 
 
 

@@ -84,7 +84,7 @@ def _verdict(inp) -> str:
             f"<p>{_e(r.verdict_reason)}</p>"
             f"<p>Posterior sigma factor {_num(sig, '.3f')} (1 when the residuals are as large "
             f"as the sigmas say). IPOPT: {_e(r.status)}, success {_e(r.success)}.</p>"
-            f"<p><b>Next:</b> {_e(content.NEXT_STEP.get(r.verdict, ''))}</p></section>")
+            f"<p><b>Next:</b> {_e(content.next_step(r))}</p></section>")
 
 
 def _data(inp) -> str:

@@ -201,22 +201,23 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
         ``rows``: list of dicts ``{line, branch, q (deg), T_out (4x4, cartesian),
         error_mm, error_deg, ok, reason}``.
     """
-    from ..kinematics.ik import BRANCHES, IK
+    from ..kinematics.numik import ik_for
 
     if mode not in ("joints", "cartesian"):
         raise InputError(f"--mode must be joints or cartesian, got {mode!r}")
-    if branch not in ("nearest", "all") and branch not in BRANCHES:
-        raise InputError(f"--branch {branch!r}: use nearest, all, or one of {', '.join(BRANCHES)}")
     chain = Chain(nominal.with_term_structure(calibrated))
-    ik = ik or IK(chain)
+    ik = ik or ik_for(chain)  # the closed form where it applies, else the numerical IK
     p_cal = calibrated.nominal_vector()
     res = ik.solve(targets.T, p_cal, q_ref_deg=q_ref)
+    branches = tuple(res.labels)  # the closed form's eight, or the numerical IK's slots
+    if branch not in ("nearest", "all") and branch not in branches:
+        raise InputError(f"--branch {branch!r}: use nearest, all, or one of {', '.join(branches)}")
     rows = []
     prev = None if q_ref is None else np.asarray(q_ref, float)
     for i in range(len(targets.T)):
         ok = res.ok[i]
         if not ok.any():
-            reasons = sorted({res.reason(i, b) for b in range(len(BRANCHES))})
+            reasons = sorted({res.reason(i, b) for b in range(len(branches))})
             why = "no branch reaches it (" + ", ".join(reasons) + ")"
             if reasons == ["unreachable"]:
                 gap = _reach_gap(chain, targets.T[i], p_cal)
@@ -234,7 +235,7 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
             d = np.where(ok, np.linalg.norm(res.q[i] - ref, axis=1), np.inf)
             picks = [int(np.argmin(d))]
         else:
-            b = BRANCHES.index(branch)
+            b = branches.index(branch)
             if not ok[b]:
                 rows.append({"line": int(targets.line[i]), "branch": branch, "q": None,
                              "ok": False, "reason": f"branch {branch}: {res.reason(i, b)}"})
@@ -242,7 +243,7 @@ def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
             picks = [b]
         for b in picks:
             q = res.q[i, b]
-            rows.append({"line": int(targets.line[i]), "branch": BRANCHES[b], "q": q, "ok": True,
+            rows.append({"line": int(targets.line[i]), "branch": branches[b], "q": q, "ok": True,
                          "reason": "", "error_mm": float(res.position_error[i, b]),
                          "error_deg": float(np.degrees(res.rotation_error[i, b]))})
         prev = rows[-1]["q"]
