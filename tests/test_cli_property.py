@@ -17,6 +17,7 @@ import hashlib
 import io
 import os
 import shutil
+import signal
 import tempfile
 from pathlib import Path
 
@@ -129,7 +130,29 @@ def inputs(model, noisy_campaign, noisy_result):
                  str(IN / "contact_truth.json")]) == 0
     assert main(["verify", "--result", str(IN / "r.json"), "--plan-moves", str(IN / "plan.csv"),
                  "--moves", "2", "--n-poses", "1"]) == 0
+    shutil.copytree(IN, _TMP / "pristine", dirs_exist_ok=True)
     return _hashes(IN)
+
+
+def _outputs_named(argv) -> set:
+    """The paths this command line names as its outputs (which it may replace)."""
+    from symcal.cli.main import build_parser
+
+    try:
+        with contextlib.redirect_stderr(io.StringIO()):
+            args = build_parser().parse_args(argv)
+    except SystemExit:
+        return set()
+    roles = getattr(args, "files", None)
+    if roles is None:
+        return set()
+    named = set()
+    for dest in roles.outputs + roles.plots + roles.folders:
+        v = getattr(args, dest, None)
+        for x in (v if isinstance(v, (list, tuple)) else [v]):
+            if x:
+                named.add(str(Path(x).resolve()))
+    return named
 
 
 def _fill(text: str) -> str:
@@ -143,13 +166,23 @@ def _argv(base, changes) -> list:
     return argv
 
 
+def _too_long(signum, frame):
+    raise TimeoutError("a run took more than 120 s (a hang?)")
+
+
 def _run(argv) -> tuple[int, str]:
     err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = main(argv)
-        except SystemExit as exc:  # argparse: a bad choice, a missing value
-            code = exc.code
+    old = signal.signal(signal.SIGALRM, _too_long)
+    signal.alarm(120)
+    try:
+        with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+            try:
+                code = main(argv)
+            except SystemExit as exc:  # argparse: a bad choice, a missing value
+                code = exc.code
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, old)
     return code, err.getvalue()
 
 
@@ -194,7 +227,15 @@ def test_no_command_line_harms_a_file_or_prints_a_traceback(name, inputs, monkey
         code, err = _run(argv)
         assert code in (0, 1, 2, 130), (argv, code, err)
         assert "Traceback" not in err, (argv, err)
-        assert _hashes(IN) == inputs, ("an input changed", argv)
+        now = _hashes(IN)
+        changed = {k for k in set(now) | set(inputs) if now.get(k) != inputs.get(k)}
+        named = _outputs_named(argv)  # a file named as an output may be replaced (exit 0, 1)
+        assert all(code in (0, 1) and str((IN / k).resolve()) in named for k in changed), \
+            ("an input changed", argv, changed)
+        for k in changed:  # back to the inputs of the next example
+            (IN / k).unlink(missing_ok=True)
+            if (_TMP / "pristine" / k).exists():
+                shutil.copy2(_TMP / "pristine" / k, IN / k)
         assert (OUT / "fifo").exists() and not (OUT / "fifo").is_file(), argv
         if code not in (0, 1):  # a refused or interrupted run touches no output
             assert _hashes(OUT) == before, ("an output changed", argv, err)

@@ -10,7 +10,8 @@ line naming the option:
 - an output whose folder does not exist or cannot be written (tried with a temporary
   file), an output that is a folder or is named like one (``models/``), an existing
   output that is read-only;
-- a plot whose extension matplotlib cannot write.
+- a plot whose extension matplotlib cannot write;
+- an input that is a pipe or a device (reading it could block forever).
 
 So a mistyped command line exits 2 and leaves every file as it was.
 """
@@ -105,6 +106,10 @@ def check_files(args, roles: FileRoles | None):
         return dest.upper() if dest in roles.positional else "--" + dest.replace("_", "-")
 
     inputs = [(name(d), p) for d in roles.inputs for p in values(d)]
+    for role, p in inputs:  # a pipe or a device would block or never end
+        if p.exists() and not p.is_file() and not p.is_dir():
+            raise InputError(f"{role} {p}: not a regular file (a pipe or a device); give the "
+                             "file itself")
     outputs = [(name(d), p) for d in roles.outputs + roles.plots for p in values(d)]
     for d in roles.plots:
         for p in values(d):

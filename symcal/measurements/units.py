@@ -39,12 +39,14 @@ OPTIONS = {"standoffs": "standoff", "standoff_range": "standoff", "sigma": "sigm
            "sigma_spacing": "sigma", "max_sigma_contact": "sigma", "spacing": "spacing",
            "gauges": "gauge", "diameter": "diameter", "max_std": "sigma", "max_tilt": "tilt",
            "min_wrist": "wrist", "margin": "margin"}
-#: Counts on the command line: ``{dest: smallest}``; none may exceed MAX_COUNT.
-COUNTS = {"moves": 1, "n_poses": 1, "poses_per_sphere": 1, "candidates": 1,
-          "pair_candidates": 1, "min_per_sphere": 1, "rows": 1, "n_spheres": 1, "grid": 2,
-          "check": 1, "cycles": 1, "pairs": 0, "random_draws": 0, "spheres": 0, "seed": 0}
-#: More than any campaign, plan or map symcal could compute on one machine.
-MAX_COUNT = 1_000_000
+#: Counts on the command line: ``{dest: (smallest, largest)}``. The largest is more than
+#: any campaign, plan, test or map needs, and what one machine computes in minutes.
+COUNTS = {"moves": (1, 10_000), "n_poses": (1, 10_000), "poses_per_sphere": (1, 100_000),
+          "candidates": (1, 100_000), "pair_candidates": (1, 100_000),
+          "min_per_sphere": (1, 100_000), "rows": (1, 1_000_000), "n_spheres": (1, 1_000),
+          "grid": (2, 200), "check": (1, 1_000_000), "cycles": (1, 100),
+          "pairs": (0, 100_000), "random_draws": (0, 10_000), "spheres": (0, 1_000),
+          "seed": (0, 2 ** 63)}
 #: No robot cell reaches this far from its base [mm] (100 m).
 MAX_REACH = 1e5
 
@@ -90,6 +92,7 @@ def check_cli_units(args) -> None:
         if v is None or isinstance(v, bool) or v == "auto":
             continue
         if noise and quantity == "sigma" and v == 0:
+            setattr(args, dest, 0.0)  # -0 is 0 (numpy refuses a noise scale of -0.0)
             continue
         flag = "--" + dest.replace("_", "-")
         if isinstance(v, str):
@@ -127,11 +130,12 @@ def _check_counts_and_finite(args) -> None:
         if isinstance(value, float) and not np.isfinite(value):
             raise InputError(f"{flag} {value}: not a finite number")
         if dest in COUNTS and isinstance(value, int) and not isinstance(value, bool):
-            if value < COUNTS[dest]:
-                raise InputError(f"{flag} {value}: must be {COUNTS[dest]} or more")
-            if dest != "seed" and value > MAX_COUNT:
-                raise InputError(f"{flag} {value}: more than symcal can compute (at most "
-                                 f"{MAX_COUNT:,})")
+            low, high = COUNTS[dest]
+            if value < low:
+                raise InputError(f"{flag} {value}: must be {low} or more")
+            if value > high:
+                raise InputError(f"{flag} {value}: more than symcal needs or can compute here "
+                                 f"(at most {high:,})")
 
 
 def check_box(values, flag: str) -> None:
