@@ -1,0 +1,105 @@
+"""Issue 35's smaller things, each through the command line where it was seen."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+from symcal.cli.main import build_parser, main
+from symcal.measurements.campaign_csv import campaign_from_csv, campaign_to_csv
+from symcal.errors import CampaignError
+
+MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
+
+
+@pytest.fixture
+def csv_lines(tmp_path, noisy_campaign):
+    campaign_to_csv(noisy_campaign[0].subset(list(range(6))), tmp_path / "c.csv")
+    return [x for x in (tmp_path / "c.csv").read_text().splitlines() if not x.startswith("#")]
+
+
+def test_a_repeated_header_row_is_named(tmp_path, csv_lines):
+    """Today: `unknown kind 'kind'`."""
+    (tmp_path / "h.csv").write_text("\n".join(csv_lines[:3] + csv_lines[:1] + csv_lines[3:]))
+    with pytest.raises(CampaignError, match="line 4, column 1: the header row again"):
+        campaign_from_csv(tmp_path / "h.csv", 6)
+
+
+@pytest.mark.parametrize("sep, name", [(";", "semicolons"), ("\t", "tabs")])
+def test_another_separator_is_named(tmp_path, csv_lines, sep, name):
+    (tmp_path / "s.csv").write_text("\n".join(x.replace(",", sep) for x in csv_lines))
+    with pytest.raises(CampaignError, match=f"line 1: the fields are separated by {name}"):
+        campaign_from_csv(tmp_path / "s.csv", 6)
+
+
+def test_an_upper_case_header_is_read(tmp_path, csv_lines):
+    (tmp_path / "u.csv").write_text("\n".join([csv_lines[0].upper()] + csv_lines[1:]))
+    assert campaign_from_csv(tmp_path / "u.csv", 6).n_rows == 6
+
+
+def _help(*command):
+    p = build_parser()
+    for name in command:
+        p = next(a for a in p._actions if hasattr(a, "choices") and isinstance(a.choices, dict)
+                 and name in a.choices).choices[name]
+    return " ".join(p.format_help().split())
+
+
+def test_the_help_gaps():
+    solve, plan = _help("solve"), _help("plan")
+    assert "'compliance'" in solve and "'compliance+h1'" in solve
+    assert "[mm for lengths, deg for angles]" in solve
+    for c in ("ds:", "a:", "task:", "e:"):
+        assert c in plan, c
+    assert "no default: needed with --sphere-candidates" in plan
+    assert "direction x,y,z" in plan
+    assert "default: the URDF's name with its chain" in _help("urdf", "import")
+    top = " ".join(build_parser().format_help().split())
+    assert "thin wrappers" not in top and "Exit status: 0" in top and "130 interrupted" in top
+
+
+def test_the_report_suggests_urdf_export_only_for_an_imported_model(noisy_result):
+    from dataclasses import replace
+
+    from symcal.report.content import next_step
+
+    assert noisy_result.verdict == "calibrated"
+    assert "urdf export" not in next_step(noisy_result)  # the built-in TX60: no URDF
+    imported = replace(noisy_result, model="panda (panda_link0 -> ball_link)")
+    assert "urdf export" in next_step(imported)
+
+
+@pytest.mark.skipif(not (MUKCA / "urdf" / "panda.urdf").exists(), reason="no MUKCa data")
+def test_urdf_export_and_compensate_on_the_seven_axis_panda(tmp_path, capsys):
+    """urdf export needed --tip again; compensate said 'closed-form IK needs 6 joints'."""
+    import numpy as np
+
+    urdf = MUKCA / "urdf" / "panda.urdf"
+    assert main(["urdf", "import", str(urdf), "--tip", "ball_link", "--out",
+                 str(tmp_path / "p.toml"), "--check", "20"]) == 0
+    assert main(["urdf", "export", "--model", str(tmp_path / "p.toml"), "--urdf", str(urdf),
+                 "--out", str(tmp_path / "p.urdf")]) == 0  # no --tip: the model's own
+    out = capsys.readouterr().out
+    assert "ball_joint changed" in out
+    err = float(out.split("configurations: ")[1].split()[0])
+    assert err < 1e-6
+    (tmp_path / "t.csv").write_text("x,y,z,rx,ry,rz\n400,0,300,180,0,0\n450,100,250,180,10,30\n")
+    assert main(["compensate", "--model", str(tmp_path / "p.toml"), "--calibrated",
+                 str(tmp_path / "p.toml"), "--targets", str(tmp_path / "t.csv"), "--out",
+                 str(tmp_path / "j.csv")]) == 0
+    rows = [x.split(",") for x in (tmp_path / "j.csv").read_text().splitlines()
+            if not x.startswith("#")]
+    assert rows[0][-7:] == [f"q{i}" for i in range(1, 8)] and len(rows) == 3
+    from symcal.kinematics.chain import Chain
+    from symcal.kinematics.model_toml import load_model
+
+    m = load_model(tmp_path / "p.toml")
+    q = np.array([[float(v) for v in r[-7:]] for r in rows[1:]])
+    P = Chain(m).tool_pose(q)[:, :3, 3]  # an independent check: FK of the commands
+    assert np.allclose(P, [[400, 0, 300], [450, 100, 250]], atol=1e-6)
+
+
+def test_camera_calibrate_labels_the_distortion():
+    from symcal.cli.measure import DISTORTION_NAMES
+
+    assert DISTORTION_NAMES[:5] == ("k1", "k2", "p1", "p2", "k3")  # OpenCV's order
