@@ -15,7 +15,7 @@ import numpy as np
 from ..analysis.identifiability import CORRELATED  # |rho| of a named pair: analyze's own
 from ..errors import InputError
 
-__all__ = ["NEXT_STEP", "check_result_matches", "residual_groups", "rejected_lines",
+__all__ = ["NEXT_STEP", "next_step", "check_result_matches", "residual_groups", "rejected_lines",
            "correlations", "workspace_std", "file_checks", "CORRELATED"]
 
 #: What to do next, per verdict.
@@ -34,6 +34,18 @@ NEXT_STEP = {
     "not converged": "Do not use this model. IPOPT stopped before a solution (its status is "
                      "below): check the data for gross errors, then solve again.",
 }
+
+
+def next_step(result) -> str:
+    """:data:`NEXT_STEP` of the result's verdict; ``urdf export`` only for a model imported
+    from a URDF (its name records the chain, ``NAME (BASE -> TIP)``): a built-in model
+    such as the TX60 has no URDF to write into."""
+    text = NEXT_STEP.get(result.verdict, "")
+    if result.verdict == "calibrated" and " -> " not in str(result.model or ""):
+        text = ("Use the calibrated model: the TOML of --model-out (symcal compensate turns "
+                "targets into commands for a controller that knows only the nominal model), "
+                "and check it on rows the fit never saw (symcal evaluate, symcal verify).")
+    return text
 
 
 
@@ -90,7 +102,9 @@ def rejected_lines(result, data_path) -> list:
     lines = sorted(int(v) for v in result.residuals.get("rejected_lines", []) or [])
     if not lines or data_path is None:
         return [(n, "") for n in lines]
-    text = Path(data_path).read_text(encoding="utf-8", errors="replace").splitlines()
+    from .._io import staged  # inside a run, the campaign it is writing (symcal demo)
+
+    text = staged(data_path).read_text(encoding="utf-8", errors="replace").splitlines()
     return [(n, text[n - 1] if 0 < n <= len(text) else "") for n in lines]
 
 
@@ -133,12 +147,12 @@ def workspace_std(model, result, n: int = 2000, seed: int = 0) -> dict | None:
 
 def file_checks(result, given: dict) -> list:
     """``[(role, path, recorded sha256, now sha256, same)]`` for the files given to the report."""
-    from .._io import file_sha256
+    from .._io import file_sha256, staged
 
     recorded = (result.provenance or {}).get("files", {})
     out = []
     for role, path in given.items():
-        if path is None or not Path(path).is_file():  # none, or a built-in model's name
+        if path is None or not staged(path).is_file():  # none, or a built-in model's name
             continue
         now = file_sha256(path)
         rec = (recorded.get(role) or {}).get("sha256")
