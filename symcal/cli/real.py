@@ -302,7 +302,8 @@ def _motive_parser(isub) -> None:
                     files=FileRoles(inputs=("take", "poses"), outputs=("out",)))
 
 
-def add_parsers(sub) -> None:
+def _urdf_parsers(sub) -> None:
+    """``symcal urdf import | expand | export``."""
     s = sub.add_parser("urdf", help="URDF in: an exact MDH model of a revolute chain")
     usub = s.add_subparsers(dest="urdf_command", required=True)
     s = usub.add_parser("import", help="convert the chain base -> tip of a URDF into a model TOML")
@@ -346,6 +347,9 @@ def add_parsers(sub) -> None:
                     files=FileRoles(inputs=("model", "urdf"),
                                     outputs=("out",)))
 
+
+def add_parsers(sub) -> None:
+    _urdf_parsers(sub)
     s = sub.add_parser("import", help="other people's data into a campaign")
     isub = s.add_subparsers(dest="import_command", required=True)
     s = isub.add_parser("mukca", help="MUKCa joint logs (<position>/hole_h.csv, radians)")

@@ -9,7 +9,6 @@ Neither the import nor the export is imported here.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 
