@@ -105,6 +105,11 @@ EXAMPLES = {
     "camera": "symcal camera calibrate --board chessboard:9x6:25 board/*.png --out cam.yaml",
     "camera calibrate": "symcal camera calibrate --board chessboard:9x6:25 board/*.png "
                         "--out cam.yaml",
+    "camera handeye": "symcal camera handeye --model tx60 --camera cam.yaml --board "
+                      "chessboard:9x6:25 --joints board_joints.csv handeye/*.png --out "
+                      "handeye.json --out-model cell.toml",
+    "locate": "symcal locate --model tx60 --camera cam.yaml --handeye handeye.json --diameter "
+              "25.4 --joints locate_joints.csv locate/*.png --out spheres.csv",
     "urdf": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
     "urdf import": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
     "urdf export": "symcal urdf export --model cal.toml --urdf robot.urdf --out calibrated.urdf",

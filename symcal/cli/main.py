@@ -13,12 +13,12 @@ import sys
 
 from ..errors import SymcalError
 from ..measurements.units import check_cli_units
-from . import analyze, demo, measure, plan, real, report, solve, use, verify
+from . import analyze, cell, demo, measure, plan, real, report, solve, use, verify
 from ._common import EXIT_INPUT, EXIT_OK, _finish_help
 from ._paths import check_files
 
 #: The command groups, in the order of ``symcal --help``: the pipeline's.
-GROUPS = (solve, analyze, plan, measure, real, verify, use, report, demo)
+GROUPS = (solve, analyze, plan, measure, cell, real, verify, use, report, demo)
 
 
 # -- parser ------------------------------------------------------------------------

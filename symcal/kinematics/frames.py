@@ -52,3 +52,43 @@ def camera_frames_looking_at(points, standoff, tilt_deg, azimuth_deg, roll_deg):
     T[:, :3, 3] = np.asarray(points, float) - np.asarray(standoff, float)[:, None] * z
     T[:, 3, 3] = 1.0
     return T
+
+
+def tool_from_frame(X):
+    """The MDH tool row ``theta, d, a, alpha, beta`` [deg, mm] of a camera frame on the flange.
+
+    ``Rz(theta) Tz(d) Tx(a) Rx(alpha) Ry(beta)`` has the frame's axes exactly
+    (``R = Rz(theta) Rx(alpha) Ry(beta)``) and its origin on the frame's z
+    axis (the optical axis), in the flange's vertical plane at azimuth
+    ``theta``: the form of the paper's "joint 7". A point constraint sees only
+    the axes and the optical axis, not where the origin lies along it.
+
+    Parameters
+    ----------
+    X : ndarray, shape (4, 4), [mm]
+        The camera frame in the flange frame.
+
+    Returns
+    -------
+    row : ndarray, shape (5,), [deg, mm, mm, deg, deg]
+    along : float, [mm]
+        Where the frame's own origin (the optical centre) lies on the optical
+        axis from the row's origin (0 when the camera is mounted radially:
+        its x axis, or its origin, points from the flange axis). Large values
+        say the camera's roll is far from its offset's direction, where the
+        row's origin runs off along the axis.
+    """
+    X = np.asarray(X, float)
+    R, c = X[:3, :3], X[:3, 3]
+    alpha = np.arcsin(np.clip(R[2, 1], -1, 1))
+    beta = np.arctan2(-R[2, 0], R[2, 2])
+    theta = np.arctan2(-R[0, 1], R[1, 1])
+    u = np.array([np.cos(theta), np.sin(theta), 0.0])
+    z = R[:, 2]
+    M = np.column_stack([u, [0.0, 0.0, 1.0], -z])
+    if abs(np.linalg.det(M)) > 1e-9:
+        a, d, s = np.linalg.solve(M, c)
+    else:  # the axis lies in the plane: the origin where the axis is nearest the flange
+        a, d = float(c @ u), float(c[2])
+        s = 0.0
+    return np.array([np.degrees(theta), d, a, np.degrees(alpha), np.degrees(beta)]), float(-s)

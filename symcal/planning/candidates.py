@@ -143,21 +143,30 @@ class Candidates:
 
 
 def spheres_from_csv(path) -> dict:
-    """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``."""
+    """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``.
+
+    ``symcal locate`` adds ``std_x,std_y,std_z`` [mm], each centre's std: read
+    and checked (finite, not negative), not needed by the plan.
+    """
     from ..measurements.campaign import CampaignError, _show
     from ..measurements.campaign_csv import _number
     from ..measurements.campaign_csv import csv_table
 
     line0, header, rows = csv_table(path, "a spheres file (name,x,y,z)")
     want = ["name", "x", "y", "z"]
-    if [h.lower() for h in header] != want:
-        raise CampaignError(f"the header must be name,x,y,z, got {_show(','.join(header))}",
-                            str(path), line0)
+    stds = ["std_x", "std_y", "std_z"]
+    if [h.lower() for h in header] not in (want, want + stds):
+        raise CampaignError(f"the header must be name,x,y,z (or name,x,y,z,std_x,std_y,std_z), "
+                            f"got {_show(','.join(header))}", str(path), line0)
+    nf = len(header)
     out = {}
     for line, fields in rows:
-        if len(fields) != 4:
-            raise CampaignError(f"expected 4 fields (name,x,y,z), got {len(fields)}",
-                                str(path), line, min(len(fields), 4) + 1)
+        if len(fields) != nf:
+            raise CampaignError(f"expected {nf} fields ({','.join(header)}), got {len(fields)}",
+                                str(path), line, min(len(fields), nf) + 1)
+        for k in range(4, nf):
+            if not _number(fields[k], str(path), line, k + 1, stds[k - 4]) >= 0:
+                raise CampaignError(f"{stds[k - 4]} must not be negative", str(path), line, k + 1)
         name = fields[0].strip()
         if not name:
             raise CampaignError("empty sphere name", str(path), line, 1)

@@ -5,8 +5,12 @@
 - :mod:`symcal.vision.detect`: silhouette detection, sub-pixel edges, robust conic,
   and the exact 3D centre from the silhouette cone.
 - :mod:`symcal.vision.measure`: batches of images to CSV, joins with poses, centring.
+- :mod:`symcal.vision.handeye`: the camera's mount on the flange from board views
+  (OpenCV's hand-eye solvers, refined on the corners), with its std and a verdict.
+- :mod:`symcal.vision.locate`: sphere centres in the base frame from a few images each.
 
 Takes images and a camera file; gives sphere centres in the camera frame and
-measured campaigns. Imports ``measurements`` (the campaign) only; never
+measured campaigns. Imports ``measurements`` (the campaign) and ``kinematics``
+(the nominal arm of the hand-eye step) only; never
 ``fit``, ``analysis``, ``planning``, ``use``, ``sim`` or ``cli``.
 """

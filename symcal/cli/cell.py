@@ -1,0 +1,180 @@
+"""``symcal camera handeye`` and ``symcal locate``: the camera on the flange, the spheres.
+
+``camera handeye`` joins the ``camera`` group that :mod:`symcal.cli.measure`
+creates (the groups are assembled in order, this one after it).
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _warn
+from ._paths import FileRoles
+
+
+def _images_exist(images):
+    missing = [p for p in images if not Path(p).is_file()]
+    if missing:
+        more = f" (and {len(missing) - 1} more)" if len(missing) > 1 else ""
+        raise InputError(f"{missing[0]}: no such image file{more}")
+
+
+def cmd_camera_handeye(args) -> int:
+    from ..kinematics.chain import Chain
+    from ..kinematics.model_toml import load_model, model_to_toml
+    from ..vision.boards import board_from_spec
+    from ..vision.camera import camera_from_file
+    from ..vision.handeye import hand_eye
+    from ..vision.handeye_io import (handeye_to_dict, model_with_tool, read_joints,
+                                     views_from_images, write_handeye_json)
+
+    model = load_model(args.model)
+    board = board_from_spec(args.board)
+    camera = camera_from_file(args.camera)
+    _images_exist(args.images)
+    joints = read_joints(args.joints, model.n_joints)
+    views, failed = views_from_images(args.images, joints, board, camera)
+    for why in failed:
+        _warn(why)
+    r = hand_eye(views, camera, model)
+    data = handeye_to_dict(r, model, Chain(model).tool_transform())
+    n = model.n_joints + 1
+    tool, sd = data["tool"], data["tool"]["std"]
+    print(f"{len(views)} of {len(args.images)} views; reprojection rms {r.rms_px:.3f} px "
+          f"(corner noise {r.sigma_px:.3f} px); start: {r.start} (OpenCV)")
+    print("method       rotation    translation  rms px   (against the refined mount)")
+    for m, v in sorted(r.methods.items(), key=lambda kv: kv[1]["rms_px"]):
+        print(f"  {m:<10} {v['rotation_deg']:8.4f} deg {v['translation_mm']:8.4f} mm "
+              f"{v['rms_px']:7.3f}")
+    st = r.std
+    print(f"mount: xyz {' '.join(f'{v:.3f}' for v in r.X[:3, 3])} mm ± "
+          f"{st['x']:.3f} {st['y']:.3f} {st['z']:.3f}; rotation ± {st['rx']:.4f} {st['ry']:.4f} "
+          f"{st['rz']:.4f} deg (1 std, flange frame)")
+    print("[tool] " + "  ".join(f"{k} = {tool[f'{k}{n}']:.4f} ± {sd[f'{k}{n}']:.4f}"
+                                for k in ("theta", "d", "a", "alpha", "beta"))
+          + f"; optical centre {tool['along_mm']:+.2f} mm along the axis")
+    if "from_nominal" in data:
+        fn = data["from_nominal"]
+        print(f"off the model's nominal tool by {fn['translation_mm']:.2f} mm and "
+              f"{fn['rotation_deg']:.3f} deg")
+    print(f"views: spread {' '.join(f'{v:.1f}' for v in r.spread_deg)} deg about the principal "
+          f"axes; condition {r.condition:.3g}")
+    write_handeye_json(data, args.out)
+    print(f"wrote {args.out}")
+    if not r.ok:
+        print(f"verdict: poor views: {r.reason}")
+        if args.out_model:
+            _warn(f"{args.out_model} not written: the views do not determine the mount")
+        return EXIT_NOT_CONVERGED
+    if args.out_model:
+        cell = model_with_tool(model, [tool[f"{k}{n}"] for k in ("theta", "d", "a", "alpha",
+                                                                 "beta")])
+        model_to_toml(cell, args.out_model, header=(
+            f"{model.name} with the camera mount of symcal camera handeye ({args.out}):\n"
+            f"{len(views)} board views, rms {r.rms_px:.3f} px; [tool] std "
+            + " ".join(f"{k}{n} {sd[f'{k}{n}']:.4f}" for k in ("theta", "d", "a", "alpha", "beta"))
+            + f"\noptical centre {tool['along_mm']:+.3f} mm along the optical axis from the tool "
+              "origin"))
+        print(f"wrote {args.out_model}")
+    if abs(tool["along_mm"]) > 50:
+        _warn(f"the optical centre lies {tool['along_mm']:+.1f} mm along the optical axis from "
+              "the [tool] origin: the camera's roll is far from its offset's direction")
+    print("verdict: ok")
+    return EXIT_OK
+
+
+def cmd_locate(args) -> int:
+    from ..kinematics.chain import Chain
+    from ..kinematics.model_toml import load_model
+    from ..vision.camera import camera_from_file
+    from ..vision.handeye_io import read_handeye_json, read_joints
+    from ..vision.locate import locate_sphere
+    from ..vision.measure import measure_images
+
+    if not args.diameter > 0:
+        raise InputError(f"--diameter must be positive, got {args.diameter}")
+    model = load_model(args.model)
+    camera = camera_from_file(args.camera)
+    he = read_handeye_json(args.handeye)
+    if he["verdict"] != "ok":
+        raise InputError(f"{args.handeye}: verdict {he['verdict']!r}: the mount is not "
+                         "determined (take the views it asks for)")
+    _images_exist(args.images)
+    joints = read_joints(args.joints, model.n_joints, groups=True)
+    results = measure_images(args.images, camera, args.diameter)
+    by_group = {}
+    for name, m in results:
+        key = Path(name).name
+        if key not in joints:
+            _warn(f"{name}: no row in {args.joints}")
+            continue
+        if not m.ok:
+            _warn(f"{name}: {m.status}")
+            continue
+        q, g = joints[key]
+        by_group.setdefault(g, []).append((q, m))
+    if not by_group:
+        raise InputError("no image was measured and matched to a row of the joints file; "
+                         "nothing written")
+    chain = Chain(model)
+    rows, out = [], {}
+    for g, items in by_group.items():
+        F = chain.flange_pose(np.array([q for q, _ in items]))
+        loc = locate_sphere(np.array([m.xyz for _, m in items]),
+                            np.array([m.std_xyz for _, m in items]), F, he["X"], he["cov"], g)
+        out[g] = loc
+        rows.append(f"{g}," + ",".join(f"{v:.4f}" for v in loc.centre) + ","
+                    + ",".join(f"{v:.4f}" for v in loc.std))
+        print(f"{g}: {' '.join(f'{v:9.3f}' for v in loc.centre)} mm ± "
+              f"{' '.join(f'{v:.3f}' for v in loc.std)} (1 std) from {loc.n_images} images; "
+              f"spread {loc.spread_mm:.3f} mm, chi2/dof {loc.chi2_dof:.2f}")
+    from .._io import atomic_write
+
+    with atomic_write(args.out) as fh:
+        fh.write(f"# sphere centres in the base frame [mm] from symcal locate ({args.handeye})\n")
+        fh.write("name,x,y,z,std_x,std_y,std_z\n" + "\n".join(rows) + "\n")
+    print(f"wrote {args.out} (for symcal plan --spheres)")
+    return EXIT_OK
+
+
+def _camera_subparsers(sub):
+    camera = sub.choices["camera"]
+    return next(a for a in camera._actions if isinstance(a, argparse._SubParsersAction))
+
+
+def add_parsers(sub) -> None:
+    """``camera handeye`` (into the camera group) and ``locate``."""
+    csub = _camera_subparsers(sub)
+    s = csub.add_parser("handeye", help="the camera's pose on the flange (and the board's in "
+                                        "the base frame) from board views with their joints")
+    s.add_argument("--model", required=True, help="robot model: a built-in name (tx60) or a "
+                                                  "model TOML file (its arm, nominal)")
+    s.add_argument("--camera", required=True, help="camera file of symcal camera calibrate")
+    s.add_argument("--board", required=True, metavar="SPEC",
+                   help="the board, as for camera calibrate (chessboard:9x6:25, charuco:...)")
+    s.add_argument("--joints", required=True,
+                   help="CSV image,q1..qn: the joint angles [deg] of every view")
+    s.add_argument("images", nargs="+", metavar="IMAGE")
+    s.add_argument("--out", required=True, help="hand-eye result JSON to write")
+    s.add_argument("--out-model", help="the model with the mount as its [tool], TOML to write")
+    s.set_defaults(func=cmd_camera_handeye,
+                   files=FileRoles(inputs=("camera", "joints", "images"),
+                                   outputs=("out", "out_model"), positional=("images",)))
+    s = sub.add_parser("locate", help="sphere centres in the base frame from a few images each "
+                                      "(the nominal arm, the hand-eye mount)")
+    s.add_argument("--model", required=True, help="robot model (its arm, nominal)")
+    s.add_argument("--camera", required=True, help="camera file of symcal camera calibrate")
+    s.add_argument("--handeye", required=True, help="result JSON of symcal camera handeye")
+    s.add_argument("--diameter", type=float, required=True, help="sphere diameter [mm]")
+    s.add_argument("--joints", required=True,
+                   help="CSV image,group,q1..qn: the sphere (group) and joints of every image")
+    s.add_argument("images", nargs="+", metavar="IMAGE")
+    s.add_argument("--out", required=True, help="spheres CSV to write (name,x,y,z,std_x,"
+                                                "std_y,std_z [mm]) for plan --spheres")
+    s.set_defaults(func=cmd_locate,
+                   files=FileRoles(inputs=("camera", "handeye", "joints", "images"),
+                                   outputs=("out",), positional=("images",)))

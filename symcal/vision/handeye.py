@@ -1,0 +1,368 @@
+"""Hand-eye: where the camera sits on the flange, from board views with their joint angles.
+
+A flange camera sees a fixed chessboard or ChArUco board from several poses.
+With ``F_i`` the flange frame of view ``i`` (the nominal arm at its recorded
+joints), ``X`` the camera on the flange and ``Y`` the board in the base frame,
+every board corner ``P`` projects to ``pi(X^-1 F_i^-1 Y P)`` in view ``i``.
+
+1. Each view's board pose (``cv2.solvePnP``) and OpenCV's hand-eye solvers
+   (``cv2.calibrateHandEye``: Tsai, Park, Horaud, Andreff, Daniilidis;
+   ``cv2.calibrateRobotWorldHandEye``: Shah, Li) give starts for ``X``.
+2. The start with the lowest reprojection error is refined on the corners
+   themselves (``scipy.optimize.least_squares`` over the 12 unknowns of ``X``
+   and ``Y``, the camera's intrinsics fixed). The corner noise is estimated
+   from the residuals; the covariance is ``s^2 (J^T J)^-1``.
+3. The views' condition: the spread of the flange's orientation about its
+   three principal axes. Rotations about a single axis leave the mount's
+   translation along it free (Tsai and Lenz's degeneracy), so a view set whose
+   second spread is below :data:`MIN_SPREAD_DEG` gets the verdict ``poor
+   views`` with what to add, as does one whose mount std is not well inside
+   the solve's deviation bounds (:func:`mount_std_limits`).
+
+The mount is also given in the model's ``[tool]`` form (:mod:`symcal.vision.toolform`).
+Units: mm and degrees outside, radians inside.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..errors import InputError
+from .camera import Camera
+from .render import distort_normalized
+
+__all__ = ["BoardView", "HandEyeResult", "hand_eye", "MIN_SPREAD_DEG", "MIN_VIEWS",
+           "METHODS", "mount_std_limits", "view_spread"]
+
+#: The second-largest rms spread [deg] of the flange's orientation a view set needs:
+#: rotations about two distinct axes (Tsai and Lenz). Below it the mount is not determined.
+MIN_SPREAD_DEG = 5.0
+#: Views the hand-eye step needs at least (three give two relative motions).
+MIN_VIEWS = 3
+#: OpenCV's hand-eye solvers, by name.
+METHODS = ("tsai", "park", "horaud", "andreff", "daniilidis", "shah", "li")
+
+
+@dataclass(frozen=True)
+class BoardView:
+    """One board view: its joint angles and the corners found.
+
+    Attributes
+    ----------
+    name : str
+    q : ndarray, shape (n_joints,), [deg]
+    object_points : ndarray, shape (n, 3), [mm]
+        Corners in the board frame.
+    image_points : ndarray, shape (n, 2), [px]
+    """
+
+    name: str
+    q: np.ndarray
+    object_points: np.ndarray
+    image_points: np.ndarray
+
+
+@dataclass
+class HandEyeResult:
+    """Outcome of :func:`hand_eye`.
+
+    Attributes
+    ----------
+    X : ndarray, shape (4, 4), [mm]
+        The camera frame in the flange frame (optical centre, z the optical axis).
+    Y : ndarray, shape (4, 4), [mm]
+        The board frame in the base frame.
+    cov : ndarray, shape (12, 12)
+        Covariance of the refinement's unknowns: the mount's rotation [rad] and
+        translation [mm] in the flange frame, then the board's in the base frame.
+    std : dict
+        ``{"x", "y", "z"}`` [mm] and ``{"rx", "ry", "rz"}`` [deg] of the mount,
+        in the flange frame, and ``board_*`` the same of the board.
+    rms_px, sigma_px : float
+        Reprojection rms of the refined fit, and the corner noise it implies
+        (the rms corrected for the degrees of freedom) [px].
+    per_view_rms_px : dict
+    methods : dict
+        ``{method: {"rotation_deg", "translation_mm", "rms_px"}}``: each OpenCV
+        start against the refined mount, and its own reprojection rms.
+    start : str
+        The method the refinement started from.
+    spread_deg : ndarray, shape (3,)
+        Rms spread of the flange orientations about their principal axes.
+    condition : float
+        Condition number of the refinement's scaled Jacobian.
+    verdict : {"ok", "poor views"}
+    reason : str
+        What to add when the views are poor.
+    """
+
+    X: np.ndarray
+    Y: np.ndarray
+    cov: np.ndarray
+    std: dict
+    rms_px: float
+    sigma_px: float
+    per_view_rms_px: dict
+    methods: dict
+    start: str
+    spread_deg: np.ndarray
+    condition: float
+    verdict: str
+    reason: str
+    n_corners: int = 0
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return self.verdict == "ok"
+
+
+# -- small SE(3) helpers --------------------------------------------------------------
+def _rot(rv):
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(rv, float).reshape(3))[0]
+
+
+def _rvec(R):
+    import cv2
+
+    return cv2.Rodrigues(np.asarray(R, float))[0].ravel()
+
+
+def _T(R, t):
+    T = np.eye(4)
+    T[:3, :3], T[:3, 3] = R, np.asarray(t, float).ravel()
+    return T
+
+
+def _inv(T):
+    R, t = T[:3, :3], T[:3, 3]
+    return _T(R.T, -R.T @ t)
+
+
+def _difference(A, B):
+    """Rotation angle [deg] and translation distance [mm] between two frames."""
+    dR = A[:3, :3].T @ B[:3, :3]
+    ang = math.degrees(math.acos(np.clip((np.trace(dR) - 1) / 2, -1, 1)))
+    return ang, float(np.linalg.norm(A[:3, 3] - B[:3, 3]))
+
+
+def _mean_frame(Ts):
+    """The chordal mean of frames (rotation by SVD of the summed matrices)."""
+    U, _, Vt = np.linalg.svd(sum(T[:3, :3] for T in Ts))
+    R = U @ np.diag([1, 1, np.linalg.det(U @ Vt)]) @ Vt
+    return _T(R, np.mean([T[:3, 3] for T in Ts], axis=0))
+
+
+# -- geometry of the views ---------------------------------------------------------------
+def view_spread(F) -> np.ndarray:
+    """Rms spread [deg] of flange orientations about their principal axes, largest first.
+
+    Parameters
+    ----------
+    F : ndarray, shape (n_views, 4, 4)
+    """
+    M = _mean_frame(list(F))[:3, :3]
+    w = np.array([_rvec(M.T @ T[:3, :3]) for T in F])
+    s = np.linalg.svd(w - w.mean(axis=0), compute_uv=False) / math.sqrt(len(F))
+    return np.degrees(np.pad(s, (0, 3 - len(s))))
+
+
+def mount_std_limits(model) -> tuple:
+    """The largest mount std ``(mm, deg)`` that counts as known: a tenth of the solve's
+    default deviation bounds at three std (the solve then starts well inside them)."""
+    length, angle = model.default_bounds
+    return length / 30.0, angle / 30.0
+
+
+# -- projection and the refinement ------------------------------------------------------------
+def _project(camera: Camera, P):
+    """Pixels of camera-frame points `P` (n, 3) [mm] with OpenCV's distortion model."""
+    x, y = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
+    xd, yd = distort_normalized(x, y, camera.dist)
+    K = camera.K
+    return np.column_stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]])
+
+
+def _apply(X0, Y0, d):
+    """``X, Y`` perturbed by `d` (12,): rotation vectors and translations on the left."""
+    X = _T(_rot(d[0:3]) @ X0[:3, :3], X0[:3, 3] + d[3:6])
+    Y = _T(_rot(d[6:9]) @ Y0[:3, :3], Y0[:3, 3] + d[9:12])
+    return X, Y
+
+
+def _residuals(d, X0, Y0, Finv, views, camera):
+    X, Y = _apply(X0, Y0, d)
+    Xinv = _inv(X)
+    out = []
+    for Fi, v in zip(Finv, views):
+        T = Xinv @ Fi @ Y
+        P = v.object_points @ T[:3, :3].T + T[:3, 3]
+        out.append((_project(camera, P) - v.image_points).ravel())
+    return np.concatenate(out)
+
+
+def _board_from_mount(X, F, target2cam):
+    return _mean_frame([Fi @ X @ C for Fi, C in zip(F, target2cam)])
+
+
+def _opencv_starts(F, target2cam, methods):
+    """``{method: X}`` from OpenCV's solvers (a method that fails is left out)."""
+    import cv2
+
+    Rg = [T[:3, :3] for T in F]
+    tg = [T[:3, 3].reshape(3, 1) for T in F]
+    Rc = [T[:3, :3] for T in target2cam]
+    tc = [T[:3, 3].reshape(3, 1) for T in target2cam]
+    out = {}
+    for m in methods:
+        try:
+            if m in ("shah", "li"):
+                Finv = [_inv(T) for T in F]
+                flag = getattr(cv2, f"CALIB_ROBOT_WORLD_HAND_EYE_{m.upper()}")
+                _, _, R, t = cv2.calibrateRobotWorldHandEye(
+                    Rc, tc, [T[:3, :3] for T in Finv], [T[:3, 3].reshape(3, 1) for T in Finv],
+                    method=flag)
+                X = _inv(_T(R, t))  # gripper2cam -> cam2gripper
+            else:
+                flag = getattr(cv2, f"CALIB_HAND_EYE_{m.upper()}")
+                R, t = cv2.calibrateHandEye(Rg, tg, Rc, tc, method=flag)
+                X = _T(R, t)
+        except cv2.error:
+            continue
+        if np.all(np.isfinite(X)) and abs(np.linalg.det(X[:3, :3]) - 1) < 1e-6:
+            out[m] = X
+    return out
+
+
+def _board_poses(views, camera):
+    import cv2
+
+    out = []
+    for v in views:
+        ok, rv, tv = cv2.solvePnP(v.object_points.astype(np.float64),
+                                  v.image_points.astype(np.float64), camera.K, camera.dist,
+                                  flags=cv2.SOLVEPNP_ITERATIVE)
+        if not ok:
+            raise InputError(f"{v.name}: the board's pose could not be found (solvePnP)")
+        out.append(_T(_rot(rv), tv))
+    return out
+
+
+def _check_views(views, n_joints):
+    if len(views) < MIN_VIEWS:
+        raise InputError(f"the board was found in {len(views)} views; hand-eye needs at least "
+                         f"{MIN_VIEWS} (15 to 25 at varied tilts are usual)")
+    for v in views:
+        if np.shape(v.q) != (n_joints,):
+            raise InputError(f"{v.name}: {np.size(v.q)} joint angles, the model has {n_joints}")
+
+
+def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS) -> HandEyeResult:
+    """The camera's pose on the flange and the board's in the base frame.
+
+    Parameters
+    ----------
+    views : list of BoardView
+    camera : Camera
+        Its calibration (intrinsics fixed here).
+    model : RobotModel
+        The arm (its nominal values, or `p_file`); its tool is not used.
+    p_file : ndarray, shape (n_params,), [mm, deg], optional
+    methods : tuple of str
+        OpenCV methods to start from (:data:`METHODS`).
+
+    Raises
+    ------
+    InputError
+        Fewer than :data:`MIN_VIEWS` views, or none of the methods gave a start.
+    """
+    from scipy.optimize import least_squares
+
+    from ..kinematics.chain import Chain
+
+    views = list(views)
+    _check_views(views, model.n_joints)
+    F = Chain(model).flange_pose(np.array([v.q for v in views]), p_file)
+    Finv = [_inv(T) for T in F]
+    target2cam = _board_poses(views, camera)
+    starts = _opencv_starts(F, target2cam, methods)
+    if not starts:
+        raise InputError("no hand-eye method gave a mount (check that the joints belong to "
+                         "the images and are in degrees)")
+    zero = np.zeros(12)
+    rms = {}
+    for m, X in starts.items():
+        Y = _board_from_mount(X, F, target2cam)
+        r = _residuals(zero, X, Y, Finv, views, camera)
+        rms[m] = float(np.sqrt(np.mean(r ** 2)))
+    best = min(rms, key=rms.get)
+    X0 = starts[best]
+    Y0 = _board_from_mount(X0, F, target2cam)
+    sol = least_squares(_residuals, zero, args=(X0, Y0, Finv, views, camera), method="lm",
+                        x_scale=np.r_[[1e-3] * 3, [1.0] * 3, [1e-3] * 3, [1.0] * 3])
+    X, Y = _apply(X0, Y0, sol.x)
+    return _summarise(sol, X, Y, views, camera, F, starts, rms, best, model)
+
+
+def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model) -> HandEyeResult:
+    r = sol.fun
+    n_res, n_par = r.size, 12
+    sigma = float(np.sqrt(np.sum(r ** 2) / max(n_res - n_par, 1)))
+    J = sol.jac
+    scale = np.linalg.norm(J, axis=0)
+    scale[scale == 0] = 1.0
+    s = np.linalg.svd(J / scale, compute_uv=False)
+    condition = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+    cov = sigma ** 2 * np.linalg.pinv(J.T @ J)
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    names = ("rx", "ry", "rz", "x", "y", "z")
+    std = {n: float(math.degrees(v) if n.startswith("r") else v) for n, v in zip(names, sd[:6])}
+    std.update({f"board_{n}": float(math.degrees(v) if n.startswith("r") else v)
+                for n, v in zip(names, sd[6:])})
+    per_view, k = {}, 0
+    for v in views:
+        m = 2 * len(v.object_points)
+        per_view[v.name] = float(np.sqrt(np.mean(r[k:k + m] ** 2)))
+        k += m
+    methods = {}
+    for m, Xm in starts.items():
+        ang, dist = _difference(Xm, X)
+        methods[m] = {"rotation_deg": ang, "translation_mm": dist, "rms_px": rms[m]}
+    spread = view_spread(F)
+    verdict, reason = _verdict(spread, std, condition, model, len(views))
+    return HandEyeResult(X, Y, cov, std, float(np.sqrt(np.mean(r ** 2))), sigma, per_view,
+                         methods, best, spread, condition, verdict, reason,
+                         n_corners=n_res // 2)
+
+
+def _verdict(spread, std, condition, model, n_views) -> tuple:
+    """``("ok", "")`` or ``("poor views", what to add)``."""
+    lim_mm, lim_deg = mount_std_limits(model)
+    worst_mm = max(std[k] for k in ("x", "y", "z"))
+    worst_deg = max(std[k] for k in ("rx", "ry", "rz"))
+    if not np.isfinite(condition) or condition > 1e10:
+        return "poor views", (f"the views do not determine the mount (condition "
+                              f"{condition:.3g}): {_advice(spread)}")
+    if spread[1] < MIN_SPREAD_DEG:
+        return "poor views", (f"the flange turns by {spread[1]:.1f} deg rms about its second "
+                              f"axis (at least {MIN_SPREAD_DEG:g} needed): {_advice(spread)}")
+    if worst_mm > lim_mm or worst_deg > lim_deg:
+        return "poor views", (f"the mount's std is {worst_mm:.3f} mm and {worst_deg:.4f} deg, "
+                              f"above {lim_mm:.3f} mm and {lim_deg:.4f} deg (a tenth of the "
+                              f"solve's bounds at 3 std): add views ({n_views} now, 15 to 25 "
+                              "usual), tilt them more, bring the board closer")
+    return "ok", ""
+
+
+def _advice(spread) -> str:
+    if spread[0] < MIN_SPREAD_DEG:
+        return ("the views are nearly parallel: tilt the camera by 20-40 deg towards the "
+                "board from at least three directions, and roll it about the optical axis")
+    return ("the views turn about one axis only: add views tilted about a second, "
+            "distinct axis (tilt towards the board from other sides, roll about the optical "
+            "axis)")

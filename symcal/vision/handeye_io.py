@@ -1,0 +1,211 @@
+"""Files of the hand-eye step: the joints of the views, the result JSON, the model's tool.
+
+**Joints file** (CSV): a header ``image,q1,...,qn`` (other columns, such as
+``kind,length`` of a poses file, are ignored), one row per image with the
+joint angles [deg] it was taken at. Images are matched by file name. For
+``symcal locate`` it also has a ``group`` column: the sphere each image shows.
+
+**Result JSON** (``symcal camera handeye --out``): ``verdict`` and ``reason``
+first, then ``mount`` (the camera frame in the flange frame: ``matrix``
+4x4 [mm], ``xyz`` [mm], ``rpy`` [deg] (URDF roll-pitch-yaw), their ``std``),
+``tool`` (``theta d a alpha beta`` of the model's ``[tool]`` table
+[deg, mm, mm, deg, deg], their ``std`` and ``along``: where the optical centre
+lies on the optical axis from the tool origin [mm]), ``board`` (its frame in
+the base frame), the reprojection figures, the views' spread and condition
+and every OpenCV method against the refined mount.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .._io import atomic_write
+from ..errors import CampaignError, InputError
+
+__all__ = ["read_joints", "views_from_images", "mount_tool", "model_with_tool",
+           "handeye_to_dict", "write_handeye_json", "read_handeye_json"]
+
+
+def read_joints(path, n_joints: int, groups: bool = False) -> dict:
+    """``{image file name: q (n_joints,) [deg]}`` from a joints CSV (see the module).
+
+    With `groups`, the file needs a ``group`` column too (the sphere an image
+    shows, as in a poses file) and the values are ``(q, group)``.
+    """
+    from ..measurements.campaign_csv import csv_table
+
+    path = Path(path)
+    line0, header, rows = csv_table(path, "a joints file (image,q1..qn)")
+    want = [f"q{i}" for i in range(1, n_joints + 1)]
+    cols = [h.strip().lower() for h in header]
+    need = (["group"] if groups else []) + want
+    if not cols or cols[0] != "image" or any(w not in cols for w in need):
+        raise CampaignError(f"expected the header image,{','.join(need)} (the model has "
+                            f"{n_joints} joints)", str(path), line0, 1)
+    idx = [cols.index(w) for w in want]
+    out = {}
+    for line, fields in rows:
+        if len(fields) != len(cols):
+            raise CampaignError(f"expected {len(cols)} fields, got {len(fields)}", str(path), line,
+                                min(len(fields), len(cols)) + 1)
+        q = []
+        for k in idx:
+            try:
+                v = float(fields[k])
+            except ValueError:
+                raise CampaignError(f"{cols[k]}: {fields[k]!r} is not a number", str(path), line,
+                                    k + 1) from None
+            if not math.isfinite(v):
+                raise CampaignError(f"{cols[k]}: not finite", str(path), line, k + 1)
+            q.append(v)
+        name = Path(fields[0].strip()).name
+        if name in out:
+            raise CampaignError(f"image {name} is listed twice", str(path), line, 1)
+        if groups:
+            g = fields[cols.index("group")].strip()
+            if not g:
+                raise CampaignError("empty group (the sphere's name)", str(path), line,
+                                    cols.index("group") + 1)
+            out[name] = (np.array(q), g)
+        else:
+            out[name] = np.array(q)
+    if not out:
+        raise CampaignError("no rows", str(path))
+    return out
+
+
+def views_from_images(paths, joints: dict, board, camera, source="joints file"):
+    """Board views of the images that show the board and have joints.
+
+    Returns
+    -------
+    views : list of BoardView
+    failed : list of str
+        ``"image: why"`` of images left out.
+    """
+    from .handeye import BoardView
+    from .measure import _read
+
+    views, failed = [], []
+    for p in paths:
+        name = Path(p).name
+        if name not in joints:
+            failed.append(f"{p}: no row in the {source}")
+            continue
+        img = _read(p)
+        if isinstance(img, str):
+            failed.append(f"{p}: {img}")
+            continue
+        if (img.shape[1], img.shape[0]) != (camera.width, camera.height):
+            raise InputError(f"{p}: {img.shape[1]}x{img.shape[0]} px, but the camera file is "
+                             f"{camera.width}x{camera.height} px")
+        found = board.find(img)
+        if isinstance(found, str):
+            failed.append(f"{p}: {found}")
+            continue
+        obj, ip = found
+        views.append(BoardView(str(p), joints[name], np.asarray(obj, float).reshape(-1, 3),
+                               np.asarray(ip, float).reshape(-1, 2)))
+    return views, failed
+
+
+def mount_tool(result) -> tuple:
+    """The mount as the ``[tool]`` row, its std and ``along``.
+
+    Returns
+    -------
+    row, std : ndarray, shape (5,), [deg, mm, mm, deg, deg]
+        ``theta d a alpha beta`` (:func:`symcal.kinematics.frames.tool_from_frame`)
+        and their std, propagated from the mount's covariance.
+    along : float, [mm]
+    """
+    from ..kinematics.frames import tool_from_frame
+    from .handeye import _apply
+
+    row, along = tool_from_frame(result.X)
+    J = np.zeros((5, 6))
+    h = np.r_[[1e-6] * 3, [1e-4] * 3]
+    for k in range(6):
+        d = np.zeros(12)
+        d[k] = h[k]
+        Xp, _ = _apply(result.X, np.eye(4), d)
+        d[k] = -h[k]
+        Xm, _ = _apply(result.X, np.eye(4), d)
+        J[:, k] = (tool_from_frame(Xp)[0] - tool_from_frame(Xm)[0]) / (2 * h[k])
+    cov = J @ result.cov[:6, :6] @ J.T
+    return row, np.sqrt(np.clip(np.diag(cov), 0, None)), along
+
+
+def model_with_tool(model, row, name: str | None = None):
+    """A copy of `model` whose ``[tool]`` nominal values are `row` [deg, mm, mm, deg, deg]."""
+    nominal = np.array(model.nominal)
+    nominal[-1] = row
+    return replace(model, nominal=nominal, name=name or model.name)
+
+
+def _frame_dict(T, std6=None) -> dict:
+    from ..kinematics.frames import rpy_from_rotation
+
+    out = {"matrix": np.round(T, 12).tolist(), "xyz": T[:3, 3].tolist(),
+           "rpy": np.degrees(rpy_from_rotation(T[:3, :3])).tolist()}
+    if std6 is not None:
+        out["std"] = std6
+    return out
+
+
+def handeye_to_dict(result, model, nominal_tool=None) -> dict:
+    """The result JSON's content (see the module)."""
+    row, std, along = mount_tool(result)
+    keys = ("theta", "d", "a", "alpha", "beta")
+    n = model.n_joints + 1
+    tool = {f"{k}{n}": float(v) for k, v in zip(keys, row)}
+    out = {"verdict": result.verdict, "reason": result.reason,
+           "mount": _frame_dict(result.X, {k: result.std[k] for k in
+                                           ("x", "y", "z", "rx", "ry", "rz")}),
+           "tool": {**tool, "std": {f"{k}{n}": float(v) for k, v in zip(keys, std)},
+                    "along_mm": along},
+           "board": _frame_dict(result.Y, {k[6:]: v for k, v in result.std.items()
+                                           if k.startswith("board_")}),
+           "rms_px": result.rms_px, "sigma_px": result.sigma_px, "views": len(result.per_view_rms_px),
+           "corners": result.n_corners, "per_view_rms_px": result.per_view_rms_px,
+           "spread_deg": result.spread_deg.tolist(), "condition": result.condition,
+           "start": result.start, "methods": result.methods, "model": model.name,
+           "mount_covariance": {"order": ["rx", "ry", "rz", "x", "y", "z"],
+                                "units": "rad, mm (flange frame)",
+                                "matrix": result.cov[:6, :6].tolist()}}
+    if nominal_tool is not None:
+        from .handeye import _difference
+
+        ang, dist = _difference(nominal_tool, result.X)
+        out["from_nominal"] = {"rotation_deg": ang, "translation_mm": dist}
+    return out
+
+
+def write_handeye_json(data: dict, path) -> None:
+    with atomic_write(path) as fh:
+        json.dump(data, fh, indent=1)
+        fh.write("\n")
+
+
+def read_handeye_json(path) -> dict:
+    """The mount of a hand-eye result JSON: ``{"X": (4, 4), "std": {...}, "cov": (6, 6),
+    "verdict": str, "data": the whole JSON}``."""
+    from .._io import read_json
+
+    data = read_json(path, "a symcal camera handeye result")
+    try:
+        X = np.array(data["mount"]["matrix"], float).reshape(4, 4)
+        std = {k: float(v) for k, v in data["mount"]["std"].items()}
+        cov = np.array(data["mount_covariance"]["matrix"], float).reshape(6, 6)
+    except (KeyError, TypeError, ValueError):
+        raise InputError(f"{path}: not a hand-eye result (no mount.matrix, mount.std "
+                         "and mount_covariance)") from None
+    if not np.all(np.isfinite(X)) or not np.allclose(X[:3, :3] @ X[:3, :3].T, np.eye(3),
+                                                      atol=1e-6):
+        raise InputError(f"{path}: mount.matrix is not a rigid transform")
+    return {"X": X, "std": std, "cov": cov, "verdict": str(data.get("verdict", "")), "data": data}

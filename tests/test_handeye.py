@@ -1,0 +1,85 @@
+"""Hand-eye: the camera's mount on the flange from board views, against a simulated truth."""
+
+import math
+
+import numpy as np
+import pytest
+
+from symcal.kinematics.frames import tool_from_frame
+from symcal.kinematics.model_toml import load_model
+from symcal.kinematics.reference import link_transforms
+from symcal.sim.cell import board_views, look_at_poses, simulated_cell
+from symcal.sim.examples import _camera
+from symcal.vision.boards import board_from_spec
+from symcal.vision.handeye import _difference, hand_eye, _rvec
+
+
+@pytest.fixture(scope="module")
+def cell():
+    model = load_model("tx60")
+    return simulated_cell(model, _camera(), board_from_spec("chessboard:9x6:25"), {}, seed=3)
+
+
+def _board_centre(cell):
+    return cell.board_pose[:3, :3] @ np.array([100.0, 62.5, 0]) + cell.board_pose[:3, 3]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_mount_within_tolerance_and_three_std(cell, seed):
+    rng = np.random.default_rng(seed)
+    q = look_at_poses(cell.model, _board_centre(cell), (450, 600), rng, 20)
+    views = board_views(cell, q, 0.2, rng)
+    assert len(views) == 20
+    r = hand_eye(views, cell.camera, cell.model)
+    assert r.verdict == "ok", r.reason
+    ang, dist = _difference(r.X, cell.mount)
+    assert dist < 0.2 and ang < 0.05
+    # per component, in the flange frame, against the reported std
+    dt = r.X[:3, 3] - cell.mount[:3, 3]
+    dr = np.degrees(_rvec(r.X[:3, :3] @ cell.mount[:3, :3].T))
+    z = np.r_[dt / [r.std[k] for k in "xyz"], dr / [r.std[k] for k in ("rx", "ry", "rz")]]
+    assert np.all(np.abs(z) < 3), z
+    # the corner noise is recovered from the residuals
+    assert abs(r.sigma_px - 0.2) < 0.02
+    # the refinement is at least as good as every OpenCV start
+    assert all(r.rms_px <= m["rms_px"] + 1e-9 for m in r.methods.values())
+    assert {"tsai", "park", "horaud", "andreff", "daniilidis"} <= set(r.methods)
+
+
+def test_views_about_one_axis_get_the_verdict(cell):
+    # only the last joint turns: every relative rotation is about the flange axis
+    rng = np.random.default_rng(0)
+    q0 = look_at_poses(cell.model, _board_centre(cell), 500.0, rng, 1, max_tilt=10, min_tilt=10)[0]
+    q = np.repeat(q0[None], 12, 0)
+    q[:, 5] += np.linspace(-60, 60, 12)
+    views = board_views(cell, q, 0.2, rng)
+    r = hand_eye(views, cell.camera, cell.model)
+    assert r.verdict == "poor views"
+    assert "second" in r.reason and "axis" in r.reason
+
+
+def test_nearly_parallel_views_get_the_verdict(cell):
+    rng = np.random.default_rng(1)
+    c = _board_centre(cell)
+    pts = c + np.column_stack([rng.uniform(-40, 40, 10), rng.uniform(-40, 40, 10), np.zeros(10)])
+    q = np.array([look_at_poses(cell.model, p, 450.0, rng, 1, max_tilt=10.0, min_tilt=10.0,
+                                max_roll=0.0, azimuth=0.0)[0] for p in pts])
+    r = hand_eye(board_views(cell, q, 0.2, rng), cell.camera, cell.model)
+    assert r.verdict == "poor views"
+    assert "parallel" in r.reason
+
+
+def test_tool_row_of_a_frame_round_trips():
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        row = np.r_[rng.uniform(-180, 180), rng.uniform(-50, 50), rng.uniform(-90, 90),
+                    rng.uniform(-20, 20), rng.uniform(-20, 20)]
+        T = link_transforms(np.zeros(1), math.radians(row[0]), row[1], row[2],
+                            math.radians(row[3]), math.radians(row[4]))[0]
+        got, along = tool_from_frame(T)
+        assert np.allclose(got, row, atol=1e-9) and abs(along) < 1e-9
+        # the optical centre moved along the axis: the same row, `along` says by how much
+        T2 = T.copy()
+        T2[:3, 3] += 7.5 * T[:3, 2]
+        got, along = tool_from_frame(T2)
+        assert np.allclose(got, row, atol=1e-9) and abs(along - 7.5) < 1e-9
