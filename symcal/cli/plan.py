@@ -69,7 +69,8 @@ def cmd_plan(args) -> int:
                            standoffs=_floats(args.standoffs, "--standoffs"),
                            max_tilt=40.0 if args.max_tilt is None else args.max_tilt, z_min=args.z_min, min_wrist=args.min_wrist,
                            pair_views=args.pair_candidates,
-                           gauges=_floats(args.gauges, "--gauges"), seed=args.seed)
+                           gauges=_floats(args.gauges, "--gauges"), seed=args.seed,
+                           limit_margin=args.margin if args.poses_out else 0.0)
     st = PlanSettings(n_poses=args.n_poses, n_pairs=args.pairs, criterion=args.criterion,
                       min_per_sphere=args.min_per_sphere, n_spheres=args.n_spheres,
                       sigma_point=args.sigma, random_draws=args.random_draws, seed=args.seed)
@@ -89,6 +90,10 @@ def cmd_plan(args) -> int:
         plan_figure(plan, path)
 
     _write_outputs(args, plan.campaign, comments, r, figure)
+    if args.poses_out:
+        from ..planning.poses import pose_files_for_plan
+        print(pose_files_for_plan(plan.model, plan.campaign, args.camera, args.diameter,
+                                  args.approach, args.margin, args.poses_out, {"plan": args.out}))
     print(_summary(r, args))
     extra = [p for p in (args.report, args.plot) if p]
     if extra:
@@ -369,11 +374,18 @@ def add_parsers(sub) -> None:
     s.add_argument("--socket-axis", default="0,0,1",
                    help="with --kind contact: the sockets' axis, base frame (default vertical)")
     s.add_argument("--margin", type=float, default=5.0,
-                   help="with --kind contact: degrees inside every joint limit (default 5)")
+                   help="degrees inside every joint limit (default 5): contact targets, and the "
+                        "check of --poses-out")
+    s.add_argument("--poses-out", help="pose file a robot can run (CSV, and its .json): approach "
+                                       "poses, limit check, expected image (--camera, --diameter)")
+    s.add_argument("--camera", help="camera file, for --poses-out")
+    s.add_argument("--diameter", type=float, help="sphere diameter [mm], for --poses-out")
+    s.add_argument("--approach", type=float, default=100.0,
+                   help="mm the approach poses back off along the optical axis (default 100)")
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
     s.set_defaults(func=cmd_plan, force=False,
-                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment", "choose_from", "sockets"),
-                                    outputs=("out", "report"),
+                    files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment", "choose_from", "sockets", "camera"),
+                                    outputs=("out", "report", "poses_out"),
                                     plots=("plot",)))  # a plan is never made at a forced result

@@ -52,6 +52,9 @@ class CandidateSettings:
         Where pair starts are drawn; None: the spheres' bounding box, 100 mm
         wider in x and y.
     pair_max_tilt : float, [deg]
+    limit_margin : float, [deg]
+        Candidates keep every joint this far inside its limits (``plan --poses-out``
+        uses ``--margin``; 0: the limits themselves).
     q_home : tuple of float, [deg]
         For joints whose range exceeds 360 deg, the representative nearest to
         this configuration is used.
@@ -70,6 +73,7 @@ class CandidateSettings:
     pair_max_tilt: float = 25.0
     q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
     seed: int = 0
+    limit_margin: float = 0.0
 
     def check(self):
         if self.views_per_sphere < 1:
@@ -216,6 +220,10 @@ def _usable(ik, T, s: CandidateSettings, z_min: float, p_file=None):
         flange = ik.chain.flange_pose(q, p_file)[:, 2, 3]
         cam = ik.chain.tool_pose(q, p_file)[:, 2, 3]
         good = (flange >= z_min) & (cam >= z_min)
+        if s.limit_margin > 0:
+            lim = model.limits
+            good &= np.all((q >= lim[:, 0] + s.limit_margin) & (q <= lim[:, 1] - s.limit_margin),
+                           axis=1)
         if isinstance(ik, IK):  # the 6R wrist singularity: q5 + theta5 away from 0, 180
             wrist = np.abs(np.sin(np.radians(q[:, 4] + model.value("theta5"))))
             good &= wrist >= np.sin(np.radians(s.min_wrist))
