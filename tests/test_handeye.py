@@ -83,3 +83,28 @@ def test_tool_row_of_a_frame_round_trips():
         T2[:3, 3] += 7.5 * T[:3, 2]
         got, along = tool_from_frame(T2)
         assert np.allclose(got, row, atol=1e-9) and abs(along - 7.5) < 1e-9
+
+
+def test_any_mount_is_held_exactly_by_the_model():
+    # random mounts (any roll against the offset's direction): the last link's a and the
+    # tool row reproduce the camera frame, its origin at the optical centre
+    import cv2
+
+    from symcal.kinematics.chain import Chain
+    from symcal.kinematics.frames import mount_in_model
+
+    model = load_model("tx60")
+    rng = np.random.default_rng(2)
+    F = Chain(model).flange_pose([[0, 0, 0, 0, 0, 0]])[0]
+    for _ in range(20):
+        X = np.eye(4)
+        X[:3, :3] = cv2.Rodrigues(rng.normal(size=3) * np.r_[0.1, 0.1, 2.0])[0]
+        X[:3, 3] = rng.uniform(-80, 80, 3)
+        values, along = mount_in_model(model, X)
+        m = model.with_deviations({k: v - model.value(k) for k, v in values.items()})
+        T = Chain(m).tool_pose([[0, 0, 0, 0, 0, 0]])[0]
+        T[:3, 3] += along * T[:3, 2]
+        assert np.allclose(T, F @ X, atol=1e-9)
+        theta = np.radians(values["theta7"])
+        if abs(np.sin(theta)) > 0.2:  # a shift along the last link's x holds it
+            assert abs(along) < 1e-9

@@ -18,7 +18,7 @@ from symcal.vision.boards import board_from_spec
 from symcal.vision.camera import Camera, camera_to_file
 from symcal.vision.detect import measure_sphere
 from symcal.vision.handeye import _difference, hand_eye
-from symcal.vision.handeye_io import model_with_tool, mount_tool
+from symcal.vision.handeye_io import model_with_mount, mount_tool
 from symcal.vision.locate import locate_sphere
 
 SPHERES = {"S1": [420.0, -120.0, -150.0], "S2": [420.0, 120.0, -150.0],
@@ -37,8 +37,8 @@ def test_centres_within_a_tenth_of_a_mm_and_three_std():
     views = board_views(cell, look_at_poses(model, _centre(cell), (450, 600), rng, 20), 0.2,
                         rng)
     he = hand_eye(views, cell.camera, model)
-    row, _, along = mount_tool(he)
-    user = model_with_tool(model, row)  # the user points the camera with the mount found
+    values, _, along = mount_tool(he, model)
+    user = model_with_mount(model, values)  # the user points the camera with the mount found
     for name, P in cell.spheres.items():
         guess = P + rng.normal(0, 5, 3)  # where the user believes the sphere is
         q = look_at_poses(user, guess, 200 + along, rng, 5, max_tilt=30)
@@ -94,11 +94,14 @@ def test_handeye_and_locate_commands_on_rendered_images(tmp_path, capsys):
     dr = np.degrees(cv2.Rodrigues(X[:3, :3] @ cell.mount[:3, :3].T)[0].ravel())
     assert np.all(np.abs(dt) < 3 * np.array([sd[k] for k in "xyz"])), (dt, sd)
     assert np.all(np.abs(dr) < 3 * np.array([sd[k] for k in ("rx", "ry", "rz")])), (dr, sd)
-    # the model written carries the mount as its tool, and reproduces it
-    assert np.allclose(Chain(load_model(str(tool))).tool_transform()[:3, :3], X[:3, :3],
-                       atol=1e-9)
-    user = model_with_tool(model, [data["tool"][f"{k}7"]
-                                   for k in ("theta", "d", "a", "alpha", "beta")])
+    # the model written carries the mount, and reproduces it (at any joints)
+    user = load_model(str(tool))
+    q0 = np.array([[10.0, 20, 90, 30, 40, 50]])
+    T_user = Chain(user).tool_pose(q0)[0]
+    T_want = Chain(model).flange_pose(q0)[0] @ X
+    assert abs(data["tool"]["along_mm"]) < 1e-6
+    assert np.allclose(T_user, T_want, atol=1e-6)
+    assert "a6" in user.identified
     (tmp_path / "loc").mkdir()
     names, groups, qs = [], [], []
     for name in cell.spheres:

@@ -29,7 +29,7 @@ def cmd_camera_handeye(args) -> int:
     from ..vision.boards import board_from_spec
     from ..vision.camera import camera_from_file
     from ..vision.handeye import hand_eye
-    from ..vision.handeye_io import (handeye_to_dict, model_with_tool, read_joints,
+    from ..vision.handeye_io import (handeye_to_dict, model_with_mount, read_joints,
                                      views_from_images, write_handeye_json)
 
     model = load_model(args.model)
@@ -42,7 +42,6 @@ def cmd_camera_handeye(args) -> int:
         _warn(why)
     r = hand_eye(views, camera, model)
     data = handeye_to_dict(r, model, Chain(model).tool_transform())
-    n = model.n_joints + 1
     tool, sd = data["tool"], data["tool"]["std"]
     print(f"{len(views)} of {len(args.images)} views; reprojection rms {r.rms_px:.3f} px "
           f"(corner noise {r.sigma_px:.3f} px); start: {r.start} (OpenCV)")
@@ -54,9 +53,9 @@ def cmd_camera_handeye(args) -> int:
     print(f"mount: xyz {' '.join(f'{v:.3f}' for v in r.X[:3, 3])} mm ± "
           f"{st['x']:.3f} {st['y']:.3f} {st['z']:.3f}; rotation ± {st['rx']:.4f} {st['ry']:.4f} "
           f"{st['rz']:.4f} deg (1 std, flange frame)")
-    print("[tool] " + "  ".join(f"{k} = {tool[f'{k}{n}']:.4f} ± {sd[f'{k}{n}']:.4f}"
-                                for k in ("theta", "d", "a", "alpha", "beta"))
-          + f"; optical centre {tool['along_mm']:+.2f} mm along the axis")
+    vals = {k: v for k, v in tool.items() if k not in ("std", "along_mm")}
+    print("model: " + "  ".join(f"{k} = {v:.4f} ± {sd[k]:.4f}" for k, v in vals.items())
+          + f"; optical centre {tool['along_mm']:+.2f} mm along the axis from the tool origin")
     if "from_nominal" in data:
         fn = data["from_nominal"]
         print(f"off the model's nominal tool by {fn['translation_mm']:.2f} mm and "
@@ -71,12 +70,11 @@ def cmd_camera_handeye(args) -> int:
             _warn(f"{args.out_model} not written: the views do not determine the mount")
         return EXIT_NOT_CONVERGED
     if args.out_model:
-        cell = model_with_tool(model, [tool[f"{k}{n}"] for k in ("theta", "d", "a", "alpha",
-                                                                 "beta")])
+        cell = model_with_mount(model, vals)
         model_to_toml(cell, args.out_model, header=(
             f"{model.name} with the camera mount of symcal camera handeye ({args.out}):\n"
-            f"{len(views)} board views, rms {r.rms_px:.3f} px; [tool] std "
-            + " ".join(f"{k}{n} {sd[f'{k}{n}']:.4f}" for k in ("theta", "d", "a", "alpha", "beta"))
+            f"{len(views)} board views, rms {r.rms_px:.3f} px; std "
+            + " ".join(f"{k} {sd[k]:.4f}" for k in vals)
             + f"\noptical centre {tool['along_mm']:+.3f} mm along the optical axis from the tool "
               "origin"))
         print(f"wrote {args.out_model}")

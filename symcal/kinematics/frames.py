@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["rotation_from_rpy", "rpy_from_rotation", "camera_frames_looking_at"]
+__all__ = ["rotation_from_rpy", "rpy_from_rotation", "camera_frames_looking_at", "tool_from_frame",
+           "mount_in_model"]
 
 
 def rotation_from_rpy(rpy_rad) -> np.ndarray:
@@ -92,3 +93,51 @@ def tool_from_frame(X):
         a, d = float(c @ u), float(c[2])
         s = 0.0
     return np.array([np.degrees(theta), d, a, np.degrees(alpha), np.degrees(beta)]), float(-s)
+
+
+def mount_in_model(model, X) -> tuple:
+    """A camera frame on the flange as the model's own parameters: its ``[tool]`` row and
+    the last link's ``a``.
+
+    The paper's tool row alone holds only cameras mounted radially (the optical
+    centre in the vertical plane of the flange at the row's azimuth ``theta``).
+    Any other mount is held exactly by shifting the flange point along the last
+    link's ``x`` (``a_n``: it comes after the last joint's rotation, so it is
+    part of the tool), until the optical centre is in that plane; the row then
+    puts its origin at the optical centre (``along`` 0). Where that shift is
+    ill-conditioned (the row's ``theta`` within about 12 deg of the last
+    link's x axis), ``a_n`` stays and the row's origin slides along the optical
+    axis instead (``along`` says by how much; see :func:`tool_from_frame`).
+
+    Parameters
+    ----------
+    model : RobotModel
+    X : ndarray, shape (4, 4), [mm]
+        The camera frame in the flange frame of `model`'s nominal values.
+
+    Returns
+    -------
+    values : dict
+        ``{"a<n>": ..., "theta<n+1>": ..., "d<n+1>": ..., ...}`` absolute values
+        [mm, deg] for the model.
+    along : float, [mm]
+    """
+    X = np.asarray(X, float)
+    n = model.n_joints
+    al, be = np.radians(model.nominal[n - 1, 3:5])
+    R6 = np.array([[1, 0, 0], [0, np.cos(al), -np.sin(al)], [0, np.sin(al), np.cos(al)]]) @ \
+        np.array([[np.cos(be), 0, np.sin(be)], [0, 1, 0], [-np.sin(be), 0, np.cos(be)]])
+    w = R6.T @ np.array([1.0, 0, 0])
+    row, along = tool_from_frame(X)
+    th = np.radians(row[0])
+    normal = np.array([-np.sin(th), np.cos(th), 0.0])
+    shift = 0.0
+    if abs(normal @ w) > 0.2:
+        shift = float(normal @ X[:3, 3] / (normal @ w))
+        X2 = X.copy()
+        X2[:3, 3] = X[:3, 3] - shift * w
+        row, along = tool_from_frame(X2)
+    values = {f"a{n}": float(model.nominal[n - 1, 2] + shift)}
+    values.update({f"{k}{n + 1}": float(v) for k, v in zip(("theta", "d", "a", "alpha", "beta"),
+                                                            row)})
+    return values, along

@@ -11,12 +11,12 @@ what the true camera then sees is projected or rendered.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..kinematics.chain import Chain
-from ..kinematics.frames import camera_frames_looking_at, tool_from_frame
+from ..kinematics.frames import camera_frames_looking_at, mount_in_model
 from ..kinematics.model import RobotModel
 
 __all__ = ["Cell", "simulated_cell", "look_at_poses", "board_views", "board_images",
@@ -32,7 +32,8 @@ class Cell:
     model : RobotModel
         The nominal model the user has.
     truth : RobotModel
-        The true arm, its tool the true mount in the ``[tool]`` form.
+        The true arm, the true mount in its last link's ``a`` and its ``[tool]``
+        (:func:`symcal.kinematics.frames.mount_in_model`).
     along : float, [mm]
         The true optical centre's place on the optical axis from the truth's tool
         origin (:func:`symcal.kinematics.frames.tool_from_frame`).
@@ -63,10 +64,9 @@ class Cell:
 
     @property
     def mount(self) -> np.ndarray:
-        """The true camera frame in the flange frame, shape (4, 4) [mm]."""
-        X = Chain(self.truth).tool_transform()
-        X[:3, 3] += self.along * X[:3, 2]
-        return X
+        """The true camera frame in the flange frame of the model's nominal last link,
+        shape (4, 4) [mm]: what the hand-eye step finds."""
+        return np.array(self.extra["mount"])
 
 
 def _random_rotation(rng, angle_deg):
@@ -96,12 +96,10 @@ def simulated_cell(model: RobotModel, camera, board, spheres: dict, deviations=N
     X[:3, :3] = _random_rotation(rng, mount_deg) @ X0[:3, :3]
     u = rng.normal(size=3)
     X[:3, 3] = X0[:3, 3] + mount_mm * u / np.linalg.norm(u)
-    row, along = tool_from_frame(X)
+    values, along = mount_in_model(model, X)
     devs = {k: v for k, v in (deviations or {}).items() if not k.endswith(str(n + 1))}
     truth = model.with_deviations(devs, name=model.name + " (truth)")
-    nominal = np.array(truth.nominal)
-    nominal[n] = row
-    truth = replace(truth, nominal=nominal)
+    truth = truth.with_deviations({k: v - truth.value(k) for k, v in values.items()})
     yaw = rng.uniform(-math.pi, math.pi)
     Y = np.eye(4)
     Y[:3, :3] = np.array([[math.cos(yaw), -math.sin(yaw), 0], [math.sin(yaw), math.cos(yaw), 0],
@@ -110,7 +108,7 @@ def simulated_cell(model: RobotModel, camera, board, spheres: dict, deviations=N
     mid = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
     Y[:3, 3] = np.asarray(board_centre, float) - Y[:3, :3] @ mid
     return Cell(model, truth, along, camera, board, Y,
-                {k: np.asarray(v, float) for k, v in spheres.items()}, diameter)
+                {k: np.asarray(v, float) for k, v in spheres.items()}, diameter, {"mount": X})
 
 
 def look_at_poses(model: RobotModel, points, standoff, rng, n: int, max_tilt: float = 35.0,

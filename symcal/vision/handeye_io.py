@@ -8,9 +8,10 @@ joint angles [deg] it was taken at. Images are matched by file name. For
 **Result JSON** (``symcal camera handeye --out``): ``verdict`` and ``reason``
 first, then ``mount`` (the camera frame in the flange frame: ``matrix``
 4x4 [mm], ``xyz`` [mm], ``rpy`` [deg] (URDF roll-pitch-yaw), their ``std``),
-``tool`` (``theta d a alpha beta`` of the model's ``[tool]`` table
-[deg, mm, mm, deg, deg], their ``std`` and ``along``: where the optical centre
-lies on the optical axis from the tool origin [mm]), ``board`` (its frame in
+``tool`` (the model's values that hold the mount: the last link's ``a`` and
+``theta d a alpha beta`` of the ``[tool]`` table [mm, deg], their ``std`` and
+``along``: where the optical centre lies on the optical axis from the tool
+origin [mm], 0 but where :func:`symcal.kinematics.frames.mount_in_model` says), ``board`` (its frame in
 the base frame), the reprojection figures, the views' spread and condition
 and every OpenCV method against the refined mount.
 """
@@ -19,7 +20,6 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +27,7 @@ import numpy as np
 from .._io import atomic_write
 from ..errors import CampaignError, InputError
 
-__all__ = ["read_joints", "views_from_images", "mount_tool", "model_with_tool",
+__all__ = ["read_joints", "views_from_images", "mount_tool", "model_with_mount",
            "handeye_to_dict", "write_handeye_json", "read_handeye_json"]
 
 
@@ -114,38 +114,45 @@ def views_from_images(paths, joints: dict, board, camera, source="joints file"):
     return views, failed
 
 
-def mount_tool(result) -> tuple:
-    """The mount as the ``[tool]`` row, its std and ``along``.
+def mount_tool(result, model) -> tuple:
+    """The mount as the model's parameters, their std and ``along``.
 
     Returns
     -------
-    row, std : ndarray, shape (5,), [deg, mm, mm, deg, deg]
-        ``theta d a alpha beta`` (:func:`symcal.kinematics.frames.tool_from_frame`)
-        and their std, propagated from the mount's covariance.
+    values, std : dict
+        ``{name: value}`` [mm, deg] of the last link's ``a`` and the ``[tool]``
+        row (:func:`symcal.kinematics.frames.mount_in_model`), and their std,
+        propagated from the mount's covariance.
     along : float, [mm]
     """
-    from ..kinematics.frames import tool_from_frame
+    from ..kinematics.frames import mount_in_model
     from .handeye import _apply
 
-    row, along = tool_from_frame(result.X)
-    J = np.zeros((5, 6))
+    values, along = mount_in_model(model, result.X)
+    names = list(values)
+    J = np.zeros((len(names), 6))
     h = np.r_[[1e-6] * 3, [1e-4] * 3]
     for k in range(6):
         d = np.zeros(12)
         d[k] = h[k]
-        Xp, _ = _apply(result.X, np.eye(4), d)
+        vp = mount_in_model(model, _apply(result.X, np.eye(4), d)[0])[0]
         d[k] = -h[k]
-        Xm, _ = _apply(result.X, np.eye(4), d)
-        J[:, k] = (tool_from_frame(Xp)[0] - tool_from_frame(Xm)[0]) / (2 * h[k])
-    cov = J @ result.cov[:6, :6] @ J.T
-    return row, np.sqrt(np.clip(np.diag(cov), 0, None)), along
+        vm = mount_in_model(model, _apply(result.X, np.eye(4), d)[0])[0]
+        J[:, k] = [(vp[n] - vm[n]) / (2 * h[k]) for n in names]
+    sd = np.sqrt(np.clip(np.diag(J @ result.cov[:6, :6] @ J.T), 0, None))
+    return values, dict(zip(names, map(float, sd))), along
 
 
-def model_with_tool(model, row, name: str | None = None):
-    """A copy of `model` whose ``[tool]`` nominal values are `row` [deg, mm, mm, deg, deg]."""
-    nominal = np.array(model.nominal)
-    nominal[-1] = row
-    return replace(model, nominal=nominal, name=name or model.name)
+def model_with_mount(model, values: dict, name: str | None = None):
+    """A copy of `model` with the mount's `values` as nominal values; a frame tool's
+    last-link ``a`` joins the identified parameters (with the row's ``theta, a, alpha,
+    beta`` it holds every mount a point constraint sees)."""
+    model = model.with_deviations({k: v - model.value(k) for k, v in values.items()},
+                                  name=name or model.name)
+    n = model.n_joints
+    if model.tool_kind == "frame" and f"a{n}" not in model.identified:
+        model = model.with_identified([*model.identified, f"a{n}"])
+    return model
 
 
 def _frame_dict(T, std6=None) -> dict:
@@ -160,15 +167,11 @@ def _frame_dict(T, std6=None) -> dict:
 
 def handeye_to_dict(result, model, nominal_tool=None) -> dict:
     """The result JSON's content (see the module)."""
-    row, std, along = mount_tool(result)
-    keys = ("theta", "d", "a", "alpha", "beta")
-    n = model.n_joints + 1
-    tool = {f"{k}{n}": float(v) for k, v in zip(keys, row)}
+    tool, std, along = mount_tool(result, model)
     out = {"verdict": result.verdict, "reason": result.reason,
            "mount": _frame_dict(result.X, {k: result.std[k] for k in
                                            ("x", "y", "z", "rx", "ry", "rz")}),
-           "tool": {**tool, "std": {f"{k}{n}": float(v) for k, v in zip(keys, std)},
-                    "along_mm": along},
+           "tool": {**tool, "std": std, "along_mm": along},
            "board": _frame_dict(result.Y, {k[6:]: v for k, v in result.std.items()
                                            if k.startswith("board_")}),
            "rms_px": result.rms_px, "sigma_px": result.sigma_px, "views": len(result.per_view_rms_px),
