@@ -33,6 +33,12 @@ def cmd_camera_handeye(args) -> int:
                                      views_from_images, write_handeye_json)
 
     model = load_model(args.model)
+    arm, p_file = model, None
+    if args.result or args.calibrated:
+        from ._common import _calibrated
+
+        arm, _, _ = _calibrated(args, model)  # the flange of the calibrated arm
+        p_file = arm.nominal_vector()
     board = board_from_spec(args.board)
     camera = camera_from_file(args.camera)
     _images_exist(args.images)
@@ -40,8 +46,8 @@ def cmd_camera_handeye(args) -> int:
     views, failed = views_from_images(args.images, joints, board, camera)
     for why in failed:
         _warn(why)
-    r = hand_eye(views, camera, model)
-    data = handeye_to_dict(r, model, Chain(model).tool_transform())
+    r = hand_eye(views, camera, model, p_file, corner_noise=args.corner_noise)
+    data = handeye_to_dict(r, arm, Chain(model).tool_transform())
     tool, sd = data["tool"], data["tool"]["std"]
     print(f"{len(views)} of {len(args.images)} views; reprojection rms {r.rms_px:.3f} px "
           f"(corner noise {r.sigma_px:.3f} px); start: {r.start} (OpenCV)")
@@ -64,7 +70,7 @@ def cmd_camera_handeye(args) -> int:
           f"axes; condition {r.condition:.3g}")
     write_handeye_json(data, args.out)
     print(f"wrote {args.out}")
-    if not r.ok:
+    if r.verdict == "poor views":
         print(f"verdict: poor views: {r.reason}")
         if args.out_model:
             _warn(f"{args.out_model} not written: the views do not determine the mount")
@@ -81,6 +87,9 @@ def cmd_camera_handeye(args) -> int:
     if abs(tool["along_mm"]) > 50:
         _warn(f"the optical centre lies {tool['along_mm']:+.1f} mm along the optical axis from "
               "the [tool] origin: the camera's roll is far from its offset's direction")
+    if r.verdict != "ok":
+        print(f"verdict: {r.verdict}: {r.reason}")
+        return EXIT_NOT_CONVERGED
     print("verdict: ok")
     return EXIT_OK
 
@@ -98,9 +107,12 @@ def cmd_locate(args) -> int:
     model = load_model(args.model)
     camera = camera_from_file(args.camera)
     he = read_handeye_json(args.handeye)
-    if he["verdict"] != "ok":
-        raise InputError(f"{args.handeye}: verdict {he['verdict']!r}: the mount is not "
+    if he["verdict"] == "poor views":
+        raise InputError(f"{args.handeye}: verdict 'poor views': the mount is not "
                          "determined (take the views it asks for)")
+    if he["verdict"] != "ok":
+        _warn(f"{args.handeye}: verdict {he['verdict']!r}: the centres carry the arm's errors "
+              "(a start for plan; the solve finds the spheres itself)")
     _images_exist(args.images)
     joints = read_joints(args.joints, model.n_joints, groups=True)
     results = measure_images(args.images, camera, args.diameter)
@@ -159,8 +171,15 @@ def add_parsers(sub) -> None:
     s.add_argument("images", nargs="+", metavar="IMAGE")
     s.add_argument("--out", required=True, help="hand-eye result JSON to write")
     s.add_argument("--out-model", help="the model with the mount as its [tool], TOML to write")
+    s.add_argument("--result", help="result JSON of symcal solve: the views' flange on the "
+                                    "calibrated arm (the second pass)")
+    s.add_argument("--calibrated", help="calibrated model TOML (instead of --result)")
+    s.add_argument("--force", action="store_true", help="use a result that is not 'calibrated'")
+    s.add_argument("--corner-noise", type=float, default=0.3, metavar="PX",
+                   help="corner noise of a sharp board [px] the views are judged at (default "
+                        "0.3); more scatter than twice it: verdict 'arm errors'")
     s.set_defaults(func=cmd_camera_handeye,
-                   files=FileRoles(inputs=("camera", "joints", "images"),
+                   files=FileRoles(inputs=("camera", "joints", "images", "result", "calibrated"),
                                    outputs=("out", "out_model"), positional=("images",)))
     s = sub.add_parser("locate", help="sphere centres in the base frame from a few images each "
                                       "(the nominal arm, the hand-eye mount)")

@@ -16,8 +16,12 @@ every board corner ``P`` projects to ``pi(X^-1 F_i^-1 Y P)`` in view ``i``.
    three principal axes. Rotations about a single axis leave the mount's
    translation along it free (Tsai and Lenz's degeneracy), so a view set whose
    second spread is below :data:`MIN_SPREAD_DEG` gets the verdict ``poor
-   views`` with what to add, as does one whose mount std is not well inside
-   the solve's deviation bounds (:func:`mount_std_limits`).
+   views`` with what to add, as does one whose mount std (at the corner
+   noise of a sharp board, :data:`CORNER_NOISE_PX`) is not well inside the
+   solve's deviation bounds (:func:`mount_std_limits`). Corners that scatter
+   far more than that noise say the nominal arm is off: verdict ``arm
+   errors``, the mount a start for a calibration, after which the step runs
+   again on the calibrated arm.
 
 The mount is also given in the model's ``[tool]`` form (:mod:`symcal.vision.toolform`).
 Units: mm and degrees outside, radians inside.
@@ -34,7 +38,7 @@ from ..errors import InputError
 from .camera import Camera
 from .render import distort_normalized
 
-__all__ = ["BoardView", "HandEyeResult", "hand_eye", "MIN_SPREAD_DEG", "MIN_VIEWS",
+__all__ = ["BoardView", "HandEyeResult", "hand_eye", "MIN_SPREAD_DEG", "MIN_VIEWS", "CORNER_NOISE_PX",
            "METHODS", "mount_std_limits", "view_spread"]
 
 #: The second-largest rms spread [deg] of the flange's orientation a view set needs:
@@ -42,6 +46,9 @@ __all__ = ["BoardView", "HandEyeResult", "hand_eye", "MIN_SPREAD_DEG", "MIN_VIEW
 MIN_SPREAD_DEG = 5.0
 #: Views the hand-eye step needs at least (three give two relative motions).
 MIN_VIEWS = 3
+#: Corner noise [px] a view set is judged at: sub-pixel corners of a sharp board are
+#: 0.05-0.3 px; more scatter than twice this is the arm's (or wrong joints).
+CORNER_NOISE_PX = 0.3
 #: OpenCV's hand-eye solvers, by name.
 METHODS = ("tsai", "park", "horaud", "andreff", "daniilidis", "shah", "li")
 
@@ -94,9 +101,10 @@ class HandEyeResult:
         Rms spread of the flange orientations about their principal axes.
     condition : float
         Condition number of the refinement's scaled Jacobian.
-    verdict : {"ok", "poor views"}
+    verdict : {"ok", "poor views", "arm errors"}
     reason : str
-        What to add when the views are poor.
+        What to add when the views are poor; what to do when the corners
+        scatter beyond the corner noise (the arm's errors).
     """
 
     X: np.ndarray
@@ -262,7 +270,8 @@ def _check_views(views, n_joints):
             raise InputError(f"{v.name}: {np.size(v.q)} joint angles, the model has {n_joints}")
 
 
-def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS) -> HandEyeResult:
+def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
+             corner_noise: float = CORNER_NOISE_PX) -> HandEyeResult:
     """The camera's pose on the flange and the board's in the base frame.
 
     Parameters
@@ -275,6 +284,9 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS) -> Hand
     p_file : ndarray, shape (n_params,), [mm, deg], optional
     methods : tuple of str
         OpenCV methods to start from (:data:`METHODS`).
+    corner_noise : float, [px]
+        The corner noise a view set is judged at; corners that scatter more
+        than twice it say the arm (or the joints) are off: verdict ``arm errors``.
 
     Raises
     ------
@@ -306,10 +318,11 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS) -> Hand
     sol = least_squares(_residuals, zero, args=(X0, Y0, Finv, views, camera), method="lm",
                         x_scale=np.r_[[1e-3] * 3, [1.0] * 3, [1e-3] * 3, [1.0] * 3])
     X, Y = _apply(X0, Y0, sol.x)
-    return _summarise(sol, X, Y, views, camera, F, starts, rms, best, model)
+    return _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise)
 
 
-def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model) -> HandEyeResult:
+def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model,
+               corner_noise) -> HandEyeResult:
     r = sol.fun
     n_res, n_par = r.size, 12
     sigma = float(np.sqrt(np.sum(r ** 2) / max(n_res - n_par, 1)))
@@ -334,7 +347,16 @@ def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model) -> HandEye
         ang, dist = _difference(Xm, X)
         methods[m] = {"rotation_deg": ang, "translation_mm": dist, "rms_px": rms[m]}
     spread = view_spread(F)
-    verdict, reason = _verdict(spread, std, condition, model, len(views))
+    geometric = {k: v * corner_noise / sigma for k, v in std.items()}  # at the nominal noise
+    verdict, reason = _verdict(spread, geometric, condition, model, len(views))
+    if not reason.startswith("the mount's std") and verdict != "ok":
+        pass  # the views' geometry fails: nothing else counts
+    elif sigma > 2 * corner_noise:
+        verdict, reason = "arm errors", (
+            f"the corners scatter {sigma:.2f} px, more than twice the {corner_noise:g} px of a "
+            "sharp board: the nominal arm is off (or the joints do not belong to the images); "
+            "this mount is a start, off by up to the arm's errors: calibrate with it, then run "
+            "camera handeye again on the calibrated arm (--result)")
     return HandEyeResult(X, Y, cov, std, float(np.sqrt(np.mean(r ** 2))), sigma, per_view,
                          methods, best, spread, condition, verdict, reason,
                          n_corners=n_res // 2)
@@ -352,7 +374,8 @@ def _verdict(spread, std, condition, model, n_views) -> tuple:
         return "poor views", (f"the flange turns by {spread[1]:.1f} deg rms about its second "
                               f"axis (at least {MIN_SPREAD_DEG:g} needed): {_advice(spread)}")
     if worst_mm > lim_mm or worst_deg > lim_deg:
-        return "poor views", (f"the mount's std is {worst_mm:.3f} mm and {worst_deg:.4f} deg, "
+        return "poor views", (f"the mount's std (at the corner noise of a sharp board) is "
+                              f"{worst_mm:.3f} mm and {worst_deg:.4f} deg, "
                               f"above {lim_mm:.3f} mm and {lim_deg:.4f} deg (a tenth of the "
                               f"solve's bounds at 3 std): add views ({n_views} now, 15 to 25 "
                               "usual), tilt them more, bring the board closer")

@@ -143,16 +143,35 @@ def mount_tool(result, model) -> tuple:
     return values, dict(zip(names, map(float, sd))), along
 
 
+#: Deviation bound [mm] of the mount's offsets in the model: a mount found on the nominal
+#: arm is off by the arm's errors (several mm at the board's distance), and a bracket is
+#: the least known part of a cell (as ``urdf import`` bounds a tool's offsets).
+MOUNT_BOUND_MM = 25.0
+
+
 def model_with_mount(model, values: dict, name: str | None = None):
-    """A copy of `model` with the mount's `values` as nominal values; a frame tool's
-    last-link ``a`` joins the identified parameters (with the row's ``theta, a, alpha,
-    beta`` it holds every mount a point constraint sees)."""
+    """A copy of `model` with the mount's `values` as nominal values.
+
+    A model in the paper's form identifies the tool's ``theta`` (the camera's
+    roll, tied there to the direction of its offset). With the last link's
+    ``a`` holding the rest of the mount, the roll is free of the offset: it is
+    what the hand-eye step measures best (its std is a few millidegrees) and
+    what centred views of a sphere do not see (a roll about the optical axis
+    leaves a centred sphere where it is). So ``theta<n+1>`` is fixed at the
+    hand-eye value and ``a<n>`` identified in its place: with the tool's ``a``,
+    ``alpha`` and ``beta`` these hold the optical axis (the four parameters a
+    point constraint sees). Their offsets get the bounds :data:`MOUNT_BOUND_MM`.
+    """
     model = model.with_deviations({k: v - model.value(k) for k, v in values.items()},
                                   name=name or model.name)
     n = model.n_joints
-    if model.tool_kind == "frame" and f"a{n}" not in model.identified:
-        model = model.with_identified([*model.identified, f"a{n}"])
-    return model
+    ident = list(model.identified)
+    if model.tool_kind == "frame" and f"a{n}" not in ident and f"theta{n + 1}" in ident:
+        ident = [p for p in ident if p != f"theta{n + 1}"] + [f"a{n}"]
+        model = model.with_identified(ident)
+    wide = {p: (-MOUNT_BOUND_MM, MOUNT_BOUND_MM) for p in (f"a{n}", f"a{n + 1}", f"d{n + 1}")
+            if p in model.identified and p not in model.bound_overrides}
+    return model.with_bounds(wide) if wide else model
 
 
 def _frame_dict(T, std6=None) -> dict:

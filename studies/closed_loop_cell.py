@@ -1,0 +1,281 @@
+"""Closed loop from an unknown cell: camera, mount, spheres, plan, images, solve, verify.
+
+A simulated TX60 cell (Table 2 arm errors) whose camera mount is off the
+model's nominal tool by 5 mm and 3 deg (random directions), with spheres on
+stands at positions nobody measured (the user's guesses are 15 mm off). Every
+image is rendered (the analytic renderers) by the true arm and camera:
+
+1. ``camera calibrate``: board views held by hand (not on the robot);
+2. ``camera handeye``: board views from the robot, with its joints;
+3. ``locate``: a few images of each sphere, taken by pointing the camera (with
+   the mount just found) at the guesses;
+4. ``plan`` on the model with the mount found and the spheres located, its
+   pose file (approach poses, the joint-limit margin);
+5. the planned poses rendered on the true cell and ``measure``\\d;
+6. ``solve`` and ``verify`` (gauge moves and configuration scatter, against the truth).
+
+The reference is the same campaign (same plan settings and seed) made by a
+user who knew the true mount and the true sphere positions. Pass: the solve
+is ``calibrated``, every identified parameter is within 3 std of the truth,
+and the verification is within 1.2 times the reference's.
+
+    MPLBACKEND=Agg python studies/closed_loop_cell.py [--seed 0] [--out paper_figures]
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _common import parse, pyplot
+
+from symcal.fit.identify import Identification, SolveOptions
+from symcal.kinematics.chain import Chain
+from symcal.kinematics.frames import mount_in_model
+from symcal.kinematics.model_toml import load_model
+from symcal.measurements.campaign import Campaign
+from symcal.planning.candidates import CandidateSettings
+from symcal.planning.plan import PlanSettings, plan_campaign
+from symcal.planning.poses import pose_file_rows
+from symcal.sim.cell import board_images, look_at_poses, simulated_cell
+from symcal.sim.examples import EXAMPLE_CAMERA
+from symcal.sim.truth import paper_deviations
+from symcal.use.verify import verify_parameters
+from symcal.vision.boards import board_from_spec, render_board
+from symcal.vision.calibrate import calibrate_camera
+from symcal.vision.camera import Camera
+from symcal.vision.detect import measure_sphere
+from symcal.vision.handeye import BoardView, _difference, hand_eye
+from symcal.vision.handeye_io import model_with_mount, mount_tool
+from symcal.vision.locate import locate_sphere
+from symcal.vision.render import render_sphere
+
+SPHERES = {"S1": [420.0, -120.0, -150.0], "S2": [420.0, 120.0, -150.0],
+           "S3": [500.0, -60.0, -100.0], "S4": [500.0, 80.0, -120.0]}
+
+
+def calibrate_step(cell, rng, n):
+    """Hand-held board views (tilts 15-40 deg) -> the camera."""
+    import cv2
+
+    x0, y0, x1, y1 = cell.board.extent()
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    images = []
+    for k in range(n):
+        axis = rng.normal(size=3)
+        axis[2] *= 0.3
+        rv = axis / np.linalg.norm(axis) * np.radians(rng.uniform(15, 40))
+        R = cv2.Rodrigues(rv)[0]
+        tv = np.array([rng.uniform(-20, 20), rng.uniform(-15, 15), rng.uniform(520, 600)]) \
+            - R @ centre
+        images.append((f"cal{k}", render_board(cell.camera, cell.board, rv, tv, supersample=2,
+                                                noise=1.0, rng=rng)))
+    return calibrate_camera(images, cell.board, progress=False)
+
+
+def handeye_views(cell, rng, n):
+    """Board views from the robot (the corners found in rendered images)."""
+    c = cell.board_pose[:3, :3] @ np.array([100.0, 62.5, 0]) + cell.board_pose[:3, 3]
+    q = look_at_poses(cell.model, c, (480, 580), rng, n, max_tilt=30, min_tilt=10)
+    views = []
+    for k, (qq, img) in enumerate(zip(q, board_images(cell, q, rng=rng))):
+        found = cell.board.find(img)
+        if not isinstance(found, str):
+            views.append(BoardView(f"he{k}", qq, np.asarray(found[0], float).reshape(-1, 3),
+                                   np.asarray(found[1], float).reshape(-1, 2)))
+    return views
+
+
+def _handeye_figures(he, cell):
+    ang, dist = _difference(he.X, cell.mount)
+    return {"verdict": he.verdict, "reason": he.reason, "rotation_error_deg": ang,
+            "translation_error_mm": dist, "std": he.std, "rms_px": he.rms_px,
+            "methods": he.methods, "views": len(he.per_view_rms_px)}
+
+
+def _measure(cell, camera, q, P_base, rng):
+    """Render sphere images at poses `q` of points `P_base` on the true cell; measure them."""
+    T = cell.camera_pose(q)
+    m_true = np.einsum("mji,mj->mi", T[:, :3, :3], np.asarray(P_base) - T[:, :3, 3])
+    xyz, std, ok = [], [], []
+    for c in m_true:
+        m = measure_sphere(render_sphere(cell.camera, c, cell.diameter, noise_sigma=2.0,
+                                         blur_sigma=0.6, rng=rng), camera, cell.diameter)
+        xyz.append(m.xyz), std.append(m.std_xyz), ok.append(m.ok)
+    return np.array(xyz), np.array(std), np.array(ok)
+
+
+def locate_step(cell, camera, he, user, rng, n, guess_mm):
+    out = {}
+    for name, P in cell.spheres.items():
+        guess = P + rng.normal(0, guess_mm / np.sqrt(3), 3)
+        q = look_at_poses(user, guess, 180.0, rng, n, max_tilt=30)
+        xyz, std, ok = _measure(cell, camera, q, np.repeat(P[None], n, 0), rng)
+        F = Chain(cell.model).flange_pose(q[ok])
+        out[name] = locate_sphere(xyz[ok], std[ok], F, he.X, he.cov[:6, :6], name)
+    return out
+
+
+def campaign_step(cell, camera, model, spheres, st, cs, rng):
+    """Plan on `model` and `spheres`, render the plan on the true cell, measure it."""
+    plan = plan_campaign(model, spheres, st, cs)
+    c = plan.campaign
+    T = Chain(model).tool_pose(c.q)
+    P = np.einsum("nij,nj->ni", T[:, :3, :3], c.xyz) + T[:, :3, 3]  # where the model looks
+    for g in c.sphere_groups:
+        P[(c.group == g) & (c.kind == "point")] = cell.spheres[g]
+    for g in np.unique(c.group[c.kind == "distance"]):
+        i, j = np.nonzero(c.group == g)[0]
+        u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
+        P[j] = P[i] + c.length[i] * u  # the gauge has its length exactly
+    xyz, std, ok = _measure(cell, camera, c.q, P, rng)
+    if not ok.all():
+        raise SystemExit(f"{(~ok).sum()} planned images not measured")
+    lateral = np.sqrt(0.5 * (std[:, 0] ** 2 + std[:, 1] ** 2))
+    meas = Campaign(c.kind, c.group, c.q, xyz, c.length, c.line, "<rendered plan>",
+                    np.column_stack([lateral, std[:, 2]]))
+    return plan, meas.validate()
+
+
+def _truth_in_camera(cell, cam, nominal):
+    """The true cell with its mount in the frame the calibrated intrinsics define.
+
+    A principal point off by ``dc`` px tilts the camera frame the user measures
+    in by ``dc / f`` (the image centre is the optical axis); the tool's angles are
+    identified in that frame, so that is their truth. Returns the true model."""
+    import cv2
+
+    d = (cell.camera.K[:2, 2] - cam.K[:2, 2]) / cam.f
+    R_c = cv2.Rodrigues(np.array([-d[1], d[0], 0.0]))[0]  # true camera frame -> calibrated
+    X = cell.mount.copy()
+    X[:3, :3] = X[:3, :3] @ R_c.T
+    values, _ = mount_in_model(nominal, X)
+    return cell.truth.with_deviations({k: v - cell.truth.value(k) for k, v in values.items()})
+
+
+def solve_and_verify(model, campaign, truth):
+    r = Identification(model, campaign).solve(SolveOptions())
+    p_test = model.with_deviations(r.deviations()).nominal_vector()
+    p_true = truth.nominal_vector()
+    z = {n: (r.parameters[n]["deviation"] - (truth.value(n) - model.value(n)))
+         / r.parameters[n]["std"] for n in model.identified}
+    v = verify_parameters(model, p_test, p_true)
+    return r, z, {"gauge_mean_mm": v["gauge"]["mean_mm"], "gauge_max_mm": v["gauge"]["max_mm"],
+                  "configuration_mean_mm": v["configuration"]["mean_mm"],
+                  "configuration_max_mm": v["configuration"]["max_mm"]}
+
+
+def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0,
+        n_poses=60, n_pairs=10, candidates=120, pair_candidates=200, spheres=SPHERES,
+        mount=(5.0, 3.0)):
+    """The whole loop; returns the figures (see the module)."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    nominal = load_model("tx60")
+    if camera is None:
+        c = EXAMPLE_CAMERA
+        camera = Camera(np.array(c["K"]), np.array(c["dist"]), c["width"], c["height"])
+    arm = {k: v for k, v in paper_deviations().items() if not k.endswith("7")}
+    cell = simulated_cell(nominal, camera, board_from_spec("chessboard:9x6:25"), spheres,
+                          deviations=arm, mount_mm=mount[0], mount_deg=mount[1], seed=seed + 100)
+    out = {"seed": seed, "mount_off_nominal": dict(zip(("rotation_deg", "translation_mm"),
+                                                       _difference(Chain(nominal).tool_transform(),
+                                                                   cell.mount)))}
+    cal = calibrate_step(cell, rng, n_calib)
+    cam = cal.camera
+    out["camera"] = {"rms_px": cal.rms_px, "fx_error_px": float(cam.K[0, 0] - camera.K[0, 0]),
+                     "cx_error_px": float(cam.K[0, 2] - camera.K[0, 2])}
+    views = handeye_views(cell, rng, n_handeye)
+    truth = _truth_in_camera(cell, cam, nominal)
+    he = hand_eye(views, cam, nominal)
+    out["handeye"] = _handeye_figures(he, cell)
+    values, _, _ = mount_tool(he, nominal)
+    user = model_with_mount(nominal, values, name="TX60 with the hand-eye mount")
+    located = locate_step(cell, cam, he, user, rng, n_locate, guess_mm)
+    out["locate"] = {g: {"error_mm": (loc.centre - cell.spheres[g]).tolist(),
+                         "std_mm": loc.std.tolist()} for g, loc in located.items()}
+    st = PlanSettings(n_poses=n_poses, n_pairs=n_pairs, random_draws=0, seed=seed)
+    cs = CandidateSettings(views_per_sphere=candidates, pair_views=pair_candidates, seed=seed,
+                           limit_margin=5.0)
+    plan, camp = campaign_step(cell, cam, user, {g: l.centre for g, l in located.items()}, st,
+                               cs, rng)
+    rows, summary = pose_file_rows(user, plan.campaign, cam, cell.diameter)
+    out["pose_file"] = {k: summary[k] for k in ("targets", "approaches", "below_margin")}
+    r, z, ver = solve_and_verify(user, camp, truth)
+    out["first_solve"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
+                          "verification": ver}
+    model = user
+    if r.verdict == "calibrated":  # the second pass: the same views on the calibrated arm
+        cal = user.with_deviations(r.deviations())
+        he = hand_eye(views, cam, user, cal.nominal_vector())
+        out["handeye_second"] = _handeye_figures(he, cell)
+        values, _, _ = mount_tool(he, cal)
+        model = model_with_mount(nominal, values, name="TX60 with the second hand-eye mount")
+        r, z, ver = solve_and_verify(model, camp, truth)
+    out["loop"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
+                   "z": z, "verification": ver}
+    # the reference: the same campaign by a user who knew the mount and the spheres
+    true_values = {k: truth.value(k) for k in values}
+    ref_model = model_with_mount(nominal, true_values, name="TX60 with the true mount")
+    _, camp_ref = campaign_step(cell, cam, ref_model, cell.spheres, st, cs, rng)
+    r_ref, z_ref, ver_ref = solve_and_verify(ref_model, camp_ref, truth)
+    out["reference"] = {"verdict": r_ref.verdict, "z": z_ref,
+                        "max_abs_z": float(max(map(abs, z_ref.values()))), "verification": ver_ref}
+    out["ratio"] = {k: ver[k] / ver_ref[k] for k in ver}
+    out["held"] = bool(r.verdict == "calibrated" and out["loop"]["max_abs_z"] < 3
+                       and all(v <= 1.2 for k, v in out["ratio"].items() if "mean" in k))
+    out["time_s"] = time.perf_counter() - t0
+    return out
+
+
+def figure(res, path):
+    plt = pyplot()
+    fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
+    z = res["loop"]["z"]
+    a.bar(range(len(z)), list(z.values()), color="C0")
+    a.axhline(3, color="k", ls=":"), a.axhline(-3, color="k", ls=":")
+    a.set_xticks(range(len(z)), list(z), rotation=90, fontsize=7)
+    a.set_ylabel("(identified - true) / std")
+    a.set_title("the loop from an unknown cell: every parameter")
+    keys = ["gauge_mean_mm", "configuration_mean_mm"]
+    x = np.arange(len(keys))
+    b.bar(x - 0.2, [res["loop"]["verification"][k] * 1e3 for k in keys], 0.4,
+          label="unknown cell (hand-eye, locate)")
+    b.bar(x + 0.2, [res["reference"]["verification"][k] * 1e3 for k in keys], 0.4,
+          label="true mount and spheres")
+    b.set_xticks(x, ["gauge moves", "configuration scatter"])
+    b.set_ylabel("mean error [µm]")
+    b.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
+def main(argv=None):
+    args = parse(__doc__, argv)
+    res = run(args.seed)
+    out = Path(args.out)
+    (out / "closed_loop_cell.json").write_text(json.dumps(res, indent=1))
+    figure(res, out / "closed_loop_cell.png")
+    h, lp, ref = res["handeye"], res["loop"], res["reference"]
+    print(f"mount off nominal: {res['mount_off_nominal']['translation_mm']:.2f} mm, "
+          f"{res['mount_off_nominal']['rotation_deg']:.2f} deg")
+    print(f"camera calibrate: rms {res['camera']['rms_px']:.3f} px")
+    print(f"handeye: {h['verdict']}, error {h['translation_error_mm']:.4f} mm, "
+          f"{h['rotation_error_deg']:.4f} deg from {h['views']} rendered views")
+    for g, v in res["locate"].items():
+        print(f"locate {g}: error {np.linalg.norm(v['error_mm']):.4f} mm "
+              f"(std {' '.join(f'{s:.4f}' for s in v['std_mm'])})")
+    print(f"pose file: {res['pose_file']}")
+    print(f"loop: {lp['verdict']}, max |error/std| {lp['max_abs_z']:.2f}; reference: "
+          f"{ref['verdict']}, max |error/std| {ref['max_abs_z']:.2f}")
+    for k, v in res["ratio"].items():
+        print(f"  {k}: {lp['verification'][k]:.4f} mm vs {ref['verification'][k]:.4f} mm "
+              f"(ratio {v:.2f})")
+    print(f"held: {res['held']} ({res['time_s']:.0f} s)")
+
+
+if __name__ == "__main__":
+    main()
