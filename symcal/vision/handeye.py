@@ -347,7 +347,9 @@ def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model,
         ang, dist = _difference(Xm, X)
         methods[m] = {"rotation_deg": ang, "translation_mm": dist, "rms_px": rms[m]}
     spread = view_spread(F)
-    geometric = {k: v * corner_noise / sigma for k, v in std.items()}  # at the nominal noise
+    # the std the views give at the corner noise of a sharp board (the scatter beyond it is
+    # the arm's, judged below)
+    geometric = {k: v * min(1.0, corner_noise / sigma) for k, v in std.items()}
     verdict, reason = _verdict(spread, geometric, condition, model, len(views))
     if not reason.startswith("the mount's std") and verdict != "ok":
         pass  # the views' geometry fails: nothing else counts
