@@ -1,4 +1,5 @@
-"""``symcal camera handeye`` and ``symcal locate``: the camera on the flange, the spheres.
+"""``symcal camera handeye``, ``symcal locate`` and ``symcal example-cell``: the camera on
+the flange, the spheres, and example inputs of a cell.
 
 ``camera handeye`` joins the ``camera`` group that :mod:`symcal.cli.measure`
 creates (the groups are assembled in order, this one after it).
@@ -151,6 +152,16 @@ def cmd_locate(args) -> int:
     return EXIT_OK
 
 
+def cmd_example_cell(args) -> int:
+    from ..sim.cell_example import write_cell_example
+
+    written = write_cell_example(args.out, args.seed)
+    print(f"wrote {len(written)} files in {args.out}/: board/ (hand-held chessboard views), "
+          "handeye/ and handeye_joints.csv (the board seen from the robot), locate/ and "
+          "locate_joints.csv (views of each sphere), cell_truth.json")
+    return EXIT_OK
+
+
 def _camera_subparsers(sub):
     camera = sub.choices["camera"]
     return next(a for a in camera._actions if isinstance(a, argparse._SubParsersAction))
@@ -195,3 +206,8 @@ def add_parsers(sub) -> None:
     s.set_defaults(func=cmd_locate,
                    files=FileRoles(inputs=("camera", "handeye", "joints", "images"),
                                    outputs=("out",), positional=("images",)))
+    s = sub.add_parser("example-cell", help="example inputs of a camera cell from nothing: "
+                       "board views, hand-eye views and sphere views with their joints")
+    s.add_argument("--out", default=".", help="folder to write into (default: the current one)")
+    s.add_argument("--seed", type=int, default=0, help="seed of the cell and the noise")
+    s.set_defaults(func=cmd_example_cell, files=FileRoles(folders=("out",)))

@@ -4,8 +4,10 @@ before each group, a joint-limit check and the image each pose should show.
 One row per target, in the order the controller visits them (the plan's
 collision-free order, :mod:`symcal.planning.order`). Before the first view of
 each sphere (and of each gauge pair) comes an **approach** pose: the same
-camera orientation, backed off along the optical axis by ``approach`` mm, in
-the IK branch nearest that view, so the arm comes in along the line of sight.
+camera orientation, backed off along the optical axis by ``approach`` mm (half
+or a quarter of it where that is out of reach or within the margin of a
+limit), in the IK branch nearest that view, so the arm comes in along the
+line of sight.
 
 Columns of the CSV (the JSON has the same rows under ``poses``):
 
@@ -29,6 +31,9 @@ Columns of the CSV (the JSON has the same rows under ``poses``):
 ``limit_margin_deg``
     The smallest distance of any joint from its limit; below the margin the
     row is flagged (``within_margin`` false).
+
+Beside it, ``<name>_images.csv`` is the poses file of ``symcal measure
+--poses``: the image taken at step ``k`` is ``stepKKK.png`` (``step007.png``).
 """
 
 from __future__ import annotations
@@ -116,11 +121,14 @@ def pose_file_rows(model, campaign, camera, diameter: float, approach: float = 1
         q, g = np.asarray(campaign.q[i], float), str(campaign.group[i])
         if approach > 0 and g not in seen:
             seen.add(g)
-            qa = _approach(ik, chain, q, approach)
+            for back in (approach, approach / 2, approach / 4):  # nearer where out of reach
+                qa = _approach(ik, chain, q, back)
+                if qa is not None and np.all(qa >= lo + margin) and np.all(qa <= hi - margin):
+                    break
             if qa is None:
                 missing.append(g)
             else:
-                xyz = campaign.xyz[i] + [0.0, 0.0, approach]
+                xyz = campaign.xyz[i] + [0.0, 0.0, back]
                 ua, va, ra = expected_image(camera, xyz, diameter)
                 add("approach", i, qa, (ua[0], va[0], ra[0]), np.linalg.norm(xyz))
         add("measure", i, q, (u[i], v[i], rad[i]), np.linalg.norm(campaign.xyz[i]))
@@ -147,6 +155,20 @@ def write_pose_files(rows, summary, csv_path, json_path, meta: dict) -> None:
         fh.write("\n")
 
 
+def _write_image_poses(rows, campaign, path, n):
+    """``measure --poses``'s file: the image of step k is ``stepKKK.png``."""
+    with atomic_write(path, newline="") as fh:
+        w = csv.writer(fh, lineterminator="\n")
+        w.writerow(["image", "kind", "group", *[f"q{k + 1}" for k in range(n)], "length"])
+        for r in rows:
+            if r["role"] != "measure":
+                continue
+            L = campaign.length[r["row"] - 1]
+            w.writerow([f"step{r['step']:03d}.png", r["kind"], r["group"],
+                        *[f"{r[f'q{k + 1}']:.6f}" for k in range(n)],
+                        "" if not np.isfinite(L) else f"{L:.6f}"])
+
+
 def pose_files_for_plan(model, campaign, camera_file, diameter, approach, margin, csv_path,
                         meta: dict) -> str:
     """``plan --poses-out``: check the options, write the CSV and its ``.json`` twin and
@@ -167,9 +189,11 @@ def pose_files_for_plan(model, campaign, camera_file, diameter, approach, margin
     rows, summary = pose_file_rows(model, campaign, camera_from_file(camera_file), diameter,
                                    approach, margin)
     json_path = Path(csv_path).with_suffix(".json")
+    images_path = Path(csv_path).with_name(Path(csv_path).stem + "_images.csv")
     write_pose_files(rows, summary, csv_path, json_path, meta)
-    text = (f"wrote {csv_path} and {json_path}: {summary['targets']} targets "
-            f"({summary['approaches']} approaches)")
+    _write_image_poses(rows, campaign, images_path, model.n_joints)
+    text = (f"wrote {csv_path}, {json_path} and {images_path} (for measure --poses): "
+            f"{summary['targets']} targets ({summary['approaches']} approaches)")
     if summary["below_margin"]:
         text += (f"; {len(summary['below_margin'])} within {margin:g} deg of a joint limit "
                  f"(steps {', '.join(map(str, summary['below_margin'][:8]))})")
