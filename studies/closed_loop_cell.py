@@ -53,6 +53,11 @@ from symcal.vision.handeye_io import model_with_mount, mount_tool
 from symcal.vision.locate import locate_sphere
 from symcal.vision.render import render_sphere
 
+#: Hand-eye and solve rounds after the first solve, at most.
+MAX_PASSES = 8
+#: The robot's repeatability in the camera frame [mm]: the paper's centring noise.
+SIGMA_MM = np.array([0.02, 0.02, 0.05])  # lateral, along the axis (SimulationSettings')
+
 SPHERES = {"S1": [420.0, -120.0, -150.0], "S2": [420.0, 120.0, -150.0],
            "S3": [500.0, -60.0, -100.0], "S4": [500.0, 80.0, -120.0]}
 
@@ -79,7 +84,7 @@ def calibrate_step(cell, rng, n):
 def handeye_views(cell, rng, n):
     """Board views from the robot (the corners found in rendered images)."""
     c = cell.board_pose[:3, :3] @ np.array([100.0, 62.5, 0]) + cell.board_pose[:3, 3]
-    q = look_at_poses(cell.model, c, (480, 580), rng, n, max_tilt=30, min_tilt=10)
+    q = look_at_poses(cell.model, c, (480, 580), rng, n, max_tilt=35, min_tilt=15)
     views = []
     for k, (qq, img) in enumerate(zip(q, board_images(cell, q, rng=rng))):
         found = cell.board.find(img)
@@ -100,6 +105,7 @@ def _measure(cell, camera, q, P_base, rng):
     """Render sphere images at poses `q` of points `P_base` on the true cell; measure them."""
     T = cell.camera_pose(q)
     m_true = np.einsum("mji,mj->mi", T[:, :3, :3], np.asarray(P_base) - T[:, :3, 3])
+    m_true = m_true + rng.normal(0, 1, m_true.shape) * SIGMA_MM  # the robot's repeatability
     xyz, std, ok = [], [], []
     for c in m_true:
         m = measure_sphere(render_sphere(cell.camera, c, cell.diameter, noise_sigma=2.0,
@@ -161,7 +167,7 @@ def solve_and_verify(model, campaign, truth):
     p_test = model.with_deviations(r.deviations()).nominal_vector()
     p_true = truth.nominal_vector()
     z = {n: (r.parameters[n]["deviation"] - (truth.value(n) - model.value(n)))
-         / r.parameters[n]["std"] for n in model.identified}
+         / (r.parameters[n]["std"] or np.nan) for n in model.identified}
     v = verify_parameters(model, p_test, p_true)
     return r, z, {"gauge_mean_mm": v["gauge"]["mean_mm"], "gauge_max_mm": v["gauge"]["max_mm"],
                   "configuration_mean_mm": v["configuration"]["mean_mm"],
@@ -204,17 +210,27 @@ def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0
                                cs, rng)
     rows, summary = pose_file_rows(user, plan.campaign, cam, cell.diameter)
     out["pose_file"] = {k: summary[k] for k in ("targets", "approaches", "below_margin")}
-    r, z, ver = solve_and_verify(user, camp, truth)
-    out["first_solve"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
+    # the first solve frees the camera's roll (the paper's form: theta7 instead of a6), which
+    # the hand-eye on the nominal arm gets degrees wrong
+    first = user.with_identified([p for p in user.identified if p != "a6"] + ["theta7"])
+    r, z, ver = solve_and_verify(first, camp, truth)
+    out["first_solve"] = {"verdict": r.verdict, "reason": r.verdict_reason, "max_abs_z": float(max(map(abs, z.values()))),
                           "verification": ver}
-    model = user
-    if r.verdict == "calibrated":  # the second pass: the same views on the calibrated arm
-        cal = user.with_deviations(r.deviations())
-        he = hand_eye(views, cam, user, cal.nominal_vector())
-        out["handeye_second"] = _handeye_figures(he, cell)
-        values, _, _ = mount_tool(he, cal)
-        model = model_with_mount(nominal, values, name="TX60 with the second hand-eye mount")
+    model, passes = user, []
+    for _ in range(MAX_PASSES):  # the mount again, the same views on the calibrated arm
+        if not r.success:
+            break
+        cal = (first if not passes else model).with_deviations(r.deviations())
+        he = hand_eye(views, cam, model, cal.nominal_vector())
+        new, sd, _ = mount_tool(he, cal)
+        moved = max(abs(new[k] - model.value(k)) / max(sd[k], 1e-9) for k in new)
+        model = model_with_mount(nominal, new, name="TX60 with the hand-eye mount")
         r, z, ver = solve_and_verify(model, camp, truth)
+        passes.append({**_handeye_figures(he, cell), "moved_std": moved,
+                       "max_abs_z": float(max(map(abs, z.values()))), "verification": ver})
+        if he.verdict == "ok" and moved < 1.0:
+            break
+    out["passes"] = passes
     out["loop"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
                    "z": z, "verification": ver}
     # the reference: the same campaign by a user who knew the mount and the spheres
@@ -269,6 +285,9 @@ def main(argv=None):
         print(f"locate {g}: error {np.linalg.norm(v['error_mm']):.4f} mm "
               f"(std {' '.join(f'{s:.4f}' for s in v['std_mm'])})")
     print(f"pose file: {res['pose_file']}")
+    for k, p in enumerate(res["passes"]):
+        print(f"pass {k + 2}: hand-eye {p['verdict']} on the calibrated arm (moved {p['moved_std']:.1f}"
+              f" std), solve max |error/std| {p['max_abs_z']:.2f}")
     print(f"loop: {lp['verdict']}, max |error/std| {lp['max_abs_z']:.2f}; reference: "
           f"{ref['verdict']}, max |error/std| {ref['max_abs_z']:.2f}")
     for k, v in res["ratio"].items():

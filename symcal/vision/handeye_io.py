@@ -147,6 +147,9 @@ def mount_tool(result, model) -> tuple:
 #: arm is off by the arm's errors (several mm at the board's distance), and a bracket is
 #: the least known part of a cell (as ``urdf import`` bounds a tool's offsets).
 MOUNT_BOUND_MM = 25.0
+#: Deviation bound [deg] of the mount's tilt: on the nominal arm, weakly spread views
+#: amplify the arm's orientation errors (0.5 deg for Table 2) several times.
+MOUNT_BOUND_DEG = 10.0
 
 
 def model_with_mount(model, values: dict, name: str | None = None):
@@ -160,7 +163,8 @@ def model_with_mount(model, values: dict, name: str | None = None):
     leaves a centred sphere where it is). So ``theta<n+1>`` is fixed at the
     hand-eye value and ``a<n>`` identified in its place: with the tool's ``a``,
     ``alpha`` and ``beta`` these hold the optical axis (the four parameters a
-    point constraint sees). Their offsets get the bounds :data:`MOUNT_BOUND_MM`.
+    point constraint sees). Their offsets and tilts get the bounds :data:`MOUNT_BOUND_MM` and
+    :data:`MOUNT_BOUND_DEG`.
     """
     model = model.with_deviations({k: v - model.value(k) for k, v in values.items()},
                                   name=name or model.name)
@@ -171,6 +175,8 @@ def model_with_mount(model, values: dict, name: str | None = None):
         model = model.with_identified(ident)
     wide = {p: (-MOUNT_BOUND_MM, MOUNT_BOUND_MM) for p in (f"a{n}", f"a{n + 1}", f"d{n + 1}")
             if p in model.identified and p not in model.bound_overrides}
+    wide.update({p: (-MOUNT_BOUND_DEG, MOUNT_BOUND_DEG) for p in (f"alpha{n + 1}", f"beta{n + 1}")
+                 if p in model.identified and p not in model.bound_overrides})
     return model.with_bounds(wide) if wide else model
 
 
