@@ -212,7 +212,7 @@ def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0
     out["pose_file"] = {k: summary[k] for k in ("targets", "approaches", "below_margin")}
     # the first solve frees the camera's roll (the paper's form: theta7 instead of a6), which
     # the hand-eye on the nominal arm gets degrees wrong
-    first = user.with_identified([p for p in user.identified if p != "a6"] + ["theta7"])
+    first = model_with_mount(nominal, values, free_roll=True)
     r, z, ver = solve_and_verify(first, camp, truth)
     out["first_solve"] = {"verdict": r.verdict, "reason": r.verdict_reason, "max_abs_z": float(max(map(abs, z.values()))),
                           "verification": ver}

@@ -77,7 +77,7 @@ def cmd_camera_handeye(args) -> int:
             _warn(f"{args.out_model} not written: the views do not determine the mount")
         return EXIT_NOT_CONVERGED
     if args.out_model:
-        cell = model_with_mount(model, vals)
+        cell = model_with_mount(model, vals, free_roll=r.verdict == "arm errors")
         model_to_toml(cell, args.out_model, header=(
             f"{model.name} with the camera mount of symcal camera handeye ({args.out}):\n"
             f"{len(views)} board views, rms {r.rms_px:.3f} px; std "

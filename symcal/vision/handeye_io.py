@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -152,7 +153,7 @@ MOUNT_BOUND_MM = 25.0
 MOUNT_BOUND_DEG = 10.0
 
 
-def model_with_mount(model, values: dict, name: str | None = None):
+def model_with_mount(model, values: dict, name: str | None = None, free_roll: bool = False):
     """A copy of `model` with the mount's `values` as nominal values.
 
     A model in the paper's form identifies the tool's ``theta`` (the camera's
@@ -163,19 +164,28 @@ def model_with_mount(model, values: dict, name: str | None = None):
     leaves a centred sphere where it is). So ``theta<n+1>`` is fixed at the
     hand-eye value and ``a<n>`` identified in its place: with the tool's ``a``,
     ``alpha`` and ``beta`` these hold the optical axis (the four parameters a
-    point constraint sees). Their offsets and tilts get the bounds :data:`MOUNT_BOUND_MM` and
+    point constraint sees). With `free_roll` (a mount found on the nominal arm,
+    verdict ``arm errors``, whose roll can be degrees off) the model stays in
+    the paper's form instead: ``theta<n+1>`` identified, ``a<n>`` fixed. Their
+    offsets and tilts get the bounds :data:`MOUNT_BOUND_MM` and
     :data:`MOUNT_BOUND_DEG`.
     """
     model = model.with_deviations({k: v - model.value(k) for k, v in values.items()},
                                   name=name or model.name)
     n = model.n_joints
     ident = list(model.identified)
-    if model.tool_kind == "frame" and f"a{n}" not in ident and f"theta{n + 1}" in ident:
+    if model.tool_kind == "frame" and free_roll:
+        ident = [p for p in ident if p != f"a{n}"] + [f"theta{n + 1}"]
+        model = model.with_identified(ident)
+    elif model.tool_kind == "frame" and f"a{n}" not in ident and f"theta{n + 1}" in ident:
         ident = [p for p in ident if p != f"theta{n + 1}"] + [f"a{n}"]
         model = model.with_identified(ident)
+    model = replace(model, bound_overrides={k: v for k, v in model.bound_overrides.items()
+                                            if k in model.identified})
     wide = {p: (-MOUNT_BOUND_MM, MOUNT_BOUND_MM) for p in (f"a{n}", f"a{n + 1}", f"d{n + 1}")
             if p in model.identified and p not in model.bound_overrides}
-    wide.update({p: (-MOUNT_BOUND_DEG, MOUNT_BOUND_DEG) for p in (f"alpha{n + 1}", f"beta{n + 1}")
+    wide.update({p: (-MOUNT_BOUND_DEG, MOUNT_BOUND_DEG) for p in (f"theta{n + 1}", f"alpha{n + 1}",
+                                                              f"beta{n + 1}")
                  if p in model.identified and p not in model.bound_overrides})
     return model.with_bounds(wide) if wide else model
 
