@@ -14,8 +14,8 @@ image is rendered (the analytic renderers) by the true arm and camera:
 5. the planned poses rendered on the true cell and ``measure``\\d;
 6. ``solve`` and ``verify`` (gauge moves and configuration scatter, against the truth).
 
-The reference is the same campaign (same plan settings and seed) made by a
-user who knew the true mount and the true sphere positions. Pass: the solve
+The reference is the same campaign (the same images) solved by a user who
+knew the true mount (in the frame the calibrated intrinsics define). Pass: the solve
 is ``calibrated``, every identified parameter is within 3 std of the truth,
 and the verification is within 1.2 times the reference's.
 
@@ -233,11 +233,11 @@ def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0
     out["passes"] = passes
     out["loop"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
                    "z": z, "verification": ver}
-    # the reference: the same campaign by a user who knew the mount and the spheres
+    # the reference: the same campaign (the same images) solved by a user who knew the
+    # mount (and so the spheres' start)
     true_values = {k: truth.value(k) for k in values}
     ref_model = model_with_mount(nominal, true_values, name="TX60 with the true mount")
-    _, camp_ref = campaign_step(cell, cam, ref_model, cell.spheres, st, cs, rng)
-    r_ref, z_ref, ver_ref = solve_and_verify(ref_model, camp_ref, truth)
+    r_ref, z_ref, ver_ref = solve_and_verify(ref_model, camp, truth)
     out["reference"] = {"verdict": r_ref.verdict, "z": z_ref,
                         "max_abs_z": float(max(map(abs, z_ref.values()))), "verification": ver_ref}
     out["ratio"] = {k: ver[k] / ver_ref[k] for k in ver}
