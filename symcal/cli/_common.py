@@ -108,6 +108,8 @@ EXAMPLES = {
     "camera handeye": "symcal camera handeye --model tx60 --camera cam.yaml --board "
                       "chessboard:9x6:25 --joints board_joints.csv handeye/*.png --out "
                       "handeye.json --out-model cell.toml",
+    "example-cell": "symcal example-cell --out . && symcal camera calibrate --board "
+                    "chessboard:9x6:25 board/*.png --out cam.yaml",
     "locate": "symcal locate --model tx60 --camera cam.yaml --handeye handeye.json --diameter "
               "25.4 --joints locate_joints.csv locate/*.png --out spheres.csv",
     "urdf": "symcal urdf import robot.urdf --tip ball_link --out robot.toml",
