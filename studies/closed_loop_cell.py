@@ -261,10 +261,10 @@ def figure(res, path):
     b.bar(x - 0.2, [res["loop"]["verification"][k] * 1e3 for k in keys], 0.4,
           label="unknown cell (hand-eye, locate)")
     b.bar(x + 0.2, [res["reference"]["verification"][k] * 1e3 for k in keys], 0.4,
-          label="true mount and spheres")
+          label="true mount (the same images)")
     b.set_xticks(x, ["gauge moves", "configuration scatter"])
     b.set_ylabel("mean error [µm]")
-    b.legend(fontsize=8)
+    b.legend(fontsize=8, loc="lower center")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
 
