@@ -283,7 +283,7 @@ def _shading(f: Path) -> str:
             "renderer, 2048 x 1536 with distortion, stand-off 150-200 mm, up to 40% of the "
             "half-width off axis, noise 2 grey levels). The predicted std is each image's own "
             "(edge noise, and for the limb model the half rims' disagreement).\n\n"
-            + render_table(v["rows"]) + "\n" + _closed_loop(f) + _pbr(f))
+            + render_table(v["rows"]) + "\n" + _closed_loop(f) + _pbr(f) + _camera_cell(f))
 
 
 def _pbr(f: Path) -> str:
@@ -298,6 +298,31 @@ def _pbr(f: Path) -> str:
             "distortion; stand-off 150-200 mm; sensor noise 2 grey levels). The self-luminous "
             "sphere is a flat disc: it checks the set's geometry.\n\n"
             + render_table(v["rows"]) + "\n")
+
+
+def _camera_cell(f: Path) -> str:
+    v = _load(f, "closed_loop_cell")
+    if not v:
+        return ""
+    h, lp, ref = v["handeye"], v["loop"], v["reference"]
+    rows = [("mount off the nominal tool", f"{v['mount_off_nominal']['translation_mm']:.2f} mm, "
+             f"{v['mount_off_nominal']['rotation_deg']:.2f} deg"),
+            ("hand-eye on the nominal arm", f"`{h['verdict']}`, {h['translation_error_mm']:.1f} mm"
+             f" and {h['rotation_error_deg']:.1f} deg off"),
+            ("hand-eye and solve rounds", ", ".join(f"{p['moved_std']:.1f}"
+                                                    for p in v["passes"]) + " std moved"),
+            ("loop", f"`{lp['verdict']}`, every parameter within {lp['max_abs_z']:.2f} std"),
+            ("same images, true mount", f"`{ref['verdict']}`, within {ref['max_abs_z']:.2f} std")]
+    rows += [(f"verification {k[:-3].replace('_', ' ')}",
+              f"{_um(lp['verification'][k])} vs {_um(ref['verification'][k])} "
+              f"(ratio {v['ratio'][k]:.2f})") for k in v["ratio"]]
+    return ("\n## The camera cell from nothing\n\n`studies/closed_loop_cell.py` (seed "
+            f"{v['seed']}): camera calibrate, camera handeye, locate, plan, the planned poses "
+            "rendered on the true cell (Table 2 arm, every image with 0.02 mm repeatability), "
+            "measure, solve, hand-eye on the calibrated arm and solve until the mount stops, "
+            "verify; against the same images solved with the true mount "
+            "(docs/howto/camera_cell.md).\n\n| step | figure |\n|---|---|\n"
+            + "".join(f"| {a} | {b} |\n" for a, b in rows))
 
 
 def _closed_loop(f: Path) -> str:
