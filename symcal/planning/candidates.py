@@ -52,6 +52,9 @@ class CandidateSettings:
         Where pair starts are drawn; None: the spheres' bounding box, 100 mm
         wider in x and y.
     pair_max_tilt : float, [deg]
+    limit_margin : float, [deg]
+        Candidates keep every joint this far inside its limits (``plan --poses-out``
+        uses ``--margin``; 0: the limits themselves).
     q_home : tuple of float, [deg]
         For joints whose range exceeds 360 deg, the representative nearest to
         this configuration is used.
@@ -70,6 +73,7 @@ class CandidateSettings:
     pair_max_tilt: float = 25.0
     q_home: tuple = (0.0, 30.0, 100.0, 0.0, 50.0, 0.0)
     seed: int = 0
+    limit_margin: float = 0.0
 
     def check(self):
         if self.views_per_sphere < 1:
@@ -143,21 +147,30 @@ class Candidates:
 
 
 def spheres_from_csv(path) -> dict:
-    """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``."""
+    """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``.
+
+    ``symcal locate`` adds ``std_x,std_y,std_z`` [mm], each centre's std: read
+    and checked (finite, not negative), not needed by the plan.
+    """
     from ..measurements.campaign import CampaignError, _show
     from ..measurements.campaign_csv import _number
     from ..measurements.campaign_csv import csv_table
 
     line0, header, rows = csv_table(path, "a spheres file (name,x,y,z)")
     want = ["name", "x", "y", "z"]
-    if [h.lower() for h in header] != want:
-        raise CampaignError(f"the header must be name,x,y,z, got {_show(','.join(header))}",
-                            str(path), line0)
+    stds = ["std_x", "std_y", "std_z"]
+    if [h.lower() for h in header] not in (want, want + stds):
+        raise CampaignError(f"the header must be name,x,y,z (or name,x,y,z,std_x,std_y,std_z), "
+                            f"got {_show(','.join(header))}", str(path), line0)
+    nf = len(header)
     out = {}
     for line, fields in rows:
-        if len(fields) != 4:
-            raise CampaignError(f"expected 4 fields (name,x,y,z), got {len(fields)}",
-                                str(path), line, min(len(fields), 4) + 1)
+        if len(fields) != nf:
+            raise CampaignError(f"expected {nf} fields ({','.join(header)}), got {len(fields)}",
+                                str(path), line, min(len(fields), nf) + 1)
+        for k in range(4, nf):
+            if not _number(fields[k], str(path), line, k + 1, stds[k - 4]) >= 0:
+                raise CampaignError(f"{stds[k - 4]} must not be negative", str(path), line, k + 1)
         name = fields[0].strip()
         if not name:
             raise CampaignError("empty sphere name", str(path), line, 1)
@@ -207,6 +220,10 @@ def _usable(ik, T, s: CandidateSettings, z_min: float, p_file=None):
         flange = ik.chain.flange_pose(q, p_file)[:, 2, 3]
         cam = ik.chain.tool_pose(q, p_file)[:, 2, 3]
         good = (flange >= z_min) & (cam >= z_min)
+        if s.limit_margin > 0:
+            lim = model.limits
+            good &= np.all((q >= lim[:, 0] + s.limit_margin) & (q <= lim[:, 1] - s.limit_margin),
+                           axis=1)
         if isinstance(ik, IK):  # the 6R wrist singularity: q5 + theta5 away from 0, 180
             wrist = np.abs(np.sin(np.radians(q[:, 4] + model.value("theta5"))))
             good &= wrist >= np.sin(np.radians(s.min_wrist))
