@@ -7,6 +7,7 @@ import json
 from ._paths import FileRoles
 from ._common import EXIT_OK, _floats, _warn
 from ..errors import InputError
+from ._plan_inputs import plan_spheres as _plan_spheres, task_poses as _task_poses
 
 
 def _progress(enabled: bool):
@@ -17,11 +18,8 @@ def _progress(enabled: bool):
 
 
 def cmd_plan(args) -> int:
-    import numpy as np
-
-    from ..measurements.campaign_csv import campaign_from_csv
     from ..kinematics.model_toml import load_model
-    from ..planning.candidates import CandidateSettings, sphere_grid, spheres_from_csv
+    from ..planning.candidates import CandidateSettings
     from ..planning.plan import PlanSettings, plan_campaign
 
     model = load_model(args.model)
@@ -42,32 +40,14 @@ def cmd_plan(args) -> int:
         # the calibration as deviations from the nominal model, whose closed-form IK is used
         deviations = {n: cal.value(n) - model.value(n) for n in model.parameter_names
                       if cal.value(n) != model.value(n)}
-    given = [x for x in (args.spheres, args.sphere_candidates, args.sphere_grid) if x]
-    augment = None
-    if args.augment:
-        augment = campaign_from_csv(args.augment, model.n_joints)
-    if len(given) > 1:
-        raise InputError("give one of --spheres, --sphere-candidates and --sphere-grid")
-    if args.sphere_grid:
-        spheres = sphere_grid(args.sphere_grid)
-    elif given:
-        spheres = spheres_from_csv(given[0])
-    elif augment is not None:
-        from ..measurements.centres import initial_sphere_centres
-        from ..kinematics.chain import Chain
-        C0 = initial_sphere_centres(Chain(model), augment)
-        spheres = {g: np.asarray(c) for g, c in zip(augment.sphere_groups, C0)}
-    else:
-        raise InputError("give --spheres SPHERES.csv (name,x,y,z in mm), --sphere-candidates, "
-                         "--sphere-grid, or --augment CAMPAIGN.csv")
-    if (args.sphere_candidates or args.sphere_grid) and args.n_spheres is None:
-        raise InputError("--sphere-candidates / --sphere-grid choose spheres: give --n-spheres k")
+    spheres, augment = _plan_spheres(args, model)
     q_task = None
     if args.task_poses:
         q_task = _task_poses(args.task_poses, model.n_joints)
     cs = CandidateSettings(views_per_sphere=120 if args.candidates is None else args.candidates,
                            standoffs=_floats(args.standoffs, "--standoffs"),
-                           max_tilt=40.0 if args.max_tilt is None else args.max_tilt, z_min=args.z_min, min_wrist=args.min_wrist,
+                           max_tilt=40.0 if args.max_tilt is None else args.max_tilt,
+                           z_min=args.z_min, min_wrist=args.min_wrist,
                            pair_views=args.pair_candidates,
                            gauges=_floats(args.gauges, "--gauges"), seed=args.seed,
                            limit_margin=args.margin if args.poses_out else 0.0)
@@ -257,30 +237,6 @@ def _choose_summary(r, args) -> str:
     if args.report:
         lines.append(f"  report: {args.report}")
     return "\n".join(lines)
-
-
-def _task_poses(path, n):
-    """Joint angles [deg] from a CSV whose header has q1..qn (other columns are ignored)."""
-    import numpy as np
-
-    from ..measurements.campaign import CampaignError
-    from ..measurements.campaign_csv import _number
-    from ..measurements.campaign_csv import csv_table
-    line0, header, rows = csv_table(path, "a task-poses file (q1..qn)")
-    want = [f"q{k + 1}" for k in range(n)]
-    missing = [w for w in want if w not in header]
-    if missing:
-        raise CampaignError(f"the header has no {', '.join(missing)}", str(path), line0)
-    cols = [header.index(w) for w in want]
-    out = []
-    for line, fields in rows:
-        if len(fields) != len(header):
-            raise CampaignError(f"expected {len(header)} fields, got {len(fields)}", str(path),
-                                line, min(len(fields), len(header)) + 1)
-        out.append([_number(fields[c], str(path), line, c + 1, want[k]) for k, c in enumerate(cols)])
-    if not out:
-        raise CampaignError("no task poses", str(path))
-    return np.array(out)
 
 
 def _json_default(o):
