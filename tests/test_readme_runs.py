@@ -84,6 +84,11 @@ CHAINS = {
 }
 
 
+#: Pages whose shell blocks a test of their own runs, as written, in an empty folder.
+OWN_RUNNER = {"docs/howto/camera_cell.md": "tests/test_camera_cell_guide.py",
+              "docs/howto/tracker.md": "tests/test_tracker_doc.py"}
+
+
 @pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")
 @pytest.mark.parametrize("chain", sorted(CHAINS))
 def test_every_shell_block_runs(tmp_path, chain):
@@ -95,7 +100,8 @@ def test_every_shell_block_runs(tmp_path, chain):
 def test_every_page_with_shell_blocks_is_run():
     """A tutorial, or any page with a ```bash block, is in a chain (else its blocks would go
     untested); other pages fence their commands as ```console."""
-    chained = {doc for pages in CHAINS.values() for doc, _ in pages}
+    chained = {doc for pages in CHAINS.values() for doc, _ in pages} | set(OWN_RUNNER)
+    assert all((ROOT / t).is_file() for t in OWN_RUNNER.values())
     pages = [p for p in (ROOT / "docs").rglob("*.md") if "_build" not in p.parts]
     with_blocks = {str(p.relative_to(ROOT)) for p in pages if shell_commands(p)}
     tutorials = {str(p.relative_to(ROOT)) for p in (ROOT / "docs" / "tutorials").glob("*.md")}
