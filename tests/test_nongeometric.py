@@ -121,7 +121,7 @@ def test_noise_free_recovery(truth):
     m, devs, campaign = truth
     r = Identification(replace(m, prior={}), campaign).solve(SolveOptions(
         prior="fixed", reject_outliers=False, estimate_sigma_contact=False, sigma_contact=0.05))
-    assert r.success and r.verdict == "calibrated"
+    assert r.success and r.verdict == "not measured"  # noise-free: too perfect to be data
     got = r.deviations()
     scale = max(abs(v) for v in devs.values())
     err = {n: abs(got[n] - devs[n]) for n in m.identified}

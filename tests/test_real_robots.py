@@ -76,7 +76,7 @@ def test_contact_and_spacing_recover_a_synthetic_panda():
     model = replace(model, prior={})
     c, devs = _synthetic(model)
     r = Identification(model, c).solve(SolveOptions(reject_outliers=False, sigma_contact=0.01))
-    assert r.success and r.verdict == "calibrated"
+    assert r.success and r.verdict == "not measured"  # noise-free: too perfect to be data
     err = max(abs(r.parameters[n]["deviation"] - devs[n]) for n in model.identified)
     assert err <= 1e-6
     assert r.residuals["contact_rms_mm"] < 1e-6 and r.residuals["spacing_rms_mm"] < 1e-6

@@ -69,6 +69,9 @@ def _write_calibrated(model, result, path, header: str, force: bool) -> bool:
 
     if path is None:
         return False
+    if result.verdict == "not measured":  # nothing was measured: no model, even with --force
+        _warn(f"verdict 'not measured': no calibrated model written to {path}")
+        return False
     if not result.calibrated and not force:
         _warn(f"verdict {result.verdict!r}: no calibrated model written to {path} "
               "(--force writes it anyway)")

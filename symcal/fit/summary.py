@@ -174,6 +174,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
                         "a unit or column mistake (" + "; ".join(hints) + ")")
     whole = free_fig if free_fig is not None else ana
     shown = run.sigma_contact_shown
+    residuals = _residual_stats(res_w, kept, keep, lay, options)
     verdict, reason = verdict_of(
         success=success, status=str(stats["return_status"]), rank=whole["rank"],
         n_free=whole["n_parameters"],
@@ -182,14 +183,18 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
         sigma_factor=ana["sigma_posterior"], max_sigma_factor=options.max_sigma_factor,
         n_at_bound=int(at_bound.sum()), n_identified=nid, hints=hints,
         contact_sigma=((options.sigma_contact, options.max_sigma_contact, shown)
-                       if shown is not None else None))
+                       if shown is not None else None),
+        rms={k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")})
     centres = data["C0"] + x[nid:].reshape(-1, 3)
+    solver = _solver_info(run, options, problem.rows.compiled)
+    if verdict == "not measured":  # no scatter to estimate a contact sigma from
+        solver["sigma_contact_estimated"] = False
     return Result(
         success=success, status=str(stats["return_status"]), verdict=verdict,
         verdict_reason=reason, parameters=parameters,
         spheres={g: centres[k].tolist() for k, g in enumerate(lay.groups)},
-        residuals=_residual_stats(res_w, kept, keep, lay, options),
+        residuals=residuals,
         analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
         covariance=covariance, warnings=list(dict.fromkeys(warnings)),
-        solver=_solver_info(run, options, problem.rows.compiled),
+        solver=solver,
         model=model.name, campaign=c.source, x=x.tolist())

@@ -10,14 +10,45 @@ __all__ = ["VERDICTS", "verdict_of"]
 #: times smaller than the stated sigmas mean wrong units or a too large sigma.
 SMALL_SIGMA_FACTOR = 0.3
 
+#: Residual RMS [mm] below which no measurement of a robot lands: 0.1 um, ten times below
+#: the best repeatability of any arm and the best centring of any camera. Residuals this
+#: small are a plan's placeholders, values computed from a model, or a noise-free simulation.
+PHYSICAL_FLOOR_MM = 1e-4
+
 #: The verdicts of a solve, from worst to best. Only ``calibrated`` is a calibration.
-VERDICTS = ("not converged", "not identifiable", "poor fit", "calibrated")
+VERDICTS = ("not converged", "not measured", "not identifiable", "poor fit", "calibrated")
+
+
+def not_measured(rms: dict | None) -> str | None:
+    """Why the residuals are too perfect to be measurements, or None.
+
+    Parameters
+    ----------
+    rms : dict or None
+        ``{kind: residual RMS [mm] or None}`` of the measured kinds (point, distance,
+        contact); None or empty: not judged.
+
+    Returns
+    -------
+    str or None
+        The reason of the verdict ``not measured`` when every measured kind's RMS is below
+        :data:`PHYSICAL_FLOOR_MM`.
+    """
+    shown = {k: v for k, v in (rms or {}).items() if v is not None}
+    if not shown or max(shown.values()) >= PHYSICAL_FLOOR_MM:
+        return None
+    figures = ", ".join(f"{k} {v:.2g} mm" for k, v in shown.items())
+    return (f"the residuals ({figures}) are far below any physical noise ({PHYSICAL_FLOOR_MM:g} "
+            "mm): the x, y, z are not measurements (a plan's placeholders, values computed "
+            "from a model, or a noise-free simulation); measure the rows, or simulate them "
+            "with noise (symcal simulate --from-plan)")
 
 
 def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifiable: str,
                has_scale: bool, bounded: bool, sigma_factor: float, max_sigma_factor: float,
                n_at_bound: int, n_identified: int, hints: list,
-               contact_sigma: tuple | None = None) -> tuple[str, str]:
+               contact_sigma: tuple | None = None,
+               rms: dict | None = None) -> tuple[str, str]:
     """The verdict of a solve and a sentence of reason.
 
     ``not converged``: IPOPT did not converge. ``not identifiable``: the
@@ -29,7 +60,9 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
     than a seated ball can scatter, or the numbers suggest a unit or column mistake
     (`hints`, named in the reason of every verdict): such a campaign is never
     ``calibrated``. ``calibrated`` otherwise; a sigma factor below
-    :data:`SMALL_SIGMA_FACTOR` is named in its reason.
+    :data:`SMALL_SIGMA_FACTOR` is named in its reason. ``not measured``: the residual
+    RMS of every measured kind (`rms`, ``{kind: mm}``) is below :data:`PHYSICAL_FLOOR_MM`
+    (:func:`not_measured`) in a converged solve with residual degrees of freedom.
     """
     cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
     if not has_scale and not bounded:
@@ -40,6 +73,9 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
         deficient = (f" The campaign is also rank deficient ({rank} of {n_free}: "
                      f"{unidentifiable})." if rank < n_free else "")
         return "not converged", f"IPOPT stopped with status {status}.{deficient}{cause}"
+    unmeasured = not_measured(rms) if np.isfinite(sigma_factor) else None
+    if unmeasured:
+        return "not measured", unmeasured + "." + cause
     if rank < n_free:
         return "not identifiable", (f"rank {rank} of {n_free}: the campaign cannot tell apart "
                                     f"{unidentifiable}.{cause}")
