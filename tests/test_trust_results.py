@@ -64,3 +64,43 @@ def test_a_contact_campaign_of_the_nominal_is_not_measured(panda):
     assert r.residuals["contact_rms_mm"] < PHYSICAL_FLOOR_MM
     assert not r.solver["sigma_contact_estimated"]
     assert "estimated from the data" not in r.verdict_reason
+
+
+def test_an_offset_the_tool_does_not_see_is_not_recommended():
+    """A tool point on joint 6's axis (a ball on the flange): a joint-6 zero offset barely moves
+    it, so the offsets-alone fit of a calibration that moved the tool 1 mm sideways is not
+    determined there (today's fit recommends tens of degrees); the determined offsets keep
+    their value and std against an independent least squares (scipy)."""
+    from dataclasses import replace
+
+    from scipy.optimize import least_squares
+
+    from symcal.kinematics.chain import Chain
+    from symcal.kinematics.model_toml import load_model
+    from symcal.use.compensate import joint_offsets_only
+
+    tx = load_model("tx60")
+    nominal = tx.nominal.copy()
+    nominal[6] = [0.0, 0.0, 0.02, 0.0, 0.0]  # the tool point 20 um off joint 6's axis
+    ball = replace(tx, nominal=nominal)
+    cal = ball.with_deviations({"a7": 1.0, "theta2": 0.05, "theta3": -0.03, "a2": 0.2})
+    off = joint_offsets_only(ball, cal, n_poses=400)
+    assert "theta6" in off["undetermined"] and off["offsets_deg"]["theta6"] == 0.0
+    assert off["std_deg"]["theta6"] * 2 > ball.default_bounds[1]  # known worse than +-2 deg
+    assert {"theta2", "theta3"}.isdisjoint(off["undetermined"])
+    # the determined offsets: scipy's least squares over the same poses, theta6 held at 0
+    rng = np.random.default_rng(0)
+    q = rng.uniform(ball.limits[:, 0], ball.limits[:, 1], (400, 6))
+    chain = Chain(ball)
+    target = chain.tool_pose(q, cal.nominal_vector())[:, :3, 3]
+    keep = [n for n in off["offsets_deg"] if n not in off["undetermined"]]
+    idx = [ball.index(n) for n in keep]
+
+    def err(d):
+        p = ball.nominal_vector()
+        p[idx] += d
+        return (chain.tool_pose(q, p)[:, :3, 3] - target).ravel()
+
+    ref = least_squares(err, np.zeros(len(idx)), method="lm").x
+    got = np.array([off["offsets_deg"][n] for n in keep])
+    np.testing.assert_allclose(got, ref, atol=1e-6)

@@ -44,9 +44,10 @@ def _calibrated(args, nominal):
         cal = load_model(args.calibrated)
         check_compatible(nominal, cal, args.calibrated)
         return cal, args.calibrated, None
+    from ..fit.belongs import model_of_result
+
     result = result_from_json(args.result)
-    for name in result.parameters:
-        nominal.index(name)
+    solved = model_of_result(result, nominal, args.result, args.model)  # with its terms
     forced = None
     if not result.calibrated:
         if not args.force:
@@ -55,7 +56,7 @@ def _calibrated(args, nominal):
                              "a calibration (--force uses it anyway)")
         forced = f"FORCED: {args.result} has the verdict {result.verdict!r}, not a calibration"
         _warn(forced)
-    return nominal.with_deviations(result.deviations()), args.result, forced
+    return solved.with_deviations(result.deviations()), args.result, forced
 
 
 #: Help of the options that several commands share, by argparse ``dest``.

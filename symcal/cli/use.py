@@ -94,19 +94,48 @@ def _table(nominal, cal, cal_name, args, forced) -> int:
     from ..use.compensate import joint_offsets_only
     from ..kinematics.model import KINDS
 
+    result = None
+    if args.result:
+        from ..fit.result import result_from_json
+        result = result_from_json(args.result)
+    std = {k: p.get("std") for k, p in result.parameters.items()} if result else {}
     dev = cal.nominal - nominal.nominal
     dev[:, [0, 3, 4]] = (dev[:, [0, 3, 4]] + 180.0) % 360.0 - 180.0
     units = {"theta": "deg", "d": "mm", "a": "mm", "alpha": "deg", "beta": "deg"}
     lines = ["| joint | " + " | ".join(f"{k} [{units[k]}]" for k in KINDS) + " |",
              "|---|" + "---|" * len(KINDS)]
+
+    def cell(name, v):
+        if not abs(v) > 0:
+            return "-"
+        s = std.get(name, 0.0)
+        return f"{v:+.5f}" + (" ?" if s is None or abs(v) <= 2 * s else "")
+
     for i in range(nominal.n_joints + 1):
         label = str(i + 1) if i < nominal.n_joints else f"{i + 1} (tool)"
         lines.append(f"| {label} | " + " | ".join(
-            f"{v:+.5f}" if abs(v) > 0 else "-" for v in dev[i]) + " |")
-    off = joint_offsets_only(nominal, cal)
+            cell(f"{k}{i + 1}", v) for k, v in zip(KINDS, dev[i])) + " |")
+    if any(c.endswith(" ?") for c in lines[-1 - nominal.n_joints:] for c in c.split(" | ")):
+        lines += ["", "?: within 2 std of 0 (or not identifiable): the data do not determine "
+                  "this entry on its own (the full model holds it with the others)"]
+    if cal.terms:
+        lines += ["", "Joint-error terms (not in the MDH table; a controller needs the full "
+                  "model, or `symcal urdf export`'s joint_errors.yaml):", "",
+                  "| term | value | unit |", "|---|---|---|"]
+        lines += [f"| {k} | {v:+.6g} | {cal.unit(k)} |" for k, v in cal.terms.items()]
+    off = joint_offsets_only(nominal, cal, covariance=result.covariance if result else None)
     lines += ["", "Joint-zero offsets alone (for controllers that accept only these):", "",
-              "| joint | offset [deg] |", "|---|---|"]
-    lines += [f"| {k[5:]} | {v:+.5f} |" for k, v in off["offsets_deg"].items()]
+              "| joint | offset [deg] | std [deg] |", "|---|---|---|"]
+    for k, v in off["offsets_deg"].items():
+        s = off["std_deg"][k]
+        lines.append(f"| {k[5:]} | {v:+.5f} | {s:.3g} |" if k not in off["undetermined"] else
+                     f"| {k[5:]} | not determined: leave 0 (fit {off['fitted_deg'][k]:+.3g}) | "
+                     f"{s:.3g} |")
+    if off["undetermined"]:
+        lines += ["", "Not determined: " + ", ".join(off["undetermined"]) + " (within 2 std "
+                  "of 0, or known no better than the model's bound on a zero offset: the joint "
+                  "barely moves the tool, or the calibration does not fix it); do not apply "
+                  "them; the other offsets are fitted without them."]
     lines += ["", f"Tool-position error against the calibrated model over {off['n_poses']} "
               "random configurations: nominal "
               f"{off['nominal_mean_mm']:.4f} mm mean ({off['nominal_max_mm']:.4f} max), joint "

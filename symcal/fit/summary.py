@@ -13,6 +13,7 @@ import numpy as np
 
 from ..measurements import checks
 from . import information
+from .belongs import solved_on
 from .options import AT_BOUND_RTOL
 from .result import Result
 from .verdict import verdict_of
@@ -186,7 +187,8 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
                        if shown is not None else None),
         rms={k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")})
     centres = data["C0"] + x[nid:].reshape(-1, 3)
-    solver = _solver_info(run, options, problem.rows.compiled)
+    solver = {**_solver_info(run, options, problem.rows.compiled),
+              "solved_on": solved_on(model, c)}
     if verdict == "not measured":  # no scatter to estimate a contact sigma from
         solver["sigma_contact_estimated"] = False
     return Result(

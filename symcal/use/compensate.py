@@ -277,41 +277,97 @@ def _reach_gap(chain: Chain, T_target, p_file, seeds: int = 8) -> float:
 
 
 def joint_offsets_only(nominal: RobotModel, calibrated: RobotModel, n_poses: int = 2000,
-                       seed: int = 0) -> dict:
-    """The joint-zero offsets that best reproduce the calibrated model on their own.
+                       seed: int = 0, covariance: dict | None = None) -> dict:
+    """The joint-zero offsets that best reproduce the calibrated model on their own, and
+    which of them the data determine.
 
     Least squares over random configurations inside the joint limits: the
     nominal model with ``theta_i + delta_i`` against the calibrated model's
-    tool position.
+    tool position. Each offset's std is that of the least-squares fit (its
+    residual, the model mismatch, against the offset's leverage on the tool)
+    and, with `covariance` (the result's), the calibration's own uncertainty
+    carried through the fit, both of the linear fit at the nominal. An offset
+    within 2 std of 0 there, or one the data fix no better than the model's
+    own range of a zero offset (its bound on ``theta_i``: 2 std wider than it,
+    or a value beyond it), is not determined (a joint that barely moves the
+    tool: a ball on the Panda's flange and its joint 7): it is left at 0, and
+    the others are fitted again without it.
+
+    Parameters
+    ----------
+    covariance : dict, optional
+        ``{names, matrix}`` of a :class:`~symcal.fit.result.Result` [mm, deg].
 
     Returns
     -------
     dict
-        ``offsets_deg`` ``{theta_i: delta}``, and the tool-position error over
-        the configurations [mm]: ``nominal_mean_mm, nominal_max_mm`` (no
-        correction), ``offsets_mean_mm, offsets_max_mm`` (offsets alone), and
-        0 for the full model by construction.
+        ``offsets_deg`` ``{theta_i: delta}`` (0 where not determined), ``std_deg``
+        ``{theta_i: std}``, ``fitted_deg`` (every offset's linear fit at the nominal),
+        ``undetermined`` (names), and the tool-position error over the
+        configurations [mm]: ``nominal_mean_mm, nominal_max_mm`` (no correction),
+        ``offsets_mean_mm, offsets_max_mm`` (the determined offsets alone), and 0
+        for the full model by construction.
     """
-    from scipy.optimize import least_squares
-
     rng = np.random.default_rng(seed)
     q = rng.uniform(nominal.limits[:, 0], nominal.limits[:, 1], (n_poses, nominal.n_joints))
     nominal = nominal.with_term_structure(calibrated)
     chain = Chain(nominal)
     target = chain.tool_pose(q, calibrated.nominal_vector())[:, :3, 3]
     names = [f"theta{i}" for i in range(1, nominal.n_joints + 1)]
-    p0 = nominal.nominal_vector()
     idx = [nominal.index(n) for n in names]
-
-    def err(delta):
-        p = p0.copy()
-        p[idx] += delta
-        return (chain.tool_pose(q, p)[:, :3, 3] - target).ravel()
-
-    sol = least_squares(err, np.zeros(len(idx)), method="lm")
-    e0 = np.linalg.norm(err(np.zeros(len(idx))).reshape(-1, 3), axis=1)
-    e1 = np.linalg.norm(sol.fun.reshape(-1, 3), axis=1)
-    return {"offsets_deg": dict(zip(names, map(float, sol.x))),
+    # Judged on the linear fit at the nominal (offsets are small): along a direction the
+    # tool barely sees, the nonlinear fit runs anywhere (-314 deg on the Panda's joint 7).
+    first, std = _offsets_fit(chain, nominal, q, target, idx, covariance, calibrated, steps=1)
+    width = np.array([np.abs(nominal.bound_overrides.get(n, (0.0, nominal.default_bounds[1])))
+                      .max() for n in names])  # the model's range of a zero offset [deg]
+    keep = (np.abs(first) > 2 * std) & (2 * std < width) & (np.abs(first) <= width)
+    delta = np.zeros(len(idx))
+    if keep.any():
+        delta[keep] = _offsets_fit(chain, nominal, q, target, list(np.array(idx)[keep]),
+                                   None, calibrated)[0]
+    e0 = np.linalg.norm(_offset_error(chain, nominal, q, target, idx, 0 * delta), axis=1)
+    e1 = np.linalg.norm(_offset_error(chain, nominal, q, target, idx, delta), axis=1)
+    return {"offsets_deg": dict(zip(names, map(float, delta))),
+            "std_deg": dict(zip(names, map(float, std))),
+            "fitted_deg": dict(zip(names, map(float, first))),
+            "undetermined": [n for n, k in zip(names, keep) if not k],
             "nominal_mean_mm": float(e0.mean()), "nominal_max_mm": float(e0.max()),
             "offsets_mean_mm": float(e1.mean()), "offsets_max_mm": float(e1.max()),
             "n_poses": n_poses}
+
+
+def _offset_error(chain, nominal, q, target, idx, delta) -> np.ndarray:
+    p = nominal.nominal_vector()
+    p[idx] += delta
+    return chain.tool_pose(q, p)[:, :3, 3] - target
+
+
+def _offsets_fit(chain, nominal, q, target, idx, covariance, calibrated, steps=20):
+    """``(offsets [deg], std [deg])`` of the offsets `idx` alone: `steps` Gauss-Newton steps
+    from 0 (one: the linear fit), the std at the last step's Jacobian."""
+    delta = np.zeros(len(idx))
+    for _ in range(steps):  # Gauss-Newton: the tool moves smoothly with the offsets
+        p = nominal.nominal_vector()
+        p[idx] += delta
+        J = chain.tool_position_jacobian(q, p)[:, :, idx].reshape(-1, len(idx)) * np.pi / 180
+        r = _offset_error(chain, nominal, q, target, idx, delta).ravel()
+        step = np.linalg.lstsq(J, -r, rcond=None)[0]
+        if steps > 1:  # at most 10 deg a step
+            step *= min(1.0, 10.0 / max(1e-300, np.max(np.abs(step))))
+        delta = delta + step
+        if np.max(np.abs(step)) < 1e-10:
+            break
+    r = _offset_error(chain, nominal, q, target, idx, delta).ravel()
+    N_inv = np.linalg.pinv(J.T @ J)
+    cov = N_inv * (r @ r) / max(1, len(r) - len(idx))
+    names = list((covariance or {}).get("names") or [])
+    C = np.array(covariance["matrix"], float) if names else None
+    if names and np.all(np.isfinite(C)):
+        cols = [nominal.parameter_names.index(n) for n in names]
+        unit = np.where([nominal.is_angle(n) for n in names], np.pi / 180.0, 1.0)
+        Jp = chain.tool_position_jacobian(q, calibrated.nominal_vector())[:, :, cols]
+        A = N_inv @ J.T @ (Jp * unit).reshape(-1, len(cols))
+        cov = cov + A @ C @ A.T
+    lever = np.linalg.norm(J, axis=0)  # an offset that does not move the tool: no std at all
+    return delta, np.where(lever > 1e-9 * lever.max(), np.sqrt(np.clip(np.diag(cov), 0.0, None)),
+                           np.inf)
