@@ -232,4 +232,5 @@ def test_calibrated_with_other_joints_or_names_is_refused(tmp_path, capsys, mode
     data["parameters"]["a9"] = dict(data["parameters"]["a2"])
     res.write_text(json.dumps(data))
     assert main(["compensate", "--model", "tx60", "--result", str(res), "--table"]) == 2
-    assert "unknown parameter 'a9'" in capsys.readouterr().err
+    err = capsys.readouterr().err  # one line naming both files
+    assert str(res) in err and "parameter 'a9' is not in tx60" in err

@@ -72,8 +72,10 @@ def model_of_result(result, model, result_path, model_path):
     what = f"{result_path} was solved on {result.model or rec.get('model') or 'another model'!r}"
     where = f"not on {model_path} ({model.name!r}"
     n = rec.get("n_joints")
-    if n is not None and n != model.n_joints:
-        raise InputError(f"{what} ({n} joints), {where}, {model.n_joints} joints): give the "
+    least = _joints_at_least(list(result.parameters) + list(terms))
+    if (n is not None and n != model.n_joints) or (n is None and least > model.n_joints):
+        joints = f"{n} joints" if n is not None else f"at least {least} joints"
+        raise InputError(f"{what} ({joints}), {where}, {model.n_joints} joints): give the "
                          "model it was solved on")
     bad = [t for t in terms if not _term_fits(t, model.n_joints)]
     if bad:
@@ -92,6 +94,20 @@ def model_of_result(result, model, result_path, model_path):
                              f"and {nominal[k]:.6g} here (give the nominal model, not a "
                              "calibrated one)")
     return m
+
+
+def _joints_at_least(names) -> int:
+    """The fewest joints a chain with these parameter names has (the tool's index is n+1)."""
+    import re
+
+    from ..kinematics.model import parse_term
+
+    least = 0
+    for name in names:
+        m = re.fullmatch(r"(theta|d|a|alpha|beta)(\d+)", name)
+        t = parse_term(name) if m is None else None
+        least = max(least, int(m.group(2)) - 1 if m else t[0] if t else 0)
+    return least
 
 
 def _term_fits(name: str, n_joints: int) -> bool:
