@@ -104,3 +104,91 @@ def test_an_offset_the_tool_does_not_see_is_not_recommended():
     ref = least_squares(err, np.zeros(len(idx)), method="lm").x
     got = np.array([off["offsets_deg"][n] for n in keep])
     np.testing.assert_allclose(got, ref, atol=1e-6)
+
+
+@pytest.fixture(scope="module")
+def with_terms_result(tmp_path_factory):
+    """A TX60 result with harmonic joint-error terms (h1), its campaign and another campaign."""
+    from symcal.analysis.nongeometric import Terms, with_terms
+    from symcal.fit.identify import Identification
+    from symcal.kinematics.model_toml import load_model
+    from symcal.measurements.campaign_csv import campaign_to_csv
+    from symcal.sim.simulate import SimulationSettings, simulate_campaign
+
+    d = tmp_path_factory.mktemp("terms")
+    m = load_model("tx60")
+    c, _ = simulate_campaign(m, None, SimulationSettings(seed=4, poses_per_sphere=25))
+    other, _ = simulate_campaign(m, None, SimulationSettings(seed=5, poses_per_sphere=25))
+    campaign_to_csv(c, d / "c.csv")
+    campaign_to_csv(other, d / "other.csv")
+    r = Identification(with_terms(m, Terms(1)), c, compiled=False).solve()
+    r.to_json(d / "r.json")
+    return d, r
+
+
+@pytest.fixture
+def no_compile(monkeypatch):
+    """The row functions on CasADi's virtual machine: no C compile of a new model in a test."""
+    import symcal.fit.identify as identify
+    from symcal.fit.rowfuns import row_functions
+
+    monkeypatch.setattr(identify, "row_functions",
+                        lambda chain, x, compiled=True, kinds=None: row_functions(
+                            chain, x, False, *(() if kinds is None else (kinds,))))
+
+
+def test_a_result_with_joint_error_terms_works_in_every_command(with_terms_result, no_compile,
+                                                               capsys):
+    d, r = with_terms_result
+    from symcal.kinematics.model import is_term
+
+    terms = [n for n in r.parameters if is_term(n)]
+    assert terms and r.solver["solved_on"]["terms"] == terms
+    res = str(d / "r.json")
+    assert main(["report", "--result", res, "--model", "tx60", "--data", str(d / "c.csv"),
+                 "--out", str(d / "rep.html")]) == 0
+    assert main(["errormap", "--model", "tx60", "--result", res, "--uncertainty",
+                 "--json", str(d / "map.json")]) == 0
+    assert json.loads((d / "map.json").read_text())["summary"]["std_mean_mm"] > 0
+    capsys.readouterr()
+    assert main(["compensate", "--model", "tx60", "--result", res, "--table"]) == 0
+    assert "h1s1" in capsys.readouterr().out
+    assert main(["analyze", "--model", "tx60", "--data", str(d / "c.csv"), "--result", res,
+                 "--json", str(d / "a.json")]) == 0
+    a = json.loads((d / "a.json").read_text())
+    assert a["n_parameters"] == len(r.parameters) == 22 + len(terms)  # no term dropped
+
+
+def test_a_result_beside_another_campaign_or_model_is_refused(with_terms_result, capsys):
+    d, r = with_terms_result
+    res = str(d / "r.json")
+    assert main(["report", "--result", res, "--model", "tx60", "--data", str(d / "other.csv"),
+                 "--out", str(d / "bad.html")]) == 2
+    err = [x for x in capsys.readouterr().err.splitlines() if x.startswith("symcal: error")]
+    assert len(err) == 1 and res in err[0] and "other.csv" in err[0] and "campaign" in err[0]
+    assert not (d / "bad.html").exists()
+    data = json.loads((d / "r.json").read_text())
+    data["solver"]["solved_on"].update(model="panda", n_joints=7)
+    data["model"] = "panda"
+    (d / "panda.json").write_text(json.dumps(data))
+    assert main(["compensate", "--model", "tx60", "--result", str(d / "panda.json"),
+                 "--table"]) == 2
+    err = capsys.readouterr().err
+    assert "'panda' (7 joints), not on tx60" in err and "6 joints" in err
+
+
+def test_an_evaluation_of_another_fit_is_refused(with_terms_result):
+    from symcal.errors import InputError
+    from symcal.fit.belongs import calibration_record, check_evaluation, model_of_result
+    from symcal.kinematics.model_toml import load_model
+
+    d, r = with_terms_result
+    m = model_of_result(r, load_model("tx60"), "r.json", "tx60")
+    mine = calibration_record(m.with_deviations(r.deviations()), "cal.toml")
+    check_evaluation(r, {"calibration": mine}, "r.json", "e.json")
+    other = m.with_deviations({**r.deviations(), "a2": r.deviations()["a2"] + 0.01})
+    with pytest.raises(InputError, match="e.json judged another calibration than r.json"):
+        check_evaluation(r, {"calibration": calibration_record(other, "x.toml")}, "r.json",
+                         "e.json")
+    with pytest.raises(InputError, match="does not say which model"):
+        check_evaluation(r, {"consistency_rms_mm": 0.1}, "r.json", "e.json")

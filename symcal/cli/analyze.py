@@ -17,6 +17,10 @@ def cmd_analyze(args) -> int:
     model = load_model(args.model)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
     result = result_from_json(args.result) if args.result else None
+    if result is not None:  # the model it was solved on (its terms too), on its campaign
+        from ..fit.belongs import check_campaign, model_of_result
+        model = model_of_result(result, model, args.result, args.model)
+        check_campaign(result, campaign, args.result, args.data)
     a = analyze_campaign(model, campaign, result,
                          AnalysisSettings(sigma=args.sigma, scaling=args.scaling,
                                           sigma_contact=args.sigma_contact,

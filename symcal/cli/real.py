@@ -145,6 +145,8 @@ def cmd_evaluate(args) -> int:
         model = load_model(args.model)
     c = campaign_from_csv(args.data, n_joints=model.n_joints)
     e = evaluate_contacts(model, c)
+    from ..fit.belongs import calibration_record
+    e["calibration"] = calibration_record(model, args.model or args.urdf)  # what was judged
     print(f"{'socket':<24}{'rows':>6}{'rms [mm]':>11}")
     for g, v in e["per_socket"].items():
         print(f"{g:<24}{v['rows']:>6}{v['rms_mm']:>11.4f}")

@@ -30,26 +30,29 @@ def _verify_json(path) -> dict:
 
 def cmd_report(args) -> int:
     from ..fit.result import result_from_json
-    from ..report.content import check_result_matches
     from ..report.page import Inputs, write_report
 
     out = Path(args.out)
     if out.suffix.lower() not in (".html", ".htm"):
         raise InputError(f"--out {out}: the report is an HTML page; name it .html")
+    from ..fit.belongs import check_campaign, check_evaluation, model_of_result
+
     result = result_from_json(args.result)
     model = campaign = None
     if args.model:
         from ..kinematics.model_toml import load_model
-        model = load_model(args.model)
-        check_result_matches(result, model, args.result)
+        model = model_of_result(result, load_model(args.model), args.result, args.model)
     if args.data:
         if model is None:
             raise InputError("--data needs --model (the residuals are computed on the model)")
         from ..measurements.campaign_csv import campaign_from_csv
         campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
+        check_campaign(result, campaign, args.result, args.data)
     verify = _verify_json(args.verify) if args.verify else None
     evaluate = [(Path(p).name, _json(p, "a symcal evaluate JSON (evaluate --json)",
                                      ("consistency_rms_mm",))) for p in args.evaluate or []]
+    for p, (_, e) in zip(args.evaluate or [], evaluate):
+        check_evaluation(result, e, args.result, p)
     plan = _json(args.plan, "a symcal plan report (plan --report)", ("criterion",)) \
         if args.plan else None
     size = write_report(Inputs(result, args.result, model, campaign, args.data, args.model,

@@ -169,7 +169,9 @@ def cmd_errormap(args) -> int:
     cal, _, _ = _calibrated(args, nominal)
     truth = None
     if args.truth:
+        from ..fit.belongs import check_truth
         t = truth_from_json(args.truth)
+        check_truth(nominal, t, args.model, args.truth)
         truth = nominal.with_deviations(t.deviations)
     covariance = None
     if args.uncertainty:

@@ -27,9 +27,10 @@ def cmd_verify(args) -> int:
     model = load_model(args.model)
     if not args.result:
         raise InputError("give --result RESULT.json (or --measured FILE)")
+    from ..fit.belongs import check_truth, model_of_result
+
     result = result_from_json(args.result)
-    for name in list(result.parameters):
-        model.index(name)
+    model = model_of_result(result, model, args.result, args.model)  # with its terms
     if not result.success:
         _warn(f"{args.result} did not converge (status {result.status}); verifying it anyway")
     settings = VerifySettings(n_moves=args.moves, n_poses=args.n_poses, seed=args.seed,
@@ -53,8 +54,7 @@ def cmd_verify(args) -> int:
                          "for the real robot) or --measured FILE (its readings)")
     from ..sim.truth import truth_from_json
     truth = truth_from_json(args.truth)
-    for name in list(truth.deviations):
-        model.index(name)
+    check_truth(model, truth, args.model, args.truth)
     before, after = _verify(model, result.deviations(), truth.deviations, settings)
     print(format_verification(before, after))
     _write_verify(args, before, after)

@@ -51,7 +51,8 @@ def _record(result) -> dict:
 
 
 def model_of_result(result, model, result_path, model_path):
-    """The model `result` was solved on: `model` with the result's joint-error terms.
+    """The model `result` was solved on: `model` with the result's joint-error terms, and the
+    result's parameters as its identified ones.
 
     Parameters
     ----------
@@ -93,7 +94,7 @@ def model_of_result(result, model, result_path, model_path):
             raise InputError(f"{what}, {where}): {k} has the nominal {p['nominal']:.6g} there "
                              f"and {nominal[k]:.6g} here (give the nominal model, not a "
                              "calibrated one)")
-    return m
+    return m.with_identified([k for k in m.parameter_names if k in result.parameters])
 
 
 def _joints_at_least(names) -> int:
