@@ -31,6 +31,9 @@ def _summary(result) -> str:
                     if r.get(k + "_rms_mm") is not None)
     parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
+    for e in r.get("rejected_groups") or []:
+        parts.append(f"left out as a whole: {e['name']} ({', '.join(e['groups'])}; {e['rows']} "
+                     f"rows, {e['rms_mm']:.3g} mm RMS, z {e['z']:.1f} against the other groups)")
     if a["n_parameters"]:
         parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
                      f"{a['condition_number']:.3g}, posterior sigma factor "

@@ -140,7 +140,42 @@ class Identification:
             converge; the values are then not a calibration.
         """
         with one_blas_thread():
-            return self._solve(options, xyz, x0)
+            result = self._solve(options, xyz, x0)
+            options = options or SolveOptions()
+            if options.reject_outliers and result.success and xyz is None:
+                result = self._without_outlying_groups(result, options)
+            return result
+
+    def _without_outlying_groups(self, result, options) -> Result:
+        """Leave out the groups (sockets, spheres, plate positions) wrong as a whole
+        (:func:`symcal.fit.groups.outlying_groups`) and solve again, naming them."""
+        from .belongs import solved_on
+        from .groups import outlying_groups, without_groups
+
+        bad = outlying_groups(self.model, result, self.campaign)
+        if not bad:
+            return result
+        groups = [g for e in bad for g in e["groups"]]
+        reduced = without_groups(self.campaign, groups)
+        try:
+            again = Identification(self.model, reduced, compiled=self.rows.compiled
+                                   )._solve(options, None, None)
+        except InputError as exc:  # what is left is not a campaign: say so, keep the fit
+            result.warnings.append(f"groups wrong as a whole, kept (without them: {exc}): "
+                                   + ", ".join(e["name"] for e in bad))
+            return result
+        gone = sorted(int(v) for v in self.campaign.line[np.isin(self.campaign.group, groups)])
+        res = again.residuals
+        res.update(rows_rejected=res["rows_rejected"] + len(gone),
+                   rejected_lines=sorted(res["rejected_lines"] + gone),
+                   rejected_groups=bad)
+        names = "; ".join(f"{'position' if len(e['groups']) > 1 else e['kind'] + ' group'} "
+                          f"{e['name']!r} ({e['rows']} rows, {e['rms_mm']:.3g} mm RMS, "
+                          f"z {e['z']:.1f})" for e in bad)
+        again.warnings.insert(0, f"left out as wrong as a whole (moved, mislabelled or another "
+                              f"tool: its rows scatter far more than the other groups'): {names}")
+        again.solver["solved_on"] = solved_on(self.model, self.campaign)
+        return replace(again, campaign=self.campaign.source)
 
     def _solve(self, options, xyz, x0) -> Result:
         options = options or SolveOptions()
