@@ -192,3 +192,43 @@ def test_an_evaluation_of_another_fit_is_refused(with_terms_result):
                          "e.json")
     with pytest.raises(InputError, match="does not say which model"):
         check_evaluation(r, {"consistency_rms_mm": 0.1}, "r.json", "e.json")
+
+
+@needs_data
+def test_a_plate_position_with_another_tool_is_left_out_and_named(panda):
+    """Position P2 measured with another ball (1 mm off in the tool frame): its two sockets
+    scatter far more than the others, so the position is named and left out; the clean
+    campaign leaves every group in."""
+    from symcal.analysis.selection import synthetic_contact_campaign
+    from symcal.fit.identify import Identification
+
+    c = synthetic_contact_campaign(panda, n_positions=4, rows=20, seed=2, sigma=0.05)
+    clean = Identification(panda, c).solve()
+    assert "rejected_groups" not in clean.residuals
+    xyz = np.array(c.xyz)
+    xyz[np.char.startswith(c.group.astype(str), "P2/")] = [1.0, 0.0, 0.0]
+    r = Identification(panda, c.with_xyz(xyz)).solve()
+    bad = r.residuals["rejected_groups"]
+    assert [e["name"] for e in bad] == ["P2"] and bad[0]["groups"] == ["P2/0", "P2/1"]
+    assert "P2/0" not in r.spheres and "position 'P2'" in r.warnings[0]
+    assert r.residuals["rows_rejected"] >= bad[0]["rows"]
+
+
+@needs_data
+def test_raw_panda_2_names_the_authors_faulty_position(tmp_path, capsys):
+    """MUKCa's raw panda_2 holds the position its authors removed (panda_2_clean lacks 'high');
+    the default solve names it and leaves it out."""
+    csv, res = tmp_path / "p2.csv", tmp_path / "r.json"
+    assert main(["urdf", "import", str(MUKCA / "urdf" / "panda.urdf"), "--tip", "ball_link",
+                 "--out", str(tmp_path / "panda.toml")]) == 0
+    assert main(["import", "mukca", str(MUKCA / "data" / "panda_2"), "--spacing", "50",
+                 "--out", str(csv)]) == 0
+    capsys.readouterr()
+    main(["solve", "--model", str(tmp_path / "panda.toml"), "--data", str(csv), "--out",
+          str(res)])
+    out = capsys.readouterr().out
+    r = json.loads(res.read_text())
+    clean = {p.name for p in (MUKCA / "data" / "panda_2_clean").iterdir() if p.is_dir()}
+    raw = {p.name for p in (MUKCA / "data" / "panda_2").iterdir() if p.is_dir()}
+    assert [e["name"] for e in r["residuals"]["rejected_groups"]] == sorted(raw - clean)
+    assert "left out as a whole: high" in out
