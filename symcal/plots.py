@@ -99,73 +99,20 @@ def unit_for(values_mm) -> tuple:
     return (1000.0, "µm") if (not v.size or v.max() < 1.0) else (1.0, "mm")
 
 
-def _bars(ax, x, dev, std, at, marker="o", color=AFTER, label="identified deviation ± 2 std"):
-    """Deviations with ±2 std bars on an axis that spans the deviations and the typical bars:
-    a bar far longer than the others (a term the data barely determine) is clipped at the
-    edge, with its 2 std written there."""
-    ax.errorbar(x[~at], dev[~at], yerr=2 * std[~at], fmt=marker, ms=4, capsize=3, color=color,
-                label=label)
-    if at.any():
-        ax.plot(x[at], dev[at], "s", mfc="none", mec="#b2182b", ms=6, label="at a bound")
-    reach = np.abs(dev) + np.nan_to_num(2 * std)
-    lim = 1.15 * max(np.max(np.abs(dev)), np.percentile(reach, 75), 1e-12)
-    clipped = reach > lim
-    if clipped.any():
-        ax.set_ylim(-lim, lim)
-        for k in np.flatnonzero(clipped):
-            ax.annotate(f"±{2 * std[k]:.2g}", (x[k], -0.97 * lim), ha="center", va="bottom",
-                        fontsize=6, color="#b2182b", rotation=90)
-    ax.axhline(0, color="k", lw=0.5)
-
-
-def _entries(parameters, names):
-    dev = np.array([parameters[n]["deviation"] for n in names], float)
-    std = np.array([np.nan if parameters[n]["std"] is None else parameters[n]["std"]
-                    for n in names], float)
-    return dev, std, np.array([bool(parameters[n]["at_bound"]) for n in names])
-
-
 def plot_deviations(ax, parameters: dict, unit: str) -> None:
-    """Identified deviations of the parameters in `unit` (mm or deg) with ±2 std bars
-    (a bar far longer than the others is clipped, its 2 std written at the edge)."""
-    names = [n for n, v in parameters.items() if v["unit"] == unit]
-    if not names:
-        ax.set_axis_off()
-        return
-    x = np.arange(len(names))
-    _bars(ax, x, *_entries(parameters, names))
-    ax.set_xticks(x, names, rotation=90, fontsize=7)
-    ax.set_ylabel(f"deviation from nominal [{unit}]")
-    ax.set_title("lengths" if unit == "mm" else "angles", fontsize=10)
-    ax.legend(fontsize=8)
-    ax.grid(True, alpha=0.3)
+    """:func:`symcal.plots_solve.plot_deviations`."""
+    from .plots_solve import plot_deviations as plot
+
+    plot(ax, parameters, unit)
 
 
-def plot_terms(ax, parameters: dict) -> None:
-    """The joint-error terms with ±2 std bars: harmonics [deg] on the left axis, gravity
-    compliance [deg/Nm] (squares) on the right."""
-    from .kinematics.model import is_term
+def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
+                 contact_residuals_mm=None) -> None:
+    """:func:`symcal.plots_solve.solve_figure`: the deviations, the joint-error terms and the
+    residuals of a solve."""
+    from .plots_solve import solve_figure as figure
 
-    harm = [n for n, v in parameters.items() if is_term(n) and v["unit"] == "deg"]
-    comp = [n for n, v in parameters.items() if is_term(n) and v["unit"] != "deg"]
-    x = np.arange(len(harm) + len(comp))
-    if harm:
-        _bars(ax, x[:len(harm)], *_entries(parameters, harm), label="harmonic ± 2 std")
-        ax.set_ylabel("harmonic amplitude [deg]")
-    if comp:
-        ax2 = ax.twinx() if harm else ax
-        _bars(ax2, x[len(harm):], *_entries(parameters, comp), marker="s", color="#b35806",
-              label="compliance ± 2 std")
-        ax2.set_ylabel("compliance [deg/Nm]", color="#b35806")
-        if harm:
-            h1, l1 = ax.get_legend_handles_labels()
-            h2, l2 = ax2.get_legend_handles_labels()
-            ax.legend(h1 + h2, l1 + l2, fontsize=8)
-    if not comp:
-        ax.legend(fontsize=8)
-    ax.set_xticks(x, harm + comp, rotation=90, fontsize=7)
-    ax.set_title("joint-error terms", fontsize=10)
-    ax.grid(True, alpha=0.3)
+    figure(result, point_residuals_mm, distance_residuals_mm, path, contact_residuals_mm)
 
 
 def plot_verification(a1, a2, before: dict, after: dict) -> None:
@@ -202,53 +149,6 @@ def plot_verification(a1, a2, before: dict, after: dict) -> None:
         ax.legend(fontsize=7, loc=loc, framealpha=0.9)
 
 
-def solve_figure(result, point_residuals_mm, distance_residuals_mm, path,
-                 contact_residuals_mm=None) -> None:
-    """Identified deviations with 2-std bars, and the residual distributions.
-
-    Parameters
-    ----------
-    result : Result
-    point_residuals_mm : ndarray, shape (n_point_rows, 2), [mm]
-    distance_residuals_mm : ndarray, shape (n_pairs,), [mm]
-    contact_residuals_mm : ndarray, shape (n_contact_rows, 3), [mm], optional
-    """
-    from .kinematics.model import is_term
-
-    plt = _plt()
-    geo = {n: v for n, v in result.parameters.items() if not is_term(n)}
-    terms = len(geo) < len(result.parameters)
-    fig, axes = plt.subplots(1, 3 + terms, figsize=(16 + 5 * terms, 4.8),
-                             gridspec_kw={"width_ratios": [1.2, 1.2] + [1.4] * terms + [1]})
-    a_len, a_ang, a2 = axes[0], axes[1], axes[-1]
-    for ax, unit in ((a_len, "mm"), (a_ang, "deg")):
-        plot_deviations(ax, geo, unit)
-    if terms:
-        plot_terms(axes[2], result.parameters)
-    fig.suptitle(f"verdict: {result.verdict} (IPOPT: {result.status})", fontsize=11)
-    r = np.asarray(point_residuals_mm).ravel()
-    if r.size:
-        a2.hist(r * 1000, bins=40, alpha=0.7,
-                label=f"point x, y (rms {np.sqrt(np.mean(r ** 2)) * 1000:.1f} µm)")
-    d = np.asarray(distance_residuals_mm)
-    if d.size:
-        a2.hist(d * 1000, bins=max(5, d.size // 2), alpha=0.7,
-                label=f"distance (rms {np.sqrt(np.mean(d ** 2)) * 1000:.1f} µm)")
-    cr = np.zeros((0, 3)) if contact_residuals_mm is None else np.asarray(contact_residuals_mm)
-    if cr.size:
-        e = np.linalg.norm(cr, axis=1)
-        a2.hist(e * 1000, bins=40, alpha=0.7,
-                label=f"contact |r| (rms {np.sqrt(np.mean(e ** 2)) * 1000:.0f} µm)")
-    a2.set_xlabel("residual [µm]")
-    a2.set_ylabel("count per bin (point: x and y each;\ndistance: one per pair; contact: one per row)",
-                  fontsize=8)
-    a2.set_title("residuals", fontsize=10)
-    a2.legend(fontsize=8)
-    fig.tight_layout()
-    save_figure(fig, path)
-    plt.close(fig)
-
-
 def verify_figure(before: dict, after: dict, path) -> None:
     """Gauge-move errors and configuration scatter, before and after calibration
     (:func:`plot_verification`); the means are in the legends."""
@@ -261,25 +161,34 @@ def verify_figure(before: dict, after: dict, path) -> None:
 
 
 def errormap_figure(m: dict, path) -> None:
-    """Heat maps of the nominal model's position error on three slabs, and histograms."""
+    """Heat maps on three slabs, one row per quantity (the nominal model's error; the
+    calibrated model against the truth; the predicted std of the calibrated tool position,
+    each present in `m`), and the histograms over the configurations below."""
     plt = _plt()
     planes = m["planes"]
-    fig, axes = plt.subplots(1, len(planes) + 1, figsize=(4.8 * (len(planes) + 1), 4.4),
-                             layout="constrained")
-    vmax = np.nanmax([np.nanmax(np.array(p["nominal_mm"], float)) for p in planes])
-    for ax, p in zip(axes, planes):
-        im = ax.pcolormesh(p["x_edges"], p["y_edges"], np.array(p["nominal_mm"], float),
-                           vmin=0, vmax=vmax, cmap="viridis", shading="flat")
-        ax.set_aspect("equal")
-        ax.set_xlabel("x [mm]")
-        if ax is axes[0]:
-            ax.set_ylabel("y [mm]")
-        ax.set_title(f"nominal model's error, z = {p['z_mm']:.0f} ± {p['slab_mm'] / 2:.0f} mm",
-                     fontsize=9)
-    fig.colorbar(im, ax=axes[:-1], shrink=0.85, label="|FK calibrated - FK nominal| [mm]")
-    fig.suptitle("where the nominal model is wrong (white cells: no random configuration put "
-                 "the tool there)", fontsize=10)
-    ax = axes[-1]
+    rows = [(k, t) for k, t in (
+        ("nominal_mm", "|FK calibrated - FK nominal| [mm]"),
+        ("residual_mm", "|FK calibrated - FK true| [mm]"),
+        ("std_mm", "predicted std of the calibrated\ntool position [mm]"))
+        if k in planes[0]]
+    fig = plt.figure(figsize=(12, 3.7 * len(rows) + 3.4), layout="constrained")
+    grid = fig.add_gridspec(len(rows) + 1, len(planes), height_ratios=[1] * len(rows) + [0.8])
+    for r, (key, label) in enumerate(rows):
+        vals = [np.array(p[key], float) for p in planes]
+        finite = np.concatenate([v[np.isfinite(v)] for v in vals])
+        vmax = float(np.percentile(finite, 99)) if finite.size else 1.0
+        axes = [fig.add_subplot(grid[r, c]) for c in range(len(planes))]
+        for ax, p, v in zip(axes, planes, vals):
+            im = ax.pcolormesh(p["x_edges"], p["y_edges"], v, vmin=0, vmax=vmax,
+                               cmap="viridis" if key != "std_mm" else "magma", shading="flat")
+            ax.set_aspect("equal")
+            ax.set_xlabel("x [mm]")
+            ax.set_title(f"z = {p['z_mm']:.0f} ± {p['slab_mm'] / 2:.0f} mm", fontsize=10)
+        axes[0].set_ylabel("y [mm]")
+        fig.colorbar(im, ax=axes, shrink=0.9, label=label)
+    fig.suptitle("where the nominal model is wrong: mean per cell over random configurations "
+                 "(white: none reached it)", fontsize=11)
+    ax = fig.add_subplot(grid[len(rows), :])
     h = m["histogram"]
     series = [(np.asarray(h["nominal_mm"]), "nominal model")]
     if "residual_mm" in h:
@@ -290,10 +199,13 @@ def errormap_figure(m: dict, path) -> None:
     for v, label in series:
         ax.hist(v[v > 0], bins=bins, alpha=0.7,
                 label=f"{label} (median {np.median(v):.3g} mm)")
+    if "std_mean_mm" in m["summary"] and np.isfinite(m["summary"]["std_mean_mm"]):
+        ax.axvline(m["summary"]["std_mean_mm"], color="#b2182b", ls="--",
+                   label=f"predicted std, mean {m['summary']['std_mean_mm']:.3g} mm")
     ax.set_xscale("log")
     ax.set_xlabel("position error [mm] (log scale)")
     ax.set_ylabel("configurations")
-    ax.legend(fontsize=8)
+    ax.legend(fontsize=9)
     ax.set_title("over random configurations", fontsize=10)
     save_figure(fig, path)
     plt.close(fig)

@@ -241,7 +241,9 @@ def add_parsers(sub) -> None:
     s.add_argument("--result")
     s.add_argument("--force", action="store_true")
     s.add_argument("--truth", help="truth JSON: also the residual error of the calibrated model")
-    s.add_argument("--grid", type=int, default=25, help="grid points per plane axis")
+    s.add_argument("--grid", type=int, default=None,
+                   help="cells per plane axis (default: about 40 configurations a cell, at "
+                        "most 25)")
     s.add_argument("--seed", type=int, default=0)
     s.add_argument("--plot", help="heat maps on planes and histograms (PNG)")
     s.add_argument("--json")

@@ -79,10 +79,45 @@ def residual_groups(model, result, campaign) -> tuple:
             bad = np.isin(campaign.line[rows], list(rejected))
             groups.append((str(g), e[~bad], e[bad]))
             kinds.add(kind)
+    for kind, name, e, bad in _length_residuals(T, result, campaign, rejected):
+        groups.append((name, e[~bad], e[bad]))
+        kinds.add(kind)
     label = " / ".join({"point": "point rows: lateral |r|",
-                        "contact": "contact rows: |ball - socket centre|"}[k]
-                       for k in ("point", "contact") if k in kinds)
+                        "contact": "contact rows: |ball - socket centre|",
+                        "distance": "gauge pairs: |length error|",
+                        "spacing": "spacings: |length error|"}[k]
+                       for k in ("point", "contact", "distance", "spacing") if k in kinds)
     return groups, label or "|residual|"
+
+
+def _length_residuals(T, result, campaign, rejected) -> list:
+    """``[(kind, name, |length error| [mm] per pair or spacing, rejected mask)]``: the gauge
+    pairs (the two measured sphere positions in the base frame) and the socket spacings
+    (the identified socket centres), one box each."""
+    out = []
+    rows = np.flatnonzero(campaign.kind == "distance")
+    if len(rows):
+        p = T[rows, :3, :3] @ campaign.xyz[rows][:, :, None]
+        p = p[:, :, 0] + T[rows, :3, 3]
+        e, bad = [], []
+        for g in dict.fromkeys(campaign.group[rows]):
+            k = np.flatnonzero(campaign.group[rows] == g)
+            if len(k) == 2:
+                e.append(abs(np.linalg.norm(p[k[0]] - p[k[1]]) - campaign.length[rows[k[0]]]))
+                bad.append(bool(np.isin(campaign.line[rows[k]], list(rejected)).any()))
+        if e:
+            out.append(("distance", "gauge pairs", np.array(e), np.array(bad)))
+    rows = np.flatnonzero(campaign.kind == "spacing")
+    e, bad = [], []
+    for i in rows:
+        a, _, b = str(campaign.group[i]).partition("~")
+        if a in result.spheres and b in result.spheres:
+            d = np.linalg.norm(np.subtract(result.spheres[a], result.spheres[b]))
+            e.append(abs(d - campaign.length[i]))
+            bad.append(int(campaign.line[i]) in rejected)
+    if e:
+        out.append(("spacing", "spacings", np.array(e), np.array(bad)))
+    return out
 
 
 def rejected_lines(result, data_path) -> list:

@@ -51,7 +51,7 @@ def residual_figure(groups: list, kind_label: str) -> bytes:
 
     plt = _plt()
     scale, unit = unit_for(np.concatenate([np.r_[u, r] for _, u, r in groups]))
-    fig, ax = plt.subplots(figsize=(WIDTH, 2.2))
+    fig, ax = plt.subplots(figsize=(WIDTH, 2.5))
     ax.boxplot([np.asarray(u) * scale for _, u, _ in groups], whis=(5, 95), widths=0.6,
                flierprops={"marker": ".", "ms": 3, "mfc": "0.4", "mec": "0.4"},
                medianprops={"color": "k"})
@@ -63,7 +63,8 @@ def residual_figure(groups: list, kind_label: str) -> bytes:
     many = len(names) > 8
     ax.set_xticks(range(1, len(names) + 1), names, rotation=60 if many else 0,
                   ha="right" if many else "center", fontsize=7)
-    ax.set_ylabel(f"{kind_label} [{unit}]")
+    ax.set_ylabel(f"|residual| [{unit}]")
+    ax.set_xlabel(kind_label, fontsize=7)
     ax.set_title("residuals per group (box: quartiles, whiskers 5-95%)")
     if rejected:
         ax.legend(loc="upper right")

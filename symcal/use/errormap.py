@@ -15,7 +15,11 @@ import numpy as np
 from ..kinematics.chain import Chain
 from ..kinematics.model import RobotModel
 
-__all__ = ["error_map", "tool_position_std_from_covariance"]
+__all__ = ["error_map", "tool_position_std_from_covariance", "CELL_SAMPLES"]
+
+#: Configurations per cell the default grid aims at (the mean of ~40 has a fifth of the
+#: spread of one configuration's error).
+CELL_SAMPLES = 40
 
 
 def tool_position_std_from_covariance(model: RobotModel, calibrated: RobotModel, covariance: dict,
@@ -54,13 +58,18 @@ def _rotation_angle(Ra, Rb) -> np.ndarray:
 
 
 def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | None = None,
-              n_poses: int = 20000, n_grid: int = 25, seed: int = 0,
+              n_poses: int = 20000, n_grid: int | None = None, seed: int = 0,
               covariance: dict | None = None) -> dict:
     """Position and orientation error over the workspace.
 
     With `covariance` (a result's), also the predicted std of the calibrated
     tool position (:func:`tool_position_std_from_covariance`) per cell,
     ``std_mm``.
+
+    `n_grid` cells per axis; by default as many as leave about
+    :data:`CELL_SAMPLES` configurations a cell in the thinnest slab (at most
+    25): a cell's mean over a handful of configurations, which reach it in
+    very different orientations, is mostly the spread of the orientations.
 
     Returns
     -------
@@ -87,10 +96,13 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
         e_std = tool_position_std_from_covariance(nominal, calibrated, covariance, q)
     P = T_nom[:, :3, 3]
     lo, hi = np.percentile(P, 5, axis=0), np.percentile(P, 95, axis=0)
-    x_edges = np.linspace(lo[0], hi[0], n_grid + 1)
-    y_edges = np.linspace(lo[1], hi[1], n_grid + 1)
     z_levels = np.percentile(P[:, 2], [25, 50, 75])
     half = 0.1 * (hi[2] - lo[2])
+    if n_grid is None:
+        thin = min(int(np.sum(np.abs(P[:, 2] - z) < half)) for z in z_levels)
+        n_grid = int(np.clip(np.sqrt(thin / CELL_SAMPLES), 3, 25))
+    x_edges = np.linspace(lo[0], hi[0], n_grid + 1)
+    y_edges = np.linspace(lo[1], hi[1], n_grid + 1)
     planes = []
     for z in z_levels:
         sel = np.abs(P[:, 2] - z) < half
