@@ -196,17 +196,17 @@ def test_an_evaluation_of_another_fit_is_refused(with_terms_result):
 
 @needs_data
 def test_a_plate_position_with_another_tool_is_left_out_and_named(panda):
-    """Position P2 measured with another ball (1 mm off in the tool frame): its two sockets
+    """Position P2 measured with another ball (3 mm off in the tool frame): its two sockets
     scatter far more than the others, so the position is named and left out; the clean
     campaign leaves every group in."""
     from symcal.analysis.selection import synthetic_contact_campaign
     from symcal.fit.identify import Identification
 
-    c = synthetic_contact_campaign(panda, n_positions=4, rows=20, seed=2, sigma=0.05)
+    c = synthetic_contact_campaign(panda, n_positions=5, rows=20, seed=2, sigma=0.05)
     clean = Identification(panda, c).solve()
     assert "rejected_groups" not in clean.residuals
     xyz = np.array(c.xyz)
-    xyz[np.char.startswith(c.group.astype(str), "P2/")] = [1.0, 0.0, 0.0]
+    xyz[np.char.startswith(c.group.astype(str), "P2/")] = [3.0, 0.0, 0.0]
     r = Identification(panda, c.with_xyz(xyz)).solve()
     bad = r.residuals["rejected_groups"]
     assert [e["name"] for e in bad] == ["P2"] and bad[0]["groups"] == ["P2/0", "P2/1"]

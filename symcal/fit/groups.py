@@ -51,8 +51,9 @@ def group_scatter(model, result, campaign) -> dict:
             if kind == "point":
                 p = np.einsum("nji,nj->ni", T[:, :3, :3], c - T[:, :3, 3])
                 e = p[:, :2] - campaign.xyz[rows, :2]
-            else:
-                e = T[:, :3, 3] - c
+            else:  # the contact point: the tool point plus the row's offset in the tool frame
+                e = T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3],
+                                            campaign.xyz[rows]) - c
             out[str(g)] = (kind, float(np.sum(e ** 2)), dim * len(rows), len(rows))
     return out
 

@@ -8,8 +8,9 @@ simulated TX60 cell (the paper's robot, Table 2 deviations, a 25.4 mm sphere):
   squares) of the example camera, for ``symcal camera calibrate``;
 - ``example_camera_true.yaml``: that camera's true intrinsics, to compare;
 - ``images/*.png`` and ``poses.csv``: the sphere seen from a small TX60
-  campaign (4 spheres x 8 poses, 3 gauge pairs), and the joint angles of each
-  image, for ``symcal measure --poses``;
+  campaign (4 spheres x 8 poses, 3 gauge pairs) with the cell's realistic
+  scatter (:data:`EXAMPLE_SIGMA`), and the joint angles of each image, for
+  ``symcal measure --poses``;
 - ``targets.csv``: tool targets (x, y, z, roll-pitch-yaw) for ``symcal
   compensate``;
 - ``spheres.csv``: sphere centres in the base frame for ``symcal plan``;
@@ -27,7 +28,13 @@ import numpy as np
 
 from ..models import MODELS_DIR
 
-__all__ = ["EXAMPLE_CAMERA", "write_examples"]
+__all__ = ["EXAMPLE_CAMERA", "EXAMPLE_SIGMA", "write_examples"]
+
+#: The cell's own scatter [mm] (lateral, along the optical axis) in the sphere images: the
+#: arm's repeatability and the camera mount, as in the paper's setting (symcal simulate's
+#: defaults). Without it the images are noise-free up to the pixels, the fit's residuals
+#: are 100 times below the solve's default sigma, and the solve warns about wrong units.
+EXAMPLE_SIGMA = (0.02, 0.05)
 
 #: The example camera: 1280 x 960, f = 1600 px, mild barrel distortion.
 EXAMPLE_CAMERA = {"K": [[1600.0, 0, 641.3], [0, 1602.0, 478.6], [0, 0, 1]],
@@ -73,7 +80,7 @@ def _sphere_images(folder: Path, poses_csv: Path, camera, rng) -> int:
 
     model = load_model("tx60")
     c, _ = simulate_campaign(model, None, SimulationSettings(
-        poses_per_sphere=8, n_pairs=3, sigma=0.0, sigma_z=0.0, seed=1))
+        poses_per_sphere=8, n_pairs=3, sigma=EXAMPLE_SIGMA[0], sigma_z=EXAMPLE_SIGMA[1], seed=1))
     folder.mkdir(parents=True, exist_ok=True)
     n = model.n_joints
     lines = ["image,kind,group," + ",".join(f"q{i}" for i in range(1, n + 1)) + ",length"]
