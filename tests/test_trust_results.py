@@ -232,3 +232,16 @@ def test_raw_panda_2_names_the_authors_faulty_position(tmp_path, capsys):
     raw = {p.name for p in (MUKCA / "data" / "panda_2").iterdir() if p.is_dir()}
     assert [e["name"] for e in r["residuals"]["rejected_groups"]] == sorted(raw - clean)
     assert "left out as a whole: high" in out
+
+
+def test_the_example_images_carry_the_cells_scatter():
+    """The campaign the example sphere images show solves at the default sigma with a sigma
+    factor near 1: no 'residuals 100x smaller than the stated sigma' warning in README's
+    walk-through (the images were noise-free: factor about 0.01)."""
+    from symcal.fit.identify import Identification
+    from symcal.kinematics.model_toml import load_model
+    from symcal.sim.examples import example_campaign
+
+    r = Identification(load_model("tx60"), example_campaign()).solve()
+    assert r.verdict == "calibrated" and 0.5 < r.analysis["sigma_posterior"] < 2.0
+    assert "smaller than the stated sigma" not in r.verdict_reason

@@ -28,7 +28,7 @@ import numpy as np
 
 from ..models import MODELS_DIR
 
-__all__ = ["EXAMPLE_CAMERA", "EXAMPLE_SIGMA", "write_examples"]
+__all__ = ["EXAMPLE_CAMERA", "EXAMPLE_SIGMA", "example_campaign", "write_examples"]
 
 #: The cell's own scatter [mm] (lateral, along the optical axis) in the sphere images: the
 #: arm's repeatability and the camera mount, as in the paper's setting (symcal simulate's
@@ -71,16 +71,26 @@ def _board_views(folder: Path, camera, rng, n: int = 14) -> list:
     return paths
 
 
+def example_campaign():
+    """The campaign the example sphere images show: a TX60 with Table 2's deviations, 4
+    spheres x 8 poses and 3 gauge pairs, the sphere centres in the camera frame with the
+    cell's scatter :data:`EXAMPLE_SIGMA` [mm]."""
+    from ..kinematics.model_toml import load_model
+    from .simulate import SimulationSettings, simulate_campaign
+
+    return simulate_campaign(load_model("tx60"), None, SimulationSettings(
+        poses_per_sphere=8, n_pairs=3, sigma=EXAMPLE_SIGMA[0], sigma_z=EXAMPLE_SIGMA[1],
+        seed=1))[0]
+
+
 def _sphere_images(folder: Path, poses_csv: Path, camera, rng) -> int:
     import cv2
 
     from ..kinematics.model_toml import load_model
-    from .simulate import SimulationSettings, simulate_campaign
     from ..vision.render import render_sphere
 
     model = load_model("tx60")
-    c, _ = simulate_campaign(model, None, SimulationSettings(
-        poses_per_sphere=8, n_pairs=3, sigma=EXAMPLE_SIGMA[0], sigma_z=EXAMPLE_SIGMA[1], seed=1))
+    c = example_campaign()
     folder.mkdir(parents=True, exist_ok=True)
     n = model.n_joints
     lines = ["image,kind,group," + ",".join(f"q{i}" for i in range(1, n + 1)) + ",length"]
