@@ -9,8 +9,9 @@ socket), with Gaussian seating noise of sd `--sigma` per coordinate. Two kinds o
   through the rows of each of its sockets; a draw is found when the rule names that
   position or one of its sockets.
 
-The rule is run as ``symcal solve`` runs it (the default solve, then
-:func:`symcal.fit.groups.outlying_groups` on its result). Writes ``group_outliers.json``
+The rule is run as ``symcal solve`` runs it: the default solve, which applies
+:func:`symcal.fit.groups.outlying_groups` to its result and names what it leaves out in
+``residuals.rejected_groups``. Writes ``group_outliers.json``
 into ``--out`` and prints the detection and false-alarm rates with their binomial standard
 errors. The acceptance: moved at 0.3 mm found in at least 95% of draws, false alarms in at
 most 1% of clean campaigns.
@@ -29,7 +30,7 @@ from pathlib import Path
 import numpy as np
 
 from symcal.analysis.selection import select_identified, synthetic_contact_campaign
-from symcal.fit.groups import Z_GROUP, outlying_groups
+from symcal.fit.groups import Z_GROUP
 from symcal.fit.identify import Identification
 from symcal.kinematics.chain import Chain
 from symcal.robots.urdf import model_from_urdf
@@ -63,8 +64,8 @@ def run(model, rng, sigma, n, positions, rows, shift):
     hits, zs = 0, []
     for _ in range(n):
         c, moved = draw(model, rng, sigma, positions, rows, shift)
-        r = Identification(model, c).solve()
-        named = outlying_groups(model, r, c)
+        r = Identification(model, c).solve()  # leaves out (and names) what the rule finds
+        named = r.residuals.get("rejected_groups") or []
         zs.append(max([e["z"] for e in named], default=0.0))
         if moved is None:
             hits += bool(named)

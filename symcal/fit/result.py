@@ -37,7 +37,8 @@ class Result:
     status : str
         IPOPT's own return status.
     verdict : str
-        ``calibrated``, ``poor fit``, ``not identifiable`` or ``not converged``
+        ``calibrated``, ``poor fit``, ``not identifiable``, ``not measured`` or
+        ``not converged``
         (:data:`symcal.fit.identify.VERDICTS`). Only ``calibrated`` is a calibration.
     verdict_reason : str
         One sentence saying why, naming likely unit mistakes.

@@ -31,6 +31,10 @@ NEXT_STEP = {
                         "under Identifiability: add poses, spheres or gauge distances where "
                         "symcal analyze shows them weak (symcal plan chooses them), or fix the "
                         "parameters the campaign cannot see.",
+    "not measured": "Do not use this model: nothing was measured. The residuals are far below "
+                    "any physical noise, so the x, y, z are a plan's placeholders or values "
+                    "computed from a model. Measure the rows (or simulate them with noise: "
+                    "symcal simulate --from-plan), then solve again.",
     "not converged": "Do not use this model. IPOPT stopped before a solution (its status is "
                      "below): check the data for gross errors, then solve again.",
 }
@@ -38,18 +42,11 @@ NEXT_STEP = {
 
 
 def check_result_matches(result, model, result_path) -> None:
-    """An InputError unless `result` was solved on `model` (same parameters, same nominals)."""
-    names = set(model.parameter_names)
-    foreign = [n for n in result.parameters if n not in names]
-    if foreign:
-        raise InputError(f"{result_path}: parameter {foreign[0]!r} is not in the model "
-                         f"{model.name!r}: this result is from another model")
-    nominal = dict(zip(model.parameter_names, model.nominal_vector()))
-    for n, p in result.parameters.items():
-        if "nominal" in p and p["nominal"] is not None and abs(p["nominal"] - nominal[n]) > 1e-6:
-            raise InputError(f"{result_path}: {n} nominal {p['nominal']:.6g} but the model "
-                             f"{model.name!r} says {nominal[n]:.6g}: this result is from another "
-                             "model (or a calibrated one: give the nominal model)")
+    """An InputError unless `result` was solved on `model` (its joints, parameters and
+    nominals, joint-error terms aside): :func:`symcal.fit.belongs.model_of_result`."""
+    from ..fit.belongs import model_of_result
+
+    model_of_result(result, model, result_path, model.source)
 
 
 def residual_groups(model, result, campaign) -> tuple:
