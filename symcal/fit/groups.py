@@ -10,8 +10,10 @@ other groups': the residual variance of group ``g`` [mm^2 per coordinate],
 (``k`` = 3 coordinates for contact rows, 2 for point rows; 3 for the centre), compared on a
 log scale with the median of all groups, in units of the larger of the groups' robust spread
 (1.4826 MAD of ``log v``: sockets are seated more or less repeatably) and the sampling sd of
-``log v_g`` (``sqrt(2 / dof_g)``). A group above :data:`Z_GROUP` is an outlier; when every
-socket of a plate position (sockets joined by spacing rows) is one, the position is named.
+``log v_g`` (``sqrt(2 / dof_g)``). A group above :data:`Z_GROUP` is an outlier. The plate
+positions (sockets joined by spacing rows) are judged the same way on their rows together,
+against the other positions; a position is named when it is an outlier, or when every one
+of its sockets is.
 
 :data:`Z_GROUP` is calibrated in simulation by ``studies/group_outliers.py``: a plate moved
 by 0.3 mm halfway through its rows found in at least 95% of draws, and a false alarm in at
@@ -95,25 +97,36 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP) -> list:
     flagged = {}
     for kind in ("contact", "point"):
         names = [g for g, v in scatter.items() if v[0] == kind]
-        if len(names) < MIN_GROUPS:
-            continue
-        dof = np.array([max(1, scatter[g][2] - 3) for g in names], float)
-        v = np.array([scatter[g][1] for g in names]) / dof
-        logv = np.log(np.maximum(v, 1e-300))
-        med = np.median(logv)
-        spread = 1.4826 * np.median(np.abs(logv - med))
-        z = (logv - med) / np.maximum(spread, np.sqrt(2.0 / dof))
-        flagged.update({g: float(s) for g, s in zip(names, z) if s > z_crit})
-    if not flagged:
-        return []
+        flagged.update(_scores({g: [g] for g in names}, scatter, z_crit))
+    positions = {p: m for p, m in _positions(campaign).items()
+                 if len(m) > 1 and all(g in scatter for g in m)}
+    whole = _scores(positions, scatter, z_crit)  # a position judged on its rows together
     out = []
-    for pos, members in _positions(campaign).items():
-        if len(members) > 1 and all(m in flagged for m in members):
-            out.append(_entry(pos, members, scatter, flagged))
+    for pos, members in positions.items():
+        if pos in whole or all(m in flagged for m in members):
+            z = {**flagged, pos: whole.get(pos, -np.inf)}
+            out.append(_entry(pos, members, scatter, {m: max(z[pos], z.get(m, -np.inf))
+                                                      for m in members}))
             for m in members:
-                flagged.pop(m)
+                flagged.pop(m, None)
     out += [_entry(g, [g], scatter, flagged) for g in flagged]
     return sorted(out, key=lambda e: -e["z"])
+
+
+def _scores(units: dict, scatter: dict, z_crit: float) -> dict:
+    """``{unit: z}`` of the units (``{name: [groups]}``) above `z_crit`: each unit's log
+    residual variance against the units' median, in units of the larger of their robust
+    spread and its own sampling sd; none with fewer than :data:`MIN_GROUPS` units."""
+    if len(units) < MIN_GROUPS:
+        return {}
+    names = list(units)
+    dof = np.array([max(1, sum(scatter[g][2] - 3 for g in units[u])) for u in names], float)
+    v = np.array([sum(scatter[g][1] for g in units[u]) for u in names]) / dof
+    logv = np.log(np.maximum(v, 1e-300))
+    med = np.median(logv)
+    spread = 1.4826 * np.median(np.abs(logv - med))
+    z = (logv - med) / np.maximum(spread, np.sqrt(2.0 / dof))
+    return {u: float(s) for u, s in zip(names, z) if s > z_crit}
 
 
 def _entry(name, groups, scatter, z) -> dict:
