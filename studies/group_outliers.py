@@ -61,20 +61,18 @@ def draw(model, rng, sigma, positions, rows, shift):
 
 
 def run(model, rng, sigma, n, positions, rows, shift):
-    hits, zs = 0, []
+    hits = 0
     for _ in range(n):
         c, moved = draw(model, rng, sigma, positions, rows, shift)
         r = Identification(model, c).solve()  # leaves out (and names) what the rule finds
         named = r.residuals.get("rejected_groups") or []
-        zs.append(max([e["z"] for e in named], default=0.0))
         if moved is None:
             hits += bool(named)
         else:
             hits += any(e["name"] == moved or any(g.startswith(moved + "/") for g in e["groups"])
                         for e in named)
     p = hits / n
-    return {"draws": n, "rate": p, "se": float(np.sqrt(max(p * (1 - p), 1.0 / n) / n)),
-            "largest_z_median": float(np.median(zs))}
+    return {"draws": n, "rate": p, "se": float(np.sqrt(max(p * (1 - p), 1.0 / n) / n))}
 
 
 def main(argv=None) -> dict:
