@@ -17,13 +17,18 @@ def test_the_floor_judges_every_measured_kind():
 
 
 def test_a_plan_that_was_never_measured_is_not_measured(tmp_path, capsys):
-    """A plan's placeholders (x, y = 0, z = the stand-off) solve to the nominal model: verdict
-    'not measured', exit 1, no model written (not even with --force)."""
+    """A plan's placeholders (x, y = 0, z = the stand-off: what a perfectly centred camera sees
+    on the nominal robot) solve to the nominal model: verdict 'not measured', exit 1, no model
+    written (not even with --force)."""
+    from symcal.kinematics.model_toml import load_model
+    from symcal.measurements.campaign_csv import campaign_to_csv
+    from symcal.sim.simulate import SimulationSettings, simulate_campaign
+
     plan, out, cal = tmp_path / "plan.csv", tmp_path / "r.json", tmp_path / "cal.toml"
-    spheres = tmp_path / "spheres.csv"
-    spheres.write_text("name,x,y,z\nS1,420,-120,-150\nS2,420,120,-150\nS3,500,-60,-100\n")
-    assert main(["plan", "--model", "tx60", "--spheres", str(spheres), "--n-poses", "30",
-                 "--pairs", "4", "--candidates", "150", "--out", str(plan), "--quiet"]) == 0
+    c, _ = simulate_campaign(load_model("tx60"), {}, SimulationSettings(
+        poses_per_sphere=10, n_pairs=4, sigma=0.0, sigma_z=0.0, seed=2))
+    assert np.abs(c.xyz[:, :2]).max() < 1e-9  # the plan's placeholders exactly
+    campaign_to_csv(c, plan)
     capsys.readouterr()
     rc = main(["solve", "--model", "tx60", "--data", str(plan), "--out", str(out),
                "--model-out", str(cal), "--force", "--quiet"])
