@@ -7,10 +7,15 @@ import numpy as np
 import pytest
 
 from symcal.cli.main import main
-from symcal.fit.verdict import PHYSICAL_FLOOR_MM, not_measured
+
+PHYSICAL_FLOOR_MM = 1e-4  # symcal.fit.verdict's: checked in the first test
 
 
 def test_the_floor_judges_every_measured_kind():
+    from symcal.fit import verdict
+    from symcal.fit.verdict import not_measured
+
+    assert verdict.PHYSICAL_FLOOR_MM == PHYSICAL_FLOOR_MM
     assert not_measured({"point": 1e-12, "distance": 3e-12, "contact": None})
     assert not_measured({"point": 1e-12, "distance": 2 * PHYSICAL_FLOOR_MM}) is None
     assert not_measured({"point": None}) is None and not_measured(None) is None
