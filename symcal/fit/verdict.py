@@ -62,7 +62,8 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
     ``calibrated``. ``calibrated`` otherwise; a sigma factor below
     :data:`SMALL_SIGMA_FACTOR` is named in its reason. ``not measured``: the residual
     RMS of every measured kind (`rms`, ``{kind: mm}``) is below :data:`PHYSICAL_FLOOR_MM`
-    (:func:`not_measured`) in a converged solve with residual degrees of freedom.
+    (:func:`not_measured`) in a converged solve with residual degrees of freedom and no
+    unit hint.
     """
     cause = (" Likely cause: " + "; ".join(hints) + ".") if hints else ""
     if not has_scale and not bounded:
@@ -73,7 +74,8 @@ def verdict_of(*, success: bool, status: str, rank: int, n_free: int, unidentifi
         deficient = (f" The campaign is also rank deficient ({rank} of {n_free}: "
                      f"{unidentifiable})." if rank < n_free else "")
         return "not converged", f"IPOPT stopped with status {status}.{deficient}{cause}"
-    unmeasured = not_measured(rms) if np.isfinite(sigma_factor) else None
+    # a unit mistake (camera coordinates in metres) also makes tiny residuals: the hints say why
+    unmeasured = not_measured(rms) if np.isfinite(sigma_factor) and not hints else None
     if unmeasured:
         return "not measured", unmeasured + "." + cause
     if rank < n_free:
