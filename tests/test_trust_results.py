@@ -242,6 +242,9 @@ def test_raw_panda_2_names_the_authors_faulty_position(tmp_path, capsys):
     raw = {p.name for p in (MUKCA / "data" / "panda_2").iterdir() if p.is_dir()}
     assert [e["name"] for e in r["residuals"]["rejected_groups"]] == sorted(raw - clean)
     assert "left out as a whole: high" in out
+    # analyze at that result takes the campaign the solve used, without the position
+    assert main(["analyze", "--model", str(tmp_path / "panda.toml"), "--data", str(csv),
+                 "--result", str(res)]) == 0
 
 
 def test_the_example_images_carry_the_cells_scatter():

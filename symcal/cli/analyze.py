@@ -21,6 +21,12 @@ def cmd_analyze(args) -> int:
         from ..fit.belongs import check_campaign, model_of_result
         model = model_of_result(result, model, args.result, args.model)
         check_campaign(result, campaign, args.result, args.data)
+        left_out = [g for e in result.residuals.get("rejected_groups") or [] for g in e["groups"]]
+        if left_out:  # the campaign the solve used: without the groups it left out as a whole
+            from ..fit.groups import without_groups
+            campaign = without_groups(campaign, left_out)
+            _warn(f"{args.result} left out {', '.join(left_out)} as wrong as a whole: "
+                  "analysed without them")
     a = analyze_campaign(model, campaign, result,
                          AnalysisSettings(sigma=args.sigma, scaling=args.scaling,
                                           sigma_contact=args.sigma_contact,
