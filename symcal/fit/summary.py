@@ -187,10 +187,8 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
                        if shown is not None else None),
         rms={k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")})
     centres = data["C0"] + x[nid:].reshape(-1, 3)
-    solver = {**_solver_info(run, options, problem.rows.compiled),
-              "solved_on": solved_on(model, c)}
-    if verdict == "not measured":  # no scatter to estimate a contact sigma from
-        solver["sigma_contact_estimated"] = False
+    solver = {**_solver_info(run, options, problem.rows.compiled), "solved_on": solved_on(model, c)}
+    solver["sigma_contact_estimated"] &= verdict != "not measured"  # no scatter to estimate
     return Result(
         success=success, status=str(stats["return_status"]), verdict=verdict,
         verdict_reason=reason, parameters=parameters,
