@@ -242,6 +242,9 @@ def test_raw_panda_2_names_the_authors_faulty_position(tmp_path, capsys):
     raw = {p.name for p in (MUKCA / "data" / "panda_2").iterdir() if p.is_dir()}
     assert [e["name"] for e in r["residuals"]["rejected_groups"]] == sorted(raw - clean)
     assert "left out as a whole: high" in out
+    assert main(["report", "--result", str(res), "--model", str(tmp_path / "panda.toml"),
+                 "--data", str(csv), "--out", str(tmp_path / "r.html")]) == 0
+    assert "Left out as wrong as a whole" in (tmp_path / "r.html").read_text()
     # analyze at that result takes the campaign the solve used, without the position
     assert main(["analyze", "--model", str(tmp_path / "panda.toml"), "--data", str(csv),
                  "--result", str(res)]) == 0

@@ -99,6 +99,13 @@ def _data(inp) -> str:
                    f"{_num(s.get('sigma_contact_mm'))} mm (the scatter of a ball seated in a "
                    "socket, as these rows show it).</p>")
     out.append(_table(["kind", "residual RMS [mm]"], rows))
+    whole = res.get("rejected_groups") or []
+    if whole:  # groups wrong as a whole (symcal.fit.groups): named, and left out of the fit
+        out.append("<p>Left out as wrong as a whole (moved, mislabelled or another tool: their "
+                   "rows scatter far more than the other groups'):</p>")
+        out.append(_table(["left out", "groups", "rows", "RMS [mm]", "z"],
+                          [[_e(e["name"]), _e(", ".join(e["groups"])), str(e["rows"]),
+                            _num(e["rms_mm"]), f"{e['z']:.1f}"] for e in whole]))
     if inp.campaign is not None and inp.model is not None:
         groups, label = content.residual_groups(inp.model, r, inp.campaign)
         if groups:
