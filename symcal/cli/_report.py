@@ -33,6 +33,9 @@ def _summary(result) -> str:
         rms += f", orientation {r['tracker_angle_rms_deg']:.4f} deg"
     parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
+    for e in r.get("rejected_groups") or []:
+        parts.append(f"left out as a whole: {e['name']} ({', '.join(e['groups'])}; {e['rows']} "
+                     f"rows, {e['rms_mm']:.3g} mm RMS, z {e['z']:.1f} against the other groups)")
     if a["n_parameters"]:
         parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
                      f"{a['condition_number']:.3g}, posterior sigma factor "
@@ -84,6 +87,9 @@ def _write_calibrated(model, result, path, header: str, force: bool) -> bool:
     from ..kinematics.model_toml import model_to_toml
 
     if path is None:
+        return False
+    if result.verdict == "not measured":  # nothing was measured: no model, even with --force
+        _warn(f"verdict 'not measured': no calibrated model written to {path}")
         return False
     if not result.calibrated and not force:
         _warn(f"verdict {result.verdict!r}: no calibrated model written to {path} "

@@ -240,6 +240,8 @@ def cmd_evaluate(args) -> int:
     if len(c.tracker_rows):
         return _evaluate_tracker(args, model, c)
     e = evaluate_contacts(model, c)
+    from ..fit.belongs import calibration_record
+    e["calibration"] = calibration_record(model, args.model or args.urdf)  # what was judged
     print(f"{'socket':<24}{'rows':>6}{'rms [mm]':>11}")
     for g, v in e["per_socket"].items():
         print(f"{g:<24}{v['rows']:>6}{v['rms_mm']:>11.4f}")

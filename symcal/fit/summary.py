@@ -13,6 +13,7 @@ import numpy as np
 
 from ..measurements import checks
 from . import information
+from .belongs import solved_on
 from .options import AT_BOUND_RTOL
 from .result import Result
 from .verdict import verdict_of
@@ -218,6 +219,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     hints = hints or held  # a bound against the data: never 'calibrated', the cause named
     whole = free_fig if free_fig is not None else ana
     shown = run.sigma_contact_shown
+    residuals = _residual_stats(res_w, kept, keep, lay, options)
     verdict, reason = verdict_of(
         success=success, status=str(stats["return_status"]), rank=whole["rank"],
         n_free=whole["n_parameters"],
@@ -226,14 +228,17 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
         sigma_factor=ana["sigma_posterior"], max_sigma_factor=options.max_sigma_factor,
         n_at_bound=int(at_bound.sum()), n_identified=nid, hints=hints,
         contact_sigma=((options.sigma_contact, options.max_sigma_contact, shown)
-                       if shown is not None else None))
+                       if shown is not None else None),
+        rms={k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")})
     centres = data["C0"] + x[nid:].reshape(-1, 3)
+    solver = {**_solver_info(run, options, problem.rows.compiled), "solved_on": solved_on(model, c)}
+    solver["sigma_contact_estimated"] &= verdict != "not measured"  # no scatter to estimate
     return Result(
         success=success, status=str(stats["return_status"]), verdict=verdict,
         verdict_reason=reason, parameters=parameters,
         spheres={g: centres[k].tolist() for k, g in enumerate(lay.groups)},
-        residuals=_residual_stats(res_w, kept, keep, lay, options),
+        residuals=residuals,
         analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
         covariance=covariance, warnings=list(dict.fromkeys(warnings)),
-        solver=_solver_info(run, options, problem.rows.compiled),
+        solver=solver,
         model=model.name, campaign=c.source, x=x.tolist())

@@ -31,6 +31,10 @@ NEXT_STEP = {
                         "under Identifiability: add poses, spheres or gauge distances where "
                         "symcal analyze shows them weak (symcal plan chooses them), or fix the "
                         "parameters the campaign cannot see.",
+    "not measured": "Do not use this model: nothing was measured. The residuals are far below "
+                    "any physical noise, so the x, y, z are a plan's placeholders or values "
+                    "computed from a model. Measure the rows (or simulate them with noise: "
+                    "symcal simulate --from-plan), then solve again.",
     "not converged": "Do not use this model. IPOPT stopped before a solution (its status is "
                      "below): check the data for gross errors, then solve again.",
 }
@@ -50,18 +54,11 @@ def next_step(result) -> str:
 
 
 def check_result_matches(result, model, result_path) -> None:
-    """An InputError unless `result` was solved on `model` (same parameters, same nominals)."""
-    names = set(model.parameter_names)
-    foreign = [n for n in result.parameters if n not in names]
-    if foreign:
-        raise InputError(f"{result_path}: parameter {foreign[0]!r} is not in the model "
-                         f"{model.name!r}: this result is from another model")
-    nominal = dict(zip(model.parameter_names, model.nominal_vector()))
-    for n, p in result.parameters.items():
-        if "nominal" in p and p["nominal"] is not None and abs(p["nominal"] - nominal[n]) > 1e-6:
-            raise InputError(f"{result_path}: {n} nominal {p['nominal']:.6g} but the model "
-                             f"{model.name!r} says {nominal[n]:.6g}: this result is from another "
-                             "model (or a calibrated one: give the nominal model)")
+    """An InputError unless `result` was solved on `model` (its joints, parameters and
+    nominals, joint-error terms aside): :func:`symcal.fit.belongs.model_of_result`."""
+    from ..fit.belongs import model_of_result
+
+    model_of_result(result, model, result_path, model.source)
 
 
 def residual_groups(model, result, campaign) -> tuple:
@@ -91,10 +88,45 @@ def residual_groups(model, result, campaign) -> tuple:
             bad = np.isin(campaign.line[rows], list(rejected))
             groups.append((str(g), e[~bad], e[bad]))
             kinds.add(kind)
+    for kind, name, e, bad in _length_residuals(T, result, campaign, rejected):
+        groups.append((name, e[~bad], e[bad]))
+        kinds.add(kind)
     label = " / ".join({"point": "point rows: lateral |r|",
-                        "contact": "contact rows: |ball - socket centre|"}[k]
-                       for k in ("point", "contact") if k in kinds)
+                        "contact": "contact rows: |ball - socket centre|",
+                        "distance": "gauge pairs: |length error|",
+                        "spacing": "spacings: |length error|"}[k]
+                       for k in ("point", "contact", "distance", "spacing") if k in kinds)
     return groups, label or "|residual|"
+
+
+def _length_residuals(T, result, campaign, rejected) -> list:
+    """``[(kind, name, |length error| [mm] per pair or spacing, rejected mask)]``: the gauge
+    pairs (the two measured sphere positions in the base frame) and the socket spacings
+    (the identified socket centres), one box each."""
+    out = []
+    rows = np.flatnonzero(campaign.kind == "distance")
+    if len(rows):
+        p = T[rows, :3, :3] @ campaign.xyz[rows][:, :, None]
+        p = p[:, :, 0] + T[rows, :3, 3]
+        e, bad = [], []
+        for g in dict.fromkeys(campaign.group[rows]):
+            k = np.flatnonzero(campaign.group[rows] == g)
+            if len(k) == 2:
+                e.append(abs(np.linalg.norm(p[k[0]] - p[k[1]]) - campaign.length[rows[k[0]]]))
+                bad.append(bool(np.isin(campaign.line[rows[k]], list(rejected)).any()))
+        if e:
+            out.append(("distance", "gauge pairs", np.array(e), np.array(bad)))
+    rows = np.flatnonzero(campaign.kind == "spacing")
+    e, bad = [], []
+    for i in rows:
+        a, _, b = str(campaign.group[i]).partition("~")
+        if a in result.spheres and b in result.spheres:
+            d = np.linalg.norm(np.subtract(result.spheres[a], result.spheres[b]))
+            e.append(abs(d - campaign.length[i]))
+            bad.append(int(campaign.line[i]) in rejected)
+    if e:
+        out.append(("spacing", "spacings", np.array(e), np.array(bad)))
+    return out
 
 
 def rejected_lines(result, data_path) -> list:
