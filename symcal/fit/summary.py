@@ -157,6 +157,26 @@ def _solver_info(run: SolveRun, options, compiled: bool) -> dict:
             "max_sigma_factor": options.max_sigma_factor}
 
 
+def _fit_warnings(ana, free_fig, has_scale, model, names, lay, options, held, at_bound) -> list:
+    """The fit's warnings: rank (of every parameter, bounds ignored), scale, and bounds
+    (those that decide a parameter, and those held against the data). Records the bound-free
+    rank in `ana`."""
+    warnings = list(ana["warnings"])
+    if free_fig is not None and free_fig["rank"] < free_fig["n_parameters"]:
+        warnings = list(free_fig["warnings"]) + warnings
+        ana["rank_all_parameters"] = free_fig["rank"]
+        ana["unidentifiable"] = free_fig["unidentifiable"]
+    if not has_scale:
+        warnings.insert(0, _scale_warning(model, names, len(lay.contact_rows) > 0,
+                                          options.bounded))
+    against = {h.split()[2] for h in held}  # "the bound NAME ..."
+    loose = [n for n, b in zip(names, at_bound) if b and n not in against]
+    if loose:
+        warnings.append("parameters at a bound (not identified by the data; the bound "
+                        "decides): " + ", ".join(loose))
+    return warnings + [f"{h}" for h in held]
+
+
 def assemble_result(problem, names, x, data, keep, options, run: SolveRun, whiten=None) -> Result:
     """The :class:`Result` of the solve that ended at decision vector `x`.
 
@@ -187,21 +207,9 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     nuisance = np.ones(problem.nx - nid, bool)
     ana = information.solve_figures(J_file, list(names), np.concatenate([~at_bound, nuisance]),
                                     n_identified=nid, rss=rss, n_used=m_used)
-    warnings = list(ana["warnings"])
-    if free_fig is not None and free_fig["rank"] < free_fig["n_parameters"]:
-        warnings = list(free_fig["warnings"]) + warnings
-        ana["rank_all_parameters"] = free_fig["rank"]
-        ana["unidentifiable"] = free_fig["unidentifiable"]
     has_scale = bool(kept["distance"].any() or kept["spacing"].any())
-    if not has_scale:
-        warnings.insert(0, _scale_warning(model, names, len(lay.contact_rows) > 0,
-                                          options.bounded))
-    against = {h.split()[2] for h in held}  # "the bound NAME ..."
-    loose = [n for n, b in zip(names, at_bound) if b and n not in against]
-    if loose:
-        warnings.append("parameters at a bound (not identified by the data; the bound "
-                        "decides): " + ", ".join(loose))
-    warnings += [f"{h}" for h in held]
+    warnings = _fit_warnings(ana, free_fig, has_scale, model, names, lay, options, held,
+                             at_bound)
     parameters = _parameters(model, names, dev, ana, lo, hi, at_bound)
     success = bool(stats["success"])
     if not success:

@@ -107,7 +107,25 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
     e_std = None
     if covariance:
         e_std = tool_position_std_from_covariance(nominal, calibrated, covariance, q)
-    P = T_nom[:, :3, 3]
+    planes = _planes(T_nom[:, :3, 3], {"nominal_mm": e_nom, "residual_mm": e_res,
+                                       "std_mm": e_std}, n_grid)
+    summary = {"n": int(n_poses), "nominal_mean_mm": float(e_nom.mean()),
+               "nominal_max_mm": float(e_nom.max()), "nominal_mean_deg": float(r_nom.mean()),
+               "nominal_max_deg": float(r_nom.max())}
+    if e_res is not None:
+        summary.update({"residual_mean_mm": float(e_res.mean()),
+                        "residual_max_mm": float(e_res.max())})
+    if e_std is not None:
+        summary.update({"std_mean_mm": float(np.mean(e_std)), "std_max_mm": float(np.max(e_std))})
+    hist = {"nominal_mm": e_nom[:5000].tolist()}
+    if e_res is not None:
+        hist["residual_mm"] = e_res[:5000].tolist()
+    return {"summary": summary, "planes": planes, "histogram": hist}
+
+
+def _planes(P, errors: dict, n_grid) -> list:
+    """Three horizontal slabs through the tool positions `P` (mm), each with the mean of every
+    error of `errors` (``{key: per-configuration values or None}``) per grid cell."""
     lo, hi = np.percentile(P, 5, axis=0), np.percentile(P, 95, axis=0)
     z_levels = np.percentile(P[:, 2], [25, 50, 75])
     half = 0.1 * (hi[2] - lo[2])
@@ -121,7 +139,7 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
         sel = np.abs(P[:, 2] - z) < half
         plane = {"z_mm": float(z), "slab_mm": float(2 * half), "n": int(sel.sum()),
                  "x_edges": x_edges.tolist(), "y_edges": y_edges.tolist()}
-        for key, e in (("nominal_mm", e_nom), ("residual_mm", e_res), ("std_mm", e_std)):
+        for key, e in errors.items():
             if e is None:
                 continue
             s, _, _ = np.histogram2d(P[sel, 0], P[sel, 1], [x_edges, y_edges], weights=e[sel])
@@ -129,15 +147,4 @@ def error_map(nominal: RobotModel, calibrated: RobotModel, truth: RobotModel | N
             with np.errstate(invalid="ignore", divide="ignore"):
                 plane[key] = np.where(n > 0, s / n, np.nan).T.tolist()  # rows: y
         planes.append(plane)
-    summary = {"n": int(n_poses), "nominal_mean_mm": float(e_nom.mean()),
-               "nominal_max_mm": float(e_nom.max()), "nominal_mean_deg": float(r_nom.mean()),
-               "nominal_max_deg": float(r_nom.max())}
-    if e_res is not None:
-        summary.update({"residual_mean_mm": float(e_res.mean()),
-                        "residual_max_mm": float(e_res.max())})
-    if e_std is not None:
-        summary.update({"std_mean_mm": float(np.mean(e_std)), "std_max_mm": float(np.max(e_std))})
-    hist = {"nominal_mm": e_nom[:5000].tolist()}
-    if e_res is not None:
-        hist["residual_mm"] = e_res[:5000].tolist()
-    return {"summary": summary, "planes": planes, "histogram": hist}
+    return planes
