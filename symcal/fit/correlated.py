@@ -156,6 +156,12 @@ class _Linear:
         return self._proj[basis.ell]
 
 
+#: A pivot of the normal equations' Cholesky factor this far below the largest is round-off
+#: (a direction held by no row and no prior factors to ~1e-16 instead of failing, depending on
+#: the LAPACK): the system is singular.
+SINGULAR_RTOL = 1e-12
+
+
 def _normal(lin, P, Jp, ep, w):
     """``(Jw, A, b)``: the projected contact Jacobian `Jp` weighted by `w` (the inverse
     covariance, diagonal in the basis) and the normal equations ``A dx = -b`` of the
@@ -179,6 +185,9 @@ def log_evidence(lin, P, blocks, basis, sigma, a):
     try:
         L = np.linalg.cholesky(A)
     except np.linalg.LinAlgError:
+        return np.zeros_like(lin.x), -np.inf
+    pivots = np.diag(L) ** 2
+    if pivots.min() <= SINGULAR_RTOL * pivots.max():  # a factor of round-off: not determined
         return np.zeros_like(lin.x), -np.inf
     y = solve_triangular(L, b, lower=True)
     Sb = solve_triangular(L.T, y, lower=False)
