@@ -66,7 +66,12 @@ def test_contact_plan_for_any_arm_reaches_identifies_and_calibrates(arm):
     assert min(plan.report["rows_per_socket"].values()) >= 5
     assert plan.report["efficiency"] >= 0.9
     a = analyze_campaign(model, c)
-    assert a["rank"] == len(model.identified)
+    # a weak parameter (kept for the real arm) is seen by no row at the nominal: the prior
+    # holds it, in the plan as in the solve (the iiwa 14's ball on its last axis: a6)
+    held = plan.report["held_by_prior"]
+    assert held["directions"] == 0 if arm == "panda" else set(held["parameters"]) <= set(
+        model.identified)
+    assert a["rank"] == len(model.identified) - held["directions"]
     truth = random_deviations(model, np.random.default_rng(11))
     meas, t = contact_measurements_for_plan(model, c, truth, 0.05, np.random.default_rng(12))
     # the recorded angles seat the true ball in the true socket (to the seating noise)

@@ -254,6 +254,7 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     if n_rows > n:
         raise InputError(f"--rows {n_rows}: only {n} candidate configurations reach the sockets "
                          "(raise --candidates or --max-tilt)")
+    blk, held = _weak_held_by_prior(blk, model, n)
     _check_identifiable(blk, n)
     t = time.perf_counter()
     w, v, rinfo = D.relax(blk, n_rows, 0, s.criterion, polish=False)
@@ -278,6 +279,7 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
         timings["baselines_s"] = time.perf_counter() - t
     gsel = blk.group[pts]
     order, motion = _execution_order(cand.q, pts, gsel, G)
+    report["held_by_prior"] = held  # weak parameters no candidate sees at the nominal
     report["rows_per_socket"] = {k: int(np.sum(gsel == g)) for g, k in enumerate(sockets)}
     report["joint_motion_deg"] = float(motion)
     report["timings_s"] = {**timings, "total_s": time.perf_counter() - t0}
@@ -285,6 +287,32 @@ def plan_contact(model, sockets: dict, spacings: list, n_rows: int,
     grp = np.array([names_.index(str(x)) for x in cand.group[order]])
     camp = _campaign(model, sockets, cand.q[order], grp, spacings)
     return ContactPlan(camp, cand.q[order], grp, report)
+
+
+def _weak_held_by_prior(blk, model, n):
+    """``(blocks, held)``: at the nominal's exact geometry a *weak* parameter (kept by
+    ``urdf import``: a real arm's deviations make it identifiable) is seen by no candidate.
+    The solve's prior holds it, and so does the plan's criterion here: the model's prior sds
+    on the parameters of the candidates' null directions only (every other parameter is
+    planned for its data, as without a prior). `held`: ``{"parameters", "directions"}``."""
+    from dataclasses import replace
+
+    S_all = D.design(blk, np.ones(n), np.zeros(0)).S
+    none = {"parameters": [], "directions": 0}
+    if np.isfinite(D.criterion_value(S_all, "ds")) or not model.prior:
+        return blk, none
+    from ..fit.information import decompose, null_directions
+    from .blocks import prior_precision
+    from .plan import _sqrt_psd
+
+    null = null_directions(decompose(_sqrt_psd(S_all)), blk.names)
+    free = {k for d in null for k, w in d["direction"].items() if abs(w) > 0.05}
+    held = [k for k in blk.names if k in free and k in model.prior]
+    if not held:
+        return blk, none
+    P0 = np.diag(prior_precision(model, blk.names, blk.x_to_file)).copy()
+    P0[[k not in held for k in blk.names]] = 0.0
+    return replace(blk, prior=np.diag(P0)), {"parameters": held, "directions": len(null)}
 
 
 def _check_identifiable(blk, n):
