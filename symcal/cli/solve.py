@@ -10,6 +10,20 @@ from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn, provenance
 from ._paths import FileRoles
 from ._report import _summary, _write_calibrated, format_parameter_table
 
+
+def _print_and_write_model(args, model, result) -> bool:
+    """The parameter table, the summary and the warnings; the calibrated model TOML (only of
+    a `calibrated` result). True when the model was written."""
+    if not args.quiet:
+        print(format_parameter_table(result))
+        print(_summary(result))
+    for w in result.warnings:
+        _warn(w)
+    return _write_calibrated(model, result, args.model_out,
+                             f"Calibrated by symcal from {args.data} (result {args.out}).\n"
+                             f"Nominal model: {model.source}. Values in mm and deg.", args.force)
+
+
 def _deviations(args, model):
     from ..sim.truth import deviations_from_file, paper_deviations, random_deviations
     import numpy as np
@@ -157,14 +171,7 @@ def _solve_tracker(args, model, campaign) -> int:
     result = replace(result, provenance=provenance({"model": args.model, "data": args.data},
                                                    args.argv))
     result.to_json(args.out)
-    if not args.quiet:
-        print(format_parameter_table(result))
-        print(_summary(result))
-    for w in result.warnings:
-        _warn(w)
-    wrote = _write_calibrated(model, result, args.model_out,
-                              f"Calibrated by symcal from {args.data} (result {args.out}).\n"
-                              f"Nominal model: {model.source}. Values in mm and deg.", args.force)
+    wrote = _print_and_write_model(args, model, result)
     print(f"wrote {args.out}" + (f" and {args.model_out}" if wrote else ""))
     if not result.calibrated:
         if args.quiet:
@@ -260,14 +267,7 @@ def cmd_solve(args) -> int:
         solve_figure(result, lay.to_mm("point", r["point"], shown),
                      lay.to_mm("distance", r["distance"], shown), args.plot,
                      contact_residuals_mm=r["contact"] * sigma_c)
-    if not args.quiet:
-        print(format_parameter_table(result))
-        print(_summary(result))
-    for w in result.warnings:
-        _warn(w)
-    wrote = _write_calibrated(model, result, args.model_out,
-                              f"Calibrated by symcal from {args.data} (result {args.out}).\n"
-                              f"Nominal model: {model.source}. Values in mm and deg.", args.force)
+    wrote = _print_and_write_model(args, model, result)
     wrote_plot = f", {args.plot}" if args.plot else ""
     print(f"wrote {args.out}{wrote_plot}" + (f" and {args.model_out}" if wrote else ""))
     if not result.calibrated:
