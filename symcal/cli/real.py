@@ -222,7 +222,6 @@ def cmd_split(args) -> int:
 
 
 def cmd_evaluate(args) -> int:
-    from .._io import atomic_write
     from ..measurements.campaign_csv import campaign_from_csv
     from ..use.evaluate import evaluate_contacts
     from ..kinematics.model_toml import load_model
@@ -251,16 +250,22 @@ def cmd_evaluate(args) -> int:
         print(f"spacing error {g}: {v:.4f} mm")
     if e["spacing_mean_mm"] is not None:
         print(f"mean spacing error: {e['spacing_mean_mm']:.4f} mm")
-    if args.json:
-        with atomic_write(args.json) as fh:
-            json.dump(e, fh, indent=2)
-        print(f"wrote {args.json}")
+    return _write_figures(args.json, e)
+
+
+def _write_figures(path, figures: dict) -> int:
+    """``evaluate --json``: the figures written (when asked for); the exit code."""
+    if path:
+        from .._io import atomic_write
+
+        with atomic_write(path) as fh:
+            json.dump(figures, fh, indent=2)
+        print(f"wrote {path}")
     return EXIT_OK
 
 
 def _evaluate_tracker(args, model, c) -> int:
     """``symcal evaluate`` on tracker rows: the calibrated model and the result's targets."""
-    from .._io import atomic_write
     from ..fit.result import result_from_json
     from ..use.tracker_eval import evaluate_tracker
 
@@ -276,11 +281,7 @@ def _evaluate_tracker(args, model, c) -> int:
         how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"
         print(f"{s:<16}{v['rows']:>6}{v['rms_mm']:>11.4f}{v['max_mm']:>11.4f}  {how}")
     print(f"held-out position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
-    if args.json:
-        with atomic_write(args.json) as fh:
-            json.dump(e, fh, indent=2)
-        print(f"wrote {args.json}")
-    return EXIT_OK
+    return _write_figures(args.json, e)
 
 
 def _motive_parser(isub) -> None:
