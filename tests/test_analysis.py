@@ -173,3 +173,29 @@ def test_cli_analyze(tmp_path, capsys, noisy_campaign):
     (tmp_path / "e.csv").write_text("kind,group,q1,q2,q3,q4,q5,q6,x,y,z,length\n")
     assert main(["analyze", "--model", "tx60", "--data", str(tmp_path / "e.csv")]) == 2
     assert "header only" in capsys.readouterr().err
+
+
+MUKCA_URDF = __import__("pathlib").Path(__file__).resolve().parents[2] / "shared" / "data" \
+    / "mukca" / "urdf" / "iiwa14.urdf"
+
+
+@pytest.mark.skipif(not MUKCA_URDF.is_file(), reason="../shared/data/mukca not present")
+def test_a_weak_parameter_is_held_by_the_prior_at_the_nominal():
+    """The iiwa 14 with a ball on its last axis: urdf import keeps a6 as weak (unseen at the
+    drawing's exact geometry). analyze at the nominal says so and gives the prior's std, as
+    the solve holds it; without a prior the direction stays unbounded."""
+    from dataclasses import replace
+
+    from symcal.analysis.selection import select_identified, synthetic_contact_campaign
+    from symcal.robots.urdf import model_from_urdf
+
+    full, _ = model_from_urdf(MUKCA_URDF, "ball_link")
+    model, b = select_identified(full)
+    assert "a6" in b["weak"]
+    camp = synthetic_contact_campaign(model, n_positions=3, rows=20, seed=0, sigma=0.05)
+    a = analyze_campaign(model, camp)
+    assert a["rank"] == a["n_parameters"] - 1 and "a6" in a["held_by_prior"]
+    sd = a["std"]["a6"]
+    assert sd is not None and 0.3 * model.prior["a6"] < sd <= model.prior["a6"] * (1 + 1e-9)
+    free = analyze_campaign(replace(model, prior={}), camp)
+    assert free["held_by_prior"] == [] and free["std"]["a6"] is None

@@ -159,13 +159,14 @@ def analyze_campaign(model, campaign, result=None, settings: AnalysisSettings | 
     base = base_parameters(Jr, names)
     obs = observability_indices(s, m)
     free = ~at["at_bound"]
-    std, corr, fnames, pairs, cov, fdec = _covariance_figures(Jr, names, free, at["std_scale"])
+    held, Jc = _held_by_prior(model, unident, names, Jr)
+    std, corr, fnames, pairs, cov, fdec = _covariance_figures(Jc, names, free, at["std_scale"])
     tool = _tool_uncertainty(model, ident.chain, names, at["dev"], free, cov, fdec, st)
     opts, keep = at["options"], at["keep"]
     return {
         "n_parameters": nid, "rank": rank, "condition_number": cond,
         "singular_values": [float(v) for v in s],
-        "unidentifiable": unident, "weak": weak,
+        "unidentifiable": unident, "weak": weak, "held_by_prior": held,
         "base_parameters": base,
         "observability": obs,
         "std": std,
@@ -235,6 +236,22 @@ def _evaluation_point(ident, campaign, result, st) -> dict:
                         sigma_contact=float(sigma_contact), sigma_spacing=float(sigma_spacing))
     return {"x": x, "dev": dev, "C0": C0, "at_bound": at_bound, "keep": keep, "options": opts,
             "std_scale": std_scale}
+
+
+def _held_by_prior(model, unident, names, Jr):
+    """``(held, J)``: the parameters of the data's null directions that the model's prior holds
+    (a *weak* parameter kept by ``urdf import`` is unseen at the nominal's exact geometry; the
+    solve's prior holds it, as the contact planner's criterion does), and `Jr` with the prior's
+    rows on those parameters appended, so their std is the prior's, not unbounded."""
+    free = {k for d in unident if not d.get("not_seen")
+            for k, w in d["direction"].items() if abs(w) > 0.05}
+    held = [n for n in names if n in free and np.isfinite(float(model.prior.get(n, np.inf)))]
+    if not held:
+        return [], Jr
+    rows = np.zeros((len(held), len(names)))
+    for i, n in enumerate(held):
+        rows[i, names.index(n)] = 1.0 / float(model.prior[n])
+    return held, np.vstack([Jr, rows])
 
 
 def _covariance_figures(Jr, names, free, std_scale):
@@ -314,6 +331,11 @@ def format_analysis(a: dict, units: dict | None = None) -> str:
             w = ", ".join(f"{k} {v:+.2f}" for k, v in list(d["direction"].items())[:6])
             out.append(f"{title} direction (s = {d['singular_value']:.3g}): {w}")
             out.append(f"    {d['meaning']}")
+    if a.get("held_by_prior"):
+        out.append(f"held by the model's prior, as the solve holds them: "
+                   f"{', '.join(a['held_by_prior'])} (their std is the prior's: at the nominal's "
+                   "exact geometry no row sees them; a real arm's deviations may; analyze "
+                   "--result evaluates at the solve's parameters)")
     if a.get("tool_note"):
         out.append(a["tool_note"])
     b = a["base_parameters"]
