@@ -58,6 +58,10 @@ class Identification:
         ``{name: (lower, upper)}`` deviation overrides [mm or deg].
     compiled : bool
         Run the row functions as compiled C (see :mod:`symcal.fit.rowfuns`).
+    keep_absorbed : bool
+        A campaign of tracker rows alone leaves out the parameters its stations and targets
+        absorb (:func:`symcal.fit.tracker.absorbed_parameters`), with a warning; True keeps
+        them (for the analysis, which measures that the rows do not see them).
 
     Notes
     -----
@@ -66,7 +70,9 @@ class Identification:
     """
 
     def __init__(self, model: RobotModel, campaign: Campaign, bounds: dict | None = None,
-                 compiled: bool = True):
+                 compiled: bool = True, keep_absorbed: bool = False):
+        from .tracker import without_absorbed
+
         t0 = time.perf_counter()
         if bounds:
             model = model.with_bounds(bounds)
@@ -74,6 +80,8 @@ class Identification:
             raise InputError(f"{model.source}: the model identifies no parameter "
                              "(every 'identify' list is empty)")
         campaign.validate(model.n_joints)
+        #: the parameters left out because the stations and targets absorb them
+        model, self.dropped = without_absorbed(model, campaign, keep_absorbed)
         self.model, self.campaign = model, campaign
         self.chain = Chain(model)
         self.names = model.identified
@@ -84,17 +92,33 @@ class Identification:
         self.layout = lay = Layout(campaign, self.nid)
         kinds = [k for k, present in (("point", len(lay.point_rows)), ("distance", len(lay.pairs)),
                                       ("contact", len(lay.contact_rows))) if present]
+        kinds += sorted({g[0] for g in lay.tracker.groups})
         self.rows = row_functions(self.chain, self.x_to_internal, compiled, kinds)
         self.nx, self.groups, self.point_rows, self.pairs = lay.nx, lay.groups, lay.point_rows, lay.pairs
         self._prior_precision = prior_precision(model, self.names, self.x_to_file, self.nx)
         self.problem = Problem(model, lay, self.rows, self.x_to_file)
         self.build_time = time.perf_counter() - t0
 
-    def _data(self, xyz, keep, options: SolveOptions, C0, prior=None):
+    def _data(self, xyz, keep, options: SolveOptions, C0, prior=None, T0=None):
         """Numeric inputs of every mapped call, and the flat NLP parameter vector
-        (:meth:`Layout.pack`); `prior` is the prior precision (the model's by default)."""
+        (:meth:`Layout.pack`); `prior` is the prior precision (the model's by default), `T0`
+        the tracker rows' start (by default the closed-form start of `xyz`)."""
         precision = self._prior_precision if prior is None else prior
-        return self.layout.pack(xyz, keep, options, C0, precision, bool(self.model.prior))
+        if T0 is None and self.layout.tracker.groups:
+            T0 = self.tracker_start(xyz)
+        return self.layout.pack(xyz, keep, options, C0, precision, bool(self.model.prior), T0)
+
+    def tracker_start(self, xyz=None, p_file=None) -> dict:
+        """The closed-form start of the stations and targets from the measurements `xyz`
+        (default the campaign's) on the kinematics `p_file` (default the nominal);
+        remembered for the last `xyz`."""
+        xyz = self.campaign.xyz if xyz is None else np.asarray(xyz, float)
+        key = (xyz.tobytes(), None if p_file is None else np.asarray(p_file).tobytes())
+        if getattr(self, "_start_key", None) != key:
+            self._start = self.layout.tracker.start(self.chain, self.campaign.with_xyz(xyz),
+                                                    p_file)
+            self._start_key = key
+        return self._start
 
     def evaluate(self, x, data):
         """Weighted residuals of every kind and their Jacobian (:meth:`Problem.evaluate`)."""
@@ -158,8 +182,8 @@ class Identification:
         groups = [g for e in bad for g in e["groups"]]
         reduced = without_groups(self.campaign, groups)
         try:
-            again = Identification(self.model, reduced, compiled=self.rows.compiled
-                                   )._solve(options, None, None)
+            again = Identification(self.model, reduced, compiled=self.rows.compiled,
+                                   keep_absorbed=True)._solve(options, None, None)
         except InputError as exc:  # what is left is not a campaign: say so, keep the fit
             result.warnings.append(f"groups wrong as a whole, kept (without them: {exc}): "
                                    + ", ".join(e["name"] for e in bad))
@@ -241,7 +265,7 @@ class Identification:
                 else:
                     x, errors, whiten = out
         run = SolveRun(stats, time.perf_counter() - t0, iterations, rounds, floor_contact, shown,
-                       prior_info, self.build_time)
+                       prior_info, self.build_time, tuple(self.dropped))
         result = assemble_result(self.problem, self.names, x, data, keep, options, run, whiten)
         if options.errors == "correlated":
             result.solver["errors"] = errors.as_dict() if errors is not None else {

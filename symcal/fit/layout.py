@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..measurements.campaign import Campaign
+from .tracker_layout import TrackerLayout
 
 __all__ = ["Layout", "sigma_of"]
 
@@ -61,21 +62,25 @@ class Layout:
         self.pos = [np.searchsorted(rows_of[k], rows)
                     for k, rows in zip(self.group_kind, self.group_rows)]
         self.spacing_idx = [(i, gidx[a], gidx[b], L) for i, a, b, L in self.spacings]
-        self.nx = nid + 3 * len(self.groups)
-        self.n_residuals = (2 * len(self.point_rows) + 3 * len(self.contact_rows)
-                            + len(self.pairs) + len(self.spacings))
+        n_cam = (2 * len(self.point_rows) + 3 * len(self.contact_rows)
+                 + len(self.pairs) + len(self.spacings))
+        #: the stations and targets of the tracker rows: columns and residuals after the rest
+        self.tracker = TrackerLayout(campaign, nid + 3 * len(self.groups), n_cam)
+        self.nx = nid + 3 * len(self.groups) + self.tracker.n_cols
+        self.n_residuals = n_cam + self.tracker.n_residuals
         self.row0 = {"point": 0, "contact": 2 * len(self.point_rows),
                      "distance": 2 * len(self.point_rows) + 3 * len(self.contact_rows)}
         self.row0["spacing"] = self.row0["distance"] + len(self.pairs)
+        self.row0["tracker"] = n_cam
         #: each row's own lateral std [mm] (0 where none), or None: the campaign carries none
         self.std_xy = campaign.row_std(0) if campaign.std is not None else None
 
-    def pack(self, xyz, keep, options, C0, precision, with_prior: bool) -> dict:
+    def pack(self, xyz, keep, options, C0, precision, with_prior: bool, T0=None) -> dict:
         """Numeric inputs of every mapped call, and the flat NLP parameter vector.
 
         `precision` is the prior precision of every decision variable, shape
         (nx,); it enters the parameter vector when `with_prior` (the model has
-        a prior).
+        a prior). `T0` is the tracker rows' start (:meth:`TrackerLayout.start`).
         """
         c = self.campaign
         groups = []
@@ -94,11 +99,15 @@ class Layout:
             spacing = (c.length[rows][None, :], (keep[rows] / options.sigma_spacing)[None, :])
         parts = [C0.T] + [a for g in groups for a in g] + (list(dist) if dist else []) \
             + (list(spacing) if spacing else [])
+        tracker = None
+        if self.tracker.groups:
+            tracker = (self.tracker.parameters(T0), self.tracker.pack(xyz, keep, options, T0))
+            parts += tracker[0] + [a for g in tracker[1] for a in g]
         if with_prior:
             parts.append(precision[:self.nid])
         P = np.concatenate([np.asarray(p, float).reshape(-1, order="F") for p in parts])
         return {"groups": groups, "distance": dist, "spacing": spacing, "C0": C0, "P": P,
-                "prior": precision}
+                "prior": precision, "tracker": tracker, "T0": T0}
 
     def sigma_rows(self, kind, options, rows=None):
         """The sigma [mm] of each residual row of `kind`: the kind's sigma, combined in
@@ -145,3 +154,10 @@ class Layout:
                 "distance": (np.all(keep[self.pairs], axis=1) if len(self.pairs)
                              else np.zeros(0, bool)),
                 "spacing": keep[self.campaign.spacing_rows]}
+
+    def n_used(self, keep) -> int:
+        """Residual rows of the kept rows (a distance pair: both its rows kept)."""
+        k = self.kept(keep)
+        return (2 * int(k["point"].sum()) + 3 * int(k["contact"].sum())
+                + int(k["distance"].sum()) + int(k["spacing"].sum())
+                + self.tracker.kept_residuals(keep))

@@ -86,11 +86,34 @@ class Problem:
             r_spacing = ca.vertcat(*[Ws[j] * (Ls[j] - ca.norm_2(centre[a] - centre[b]))
                                      for j, (_, a, b, _) in enumerate(lay.spacing_idx)])
             spacing = (r_spacing, ca.jacobian(r_spacing, x))
+        calls += self._tracker_calls(x, d, par)
         #: The prior precision enters the NLP as a parameter, so that the prior
         #: scales chosen by the evidence (:mod:`symcal.fit.prior`) only change
         #: parameter values.
         w2 = par("Wp", nid, 1) if self.model.prior else None
         return x, d, ca.vertcat(*[ca.vec(s) for s in pars]), calls, spacing, w2
+
+    def _tracker_calls(self, x, d, par) -> list:
+        """The mapped calls of the tracker groups: ``(kind, inputs, local columns, m)``; the
+        start (stations, targets) and every group's data are parameters."""
+        tl, n = self.layout.tracker, self.model.n_joints
+        if not tl.groups:
+            return []
+        TS, TO = par("TS", 12, len(tl.stations)), par("TO", tl.n_target_cols, 1)
+        TR = par("TR", 9, len(tl.pose_targets))
+        calls = []
+        for k, (kind, rows, s, t, _) in enumerate(tl.groups):
+            m, pose = len(rows), kind == "tracker_pose"
+            jt, js = tl.target_cols[t], tl.station_cols[s]
+            nt = 6 if pose else 3
+            o = TO[jt - tl.col0: jt - tl.col0 + nt] + x[jt:jt + nt]
+            Q, Y = par(f"TQ{k}", n, m), par(f"TY{k}", 12 if pose else 3, m)
+            W = par(f"TW{k}", 2 if pose else 1, m)
+            S0 = TS[:, tl.stations.index(s)]
+            extra = [TR[:, tl.pose_targets.index(t)]] if pose else []
+            calls.append((kind, [Q, Y, d, o, x[js:js + 6], S0, *extra, W], tl.local_cols(s, t),
+                          m))
+        return calls
 
     def _summed(self, kind, key, ins, m):
         f = getattr(self.rows, kind)[key] if key != "fgh_exact" else self.rows.exact(kind)
@@ -101,10 +124,19 @@ class Problem:
         nid, nx, G = self.nid, self.nx, len(self.layout.groups)
         f_tot, g_d, H_dd = 0, ca.MX.zeros(nid), ca.MX.zeros(nid, nid)
         g_c, H_dc, H_cc = [], [], []
+        g_t, H_t = ca.MX.zeros(nx), ca.MX.zeros(nx, nx)  # the tracker groups', scattered
         for kind, ins, k, m in calls:
             out = self._summed(kind, key, ins, m)
             out = list(out) if isinstance(out, (list, tuple)) else [out]
             f_tot = f_tot + out[0]
+            if isinstance(k, np.ndarray):  # a tracker group: its target's and station's columns
+                E = ca.DM(ca.Sparsity.triplet(nx, nid + len(k), np.r_[np.arange(nid), k].tolist(),
+                                              list(range(nid + len(k)))), 1.0)
+                if len(out) > 1:
+                    g_t = g_t + ca.mtimes(E, out[1])
+                if len(out) > 2:
+                    H_t = H_t + ca.mtimes([E, out[2], E.T])
+                continue
             if len(out) > 1:
                 g_d += out[1][:nid]
                 if k is not None:
@@ -114,7 +146,8 @@ class Problem:
                 if k is not None:
                     H_dc.append(out[2][:nid, nid:])
                     H_cc.append(out[2][nid:, nid:])
-        grad = ca.vertcat(g_d, *g_c)
+        n_t = nx - nid - 3 * G
+        grad = ca.vertcat(g_d, *g_c, ca.MX.zeros(n_t)) + g_t
         if w2 is not None:  # the model's Gaussian prior on the deviations
             f_tot = f_tot + 0.5 * ca.dot(w2, d * d)
             if key != "f":
@@ -129,7 +162,7 @@ class Problem:
         # Robot block, robot-centre blocks, block-diagonal centre blocks.
         blocks = [[H_dd] + H_dc] + [[H_dc[k].T] + [H_cc[k] if j == k else ca.MX(3, 3)
                                                    for j in range(G)] for k in range(G)]
-        H = ca.blockcat(blocks)
+        H = ca.diagcat(ca.blockcat(blocks), ca.MX(n_t, n_t)) + H_t
         if spacing is not None:  # couples the two centres of every spacing
             H = H + ca.mtimes(spacing[1].T, spacing[1])
         if w2 is not None:
@@ -226,7 +259,27 @@ class Problem:
             J[row0: row0 + len(lay.pairs), :nid] = Jd.full().reshape(len(lay.pairs), nid)
         if data["spacing"] is not None:
             self._spacing_rows(x, data, res, J)
+        if data.get("tracker") is not None:
+            res["tracker"] = self._tracker_rows(x, data, J)
         return res, J
+
+    def _tracker_rows(self, x, data, J) -> np.ndarray:
+        """The tracker groups' weighted residuals (stacked) and their Jacobian rows, in place."""
+        nid, tl = self.nid, self.layout.tracker
+        (TS, TO, TR), groups = data["tracker"]
+        out = np.zeros(tl.n_residuals)
+        for (kind, rows, s, t, r0), (Q, Y, W) in zip(tl.groups, groups):
+            m, k = len(rows), 6 if kind == "tracker_pose" else 3
+            jt, js, cols = tl.target_cols[t], tl.station_cols[s], tl.local_cols(s, t)
+            o = TO[jt - tl.col0: jt - tl.col0 + k] + x[jt:jt + k]
+            extra = [TR[:, tl.pose_targets.index(t)]] if kind == "tracker_pose" else []
+            r, Jk = self._mapped(kind, m)(Q, Y, x[:nid], o, x[js:js + 6],
+                                          TS[:, tl.stations.index(s)], *extra, W)
+            out[r0 - tl.row0: r0 - tl.row0 + k * m] = r.full().T.ravel()
+            Jk = Jk.full().reshape(k, m, -1).transpose(1, 0, 2).reshape(k * m, -1)
+            J[r0:r0 + k * m, :nid] = Jk[:, :nid]
+            J[r0:r0 + k * m, cols] = Jk[:, nid:]
+        return out
 
     def _spacing_rows(self, x, data, res, J):
         """The spacings' residuals and Jacobian rows, in place."""

@@ -30,12 +30,17 @@ import numpy as np
 from ..kinematics.compiled import _compile, cache_dir, compiled_functions, padded_map
 from ..measurements.constraints import (contact_residual_function, distance_residual_function,
                           point_residual_function)
+from ..measurements.tracker import tracker_pose_residual_function, tracker_residual_function
 
 __all__ = ["RowFunctions", "row_functions", "decision_units", "cache_dir", "compiled_functions", "KINDS",
            "padded_map"]
 
 #: The measurement kinds that have row functions.
-KINDS = ("point", "distance", "contact")
+KINDS = ("point", "distance", "contact", "tracker", "tracker_pose")
+#: The kinds built when none are named.
+CAMERA_KINDS = ("point", "distance", "contact")
+#: One letter per kind in the compiled library's name.
+_CODE = {"point": "p", "distance": "d", "contact": "c", "tracker": "t", "tracker_pose": "o"}
 
 _memo: dict = {}
 
@@ -53,14 +58,14 @@ class RowFunctions:
 
     Attributes
     ----------
-    point, distance, contact : dict
+    point, distance, contact, tracker, tracker_pose : dict
         ``{"f", "fg", "fgh", "rj"}`` -> casadi.Function (``"fgh_exact"``
         on demand through :meth:`exact`).
     compiled : bool
         Whether the functions run as compiled code.
     """
 
-    def __init__(self, chain, x_to_internal, compiled: bool = True, kinds=KINDS):
+    def __init__(self, chain, x_to_internal, compiled: bool = True, kinds=CAMERA_KINDS):
         model = chain.model
         self.kinds = tuple(k for k in KINDS if k in kinds)
         idx = model.identified_index
@@ -81,10 +86,13 @@ class RowFunctions:
             "distance": ([q, y, q2, y2, L, d, w], ["q1", "y1", "q2", "y2", "L", "d", "w"], rd, d),
             "contact": ([q, y, d, c, w], ["q", "y", "d", "c", "w"], rc, ca.vertcat(d, c)),
         }
+        if {"tracker", "tracker_pose"} & set(self.kinds):
+            self._sym.update(_tracker_symbols(chain, q, d, p))
         # Only the kinds a campaign has are built and compiled: a contact campaign
         # compiles a third of the code.
         self._sym = {k: v for k, v in self._sym.items() if k in self.kinds}
-        self.point, self.distance, self.contact = {}, {}, {}
+        self.point, self.distance, self.contact, self.tracker, self.tracker_pose = \
+            {}, {}, {}, {}, {}
         for kind, (ins, names, r, z) in self._sym.items():
             J = ca.jacobian(r, z)
             f = 0.5 * ca.sumsqr(r)
@@ -97,7 +105,8 @@ class RowFunctions:
             out["rj"] = ca.Function(f"{kind}_rj", ins, [r, J], names, ["r", "J"])
         self.compiled = False
         self._tag = (f"rows_{model.n_joints}j_{nid}p"
-                     + ("" if self.kinds == KINDS else "_" + "".join(k[0] for k in self.kinds)))
+                     + ("" if self.kinds == CAMERA_KINDS else
+                        "_" + "".join(_CODE[k] for k in self.kinds)))
         if compiled:
             funcs = [f for kind in self.kinds for f in getattr(self, kind).values()]
             # The f functions need their Jacobian in the library: the NLP's own
@@ -135,6 +144,29 @@ class RowFunctions:
         return table["fgh_exact"]
 
 
+def _tracker_symbols(chain, q, d, p) -> dict:
+    """The external-instrument kinds' ``(inputs, names, weighted residual, local unknowns)``.
+
+    A row's local unknowns are ``(d, o, s)``: the deviations, the target's offset (mm; a
+    pose target's orientation increment too, mrad) and the station's increment from its
+    closed-form start ``S0`` (rotation mrad, translation mm); see
+    :mod:`symcal.measurements.tracker`.
+    """
+    s, S0 = ca.SX.sym("s", 6), ca.SX.sym("S0", 12)
+    s_int = ca.vertcat(1e-3 * s[:3], s[3:])
+    y, o, w = ca.SX.sym("y", 3), ca.SX.sym("o", 3), ca.SX.sym("w")
+    r = w * tracker_residual_function(chain)(q, y, p, o, s_int, S0)
+    out = {"tracker": ([q, y, d, o, s, S0, w], ["q", "y", "d", "o", "s", "S0", "w"], r,
+                       ca.vertcat(d, o, s))}
+    y, o, O0, w = ca.SX.sym("y", 12), ca.SX.sym("o", 6), ca.SX.sym("O0", 9), ca.SX.sym("w", 2)
+    r = tracker_pose_residual_function(chain)(q, y, p, ca.vertcat(o[:3], 1e-3 * o[3:]), s_int,
+                                              S0, O0)
+    r = ca.vertcat(w[0] * r[:3], w[1] * r[3:])
+    out["tracker_pose"] = ([q, y, d, o, s, S0, O0, w], ["q", "y", "d", "o", "s", "S0", "O0", "w"],
+                           r, ca.vertcat(d, o, s))
+    return out
+
+
 def decision_units(model) -> tuple[np.ndarray, np.ndarray]:
     """``(x_to_internal, x_to_file)`` of the identified parameters' decision variables.
 
@@ -146,7 +178,7 @@ def decision_units(model) -> tuple[np.ndarray, np.ndarray]:
     return np.where(is_angle, 1e-3, 1.0), np.where(is_angle, 1e-3 / np.radians(1.0), 1.0)
 
 
-def row_functions(chain, x_to_internal, compiled: bool = True, kinds=KINDS) -> RowFunctions:
+def row_functions(chain, x_to_internal, compiled: bool = True, kinds=CAMERA_KINDS) -> RowFunctions:
     """Row functions of `kinds` for `chain`'s model, memoised by the model's kinematic
     content (a memoised set of more kinds serves too)."""
     m = chain.model

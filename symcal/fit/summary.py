@@ -16,6 +16,7 @@ from . import information
 from .belongs import solved_on
 from .options import AT_BOUND_RTOL
 from .result import Result
+from .tracker_result import tracker_part
 from .verdict import verdict_of
 
 __all__ = ["SolveRun", "assemble_result"]
@@ -33,6 +34,7 @@ class SolveRun:
     sigma_contact_shown: float | None
     prior_info: dict | None
     build_time: float
+    dropped: tuple = ()
 
 
 def _bounds_held(problem, names, J_file, dev, lo, hi, options, rss, m_used):
@@ -189,6 +191,8 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     dev = x[:nid] * problem.x_to_file
     lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
     res_w, J = problem.evaluate(x, data)
+    tracker = tracker_part(lay.tracker, x, data, J, res_w, keep, options) \
+        if lay.tracker.groups else None
     rss = float(sum(np.sum(v ** 2) for v in res_w.values()))
     if whiten is not None:
         J, r = whiten(J, lay.stack(res_w))
@@ -197,8 +201,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     J_file = J.copy()
     J_file[:, :nid] /= problem.x_to_file
     kept = lay.kept(keep)
-    m_used = (2 * int(kept["point"].sum()) + 3 * int(kept["contact"].sum())
-              + int(kept["distance"].sum()) + int(kept["spacing"].sum()))
+    m_used = lay.n_used(keep)
     at_bound, free_fig = _bounds_held(problem, names, J_file, dev, lo, hi, options, rss, m_used)
     std_free = np.array([np.nan if free_fig is None or free_fig["std"][n] is None
                          else free_fig["std"][n] for n in names])
@@ -207,7 +210,7 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     nuisance = np.ones(problem.nx - nid, bool)
     ana = information.solve_figures(J_file, list(names), np.concatenate([~at_bound, nuisance]),
                                     n_identified=nid, rss=rss, n_used=m_used)
-    has_scale = bool(kept["distance"].any() or kept["spacing"].any())
+    has_scale = bool(kept["distance"].any() or kept["spacing"].any() or tracker)
     warnings = _fit_warnings(ana, free_fig, has_scale, model, names, lay, options, held,
                              at_bound)
     parameters = _parameters(model, names, dev, ana, lo, hi, at_bound)
@@ -228,6 +231,11 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     whole = free_fig if free_fig is not None else ana
     shown = run.sigma_contact_shown
     residuals = _residual_stats(res_w, kept, keep, lay, options)
+    if tracker:
+        residuals.update(tracker["residuals"])
+        if run.dropped:
+            warnings.insert(0, "not identified from tracker rows (the stations' frames and the "
+                            "targets' offsets absorb them): " + ", ".join(run.dropped))
     verdict, reason = verdict_of(
         success=success, status=str(stats["return_status"]), rank=whole["rank"],
         n_free=whole["n_parameters"],
@@ -238,9 +246,17 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
         contact_sigma=((options.sigma_contact, options.max_sigma_contact, shown)
                        if shown is not None else None),
         rms={k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")})
-    centres = data["C0"] + x[nid:].reshape(-1, 3)
+    centres = data["C0"] + x[nid:nid + 3 * len(lay.groups)].reshape(-1, 3)
     solver = {**_solver_info(run, options, problem.rows.compiled), "solved_on": solved_on(model, c)}
     solver["sigma_contact_estimated"] &= verdict != "not measured"  # no scatter to estimate
+    if tracker:
+        solver.update(sigma_tracker_mm=options.sigma_tracker, tracker_ppm=options.tracker_ppm,
+                      sigma_tracker_angle_deg=options.sigma_tracker_angle)
+        if tracker["frames"]:  # the cause, whether the solve converged or wandered along it
+            verdict, reason = "not identifiable", "; ".join(tracker["frames"]) + "."
+            for entry in parameters.values():
+                entry["std"] = None
+            covariance = {}
     return Result(
         success=success, status=str(stats["return_status"]), verdict=verdict,
         verdict_reason=reason, parameters=parameters,
@@ -248,5 +264,5 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
         residuals=residuals,
         analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
         covariance=covariance, warnings=list(dict.fromkeys(warnings)),
-        solver=solver,
-        model=model.name, campaign=c.source, x=x.tolist())
+        solver=solver, model=model.name, campaign=c.source, x=x.tolist(),
+        instruments=tracker["instruments"] if tracker else {})

@@ -1,23 +1,19 @@
-"""The :class:`Result` of a tracker identification: parameters, stations, targets, verdict.
+"""The tracker rows' part of a :class:`Result`: stations, targets, what is not fixed.
 
-The standard deviations come from the Jacobian with the stations and targets
-eliminated (their Schur complement). Beyond the verdict's rank test, every
-station must be fixed by its own rows (its 6 columns of full rank) and every
-target by its rows: otherwise the verdict is ``not identifiable`` and names
-the station's frame or the target, not a wrong transform.
+Beyond the verdict's rank test, every station must be fixed by its own rows
+(its 6 columns of full rank) and every target by its rows: otherwise the
+verdict is ``not identifiable`` and names the station's frame or the target,
+not a wrong transform.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from . import information
-from .options import AT_BOUND_RTOL
-from .result import Result
-from .tracker_rows import RESIDUAL_DIM, STATION_DIM, TARGET_DIM
-from .verdict import verdict_of
+from .tracker_layout import RESIDUAL_DIM, STATION_DIM, TARGET_DIM, row_sigmas
 
-__all__ = ["tracker_result", "instruments_of", "frames_not_fixed", "FRAME_RTOL"]
+__all__ = ["instruments_of", "frames_not_fixed", "tracker_residual_stats", "tracker_part",
+           "FRAME_RTOL"]
 
 #: A station's or target's columns are of full rank when their smallest singular value
 #: exceeds this fraction of the largest (their units are mm and mrad, of one order).
@@ -43,22 +39,24 @@ def _rxyz(w) -> np.ndarray:
     return Rx @ Ry @ Rz
 
 
-def instruments_of(ident, x, start) -> dict:
-    """Stations (instrument <- base) and targets (offset in the flange frame) at `x`."""
+def instruments_of(tl, x, start) -> dict:
+    """Stations (instrument <- base) and targets (offset in the flange frame) at decision
+    vector `x` (increments from `start`) of the :class:`TrackerLayout` `tl`."""
     from ..measurements.tracker import quaternion_from_rotation
 
     stations = {}
-    for s in ident.stations:
-        j = ident.station_cols[s]
+    for s in tl.stations:
+        j = tl.station_cols[s]
         R0, t0 = start["stations"][s]
         R = R0 @ _rxyz(1e-3 * x[j:j + 3])
         stations[s] = {"rotation": R.tolist(), "rotation_vector_deg": _rotvec_deg(R),
                        "translation_mm": (t0 + x[j + 3:j + 6]).tolist()}
     targets = {}
-    for t in ident.targets:
-        j = ident.target_cols[t]
-        entry = {"kind": ident.target_kind[t], "offset_mm": x[j:j + 3].tolist()}
-        if ident.target_kind[t] == "tracker_pose":
+    for t in tl.targets:
+        j = tl.target_cols[t]
+        entry = {"kind": tl.target_kind[t],
+                 "offset_mm": (start["targets"][t][0] + x[j:j + 3]).tolist()}
+        if tl.target_kind[t] == "tracker_pose":
             O = start["targets"][t][1] @ _rxyz(1e-3 * x[j + 3:j + 6])
             entry["rotation"] = O.tolist()
             entry["quaternion"] = quaternion_from_rotation(O).tolist()
@@ -67,15 +65,15 @@ def instruments_of(ident, x, start) -> dict:
             "stations": stations, "targets": targets}
 
 
-def frames_not_fixed(ident, J) -> list:
+def frames_not_fixed(tl, J) -> list:
     """Sentences naming every station or target that its own rows do not fix."""
     out = []
     blocks = [(f"station {s!r}: its frame (the instrument <- base transform, 6 unknowns)",
-               ident.station_cols[s], STATION_DIM, [g for g in ident.groups if g[2] == s])
-              for s in ident.stations]
-    blocks += [(f"target {t!r}: its offset on the flange ({TARGET_DIM[ident.target_kind[t]]} "
-                "unknowns)", ident.target_cols[t], TARGET_DIM[ident.target_kind[t]],
-                [g for g in ident.groups if g[3] == t]) for t in ident.targets]
+               tl.station_cols[s], STATION_DIM, [g for g in tl.groups if g[2] == s])
+              for s in tl.stations]
+    blocks += [(f"target {t!r}: its offset on the flange ({TARGET_DIM[tl.target_kind[t]]} "
+                "unknowns)", tl.target_cols[t], TARGET_DIM[tl.target_kind[t]],
+                [g for g in tl.groups if g[3] == t]) for t in tl.targets]
     for what, j, dim, groups in blocks:
         rows = np.concatenate([np.arange(g[4], g[4] + RESIDUAL_DIM[g[0]] * len(g[1]))
                                for g in groups])
@@ -88,80 +86,29 @@ def frames_not_fixed(ident, J) -> list:
     return out
 
 
-def _residual_stats(ident, r, options, keep) -> dict:
-    from .tracker import row_sigmas
-
+def tracker_residual_stats(tl, r, options, keep) -> dict:
+    """RMS of the kept tracker rows: 3-D position [mm] and orientation [deg] (`r`: the
+    stacked weighted residuals of the problem)."""
     pos, ang = [], []
-    for kind, rows, *_ , r0 in ident.groups:
+    for kind, rows, *_ , r0 in tl.groups:
         k = RESIDUAL_DIM[kind]
         block = r[r0:r0 + k * len(rows)].reshape(len(rows), k)[keep[rows]]
-        sig = row_sigmas(ident.campaign.xyz[rows][keep[rows]], options)
+        sig = row_sigmas(tl.campaign.xyz[rows][keep[rows]], options)
         pos.append(np.linalg.norm(block[:, :3], axis=1) * sig)
         if k == 6:
             ang.append(np.degrees(np.linalg.norm(block[:, 3:], axis=1)
                                   * np.radians(options.sigma_tracker_angle)))
     pos = np.concatenate(pos)
-    c = ident.campaign
-    return {"tracker_rms_mm": float(np.sqrt(np.mean(pos ** 2))),
+    return {"tracker_rms_mm": float(np.sqrt(np.mean(pos ** 2))) if len(pos) else None,
             "tracker_angle_rms_deg": float(np.sqrt(np.mean(np.concatenate(ang) ** 2))) if ang
-            else None,
-            "rows_used": int(keep.sum()), "rows_rejected": int((~keep).sum()),
-            "rejected_lines": sorted(int(c.line[i]) for i in np.flatnonzero(~keep))}
+            else None}
 
 
-def tracker_result(ident, x, r, J, start, options, run) -> Result:
-    """The :class:`Result` of the solve that ended at `x` (weighted residuals `r`, `J`)."""
-    model, names, nid = ident.model, list(ident.names), ident.nid
-    dev = x[:nid] * ident.x_to_file
-    lo, hi = model.bounds() if options.bounded else (np.full(nid, -np.inf), np.full(nid, np.inf))
-    width = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
-    at_bound = np.minimum(dev - lo, hi - dev) < AT_BOUND_RTOL * width
-    J_file = J.copy()
-    J_file[:, :nid] /= ident.x_to_file
-    keep = run.pop("keep")
-    rss = float(r @ r)
-    m_used = sum(RESIDUAL_DIM[g[0]] * int(keep[g[1]].sum()) for g in ident.groups)
-    free = np.concatenate([~at_bound, np.ones(ident.nx - nid, bool)])
-    ana = information.solve_figures(J_file, names, free, nid, rss, m_used)
-    frames = frames_not_fixed(ident, J)
-    warnings = list(ana["warnings"])
-    if ident.dropped:
-        warnings.insert(0, "not identified from tracker rows (the stations' frames and the "
-                        "targets' offsets absorb them): " + ", ".join(ident.dropped))
-    if at_bound.any():
-        warnings.append("parameters at a bound (not identified by the data; the bound "
-                        "decides): " + ", ".join(np.array(names)[at_bound]))
-    verdict, reason = verdict_of(
-        success=run["success"], status=run["status"], rank=ana["rank"],
-        n_free=ana["n_parameters"], unidentifiable=information.describe_null(ana["unidentifiable"]),
-        has_scale=True, bounded=options.bounded, sigma_factor=ana["sigma_posterior"],
-        max_sigma_factor=options.max_sigma_factor, n_at_bound=int(at_bound.sum()),
-        n_identified=nid, hints=[])
-    if not frames and not run["success"] and ana["rank"] < ana["n_parameters"]:
-        verdict, reason = "not identifiable", (
-            f"rank {ana['rank']} of {ana['n_parameters']}: the campaign cannot tell apart "
-            f"{information.describe_null(ana['unidentifiable'])} (the solve wandered along "
-            "them and did not converge).")
-    reason = reason.replace("IPOPT", "Levenberg-Marquardt")
-    if frames:  # the cause, whether the solve converged or wandered along the free frame
-        verdict, reason = "not identifiable", "; ".join(frames) + "."
-    parameters = {}
-    for k, n in enumerate(names):
-        parameters[n] = {"nominal": model.value(n), "identified": model.value(n) + float(dev[k]),
-                         "deviation": float(dev[k]),
-                         "std": None if frames else ana["std"].get(n),
-                         "lower": float(lo[k]) if np.isfinite(lo[k]) else None,
-                         "upper": float(hi[k]) if np.isfinite(hi[k]) else None,
-                         "at_bound": bool(at_bound[k]), "unit": model.unit(n)}
-    solver = {**run, "bounded": options.bounded, "method": "trust-region reflective "
-              "(scipy least_squares) with the compiled analytic Jacobian",
-              "sigma_tracker_mm": options.sigma_tracker, "tracker_ppm": options.tracker_ppm,
-              "sigma_tracker_angle_deg": options.sigma_tracker_angle,
-              "max_sigma_factor": options.max_sigma_factor}
-    return Result(
-        success=run["success"], status=run["status"], verdict=verdict, verdict_reason=reason,
-        parameters=parameters, spheres={}, residuals=_residual_stats(ident, r, options, keep),
-        analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
-        covariance={} if frames else ana["covariance"], warnings=list(dict.fromkeys(warnings)),
-        solver=solver, model=model.name, campaign=ident.campaign.source, x=x.tolist(),
-        instruments=instruments_of(ident, x, start))
+def tracker_part(tl, x, data, J, res_w, keep, options) -> dict:
+    """What a result says of its tracker rows: ``residuals`` (their RMS), ``frames`` (the
+    stations and targets their rows do not fix) and ``instruments`` (stations, targets)."""
+    r = np.zeros(tl.row0 + tl.n_residuals)
+    r[tl.row0:] = res_w["tracker"]
+    return {"residuals": tracker_residual_stats(tl, r, options, keep),
+            "frames": frames_not_fixed(tl, J),
+            "instruments": instruments_of(tl, x, data["T0"])}

@@ -287,17 +287,11 @@ def validate_structure(c: Campaign, n_joints: int | None = None) -> None:
 
 def _validate_tracker(c: Campaign) -> None:
     """Tracker groups are ``STATION/TARGET``; a target is a position or a pose target, not
-    both; tracker rows are not mixed with camera or contact rows; pose rows carry a
-    quaternion."""
+    both; pose rows carry a quaternion. Camera and contact rows may stand beside them
+    (one identification solves them all)."""
     rows = c.tracker_rows
     if not len(rows):
         return
-    other = np.flatnonzero(~np.isin(c.kind, TRACKER_KINDS))
-    if len(other):
-        i = other[0]
-        raise CampaignError(f"a {c.kind[i]} row in a tracker campaign: this version solves "
-                            "tracker rows on their own (put them in a campaign of their own)",
-                            c.source, int(c.line[i]), 1)
     station, target = c.station_target(rows)
     kind_of = {}
     for i, s, t in zip(rows, station, target):
