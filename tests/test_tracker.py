@@ -236,9 +236,7 @@ def test_csv_quaternion_normalised_and_sign_fixed(tmp_path):
     ("tracker,S1,1,2,3,4,5,6,1,2,3,,,,,\n", "STATION/TARGET"),
     ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,,,,\n" + ROW.format("1,0,0,0").replace("S1/T1", "S2/T1"),
      "both tracker and tracker_pose"),
-    ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,1,0,0,0\n", "tracker_pose rows"),
-    ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,,,,\ncontact,A,1,2,3,4,5,6,0,0,0,,,,,\n"
-     "contact,A,1,2,3,4,5,7,0,0,0,,,,,\n", "tracker campaign")])
+    ("tracker,S1/T1,1,2,3,4,5,6,1,2,3,,1,0,0,0\n", "tracker_pose rows")])
 def test_csv_refuses_bad_tracker_rows(tmp_path, rows, words):
     with pytest.raises(CampaignError) as e:
         campaign_from_csv(_write(tmp_path, HEAD + rows), 6)

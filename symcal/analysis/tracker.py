@@ -14,7 +14,8 @@ import numpy as np
 from ..fit.information import (RANK_RTOL, WEAK_RTOL, decompose, eliminate_nuisance,
                                null_directions, observability_indices, weak_directions)
 from ..fit.options import SolveOptions
-from ..fit.tracker import TrackerIdentification, absorbed_parameters
+from ..fit.identify import Identification
+from ..fit.tracker import absorbed_parameters
 from .base import base_parameters
 
 __all__ = ["analyze_tracker", "ABSORBED_RTOL"]
@@ -26,18 +27,21 @@ ABSORBED_RTOL = 1e-6
 
 def _jacobian(ident, result, options):
     """``(J in file units, deviations [mm, deg])`` at the nominal model or at `result`."""
+    from ..measurements.centres import initial_sphere_centres
+
     dev = np.zeros(ident.nid)
     if result is not None:
         dev = np.array([result.parameters.get(n, {}).get("deviation", 0.0) for n in ident.names])
     p_file = ident.model.with_deviations(dict(zip(ident.names, dev))).nominal_vector()
-    start = ident.start(p_file)
+    c = ident.campaign
+    start = ident.tracker_start(p_file=p_file)
     x = np.zeros(ident.nx)
     x[:ident.nid] = dev / ident.x_to_file
-    for t in ident.targets:
-        x[ident.target_cols[t]:ident.target_cols[t] + 3] = start["targets"][t][0]
     # the start's kinematics already carry the deviations: evaluate at zero increments
-    # of the stations, with the identified deviations in d
-    _, J = ident.residuals(x, ident.pack(start, options))
+    # of the stations and targets, with the identified deviations in d
+    data = ident._data(c.xyz, np.ones(c.n_rows, bool), options,
+                       initial_sphere_centres(ident.chain, c), T0=start)
+    _, J = ident.evaluate(x, data)
     J = J.copy()
     J[:, :ident.nid] /= ident.x_to_file
     return J, dev
@@ -47,7 +51,7 @@ def _absorbed(model, campaign, options) -> dict:
     """``{name: "station" | "target"}``: the structurally absorbed parameters these rows
     do not see (measured: their columns vanish after the elimination)."""
     names = [n for n in absorbed_parameters(model)]
-    ext = TrackerIdentification(model.with_identified(names), campaign, keep_absorbed=True)
+    ext = Identification(model.with_identified(names), campaign, keep_absorbed=True)
     J, _ = _jacobian(ext, None, options)
     Jr = eliminate_nuisance(J, ext.nid)
     raw = np.linalg.norm(J[:, :ext.nid], axis=0)
@@ -83,7 +87,8 @@ def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
 
     st = settings
     options = SolveOptions()
-    ident = TrackerIdentification(model, campaign)
+    ident = Identification(model, campaign)
+    tl = ident.layout.tracker
     names, nid = list(ident.names), ident.nid
     J, dev = _jacobian(ident, result, options)
     Jr = eliminate_nuisance(J, nid)
@@ -98,7 +103,7 @@ def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
     std, corr, fnames, pairs, cov, fdec = _covariance_figures(Jr, names, free, std_scale)
     absorbed = _absorbed(model, campaign, options)
     from ..fit.tracker_result import frames_not_fixed
-    frames = frames_not_fixed(ident, J)
+    frames = frames_not_fixed(tl, J)
     note = _note(model, campaign, absorbed)
     if frames:
         note = (note + "\n" if note else "") + "not fixed: " + "; ".join(frames) + \
@@ -120,6 +125,6 @@ def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
                      "rows_left_out": 0, "has_contact": False, "scaling": st.scaling,
                      "rank_rtol": RANK_RTOL, "weak_rtol": WEAK_RTOL,
                      "evaluated_at": "result" if result else "nominal",
-                     "stations": list(ident.stations), "targets": list(ident.targets),
+                     "stations": list(tl.stations), "targets": list(tl.targets),
                      "rows": int(campaign.n_rows), "residuals": int(J.shape[0])},
     }

@@ -37,7 +37,7 @@ from .options import AT_BOUND_RTOL, DEFAULT_IPOPT, SolveOptions
 from .polish import polish_flat_directions
 from .prior import declared_prior, evidence_loop, flat_evidence
 from .problem import Problem, prior_precision
-from .robust import contact_sigma, reject_rows
+from .robust import contact_sigma, reject_rows, tracker_inliers
 from .summary import SolveRun, assemble_result
 from .verdict import VERDICTS, verdict_of
 
@@ -296,10 +296,15 @@ class Identification:
             x = np.asarray(sol["x"]).ravel()
             if not stats["success"] or not options.reject_outliers:
                 break
-            new = reject_rows(self.problem, x, self._data(xyz, ones, options, C0), keep, options)
-            if not new:
+            data_all = self._data(xyz, ones, options, C0)
+            new = reject_rows(self.problem, x, data_all, keep, options)
+            tracker = tracker_inliers(self.problem, x, data_all, keep, options)
+            rows = self.layout.tracker.rows
+            if not new and (tracker is None or np.array_equal(tracker, keep[rows])):
                 break
             keep[new] = False
+            if tracker is not None:
+                keep[rows] = tracker
         return x, stats, iterations, rounds
 
 

@@ -12,7 +12,10 @@ from ..measurements.campaign import MIN_CONTACT_ROWS, MIN_POINT_ROWS
 from ..measurements.centres import _DIM
 from . import evidence
 
-__all__ = ["reject_rows", "contact_sigma"]
+__all__ = ["reject_rows", "tracker_inliers", "contact_sigma", "MIN_TRACKER_ROWS"]
+
+#: A tracker station or target keeps at least this many rows (3 fix a frame).
+MIN_TRACKER_ROWS = 3
 
 
 def reject_rows(problem, x, data_all, keep, options) -> list:
@@ -61,6 +64,36 @@ def _leave_enough(lay, new, keep) -> list:
             remaining[g] -= 1
         out.append(i)
     return out
+
+
+def tracker_inliers(problem, x, data_all, keep, options):
+    """The tracker rows to keep at `x` (a mask over ``layout.tracker.rows``), or None.
+
+    Every tracker row is judged (a rejected row may come back once the fit no longer leans
+    on an outlier): its chi-square (3 or 6 dof) is improbable at ``outlier_alpha`` against
+    a robust scale of the kept rows (never below the stated sigmas); a station or a target
+    keeps at least :data:`MIN_TRACKER_ROWS` rows.
+    """
+    from scipy.special import chdtri
+
+    tl = problem.layout.tracker
+    if not tl.groups:
+        return None
+    res, _ = problem.evaluate(x, data_all)
+    rows, stat, dof = tl.row_chi2(problem.layout.stack(res))
+    kept = keep[rows]
+    scale = max(1.0, float(np.median(stat[kept] / chdtri(dof[kept], 0.5)))) if kept.any() else 1.0
+    bad = np.flatnonzero(stat / scale > chdtri(dof, options.outlier_alpha))
+    station, target = tl.campaign.station_target(rows)
+    out = np.ones(len(rows), bool)
+    for i in bad[np.argsort(-stat[bad])]:
+        out[i] = False
+        if min(out[station == station[i]].sum(), out[target == target[i]].sum()) \
+                < MIN_TRACKER_ROWS:
+            out[i] = True
+    mask = np.ones(len(tl.rows), bool)
+    mask[np.searchsorted(tl.rows, rows)] = out
+    return mask
 
 
 def contact_sigma(problem, x, data, keep, sigma) -> float:

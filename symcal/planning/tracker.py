@@ -24,42 +24,44 @@ def tracker_blocks(model, campaign, sigma=None) -> tuple:
 
     `sigma` [mm] replaces the instrument's constant sigma ``a`` (``a + b * distance``).
     """
+    from ..fit.identify import Identification
     from ..fit.options import SolveOptions
-    from ..fit.tracker import TrackerIdentification
-    from ..fit.tracker_rows import RESIDUAL_DIM, STATION_DIM, TARGET_DIM
+    from ..fit.tracker_layout import RESIDUAL_DIM, STATION_DIM, TARGET_DIM
 
     options = SolveOptions() if sigma is None else SolveOptions(sigma_tracker=float(sigma))
-    ident = TrackerIdentification(model, campaign, compiled=True)
-    start = ident.start()
-    x = np.zeros(ident.nx)
-    for t in ident.targets:
-        x[ident.target_cols[t]:ident.target_cols[t] + 3] = start["targets"][t][0]
-    _, J = ident.residuals(x, ident.pack(start, options))
-    dims = {RESIDUAL_DIM[g[0]] for g in ident.groups}
+    if len(campaign.tracker_rows) != campaign.n_rows:
+        from ..errors import InputError
+        raise InputError(f"{campaign.source}: choosing takes one kind of candidate row "
+                         "(tracker rows alone)")
+    ident = Identification(model, campaign, compiled=True)
+    tl = ident.layout.tracker
+    _, J = ident.evaluate(np.zeros(ident.nx), ident._data(
+        campaign.xyz, np.ones(campaign.n_rows, bool), options, np.zeros((0, 3))))
+    dims = {RESIDUAL_DIM[g[0]] for g in tl.groups}
     if len(dims) > 1:
         from ..errors import InputError
         raise InputError(f"{campaign.source}: choosing takes one kind of candidate row "
                          "(tracker or tracker_pose)")
     k = dims.pop()
-    n_glob = ident.station_cols[ident.stations[0]]  # deviations, then every target's offset
+    n_glob = tl.station_cols[tl.stations[0]]  # deviations, then every target's offset
     n = campaign.n_rows
     A, B = np.zeros((n, k, n_glob)), np.zeros((n, k, STATION_DIM))
     group = np.zeros(n, int)
-    for kind, rows, s, t, r0 in ident.groups:
+    for kind, rows, s, t, r0 in tl.groups:
         block = J[r0:r0 + k * len(rows)].reshape(len(rows), k, -1)
-        js = ident.station_cols[s]
+        js = tl.station_cols[s]
         A[rows] = block[:, :, :n_glob]
         B[rows] = block[:, :, js:js + STATION_DIM]
-        group[rows] = ident.stations.index(s)
-    names = list(ident.names) + [f"{t}.{c}" for t in ident.targets
+        group[rows] = tl.stations.index(s)
+    names = list(ident.names) + [f"{t}.{c}" for t in tl.targets
                                  for c in ("x", "y", "z", "rx", "ry", "rz")[
-                                     :TARGET_DIM[ident.target_kind[t]]]]
+                                     :TARGET_DIM[tl.target_kind[t]]]]
     x_to_file = np.concatenate([ident.x_to_file, np.ones(n_glob - ident.nid)])
     P = prior_precision(ident.model, list(ident.names), ident.x_to_file)
     if P is not None:
         full = np.zeros((n_glob, n_glob))
         full[:ident.nid, :ident.nid] = P
         P = full
-    blk = Blocks(A, B, group, np.zeros((0, n_glob)), len(ident.stations), names, x_to_file,
+    blk = Blocks(A, B, group, np.zeros((0, n_glob)), len(tl.stations), names, x_to_file,
                  prior=P)
-    return blk, list(ident.stations), np.arange(n), np.zeros(0, bool)
+    return blk, list(tl.stations), np.arange(n), np.zeros(0, bool)
