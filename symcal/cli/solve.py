@@ -152,22 +152,23 @@ def _simulate_tracker(args, model) -> int:
 
 
 def _solve_tracker(args, model, campaign) -> int:
-    """``symcal solve`` on a tracker campaign."""
-    from ..fit.identify import SolveOptions
-    from ..fit.tracker import TrackerIdentification
+    """``symcal solve`` on a campaign with tracker rows (alone, or beside camera and contact
+    rows: one identification solves them all)."""
+    from ..fit.identify import Identification, SolveOptions
 
-    options = SolveOptions(bounded=not args.no_bounds, max_sigma_factor=args.max_sigma_factor,
-                           reject_outliers=not args.no_reject, sigma_tracker=args.tracker_sigma,
+    options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
+                           bounded=not args.no_bounds, max_sigma_factor=args.max_sigma_factor,
+                           reject_outliers=not args.no_reject, hessian=args.hessian,
+                           sigma_spacing=args.sigma_spacing, prior=args.prior,
+                           errors=args.errors, sigma_tracker=args.tracker_sigma,
                            tracker_ppm=args.tracker_ppm,
-                           sigma_tracker_angle=args.tracker_sigma_angle)
+                           sigma_tracker_angle=args.tracker_sigma_angle,
+                           **_contact_sigma_options(args))
     ignored = [flag for flag, on in (("--plot", args.plot),
-                                     ("--errors", args.errors != "independent"),
-                                     ("--nongeometric", args.nongeometric != "model"),
-                                     ("--prior", args.prior != "evidence")) if on]
+                                     ("--nongeometric", args.nongeometric != "model")) if on]
     if ignored:
-        _warn(f"{', '.join(ignored)}: not used with tracker rows in this version (the model's "
-              "prior, if any, applies as declared)")
-    result = TrackerIdentification(model, campaign).solve(options)
+        _warn(f"{', '.join(ignored)}: not used with tracker rows in this version")
+    result = Identification(model, campaign).solve(options)
     result = replace(result, provenance=provenance({"model": args.model, "data": args.data},
                                                    args.argv))
     result.to_json(args.out)

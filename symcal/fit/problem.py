@@ -147,7 +147,7 @@ class Problem:
                     H_dc.append(out[2][:nid, nid:])
                     H_cc.append(out[2][nid:, nid:])
         n_t = nx - nid - 3 * G
-        grad = ca.vertcat(g_d, *g_c, ca.MX.zeros(n_t)) + g_t
+        grad = ca.vertcat(g_d, *g_c, ca.MX.zeros(n_t)) + g_t if key != "f" else None
         if w2 is not None:  # the model's Gaussian prior on the deviations
             f_tot = f_tot + 0.5 * ca.dot(w2, d * d)
             if key != "f":
