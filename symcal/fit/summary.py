@@ -16,7 +16,7 @@ from . import information
 from .belongs import solved_on
 from .options import AT_BOUND_RTOL
 from .result import Result
-from .tracker_result import tracker_part
+from .tracker_result import tracker_part, with_tracker
 from .verdict import verdict_of
 
 __all__ = ["SolveRun", "assemble_result"]
@@ -231,11 +231,6 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     whole = free_fig if free_fig is not None else ana
     shown = run.sigma_contact_shown
     residuals = _residual_stats(res_w, kept, keep, lay, options)
-    if tracker:
-        residuals.update(tracker["residuals"])
-        if run.dropped:
-            warnings.insert(0, "not identified from tracker rows (the stations' frames and the "
-                            "targets' offsets absorb them): " + ", ".join(run.dropped))
     verdict, reason = verdict_of(
         success=success, status=str(stats["return_status"]), rank=whole["rank"],
         n_free=whole["n_parameters"],
@@ -249,20 +244,12 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
     centres = data["C0"] + x[nid:nid + 3 * len(lay.groups)].reshape(-1, 3)
     solver = {**_solver_info(run, options, problem.rows.compiled), "solved_on": solved_on(model, c)}
     solver["sigma_contact_estimated"] &= verdict != "not measured"  # no scatter to estimate
-    if tracker:
-        solver.update(sigma_tracker_mm=options.sigma_tracker, tracker_ppm=options.tracker_ppm,
-                      sigma_tracker_angle_deg=options.sigma_tracker_angle)
-        if tracker["frames"]:  # the cause, whether the solve converged or wandered along it
-            verdict, reason = "not identifiable", "; ".join(tracker["frames"]) + "."
-            for entry in parameters.values():
-                entry["std"] = None
-            covariance = {}
-    return Result(
+    result = Result(
         success=success, status=str(stats["return_status"]), verdict=verdict,
         verdict_reason=reason, parameters=parameters,
         spheres={g: centres[k].tolist() for k, g in enumerate(lay.groups)},
         residuals=residuals,
         analysis={k: v for k, v in ana.items() if k not in ("std", "warnings", "covariance")},
         covariance=covariance, warnings=list(dict.fromkeys(warnings)),
-        solver=solver, model=model.name, campaign=c.source, x=x.tolist(),
-        instruments=tracker["instruments"] if tracker else {})
+        solver=solver, model=model.name, campaign=c.source, x=x.tolist())
+    return with_tracker(result, tracker, run.dropped, options) if tracker else result

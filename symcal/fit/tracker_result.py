@@ -13,7 +13,7 @@ import numpy as np
 from .tracker_layout import RESIDUAL_DIM, STATION_DIM, TARGET_DIM, row_sigmas
 
 __all__ = ["instruments_of", "frames_not_fixed", "tracker_residual_stats", "tracker_part",
-           "FRAME_RTOL"]
+           "with_tracker", "FRAME_RTOL"]
 
 #: A station's or target's columns are of full rank when their smallest singular value
 #: exceeds this fraction of the largest (their units are mm and mrad, of one order).
@@ -112,3 +112,28 @@ def tracker_part(tl, x, data, J, res_w, keep, options) -> dict:
     return {"residuals": tracker_residual_stats(tl, r, options, keep),
             "frames": frames_not_fixed(tl, J),
             "instruments": instruments_of(tl, x, data["T0"])}
+
+
+def with_tracker(result, tracker: dict, dropped, options):
+    """`result` with what its tracker rows add (:func:`tracker_part`): their RMS, the
+    instruments, their sigmas, the parameters left out; and the verdict ``not identifiable``
+    naming every station or target its rows do not fix (the cause, whether the solve
+    converged or wandered along the free frame), without standard deviations."""
+    from dataclasses import replace
+
+    residuals = {**result.residuals, **tracker["residuals"]}
+    warnings = list(result.warnings)
+    if dropped:
+        warnings.insert(0, "not identified from tracker rows (the stations' frames and the "
+                        "targets' offsets absorb them): " + ", ".join(dropped))
+    solver = {**result.solver, "sigma_tracker_mm": options.sigma_tracker,
+              "tracker_ppm": options.tracker_ppm,
+              "sigma_tracker_angle_deg": options.sigma_tracker_angle}
+    out = replace(result, residuals=residuals, warnings=warnings, solver=solver,
+                  instruments=tracker["instruments"])
+    if not tracker["frames"]:
+        return out
+    parameters = {n: {**e, "std": None} for n, e in result.parameters.items()}
+    return replace(out, verdict="not identifiable",
+                   verdict_reason="; ".join(tracker["frames"]) + ".", parameters=parameters,
+                   covariance={})
