@@ -3,9 +3,10 @@
 A simulated laser-tracker campaign (the TX60, a 2-target nest, two stations,
 60 poses each, noise 0.02 mm + 5 ppm; 30 more poses per station held out):
 
-- **symcal**: ``TrackerIdentification(model, campaign).solve()`` (compiled
-  row functions with their analytic Jacobian, Levenberg-Marquardt), build and
-  solve, warm compile cache;
+- **symcal**: ``Identification(model, campaign).solve()`` (the one IPOPT
+  identification of every kind: compiled row functions, Gauss-Newton Hessian,
+  the stations and targets as nuisance unknowns), build and solve, warm
+  compile cache;
 - **baseline** (the paper's approach, DESIGN.md): ``scipy.optimize.least_squares``
   (``method="lm"``, 2-point finite differences) on the same weighted residuals
   computed with the plain-numpy FK, the same decision vector and start.
@@ -30,8 +31,9 @@ import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
 from _common import median_time  # noqa: E402
-from symcal.fit.tracker import TrackerIdentification, row_sigmas  # noqa: E402
-from symcal.fit.tracker_result import _rxyz  # noqa: E402
+from symcal.fit.identify import Identification  # noqa: E402
+from symcal.fit.tracker_layout import row_sigmas  # noqa: E402
+from symcal.fit.tracker_result import _rxyz, instruments_of  # noqa: E402
 from symcal.fit.options import SolveOptions  # noqa: E402
 from symcal.kinematics.chain import Chain, params_to_internal  # noqa: E402
 from symcal.kinematics.model_toml import load_model  # noqa: E402
@@ -58,10 +60,12 @@ def campaign(seed, n_st=2, n_tg=2, per=90, train=60):
 
 
 class NumpyTrackerResiduals:
-    """The weighted residuals of :class:`TrackerIdentification` in plain numpy (same x)."""
+    """The weighted residuals of :class:`Identification` on tracker rows in plain numpy (the
+    same decision vector: deviations, then increments of the targets and stations from the
+    closed-form start)."""
 
     def __init__(self, ident, start, options):
-        self.ident, self.start = ident, start
+        self.ident, self.start, self.tl = ident, start, ident.layout.tracker
         m, c = ident.model, ident.campaign
         self.p0 = params_to_internal(m.nominal_vector(), m.n_joints + 1)
         self.idx, self.scale = m.identified_index, ident.x_to_internal
@@ -70,18 +74,18 @@ class NumpyTrackerResiduals:
         self.station, self.target = c.station_target(np.arange(c.n_rows))
 
     def __call__(self, x):
-        ident = self.ident
+        ident, tl = self.ident, self.tl
         p = self.p0.copy()
         p[self.idx] += self.scale * x[:ident.nid]
         T = np.asarray(ident.model.base) @ fk_numpy(self.q, p, tool=False)
         out = np.empty((len(self.q), 3))
-        for s in ident.stations:
-            j = ident.station_cols[s]
+        for s in tl.stations:
+            j = tl.station_cols[s]
             R0, t0 = self.start["stations"][s]
             R = R0 @ _rxyz(1e-3 * x[j:j + 3])
-            for t in ident.targets:
+            for t in tl.targets:
                 sel = (self.station == s) & (self.target == t)
-                o = x[ident.target_cols[t]:ident.target_cols[t] + 3]
+                o = self.start["targets"][t][0] + x[tl.target_cols[t]:tl.target_cols[t] + 3]
                 P = np.einsum("nij,j->ni", T[sel, :3, :3], o) + T[sel, :3, 3]
                 out[sel] = P @ R.T + t0 + x[j + 3:j + 6] - ident.campaign.xyz[sel]
         return (out * self.w[:, None]).ravel()
@@ -99,32 +103,29 @@ def main(argv=None):
     ap.add_argument("--no-figaroh", action="store_true", help="skip the FIGAROH comparison")
     args = ap.parse_args(argv)
     m, true, train, test, truth = campaign(args.seed)
-    TrackerIdentification(m, train).solve()  # warm the compile cache
+    Identification(m, train).solve()  # warm the compile cache
 
     def symcal_fit():
-        return TrackerIdentification(m, train).solve()
+        return Identification(m, train).solve()
 
     t_sym, res = median_time(symcal_fit, args.repeats)
-    ident = TrackerIdentification(m, train)
-    start = ident.start()
+    ident = Identification(m, train)
+    start = ident.tracker_start()
     fun = NumpyTrackerResiduals(ident, start, SolveOptions())
     x0 = np.zeros(ident.nx)
-    for t in ident.targets:
-        x0[ident.target_cols[t]:ident.target_cols[t] + 3] = start["targets"][t][0]
     t_base, sol = median_time(lambda: least_squares(fun, x0, method="lm", jac="2-point",
                                                     xtol=1e-12, ftol=1e-12, gtol=1e-10),
                               max(1, args.repeats // 2 + 1))
     f_sym, f_base = 0.5 * np.sum(fun(np.asarray(res.x)) ** 2), 0.5 * np.sum(sol.fun ** 2)
-    from symcal.fit.tracker_result import instruments_of
     dev_base = dict(zip(ident.names, sol.x[:ident.nid] * ident.x_to_file))
     own = float(np.sqrt(np.mean(tracker_position_errors(true, truth, test) ** 2)))
     h_sym = held_out(m, res.deviations(), res.instruments, test)
-    h_base = held_out(m, dev_base, instruments_of(ident, sol.x, start), test)
+    h_base = held_out(m, dev_base, instruments_of(ident.layout.tracker, sol.x, start), test)
     print(f"{train.n_rows} tracker rows ({len(train.stations)} stations, {len(train.targets)} "
           f"targets), {ident.nid} parameters + {ident.nx - ident.nid} station/target unknowns; "
           f"{test.n_rows} held-out rows")
     print(f"{'solver':<44}{'time [s]':>10}{'objective':>13}{'held-out rms [mm]':>19}")
-    print(f"{'symcal (compiled rows, analytic Jacobian)':<44}{t_sym:>10.4f}{f_sym:>13.6g}"
+    print(f"{'symcal (IPOPT, compiled rows, GN Hessian)':<44}{t_sym:>10.4f}{f_sym:>13.6g}"
           f"{h_sym:>19.5f}   ({res.solver['iterations']} iterations, {res.verdict})")
     print(f"{'scipy least_squares LM + 2-point FD':<44}{t_base:>10.4f}{f_base:>13.6g}"
           f"{h_base:>19.5f}   ({sol.nfev} residual evaluations)")
@@ -237,8 +238,8 @@ def peer_figaroh(repeats, seed):
         return
     work = Path(tempfile.mkdtemp(prefix="tracker_figaroh_"))
     nominal, train, test, own = panda_campaign(seed, work)
-    TrackerIdentification(nominal, train).solve()  # warm the compile cache
-    t_sym, r = median_time(lambda: TrackerIdentification(nominal, train).solve(), repeats)
+    Identification(nominal, train).solve()  # warm the compile cache
+    t_sym, r = median_time(lambda: Identification(nominal, train).solve(), repeats)
     h_sym = held_out(nominal, r.deviations(), r.instruments, test)
     times, out = [], None
     for _ in range(max(1, repeats // 2 + 1)):
