@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from symcal.errors import CampaignError
-from symcal.fit.tracker import TrackerIdentification
+from symcal.fit.identify import Identification
 from symcal.kinematics.chain import Chain
 from symcal.kinematics.model_toml import load_model
 from symcal.measurements.importers.motive import campaign_from_motive, read_motive_csv
@@ -99,7 +99,7 @@ def test_motive_take_imported_and_solved(tmp_path):
                                atol=1e-12)
     assert set(got.group) == {"S1/Probe", "S1/Probe:M1"}
     assert "2 (pose, object) pairs" in comments[0]  # the body and its marker
-    r = TrackerIdentification(m, got).solve()
+    r = Identification(m, got).solve()
     assert r.verdict == "calibrated", r.verdict_reason
     off = np.array(r.instruments["targets"]["Probe:M1"]["offset_mm"]) - \
         np.array(r.instruments["targets"]["Probe"]["offset_mm"])

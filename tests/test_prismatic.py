@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from symcal.errors import InputError, ModelError
-from symcal.fit.tracker import TrackerIdentification
+from symcal.fit.identify import Identification
 from symcal.kinematics.chain import Chain, params_to_internal
 from symcal.kinematics.ik import closed_form_problem
 from symcal.kinematics.model_toml import load_model, model_to_toml
@@ -93,7 +93,7 @@ def test_rail_tracker_recovers_truth(kind, n_st):
                                       TrackerSettings(kind=kind), rng, orient,
                                       np.repeat(np.arange(n_st), per))
     train = (np.arange(c.n_rows) // n_tg) % per < 60
-    r = TrackerIdentification(m, c.subset(np.flatnonzero(train))).solve()
+    r = Identification(m, c.subset(np.flatnonzero(train))).solve()
     assert r.verdict == "calibrated", r.verdict_reason
     z = {n: (e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items()}
     assert max(abs(v) for v in z.values()) < 3.0, z

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from symcal.errors import CampaignError
-from symcal.fit.tracker import TrackerIdentification
+from symcal.fit.identify import Identification
 from symcal.kinematics.chain import Chain, params_to_internal
 from symcal.kinematics.model_toml import load_model
 from symcal.kinematics.reference import fk_numpy
@@ -63,7 +63,7 @@ def _campaign(model, flange_fn, kind, n_st, n_tg, seed, n_train=60, n_test=30):
 def _judge(model, true_model, c, train, test, truth, true_p=None, held_out=1.10):
     """Every identified parameter within 3 std of the truth; the held-out error within
     `held_out` of the truth's own. Returns (max |z|, held-out rms, truth's rms)."""
-    r = TrackerIdentification(model, c.subset(train)).solve()
+    r = Identification(model, c.subset(train)).solve()
     assert r.verdict == "calibrated", r.verdict_reason
     z = []
     for name, e in r.parameters.items():
@@ -164,7 +164,7 @@ def test_station_without_enough_poses_is_not_identifiable():
     c = tracker_campaign_from_flanges(q, flange(q), place_stations(2, 2500.0, rng),
                                       target_nest(1, rng), TrackerSettings(), rng,
                                       station_of=np.r_[np.zeros(60, int), [1, 1]])
-    r = TrackerIdentification(m, c).solve()
+    r = Identification(m, c).solve()
     assert r.verdict == "not identifiable"
     assert "station 'S2'" in r.verdict_reason and "frame" in r.verdict_reason
     assert all(e["std"] is None for e in r.parameters.values())
@@ -257,7 +257,7 @@ def test_analysis_measures_what_tracker_rows_cannot_see():
         assert a["not_identified"] == ["theta7", "a7", "alpha7", "beta7"]
         assert "theta1, d1" in a["tool_note"] and "joint 6" in a["tool_note"]
         # the analysis' std at nominal equal the solve's to a few percent (same information)
-        r = TrackerIdentification(m, c).solve()
+        r = Identification(m, c).solve()
         for n, sd in a["std"].items():
             assert abs(sd / r.parameters[n]["std"] - 1) < 0.05
 
@@ -288,13 +288,13 @@ def test_gross_errors_are_rejected_and_named():
     xyz = c.xyz.copy()
     bad = [5, 40, 77]
     xyz[bad] += [[3.0, 0, 0], [0, -2.0, 0], [0, 0, 1.0]]  # a beam break, a bad reflector
-    r = TrackerIdentification(m, c.with_xyz(xyz)).solve()
+    r = Identification(m, c.with_xyz(xyz)).solve()
     assert r.verdict == "calibrated", r.verdict_reason
     assert r.residuals["rejected_lines"] == sorted(int(c.line[i]) for i in bad)
     z = [(e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items()]
     assert max(map(abs, z)) < 3.0
     from symcal.fit.options import SolveOptions
-    kept_all = TrackerIdentification(m, c.with_xyz(xyz)).solve(SolveOptions(reject_outliers=False))
+    kept_all = Identification(m, c.with_xyz(xyz)).solve(SolveOptions(reject_outliers=False))
     assert kept_all.verdict == "poor fit" and kept_all.residuals["rows_rejected"] == 0
 
 
@@ -309,7 +309,7 @@ def test_held_out_session_refits_only_the_new_station(tmp_path, capsys):
     c, _, _, truth = _campaign(m, flange, "tracker", 2, 2, seed=6, n_train=60, n_test=0)
     train, test = split_campaign(c, leave_out="S2")
     assert train.stations == ("S1",) and test.stations == ("S2",)
-    r = TrackerIdentification(m, train).solve()
+    r = Identification(m, train).solve()
     fit = evaluate_tracker(m.with_deviations(r.deviations()), r.instruments, test)
     assert fit["per_station"]["S2"]["refitted"]
     own = evaluate_tracker(true, {"targets": truth["targets"]}, test)  # S2 refitted too
@@ -348,7 +348,7 @@ def test_choosing_tracker_rows_beats_random_and_solves():
     rep = ch.report
     assert rep["kind"] == "tracker" and rep["value"] > rep["random"]["best"]
     assert set(rep["rows_per_group"]) == {"S1", "S2"} and min(rep["rows_per_group"].values()) >= 3
-    r = TrackerIdentification(m, ch.campaign).solve()
+    r = Identification(m, ch.campaign).solve()
     assert r.verdict == "calibrated", r.verdict_reason
     z = [(e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items()]
     assert max(map(abs, z)) < 3.0

@@ -50,6 +50,7 @@ class Problem:
         self.nid, self.nx = layout.nid, layout.nx
         self._maps = {}
         self._solvers = {}
+        self._last = None
         self._build()
 
     # -- symbols ----------------------------------------------------------------
@@ -221,7 +222,9 @@ class Problem:
         return self._maps[key]
 
     def evaluate(self, x, data):
-        """Weighted residuals of every kind and their Jacobian in decision units.
+        """Weighted residuals of every kind and their Jacobian in decision units (the last
+        evaluation is remembered: the robust rounds, the evidence, the polish and the
+        summary ask at the same point; the data are all in ``data["P"]``).
 
         Returns
         -------
@@ -230,8 +233,16 @@ class Problem:
             campaign order, ``distance`` (n_pairs,), ``spacing`` (n_spacings,).
         J : ndarray, shape (n_residuals, nx)
             Rows: point rows (x then y), contact rows (x, y, z), the distance
-            pairs, the spacings.
+            pairs, the spacings, the tracker groups.
         """
+        x = np.asarray(x, float)
+        key = (x.tobytes(), np.asarray(data["P"]).tobytes())
+        if self._last is None or self._last[0] != key:
+            self._last = (key, self._evaluate(x, data))
+        res, J = self._last[1]
+        return {k: np.array(v, copy=True) for k, v in res.items()}, J.copy()
+
+    def _evaluate(self, x, data):
         nid, lay = self.nid, self.layout
         d = x[:nid]
         res = {"point": np.zeros((len(lay.point_rows), 2)),
