@@ -88,3 +88,25 @@ def test_tracker_and_contact_rows_in_one_solve():
     r = Identification(m, c).solve(SolveOptions(sigma_contact=0.01,
                                                 estimate_sigma_contact=False))
     _check(m, true, r, 2)
+
+
+def test_cli_solves_and_analyzes_a_mixed_campaign(tmp_path, capsys):
+    from symcal.cli.main import main
+    from symcal.fit.result import result_from_json
+    from symcal.measurements.campaign_csv import campaign_to_csv
+
+    m = load_model("tx60")
+    devs = random_deviations(m, np.random.default_rng(3))
+    cam, _ = simulate_campaign(m, devs, SimulationSettings(n_spheres=3, poses_per_sphere=25,
+                                                           n_pairs=0, seed=4))
+    campaign_to_csv(_joined(cam, _tracker_rows(m, m.with_deviations(devs), 40, 5)),
+                    tmp_path / "mixed.csv")
+    assert main(["solve", "--model", "tx60", "--data", str(tmp_path / "mixed.csv"), "--out",
+                 str(tmp_path / "r.json"), "--quiet"]) == 0
+    r = result_from_json(tmp_path / "r.json")
+    assert set(r.spheres) == set(cam.group[cam.kind == "point"])
+    assert set(r.instruments["targets"]) == {"T1", "T2"}
+    assert r.residuals["point_rms_mm"] > 0 and r.residuals["tracker_rms_mm"] > 0
+    assert main(["analyze", "--model", "tx60", "--data", str(tmp_path / "mixed.csv"),
+                 "--result", str(tmp_path / "r.json")]) == 0
+    assert f"rank {len(m.identified)}" in capsys.readouterr().out.replace("rank:", "rank")

@@ -51,7 +51,8 @@ def _absorbed(model, campaign, options) -> dict:
     """``{name: "station" | "target"}``: the structurally absorbed parameters these rows
     do not see (measured: their columns vanish after the elimination)."""
     names = [n for n in absorbed_parameters(model)]
-    ext = Identification(model.with_identified(names), campaign, keep_absorbed=True)
+    ext = Identification(model.with_identified(names), campaign, compiled=False,
+                         keep_absorbed=True)  # one Jacobian: the SX VM, no compile
     J, _ = _jacobian(ext, None, options)
     Jr = eliminate_nuisance(J, ext.nid)
     raw = np.linalg.norm(J[:, :ext.nid], axis=0)
