@@ -11,8 +11,9 @@ A simulated laser-tracker campaign (the TX60, a 2-target nest, two stations,
   (``method="lm"``, 2-point finite differences) on the same weighted residuals
   computed with the plain-numpy FK, the same decision vector and start.
 
-Times are medians over ``--repeats`` runs, one BLAS thread; the ratio is
-baseline / symcal. Both solutions are scored on the held-out rows: the rms 3-D
+Times are medians, one BLAS thread, the two fits timed alternately (on a
+shared machine the load then weighs on both alike: ``--repeats`` rounds of
+three symcal fits and one baseline fit); the ratio is baseline / symcal. Both solutions are scored on the held-out rows: the rms 3-D
 error of the predicted target positions, against the truth's own.
 
     python benchmarks/tracker_speed.py [--repeats 5] [--seed 0]
@@ -30,7 +31,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 from scipy.optimize import least_squares  # noqa: E402
 
-from _common import median_time  # noqa: E402
 from symcal.fit.identify import Identification  # noqa: E402
 from symcal.fit.tracker_layout import row_sigmas  # noqa: E402
 from symcal.fit.tracker_result import _rxyz, instruments_of  # noqa: E402
@@ -91,6 +91,23 @@ class NumpyTrackerResiduals:
         return (out * self.w[:, None]).ravel()
 
 
+def interleaved(fast, slow, repeats):
+    """``(median of fast [s], last fast output, median of slow [s], last slow output)``,
+    timed alternately: per round three calls of `fast`, then one of `slow`."""
+    import time
+
+    tf, ts, out_f, out_s = [], [], None, None
+    for _ in range(max(1, repeats)):
+        for _ in range(3):
+            t0 = time.perf_counter()
+            out_f = fast()
+            tf.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        out_s = slow()
+        ts.append(time.perf_counter() - t0)
+    return float(np.median(tf)), out_f, float(np.median(ts)), out_s
+
+
 def held_out(model, r_devs, instruments, test):
     return float(np.sqrt(np.mean(tracker_position_errors(model.with_deviations(r_devs),
                                                          instruments, test) ** 2)))
@@ -108,14 +125,13 @@ def main(argv=None):
     def symcal_fit():
         return Identification(m, train).solve()
 
-    t_sym, res = median_time(symcal_fit, args.repeats)
     ident = Identification(m, train)
     start = ident.tracker_start()
     fun = NumpyTrackerResiduals(ident, start, SolveOptions())
     x0 = np.zeros(ident.nx)
-    t_base, sol = median_time(lambda: least_squares(fun, x0, method="lm", jac="2-point",
-                                                    xtol=1e-12, ftol=1e-12, gtol=1e-10),
-                              max(1, args.repeats // 2 + 1))
+    t_sym, res, t_base, sol = interleaved(
+        symcal_fit, lambda: least_squares(fun, x0, method="lm", jac="2-point", xtol=1e-12,
+                                          ftol=1e-12, gtol=1e-10), args.repeats)
     f_sym, f_base = 0.5 * np.sum(fun(np.asarray(res.x)) ** 2), 0.5 * np.sum(sol.fun ** 2)
     dev_base = dict(zip(ident.names, sol.x[:ident.nid] * ident.x_to_file))
     own = float(np.sqrt(np.mean(tracker_position_errors(true, truth, test) ** 2)))
@@ -130,8 +146,8 @@ def main(argv=None):
     print(f"{'scipy least_squares LM + 2-point FD':<44}{t_base:>10.4f}{f_base:>13.6g}"
           f"{h_base:>19.5f}   ({sol.nfev} residual evaluations)")
     print(f"{'the truth (noise floor)':<44}{'':>10}{'':>13}{own:>19.5f}")
-    print(f"ratio baseline / symcal: {t_base / t_sym:.1f}x (median of {args.repeats} runs; "
-          f"symcal's includes the build)")
+    print(f"ratio baseline / symcal: {t_base / t_sym:.1f}x (medians of {3 * args.repeats} and "
+          f"{args.repeats} alternating runs; symcal's includes the build)")
     print(f"held-out rms / truth's own: symcal {h_sym / own:.3f}, baseline {h_base / own:.3f}")
     if not args.no_figaroh:
         peer_figaroh(args.repeats, args.seed)
@@ -228,7 +244,6 @@ def figaroh_fit(train, work):
 def peer_figaroh(repeats, seed):
     """symcal against FIGAROH on the same Panda tracker rows (if FIGAROH is installed)."""
     import tempfile
-    import time
 
     try:
         import figaroh  # noqa: F401
@@ -239,15 +254,9 @@ def peer_figaroh(repeats, seed):
     work = Path(tempfile.mkdtemp(prefix="tracker_figaroh_"))
     nominal, train, test, own = panda_campaign(seed, work)
     Identification(nominal, train).solve()  # warm the compile cache
-    t_sym, r = median_time(lambda: Identification(nominal, train).solve(), repeats)
+    t_sym, r, t_fig, (calib, predict) = interleaved(
+        lambda: Identification(nominal, train).solve(), lambda: figaroh_fit(train, work), repeats)
     h_sym = held_out(nominal, r.deviations(), r.instruments, test)
-    times, out = [], None
-    for _ in range(max(1, repeats // 2 + 1)):
-        t0 = time.perf_counter()
-        out = figaroh_fit(train, work)
-        times.append(time.perf_counter() - t0)
-    calib, predict = out
-    t_fig = float(np.median(times))
     h_fig = float(np.sqrt(np.mean(np.sum((predict(test) - test.xyz) ** 2, axis=1))))
     print(f"\nPanda (truth by yourdfpy, URDF perturbed), {train.n_rows} tracker rows, one "
           f"station, one target; {test.n_rows} held-out rows")

@@ -4,7 +4,8 @@
 
 :class:`Identification` only orchestrates; each stage has a room of its own:
 
-- :mod:`.layout`: data packing (where every row sits in the NLP);
+- :mod:`.layout`: data packing (where every row sits in the NLP; an external
+  instrument's stations and targets: :mod:`.tracker_layout`);
 - :mod:`.problem`: the NLP assembled from the mapped row functions;
 - :mod:`.robust`: outlier rounds and the contact sigma the residuals show;
 - :mod:`.prior`: the prior's widths, declared or chosen by the evidence;
