@@ -13,8 +13,9 @@ A simulated laser-tracker campaign (the TX60, a 2-target nest, two stations,
 
 Times are medians, one BLAS thread, the two fits timed alternately (on a
 shared machine the load then weighs on both alike: ``--repeats`` rounds of
-three symcal fits and one baseline fit); the ratio is baseline / symcal. Both solutions are scored on the held-out rows: the rms 3-D
-error of the predicted target positions, against the truth's own.
+three symcal fits and one baseline fit); the ratio is baseline / symcal.
+Both solutions are scored on the held-out rows: the rms 3-D error of the
+predicted target positions, against the truth's own.
 
     python benchmarks/tracker_speed.py [--repeats 5] [--seed 0]
 """
