@@ -4,13 +4,15 @@ For every ``*.urdf`` and ``*.xacro`` file given (default: every one of the
 ``rtb-data`` package, robot descriptions nobody here wrote), expanded by xacro
 when it is one, every serial chain from the root to a leaf with at least 3
 revolute joints is imported as ``symcal urdf import`` does (a frame tool, so
-that the whole pose is compared), and the forward kinematics of the imported
-MDH model is compared with yourdfpy's own (its scene graph,
-``URDF.update_cfg`` / ``get_transform``, read from the whole file with its
-extensions) at ``--configs`` random configurations within the joint limits.
+that the whole pose is compared), its prismatic joints too (torso lifts,
+rails, fingers), and the forward kinematics of the imported MDH model is
+compared with yourdfpy's own (its scene graph, ``URDF.update_cfg`` /
+``get_transform``, read from the whole file with its extensions) at
+``--configs`` random configurations within the joint limits (a prismatic
+joint over its whole travel, in mm; yourdfpy's in metres).
 
-A chain with a prismatic, floating, planar or mimic joint must be refused, in
-one line naming that joint. A file that is refused as a whole (a xacro of
+A chain with a floating, planar or mimic joint must be refused, in one line
+naming that joint. A file that is refused as a whole (a xacro of
 macros only, a package it includes that is nowhere) is listed with its reason.
 
 Outcomes per chain: ``imported`` (with its FK error), ``refused`` (as the rules
@@ -46,6 +48,8 @@ from symcal.robots.urdf import expanded_urdf, model_from_urdf, urdf_source
 #: FK agreement required of an imported chain [mm].
 TOL_MM = 1e-6
 MOVING = ("revolute", "continuous", "prismatic", "floating", "planar")
+#: What symcal models: the first three of MOVING.
+MODELLED = MOVING[:3]
 
 
 def rtb_data() -> tuple:
@@ -100,10 +104,12 @@ def leaf_chains(robot) -> list:
     return out
 
 
-def yourdfpy_fk(urdf, root, leaf, names, q_deg) -> np.ndarray:
-    """yourdfpy's tip frames [mm] at `q_deg` (rows) of the joints `names`."""
+def yourdfpy_fk(urdf, root, leaf, names, q_deg, prismatic=None) -> np.ndarray:
+    """yourdfpy's tip frames [mm] at `q_deg` (rows) of the joints `names` [deg; mm for the
+    `prismatic` ones, given to yourdfpy in metres]."""
     out = []
-    for q in np.radians(q_deg):
+    pr = np.zeros(len(names), bool) if prismatic is None else np.asarray(prismatic, bool)
+    for q in np.where(pr, np.asarray(q_deg, float) / 1000.0, np.radians(q_deg)):
         urdf.update_cfg(dict(zip(names, q)))
         T = np.array(urdf.get_transform(leaf, root), dtype=float)
         T[:3, 3] *= 1000.0
@@ -114,8 +120,10 @@ def yourdfpy_fk(urdf, root, leaf, names, q_deg) -> np.ndarray:
 def survey_chain(src, urdf, leaf, joints, rng, n_configs) -> dict:
     """Import one chain and compare its FK with yourdfpy's; or check that it is refused."""
     revolute = [j for j in joints if j.type in ("revolute", "continuous")]
-    bad = [j for j in joints if j.type in MOVING[2:] or (j.mimic is not None and j.type != "fixed")]
+    moving = [j for j in joints if j.type in MODELLED]
+    bad = [j for j in joints if j.type in MOVING[3:] or (j.mimic is not None and j.type != "fixed")]
     row = {"tip": leaf, "revolute": len(revolute),
+           "prismatic": sum(j.type == "prismatic" for j in joints),
            "must_refuse": f"{bad[0].name} ({'mimic' if bad[0].mimic is not None else bad[0].type})"
            if bad else None}
     try:
@@ -130,12 +138,12 @@ def survey_chain(src, urdf, leaf, joints, rng, n_configs) -> dict:
     if bad:
         row["outcome"] = "imported but should be refused"
         return row
-    names = [j.name for j in revolute]
-    lo = np.maximum(ch.limits[:, 0], -180.0)
-    hi = np.minimum(ch.limits[:, 1], 180.0)
+    names, pr = [j.name for j in moving], ch.prismatic
+    lo = np.where(pr, ch.limits[:, 0], np.maximum(ch.limits[:, 0], -180.0))
+    hi = np.where(pr, ch.limits[:, 1], np.minimum(ch.limits[:, 1], 180.0))
     q = rng.uniform(lo, hi, (n_configs, len(names)))
     T_sym = Chain(model).tool_pose(q)
-    T_ref = yourdfpy_fk(urdf, urdf.base_link, leaf, names, q)
+    T_ref = yourdfpy_fk(urdf, urdf.base_link, leaf, names, q, pr)
     row["fk_mm"] = float(np.max(np.linalg.norm(T_sym[:, :3, 3] - T_ref[:, :3, 3], axis=1)))
     row["fk_rot"] = float(np.max(np.abs(T_sym[:, :3, :3] - T_ref[:, :3, :3])))
     row["joints_match"] = ch.joints == names
@@ -180,6 +188,8 @@ def totals(entries) -> dict:
             kind = c["must_refuse"].split("(")[1].rstrip(")")
             why[kind] = why.get(kind, 0) + 1
     out["refused_because"] = why
+    out["imported_prismatic"] = sum(c["outcome"] == "imported" and c["prismatic"] > 0
+                                    for c in chains)
     return out
 
 
@@ -239,7 +249,8 @@ def main(argv=None) -> dict:
     (Path(args.out) / f"{stem}.json").write_text(text)
     t = result["totals"]
     summary = (f"{t['files']} files ({t['files_refused']} refused whole), {t['chains']} chains "
-               f"with >= 3 revolute joints: {t.get('imported', 0)} imported (worst FK "
+               f"with >= 3 revolute joints: {t.get('imported', 0)} imported "
+               f"({t['imported_prismatic']} through a prismatic joint; worst FK "
                f"{t['worst_fk_mm']:.1e} mm against yourdfpy), {t.get('refused', 0)} refused "
                f"({', '.join(f'{v} {k}' for k, v in t['refused_because'].items())}), "
                f"{t['chains'] - t.get('imported', 0) - t.get('refused', 0)} failed")

@@ -198,8 +198,8 @@ def test_mukca_bad_folders(tmp_path):
 @pytest.mark.parametrize("edit, match", [
     (lambda t: t.replace("ball_link", "tip_link"), "no link 'ball_link'"),
     (lambda t: t[: len(t) // 2], "malformed XML"),
-    (lambda t: t.replace('name="panda_joint4" type="revolute"', 'name="panda_joint4" type="prismatic"'),
-     "panda_joint4' is prismatic"),
+    (lambda t: t.replace('name="panda_joint4" type="revolute"', 'name="panda_joint4" type="planar"'),
+     "panda_joint4' is planar"),
 ])
 def test_bad_urdfs(tmp_path, capsys, edit, match):
     bad = tmp_path / "bad.urdf"

@@ -1,17 +1,20 @@
 """Robot descriptions nobody here wrote, and URDFs written the way ROS users write them.
 
 The zoo: every URDF and xacro of the ``rtb-data`` package. Every serial chain
-from the root to a leaf with at least 3 revolute joints is imported, and the
-FK of the imported MDH model is checked against yourdfpy's own (its scene
-graph, read from the whole text, with its extensions), to 1e-6 mm, on random
-configurations; a chain with a prismatic, floating, planar or mimic joint must
-be refused in one line naming that joint.
+from the root to a leaf with at least 3 revolute joints is imported (its
+prismatic joints too: torso lifts, fingers), and the FK of the imported MDH
+model is checked against yourdfpy's own (its scene graph, read from the whole
+text, with its extensions), to 1e-6 mm, on random configurations (a prismatic
+joint moved over its limits, in mm; yourdfpy's in metres); a chain with a
+floating, planar or mimic joint must be refused in one line naming that joint.
 
 The ROS-style arm (``data/urdf_zoo/ros_arm.urdf`` and its xacro package) has
 ros2_control, transmission, gazebo and mujoco blocks with ``<joint name=...>``
-elements that are not joints; its variants (a prismatic, floating, planar or
-mimic joint on the chain, two parents, two roots, a URDF in mm) must each be
-refused by the CLI in one line (exit 2, no traceback) saying so.
+elements that are not joints; its variants (a floating, planar or mimic joint
+on the chain, a prismatic joint without limits, two parents, two roots, a URDF
+in mm) must each be refused by the CLI in one line (exit 2, no traceback)
+saying so. A prismatic joint on the chain (the prismatic finger; the elbow made
+prismatic; the arm on a rail) imports, exports and imports again to the same FK.
 """
 
 from __future__ import annotations
@@ -48,10 +51,12 @@ def _yourdfpy(text: bytes):
                               build_collision_scene_graph=False, load_collision_meshes=False)
 
 
-def _reference_fk(urdf, tip, names, q_deg):
-    """yourdfpy's tip frames [mm]: the independent implementation."""
+def _reference_fk(urdf, tip, names, q_deg, prismatic=None):
+    """yourdfpy's tip frames [mm]: the independent implementation. `q_deg` in file units
+    (deg; mm for the `prismatic` joints, given to yourdfpy in metres)."""
     out = []
-    for q in np.radians(q_deg):
+    pr = np.zeros(len(names), bool) if prismatic is None else np.asarray(prismatic, bool)
+    for q in np.where(pr, np.asarray(q_deg, float) / 1000.0, np.radians(q_deg)):
         urdf.update_cfg(dict(zip(names, q)))
         T = np.array(urdf.get_transform(tip, urdf.base_link), dtype=float)
         T[:3, 3] *= 1000.0
@@ -63,9 +68,11 @@ def _fk_error(src, urdf, tip, names, rng, n=10):
     """Largest position [mm] and rotation-entry differences, imported model vs yourdfpy."""
     model, ch = model_from_urdf(src, tip, tool="frame")
     assert ch.joints == names
-    q = rng.uniform(np.maximum(ch.limits[:, 0], -180), np.minimum(ch.limits[:, 1], 180),
-                    (n, len(names)))
-    T, R = Chain(model).tool_pose(q), _reference_fk(urdf, tip, names, q)
+    pr = ch.prismatic
+    lo = np.where(pr, ch.limits[:, 0], np.maximum(ch.limits[:, 0], -180))
+    hi = np.where(pr, ch.limits[:, 1], np.minimum(ch.limits[:, 1], 180))
+    q = rng.uniform(lo, hi, (n, len(names)))  # a prismatic joint over its whole travel [mm]
+    T, R = Chain(model).tool_pose(q), _reference_fk(urdf, tip, names, q, pr)
     point, _ = model_from_urdf(src, tip, tool="point")
     P = Chain(point).tool_pose(q)
     return (max(np.abs(T[:, :3, 3] - R[:, :3, 3]).max(), np.abs(P[:, :3, 3] - R[:, :3, 3]).max()),
@@ -116,12 +123,13 @@ def zoo():
             while link in parent:
                 path.insert(0, parent[link])
                 link = parent[link].parent
-            names = [j.name for j in path if j.type in ("revolute", "continuous")]
-            if len(names) < 3:
+            if sum(j.type in ("revolute", "continuous") for j in path) < 3:
                 continue
-            bad = [j.name for j in path if j.type in ("prismatic", "floating", "planar")
+            names = [j.name for j in path if j.type in ("revolute", "continuous", "prismatic")]
+            bad = [j.name for j in path if j.type in ("floating", "planar")
                    or (j.mimic is not None and j.type != "fixed")]
-            row = {"tip": leaf, "must_refuse": bad[0] if bad else None}
+            row = {"tip": leaf, "must_refuse": bad[0] if bad else None,
+                   "prismatic": sum(j.type == "prismatic" for j in path)}
             try:
                 row["fk_mm"], row["fk_rot"] = _fk_error(src, urdf, leaf, names, rng)
             except InputError as exc:
@@ -131,20 +139,22 @@ def zoo():
     return out
 
 
-def test_zoo_every_revolute_chain_imports_with_yourdfpys_fk(zoo):
+def test_zoo_every_revolute_and_prismatic_chain_imports_with_yourdfpys_fk(zoo):
     chains = [(f, c) for f, e in zoo.items() for c in e.get("chains", [])]
-    revolute = [(f, c) for f, c in chains if c["must_refuse"] is None]
-    assert len(revolute) >= 40, len(revolute)
-    for f, c in revolute:
+    moving = [(f, c) for f, c in chains if c["must_refuse"] is None]
+    # rtb-data: 73 chains, 58 without a mimic joint, 17 of those through a prismatic one
+    assert len(moving) >= 58, len(moving)
+    assert sum(c["prismatic"] > 0 for _, c in moving) >= 17, sum(c["prismatic"] > 0 for _, c in moving)
+    for f, c in moving:
         assert "refused" not in c, (f.name, c)
         assert c["fk_mm"] < TOL_MM and c["fk_rot"] < 1e-9, (f.name, c)
-    print(f"zoo: {len(chains)} chains, {len(revolute)} imported, worst FK "
-          f"{max(c['fk_mm'] for _, c in revolute):.2g} mm")
+    print(f"zoo: {len(chains)} chains, {len(moving)} imported, worst FK "
+          f"{max(c['fk_mm'] for _, c in moving):.2g} mm")
 
 
-def test_zoo_every_prismatic_or_mimic_chain_is_refused_in_one_line(zoo):
+def test_zoo_every_mimic_chain_is_refused_in_one_line(zoo):
     refused = [(f, c) for f, e in zoo.items() for c in e.get("chains", []) if c["must_refuse"]]
-    assert len(refused) >= 20
+    assert len(refused) >= 12
     for f, c in refused:
         msg = c.get("refused")
         assert msg and "\n" not in msg and repr(c["must_refuse"]) in msg, (f.name, c)
@@ -242,8 +252,13 @@ WORLD = ('<link name="world"/><joint name="base_joint" type="{}"><parent link="w
 
 #: variant -> (old, new, tip, what the one line must say)
 REFUSED = {
-    "prismatic": ('name="elbow_joint" type="revolute"', 'name="elbow_joint" type="prismatic"',
-                  "tool0", ["joint 'elbow_joint' is prismatic"]),
+    "prismatic": ('name="elbow_joint" type="revolute">\n    <parent link="upper_arm_link"/>\n'
+                  '    <child link="forearm_link"/>\n    <origin xyz="0 -0.1197 0.425" rpy="0 0 0"/>'
+                  '\n    <axis xyz="0 1 0"/>\n    <limit lower="-6.283185307" upper="6.283185307"',
+                  'name="elbow_joint" type="prismatic">\n    <parent link="upper_arm_link"/>\n'
+                  '    <child link="forearm_link"/>\n    <origin xyz="0 -0.1197 0.425" rpy="0 0 0"/>'
+                  '\n    <axis xyz="0 1 0"/>\n    <limit', "tool0",
+                  ["prismatic joint 'elbow_joint' has no <limit lower=... upper=...>"]),
     "floating": ('<link name="base_link">', WORLD.format("floating"), "tool0",
                  ["joint 'base_joint' is floating"]),
     "planar": ('<link name="base_link">', WORLD.format("planar"), "tool0",
@@ -252,7 +267,6 @@ REFUSED = {
               '"wrist_3_joint_trans">', '<mimic joint="wrist_2_joint"/>\n  </joint>\n  '
               '<transmission name="wrist_3_joint_trans">', "tool0",
               ["joint 'wrist_3_joint' mimics 'wrist_2_joint'"]),
-    "finger": ("", "", "finger_left", ["joint 'finger_left_joint' is prismatic"]),
     "mimic finger": ("", "", "finger_right", ["joint 'finger_right_joint' mimics"]),
     "two parents": ('<joint name="flange_joint" type="fixed">',
                     '<joint name="extra" type="fixed"><parent link="base_link"/><child '
@@ -279,6 +293,92 @@ def test_a_chain_that_cannot_be_modelled_is_refused_in_one_line(capsys, tmp_path
         needle = '<joint name="%s"' % re.search(r"joint '(\w+)'", says[0]).group(1)
         assert f"line {_line_of(path, needle)}" in err[0]
     assert not (tmp_path / "m.toml").exists()
+
+
+#: variant -> (old, new, tip, the chain's moving joints, which is prismatic): prismatic
+#: joints on the chain
+RAIL = ('<link name="world"/><link name="carriage"/><joint name="rail_joint" type="prismatic">'
+        '<parent link="world"/><child link="carriage"/><origin xyz="0.2 -0.1 0.3" '
+        'rpy="0.01 0 0.3"/><axis xyz="1 0 0"/><limit lower="0" upper="2.0" effort="1" '
+        'velocity="1"/></joint><joint name="mount" type="fixed"><parent link="carriage"/>'
+        '<child link="base_link"/><origin xyz="0 0 0.05" rpy="0 0 1.2"/></joint>'
+        '<link name="base_link">')
+PRISMATIC = {
+    "rail": ('<link name="base_link">', RAIL, "tool0", ["rail_joint"] + ARM_JOINTS, 0),
+    "elbow": ('name="elbow_joint" type="revolute">\n    <parent link="upper_arm_link"/>\n'
+              '    <child link="forearm_link"/>\n    <origin xyz="0 -0.1197 0.425" rpy="0 0 0"/>'
+              '\n    <axis xyz="0 1 0"/>\n    <limit lower="-6.283185307" upper="6.283185307"',
+              'name="elbow_joint" type="prismatic">\n    <parent link="upper_arm_link"/>\n'
+              '    <child link="forearm_link"/>\n    <origin xyz="0 -0.1197 0.425" rpy="0 0 0"/>'
+              '\n    <axis xyz="0 0.6 0.8"/>\n    <limit lower="-0.1" upper="0.25"', "tool0",
+              ARM_JOINTS, 2),
+    "finger": ("", "", "finger_left", ARM_JOINTS + ["finger_left_joint"], 6),
+}
+
+
+def _fk_against_yourdfpy(model, path, tip, names, seed=0, n=20):
+    """Largest position difference [mm], `model` against yourdfpy on the file `path`, at
+    random joint values within the limits (a prismatic joint over its whole travel)."""
+    pr = np.array(model.prismatic)
+    lo = np.where(pr, model.limits[:, 0], np.maximum(model.limits[:, 0], -180))
+    hi = np.where(pr, model.limits[:, 1], np.minimum(model.limits[:, 1], 180))
+    q = np.random.default_rng(seed).uniform(lo, hi, (n, len(names)))
+    ref = _reference_fk(_yourdfpy(Path(path).read_bytes()), tip, names, q, pr)
+    return np.abs(Chain(model).tool_pose(q)[:, :3, 3] - ref[:, :3, 3]).max()
+
+
+@pytest.mark.parametrize("case", sorted(PRISMATIC))
+def test_a_prismatic_joint_imports_exports_and_imports_again(capsys, tmp_path, case):
+    from symcal.kinematics.model_toml import load_model, model_to_toml
+
+    old, new, tip, names, slide = PRISMATIC[case]
+    path = _variant(tmp_path, old, new) if old else ROS_ARM
+    code, out, err = _cli(capsys, "urdf", "import", path, *FAST, "--tip", tip, "--out",
+                          tmp_path / "nominal.toml")
+    assert code == 0, err
+    assert f"{len(names)} joints (1 prismatic, values in mm: {names[slide]})" in out
+    nominal = load_model(tmp_path / "nominal.toml")
+    assert [p for p in nominal.prismatic] == [k == slide for k in range(len(names))]
+    assert _fk_against_yourdfpy(nominal, path, tip, names) < TOL_MM
+    if case == "finger":  # the tip is the finger itself: no fixed joint to carry a tool
+        return
+    j = slide + 1
+    cal = nominal.with_deviations({f"d{j}": 0.7, f"a{j}": -0.4, f"alpha{j}": 0.05,
+                                   f"theta{j + 1}": 0.03, f"a{j + 2}": 0.3, "alpha4": -0.04})
+    model_to_toml(cal, tmp_path / "cal.toml")
+    code, out, err = _cli(capsys, "urdf", "export", "--model", tmp_path / "cal.toml", "--urdf",
+                          path, "--tip", tip, "--out", tmp_path / "cal.urdf")
+    assert code == 0, err
+    assert names[slide] in out.splitlines()[0]
+    from lxml import etree
+    kinds = {e.get("name"): e.get("type")
+             for e in etree.parse(str(tmp_path / "cal.urdf")).getroot().findall("joint")}
+    assert kinds[names[slide]] == "prismatic"
+    # the exported URDF moved by yourdfpy is the calibrated model, the prismatic in metres
+    assert _fk_against_yourdfpy(cal, tmp_path / "cal.urdf", tip, names, seed=1) < TOL_MM
+    again, _ = model_from_urdf(tmp_path / "cal.urdf", tip)
+    assert again.prismatic == cal.prismatic
+    q = np.random.default_rng(2).uniform(cal.limits[:, 0], cal.limits[:, 1], (20, len(names)))
+    assert np.abs(Chain(again).tool_pose(q)[:, :3, 3] - Chain(cal).tool_pose(q)[:, :3, 3]
+                  ).max() < TOL_MM
+
+
+def test_a_plain_urdf_of_a_model_with_a_rail_is_its_fk(tmp_path):
+    from symcal.kinematics.model_toml import load_model
+    from symcal.robots.urdf_export import urdf_from_model
+
+    rail = load_model("tx60_rail")
+    urdf_from_model(rail, tmp_path / "rail.urdf")
+    names = [f"joint{i}" for i in range(1, 8)]
+    ref_model = replace_tool(rail)
+    assert _fk_against_yourdfpy(ref_model, tmp_path / "rail.urdf", "tool", names) < TOL_MM
+
+
+def replace_tool(model):
+    """`model` as a frame tool: the plain URDF's tip link is the tool frame."""
+    from dataclasses import replace
+
+    return replace(model, tool_kind="frame")
 
 
 def test_a_urdf_in_mm_is_refused_in_one_line(capsys, tmp_path):
@@ -429,8 +529,9 @@ def test_the_survey_study_runs_on_the_ros_style_arm(tmp_path, monkeypatch, capsy
     monkeypatch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "studies"))
     importlib.import_module("urdf_zoo").main([str(ROS_ARM), "--out", str(tmp_path)])
     t = json.loads((tmp_path / "urdf_zoo.json").read_text())["totals"]
-    assert (t["chains"], t["imported"], t["refused"]) == (3, 1, 2), t
-    assert t["refused_because"] == {"prismatic": 1, "mimic": 1} and t["worst_fk_mm"] < TOL_MM
+    assert (t["chains"], t["imported"], t["refused"]) == (3, 2, 1), t
+    assert t["refused_because"] == {"mimic": 1} and t["worst_fk_mm"] < TOL_MM
+    assert t["imported_prismatic"] == 1
     assert "| ros_arm |" in capsys.readouterr().out
 
 

@@ -52,7 +52,9 @@ def cmd_urdf_import(args) -> int:
     xacro = "".join(f" --xacro-arg {n}:={v}" for n, v in _urdf(args).xacro_args)
     header = (f"Imported by symcal from {args.urdf}{xacro} ({ch.base} -> {ch.tip}, tool "
               f"{args.tool}).\n"
-              f"Joints: {', '.join(ch.joints)}.\n"
+              f"Joints: {', '.join(ch.joints)}"
+              + "".join(f" ({j} prismatic, mm)" for j, p in zip(ch.joints, ch.prismatic) if p)
+              + ".\n"
               f"Largest FK difference against the URDF over {args.check} random configurations: "
               f"{err:.3g} mm.")
     if not args.all:
@@ -62,7 +64,10 @@ def cmd_urdf_import(args) -> int:
         if faint:
             header += f"\nFaint (not identified): {faint}."
     model_to_toml(model, args.out, header=header)
-    print(f"{len(ch.joints)} revolute joints ({', '.join(ch.joints)}), tool {args.tool}; "
+    slides = [j for j, p in zip(ch.joints, ch.prismatic) if p]
+    kinds = (f"{len(ch.joints)} joints ({len(slides)} prismatic, values in mm: "
+             f"{', '.join(slides)})" if slides else f"{len(ch.joints)} revolute joints")
+    print(f"{kinds} ({', '.join(ch.joints)}), tool {args.tool}; "
           f"{len(model.identified)} parameters identified")
     if not args.all:
         print(f"not identified (redundant for contact data with free socket centres): {red}")

@@ -18,12 +18,19 @@ def rotation_from_rpy(rpy_rad) -> np.ndarray:
 
 
 def rpy_from_rotation(R) -> np.ndarray:
-    """Inverse of :func:`rotation_from_rpy` [rad]; at pitch +-90 deg roll is set to 0."""
+    """Inverse of :func:`rotation_from_rpy` [rad], exact to round-off at every pitch.
+
+    The yaw is taken from the first column (0 when it is vertical, pitch
+    +-90 deg), the yaw taken out, and the roll and pitch read from what is then
+    exactly ``Ry(pitch) Rx(roll)``: near pitch +-90 deg the yaw alone is ill
+    conditioned, and reading the roll from the same tiny entries would lose
+    half the digits (1e-8 rad: 1e-5 mm on a metre).
+    """
     R = np.asarray(R, float)
-    pitch = np.arctan2(-R[2, 0], np.hypot(R[0, 0], R[1, 0]))
-    if np.hypot(R[0, 0], R[1, 0]) < 1e-12:
-        return np.array([0.0, pitch, np.arctan2(-R[0, 1], R[1, 1])])
-    return np.array([np.arctan2(R[2, 1], R[2, 2]), pitch, np.arctan2(R[1, 0], R[0, 0])])
+    yaw = np.arctan2(R[1, 0], R[0, 0])
+    c, s = np.cos(yaw), np.sin(yaw)
+    Rp = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ R  # Rz(-yaw) R
+    return np.array([np.arctan2(-Rp[1, 2], Rp[1, 1]), np.arctan2(-Rp[2, 0], Rp[0, 0]), yaw])
 
 
 def camera_frames_looking_at(points, standoff, tilt_deg, azimuth_deg, roll_deg):

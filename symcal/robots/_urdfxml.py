@@ -1,4 +1,4 @@
-"""Reading a URDF's revolute chain: the layer under ``urdf`` (import) and ``urdf_export``.
+"""Reading a URDF's chain of revolute and prismatic joints: the layer under ``urdf`` (import) and ``urdf_export``.
 
 Parsing (yourdfpy, with every number checked first so that an error names the
 element, its joint and the line), the chain from a base link to a tip link
@@ -23,6 +23,8 @@ M_TO_MM = 1000.0
 #: offsets add up to less than twice that; an arm written in mm instead reads 1000 times
 #: too long, so that even a 2 cm one passes this.
 MAX_CHAIN_MM = 20000.0
+#: The joint types a chain may move by (a continuous joint is a revolute one).
+MOVING = ("revolute", "continuous", "prismatic")
 _LOADED: dict = {}
 
 
@@ -33,16 +35,18 @@ class UrdfChain:
     Attributes
     ----------
     joints : list of str
-        The revolute joints from base to tip.
+        The moving joints (revolute, continuous, prismatic) from base to tip.
     origins : ndarray, shape (n + 1, 4, 4), [mm]
         ``origins[i]``: the fixed transform from the child link of joint i
         (the base link for i = 0) to the next joint's frame, fixed joints
         folded in; ``origins[n]`` ends at the tip.
     axes : ndarray, shape (n, 3)
         Unit joint axes in their joint frames.
-    limits : ndarray, shape (n, 2), [deg]
+    limits : ndarray, shape (n, 2), [deg; mm for a prismatic joint]
     base, tip : str
     source : str
+    types : tuple of str
+        ``"revolute"`` or ``"prismatic"`` per joint (a continuous joint is revolute).
     """
 
     joints: list
@@ -52,17 +56,31 @@ class UrdfChain:
     base: str
     tip: str
     source: str
+    types: tuple = ()
+
+    @property
+    def prismatic(self) -> np.ndarray:
+        """Which joints are prismatic, shape (n,) of bool."""
+        return np.array([t == "prismatic" for t in self.types] or [False] * len(self.joints))
 
     def fk(self, q_deg) -> np.ndarray:
         """Tip frames in the base link, shape (m, 4, 4), [mm].
 
-        Plain numpy on the URDF's own origins and axes (Rodrigues' formula),
-        independent of the MDH conversion: the check that ``urdf import``
-        prints.
+        Plain numpy on the URDF's own origins and axes (Rodrigues' formula; a
+        prismatic joint's value [mm] along its axis), independent of the MDH
+        conversion: the check that ``urdf import`` prints. `q_deg` is in the
+        file units: degrees, mm for a prismatic joint.
         """
-        q = np.radians(np.atleast_2d(q_deg))
+        q_file = np.atleast_2d(np.asarray(q_deg, float))
+        q = np.radians(q_file)
         T = np.broadcast_to(self.origins[0], (len(q), 4, 4)).copy()
+        prismatic = self.prismatic
         for i, (x, y, z) in enumerate(self.axes):
+            if prismatic[i]:
+                P = np.broadcast_to(np.eye(4), (len(q), 4, 4)).copy()
+                P[:, :3, 3] = q_file[:, i, None] * np.array([x, y, z])
+                T = T @ P @ self.origins[i + 1]
+                continue
             c, s = np.cos(q[:, i]), np.sin(q[:, i])
             C = 1 - c
             R = np.zeros((len(q), 4, 4))
@@ -102,14 +120,17 @@ def _origin(joint, path) -> np.ndarray:
 
 
 def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
-    """The revolute chain from `base` (the URDF root by default) to the link `tip`.
+    """The chain of revolute and prismatic joints from `base` (the URDF root by default)
+    to the link `tip`.
+
+    A prismatic joint's limits are read in metres and kept in mm (a
+    revolute joint's in radians, kept in degrees).
 
     Raises
     ------
     InputError
         For a missing tip or base link, a base that is not an ancestor of the
-        tip, or an unsupported joint (prismatic, floating, planar, mimic) on
-        the chain.
+        tip, or an unsupported joint (floating, planar, mimic) on the chain.
     """
     urdf = _load(path)
     robot = urdf.robot
@@ -132,7 +153,7 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
         if len(path_joints) > len(robot.joints):
             raise InputError(f"{path}: the joints form a loop")
     path_joints.reverse()
-    origins, axes, limits, names = [np.eye(4)], [], [], []
+    origins, axes, limits, names, types = [np.eye(4)], [], [], [], []
     for j in path_joints:
         if j.mimic is not None and j.type != "fixed":  # a fixed joint's mimic moves nothing
             raise InputError(f"{_where(path, j.name)}: joint {j.name!r} mimics "
@@ -141,10 +162,11 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
         if j.type == "fixed":
             origins[-1] = origins[-1] @ _origin(j, path)
             continue
-        if j.type not in ("revolute", "continuous"):
+        if j.type not in MOVING:
             raise InputError(f"{_where(path, j.name)}: joint {j.name!r} is {j.type}: symcal "
-                             f"models revolute chains only, and {j.name!r} is on the chain "
-                             f"{base} -> {tip} (choose a --base after it or a --tip before it)")
+                             f"models revolute and prismatic joints only, and {j.name!r} is on "
+                             f"the chain {base} -> {tip} (choose a --base after it or a --tip "
+                             "before it)")
         origins[-1] = origins[-1] @ _origin(j, path)
         axis = np.array([0.0, 0.0, 1.0] if j.axis is None else j.axis, dtype=float)
         norm = np.linalg.norm(axis)
@@ -152,19 +174,12 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
             raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: zero or malformed "
                              "axis")
         axes.append(axis / norm)
-        if j.type == "continuous" or j.limit is None or j.limit.lower is None \
-                or j.limit.upper is None:
-            lim = (-360.0, 360.0)
-        else:
-            lim = (np.degrees(float(j.limit.lower)), np.degrees(float(j.limit.upper)))
-            if not lim[0] < lim[1]:
-                raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: lower limit {lim[0]:g} deg is not "
-                                 f"below the upper {lim[1]:g} deg")
-        limits.append(lim)
+        limits.append(_limits(j, path))
         names.append(j.name)
+        types.append("prismatic" if j.type == "prismatic" else "revolute")
         origins.append(np.eye(4))
     if not names:
-        raise InputError(f"{path}: no revolute joint between {base!r} and {tip!r}")
+        raise InputError(f"{path}: no revolute or prismatic joint between {base!r} and {tip!r}")
     length = float(sum(np.linalg.norm(T[:3, 3]) for T in origins[1:]))
     if length > MAX_CHAIN_MM:
         raise InputError(f"{path}: the chain {base} -> {tip} is {length / M_TO_MM:.4g} m long "
@@ -172,7 +187,27 @@ def chain_from_urdf(path, tip: str, base: str | None = None) -> UrdfChain:
                          f"({MAX_CHAIN_MM / M_TO_MM:g} m): its lengths look like mm, but a "
                          "URDF's are metres (divide every xyz by 1000)")
     return UrdfChain(names, np.array(origins), np.array(axes), np.array(limits), base, tip,
-                     str(path))
+                     str(path), tuple(types))
+
+
+def _limits(j, path) -> tuple:
+    """A joint's limits in file units: [deg] (a continuous joint's, or a revolute one's
+    without them, +-360), [mm] for a prismatic joint (which must have them: its travel is
+    what the URDF gives, and there is no default length)."""
+    lim = None if j.limit is None else (j.limit.lower, j.limit.upper)
+    if j.type == "prismatic":
+        if lim is None or lim[0] is None or lim[1] is None:
+            raise InputError(f"{_where(path, j.name)}: prismatic joint {j.name!r} has no "
+                             "<limit lower=... upper=...> (its travel, in metres)")
+        lim, unit = (float(lim[0]) * M_TO_MM, float(lim[1]) * M_TO_MM), "mm"
+    elif j.type == "continuous" or lim is None or lim[0] is None or lim[1] is None:
+        return (-360.0, 360.0)
+    else:
+        lim, unit = (np.degrees(float(lim[0])), np.degrees(float(lim[1]))), "deg"
+    if not lim[0] < lim[1]:
+        raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: lower limit {lim[0]:g} "
+                         f"{unit} is not below the upper {lim[1]:g} {unit}")
+    return lim
 
 
 # -- MDH from axes ---------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""URDF -> MDH model, exactly: the revolute chain between a base link and a tip link.
+"""URDF -> MDH model, exactly: the chain of revolute and prismatic joints between a base
+link and a tip link.
 
 The joint axes at q = 0 are taken from the URDF (parsed with ``yourdfpy``),
 and each consecutive pair becomes one MDH transform
@@ -22,8 +23,13 @@ goes into the model's fixed ``base``. The tip becomes the tool:
 
 Fixed joints fold into their neighbours; side branches (fingers) are not on
 the chain and are ignored. A continuous joint is a revolute joint with the
-limits [-360, 360] deg. Prismatic, floating and planar joints, and mimic
-joints on the chain, are refused.
+limits [-360, 360] deg. A prismatic joint (a rail, a torso lift) is the MDH
+transform ``Rz(theta) Tz(d + q) Tx(a) Rx(alpha) Ry(beta)`` about the same axis
+line (its value ``q`` and limits in mm, the URDF's metres times 1000): only its
+axis direction is physical, so the line through its URDF origin is taken, and
+the selection (:mod:`symcal.analysis.selection`) finds numerically what its
+position leaves unidentifiable. Floating and planar joints, and mimic joints
+on the chain, are refused.
 
 Every function takes a URDF path, a xacro path (expanded with its defaults)
 or a :class:`UrdfSource` (a xacro with ``--xacro-arg`` and ``--package-path``);
@@ -37,8 +43,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ._urdfxml import (M_TO_MM, UrdfChain, UrdfSource, _load, _mdh, _rz, chain_from_urdf,
-                       urdf_source)
+from ._urdfxml import (M_TO_MM, MOVING, UrdfChain, UrdfSource, _load, _mdh, _rz,
+                       chain_from_urdf, urdf_source)
 from ..errors import InputError
 from ..kinematics.model import KINDS, RobotModel
 
@@ -166,7 +172,7 @@ def model_from_urdf(path, tip: str, base: str | None = None, tool: str = "point"
     stem = Path(path).name.removesuffix(".xacro").removesuffix(".urdf")
     model = RobotModel(name=name or f"{stem} ({ch.base} -> {ch.tip})",
                        nominal=nominal, limits=ch.limits, identified=(),
-                       source=str(path), base=base_T)
+                       source=str(path), base=base_T, joint_types=ch.types)
     model = model.with_identified(candidate_parameters(model, tool))
     # A tool is the least known part of a cell (a ball screwed on by hand):
     # its offsets get wider bounds than the arm's.
@@ -202,7 +208,7 @@ def urdf_masses(path, ch, model) -> tuple:
         chain_links.append(link)
     body, k = {}, 0
     for link in reversed(chain_links):
-        if link != ch.base and parent_joint[link].type in ("revolute", "continuous"):
+        if link != ch.base and parent_joint[link].type in MOVING:
             k += 1
         body[link] = k
     # world poses at q = 0 of every link below the base
@@ -247,7 +253,11 @@ def candidate_parameters(model: RobotModel, tool: str) -> list:
     ``a_n, a_{n+1}, d_{n+1}`` for a point, or the last joint frame and the
     tool's ``theta, d`` for a frame. ``beta`` is a candidate only for
     (near-)parallel consecutive axes (elsewhere it is redundant), and ``d``
-    only elsewhere.
+    only elsewhere, except a prismatic joint's ``d``: its zero offset
+    (:func:`~symcal.kinematics.model.joint_offset_name`), always a candidate,
+    as a revolute joint's ``theta`` is. Which of them the data see (a
+    prismatic joint's axis direction; of its line's position, what the next
+    joints' parameters do not absorb) is left to the numerical selection.
     """
     n = model.n_joints
     out = []
@@ -255,7 +265,8 @@ def candidate_parameters(model: RobotModel, tool: str) -> list:
         parallel = abs(model.nominal[i - 1, 3]) < PARALLEL_DEG or \
             abs(abs(model.nominal[i - 1, 3]) - 180) < PARALLEL_DEG
         for k in KINDS:
-            if (k == "beta" and not parallel) or (k == "d" and parallel):
+            if (k == "beta" and not parallel) or (k == "d" and parallel
+                                                   and not model.is_prismatic(i)):
                 continue
             out.append(f"{k}{i}")
     if tool == "point":
@@ -278,13 +289,15 @@ def urdf_fk(path, tip: str, q_deg, base: str | None = None) -> np.ndarray:
 
     Parameters
     ----------
-    q_deg : ndarray, shape (m, n), [deg]
-        Angles of the chain's revolute joints, base to tip.
+    q_deg : ndarray, shape (m, n), [deg; mm for a prismatic joint]
+        The chain's joint values, base to tip.
     """
     ch = chain_from_urdf(path, tip, base)
     urdf = _load(path)
     out = []
-    for q in np.radians(np.atleast_2d(q_deg)):
+    q_all = np.atleast_2d(np.asarray(q_deg, float))
+    q_all = np.where(ch.prismatic, q_all / M_TO_MM, np.radians(q_all))  # yourdfpy: m, rad
+    for q in q_all:
         cfg = dict(zip(ch.joints, q))
         urdf.update_cfg(cfg)
         T = np.array(urdf.get_transform(tip, ch.base), dtype=float)

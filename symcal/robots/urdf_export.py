@@ -9,7 +9,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.model import RobotModel
 from ._urdfsource import load_urdf_document
-from ._urdfxml import M_TO_MM, _load, _mdh, _origin, chain_from_urdf
+from ._urdfxml import M_TO_MM, MOVING, _load, _mdh, _origin, chain_from_urdf
 
 __all__ = ["export_urdf", "urdf_from_model", "joint_errors_path", "write_joint_errors"]
 
@@ -103,7 +103,7 @@ def _set_origin(joint_el, T):
 
 
 def _chain_joints(urdf, ch) -> list:
-    """The chain's joints from base to tip, with the fixed joints before each revolute one."""
+    """The chain's joints from base to tip, with the fixed joints before each moving one."""
     parent_joint = {j.child: j for j in urdf.robot.joints}
     order, link = [], ch.tip
     while link != ch.base:
@@ -120,7 +120,8 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     `urdf_path` may be a xacro (a path or a :class:`~._urdfsource.UrdfSource`):
     the copy is then its expansion, a plain URDF.
 
-    Every revolute joint of the chain gets the origin that makes the URDF's
+    Every moving joint of the chain (revolute, continuous or prismatic; its
+    axis and type kept) gets the origin that makes the URDF's
     forward kinematics equal the calibrated model's; the link frames move
     with the calibrated joints (each keeps the pose it had relative to its
     MDH frame in the nominal model), so visual, collision and inertial
@@ -143,14 +144,19 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     ch = chain_from_urdf(urdf_path, tip, base)
     if calibrated.n_joints != len(ch.joints) or nominal.n_joints != len(ch.joints):
         raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has {len(ch.joints)} "
-                         f"revolute joints, the model {calibrated.n_joints}")
+                         f"moving joints, the model {calibrated.n_joints}")
+    if tuple(ch.prismatic) != calibrated.prismatic:
+        raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has prismatic joints "
+                         f"{[j for j, p in zip(ch.joints, ch.prismatic) if p]}, the model at "
+                         f"{[j + 1 for j, p in enumerate(calibrated.prismatic) if p]}")
     order = _chain_joints(_load(urdf_path), ch)
     F_nom, F_cal = _mdh_frames(nominal), _mdh_frames(calibrated)
     # Nominal world poses at q = 0 of every link on the chain.
     world = {ch.base: np.eye(4)}
     for j in order:
         world[j.child] = world[j.parent] @ _origin(j, urdf_path)
-    # The link of revolute joint i keeps its pose relative to MDH frame i-1.
+    # The link of moving joint i keeps its pose relative to MDH frame i-1 (joint i turns
+    # about, or slides along, that frame's z).
     new_world = {ch.base: np.eye(4)}
     changed = []
     # The whole file (a xacro's expansion); only <robot>'s own <joint> children are joints
@@ -159,7 +165,7 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     k = 0
     for j in order:
         O_old = _origin(j, urdf_path)
-        if j.type in ("revolute", "continuous"):
+        if j.type in MOVING:
             C = np.linalg.inv(F_nom[k]) @ world[j.child]
             new_world[j.child] = F_cal[k] @ C
             O_new = np.linalg.inv(new_world[j.parent]) @ new_world[j.child]
@@ -170,9 +176,9 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
             new_world[j.child] = new_world[j.parent] @ O_old
     # The tip: the last fixed joint takes the calibrated tool.
     tip_joint = order[-1]
-    if tip_joint.type in ("revolute", "continuous"):
-        raise InputError(f"{urdf_path}: the tip {tip!r} is the child of a revolute joint; add a "
-                         "fixed tip link to carry the tool")
+    if tip_joint.type in MOVING:
+        raise InputError(f"{urdf_path}: the tip {tip!r} is the child of a {tip_joint.type} "
+                         "joint; add a fixed tip link to carry the tool")
     T_tool_cal = F_cal[-1]
     parent_world = new_world[tip_joint.parent]
     O_tip = np.linalg.inv(parent_world) @ T_tool_cal
@@ -186,7 +192,7 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     text = etree.tostring(tree, xml_declaration=True, encoding="utf-8", pretty_print=True)
     with atomic_write(out_path, "wb") as fh:
         fh.write(text)
-    links = [j.child for j in order if j.type in ("revolute", "continuous")]
+    links = [j.child for j in order if j.type in MOVING]
     return {"joints": changed, "tip_joint": tip_joint.name, "links": links,
             "masses": _mass_points(F_cal, links, new_world, calibrated.masses)}
 
@@ -220,8 +226,9 @@ def _mass_points(F, links, link_world, masses=()) -> list:
 def urdf_from_model(model: RobotModel, out_path, robot_name: str = "symcal_robot") -> None:
     """A plain URDF of an MDH model (links without geometry), tip link ``tool``.
 
-    Joint i's frame is MDH frame i-1 rotated by ``q_i`` about its z axis; the
-    tool is a fixed joint.
+    Joint i's frame is MDH frame i-1 rotated by ``q_i`` about its z axis (moved
+    by ``q_i`` along it for a prismatic joint: type ``prismatic``, limits in
+    metres); the tool is a fixed joint.
     """
     from lxml import etree
 
@@ -236,14 +243,16 @@ def urdf_from_model(model: RobotModel, out_path, robot_name: str = "symcal_robot
     for i in range(model.n_joints + 1):
         origin = model.base if i == 0 else _mdh(*p[i - 1])
         last = i == model.n_joints
+        kind = "fixed" if last else "prismatic" if model.is_prismatic(i + 1) else "revolute"
         j = etree.SubElement(root, "joint", name="tool_joint" if last else f"joint{i + 1}",
-                             type="fixed" if last else "revolute")
+                             type=kind)
         etree.SubElement(j, "origin", **_origin_attributes(origin @ (_mdh(*p[i]) if last else np.eye(4))))
         etree.SubElement(j, "parent", link=names[i])
         etree.SubElement(j, "child", link=names[i + 1])
         if not last:
             etree.SubElement(j, "axis", xyz="0 0 1")
-            lo, hi = np.radians(model.limits[i])
+            lo, hi = (np.asarray(model.limits[i]) / M_TO_MM if kind == "prismatic"
+                      else np.radians(model.limits[i]))
             etree.SubElement(j, "limit", lower=repr(float(lo)), upper=repr(float(hi)),
                              effort="100", velocity="1")
     text = etree.tostring(root, xml_declaration=True, encoding="utf-8", pretty_print=True)

@@ -186,6 +186,11 @@ def check_compatible(nominal: RobotModel, calibrated: RobotModel, what: str) -> 
                          f"{nominal.n_joints}")
     if not np.allclose(calibrated.base, nominal.base, atol=1e-9):
         raise InputError(f"{what}: its base transform differs from the nominal model's")
+    if calibrated.prismatic != nominal.prismatic:
+        kinds = [", ".join(f"{j + 1}" for j, p in enumerate(m.prismatic) if p) or "none"
+                 for m in (calibrated, nominal)]
+        raise InputError(f"{what}: its prismatic joints ({kinds[0]}) are not the nominal "
+                         f"model's ({kinds[1]})")
     dev = calibrated.nominal - nominal.nominal
     dev[:, [0, 3, 4]] = (dev[:, [0, 3, 4]] + 180.0) % 360.0 - 180.0
     if np.abs(dev[:, [1, 2]]).max() > 50 or np.abs(dev[:, [0, 3, 4]]).max() > 10:
