@@ -8,8 +8,9 @@ example-robot-data): the URDF perturbed in every moving joint's origin
 (0.3 mm, 0.05 deg per coordinate), the rows measured by yourdfpy's FK on it
 (noise 0.02 mm + 5 ppm; a prismatic joint in metres), a 2-target nest, one
 station and then two (the tracker moved), 60 poses per station and 30 more
-held out. symcal fits the URDF's imported model (the parameters ``urdf
-import`` identifies, less what the stations and targets absorb); the figures are the
+held out. symcal fits the URDF's imported model (every candidate parameter,
+less what the stations and targets absorb and what the training rows' own
+analysis finds redundant: :func:`tracker_identified`); the figures are the
 largest |identified - true| / std over the parameters and the held-out rms
 over the truth's own, per seed, on two kinds of held-out rows:
 
@@ -160,19 +161,16 @@ def _session(nominal, bad, tip, base, offsets, n_st, rng, poses=30):
     return replace(c, group=np.array([name + g[2:] for g in c.group]))
 
 
-_IMPORTED: dict = {}
+def tracker_identified(model, campaign):
+    """`model` identifying the base parameters of its tracker rows (the stations and targets
+    eliminated; ``symcal analyze`` chooses them so), numerically: a parameter that the rows
+    cannot tell from the others there (TIAGo's ``theta2``: its arm turns about an axis
+    parallel to the torso's lift, which the station's frame absorbs) is left out."""
+    from symcal.analysis.identifiability import analyze_campaign
 
-
-def imported(urdf, tip, base=None):
-    """The model ``symcal urdf import`` writes: every candidate, narrowed by the numerical
-    selection (:func:`symcal.analysis.selection.select_identified`)."""
-    from symcal.analysis.selection import select_identified
-    from symcal.robots.urdf import model_from_urdf
-
-    key = (str(urdf), tip, base)
-    if key not in _IMPORTED:
-        _IMPORTED[key] = select_identified(model_from_urdf(urdf, tip, base)[0])[0]
-    return _IMPORTED[key]
+    a = analyze_campaign(model, campaign)
+    return model if a["rank"] == a["n_parameters"] else \
+        model.with_identified(a["base_parameters"]["base"])
 
 
 def one(urdf, tip, n_st, seed, work, base=None) -> dict:
@@ -185,7 +183,7 @@ def one(urdf, tip, n_st, seed, work, base=None) -> dict:
 
     rng = np.random.default_rng(seed)
     bad = perturbed(urdf, work / f"{urdf.stem}_{seed}.urdf", rng)
-    nominal = imported(urdf, tip, base)
+    nominal, _ = model_from_urdf(urdf, tip, base)
     true, _ = model_from_urdf(bad, tip, base)
     per = 90
     q = random_joint_angles(nominal, per * n_st, rng)
@@ -194,6 +192,7 @@ def one(urdf, tip, n_st, seed, work, base=None) -> dict:
     c = tracker_campaign_from_flanges(q, T_tip, stations, offsets, TrackerSettings(), rng,
                                       station_of=np.repeat(np.arange(n_st), per))
     train = (np.arange(c.n_rows) // 2) % per < 60
+    nominal = tracker_identified(nominal, c.subset(np.flatnonzero(train)))
     r = TrackerIdentification(nominal, c.subset(np.flatnonzero(train))).solve()
     z = []
     for n, e in r.parameters.items():
