@@ -18,6 +18,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from symcal.fit.tracker import TrackerIdentification
 from symcal.kinematics.chain import Chain
@@ -84,3 +85,28 @@ def test_arm_on_a_rail_from_its_urdf_recovers_the_perturbed_urdf(tmp_path):
     p = len(r.parameters) + 6 * n_st + 3 * n_tg
     expected, se = np.sqrt(1 + p / (3 * train.sum())), 1 / np.sqrt(2 * 3 * held.n_rows)
     assert abs(ratio - expected) < 3 * se and ratio < 1.10, (ratio, expected, se)
+
+
+@pytest.mark.parametrize("axis, out", [("1 0 0", {"theta1", "d1", "a1", "d2"}),
+                                       ("0 0 1", {"theta1", "d1", "a1", "theta2", "d2"})])
+def test_the_selection_decides_a_prismatic_joint_numerically(tmp_path, axis, out):
+    """A rail (horizontal) and a lift (vertical, parallel to the arm's first axis, as
+    TIAGo's torso): no rule per joint type, the rank decides. With free sockets the whole
+    arm's rigid motion is unseen: the travel's zero offset ``d1`` and the line's position
+    (``a1``, ``d2``) are translations; about a lift the first arm joint's zero ``theta2``
+    is a rotation that commutes with it. The rail's angle to the arm (``alpha1``) is seen."""
+    from symcal.analysis.selection import select_identified, synthetic_contact_campaign
+
+    text = ROS_ARM.read_text()
+    k = text.index('<link name="base_link"')
+    urdf = tmp_path / "rail_arm.urdf"
+    urdf.write_text(text[:k] + RAIL.replace('<axis xyz="1 0 0"/>', f'<axis xyz="{axis}"/>')
+                    + text[k:])
+    model, _ = model_from_urdf(urdf, "tool0")
+    assert "d1" in model.identified  # a prismatic joint's zero offset is a candidate
+    c = synthetic_contact_campaign(model, n_positions=3, rows=12)
+    sel, b = select_identified(model, c, n_generic=1)
+    left_out = set(model.identified) - set(sel.identified)
+    assert out <= left_out and left_out <= out | {"alpha6", "theta6", "a8", "d8"}, left_out
+    assert {"alpha1", "beta1"} & set(sel.identified)
+    print(axis, sorted(left_out))
