@@ -113,6 +113,17 @@ def _chain_joints(urdf, ch) -> list:
     return order[::-1]
 
 
+def _check_joints(ch, nominal, calibrated, urdf_path) -> None:
+    """The models' joints must be the chain's: as many, and prismatic where it is."""
+    if calibrated.n_joints != len(ch.joints) or nominal.n_joints != len(ch.joints):
+        raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has {len(ch.joints)} "
+                         f"moving joints, the model {calibrated.n_joints}")
+    if tuple(ch.prismatic) != calibrated.prismatic:
+        raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has prismatic joints "
+                         f"{[j for j, p in zip(ch.joints, ch.prismatic) if p]}, the model at "
+                         f"{[j + 1 for j, p in enumerate(calibrated.prismatic) if p]}")
+
+
 def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path,
                 tip: str, base: str | None = None, tool: str = "point") -> dict:
     """Write `calibrated`'s kinematics into a copy of the URDF at `urdf_path`.
@@ -142,13 +153,7 @@ def export_urdf(nominal: RobotModel, calibrated: RobotModel, urdf_path, out_path
     from lxml import etree
 
     ch = chain_from_urdf(urdf_path, tip, base)
-    if calibrated.n_joints != len(ch.joints) or nominal.n_joints != len(ch.joints):
-        raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has {len(ch.joints)} "
-                         f"moving joints, the model {calibrated.n_joints}")
-    if tuple(ch.prismatic) != calibrated.prismatic:
-        raise InputError(f"{urdf_path}: the chain {ch.base} -> {ch.tip} has prismatic joints "
-                         f"{[j for j, p in zip(ch.joints, ch.prismatic) if p]}, the model at "
-                         f"{[j + 1 for j, p in enumerate(calibrated.prismatic) if p]}")
+    _check_joints(ch, nominal, calibrated, urdf_path)
     order = _chain_joints(_load(urdf_path), ch)
     F_nom, F_cal = _mdh_frames(nominal), _mdh_frames(calibrated)
     # Nominal world poses at q = 0 of every link on the chain.
