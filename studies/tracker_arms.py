@@ -22,8 +22,9 @@ over the truth's own, per seed, on two kinds of held-out rows:
 Beside each measured ratio, what statistics alone expect of it: a
 least-squares fit of ``p`` unknowns (its rank: the arm's identified
 parameters, 6 per station, 3 per position target or 6 per pose target) on
-``N`` scalar residuals predicts new rows with the rms ``sigma sqrt(1 + p /
-N)`` against the truth's ``sigma``; and the test rows' own standard error of
+``N`` scalar residuals (3 a position row, 6 a pose row) predicts new rows
+with the rms ``sigma sqrt(1 + p / N)`` against the truth's ``sigma`` (for the
+position part of pose rows, approximately); and the test rows' own standard error of
 the ratio, about ``1 / sqrt(2 N_test)`` (``N_test`` their coordinates). A
 measured ratio within a few standard errors of the expected one is chance,
 not the model.
@@ -258,7 +259,8 @@ def one_model(name, kind, n_st, n_tg, seed) -> dict:
                           for k, (R, t) in enumerate(st)},
              "targets": {f"T{j + 1}": {"offset_mm": o} for j, o in enumerate(off)}}
     own = tracker_position_errors(true, truth, held)
-    p, N = unknowns(r, n_st, n_tg, kind == "tracker_pose"), 3 * int(train.sum())
+    pose = kind == "tracker_pose"  # 6 residuals a row: position and orientation
+    p, N = unknowns(r, n_st, n_tg, pose), (6 if pose else 3) * int(train.sum())
     return {"verdict": r.verdict, "parameters": len(r.parameters), "max_z": float(z),
             "held_out_ratio": float(np.sqrt(np.mean(fit ** 2) / np.mean(own ** 2))),
             "unknowns": p, "residuals": N, "expected_ratio": expected_ratio(p, N),
