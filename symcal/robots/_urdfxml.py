@@ -1,4 +1,5 @@
-"""Reading a URDF's chain of revolute and prismatic joints: the layer under ``urdf`` (import) and ``urdf_export``.
+"""Reading a URDF's chain of revolute and prismatic joints: the layer under ``urdf``
+(import) and ``urdf_export``.
 
 Parsing (yourdfpy, with every number checked first so that an error names the
 element, its joint and the line), the chain from a base link to a tip link
