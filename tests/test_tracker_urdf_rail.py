@@ -109,4 +109,5 @@ def test_the_selection_decides_a_prismatic_joint_numerically(tmp_path, axis, out
     left_out = set(model.identified) - set(sel.identified)
     assert out <= left_out and left_out <= out | {"alpha6", "theta6", "a8", "d8"}, left_out
     assert {"alpha1", "beta1"} & set(sel.identified)
-    print(axis, sorted(left_out))
+    from symcal.analysis.richer import richer_candidates
+    assert out <= set(richer_candidates(sel))  # the richer check offers them again
