@@ -312,7 +312,7 @@ def _motive_parser(isub) -> None:
 
 def _urdf_parsers(sub) -> None:
     """``symcal urdf import | expand | export``."""
-    s = sub.add_parser("urdf", help="URDF in: an exact MDH model of a revolute and prismatic chain")
+    s = sub.add_parser("urdf", help="URDF in: an exact MDH model of its joint chain")
     usub = s.add_subparsers(dest="urdf_command", required=True)
     s = usub.add_parser("import", help="convert the chain base -> tip of a URDF into a model TOML")
     s.add_argument("urdf", metavar="ROBOT.urdf", help="a URDF, or a xacro file (*.xacro)")
