@@ -111,3 +111,29 @@ def test_the_selection_decides_a_prismatic_joint_numerically(tmp_path, axis, out
     assert {"alpha1", "beta1"} & set(sel.identified)
     from symcal.analysis.richer import richer_candidates
     assert out <= set(richer_candidates(sel))  # the richer check offers them again
+
+
+def test_a_lift_leaves_the_rotation_it_commutes_with_to_the_station(tmp_path):
+    """Every candidate of an arm on a lift (``urdf import --all``): the first arm joint turns
+    about an axis parallel to the lift, which moves the arm as a station's rotation does, so
+    tracker rows cannot see ``theta2`` whatever the poses. The solve leaves it out with the
+    structural ones (measured by the elimination at random joint values, no rule per joint
+    type) and is ``calibrated``; on the rail (a horizontal axis) ``theta2`` stays."""
+    from symcal.fit.tracker import absorbed_numerically
+
+    text = ROS_ARM.read_text()
+    k = text.index('<link name="base_link"')
+    for axis, seen in (("0 0 1", False), ("1 0 0", True)):
+        urdf = tmp_path / f"arm_{axis[0]}.urdf"
+        urdf.write_text(text[:k] + RAIL.replace('<axis xyz="1 0 0"/>', f'<axis xyz="{axis}"/>')
+                        + text[k:])
+        model, _ = model_from_urdf(urdf, "tool0")
+        rng = np.random.default_rng(1)
+        q = random_joint_angles(model, 60, rng)
+        T_tip = urdf_fk(urdf, "tool0", q)
+        c = tracker_campaign_from_flanges(q, T_tip, place_stations(1, 2500.0, rng),
+                                          target_nest(2, rng), TrackerSettings(), rng)
+        assert ("theta2" not in absorbed_numerically(model, c)) == seen
+        if not seen:
+            r = TrackerIdentification(model, c).solve()
+            assert "theta2" not in r.parameters and r.verdict == "calibrated", r.verdict_reason

@@ -15,51 +15,23 @@ from ..fit.information import (RANK_RTOL, WEAK_RTOL, decompose, eliminate_nuisan
                                null_directions, observability_indices, weak_directions)
 from ..fit.options import SolveOptions
 from ..fit.identify import Identification
-from ..fit.tracker import absorbed_parameters
+from ..fit.tracker import (ABSORBED_RTOL, absorbed_parameters, tracker_jacobian as _jacobian,
+                           vanishing_columns)
+from ..kinematics.model import KINDS as MDH_KINDS
 from .base import base_parameters
 
 __all__ = ["analyze_tracker", "ABSORBED_RTOL"]
 
-#: A column whose norm falls below this fraction of its own once the stations and
-#: targets are eliminated is absorbed by them.
-ABSORBED_RTOL = 1e-6
 
-
-def _jacobian(ident, result, options):
-    """``(J in file units, deviations [mm, deg])`` at the nominal model or at `result`."""
-    from ..measurements.centres import initial_sphere_centres
-
-    dev = np.zeros(ident.nid)
-    if result is not None:
-        dev = np.array([result.parameters.get(n, {}).get("deviation", 0.0) for n in ident.names])
-    p_file = ident.model.with_deviations(dict(zip(ident.names, dev))).nominal_vector()
-    c = ident.campaign
-    start = ident.tracker_start(p_file=p_file)
-    x = np.zeros(ident.nx)
-    x[:ident.nid] = dev / ident.x_to_file
-    # the start's kinematics already carry the deviations: evaluate at zero increments
-    # of the stations and targets, with the identified deviations in d
-    data = ident._data(c.xyz, np.ones(c.n_rows, bool), options,
-                       initial_sphere_centres(ident.chain, c), T0=start)
-    _, J = ident.evaluate(x, data)
-    J = J.copy()
-    J[:, :ident.nid] /= ident.x_to_file
-    return J, dev
-
-
-def _absorbed(model, campaign, options) -> dict:
-    """``{name: "station" | "target"}``: the structurally absorbed parameters these rows
-    do not see (measured: their columns vanish after the elimination)."""
-    names = [n for n in absorbed_parameters(model)]
-    ext = Identification(model.with_identified(names), campaign, compiled=False,
-                         keep_absorbed=True)  # one Jacobian: the SX VM, no compile
-    J, _ = _jacobian(ext, None, options)
-    Jr = eliminate_nuisance(J, ext.nid)
-    raw = np.linalg.norm(J[:, :ext.nid], axis=0)
-    left = np.linalg.norm(Jr, axis=0)
-    base = {"theta1", "d1", "a1", "d2"}
-    return {n: ("station" if n in base else "target") for n, a, b in zip(ext.names, left, raw)
-            if a <= ABSORBED_RTOL * max(b, 1e-300)}
+def _absorbed(model, campaign) -> dict:
+    """``{name: "station" | "target"}``: the absorbed parameters these rows do not see
+    (measured: their columns vanish after the elimination): the structural ones and the
+    identified ones, the last joint's and the tool's labelled "target"."""
+    names = list(dict.fromkeys(absorbed_parameters(model) + list(model.identified)))
+    n = model.n_joints
+    target = {f"{k}{i}" for i in (n, n + 1) for k in MDH_KINDS}
+    return {k: ("target" if k in target else "station")
+            for k in vanishing_columns(model, campaign, names)}
 
 
 def _note(model, campaign, absorbed) -> str:
@@ -102,7 +74,7 @@ def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
     free = np.ones(nid, bool)
     std_scale = 1.0 if result is None else float(result.analysis.get("std_scale") or 1.0)
     std, corr, fnames, pairs, cov, fdec = _covariance_figures(Jr, names, free, std_scale)
-    absorbed = _absorbed(model, campaign, options)
+    absorbed = _absorbed(model, campaign)
     from ..fit.tracker_result import frames_not_fixed
     frames = frames_not_fixed(tl, J)
     note = _note(model, campaign, absorbed)
