@@ -386,7 +386,7 @@ def add_parsers(sub) -> None:
                                     outputs=("out_train", "out_test"),
                                     positional=("data",)))
 
-    s = sub.add_parser("evaluate", help="consistency and spacing error on contact rows")
+    s = sub.add_parser("evaluate", help="held-out: contact consistency, spacing, tracker error")
     s.add_argument("--model", help="model TOML (or a built-in name)")
     s.add_argument("--urdf", help="a URDF (or xacro) instead of a model")
     add_urdf_source_options(s)
