@@ -7,6 +7,7 @@ origins and measured by yourdfpy's FK; noise 0.02 mm + 5 ppm per coordinate.
 
 from __future__ import annotations
 
+import json
 import xml.etree.ElementTree as ET
 
 import numpy as np
@@ -317,9 +318,22 @@ def test_held_out_session_refits_only_the_new_station(tmp_path, capsys):
     assert fit["rms_mm"] <= 1.10 * own["rms_mm"], (fit["rms_mm"], own["rms_mm"])
     campaign_to_csv(test, tmp_path / "s2.csv")
     r.to_json(tmp_path / "r.json")
-    assert main(["evaluate", "--model", "tx60", "--data", str(tmp_path / "s2.csv"),
-                 "--result", str(tmp_path / "r.json")]) == 0
-    assert "fitted to these rows" in capsys.readouterr().out
+    # the CLI judges the calibrated arm whether it is given the nominal model the result was
+    # solved on (its deviations applied) or the calibrated one; another model is refused
+    from symcal.kinematics.model_toml import model_to_toml as save_model
+
+    save_model(m.with_deviations(r.deviations()), tmp_path / "cal.toml")
+    for model in ("tx60", str(tmp_path / "cal.toml")):
+        assert main(["evaluate", "--model", model, "--data", str(tmp_path / "s2.csv"),
+                     "--result", str(tmp_path / "r.json"), "--json",
+                     str(tmp_path / "e.json")]) == 0
+        assert "fitted to these rows" in capsys.readouterr().out
+        e = json.loads((tmp_path / "e.json").read_text())
+        assert e["rms_mm"] == pytest.approx(fit["rms_mm"], rel=1e-6), model
+    save_model(true, tmp_path / "other.toml")
+    assert main(["evaluate", "--model", str(tmp_path / "other.toml"), "--data",
+                 str(tmp_path / "s2.csv"), "--result", str(tmp_path / "r.json")]) == 2
+    assert "neither the model" in capsys.readouterr().err
 
 
 def test_analysis_names_an_unfixed_station():

@@ -158,8 +158,7 @@ def cmd_urdf_export(args) -> int:
 
 
 def _chain_ends(args, model) -> None:
-    """--tip, --base and --tool from the model when not given: an imported model's name
-    records its chain (``NAME (BASE -> TIP)``), its [tool] table the tool kind."""
+    """--tip, --base, --tool when not given: from the model's name ``NAME (BASE -> TIP)``."""
     import re
 
     ends = re.search(r"\(([^()]+?) -> ([^()]+?)\)", model.name)
@@ -272,15 +271,16 @@ def _write_figures(path, figures: dict) -> int:
 def _evaluate_tracker(args, model, c) -> int:
     """``symcal evaluate`` on tracker rows: the calibrated model and the result's targets."""
     from ..fit.result import result_from_json
-    from ..use.tracker_eval import evaluate_tracker
+    from ..use.tracker_eval import calibrated_for, evaluate_tracker
 
     if not args.result:
         raise InputError("tracker rows: give --result RESULT.json (its targets' offsets and "
-                         "stations' frames) with the calibrated --model")
+                         "stations' frames) with its --model (nominal or calibrated)")
     r = result_from_json(args.result)
     if not r.instruments:
         raise InputError(f"{args.result}: not a result of tracker rows (no 'instruments')")
-    e = evaluate_tracker(model, r.instruments, c)
+    e = evaluate_tracker(calibrated_for(model, r, args.model or args.urdf, args.result),
+                         r.instruments, c)
     print(f"{'station':<16}{'rows':>6}{'rms [mm]':>11}{'max [mm]':>11}  frame")
     for s, v in e["per_station"].items():
         how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"

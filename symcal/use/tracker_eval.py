@@ -14,7 +14,7 @@ import numpy as np
 from ..errors import InputError
 from ..kinematics.chain import Chain
 
-__all__ = ["tracker_position_errors", "instruments_from_truth", "evaluate_tracker"]
+__all__ = ["calibrated_for", "tracker_position_errors", "instruments_from_truth", "evaluate_tracker"]
 
 
 def instruments_from_truth(truth) -> dict:
@@ -53,6 +53,27 @@ def tracker_position_errors(model, instruments: dict, campaign, p_file=None) -> 
     P = np.einsum("nij,nj->ni", T[:, :3, :3], o) + T[:, :3, 3]
     pred = np.einsum("nij,nj->ni", R, P) + t
     return np.linalg.norm(pred - campaign.xyz[rows], axis=1)
+
+
+def calibrated_for(model, result, model_path, result_path):
+    """The calibrated model a tracker result's targets and stations belong to: `model` as
+    given when it holds the result's identified values (``solve --model-out``), `model` with
+    the result's deviations when it holds their nominal ones (the model it was solved on);
+    anything else is an :class:`InputError` naming both files (its targets' offsets were
+    fitted with the identified arm: judged on another, they are wrong)."""
+    names = [n for n in result.parameters if n in set(model.parameter_names)]
+    if len(names) < len(result.parameters):
+        raise InputError(f"{result_path}: solved on another model than {model_path} (it has "
+                         "parameters the model does not)")
+    have = np.array([model.value(n) for n in names])
+    for key in ("identified", "nominal"):
+        want = np.array([float(result.parameters[n][key]) for n in names])
+        d = np.abs(have - want)
+        d = np.where([model.is_angle(n) for n in names], np.abs((d + 180.0) % 360.0 - 180.0), d)
+        if d.size == 0 or d.max() <= 1e-6:
+            return model if key == "identified" else model.with_deviations(result.deviations())
+    raise InputError(f"{model_path}: neither the model {result_path} was solved on nor its "
+                     "calibrated model (solve --model-out): its values differ from both")
 
 
 def evaluate_tracker(model, instruments: dict, campaign, p_file=None) -> dict:
