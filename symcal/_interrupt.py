@@ -8,6 +8,13 @@ solve and carries on. :func:`interrupt_recorded` installs, around such a
 call, a SIGINT handler that records the interrupt (and still raises, so the
 solver stops at once), and raises ``KeyboardInterrupt`` when the call returns.
 
+SCS (a cvxpy solver) goes further: it replaces the process's SIGINT handler with its own
+while it runs, so Python never sees the Ctrl-C; SCS stops with the status
+``interrupted`` and cvxpy reports a solver error. :func:`solve_conic` runs a cvxpy problem
+(SCS only) through cvxpy's own staged API (``get_problem_data``, ``solve_via_data``,
+``unpack_results``), reads the native status before cvxpy maps it to an error, and raises
+``KeyboardInterrupt`` when the solver was interrupted.
+
 Signal handlers belong to the main thread: in any other thread (a Monte-Carlo
 worker) the block runs unchanged, as it does when the program has its own
 SIGINT handler.
@@ -19,7 +26,7 @@ import signal
 import threading
 from contextlib import contextmanager
 
-__all__ = ["interrupt_recorded", "Interruptible"]
+__all__ = ["interrupt_recorded", "Interruptible", "solve_conic"]
 
 
 @contextmanager
@@ -58,3 +65,30 @@ class Interruptible:
 
     def __getattr__(self, name):
         return getattr(self._function, name)
+
+
+def solve_conic(problem, solver: str, **solver_opts):
+    """``problem.solve(solver=solver, **solver_opts)`` for a cvxpy `problem`, where Ctrl-C
+    inside the native solver is ``KeyboardInterrupt`` (see the module), not a solver error.
+
+    Returns the problem's optimal value; a failed solve raises cvxpy's ``SolverError``.
+    """
+    with interrupt_recorded():
+        if solver.upper() != "SCS":  # the others leave SIGINT to Python
+            return problem.solve(solver=solver, **solver_opts)
+        data, chain, inverse = problem.get_problem_data(solver)
+        raw = chain.solve_via_data(problem, data, False, False, solver_opts)
+        if _was_interrupted(raw):
+            raise KeyboardInterrupt
+        problem.unpack_results(raw, chain, inverse)
+    return problem.value
+
+
+def _was_interrupted(raw) -> bool:
+    """Whether a solver's raw result says it stopped on SIGINT (SCS: ``status_val`` -5,
+    ``status`` "interrupted")."""
+    info = raw.get("info") if isinstance(raw, dict) else None
+    if not isinstance(info, dict):
+        return False
+    return info.get("status_val", info.get("statusVal")) == -5 or \
+        "interrupt" in str(info.get("status", "")).lower()

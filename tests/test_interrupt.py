@@ -89,3 +89,70 @@ def test_an_interrupt_recorded_where_a_library_swallows_it():
         with interrupt_recorded():
             swallowing()
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+#: Runs ``symcal plan`` with Clarabel failing (so the polish falls back to SCS), a short
+#: first-order relaxation, and SCS held in its iterations (tolerances it cannot reach),
+#: writing a marker when SCS starts: a
+#: Ctrl-C after it lands inside SCS, which catches SIGINT itself.
+SCS_HARNESS = """
+import signal, sys, pathlib
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as at a terminal
+marker = pathlib.Path(sys.argv[1])
+from cvxpy.error import SolverError
+from cvxpy.reductions.solvers.conic_solvers import clarabel_conif, scs_conif
+def failing(self, *a, **k):
+    raise SolverError("Clarabel made to fail")
+clarabel_conif.CLARABEL.solve_via_data = failing
+_scs = scs_conif.SCS.solve_via_data
+def held(self, data, warm_start, verbose, solver_opts, *a, **k):
+    marker.write_text("in scs")
+    opts = {**solver_opts, "eps_abs": 1e-14, "eps_rel": 1e-14, "max_iters": 10**8}
+    return _scs(self, data, warm_start, verbose, opts, *a, **k)
+scs_conif.SCS.solve_via_data = held
+import symcal.planning.design as D
+_relax = D.relax
+D.relax = lambda *a, **k: _relax(*a, **{**k, "iters": 3})  # to the polish at once
+from symcal.cli.main import main
+sys.exit(main(sys.argv[2:]))
+"""
+
+
+def test_ctrl_c_inside_scs_is_an_interrupt(tmp_path):
+    """SCS (plan's fallback after Clarabel) replaces the SIGINT handler while it runs and
+    returns 'interrupted', which cvxpy reports as a solver error; it must still be exit 130
+    with the existing plan untouched."""
+    (tmp_path / "s.csv").write_text("name,x,y,z\nS1,420,-200,-200\nS2,420,200,-200\n"
+                                    "S3,500,0,-100\nS4,350,0,-300\n")
+    out, rep = tmp_path / "plan.csv", tmp_path / "plan.json"
+    for p in (out, rep):
+        p.write_text(f"the good {p.name}")
+    marker = tmp_path / "marker"
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.Popen(
+        [sys.executable, "-c", SCS_HARNESS, str(marker), "plan", "--model", "tx60",
+         "--spheres", str(tmp_path / "s.csv"), "--n-poses", "20", "--pairs", "2", "--out",
+         str(out), "--report", str(rep), "--candidates", "6", "--pair-candidates", "10",
+         "--random-draws", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+        text=True)
+    try:
+        t0 = time.monotonic()
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
+            time.sleep(0.05)
+        time.sleep(0.5)  # inside SCS, which would iterate for minutes
+        t_int = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        stopped_s = time.monotonic() - t_int
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 130, err
+    assert err.strip().splitlines()[-1] == "symcal: interrupted", err
+    assert "Traceback" not in err and "SCS failed" not in err, err
+    assert stopped_s < 5.0
+    for p in (out, rep):
+        assert p.read_text() == f"the good {p.name}"
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["marker", "plan.csv", "plan.json",
+                                                          "s.csv"]

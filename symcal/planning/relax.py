@@ -205,6 +205,8 @@ def _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info, max_free=150):
     """
     import warnings
 
+    from .._interrupt import solve_conic
+
     gw, gv = gradient(blk, d, "ds")
     f0 = criterion_value(d.S, "ds")
     fw, iw, Nw = _split_free(w, gw, lo_w, hi_w, N, max_free)
@@ -214,7 +216,7 @@ def _polish(blk, w, v, N, P, lo_w, hi_w, lo_v, hi_v, d, info, max_free=150):
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                prob.solve(solver=solver)
+                solve_conic(prob, solver)
         except Exception as exc:  # noqa: BLE001  -- any solver failure falls back
             info["warnings"].append(f"{solver} failed: {type(exc).__name__}: {exc}"[:300])
             continue
