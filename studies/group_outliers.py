@@ -2,21 +2,34 @@
 
 A Panda (the MUKCa nominal URDF, perturbed at random) seats a ball in the sockets of
 `--positions` plate positions (two sockets each, 50 mm apart, `--rows` configurations per
-socket), with Gaussian seating noise of sd `--sigma` per coordinate. Two kinds of draws:
+socket), with Gaussian seating noise of sd `--sigma` per coordinate. To be as hard as the
+real robots, every campaign also carries **model error the geometric fit cannot absorb**,
+from an engine independent of symcal's: gear errors, ``sum_k a_jk sin(k q_j + phi_jk)`` on
+every joint (orders 1..3), added to the angle the encoder records, with amplitudes drawn so
+that the geometric fit's residual from them alone is ``--model-error`` mm RMS (3-D, per row;
+each campaign draws its level log-uniformly within a factor 2 of it). And the rows of a
+socket are in the order a hand-guided arm records them: a nearest-neighbour walk through
+the configurations, so the model error drifts in recording order as on the real robots.
+
+Draws:
 
 - **clean**: nothing wrong; a draw where the rule names any group is a false alarm;
 - **moved**: the plate of one position slips by `--shift` mm (a random direction) halfway
   through the rows of each of its sockets; a draw is found when the rule names that
-  position or one of its sockets.
+  position or one of its sockets;
+- with `--checks`: a position measured with **another tool** (the ball 0.5 mm off in the
+  tool frame), and a socket **mislabelled** (its second half recorded in the other socket
+  of its position), found when the rule names them.
 
-The rule is run as ``symcal solve`` runs it: the default solve, which applies
-:func:`symcal.fit.groups.outlying_groups` to its result and names what it leaves out in
-``residuals.rejected_groups``. Writes ``group_outliers.json``
-into ``--out`` and prints the detection and false-alarm rates with their binomial standard
-errors. The acceptance: moved at 0.3 mm found in at least 95% of draws, false alarms in at
-most 1% of clean campaigns.
+Each draw is solved once as ``symcal solve`` solves it (robust rounds included), and both
+scores of every group and position are kept (:func:`symcal.fit.groups.unit_scores`), so the
+rates of any threshold pair can be read from the JSON; the rule's own thresholds
+(``Z_GROUP`` for the scatter, ``Z_SHIFT`` for the shift) give the printed rates, with their
+binomial standard errors. The acceptance: moved at 0.3 mm found in at least 95% of draws,
+false alarms in at most 1% of clean campaigns. Writes ``group_outliers.json`` into ``--out``.
 
-    python studies/group_outliers.py [--draws 200] [--sigma 0.05,0.1] [--seed 0] [--out paper_figures]
+    python studies/group_outliers.py [--draws 300] [--moved-draws 60] [--sigma 0.05,0.1]
+        [--model-error 0.1] [--checks] [--seed 0] [--out paper_figures]
 """
 
 from __future__ import annotations
@@ -30,80 +43,179 @@ from pathlib import Path
 import numpy as np
 
 from symcal.analysis.selection import select_identified, synthetic_contact_campaign
-from symcal.fit.groups import Z_GROUP
+from symcal.fit.groups import Z_GROUP, Z_SHIFT, unit_scores
 from symcal.fit.identify import Identification
 from symcal.kinematics.chain import Chain
 from symcal.robots.urdf import model_from_urdf
 
 SHARED = Path(os.environ.get("SYMCAL_MUKCA")
               or Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca")
+#: gear-error amplitude sd [deg] per mm of model error: 0.1 mm at 0.01 deg (the median
+#: residual RMS of 16 draws at no seating noise was 0.104 mm)
+DEG_PER_MM = 0.1
 
 
-def draw(model, rng, sigma, positions, rows, shift):
-    """One campaign (and the position that moved, or None) of a randomly perturbed arm."""
+def gear_error(q, amp):
+    """The joint angle error [deg], shape like `q` (n, joints): ``amp`` is (joints, 3, 2):
+    amplitude [deg] and phase [rad] of orders 1..3."""
+    k = np.arange(1, 4)
+    ang = np.radians(q)[:, :, None] * k + amp[None, :, :, 1]
+    return np.sum(amp[None, :, :, 0] * np.sin(ang), 2)
+
+
+def walk(q, rng):
+    """A nearest-neighbour order through configurations `q` (rows), from a random start."""
+    left = list(range(len(q)))
+    order = [left.pop(int(rng.integers(len(left))))]
+    scale = np.std(q, 0) + 1e-9
+    while left:
+        d = np.sum(((q[left] - q[order[-1]]) / scale) ** 2, 1)
+        order.append(left.pop(int(np.argmin(d))))
+    return np.array(order)
+
+
+def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.3):
+    """One campaign and the name of what is wrong in it (None when clean)."""
     devs = {n: rng.normal(0, 0.05 if model.is_angle(n) else 0.2) for n in model.identified}
     true = model.with_deviations(devs)
     c = synthetic_contact_campaign(true, n_positions=positions, rows=rows,
                                    seed=int(rng.integers(1 << 31)), sigma=sigma)
-    if not shift:
-        return c, None
-    moved = f"P{int(rng.integers(1, positions + 1))}"
-    d = rng.normal(size=3)
-    d *= shift / np.linalg.norm(d)
+    q = np.array(c.q)
+    for g in dict.fromkeys(c.group[c.kind == "contact"]):  # the order a hand guides it in
+        r = np.flatnonzero(c.group == g)
+        q[r] = q[r][walk(q[r], rng)]
+    T = Chain(true).tool_pose(np.nan_to_num(q))
+    level = model_error * np.exp(rng.uniform(np.log(0.5), np.log(2.0)))
+    amp = np.stack([rng.normal(0, DEG_PER_MM * level, (model.n_joints, 3)),
+                    rng.uniform(0, 2 * np.pi, (model.n_joints, 3))], -1)
+    ok = c.kind == "contact"
+    rec = q.copy()
+    for _ in range(4):  # the encoder reads rec where the joint is at rec + error(rec) = q
+        rec[ok] = q[ok] - gear_error(rec[ok], amp)
     xyz = np.array(c.xyz)
-    T = Chain(true).tool_pose(np.nan_to_num(c.q))
-    for h in (0, 1):
-        rows_h = np.flatnonzero(c.group == f"{moved}/{h}")
-        late = rows_h[len(rows_h) // 2:]
-        # the ball sat at socket + d: the same joints now see the socket at -d in the tool frame
-        xyz[late] = np.einsum("nji,j->ni", T[late, :3, :3], -d)
-    return c.with_xyz(xyz), moved
+    wrong = None
+    if kind != "clean":
+        wrong = f"P{int(rng.integers(1, positions + 1))}"
+        s = [np.flatnonzero(c.group == f"{wrong}/{h}") for h in (0, 1)]
+        if kind == "moved":
+            d = rng.normal(size=3)
+            d *= shift / np.linalg.norm(d)
+            for r in s:  # the ball sat at socket + d: the same joints see the socket at -d
+                late = r[len(r) // 2:]
+                xyz[late] = np.einsum("nji,j->ni", T[late, :3, :3], -d)
+        elif kind == "tool":
+            d = rng.normal(size=3)
+            xyz[np.concatenate(s)] = 0.5 * d / np.linalg.norm(d)
+        elif kind == "mislabelled":  # the second half of socket 0 was recorded in socket 1
+            late = s[0][len(s[0]) // 2:]
+            n = min(len(late), len(s[1]))
+            rec[late[:n]], xyz[late[:n]] = rec[s[1][:n]], xyz[s[1][:n]]
+            wrong = f"{wrong}/0"
+    from symcal.measurements.campaign import Campaign
+    c = Campaign(c.kind, c.group, rec, xyz, c.length, c.line, c.source)
+    return c, wrong
 
 
-def run(model, rng, sigma, n, positions, rows, shift):
-    hits = 0
+def scores(model, c):
+    """The solve's first result (the group rule not applied: `xyz` given) and every unit's
+    scores."""
+    r = Identification(model, c).solve(xyz=c.xyz)
+    return r, unit_scores(model, r, c)["units"]
+
+
+def is_wrong(u, wrong) -> bool:
+    """Whether unit `u` is what is wrong (`wrong`: a position or a socket), or part of it."""
+    return wrong is not None and (u["name"] in (wrong, wrong.split("/")[0])
+                                  or wrong in u["groups"] or u["name"].startswith(wrong + "/"))
+
+
+def record(units, wrong) -> dict:
+    """The largest scatter and shift scores of the draw's units (``zv``, ``zs``), and of the
+    units that are what is wrong (``zv_wrong``, ``zs_wrong``): the rule at ``(Z_GROUP,
+    Z_SHIFT)`` names something iff ``zv > Z_GROUP or zs > Z_SHIFT``, and what is wrong iff
+    the same holds of the ``_wrong`` pair, so the JSON gives the rates of any thresholds."""
+    def top(us, key):
+        return max([round(u[key], 3) for u in us if np.isfinite(u[key])], default=None)
+    mine = [u for u in units if is_wrong(u, wrong)]
+    return {"wrong": wrong, "zv": top(units, "z_scatter"), "zs": top(units, "z_shift"),
+            "zv_wrong": top(mine, "z_scatter"), "zs_wrong": top(mine, "z_shift")}
+
+
+def found(rec, zv=Z_GROUP, zs=Z_SHIFT) -> bool:
+    """Whether the rule at (zv, zs) names what is wrong in the draw (when clean: anything)."""
+    a, b = ("zv", "zs") if rec["wrong"] is None else ("zv_wrong", "zs_wrong")
+    return (rec[a] is not None and rec[a] > zv) or (rec[b] is not None and rec[b] > zs)
+
+
+def rate(hits):
+    p = float(np.mean(hits)) if hits else float("nan")
+    n = max(len(hits), 1)
+    return {"draws": len(hits), "rate": p, "se": float(np.sqrt(max(p * (1 - p), 1.0 / n) / n))}
+
+
+def run(model, rng, sigma, n, args, kind):
+    out = []
     for _ in range(n):
-        c, moved = draw(model, rng, sigma, positions, rows, shift)
-        r = Identification(model, c).solve()  # leaves out (and names) what the rule finds
-        named = r.residuals.get("rejected_groups") or []
-        if moved is None:
-            hits += bool(named)
-        else:
-            hits += any(e["name"] == moved or any(g.startswith(moved + "/") for g in e["groups"])
-                        for e in named)
-    p = hits / n
-    return {"draws": n, "rate": p, "se": float(np.sqrt(max(p * (1 - p), 1.0 / n) / n))}
+        c, wrong = draw(model, rng, sigma, args.positions, args.rows, args.model_error, kind,
+                        args.shift)
+        r, units = scores(model, c)
+        if r.success:
+            rec = record(units, wrong)
+            if args.compare:  # the shift test on the raw residuals, for comparison
+                import symcal.fit.groups as G
+                G.SHIFT_COVARIATES = False
+                raw = record(unit_scores(model, r, c)["units"], wrong)
+                G.SHIFT_COVARIATES = True
+                rec.update(zs_raw=raw["zs"], zs_raw_wrong=raw["zs_wrong"])
+            out.append({**rec, "rms_mm": r.residuals["contact_rms_mm"]})
+    return out
 
 
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--draws", type=int, default=200, help="clean campaigns per sigma")
-    ap.add_argument("--moved-draws", type=int, default=100, help="moved campaigns per sigma")
+    ap.add_argument("--draws", type=int, default=300, help="clean campaigns per sigma")
+    ap.add_argument("--moved-draws", type=int, default=60, help="moved campaigns per sigma")
     ap.add_argument("--sigma", default="0.05,0.1", help="seating noise per coordinate [mm]")
     ap.add_argument("--shift", type=float, default=0.3, help="the plate's slip [mm]")
+    ap.add_argument("--model-error", type=float, default=0.15,
+                    help="RMS of the unabsorbed gear errors' residual [mm]; 0: none")
+    ap.add_argument("--checks", action="store_true", help="also another tool, mislabelled")
     ap.add_argument("--positions", type=int, default=6)
     ap.add_argument("--rows", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="paper_figures")
+    ap.add_argument("--compare", action="store_true",
+                    help="also the shift test without the joint-angle covariates")
+    ap.add_argument("--name", help="the JSON's file name (default group_outliers[_seedN].json)")
     args = ap.parse_args(argv)
     model, _ = model_from_urdf(SHARED / "urdf" / "panda.urdf", "ball_link")
     model, _ = select_identified(model)
     rng = np.random.default_rng(args.seed)
     t0 = time.time()
     rows = []
+    kinds = ["clean", "moved"] + (["tool", "mislabelled"] if args.checks else [])
     for sigma in (float(s) for s in args.sigma.split(",")):
-        clean = run(model, rng, sigma, args.draws, args.positions, args.rows, 0.0)
-        moved = run(model, rng, sigma, args.moved_draws, args.positions, args.rows, args.shift)
-        rows.append({"sigma_mm": sigma, "false_alarm": clean, "found": moved})
-        print(f"sigma {sigma:.3g} mm: moved plate ({args.shift} mm) found in "
-              f"{moved['rate']:.1%} ± {moved['se']:.1%} of {moved['draws']} draws; false alarm "
-              f"in {clean['rate']:.1%} ± {clean['se']:.1%} of {clean['draws']} clean campaigns",
-              flush=True)
-    out = {"z_group": Z_GROUP, "shift_mm": args.shift, "positions": args.positions,
+        row = {"sigma_mm": sigma}
+        for kind in kinds:
+            n = args.draws if kind == "clean" else args.moved_draws
+            draws = run(model, rng, sigma, n, args, kind)
+            row[kind] = {**rate([found(d) for d in draws]), "draws_detail": draws}
+        rows.append(row)
+        write(args, rows, t0)
+        print(f"sigma {sigma:.3g} mm, model error {args.model_error:.3g} mm: " + "; ".join(
+            f"{k} {'false alarm' if k == 'clean' else 'found'} {row[k]['rate']:.1%} "
+            f"± {row[k]['se']:.1%} of {row[k]['draws']}" for k in kinds), flush=True)
+    return write(args, rows, t0)
+
+
+def write(args, rows, t0) -> dict:
+    out = {"z_group": Z_GROUP, "z_shift": Z_SHIFT, "shift_mm": args.shift,
+           "model_error_mm": args.model_error, "positions": args.positions,
            "rows_per_socket": args.rows, "seed": args.seed, "rows": rows,
            "time_s": time.time() - t0}
     Path(args.out).mkdir(parents=True, exist_ok=True)
-    (Path(args.out) / "group_outliers.json").write_text(json.dumps(out, indent=2) + "\n")
+    name = args.name or f"group_outliers{'' if args.seed == 0 else f'_seed{args.seed}'}.json"
+    (Path(args.out) / name).write_text(json.dumps(out) + "\n")
     return out
 
 

@@ -21,6 +21,9 @@ def format_parameter_table(result, truth: dict | None = None) -> str:
         rows.append(line.rstrip())
     return "\n".join(rows)
 
+#: How :func:`symcal.fit.groups.outlying_groups` found a group, in the summary's words.
+_TEST_WORDS = {"scatter": ", in scatter", "shift": ", a mean shift in recording order"}
+
 
 def _summary(result) -> str:
     r, a, s = result.residuals, result.analysis, result.solver
@@ -33,9 +36,10 @@ def _summary(result) -> str:
         rms += f", orientation {r['tracker_angle_rms_deg']:.4f} deg"
     parts.append(f"residual rms: {rms}; rows used {r['rows_used']}, rejected {r['rows_rejected']}"
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
-    for e in r.get("rejected_groups") or []:
+    for e in r.get("rejected_groups") or []:  # symcal.fit.groups
         parts.append(f"left out as a whole: {e['name']} ({', '.join(e['groups'])}; {e['rows']} "
-                     f"rows, {e['rms_mm']:.3g} mm RMS, z {e['z']:.1f} against the other groups)")
+                     f"rows, {e['rms_mm']:.3g} mm RMS, z {e['z']:.1f} against the other groups"
+                     f"{_TEST_WORDS.get(e.get('test'), '')})")
     if a["n_parameters"]:
         parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "
                      f"{a['condition_number']:.3g}, posterior sigma factor "

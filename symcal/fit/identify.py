@@ -171,9 +171,10 @@ class Identification:
                    rejected_groups=bad)
         names = "; ".join(f"{'position' if len(e['groups']) > 1 else e['kind'] + ' group'} "
                           f"{e['name']!r} ({e['rows']} rows, {e['rms_mm']:.3g} mm RMS, "
-                          f"z {e['z']:.1f})" for e in bad)
-        again.warnings.insert(0, f"left out as wrong as a whole (moved, mislabelled or another "
-                              f"tool: its rows scatter far more than the other groups'): {names}")
+                          f"z {e['z']:.1f}, {e['test']})" for e in bad)
+        again.warnings.insert(0, "left out as wrong as a whole (moved, mislabelled or another "
+                              "tool: its rows scatter far more than the other groups', or "
+                              f"shift in the order they were recorded): {names}")
         again.solver["solved_on"] = solved_on(self.model, self.campaign)
         return replace(again, campaign=self.campaign.source)
 

@@ -102,10 +102,12 @@ def _data(inp) -> str:
     whole = res.get("rejected_groups") or []
     if whole:  # groups wrong as a whole (symcal.fit.groups): named, and left out of the fit
         out.append("<p>Left out as wrong as a whole (moved, mislabelled or another tool: their "
-                   "rows scatter far more than the other groups'):</p>")
-        out.append(_table(["left out", "groups", "rows", "RMS [mm]", "z"],
+                   "rows scatter far more than the other groups', or shift in the order they were "
+                   "recorded):</p>")
+        out.append(_table(["left out", "groups", "rows", "RMS [mm]", "z", "test"],
                           [[_e(e["name"]), _e(", ".join(e["groups"])), str(e["rows"]),
-                            _num(e["rms_mm"]), f"{e['z']:.1f}"] for e in whole]))
+                            _num(e["rms_mm"]), f"{e['z']:.1f}", _e(e.get("test", "scatter"))]
+                           for e in whole]))
     if inp.campaign is not None and inp.model is not None:
         groups, label = content.residual_groups(inp.model, r, inp.campaign)
         if groups:
