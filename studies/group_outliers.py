@@ -118,9 +118,15 @@ def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.
 
 def scores(model, c):
     """The solve's first result (the group rule not applied: `xyz` given) and every unit's
-    scores."""
-    r = Identification(model, c).solve(xyz=c.xyz)
-    return r, unit_scores(model, r, c)["units"]
+    scores as ``symcal solve`` judges them (the leading suspect at a fit without it)."""
+    ident = Identification(model, c)
+    r = ident.solve(xyz=c.xyz)
+
+    def refit(groups):
+        again = ident.refit_without(groups)
+        return again if again.success else None
+
+    return r, unit_scores(model, r, c, refit)["units"]
 
 
 def is_wrong(u, wrong) -> bool:
@@ -164,7 +170,7 @@ def run(model, rng, sigma, n, args, kind):
             if args.compare:  # the shift test on the raw residuals, for comparison
                 import symcal.fit.groups as G
                 G.SHIFT_COVARIATES = False
-                raw = record(unit_scores(model, r, c)["units"], wrong)
+                raw = record(scores(model, c)[1], wrong)
                 G.SHIFT_COVARIATES = True
                 rec.update(zs_raw=raw["zs"], zs_raw_wrong=raw["zs_wrong"])
             out.append({**rec, "rms_mm": r.residuals["contact_rms_mm"]})

@@ -35,6 +35,8 @@ Z_GROUP = 6.0
 Z_SHIFT = 5.0
 #: Fewer groups than this of one kind: no spread to judge a group against; nothing is tested.
 MIN_GROUPS = 4
+#: A unit whose score is within this of its threshold is scored again at a fit without it.
+REFIT_MARGIN = 3.0
 #: Whether the shift test first takes out a linear function of the joint angles.
 SHIFT_COVARIATES = True
 #: The shortest segment of a split in recording order [rows].
@@ -44,7 +46,8 @@ MIN_SEGMENT = 5
 def group_scatter(model, result, campaign) -> dict:
     """``{group: (kind, sum of squared residuals [mm^2], coordinates, rows, e, q)}`` of the rows
     the solve kept, at the result's parameters and centres (contact: the ball centre against
-    the socket centre; point: the sphere centre's lateral offset in the camera frame); `e`,
+    the socket centre; point: the sphere centre's lateral offset in the camera frame; a group
+    the solve left out: at its least-squares centre at those parameters); `e`,
     shape (rows, 3 or 2) [mm], the residuals in recording (file) order, and `q`, shape (rows,
     joints) [rad], the rows' joint angles."""
     from ..kinematics.chain import Chain
@@ -56,10 +59,11 @@ def group_scatter(model, result, campaign) -> dict:
         for g in dict.fromkeys(campaign.group[campaign.kind == kind]):
             rows = np.flatnonzero((campaign.kind == kind) & (campaign.group == g)
                                   & ~np.isin(campaign.line, list(rejected)))
-            if g not in result.spheres or len(rows) < 2:
+            if len(rows) < 2:
                 continue
             T = Chain(cal).tool_pose(campaign.q[rows], cal.nominal_vector())
-            c = np.asarray(result.spheres[g], float)
+            c = (np.asarray(result.spheres[g], float) if g in result.spheres
+                 else _centre(kind, T, campaign.xyz[rows]))  # a group the solve left out
             if kind == "point":
                 p = np.einsum("nji,nj->ni", T[:, :3, :3], c - T[:, :3, 3])
                 e = p[:, :2] - campaign.xyz[rows, :2]
@@ -69,6 +73,16 @@ def group_scatter(model, result, campaign) -> dict:
             out[str(g)] = (kind, float(np.sum(e ** 2)), dim * len(rows), len(rows), e,
                            np.radians(campaign.q[rows]))
     return out
+
+
+def _centre(kind, T, xyz) -> np.ndarray:
+    """The least-squares centre [mm] of a group's rows at tool poses `T`: contact, the mean
+    contact point; point, the sphere centre whose lateral offsets best match `xyz`."""
+    if kind == "contact":
+        return np.mean(T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3], xyz), 0)
+    M = np.transpose(T[:, :3, :3], (0, 2, 1))[:, :2, :]  # lateral rows of R^T
+    y = xyz[:, :2] + np.einsum("nij,nj->ni", M, T[:, :3, 3])
+    return np.linalg.lstsq(M.reshape(-1, 3), y.reshape(-1), rcond=None)[0]
 
 
 def _positions(campaign) -> dict:
@@ -95,7 +109,7 @@ def _positions(campaign) -> dict:
 
 
 def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
-                    z_shift: float = Z_SHIFT) -> list:
+                    z_shift: float = Z_SHIFT, refit=None) -> list:
     """The groups (and plate positions) wrong as a whole, worst first.
 
     Returns
@@ -105,8 +119,10 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
         leave out (a position: all its sockets), `rms_mm` their residual RMS per row (3-D for
         contact rows, lateral for point rows), `z` the largest score, `test` which test gave
         it (``scatter``: the residual variance; ``shift``: a mean shift in recording order).
+        With `refit` (see :func:`unit_scores`), the leading suspect is judged at a fit
+        without it.
     """
-    scores = unit_scores(model, result, campaign)
+    scores = unit_scores(model, result, campaign, refit, z_crit, z_shift)
     scatter, units = scores["scatter"], scores["units"]
 
     def over(u):
@@ -125,8 +141,16 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
     return sorted(out, key=lambda e: -e["z"])
 
 
-def unit_scores(model, result, campaign) -> dict:
+def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
+                z_shift: float = Z_SHIFT) -> dict:
     """Both scores of every group and plate position (the units the rule judges).
+
+    A group wrong as a whole pulls the fit, which spreads its error over the other groups
+    and hides it. With `refit` (``refit(groups) -> Result or None``: the same solve without
+    `groups`), the unit nearest to a threshold (within :data:`REFIT_MARGIN`) is therefore
+    scored again at the fit without it (without its whole plate position, when it is a
+    socket of one): its rows at their least-squares centre, the others at theirs; the units
+    left out take those scores.
 
     Returns
     -------
@@ -134,9 +158,27 @@ def unit_scores(model, result, campaign) -> dict:
         ``scatter``: :func:`group_scatter`; ``units``: a list of ``{name, groups, kind,
         position, z_scatter, z_shift}``, a group's or position's log residual variance and
         log mean-shift statistic (:func:`shift_statistic`), each against the other units of
-        its kind (:func:`_robust_z`). Fewer than :data:`MIN_GROUPS` units of a kind: no
-        scores (``-inf``).
+        its kind (:func:`_robust_z`); ``refits``: ``{tuple(groups): Result}`` of the fits
+        made. Fewer than :data:`MIN_GROUPS` units of a kind: no scores (``-inf``).
     """
+    scatter, units = _all_scores(model, result, campaign)
+    refits = {}
+    scored = [u for u in units if np.isfinite(u["z_scatter"])]
+    top = max(scored, key=lambda u: _excess(u, z_crit, z_shift), default=None)
+    if refit is not None and top is not None and _excess(top, z_crit, z_shift) > -REFIT_MARGIN:
+        key = next((tuple(u["groups"]) for u in units if u["position"]
+                    and set(top["groups"]) <= set(u["groups"])), tuple(top["groups"]))
+        again = refits[key] = refit(list(key))
+        if again is not None:
+            scatter2, units2 = _all_scores(model, again, campaign)
+            fresh = {u["name"]: u for u in units2}
+            units = [fresh.get(u["name"], u) if set(u["groups"]) <= set(key) else u
+                     for u in units]
+            scatter = {**scatter, **{g: scatter2[g] for g in key if g in scatter2}}
+    return {"scatter": scatter, "units": units, "refits": refits}
+
+
+def _all_scores(model, result, campaign):
     scatter = group_scatter(model, result, campaign)
     units = []
     for kind in ("contact", "point"):
@@ -145,7 +187,7 @@ def unit_scores(model, result, campaign) -> dict:
     positions = {p: m for p, m in _positions(campaign).items()
                  if len(m) > 1 and all(g in scatter for g in m)}
     units += _scores(positions, scatter, True)  # a position judged on its rows together
-    return {"scatter": scatter, "units": units}
+    return scatter, units
 
 
 def shift_statistic(e, q=None, min_segment: int = MIN_SEGMENT) -> float:

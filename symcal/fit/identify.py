@@ -146,20 +146,37 @@ class Identification:
                 result = self._without_outlying_groups(result, options)
             return result
 
+    def refit_without(self, groups, options: SolveOptions | None = None) -> Result:
+        """The solve (without the group test) of the campaign without `groups` and the spacing
+        rows that name them (:func:`symcal.fit.groups.without_groups`); InputError when what
+        is left is not a campaign."""
+        from .groups import without_groups
+
+        reduced = without_groups(self.campaign, groups)
+        return Identification(self.model, reduced, compiled=self.rows.compiled)._solve(
+            options or SolveOptions(), None, None)
+
     def _without_outlying_groups(self, result, options) -> Result:
         """Leave out the groups (sockets, spheres, plate positions) wrong as a whole
         (:func:`symcal.fit.groups.outlying_groups`) and solve again, naming them."""
         from .belongs import solved_on
-        from .groups import outlying_groups, without_groups
+        from .groups import outlying_groups
 
-        bad = outlying_groups(self.model, result, self.campaign)
+        made = {}
+
+        def refit(groups):  # the suspect judged at a fit it did not pull (groups.unit_scores)
+            try:
+                made[tuple(groups)] = self.refit_without(groups, options)
+            except InputError:
+                return None
+            return made[tuple(groups)] if made[tuple(groups)].success else None
+
+        bad = outlying_groups(self.model, result, self.campaign, refit=refit)
         if not bad:
             return result
         groups = [g for e in bad for g in e["groups"]]
-        reduced = without_groups(self.campaign, groups)
         try:
-            again = Identification(self.model, reduced, compiled=self.rows.compiled
-                                   )._solve(options, None, None)
+            again = made.get(tuple(groups)) or self.refit_without(groups, options)
         except InputError as exc:  # what is left is not a campaign: say so, keep the fit
             result.warnings.append(f"groups wrong as a whole, kept (without them: {exc}): "
                                    + ", ".join(e["name"] for e in bad))
