@@ -192,8 +192,14 @@ def main(argv=None) -> dict:
     ap.add_argument("--out", default="paper_figures")
     ap.add_argument("--compare", action="store_true",
                     help="also the shift test without the joint-angle covariates")
+    ap.add_argument("--rates", metavar="JSON",
+                    help="print the rates of a written JSON at --z-group, --z-shift; no draws")
+    ap.add_argument("--z-group", type=float, default=Z_GROUP)
+    ap.add_argument("--z-shift", type=float, default=Z_SHIFT)
     ap.add_argument("--name", help="the JSON's file name (default group_outliers[_seedN].json)")
     args = ap.parse_args(argv)
+    if args.rates:
+        return print_rates(json.loads(Path(args.rates).read_text()), args.z_group, args.z_shift)
     model, _ = model_from_urdf(SHARED / "urdf" / "panda.urdf", "ball_link")
     model, _ = select_identified(model)
     rng = np.random.default_rng(args.seed)
@@ -212,6 +218,19 @@ def main(argv=None) -> dict:
             f"{k} {'false alarm' if k == 'clean' else 'found'} {row[k]['rate']:.1%} "
             f"± {row[k]['se']:.1%} of {row[k]['draws']}" for k in kinds), flush=True)
     return write(args, rows, t0)
+
+
+def print_rates(out, zv, zs) -> dict:
+    """The rates of a written JSON at thresholds (zv, zs), with binomial SEs."""
+    for row in out["rows"]:
+        kinds = [k for k in row if k != "sigma_mm"]
+        print(f"sigma {row['sigma_mm']:.3g} mm, model error {out['model_error_mm']:.3g} mm, "
+              f"Z_GROUP {zv:g}, Z_SHIFT {zs:g}: " + "; ".join(
+                  f"{k} {'false alarm' if k == 'clean' else 'found'} "
+                  "{rate:.1%} ± {se:.1%} of {draws}".format(
+                      **rate([found(d, zv, zs) for d in row[k]["draws_detail"]]))
+                  for k in kinds))
+    return out
 
 
 def write(args, rows, t0) -> dict:

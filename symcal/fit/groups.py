@@ -2,22 +2,32 @@
 
 The robust rounds (:mod:`.robust`) judge each row against the scale of its own group, so a
 group whose every row is off together (a plate that moved while it was measured, a socket
-mislabelled, another tool) passes them. Here each group's scatter is judged against the
-other groups': the residual variance of group ``g`` [mm^2 per coordinate],
+mislabelled, another tool) passes them. Here each group is judged against the other
+groups, by two scores:
 
-    ``v_g = sum |r_i|^2 / (k n_g - 3)``
+- **scatter**: the residual variance of group ``g`` [mm^2 per coordinate],
+  ``v_g = sum |r_i|^2 / (k n_g - 3)`` (``k`` = 3 coordinates for contact rows, 2 for point
+  rows; 3 for the centre);
+- **shift**: the largest mean shift between the rows before and after a split in recording
+  order (:func:`shift_statistic`), taken relative to a linear function of the joint angles,
+  so that model error, which follows the configuration, is not read as a move.
 
-(``k`` = 3 coordinates for contact rows, 2 for point rows; 3 for the centre), compared on a
-log scale with the median of all groups, in units of the larger of the groups' robust spread
-(1.4826 MAD of ``log v``: sockets are seated more or less repeatably) and the sampling sd of
-``log v_g`` (``sqrt(2 / dof_g)``). A group above :data:`Z_GROUP` is an outlier. The plate
-positions (sockets joined by spacing rows) are judged the same way on their rows together,
-against the other positions; a position is named when it is an outlier, or when every one
-of its sockets is.
+Each is compared on a log scale with the median of all groups, in units of the larger of
+the groups' robust spread (Rousseeuw and Croux's Qn: sockets are seated more or less
+repeatably, and the arm's own model error differs between them) and the sampling sd of the
+group's own score under independent rows (``sqrt(2 / dof)`` for the variance,
+:func:`_null_sd_log_shift` for the shift). Judging against the other groups makes an error
+every group shares (the model's own drift) harmless. The plate positions (sockets joined by
+spacing rows) are judged the same way on their rows together, against the other positions;
+a position is named when it is an outlier, or when every one of its sockets is. A group
+wrong as a whole pulls the fit toward itself and so hides; the leading suspect is therefore
+scored again at a fit without its position (:func:`unit_scores`).
 
-:data:`Z_GROUP` is calibrated in simulation by ``studies/group_outliers.py``: a plate moved
-by 0.3 mm halfway through its rows found in at least 95% of draws, and a false alarm in at
-most 1% of clean campaigns (docs/howto/trust.md gives the figures).
+:data:`Z_GROUP` and :data:`Z_SHIFT` are calibrated in simulation by
+``studies/group_outliers.py``, on campaigns that carry model error the geometric fit cannot
+absorb (gear errors from an independent engine, at the real robots' residual level) and the
+order a hand-guided arm records its rows in: a false alarm in at most 1% of clean campaigns
+(docs/howto/trust.md gives the figures, and the detection rates).
 """
 
 from __future__ import annotations
@@ -28,10 +38,11 @@ __all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "group_scatter", "outlying_groups
            "shift_statistic", "unit_scores", "without_groups"]
 
 #: A group whose log residual variance is this many robust sds above the groups' median is
-#: wrong as a whole (studies/group_outliers.py).
+#: wrong as a whole (studies/group_outliers.py: the smallest of the thresholds tried with at
+#: most 0.5% false alarms over 600 clean campaigns with model error, seed 0).
 Z_GROUP = 6.0
 #: A group or position whose log mean-shift statistic in recording order is this many robust
-#: sds above the units' median moved while it was measured (studies/group_outliers.py).
+#: sds above the units' median moved while it was measured (chosen with Z_GROUP).
 Z_SHIFT = 5.0
 #: Fewer groups than this of one kind: no spread to judge a group against; nothing is tested.
 MIN_GROUPS = 4
@@ -148,9 +159,10 @@ def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
     A group wrong as a whole pulls the fit, which spreads its error over the other groups
     and hides it. With `refit` (``refit(groups) -> Result or None``: the same solve without
     `groups`), the unit nearest to a threshold (within :data:`REFIT_MARGIN`) is therefore
-    scored again at the fit without it (without its whole plate position, when it is a
-    socket of one): its rows at their least-squares centre, the others at theirs; the units
-    left out take those scores.
+    scored again against the other groups' residuals at the fit without it (without its
+    whole plate position, when it is a socket of one), its own residuals as first fitted:
+    a clean unit scores about the same, and a unit that pulled the fit stands out from
+    groups it no longer spoils. The units left out take those scores.
 
     Returns
     -------
@@ -169,17 +181,16 @@ def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
         key = next((tuple(u["groups"]) for u in units if u["position"]
                     and set(top["groups"]) <= set(u["groups"])), tuple(top["groups"]))
         again = refits[key] = refit(list(key))
-        if again is not None:
-            scatter2, units2 = _all_scores(model, again, campaign)
-            fresh = {u["name"]: u for u in units2}
+        if again is not None:  # the others where it did not pull them; it as it was fitted
+            merged = {**group_scatter(model, again, campaign), **{g: scatter[g] for g in key}}
+            fresh = {u["name"]: u for u in _all_scores(model, None, campaign, merged)[1]}
             units = [fresh.get(u["name"], u) if set(u["groups"]) <= set(key) else u
                      for u in units]
-            scatter = {**scatter, **{g: scatter2[g] for g in key if g in scatter2}}
     return {"scatter": scatter, "units": units, "refits": refits}
 
 
-def _all_scores(model, result, campaign):
-    scatter = group_scatter(model, result, campaign)
+def _all_scores(model, result, campaign, scatter=None):
+    scatter = group_scatter(model, result, campaign) if scatter is None else scatter
     units = []
     for kind in ("contact", "point"):
         names = [g for g, v in scatter.items() if v[0] == kind]
