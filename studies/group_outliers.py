@@ -1,4 +1,4 @@
-"""Calibration of the group-outlier rule (symcal.fit.groups) in simulation.
+r"""Calibration of the group-outlier rule (symcal.fit.groups) in simulation.
 
 A Panda (the MUKCa nominal URDF, perturbed at random) seats a ball in the sockets of
 `--positions` plate positions (two sockets each, 50 mm apart, `--rows` configurations per
@@ -21,15 +21,27 @@ Draws:
   tool frame), and a socket **mislabelled** (its second half recorded in the other socket
   of its position), found when the rule names them.
 
-Each draw is solved once as ``symcal solve`` solves it (robust rounds included), and both
-scores of every group and position are kept (:func:`symcal.fit.groups.unit_scores`), so the
-rates of any threshold pair can be read from the JSON; the rule's own thresholds
+Each draw is solved as ``symcal solve`` solves it (robust rounds included; the leading
+suspect judged against the others at a fit without it), and the largest scatter and shift
+scores, of all groups and positions and of what is wrong, are kept
+(:func:`symcal.fit.groups.unit_scores`), so the rates of any threshold pair can be read
+from the JSON (``--rates FILE --z-group Z --z-shift Z``); the rule's own thresholds
 (``Z_GROUP`` for the scatter, ``Z_SHIFT`` for the shift) give the printed rates, with their
 binomial standard errors. The acceptance: moved at 0.3 mm found in at least 95% of draws,
-false alarms in at most 1% of clean campaigns. Writes ``group_outliers.json`` into ``--out``.
+false alarms in at most 1% of clean campaigns. Writes ``group_outliers.json`` (or
+``group_outliers_seedN.json``, or ``--name``) into ``--out``.
+
+The figures in docs/howto/trust.md came from (seed 0 chose the thresholds; seeds 1 and 2
+were run after, at those thresholds)::
+
+    python studies/group_outliers.py --draws 300 --moved-draws 60 --sigma 0.05,0.1 --seed 0
+    python studies/group_outliers.py --draws 300 --moved-draws 60 --sigma 0.05,0.1 \
+        --checks --seed 1
+    python studies/group_outliers.py --draws 150 --moved-draws 60 \
+        --sigma 0.05,0.1,0.15,0.2 --model-error 0 --seed 2
 
     python studies/group_outliers.py [--draws 300] [--moved-draws 60] [--sigma 0.05,0.1]
-        [--model-error 0.1] [--checks] [--seed 0] [--out paper_figures]
+        [--model-error 0.15] [--checks] [--compare] [--seed 0] [--out paper_figures]
 """
 
 from __future__ import annotations
