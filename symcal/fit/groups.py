@@ -241,8 +241,10 @@ def shift_statistic(e, q=None, min_segment: int = MIN_SEGMENT) -> float:
 
 def _null_sd_log_shift(rows: float, groups: int) -> float:
     """The sd of ``log`` of a sum of `groups` :func:`shift_statistic` of independent
-    Gaussian rows, `rows` a group: ``rows^-0.22 / sqrt(groups)`` (0.52, 0.47, 0.43, 0.41 at
-    20, 30, 45, 60 rows; within 0.02 of 2,000 draws each, studies/group_outliers.py)."""
+    Gaussian rows, `rows` a group: ``rows^-0.22 / sqrt(groups)``, a fit to the sds measured
+    in 2,000 draws each (0.52, 0.47, 0.43, 0.41 at 20, 30, 45, 60 rows of 3 coordinates; of
+    two groups of 20 and 30 rows, 0.39 and 0.34), within 0.02 (tests/test_groups.py checks
+    30 rows)."""
     return float(rows) ** -0.22 / np.sqrt(groups)
 
 
@@ -282,8 +284,8 @@ _QN_SMALL = {2: 0.399, 3: 0.994, 4: 0.512, 5: 0.844, 6: 0.611, 7: 0.857, 8: 0.66
 def qn_scale(x) -> float:
     """Rousseeuw and Croux's Qn scale of `x`: the ``h(h-1)/2``-th smallest of the pairwise
     distances (``h = n // 2 + 1``), times 2.2219 and the small-sample factor ``n / (n + 1.4)``
-    (odd `n`) or ``n / (n + 3.8)`` (even `n`; tabulated below 10), so that it is the sd at Gaussian data. 0 for
-    fewer than 2 values."""
+    (odd `n`) or ``n / (n + 3.8)`` (even `n`; tabulated below 10), so that it is the sd at
+    Gaussian data. 0 for fewer than 2 values."""
     x = np.asarray(x, float)
     n = len(x)
     if n < 2:
