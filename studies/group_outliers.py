@@ -37,8 +37,10 @@ were run after, at those thresholds)::
     python studies/group_outliers.py --draws 300 --moved-draws 60 --sigma 0.05,0.1 --seed 0
     python studies/group_outliers.py --draws 300 --moved-draws 60 --sigma 0.05,0.1 \
         --checks --seed 1
-    python studies/group_outliers.py --draws 150 --moved-draws 60 \
-        --sigma 0.05,0.1,0.15,0.2 --model-error 0 --seed 2
+    python studies/group_outliers.py --draws 150 --moved-draws 60 --sigma 0.05 \
+        --model-error 0 --seed 2
+    python studies/group_outliers.py --draws 100 --moved-draws 40 --sigma 0.1,0.15,0.2 \
+        --model-error 0 --seed 3
 
     python studies/group_outliers.py [--draws 300] [--moved-draws 60] [--sigma 0.05,0.1]
         [--model-error 0.15] [--checks] [--compare] [--seed 0] [--out paper_figures]
