@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -77,7 +78,7 @@ def calibrate_step(cell, rng, n):
         tv = np.array([rng.uniform(-20, 20), rng.uniform(-15, 15), rng.uniform(520, 600)]) \
             - R @ centre
         images.append((f"cal{k}", render_board(cell.camera, cell.board, rv, tv, supersample=2,
-                                                noise=1.0, rng=rng)))
+                                                noise=cell.extra.get("noise", 1.0), rng=rng)))
     return calibrate_camera(images, cell.board, progress=False)
 
 
@@ -86,7 +87,7 @@ def handeye_views(cell, rng, n):
     c = cell.board_pose[:3, :3] @ np.array([100.0, 62.5, 0]) + cell.board_pose[:3, 3]
     q = look_at_poses(cell.model, c, (480, 580), rng, n, max_tilt=35, min_tilt=15)
     views = []
-    for k, (qq, img) in enumerate(zip(q, board_images(cell, q, rng=rng))):
+    for k, (qq, img) in enumerate(zip(q, board_images(cell, q, noise=cell.extra.get("noise", 1.0), rng=rng))):
         found = cell.board.find(img)
         if not isinstance(found, str):
             views.append(BoardView(f"he{k}", qq, np.asarray(found[0], float).reshape(-1, 3),
@@ -94,24 +95,41 @@ def handeye_views(cell, rng, n):
     return views
 
 
-def _handeye_figures(he, cell):
-    ang, dist = _difference(he.X, cell.mount)
+def _handeye_figures(he, cell, p_used=None):
+    """The mount against the truth, both in the flange frame of the nominal last link
+    (`p_used`: the arm the hand-eye ran on, whose ``a_n`` may hold part of the mount)."""
+    X = he.X
+    if p_used is not None:
+        ch, q0 = Chain(cell.model), np.zeros((1, cell.model.n_joints))
+        X = np.linalg.inv(ch.flange_pose(q0)[0]) @ ch.flange_pose(q0, p_used)[0] @ X
+    ang, dist = _difference(X, cell.mount)
     return {"verdict": he.verdict, "reason": he.reason, "rotation_error_deg": ang,
             "translation_error_mm": dist, "std": he.std, "rms_px": he.rms_px,
             "methods": he.methods, "views": len(he.per_view_rms_px)}
 
 
-def _measure(cell, camera, q, P_base, rng):
-    """Render sphere images at poses `q` of points `P_base` on the true cell; measure them."""
+def _render(cell, q, P_base, rng):
+    """Sphere images at poses `q` of points `P_base` on the true cell (the robot's
+    repeatability in the camera frame added)."""
     T = cell.camera_pose(q)
     m_true = np.einsum("mji,mj->mi", T[:, :3, :3], np.asarray(P_base) - T[:, :3, 3])
-    m_true = m_true + rng.normal(0, 1, m_true.shape) * SIGMA_MM  # the robot's repeatability
+    k = cell.extra.get("noise", 1.0)
+    m_true = m_true + rng.normal(0, 1, m_true.shape) * SIGMA_MM * k  # the robot's repeatability
+    return [render_sphere(cell.camera, c, cell.diameter, noise_sigma=2.0 * k, blur_sigma=0.6,
+                          rng=rng) for c in m_true]
+
+
+def _measure_images(images, camera, diameter):
     xyz, std, ok = [], [], []
-    for c in m_true:
-        m = measure_sphere(render_sphere(cell.camera, c, cell.diameter, noise_sigma=2.0,
-                                         blur_sigma=0.6, rng=rng), camera, cell.diameter)
+    for img in images:
+        m = measure_sphere(img, camera, diameter)
         xyz.append(m.xyz), std.append(m.std_xyz), ok.append(m.ok)
     return np.array(xyz), np.array(std), np.array(ok)
+
+
+def _measure(cell, camera, q, P_base, rng):
+    """Render sphere images at poses `q` of points `P_base` on the true cell; measure them."""
+    return _measure_images(_render(cell, q, P_base, rng), camera, cell.diameter)
 
 
 def locate_step(cell, camera, he, user, rng, n, guess_mm):
@@ -126,7 +144,10 @@ def locate_step(cell, camera, he, user, rng, n, guess_mm):
 
 
 def campaign_step(cell, camera, model, spheres, st, cs, rng):
-    """Plan on `model` and `spheres`, render the plan on the true cell, measure it."""
+    """Plan on `model` and `spheres`, render the plan on the true cell, measure it.
+
+    Returns the plan, the measured campaign and ``remeasure(camera) -> campaign``:
+    the same images measured with another camera file."""
     plan = plan_campaign(model, spheres, st, cs)
     c = plan.campaign
     T = Chain(model).tool_pose(c.q)
@@ -137,13 +158,17 @@ def campaign_step(cell, camera, model, spheres, st, cs, rng):
         i, j = np.nonzero(c.group == g)[0]
         u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
         P[j] = P[i] + c.length[i] * u  # the gauge has its length exactly
-    xyz, std, ok = _measure(cell, camera, c.q, P, rng)
-    if not ok.all():
-        raise SystemExit(f"{(~ok).sum()} planned images not measured")
-    lateral = np.sqrt(0.5 * (std[:, 0] ** 2 + std[:, 1] ** 2))
-    meas = Campaign(c.kind, c.group, c.q, xyz, c.length, c.line, "<rendered plan>",
-                    np.column_stack([lateral, std[:, 2]]))
-    return plan, meas.validate()
+    images = _render(cell, c.q, P, rng)
+
+    def remeasure(cam):
+        xyz, std, ok = _measure_images(images, cam, cell.diameter)
+        if not ok.all():
+            raise SystemExit(f"{(~ok).sum()} planned images not measured")
+        lateral = np.sqrt(0.5 * (std[:, 0] ** 2 + std[:, 1] ** 2))
+        return Campaign(c.kind, c.group, c.q, xyz, c.length, c.line, "<rendered plan>",
+                        np.column_stack([lateral, std[:, 2]])).validate()
+
+    return plan, remeasure(camera), remeasure
 
 
 def _truth_in_camera(cell, cam, nominal):
@@ -163,7 +188,7 @@ def _truth_in_camera(cell, cam, nominal):
 
 
 def solve_and_verify(model, campaign, truth):
-    r = Identification(model, campaign).solve(SolveOptions())
+    r = Identification(model, campaign).solve(SolveOptions(prior="fixed"))
     p_test = model.with_deviations(r.deviations()).nominal_vector()
     p_true = truth.nominal_vector()
     z = {n: (r.parameters[n]["deviation"] - (truth.value(n) - model.value(n)))
@@ -174,12 +199,7 @@ def solve_and_verify(model, campaign, truth):
                   "configuration_max_mm": v["configuration"]["max_mm"]}
 
 
-def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0,
-        n_poses=60, n_pairs=10, candidates=120, pair_candidates=200, spheres=SPHERES,
-        mount=(5.0, 3.0)):
-    """The whole loop; returns the figures (see the module)."""
-    t0 = time.perf_counter()
-    rng = np.random.default_rng(seed)
+def _cell(seed, camera, spheres, mount, noise):
     nominal = load_model("tx60")
     if camera is None:
         c = EXAMPLE_CAMERA
@@ -187,16 +207,32 @@ def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0
     arm = {k: v for k, v in paper_deviations().items() if not k.endswith("7")}
     cell = simulated_cell(nominal, camera, board_from_spec("chessboard:9x6:25"), spheres,
                           deviations=arm, mount_mm=mount[0], mount_deg=mount[1], seed=seed + 100)
+    cell.extra["noise"] = noise
+    return nominal, camera, cell
+
+
+def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0,
+        n_poses=60, n_pairs=10, candidates=120, pair_candidates=200, spheres=SPHERES,
+        mount=(5.0, 3.0), noise=1.0):
+    """The whole loop; returns the figures (see the module). `noise` scales the images'
+    noise and the robot's repeatability."""
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    nominal, camera, cell = _cell(seed, camera, spheres, mount, noise)
     out = {"seed": seed, "mount_off_nominal": dict(zip(("rotation_deg", "translation_mm"),
                                                        _difference(Chain(nominal).tool_transform(),
-                                                                   cell.mount)))}
+                                                                   cell.mount))),
+           "settings": {"camera": f"{camera.width}x{camera.height}", "n_poses": n_poses,
+                        "n_pairs": n_pairs, "noise": noise, "mount": list(mount),
+                        "spheres": {k: list(map(float, v)) for k, v in spheres.items()}}}
     cal = calibrate_step(cell, rng, n_calib)
     cam = cal.camera
     out["camera"] = {"rms_px": cal.rms_px, "fx_error_px": float(cam.K[0, 0] - camera.K[0, 0]),
-                     "cx_error_px": float(cam.K[0, 2] - camera.K[0, 2])}
+                     "fx_std_px": cal.std["fx"], "cx_error_px": float(cam.K[0, 2] - camera.K[0, 2])}
     views = handeye_views(cell, rng, n_handeye)
     truth = _truth_in_camera(cell, cam, nominal)
-    he = hand_eye(views, cam, nominal)
+    focal_std = (cal.std["fx"], cal.std["fy"])  # what camera calibrate reports
+    he = hand_eye(views, cam, nominal, focal_std=focal_std)
     out["handeye"] = _handeye_figures(he, cell)
     values, _, _ = mount_tool(he, nominal)
     user = model_with_mount(nominal, values, name="TX60 with the hand-eye mount")
@@ -206,45 +242,73 @@ def run(seed=0, camera=None, n_calib=12, n_handeye=20, n_locate=5, guess_mm=15.0
     st = PlanSettings(n_poses=n_poses, n_pairs=n_pairs, random_draws=0, seed=seed)
     cs = CandidateSettings(views_per_sphere=candidates, pair_views=pair_candidates, seed=seed,
                            limit_margin=5.0)
-    plan, camp = campaign_step(cell, cam, user, {g: l.centre for g, l in located.items()}, st,
-                               cs, rng)
+    plan, camp, remeasure = campaign_step(cell, cam, user,
+                                          {g: l.centre for g, l in located.items()}, st, cs, rng)
     rows, summary = pose_file_rows(user, plan.campaign, cam, cell.diameter)
     out["pose_file"] = {k: summary[k] for k in ("targets", "approaches", "below_margin")}
     # the first solve frees the camera's roll (the paper's form: theta7 instead of a6), which
     # the hand-eye on the nominal arm gets degrees wrong
     first = model_with_mount(nominal, values, free_roll=True)
     r, z, ver = solve_and_verify(first, camp, truth)
-    out["first_solve"] = {"verdict": r.verdict, "reason": r.verdict_reason, "max_abs_z": float(max(map(abs, z.values()))),
-                          "verification": ver}
-    model, passes = user, []
+    out["first_solve"] = {"verdict": r.verdict, "reason": r.verdict_reason,
+                          "max_abs_z": float(max(map(abs, z.values()))), "verification": ver}
+    r, z, ver, camp, out["passes"] = _passes(nominal, first, (r, z, ver), views, cam, camp,
+                                             remeasure, truth, cell, focal_std)
+    out["loop"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
+                   "z": z, "verification": ver}
+    _references(out, nominal, values, truth, camp, remeasure(cam))
+    out["time_s"] = time.perf_counter() - t0
+    return out
+
+
+def _passes(nominal, first, solved, views, cam, camp, remeasure, truth, cell, focal_std):
+    """Hand-eye on the calibrated arm (its covariance propagated, the focal lengths refined),
+    the images measured again with the refined camera, solve; until the mount stays."""
+    (r, z, ver), model, passes = solved, first, []
     for _ in range(MAX_PASSES):  # the mount again, the same views on the calibrated arm
         if not r.success:
             break
-        cal = (first if not passes else model).with_deviations(r.deviations())
-        he = hand_eye(views, cam, model, cal.nominal_vector())
+        cal = model.with_deviations(r.deviations())
+        he = hand_eye(views, cam, model, cal.nominal_vector(), arm_cov=r.covariance,
+                      focal_std=focal_std)
         new, sd, _ = mount_tool(he, cal)
+        sd_views = mount_tool(replace(he, cov=he.extra["cov_views"]), cal)[1]
+        off = {k: new[k] - truth.value(k) for k in new}
         moved = max(abs(new[k] - model.value(k)) / max(sd[k], 1e-9) for k in new)
         model = model_with_mount(nominal, new, name="TX60 with the hand-eye mount")
+        camp = remeasure(he.camera)
         r, z, ver = solve_and_verify(model, camp, truth)
-        passes.append({**_handeye_figures(he, cell), "moved_std": moved,
+        passes.append({**_handeye_figures(he, cell, cal.nominal_vector()), "moved_std": moved,
+                       "fx_change_px": float(he.camera.K[0, 0] - cam.K[0, 0]),
+                       "fx_error_px": float(he.camera.K[0, 0] - cell.camera.K[0, 0]),
+                       "mount_z": {k: off[k] / sd[k] for k in off},
+                       "mount_z_views_only": {k: off[k] / sd_views[k] for k in off},
                        "max_abs_z": float(max(map(abs, z.values()))), "verification": ver})
-        if he.verdict == "ok" and moved < 1.0:
+        if he.verdict != "poor views" and moved < 1.0:
             break
-    out["passes"] = passes
-    out["loop"] = {"verdict": r.verdict, "max_abs_z": float(max(map(abs, z.values()))),
-                   "z": z, "verification": ver}
-    # the reference: the same campaign (the same images) solved by a user who knew the
-    # mount (and so the spheres' start)
+    if passes:  # the mount's roll and stand-off held by the hand-eye's prior, not fixed
+        n = nominal.n_joints
+        model = model_with_mount(nominal, new, name="TX60 with the hand-eye mount",
+                                 prior={k: sd[k] for k in (f"theta{n + 1}", f"d{n + 1}")})
+        r, z, ver = solve_and_verify(model, camp, truth)
+        passes[-1]["prior_solve"] = {"max_abs_z": float(max(map(abs, z.values()))),
+                                     "verification": ver}
+    return r, z, ver, camp, passes
+
+
+def _references(out, nominal, values, truth, camp, camp_calibrate):
+    """The reference: the same images solved by a user who knew the mount (and so the
+    spheres' start), measured with the same camera; also with `camera calibrate`'s."""
     true_values = {k: truth.value(k) for k in values}
     ref_model = model_with_mount(nominal, true_values, name="TX60 with the true mount")
-    r_ref, z_ref, ver_ref = solve_and_verify(ref_model, camp, truth)
-    out["reference"] = {"verdict": r_ref.verdict, "z": z_ref,
-                        "max_abs_z": float(max(map(abs, z_ref.values()))), "verification": ver_ref}
-    out["ratio"] = {k: ver[k] / ver_ref[k] for k in ver}
-    out["held"] = bool(r.verdict == "calibrated" and out["loop"]["max_abs_z"] < 3
+    for key, c in (("reference", camp), ("reference_calibrate_camera", camp_calibrate)):
+        r_ref, z_ref, ver_ref = solve_and_verify(ref_model, c, truth)
+        out[key] = {"verdict": r_ref.verdict, "z": z_ref, "verification": ver_ref,
+                    "max_abs_z": float(max(map(abs, z_ref.values())))}
+    ver, ref = out["loop"]["verification"], out["reference"]["verification"]
+    out["ratio"] = {k: ver[k] / ref[k] for k in ver}
+    out["held"] = bool(out["loop"]["verdict"] == "calibrated" and out["loop"]["max_abs_z"] < 3
                        and all(v <= 1.2 for k, v in out["ratio"].items() if "mean" in k))
-    out["time_s"] = time.perf_counter() - t0
-    return out
 
 
 def figure(res, path):

@@ -10,8 +10,15 @@ every board corner ``P`` projects to ``pi(X^-1 F_i^-1 Y P)`` in view ``i``.
    ``cv2.calibrateRobotWorldHandEye``: Shah, Li) give starts for ``X``.
 2. The start with the lowest reprojection error is refined on the corners
    themselves (``scipy.optimize.least_squares`` over the 12 unknowns of ``X``
-   and ``Y``, the camera's intrinsics fixed). The corner noise is estimated
-   from the residuals; the covariance is ``s^2 (J^T J)^-1``.
+   and ``Y`` and the focal lengths ``fx, fy``; the principal point and the
+   distortion fixed). The focal lengths set the scale of every board distance,
+   so an error of ``df / f`` puts the mount ``D df / f`` off along the optical
+   axis (1.4 mm for 0.27 % at a board 530 mm away); the arm's known motion
+   between the views fixes that scale (to 0.02 %, one std, in the closed loop's
+   640 x 480 cell, where 8 hand-held views left 0.11 %), held by the camera
+   file's own std (``focal_std``) as a prior. The corner noise is estimated from
+   the residuals; the covariance is ``s^2 (J^T J)^-1``, plus what the arm's
+   own uncertainty gives (:mod:`symcal.vision.handeye_arm`).
 3. The views' condition: the spread of the flange's orientation about its
    three principal axes. Rotations about a single axis leave the mount's
    translation along it free (Tsai and Lenz's degeneracy), so a view set whose
@@ -87,7 +94,10 @@ class HandEyeResult:
         translation [mm] in the flange frame, then the board's in the base frame.
     std : dict
         ``{"x", "y", "z"}`` [mm] and ``{"rx", "ry", "rz"}`` [deg] of the mount,
-        in the flange frame, and ``board_*`` the same of the board.
+        in the flange frame, and ``board_*`` the same of the board; ``fx, fy``
+        [px] of the refined focal lengths. The arm's uncertainty is in them
+        (and in `cov`); ``extra["std_views"]`` and ``extra["cov_views"]`` are the
+        views' part alone.
     rms_px, sigma_px : float
         Reprojection rms of the refined fit, and the corner noise it implies
         (the rms corrected for the degrees of freedom) [px].
@@ -104,7 +114,11 @@ class HandEyeResult:
     verdict : {"ok", "poor views", "arm errors"}
     reason : str
         What to add when the views are poor; what to do when the corners
-        scatter beyond the corner noise (the arm's errors).
+        scatter beyond the corner noise, or the arm's uncertainty leaves the
+        mount unknown (the arm's errors).
+    camera : Camera or None
+        The camera with the refined focal lengths (``focal_std``; else the one
+        given): measure the spheres with it.
     """
 
     X: np.ndarray
@@ -122,6 +136,7 @@ class HandEyeResult:
     reason: str
     n_corners: int = 0
     extra: dict = field(default_factory=dict)
+    camera: object = None
 
     @property
     def ok(self) -> bool:
@@ -188,12 +203,14 @@ def mount_std_limits(model) -> tuple:
 
 
 # -- projection and the refinement ------------------------------------------------------------
-def _project(camera: Camera, P):
-    """Pixels of camera-frame points `P` (n, 3) [mm] with OpenCV's distortion model."""
+def _project(camera: Camera, P, scale=(1.0, 1.0)):
+    """Pixels of camera-frame points `P` (n, 3) [mm] with OpenCV's distortion model
+    (the focal lengths times `scale`)."""
     x, y = P[:, 0] / P[:, 2], P[:, 1] / P[:, 2]
     xd, yd = distort_normalized(x, y, camera.dist)
     K = camera.K
-    return np.column_stack([K[0, 0] * xd + K[0, 1] * yd + K[0, 2], K[1, 1] * yd + K[1, 2]])
+    fx, fy = K[0, 0] * scale[0], K[1, 1] * scale[1]
+    return np.column_stack([fx * xd + K[0, 1] * yd + K[0, 2], fy * yd + K[1, 2]])
 
 
 def _apply(X0, Y0, d):
@@ -204,61 +221,21 @@ def _apply(X0, Y0, d):
 
 
 def _residuals(d, X0, Y0, Finv, views, camera):
+    """Corner residuals [px]; ``d[12:14]``, when there, scale the focal lengths by
+    ``1 + d[12]``, ``1 + d[13]``."""
     X, Y = _apply(X0, Y0, d)
+    scale = (1.0 + d[12], 1.0 + d[13]) if len(d) > 12 else (1.0, 1.0)
     Xinv = _inv(X)
     out = []
     for Fi, v in zip(Finv, views):
         T = Xinv @ Fi @ Y
         P = v.object_points @ T[:3, :3].T + T[:3, 3]
-        out.append((_project(camera, P) - v.image_points).ravel())
+        out.append((_project(camera, P, scale) - v.image_points).ravel())
     return np.concatenate(out)
 
 
 def _board_from_mount(X, F, target2cam):
     return _mean_frame([Fi @ X @ C for Fi, C in zip(F, target2cam)])
-
-
-def _opencv_starts(F, target2cam, methods):
-    """``{method: X}`` from OpenCV's solvers (a method that fails is left out)."""
-    import cv2
-
-    Rg = [T[:3, :3] for T in F]
-    tg = [T[:3, 3].reshape(3, 1) for T in F]
-    Rc = [T[:3, :3] for T in target2cam]
-    tc = [T[:3, 3].reshape(3, 1) for T in target2cam]
-    out = {}
-    for m in methods:
-        try:
-            if m in ("shah", "li"):
-                Finv = [_inv(T) for T in F]
-                flag = getattr(cv2, f"CALIB_ROBOT_WORLD_HAND_EYE_{m.upper()}")
-                _, _, R, t = cv2.calibrateRobotWorldHandEye(
-                    Rc, tc, [T[:3, :3] for T in Finv], [T[:3, 3].reshape(3, 1) for T in Finv],
-                    method=flag)
-                X = _inv(_T(R, t))  # gripper2cam -> cam2gripper
-            else:
-                flag = getattr(cv2, f"CALIB_HAND_EYE_{m.upper()}")
-                R, t = cv2.calibrateHandEye(Rg, tg, Rc, tc, method=flag)
-                X = _T(R, t)
-        except cv2.error:
-            continue
-        if np.all(np.isfinite(X)) and abs(np.linalg.det(X[:3, :3]) - 1) < 1e-6:
-            out[m] = X
-    return out
-
-
-def _board_poses(views, camera):
-    import cv2
-
-    out = []
-    for v in views:
-        ok, rv, tv = cv2.solvePnP(v.object_points.astype(np.float64),
-                                  v.image_points.astype(np.float64), camera.K, camera.dist,
-                                  flags=cv2.SOLVEPNP_ITERATIVE)
-        if not ok:
-            raise InputError(f"{v.name}: the board's pose could not be found (solvePnP)")
-        out.append(_T(_rot(rv), tv))
-    return out
 
 
 def _check_views(views, n_joints):
@@ -271,14 +248,15 @@ def _check_views(views, n_joints):
 
 
 def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
-             corner_noise: float = CORNER_NOISE_PX) -> HandEyeResult:
+             corner_noise: float = CORNER_NOISE_PX, focal_std=None,
+             arm_cov: dict | None = None) -> HandEyeResult:
     """The camera's pose on the flange and the board's in the base frame.
 
     Parameters
     ----------
     views : list of BoardView
     camera : Camera
-        Its calibration (intrinsics fixed here).
+        Its calibration (the principal point and distortion fixed here).
     model : RobotModel
         The arm (its nominal values, or `p_file`); its tool is not used.
     p_file : ndarray, shape (n_params,), [mm, deg], optional
@@ -287,6 +265,15 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
     corner_noise : float, [px]
         The corner noise a view set is judged at; corners that scatter more
         than twice it say the arm (or the joints) are off: verdict ``arm errors``.
+    focal_std : (float, float), [px], optional
+        The std of the camera file's ``fx, fy`` (what ``camera calibrate``
+        reports): the focal lengths are refined with the mount, held by that
+        Gaussian prior (see the module); the arm's metric motion fixes the scale
+        that puts the mount along the optical axis. None: the focal lengths held.
+    arm_cov : dict, optional
+        ``{"names", "matrix"}`` [mm, deg]: the covariance of the arm's parameters
+        (a solve's, with `p_file`); None: the model's declared prior, if any.
+        Propagated into the mount's (:mod:`symcal.vision.handeye_arm`).
 
     Raises
     ------
@@ -296,10 +283,13 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
     from scipy.optimize import least_squares
 
     from ..kinematics.chain import Chain
+    from .handeye_arm import arm_covariance, propagate_arm
+    from .handeye_starts import _board_poses, _opencv_starts
 
     views = list(views)
     _check_views(views, model.n_joints)
-    F = Chain(model).flange_pose(np.array([v.q for v in views]), p_file)
+    q = np.array([v.q for v in views])
+    F = Chain(model).flange_pose(q, p_file)
     Finv = [_inv(T) for T in F]
     target2cam = _board_poses(views, camera)
     starts = _opencv_starts(F, target2cam, methods)
@@ -315,28 +305,45 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
     best = min(rms, key=rms.get)
     X0 = starts[best]
     Y0 = _board_from_mount(X0, F, target2cam)
+    x_scale = np.r_[[1e-3] * 3, [1.0] * 3, [1e-3] * 3, [1.0] * 3]
     sol = least_squares(_residuals, zero, args=(X0, Y0, Finv, views, camera), method="lm",
-                        x_scale=np.r_[[1e-3] * 3, [1.0] * 3, [1e-3] * 3, [1.0] * 3])
+                        x_scale=x_scale)
+    fun = lambda u, Fi: _residuals(u, X0, Y0, Fi, views, camera)  # noqa: E731
+    if focal_std is not None:  # the prior's rows in the corners' units (their noise)
+        w = float(np.sqrt(np.mean(sol.fun ** 2))) * camera.K[[0, 1], [0, 1]] / np.asarray(
+            focal_std, float)
+        fun = lambda u, Fi: np.r_[_residuals(u, X0, Y0, Fi, views, camera), w * u[12:]]  # noqa
+        sol = least_squares(lambda u: fun(u, Finv), np.r_[sol.x, 0.0, 0.0], method="lm",
+                            x_scale=np.r_[x_scale, 1e-3, 1e-3])
     X, Y = _apply(X0, Y0, sol.x)
-    return _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise)
+    names, C = arm_covariance(model, arm_cov if p_file is not None else None)
+    cov_arm = propagate_arm(fun, sol.x, sol.jac, model, p_file, q, names, C)
+    out = _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise,
+                     cov_arm)
+    out.camera = camera
+    if focal_std is not None:
+        K = camera.K.copy()
+        K[0, 0] *= 1.0 + sol.x[12]
+        K[1, 1] *= 1.0 + sol.x[13]
+        out.camera = Camera(K, camera.dist, camera.width, camera.height)
+    return out
 
 
-def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model,
-               corner_noise) -> HandEyeResult:
-    r = sol.fun
-    n_res, n_par = r.size, 12
+def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise,
+               cov_arm) -> HandEyeResult:
+    from .handeye_arm import arm_verdict, views_verdict
+
+    n_res = 2 * sum(len(v.object_points) for v in views)
+    r, n_par = sol.fun[:n_res], len(sol.x)
     sigma = float(np.sqrt(np.sum(r ** 2) / max(n_res - n_par, 1)))
     J = sol.jac
     scale = np.linalg.norm(J, axis=0)
     scale[scale == 0] = 1.0
     s = np.linalg.svd(J / scale, compute_uv=False)
     condition = float(s[0] / s[-1]) if s[-1] > 0 else math.inf
-    cov = sigma ** 2 * np.linalg.pinv(J.T @ J)
-    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
-    names = ("rx", "ry", "rz", "x", "y", "z")
-    std = {n: float(math.degrees(v) if n.startswith("r") else v) for n, v in zip(names, sd[:6])}
-    std.update({f"board_{n}": float(math.degrees(v) if n.startswith("r") else v)
-                for n, v in zip(names, sd[6:])})
+    cov_views = sigma ** 2 * np.linalg.pinv(J.T @ J)
+    cov = cov_views + cov_arm
+    std, std_views = _std_dict(cov, camera), _std_dict(cov_views, camera)
     per_view, k = {}, 0
     for v in views:
         m = 2 * len(v.object_points)
@@ -347,47 +354,29 @@ def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model,
         ang, dist = _difference(Xm, X)
         methods[m] = {"rotation_deg": ang, "translation_mm": dist, "rms_px": rms[m]}
     spread = view_spread(F)
-    # the std the views give at the corner noise of a sharp board (the scatter beyond it is
-    # the arm's, judged below)
-    geometric = {k: v * min(1.0, corner_noise / sigma) for k, v in std.items()}
-    verdict, reason = _verdict(spread, geometric, condition, model, len(views))
-    if not reason.startswith("the mount's std") and verdict != "ok":
-        pass  # the views' geometry fails: nothing else counts
-    elif sigma > 2 * corner_noise:
-        verdict, reason = "arm errors", (
-            f"the corners scatter {sigma:.2f} px, more than twice the {corner_noise:g} px of a "
-            "sharp board: the nominal arm is off (or the joints do not belong to the images); "
-            "this mount is a start, off by up to the arm's errors: calibrate with it, then run "
-            "camera handeye again on the calibrated arm (--result)")
+    # the std the views' geometry gives (the focal lengths held: a scale the views may leave
+    # to the camera file is in `std`, not a fault of the views) at the corner noise of a sharp
+    # board (the scatter beyond it is the arm's, judged below)
+    cov_geom = sigma ** 2 * np.linalg.pinv(J[:, :12].T @ J[:, :12])
+    geometric = {k: v * min(1.0, corner_noise / sigma)
+                 for k, v in _std_dict(cov_geom, camera).items()}
+    verdict, reason = views_verdict(spread, geometric, condition, model, len(views))
+    if verdict == "ok" or reason.startswith("the mount's std"):
+        verdict, reason = arm_verdict(verdict, reason, sigma, corner_noise,
+                                      _std_dict(cov_arm, camera), model)
     return HandEyeResult(X, Y, cov, std, float(np.sqrt(np.mean(r ** 2))), sigma, per_view,
                          methods, best, spread, condition, verdict, reason,
-                         n_corners=n_res // 2)
+                         n_corners=n_res // 2,
+                         extra={"std_views": std_views, "cov_views": cov_views})
 
 
-def _verdict(spread, std, condition, model, n_views) -> tuple:
-    """``("ok", "")`` or ``("poor views", what to add)``."""
-    lim_mm, lim_deg = mount_std_limits(model)
-    worst_mm = max(std[k] for k in ("x", "y", "z"))
-    worst_deg = max(std[k] for k in ("rx", "ry", "rz"))
-    if not np.isfinite(condition) or condition > 1e10:
-        return "poor views", (f"the views do not determine the mount (condition "
-                              f"{condition:.3g}): {_advice(spread)}")
-    if spread[1] < MIN_SPREAD_DEG:
-        return "poor views", (f"the flange turns by {spread[1]:.1f} deg rms about its second "
-                              f"axis (at least {MIN_SPREAD_DEG:g} needed): {_advice(spread)}")
-    if worst_mm > lim_mm or worst_deg > lim_deg:
-        return "poor views", (f"the mount's std (at the corner noise of a sharp board) is "
-                              f"{worst_mm:.3f} mm and {worst_deg:.4f} deg, "
-                              f"above {lim_mm:.3f} mm and {lim_deg:.4f} deg (a tenth of the "
-                              f"solve's bounds at 3 std): add views ({n_views} now, 15 to 25 "
-                              "usual), tilt them more, bring the board closer")
-    return "ok", ""
-
-
-def _advice(spread) -> str:
-    if spread[0] < MIN_SPREAD_DEG:
-        return ("the views are nearly parallel: tilt the camera by 20-40 deg towards the "
-                "board from at least three directions, and roll it about the optical axis")
-    return ("the views turn about one axis only: add views tilted about a second, "
-            "distinct axis (tilt towards the board from other sides, roll about the optical "
-            "axis)")
+def _std_dict(cov, camera) -> dict:
+    """The std of the refinement's unknowns by name [mm, deg, px] (see :class:`HandEyeResult`)."""
+    sd = np.sqrt(np.clip(np.diag(cov), 0, None))
+    names = ("rx", "ry", "rz", "x", "y", "z")
+    std = {n: float(math.degrees(v) if n.startswith("r") else v) for n, v in zip(names, sd[:6])}
+    std.update({f"board_{n}": float(math.degrees(v) if n.startswith("r") else v)
+                for n, v in zip(names, sd[6:12])})
+    if len(sd) > 12:
+        std["fx"], std["fy"] = float(sd[12] * camera.K[0, 0]), float(sd[13] * camera.K[1, 1])
+    return std

@@ -153,7 +153,8 @@ MOUNT_BOUND_MM = 25.0
 MOUNT_BOUND_DEG = 10.0
 
 
-def model_with_mount(model, values: dict, name: str | None = None, free_roll: bool = False):
+def model_with_mount(model, values: dict, name: str | None = None, free_roll: bool = False,
+                     prior: dict | None = None):
     """A copy of `model` with the mount's `values` as nominal values.
 
     A model in the paper's form identifies the tool's ``theta`` (the camera's
@@ -169,6 +170,13 @@ def model_with_mount(model, values: dict, name: str | None = None, free_roll: bo
     the paper's form instead: ``theta<n+1>`` identified, ``a<n>`` fixed. Their
     offsets and tilts get the bounds :data:`MOUNT_BOUND_MM` and
     :data:`MOUNT_BOUND_DEG`.
+
+    With `prior` (``{name: sd}`` [mm, deg], the hand-eye's std with the arm's
+    uncertainty in it, :func:`mount_tool`), the mount's parameters the campaign
+    sees weakly or not at all (the roll ``theta<n+1>``, ``d<n+1>`` along the
+    axis) are identified too, held by that Gaussian prior about the hand-eye
+    value instead of fixed at it: their uncertainty then reaches every
+    parameter's std (solve with ``--prior fixed``).
     """
     model = model.with_deviations({k: v - model.value(k) for k, v in values.items()},
                                   name=name or model.name)
@@ -180,6 +188,10 @@ def model_with_mount(model, values: dict, name: str | None = None, free_roll: bo
     elif model.tool_kind == "frame" and f"a{n}" not in ident and f"theta{n + 1}" in ident:
         ident = [p for p in ident if p != f"theta{n + 1}"] + [f"a{n}"]
         model = model.with_identified(ident)
+    if prior:
+        extra = [k for k in prior if k not in model.identified]
+        model = replace(model.with_identified(list(model.identified) + extra),
+                        prior={**model.prior, **{k: float(v) for k, v in prior.items()}})
     model = replace(model, bound_overrides={k: v for k, v in model.bound_overrides.items()
                                             if k in model.identified})
     wide = {p: (-MOUNT_BOUND_MM, MOUNT_BOUND_MM) for p in (f"a{n}", f"a{n + 1}", f"d{n + 1}")
