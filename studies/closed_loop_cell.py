@@ -20,6 +20,11 @@ is ``calibrated``, every identified parameter is within 3 std of the truth,
 and the verification is within 1.2 times the reference's.
 
     MPLBACKEND=Agg python studies/closed_loop_cell.py [--seed 0] [--out paper_figures]
+    python studies/closed_loop_cell.py --cells 8 --seed 0 --out DIR   # random cells
+
+``--cells N`` runs the loop on N cells drawn by :func:`random_cell` (other mounts,
+sphere layouts, noise levels, the small 640 x 480 / 40-pose setting or the study's)
+and prints the table: verdict, max |error/std|, verification ratios.
 """
 
 from __future__ import annotations
@@ -333,10 +338,76 @@ def figure(res, path):
     fig.savefig(path, dpi=120)
 
 
+#: The small setting of tests/test_closed_loop_cell.py: a 640 x 480 camera, 40 poses.
+SMALL = {"n_calib": 8, "n_handeye": 20, "n_locate": 4, "n_poses": 40, "n_pairs": 8,
+         "candidates": 40, "pair_candidates": 80}
+
+
+def small_camera():
+    return Camera.ideal(f=800.0, width=640, height=480, dist=(-0.05, 0.02, 0.0, 0.0))
+
+
+def random_cell(seed):
+    """The settings of a cell nobody tuned for: a mount 1-10 mm and 0.5-5 deg off, 3-5
+    spheres anywhere in the arm's cell (at least 80 mm apart), the images' noise and the
+    robot's repeatability times 0.5-2, the small or the study's camera and campaign."""
+    rng = np.random.default_rng(10_000 + seed)
+    n = int(rng.integers(3, 6))
+    spheres = {}
+    while len(spheres) < n:
+        c = np.array([rng.uniform(380, 540), rng.uniform(-160, 160), rng.uniform(-180, -80)])
+        if all(np.linalg.norm(c - v) >= 80 for v in spheres.values()):
+            spheres[f"S{len(spheres) + 1}"] = c.tolist()
+    kw = {"seed": seed, "spheres": spheres, "noise": float(rng.uniform(0.5, 2.0)),
+          "mount": (float(rng.uniform(1, 10)), float(rng.uniform(0.5, 5)))}
+    if rng.uniform() < 0.5:
+        kw.update(camera=small_camera(), **SMALL)
+    return kw
+
+
+def _row(res) -> dict:
+    z = res["loop"]["z"]
+    worst = max(z, key=lambda k: abs(z[k]))
+    st = res["settings"]
+    return {"seed": res["seed"], "camera": st["camera"], "poses": st["n_poses"],
+            "mount": f"{st['mount'][0]:.1f} mm / {st['mount'][1]:.1f} deg",
+            "spheres": len(st["spheres"]), "noise": st["noise"], "verdict": res["loop"]["verdict"],
+            "max_z": abs(z[worst]), "worst": worst, "n_z": len(z),
+            "gauge": res["ratio"]["gauge_mean_mm"], "configuration": res["ratio"]["configuration_mean_mm"],
+            "held": res["held"], "time_s": res["time_s"]}
+
+
+def table(rows) -> str:
+    out = ["| seed | camera | poses | mount off | spheres | noise | verdict | max abs z (of n) "
+           "| gauge ratio | config. ratio | held |", "|" + "---|" * 11]
+    for r in rows:
+        out.append(f"| {r['seed']} | {r['camera']} | {r['poses']} | {r['mount']} | {r['spheres']} "
+                   f"| {r['noise']:.2f} | {r['verdict']} | {r['max_z']:.2f} {r['worst']} "
+                   f"({r['n_z']}) | {r['gauge']:.2f} | {r['configuration']:.2f} | {r['held']} |")
+    return "\n".join(out)
+
+
 def main(argv=None):
-    args = parse(__doc__, argv)
-    res = run(args.seed)
+    args = parse(__doc__, argv, cells=(int, 0, "also run this many random cells (random_cell), "
+                                       "seeds --seed.. --seed+N-1; writes closed_loop_cells.json"))
     out = Path(args.out)
+    if args.cells:
+        rows = []
+        for k in range(args.cells):
+            kw = random_cell(args.seed + k)
+            try:
+                rows.append(_row(run(**kw)))
+            except (ValueError, SystemExit) as exc:  # a cell the loop cannot run counts
+                rows.append({"seed": kw["seed"], "camera": "-", "poses": "-", "mount": "-",
+                             "spheres": len(kw["spheres"]), "noise": kw["noise"],
+                             "verdict": f"failed: {exc}", "max_z": float("nan"), "worst": "",
+                             "n_z": 0, "gauge": float("nan"), "configuration": float("nan"),
+                             "held": False, "time_s": 0.0})
+            print(table(rows[-1:]).splitlines()[-1], flush=True)
+        (out / "closed_loop_cells.json").write_text(json.dumps(rows, indent=1))
+        print(table(rows))
+        return
+    res = run(args.seed)
     (out / "closed_loop_cell.json").write_text(json.dumps(res, indent=1))
     figure(res, out / "closed_loop_cell.png")
     h, lp, ref = res["handeye"], res["loop"], res["reference"]

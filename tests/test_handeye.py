@@ -108,3 +108,55 @@ def test_any_mount_is_held_exactly_by_the_model():
         theta = np.radians(values["theta7"])
         if abs(np.sin(theta)) > 0.2:  # a shift along the last link's x holds it
             assert abs(along) < 1e-9
+
+
+def _mount_z(r, cell, cov):
+    """Mount error over the std of covariance `cov` (6 x 6: rotation [rad], translation [mm])."""
+    dt = r.X[:3, 3] - cell.mount[:3, 3]
+    dr = _rvec(r.X[:3, :3] @ cell.mount[:3, :3].T)
+    return np.r_[dr, dt] / np.sqrt(np.diag(cov[:6, :6]))
+
+
+def test_a_focal_error_is_found_by_the_arm_s_motion(cell):
+    # the camera file's fx, fy are 0.3 % short (a hand-held calibration's error): held, the
+    # mount is D df/f (~1.5 mm) off along the optical axis, far outside its std; refined
+    # under the file's std, the focal lengths and the mount come back within 3 std
+    from symcal.vision.camera import Camera
+
+    rng = np.random.default_rng(4)
+    q = look_at_poses(cell.model, _board_centre(cell), (450, 600), rng, 20)
+    views = board_views(cell, q, 0.2, rng)
+    K = cell.camera.K.copy()
+    K[0, 0] *= 0.997
+    K[1, 1] *= 0.997
+    wrong = Camera(K, cell.camera.dist, cell.camera.width, cell.camera.height)
+    held = hand_eye(views, wrong, cell.model)
+    assert _difference(held.X, cell.mount)[1] > 1.0
+    assert np.max(np.abs(_mount_z(held, cell, held.cov))) > 10
+    r = hand_eye(views, wrong, cell.model, focal_std=(5.0, 5.0))
+    assert np.all(np.abs(_mount_z(r, cell, r.cov)) < 3)
+    assert _difference(r.X, cell.mount)[1] < 0.2
+    for i, k in ((0, "fx"), (1, "fy")):
+        assert abs(r.camera.K[i, i] - cell.camera.K[i, i]) < 3 * r.std[k]
+        assert r.std[k] < 1.0  # the views fix it better than the file's 5 px
+
+
+def test_the_arm_s_uncertainty_reaches_the_mount_s_std():
+    # the true arm is off the one the hand-eye uses by errors drawn from a covariance: the
+    # views' std alone is far too small; with the covariance propagated it holds the error
+    model = load_model("tx60")
+    names = ["a2", "d4", "theta5", "alpha4", "d5"]
+    sd = np.array([0.2, 0.2, 0.03, 0.03, 0.2])
+    dev = dict(zip(names, np.random.default_rng(7).normal(0, sd)))
+    cell = simulated_cell(model, _camera(), board_from_spec("chessboard:9x6:25"), {},
+                          deviations=dev, seed=3)
+    rng = np.random.default_rng(2)
+    views = board_views(cell, look_at_poses(model, _board_centre(cell), (450, 600), rng, 20),
+                        0.2, rng)
+    cov = {"names": names, "matrix": np.diag(sd ** 2).tolist()}
+    r = hand_eye(views, cell.camera, model, model.nominal_vector(), arm_cov=cov)
+    z_views = _mount_z(r, cell, r.extra["cov_views"])
+    z = _mount_z(r, cell, r.cov)
+    assert np.max(np.abs(z_views)) > 5, z_views
+    assert np.all(np.abs(z) < 3), z
+    assert r.std["x"] > 3 * r.extra["std_views"]["x"]

@@ -34,12 +34,17 @@ def cmd_camera_handeye(args) -> int:
                                      views_from_images, write_handeye_json)
 
     model = load_model(args.model)
-    arm, p_file = model, None
+    arm, p_file, arm_cov = model, None, None
+    focal_std = _focal_std(args)
     if args.result or args.calibrated:
         from ._common import _calibrated
 
         arm, _, _ = _calibrated(args, model)  # the flange of the calibrated arm
         p_file = arm.nominal_vector()
+        if args.result:
+            from ..fit.result import result_from_json
+
+            arm_cov = result_from_json(args.result).covariance  # the arm's own uncertainty
     board = board_from_spec(args.board)
     camera = camera_from_file(args.camera)
     _images_exist(args.images)
@@ -47,37 +52,30 @@ def cmd_camera_handeye(args) -> int:
     views, failed = views_from_images(args.images, joints, board, camera)
     for why in failed:
         _warn(why)
-    r = hand_eye(views, camera, model, p_file, corner_noise=args.corner_noise)
+    r = hand_eye(views, camera, model, p_file, corner_noise=args.corner_noise,
+                 focal_std=focal_std, arm_cov=arm_cov)
     data = handeye_to_dict(r, arm, Chain(model).tool_transform())
     tool, sd = data["tool"], data["tool"]["std"]
-    print(f"{len(views)} of {len(args.images)} views; reprojection rms {r.rms_px:.3f} px "
-          f"(corner noise {r.sigma_px:.3f} px); start: {r.start} (OpenCV)")
-    print("method       rotation    translation  rms px   (against the refined mount)")
-    for m, v in sorted(r.methods.items(), key=lambda kv: kv[1]["rms_px"]):
-        print(f"  {m:<10} {v['rotation_deg']:8.4f} deg {v['translation_mm']:8.4f} mm "
-              f"{v['rms_px']:7.3f}")
-    st = r.std
-    print(f"mount: xyz {' '.join(f'{v:.3f}' for v in r.X[:3, 3])} mm ± "
-          f"{st['x']:.3f} {st['y']:.3f} {st['z']:.3f}; rotation ± {st['rx']:.4f} {st['ry']:.4f} "
-          f"{st['rz']:.4f} deg (1 std, flange frame)")
     vals = {k: v for k, v in tool.items() if k not in ("std", "along_mm")}
-    print("model: " + "  ".join(f"{k} = {v:.4f} ± {sd[k]:.4f}" for k, v in vals.items())
-          + f"; optical centre {tool['along_mm']:+.2f} mm along the axis from the tool origin")
-    if "from_nominal" in data:
-        fn = data["from_nominal"]
-        print(f"off the model's nominal tool by {fn['translation_mm']:.2f} mm and "
-              f"{fn['rotation_deg']:.3f} deg")
-    print(f"views: spread {' '.join(f'{v:.1f}' for v in r.spread_deg)} deg about the principal "
-          f"axes; condition {r.condition:.3g}")
+    _print_handeye(r, data, len(args.images))
     write_handeye_json(data, args.out)
     print(f"wrote {args.out}")
+    if args.camera_out:
+        from ..vision.calibrate import write_camera_file
+
+        write_camera_file(r.camera, args.camera_out,
+                          comment=f"{args.camera} with the focal lengths of symcal camera handeye")
+        print(f"wrote {args.camera_out}")
     if r.verdict == "poor views":
         print(f"verdict: poor views: {r.reason}")
         if args.out_model:
             _warn(f"{args.out_model} not written: the views do not determine the mount")
         return EXIT_NOT_CONVERGED
     if args.out_model:
-        cell = model_with_mount(model, vals, free_roll=r.verdict == "arm errors")
+        n = model.n_joints  # on a calibrated arm: the roll and the stand-off held by a prior
+        prior = {k: sd[k] for k in (f"theta{n + 1}", f"d{n + 1}")} if p_file is not None else None
+        cell = model_with_mount(model, vals, free_roll=p_file is None and r.verdict == "arm errors",
+                                prior=prior)
         model_to_toml(cell, args.out_model, header=(
             f"{model.name} with the camera mount of symcal camera handeye ({args.out}):\n"
             f"{len(views)} board views, rms {r.rms_px:.3f} px; std "
@@ -93,6 +91,51 @@ def cmd_camera_handeye(args) -> int:
         return EXIT_NOT_CONVERGED
     print("verdict: ok")
     return EXIT_OK
+
+
+def _print_handeye(r, data, n_images) -> None:
+    """The hand-eye step's table: methods, mount, model values, views, focal lengths."""
+    tool, sd = data["tool"], data["tool"]["std"]
+    print(f"{len(r.per_view_rms_px)} of {n_images} views; reprojection rms {r.rms_px:.3f} px "
+          f"(corner noise {r.sigma_px:.3f} px); start: {r.start} (OpenCV)")
+    print("method       rotation    translation  rms px   (against the refined mount)")
+    for m, v in sorted(r.methods.items(), key=lambda kv: kv[1]["rms_px"]):
+        print(f"  {m:<10} {v['rotation_deg']:8.4f} deg {v['translation_mm']:8.4f} mm "
+              f"{v['rms_px']:7.3f}")
+    st = r.std
+    print(f"mount: xyz {' '.join(f'{v:.3f}' for v in r.X[:3, 3])} mm ± "
+          f"{st['x']:.3f} {st['y']:.3f} {st['z']:.3f}; rotation ± {st['rx']:.4f} {st['ry']:.4f} "
+          f"{st['rz']:.4f} deg (1 std, flange frame, the arm's uncertainty in it)")
+    vals = {k: v for k, v in tool.items() if k not in ("std", "along_mm")}
+    print("model: " + "  ".join(f"{k} = {v:.4f} ± {sd[k]:.4f}" for k, v in vals.items())
+          + f"; optical centre {tool['along_mm']:+.2f} mm along the axis from the tool origin")
+    if "from_nominal" in data:
+        fn = data["from_nominal"]
+        print(f"off the model's nominal tool by {fn['translation_mm']:.2f} mm and "
+              f"{fn['rotation_deg']:.3f} deg")
+    print(f"views: spread {' '.join(f'{v:.1f}' for v in r.spread_deg)} deg about the principal "
+          f"axes; condition {r.condition:.3g}")
+    if "focal" in data:
+        f = data["focal"]
+        print(f"focal lengths: fx {f['fx']:.3f} ± {f['fx_std']:.3f}  fy {f['fy']:.3f} ± "
+              f"{f['fy_std']:.3f} px (camera file {f['fx'] - f['fx_change']:.3f}, "
+              f"{f['fy'] - f['fy_change']:.3f}): measure the spheres with --camera-out's file")
+
+
+def _focal_std(args):
+    """``--focal-std FX [FY]`` [px] as a pair, None when not given; checked."""
+    import math
+
+    if args.focal_std is None:
+        if args.camera_out:
+            raise InputError("--camera-out needs --focal-std (the focal lengths are refined "
+                             "only with their std)")
+        return None
+    v = list(args.focal_std)
+    if len(v) > 2 or not all(math.isfinite(x) and x > 0 for x in v):
+        raise InputError(f"--focal-std: expected one or two positive std [px] (fx, fy), got "
+                         f"{' '.join(map(str, v))}")
+    return (v[0], v[-1])
 
 
 def cmd_locate(args) -> int:
@@ -186,12 +229,19 @@ def add_parsers(sub) -> None:
                                     "calibrated arm (the second pass)")
     s.add_argument("--calibrated", help="calibrated model TOML (instead of --result)")
     s.add_argument("--force", action="store_true", help="use a result that is not 'calibrated'")
+    s.add_argument("--focal-std", type=float, nargs="+", metavar="PX",
+                   help="std of the camera file's fx [fy] [px], as camera calibrate prints "
+                        "them: the focal lengths are refined with the mount (the arm's motion "
+                        "fixes the scale that puts the camera along its axis)")
+    s.add_argument("--camera-out", help="camera file to write with the refined focal lengths "
+                                        "(measure the spheres with it)")
     s.add_argument("--corner-noise", type=float, default=0.3, metavar="PX",
                    help="corner noise of a sharp board [px] the views are judged at (default "
                         "0.3); more scatter than twice it: verdict 'arm errors'")
     s.set_defaults(func=cmd_camera_handeye,
                    files=FileRoles(inputs=("camera", "joints", "images", "result", "calibrated"),
-                                   outputs=("out", "out_model"), positional=("images",)))
+                                   outputs=("out", "out_model", "camera_out"),
+                                   positional=("images",)))
     s = sub.add_parser("locate", help="sphere centres in the base frame from a few images each "
                                       "(the nominal arm, the hand-eye mount)")
     s.add_argument("--model", required=True, help="robot model (its arm, nominal)")

@@ -308,25 +308,39 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
     x_scale = np.r_[[1e-3] * 3, [1.0] * 3, [1e-3] * 3, [1.0] * 3]
     sol = least_squares(_residuals, zero, args=(X0, Y0, Finv, views, camera), method="lm",
                         x_scale=x_scale)
-    fun = lambda u, Fi: _residuals(u, X0, Y0, Fi, views, camera)  # noqa: E731
-    if focal_std is not None:  # the prior's rows in the corners' units (their noise)
-        w = float(np.sqrt(np.mean(sol.fun ** 2))) * camera.K[[0, 1], [0, 1]] / np.asarray(
-            focal_std, float)
-        fun = lambda u, Fi: np.r_[_residuals(u, X0, Y0, Fi, views, camera), w * u[12:]]  # noqa
-        sol = least_squares(lambda u: fun(u, Finv), np.r_[sol.x, 0.0, 0.0], method="lm",
-                            x_scale=np.r_[x_scale, 1e-3, 1e-3])
+    sol, fun = _with_focal(sol, X0, Y0, Finv, views, camera, focal_std, x_scale)
     X, Y = _apply(X0, Y0, sol.x)
     names, C = arm_covariance(model, arm_cov if p_file is not None else None)
     cov_arm = propagate_arm(fun, sol.x, sol.jac, model, p_file, q, names, C)
     out = _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise,
                      cov_arm)
     out.camera = camera
+    out.extra["camera_in"] = camera.K
     if focal_std is not None:
         K = camera.K.copy()
         K[0, 0] *= 1.0 + sol.x[12]
         K[1, 1] *= 1.0 + sol.x[13]
         out.camera = Camera(K, camera.dist, camera.width, camera.height)
     return out
+
+
+def _with_focal(sol, X0, Y0, Finv, views, camera, focal_std, x_scale):
+    """The refinement again with the focal lengths free under their prior (`focal_std`
+    [px], its rows weighted by the corners' rms), or as it is; and its residual function
+    ``fun(u, Finv)``."""
+    from scipy.optimize import least_squares
+
+    def fun(u, Fi):
+        r = _residuals(u, X0, Y0, Fi, views, camera)
+        return r if focal_std is None else np.r_[r, w * u[12:]]
+
+    if focal_std is None:
+        return sol, fun
+    w = float(np.sqrt(np.mean(sol.fun ** 2))) * camera.K[[0, 1], [0, 1]] / np.asarray(
+        focal_std, float)
+    sol = least_squares(lambda u: fun(u, Finv), np.r_[sol.x, 0.0, 0.0], method="lm",
+                        x_scale=np.r_[x_scale, 1e-3, 1e-3])
+    return sol, fun
 
 
 def _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise,

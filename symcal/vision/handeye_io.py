@@ -13,7 +13,10 @@ first, then ``mount`` (the camera frame in the flange frame: ``matrix``
 ``along``: where the optical centre lies on the optical axis from the tool
 origin [mm], 0 but where :func:`symcal.kinematics.frames.mount_in_model` says), ``board`` (its frame in
 the base frame), the reprojection figures, the views' spread and condition
-and every OpenCV method against the refined mount.
+and every OpenCV method against the refined mount; with ``--focal-std``,
+``focal`` (the refined ``fx, fy`` [px], their std and the change from the
+camera file). The mount's std holds the arm's uncertainty (the result's
+covariance, ``--result``).
 """
 
 from __future__ import annotations
@@ -228,6 +231,12 @@ def handeye_to_dict(result, model, nominal_tool=None) -> dict:
            "mount_covariance": {"order": ["rx", "ry", "rz", "x", "y", "z"],
                                 "units": "rad, mm (flange frame)",
                                 "matrix": result.cov[:6, :6].tolist()}}
+    if result.camera is not None and "fx" in result.std:
+        K0, K = np.asarray(result.extra.get("camera_in", result.camera.K)), result.camera.K
+        out["focal"] = {"fx": float(K[0, 0]), "fy": float(K[1, 1]),
+                        "fx_std": result.std["fx"], "fy_std": result.std["fy"],
+                        "fx_change": float(K[0, 0] - K0[0, 0]),
+                        "fy_change": float(K[1, 1] - K0[1, 1])}
     if nominal_tool is not None:
         from .handeye import _difference
 
