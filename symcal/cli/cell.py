@@ -119,7 +119,7 @@ def _print_handeye(r, data, n_images) -> None:
         f = data["focal"]
         print(f"focal lengths: fx {f['fx']:.3f} ± {f['fx_std']:.3f}  fy {f['fy']:.3f} ± "
               f"{f['fy_std']:.3f} px (camera file {f['fx'] - f['fx_change']:.3f}, "
-              f"{f['fy'] - f['fy_change']:.3f}): measure the spheres with --camera-out's file")
+              f"{f['fy'] - f['fy_change']:.3f}; --camera-out writes them)")
 
 
 def _focal_std(args):
