@@ -16,22 +16,22 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "studies"))
 def test_loop_from_an_unknown_cell():
     import closed_loop_cell as L
 
-    from symcal.vision.camera import Camera
-
-    cam = Camera.ideal(f=800.0, width=640, height=480, dist=(-0.05, 0.02, 0.0, 0.0))
-    res = L.run(0, camera=cam, n_calib=8, n_handeye=20, n_locate=4, n_poses=40, n_pairs=8,
-                candidates=40, pair_candidates=80)
+    res = L.run(0, camera=L.small_camera(), **L.SMALL)
     assert res["handeye"]["verdict"] == "arm errors"  # the first pass, on the nominal arm
     last = res["passes"][-1]
-    assert last["verdict"] == "ok" and last["moved_std"] < 1.0  # the alternation converged
+    assert last["verdict"] != "poor views" and last["moved_std"] < 1.0  # the alternation stops
+    # the hand-eye's mount on the calibrated arm, against the truth, within 3 of its std
+    # (the arm's covariance and the focal lengths' in it)
+    assert max(map(abs, last["mount_z"].values())) < 3, last["mount_z"]
+    # the focal lengths from the arm's motion: within 3 of their std of the true camera's
+    assert abs(last["fx_error_px"]) < 3 * last["std"]["fx"]
+    # the issue's targets (a 640 x 480 camera, 20 hand-eye views, 40 poses): calibrated,
+    # every parameter within 3 std of the truth (the roll and the stand-off too), the
+    # verification within 1.2 times the same images' with the true mount
     assert res["loop"]["verdict"] == "calibrated"
-    # The issue's targets are 3 std and 1.2x; at these small settings (a 640 x 480 camera,
-    # 20 hand-eye views, 40 poses) the loop measured 4.0 std (a6) and 1.29-1.56x against
-    # the same images solved with the true mount: not held. These bounds guard what holds.
-    z = np.array(list(res["loop"]["z"].values()))
-    assert np.all(np.abs(z) < 6), res["loop"]["z"]
+    z = res["loop"]["z"]
+    assert {"theta7", "d7", "a6"} <= set(z)
+    assert max(map(abs, z.values())) < 3, z
     for k in ("gauge_mean_mm", "configuration_mean_mm"):
-        assert res["ratio"][k] <= 2.0, (k, res["ratio"])
-    # against the first solve (the mount found on the nominal arm), the passes gain
-    assert res["loop"]["verification"]["gauge_mean_mm"] < \
-        0.5 * res["first_solve"]["verification"]["gauge_mean_mm"]
+        assert res["ratio"][k] <= 1.2, (k, res["ratio"])
+    assert res["held"]
