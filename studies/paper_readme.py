@@ -322,7 +322,22 @@ def _camera_cell(f: Path) -> str:
             "measure, solve, hand-eye on the calibrated arm and solve until the mount stops, "
             "verify; against the same images solved with the true mount "
             "(docs/howto/camera_cell.md).\n\n| step | figure |\n|---|---|\n"
-            + "".join(f"| {a} | {b} |\n" for a, b in rows))
+            + "".join(f"| {a} | {b} |\n" for a, b in rows) + _camera_cells(f))
+
+
+def _camera_cells(f: Path) -> str:
+    rows = _load(f, "closed_loop_cells")
+    if not rows:
+        return ""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from closed_loop_cell import table
+
+    return ("\nCells nobody tuned for (`python studies/closed_loop_cell.py --cells "
+            f"{len(rows)}`: random mounts, sphere layouts, noise, the small or the study's "
+            "camera; the ratios against the same images solved with the true mount):\n\n"
+            + table(rows) + "\n")
 
 
 def _closed_loop(f: Path) -> str:

@@ -160,3 +160,19 @@ def test_the_arm_s_uncertainty_reaches_the_mount_s_std():
     assert np.max(np.abs(z_views)) > 5, z_views
     assert np.all(np.abs(z) < 3), z
     assert r.std["x"] > 3 * r.extra["std_views"]["x"]
+
+
+@pytest.mark.parametrize("extra, word", [(["--camera-out", "c2.yaml"], "--focal-std"),
+                                         (["--focal-std", "-1"], "positive"),
+                                         (["--focal-std", "1", "1", "1"], "one or two")])
+def test_focal_options_are_checked(tmp_path, capsys, monkeypatch, extra, word):
+    from symcal.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    for f in ("cam.yaml", "j.csv", "a.png"):
+        (tmp_path / f).write_text("x")
+    rc = main(["camera", "handeye", "--model", "tx60", "--camera", "cam.yaml", "--board",
+               "chessboard:9x6:25", "--joints", "j.csv", "a.png", "--out", "he.json", *extra])
+    err = capsys.readouterr().err
+    assert rc == 2 and word in err and "Traceback" not in err
+    assert not (tmp_path / "he.json").exists()
