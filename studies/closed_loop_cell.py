@@ -312,6 +312,8 @@ def _references(out, nominal, values, truth, camp, camp_calibrate):
                     "max_abs_z": float(max(map(abs, z_ref.values())))}
     ver, ref = out["loop"]["verification"], out["reference"]["verification"]
     out["ratio"] = {k: ver[k] / ref[k] for k in ver}
+    ref_c = out["reference_calibrate_camera"]["verification"]
+    out["ratio_calibrate_camera"] = {k: ver[k] / ref_c[k] for k in ver}
     out["held"] = bool(out["loop"]["verdict"] == "calibrated" and out["loop"]["max_abs_z"] < 3
                        and all(v <= 1.2 for k, v in out["ratio"].items() if "mean" in k))
 
@@ -374,6 +376,9 @@ def _row(res) -> dict:
             "spheres": len(st["spheres"]), "noise": st["noise"], "verdict": res["loop"]["verdict"],
             "max_z": abs(z[worst]), "worst": worst, "n_z": len(z),
             "gauge": res["ratio"]["gauge_mean_mm"], "configuration": res["ratio"]["configuration_mean_mm"],
+            "gauge_vs_calibrate_camera": res["ratio_calibrate_camera"]["gauge_mean_mm"],
+            "configuration_vs_calibrate_camera":
+                res["ratio_calibrate_camera"]["configuration_mean_mm"],
             "held": res["held"], "time_s": res["time_s"]}
 
 
@@ -413,7 +418,8 @@ def main(argv=None):
     h, lp, ref = res["handeye"], res["loop"], res["reference"]
     print(f"mount off nominal: {res['mount_off_nominal']['translation_mm']:.2f} mm, "
           f"{res['mount_off_nominal']['rotation_deg']:.2f} deg")
-    print(f"camera calibrate: rms {res['camera']['rms_px']:.3f} px")
+    print(f"camera calibrate: rms {res['camera']['rms_px']:.3f} px, fx "
+          f"{res['camera']['fx_error_px']:+.2f} px off (std {res['camera']['fx_std_px']:.2f})")
     print(f"handeye: {h['verdict']}, error {h['translation_error_mm']:.4f} mm, "
           f"{h['rotation_error_deg']:.4f} deg from {h['views']} rendered views")
     for g, v in res["locate"].items():
@@ -422,12 +428,17 @@ def main(argv=None):
     print(f"pose file: {res['pose_file']}")
     for k, p in enumerate(res["passes"]):
         print(f"pass {k + 2}: hand-eye {p['verdict']} on the calibrated arm (moved {p['moved_std']:.1f}"
-              f" std), solve max |error/std| {p['max_abs_z']:.2f}")
+              f" std; mount max |error/std| {max(map(abs, p['mount_z'].values())):.2f}, views' "
+              f"std alone {max(map(abs, p['mount_z_views_only'].values())):.1f}; fx "
+              f"{p['fx_error_px']:+.3f} px off the true camera), solve max |error/std| "
+              f"{p['max_abs_z']:.2f}")
     print(f"loop: {lp['verdict']}, max |error/std| {lp['max_abs_z']:.2f}; reference: "
           f"{ref['verdict']}, max |error/std| {ref['max_abs_z']:.2f}")
     for k, v in res["ratio"].items():
         print(f"  {k}: {lp['verification'][k]:.4f} mm vs {ref['verification'][k]:.4f} mm "
               f"(ratio {v:.2f})")
+    for k, v in res["ratio_calibrate_camera"].items():
+        print(f"  {k} against the true mount measured with camera calibrate's file: ratio {v:.2f}")
     print(f"held: {res['held']} ({res['time_s']:.0f} s)")
 
 
