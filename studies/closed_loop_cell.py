@@ -402,10 +402,10 @@ def main(argv=None):
             kw = random_cell(args.seed + k)
             try:
                 rows.append(_row(run(**kw)))
-            except (ValueError, SystemExit) as exc:  # a cell the loop cannot run counts
+            except (Exception, SystemExit) as exc:  # noqa: BLE001 - a cell that fails counts
                 rows.append({"seed": kw["seed"], "camera": "-", "poses": "-", "mount": "-",
                              "spheres": len(kw["spheres"]), "noise": kw["noise"],
-                             "verdict": f"failed: {exc}", "max_z": float("nan"), "worst": "",
+                             "verdict": f"failed: {type(exc).__name__}: {str(exc)[:60]}", "max_z": float("nan"), "worst": "",
                              "n_z": 0, "gauge": float("nan"), "configuration": float("nan"),
                              "held": False, "time_s": 0.0})
             print(table(rows[-1:]).splitlines()[-1], flush=True)

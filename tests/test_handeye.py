@@ -176,3 +176,20 @@ def test_focal_options_are_checked(tmp_path, capsys, monkeypatch, extra, word):
     err = capsys.readouterr().err
     assert rc == 2 and word in err and "Traceback" not in err
     assert not (tmp_path / "he.json").exists()
+
+
+def test_a_chessboard_found_from_its_other_end_is_turned_back(cell):
+    # a board turned by more than 90 deg in the image has its corners found from the other
+    # end (the pattern is symmetric under a half turn): such views are reversed back
+    from symcal.vision.handeye import BoardView
+
+    rng = np.random.default_rng(0)
+    q = look_at_poses(cell.model, _board_centre(cell), (450, 600), rng, 20)
+    views = board_views(cell, q, 0.2, rng)
+    good = hand_eye(views, cell.camera, cell.model)
+    bad = [BoardView(v.name, v.q, v.object_points, v.image_points[::-1].copy())
+           if k in (3, 11) else v for k, v in enumerate(views)]
+    r = hand_eye(bad, cell.camera, cell.model)
+    assert sorted(r.extra["reversed_views"]) == sorted([views[3].name, views[11].name])
+    assert good.extra["reversed_views"] == []
+    assert _difference(r.X, good.X)[1] < 1e-6 and r.verdict == "ok"

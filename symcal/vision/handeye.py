@@ -284,13 +284,14 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
 
     from ..kinematics.chain import Chain
     from .handeye_arm import arm_covariance, propagate_arm
-    from .handeye_starts import _board_poses, _opencv_starts
+    from .handeye_starts import _board_poses, _opencv_starts, consistent_order
 
     views = list(views)
     _check_views(views, model.n_joints)
     q = np.array([v.q for v in views])
     F = Chain(model).flange_pose(q, p_file)
     Finv = [_inv(T) for T in F]
+    views, flipped = consistent_order(views, F, camera)
     target2cam = _board_poses(views, camera)
     starts = _opencv_starts(F, target2cam, methods)
     if not starts:
@@ -314,6 +315,7 @@ def hand_eye(views, camera: Camera, model, p_file=None, methods=METHODS,
     cov_arm = propagate_arm(fun, sol.x, sol.jac, model, p_file, q, names, C)
     out = _summarise(sol, X, Y, views, camera, F, starts, rms, best, model, corner_noise,
                      cov_arm)
+    out.extra["reversed_views"] = flipped
     out.camera = camera
     out.extra["camera_in"] = camera.K
     if focal_std is not None:

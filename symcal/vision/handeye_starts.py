@@ -51,3 +51,54 @@ def _board_poses(views, camera):
             raise InputError(f"{v.name}: the board's pose could not be found (solvePnP)")
         out.append(_T(_rot(rv), tv))
     return out
+
+
+def _angle(R) -> float:
+    return float(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1)))
+
+
+def _symmetric(P) -> bool:
+    """The corners are a centrally symmetric grid listed in order (a whole chessboard):
+    reversing the list is the board turned by 180 deg about its centre."""
+    s = P + P[::-1]
+    return len(P) > 1 and bool(np.allclose(s, s[0], atol=1e-6))
+
+
+def consistent_order(views, F, camera):
+    """The views with their corners in one order.
+
+    A chessboard's corners are found from either end when the board appears
+    turned by more than 90 deg in the image (its pattern is symmetric under a
+    half turn), and a view whose order is reversed puts the board half a turn
+    away from the others: no mount fits them all. The rotation angle of a
+    motion is the same seen from the flange and from the camera (``A X = X B``
+    conjugates it), so each view keeps the order (as found, or reversed) whose
+    camera motion from the first view turns by the flange's angle. Views whose
+    corners are not a whole symmetric grid (ChArUco ids are unique) are kept.
+
+    Returns
+    -------
+    views : list of BoardView
+    flipped : list of str
+        The names of the views whose order was reversed.
+    """
+    from .handeye import BoardView
+
+    C = _board_poses(views, camera)
+    out, flipped = [views[0]], []
+    for j in range(1, len(views)):
+        v = views[j]
+        if not _symmetric(v.object_points):
+            out.append(v)
+            continue
+        a = _angle(F[0][:3, :3].T @ F[j][:3, :3])
+        w = BoardView(v.name, v.q, v.object_points[::-1].copy(), v.image_points)
+        Cw = _board_poses([w], camera)[0]
+        b = _angle(C[0][:3, :3] @ C[j][:3, :3].T)
+        bw = _angle(C[0][:3, :3] @ Cw[:3, :3].T)
+        if abs(bw - a) < abs(b - a):
+            out.append(w)
+            flipped.append(v.name)
+        else:
+            out.append(v)
+    return out, flipped
