@@ -72,9 +72,11 @@ def consistent_order(views, F, camera):
     half turn), and a view whose order is reversed puts the board half a turn
     away from the others: no mount fits them all. The rotation angle of a
     motion is the same seen from the flange and from the camera (``A X = X B``
-    conjugates it), so each view keeps the order (as found, or reversed) whose
-    camera motion from the first view turns by the flange's angle. Views whose
-    corners are not a whole symmetric grid (ChArUco ids are unique) are kept.
+    conjugates it), so each view takes the order (as found, or reversed) whose
+    camera motions to the other views turn by the flange's angles (the median
+    over the others: a motion near 90 deg, which a half turn leaves near 90,
+    does not decide it), until no view changes. Views whose corners are not a
+    whole symmetric grid (ChArUco ids are unique) keep theirs.
 
     Returns
     -------
@@ -84,21 +86,22 @@ def consistent_order(views, F, camera):
     """
     from .handeye import BoardView
 
-    C = _board_poses(views, camera)
-    out, flipped = [views[0]], []
-    for j in range(1, len(views)):
-        v = views[j]
-        if not _symmetric(v.object_points):
-            out.append(v)
-            continue
-        a = _angle(F[0][:3, :3].T @ F[j][:3, :3])
-        w = BoardView(v.name, v.q, v.object_points[::-1].copy(), v.image_points)
-        Cw = _board_poses([w], camera)[0]
-        b = _angle(C[0][:3, :3] @ C[j][:3, :3].T)
-        bw = _angle(C[0][:3, :3] @ Cw[:3, :3].T)
-        if abs(bw - a) < abs(b - a):
-            out.append(w)
-            flipped.append(v.name)
-        else:
-            out.append(v)
-    return out, flipped
+    n = len(views)
+    sym = [_symmetric(v.object_points) for v in views]
+    alt = [BoardView(v.name, v.q, v.object_points[::-1].copy(), v.image_points) if s else v
+           for v, s in zip(views, sym)]
+    R = [[T[:3, :3] for T in _board_poses(vs, camera)] for vs in (views, alt)]
+    a = np.array([[_angle(F[i][:3, :3].T @ F[j][:3, :3]) for j in range(n)] for i in range(n)])
+    order = [0] * n
+    for _ in range(n):
+        changed = False
+        for j in np.flatnonzero(sym):
+            cost = [np.median([abs(a[i, j] - _angle(R[order[i]][i] @ R[o][j].T))
+                               for i in range(n) if i != j]) for o in (0, 1)]
+            o = int(np.argmin(cost))
+            changed |= o != order[j]
+            order[j] = o
+        if not changed:
+            break
+    return ([alt[j] if order[j] else views[j] for j in range(n)],
+            [views[j].name for j in range(n) if order[j]])
