@@ -76,12 +76,16 @@ class PriorGroups:
     names: tuple
     index: tuple
     start: tuple
+    #: decision-vector indices and sds [mm, deg] of the measured priors (held, not rescaled)
+    fixed: tuple = ((), ())
 
     def precision(self, scales, x_to_file, nx: int) -> np.ndarray:
         """Prior precision of every decision variable for group `scales` [mm, deg]."""
         p = np.zeros(nx)
         for idx, s in zip(self.index, scales):
             p[idx] = (x_to_file[idx] / s) ** 2
+        idx, sd = (np.asarray(v, int if k == 0 else float) for k, v in enumerate(self.fixed))
+        p[idx] = (x_to_file[idx] / sd) ** 2
         return p
 
 
@@ -104,17 +108,20 @@ def prior_groups(model, names) -> PriorGroups | None:
     percentage point.)
     """
     names = list(names)
+    measured = set(model.prior_measured)  # a measurement's sd, not a tolerance: held
     out_names, out_idx, out_start = [], [], []
     for group in ("length", "angle", "harmonic", "compliance"):
-        idx = np.array([k for k, n in enumerate(names)
-                        if n in model.prior and group_of(model, n) == group], int)
+        idx = np.array([k for k, n in enumerate(names) if n in model.prior
+                        and n not in measured and group_of(model, n) == group], int)
         if len(idx):
             out_names.append(group)
             out_idx.append(idx)
             out_start.append(float(np.mean([model.prior[names[k]] for k in idx])))
     if not out_names:
-        return None
-    return PriorGroups(tuple(out_names), tuple(out_idx), tuple(out_start))
+        return None  # only measured priors (or none): the declared prior as it is
+    held = [k for k, n in enumerate(names) if n in model.prior and n in measured]
+    return PriorGroups(tuple(out_names), tuple(out_idx), tuple(out_start),
+                       (tuple(held), tuple(float(model.prior[names[k]]) for k in held)))
 
 
 @dataclass(frozen=True)

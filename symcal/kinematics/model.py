@@ -151,6 +151,9 @@ class RobotModel:
         adds ``(deviation / sd)^2 / 2`` to its objective: a MAP estimate that
         keeps weakly seen directions near nominal. Empty by default; the
         reported standard deviations are those of the data alone.
+        ``prior_measured`` names those whose sd is a measurement (the hand-eye
+        step's std of the camera mount), not a tolerance: the evidence loop
+        holds them at their sd instead of rescaling them.
     tool_kind : {"frame", "point"}
         ``point``: only the tool origin matters (a ball or probe tip; its
         offset from the last joint frame is ``a_n, a_{n+1}, d_{n+1}`` when
@@ -185,6 +188,7 @@ class RobotModel:
     terms: dict = field(default_factory=dict)
     masses: tuple = ()
     joint_types: tuple = ()
+    prior_measured: tuple = ()
 
     def __post_init__(self):
         nominal = np.array(self.nominal, dtype=float)

@@ -162,7 +162,7 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     per = bounds.get("parameter", {})
     if not isinstance(per, dict):
         raise ModelError("expected a table {name = [lower, upper]}", file, "bounds.parameter")
-    prior = _prior_from_table(data.get("prior"), model, file)
+    prior, measured = _prior_from_table(data.get("prior"), model, file)
     for pname, pair in per.items():
         key = f"bounds.parameter.{pname}"
         if pname not in model.identified:
@@ -174,6 +174,7 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
             raise ModelError(f"bounds [{lo}, {hi}] must enclose 0 (the nominal value)", file, key)
         overrides[pname] = (lo, hi)
     model = replace(model, bound_overrides=overrides, prior=prior, tool_kind=tool_kind,
+                    prior_measured=measured,
                     masses=_masses_from_tables(data.get("mass"), n, file))
     return _nongeometric_from_table(data.get("nongeometric"), model, file)
 
@@ -256,12 +257,12 @@ def _nongeometric_from_table(table, model, file) -> RobotModel:
     return replace(model, prior={**model.prior, **sds})
 
 
-def _prior_from_table(table, model, file) -> dict:
-    """``[prior]``: ``length``/``angle`` sd for every identified parameter, ``parameter``
-    overrides (``name = sd``, or 0 for no prior on it)."""
+def _prior_from_table(table, model, file) -> tuple:
+    """``(prior, measured)``: ``length``/``angle`` sd for every identified parameter, ``parameter``
+    overrides (``name = sd``, 0: none), ``measured`` (names whose sd is a measurement)."""
     if table is None:
-        return {}
-    _check_keys(table, {"length", "angle", "parameter"}, file, "prior")
+        return {}, ()
+    _check_keys(table, {"length", "angle", "parameter", "measured"}, file, "prior")
     out = {}
     for name in model.identified:
         if parse_term(name):
@@ -282,22 +283,15 @@ def _prior_from_table(table, model, file) -> dict:
             raise ModelError("a prior sd must be positive (or 0 for none)", file, "prior")
         if sd == 0:
             del out[name]
-    return out
+    measured = table.get("measured", [])
+    if not isinstance(measured, list) or any(k not in out for k in measured):
+        raise ModelError("expected a list of parameters with a prior sd", file, "prior.measured")
+    return out, tuple(measured)
 
 
 def model_from_toml(path) -> RobotModel:
-    """Read a model TOML file.
-
-    Parameters
-    ----------
-    path : str or path
-        The model TOML (lengths in mm, angles in degrees; see the file formats reference).
-
-    Raises
-    ------
-    ModelError
-        With the file and the key for every malformed or missing entry.
-    """
+    """Read a model TOML file `path` (lengths in mm, angles in degrees; see the file formats
+    reference). Raises :class:`ModelError` with the file and the key of a malformed entry."""
     path = Path(path)
     try:
         text = path.read_bytes().decode("utf-8")
@@ -371,8 +365,9 @@ def model_to_toml(model: RobotModel, path, header: str = "") -> None:
         lines += [f"{k} = [{_fmt(lo)}, {_fmt(hi)}]" for k, (lo, hi) in model.bound_overrides.items()]
     prior = {k: v for k, v in model.prior.items() if k in model.identified and not parse_term(k)}
     if prior:
-        lines += ["", "# Gaussian prior sd of the deviations [mm or deg] (a MAP solve)",
-                  "[prior.parameter]"]
+        m = ", ".join(f'"{k}"' for k in model.prior_measured if k in prior)  # measurements
+        lines += ["", "# Gaussian prior sd of the deviations [mm or deg] (a MAP solve)"] + (
+            ["[prior]", f"measured = [{m}]", ""] if m else []) + ["[prior.parameter]"]
         lines += [f"{k} = {_fmt(v)}" for k, v in prior.items()]
     if model.terms:
         lines += ["", "# joint-error terms: joint j's angle + h<j>s<k> sin(k q_j) + h<j>c<k> "

@@ -179,7 +179,7 @@ def model_with_mount(model, values: dict, name: str | None = None, free_roll: bo
     sees weakly or not at all (the roll ``theta<n+1>``, ``d<n+1>`` along the
     axis) are identified too, held by that Gaussian prior about the hand-eye
     value instead of fixed at it: their uncertainty then reaches every
-    parameter's std (solve with ``--prior fixed``).
+    parameter's std (``prior_measured``: the evidence holds them at that std).
     """
     model = model.with_deviations({k: v - model.value(k) for k, v in values.items()},
                                   name=name or model.name)
@@ -194,7 +194,8 @@ def model_with_mount(model, values: dict, name: str | None = None, free_roll: bo
     if prior:
         extra = [k for k in prior if k not in model.identified]
         model = replace(model.with_identified(list(model.identified) + extra),
-                        prior={**model.prior, **{k: float(v) for k, v in prior.items()}})
+                        prior={**model.prior, **{k: float(v) for k, v in prior.items()}},
+                        prior_measured=tuple(dict.fromkeys((*model.prior_measured, *prior))))
     model = replace(model, bound_overrides={k: v for k, v in model.bound_overrides.items()
                                             if k in model.identified})
     wide = {p: (-MOUNT_BOUND_MM, MOUNT_BOUND_MM) for p in (f"a{n}", f"a{n + 1}", f"d{n + 1}")
