@@ -14,8 +14,9 @@ DOC = Path(__file__).resolve().parents[1] / "docs" / "howto" / "camera_cell.md"
 
 def test_the_guide_runs_as_written(tmp_path):
     commands = run_document(DOC, tmp_path)
-    assert [c.split()[1] for _, c, _ in commands] == ["example-cell", "camera", "camera",
-                                                      "locate", "plan"]
+    assert [c.split()[1] for _, c, _ in commands] == [
+        "example-cell", "camera", "camera", "locate", "plan", "example-cell", "measure",
+        "solve", "camera", "measure", "solve"]
     # the hand-eye on the nominal arm says the arm is off, and writes the start
     assert json.loads((tmp_path / "handeye.json").read_text())["verdict"] == "arm errors"
     assert (tmp_path / "cell.toml").exists()
@@ -30,8 +31,12 @@ def test_the_guide_runs_as_written(tmp_path):
     data = json.loads((tmp_path / "poses.json").read_text())
     assert data["below_margin"] == [] and data["approaches"] >= 4
     assert (tmp_path / "poses_images.csv").exists()
+    # the simulated robot's images measured, and one round on the calibrated arm: calibrated
+    assert json.loads((tmp_path / "result2.json").read_text())["verdict"] == "calibrated"
+    he2 = json.loads((tmp_path / "handeye2.json").read_text())
+    assert he2["verdict"] == "arm errors" and (tmp_path / "cam2.yaml").exists()
 
 
-def test_the_guide_fences_untested_commands_as_console():
+def test_every_step_of_the_guide_is_a_command_that_runs():
     text = DOC.read_text()
-    assert "```console" in text and len(shell_commands(DOC)) == 5
+    assert len(shell_commands(DOC)) == 11

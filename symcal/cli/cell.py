@@ -196,8 +196,13 @@ def cmd_locate(args) -> int:
 
 
 def cmd_example_cell(args) -> int:
-    from ..sim.cell_example import write_cell_example
+    from ..sim.cell_example import record_planned_images, write_cell_example
 
+    if args.record:
+        written = record_planned_images(args.record, args.out, args.seed)
+        print(f"wrote {len(written)} images in {args.out}/: the example cell's robot ran "
+              f"{args.record}")
+        return EXIT_OK
     written = write_cell_example(args.out, args.seed)
     print(f"wrote {len(written)} files in {args.out}/: board/ (hand-held chessboard views), "
           "handeye/ and handeye_joints.csv (the board seen from the robot), locate/ and "
@@ -260,4 +265,6 @@ def add_parsers(sub) -> None:
                        "board views, hand-eye views and sphere views with their joints")
     s.add_argument("--out", default=".", help="folder to write into (default: the current one)")
     s.add_argument("--seed", type=int, default=0, help="seed of the cell and the noise")
-    s.set_defaults(func=cmd_example_cell, files=FileRoles(folders=("out",)))
+    s.add_argument("--record", metavar="POSES.csv", help="the example cell's robot runs this "
+                   "pose file of plan --poses-out: its images into --out (the same --seed)")
+    s.set_defaults(func=cmd_example_cell, files=FileRoles(inputs=("record",), folders=("out",)))

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["write_cell_example", "CELL_SPHERES"]
+__all__ = ["write_cell_example", "record_planned_images", "CELL_SPHERES"]
 
 #: The example's true sphere centres [mm].
 CELL_SPHERES = {"S1": [420.0, -120.0, -150.0], "S2": [420.0, 120.0, -150.0],
@@ -56,25 +56,78 @@ def _hand_held(cell, rng, n):
     return out
 
 
+def _example_cell(seed: int):
+    """``(nominal model, the true cell, the arm's deviations)`` of the example (`seed`)."""
+    from ..kinematics.model_toml import load_model
+    from ..vision.boards import board_from_spec
+    from ..vision.camera import Camera
+    from .cell import simulated_cell
+    from .truth import paper_deviations
+
+    model = load_model("tx60")
+    camera = Camera.ideal(f=800.0, width=640, height=480, dist=(-0.06, 0.03, 0.0004, -0.0003))
+    arm = {k: v for k, v in paper_deviations().items() if not k.endswith("7")}
+    cell = simulated_cell(model, camera, board_from_spec("chessboard:9x6:25"), CELL_SPHERES,
+                          deviations=arm, seed=seed + 100)
+    return model, cell, arm
+
+
+def record_planned_images(poses_csv, folder, seed: int = 0) -> list:
+    """The example cell's robot runs a plan: an image of every row of `poses_csv` (the
+    ``*_images.csv`` of ``plan --poses-out``, what ``measure --poses`` reads) saved in
+    `folder` under its name. A point row sees its sphere where it truly stands; a
+    gauge pair's first sphere stands where the true camera looks (its planned stand-off), the
+    second the gauge's length from it towards where the camera looks then."""
+    import csv
+
+    import cv2
+
+    from ..errors import InputError
+    from ..vision.render import render_sphere
+
+    _, cell, _ = _example_cell(seed)
+    with open(poses_csv, newline="") as fh:
+        rows = [r for r in csv.DictReader(x for x in fh if not x.startswith("#"))]
+    if not rows or not {"q1", "group", "kind", "length", "image"} <= set(rows[0]):
+        raise InputError(f"{poses_csv}: not the image poses of symcal plan --poses-out (its "
+                         "*_images.csv: image,kind,group,q1..qn,length)")
+    rows = [r for r in rows if r.get("role", "measure") == "measure"]
+    n = cell.model.n_joints
+    q = np.array([[float(r[f"q{i + 1}"]) for i in range(n)] for r in rows])
+    T = cell.camera_pose(q)
+    far = np.array([float(r.get("standoff_mm") or 300.0) for r in rows])
+    P = T[:, :3, 3] + T[:, :3, 2] * far[:, None]  # where the true camera looks
+    for k, r in enumerate(rows):
+        if r["kind"] == "point":
+            P[k] = cell.spheres[r["group"]]
+    for g in dict.fromkeys(r["group"] for r in rows if r["kind"] == "distance"):
+        i, j = [k for k, r in enumerate(rows) if r["group"] == g][:2]
+        u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
+        P[j] = P[i] + float(rows[i]["length"]) * u
+    rng = np.random.default_rng(seed + 7)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    written = []
+    for k, r in enumerate(rows):
+        c = T[k, :3, :3].T @ (P[k] - T[k, :3, 3]) + rng.normal(0, 0.02, 3)  # repeatability
+        img = render_sphere(cell.camera, c, cell.diameter, noise_sigma=2.0, blur_sigma=0.6,
+                            rng=rng)
+        written.append(folder / r["image"])
+        cv2.imwrite(str(written[-1]), img)
+    return written
+
+
 def write_cell_example(folder, seed: int = 0, n_calib: int = 10, n_handeye: int = 16,
                        n_locate: int = 4) -> list:
     """Write the example (see the module) into `folder`; returns the paths written."""
     import cv2
 
     from ..kinematics.chain import Chain
-    from ..kinematics.model_toml import load_model
-    from ..vision.boards import board_from_spec
-    from ..vision.camera import Camera
-    from .cell import board_images, look_at_poses, simulated_cell, sphere_images
-    from .truth import paper_deviations
+    from .cell import board_images, look_at_poses, sphere_images
 
     folder = Path(folder)
     rng = np.random.default_rng(seed)
-    model = load_model("tx60")
-    camera = Camera.ideal(f=800.0, width=640, height=480, dist=(-0.06, 0.03, 0.0004, -0.0003))
-    arm = {k: v for k, v in paper_deviations().items() if not k.endswith("7")}
-    cell = simulated_cell(model, camera, board_from_spec("chessboard:9x6:25"), CELL_SPHERES,
-                          deviations=arm, seed=seed + 100)
+    model, cell, arm = _example_cell(seed)
     written = []
     for sub, images in (("board", _hand_held(cell, rng, n_calib)),):
         (folder / sub).mkdir(parents=True, exist_ok=True)
