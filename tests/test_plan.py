@@ -251,7 +251,11 @@ def test_failed_relaxation_falls_back_with_warnings(tmp_path, monkeypatch, capsy
     def broken(self, *a, **k):
         raise cvxpy.error.SolverError(f"{k.get('solver')} broke")
 
+    def broken_data(self, solver, *a, **k):  # SCS runs staged (symcal._interrupt.solve_conic)
+        raise cvxpy.error.SolverError(f"{solver} broke")
+
     monkeypatch.setattr(cvxpy.Problem, "solve", broken)
+    monkeypatch.setattr(cvxpy.Problem, "get_problem_data", broken_data)
     (tmp_path / "s.csv").write_text(SPHERES)
     assert main(["plan", "--model", "tx60", "--spheres", str(tmp_path / "s.csv"), "--n-poses", "30",
                  "--pairs", "6", "--out", str(tmp_path / "p.csv"),
