@@ -46,7 +46,8 @@ from symcal.measurements.campaign import Campaign
 from symcal.planning.candidates import CandidateSettings
 from symcal.planning.plan import PlanSettings, plan_campaign
 from symcal.planning.poses import pose_file_rows
-from symcal.sim.cell import board_images, look_at_poses, simulated_cell
+from symcal.sim.cell import (board_images, gauge_far_ends, hand_held_pose, look_at_poses,
+                             simulated_cell)
 from symcal.sim.examples import EXAMPLE_CAMERA
 from symcal.sim.truth import paper_deviations
 from symcal.use.verify import verify_parameters
@@ -70,18 +71,9 @@ SPHERES = {"S1": [420.0, -120.0, -150.0], "S2": [420.0, 120.0, -150.0],
 
 def calibrate_step(cell, rng, n):
     """Hand-held board views (tilts 15-40 deg) -> the camera."""
-    import cv2
-
-    x0, y0, x1, y1 = cell.board.extent()
-    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
     images = []
     for k in range(n):
-        axis = rng.normal(size=3)
-        axis[2] *= 0.3
-        rv = axis / np.linalg.norm(axis) * np.radians(rng.uniform(15, 40))
-        R = cv2.Rodrigues(rv)[0]
-        tv = np.array([rng.uniform(-20, 20), rng.uniform(-15, 15), rng.uniform(520, 600)]) \
-            - R @ centre
+        rv, tv = hand_held_pose(cell.board, rng, xy=(20.0, 15.0), z=(520.0, 600.0))
         images.append((f"cal{k}", render_board(cell.camera, cell.board, rv, tv, supersample=2,
                                                 noise=cell.extra.get("noise", 1.0), rng=rng)))
     return calibrate_camera(images, cell.board, progress=False)
@@ -159,10 +151,7 @@ def campaign_step(cell, camera, model, spheres, st, cs, rng):
     P = np.einsum("nij,nj->ni", T[:, :3, :3], c.xyz) + T[:, :3, 3]  # where the model looks
     for g in c.sphere_groups:
         P[(c.group == g) & (c.kind == "point")] = cell.spheres[g]
-    for g in np.unique(c.group[c.kind == "distance"]):
-        i, j = np.nonzero(c.group == g)[0]
-        u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
-        P[j] = P[i] + c.length[i] * u  # the gauge has its length exactly
+    P = gauge_far_ends(P, c.kind, c.group, c.length)  # the gauge has its length exactly
     images = _render(cell, c.q, P, rng)
 
     def remeasure(cam):

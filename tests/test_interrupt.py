@@ -36,6 +36,29 @@ sys.exit(main(sys.argv[2:]))
 """
 
 
+def _interrupted(tmp_path, harness, args, wait, settle):
+    """Run ``symcal ARGS`` under `harness` (which touches a marker when the solver starts),
+    send SIGINT `settle` s after the marker (the solver would iterate for minutes):
+    ``(process, stderr, seconds from the signal to the exit)``."""
+    marker = tmp_path / "marker"
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.Popen([sys.executable, "-c", harness, str(marker), *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        t0 = time.monotonic()
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() - t0 < wait, proc.communicate()
+            time.sleep(0.05)
+        time.sleep(settle)
+        t_int = time.monotonic()
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=30)
+        return proc, err, time.monotonic() - t_int
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
 def test_ctrl_c_inside_ipopt_is_an_interrupt(tmp_path, noisy_campaign):
     from symcal.measurements.campaign_csv import campaign_to_csv
 
@@ -43,26 +66,9 @@ def test_ctrl_c_inside_ipopt_is_an_interrupt(tmp_path, noisy_campaign):
     out, cal, plot = tmp_path / "r.json", tmp_path / "cal.toml", tmp_path / "r.png"
     for p in (out, cal, plot):
         p.write_text(f"the good {p.name}")
-    marker = tmp_path / "marker"
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen(
-        [sys.executable, "-c", HARNESS, str(marker), "solve", "--model", "tx60", "--data",
-         str(tmp_path / "c.csv"), "--out", str(out), "--model-out", str(cal), "--plot",
-         str(plot), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-        text=True)
-    try:
-        t0 = time.monotonic()
-        while not marker.exists():
-            assert proc.poll() is None and time.monotonic() - t0 < 60, proc.communicate()
-            time.sleep(0.05)
-        time.sleep(0.3)  # well inside IPOPT, which would iterate for minutes
-        t_int = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        stopped_s = time.monotonic() - t_int
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    args = ["solve", "--model", "tx60", "--data", str(tmp_path / "c.csv"), "--out", str(out),
+            "--model-out", str(cal), "--plot", str(plot), "--quiet"]
+    proc, err, stopped_s = _interrupted(tmp_path, HARNESS, args, wait=60, settle=0.3)
     assert proc.returncode == 130, err
     assert err.strip().splitlines()[-1] == "symcal: interrupted", err
     assert "Traceback" not in err and "not converged" not in err, err
@@ -127,27 +133,10 @@ def test_ctrl_c_inside_scs_is_an_interrupt(tmp_path):
     out, rep = tmp_path / "plan.csv", tmp_path / "plan.json"
     for p in (out, rep):
         p.write_text(f"the good {p.name}")
-    marker = tmp_path / "marker"
-    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
-    proc = subprocess.Popen(
-        [sys.executable, "-c", SCS_HARNESS, str(marker), "plan", "--model", "tx60",
-         "--spheres", str(tmp_path / "s.csv"), "--n-poses", "20", "--pairs", "2", "--out",
-         str(out), "--report", str(rep), "--candidates", "6", "--pair-candidates", "10",
-         "--random-draws", "1"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
-        text=True)
-    try:
-        t0 = time.monotonic()
-        while not marker.exists():
-            assert proc.poll() is None and time.monotonic() - t0 < 120, proc.communicate()
-            time.sleep(0.05)
-        time.sleep(0.5)  # inside SCS, which would iterate for minutes
-        t_int = time.monotonic()
-        proc.send_signal(signal.SIGINT)
-        _, err = proc.communicate(timeout=30)
-        stopped_s = time.monotonic() - t_int
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    args = ["plan", "--model", "tx60", "--spheres", str(tmp_path / "s.csv"), "--n-poses", "20",
+            "--pairs", "2", "--out", str(out), "--report", str(rep), "--candidates", "6",
+            "--pair-candidates", "10", "--random-draws", "1"]
+    proc, err, stopped_s = _interrupted(tmp_path, SCS_HARNESS, args, wait=120, settle=0.5)
     assert proc.returncode == 130, err
     assert err.strip().splitlines()[-1] == "symcal: interrupted", err
     assert "Traceback" not in err and "SCS failed" not in err, err

@@ -20,7 +20,8 @@ from ..kinematics.frames import camera_frames_looking_at, mount_in_model
 from ..kinematics.model import RobotModel
 
 __all__ = ["Cell", "simulated_cell", "look_at_poses", "board_views", "board_images",
-           "sphere_in_camera", "sphere_images"]
+           "sphere_in_camera", "sphere_images", "hand_held_pose",
+           "gauge_far_ends"]
 
 
 @dataclass
@@ -201,3 +202,32 @@ def sphere_images(cell: Cell, name: str, q, noise: float = 2.0, blur: float = 0.
     rng = rng or np.random.default_rng(0)
     return [render_sphere(cell.camera, c, cell.diameter, noise_sigma=noise, blur_sigma=blur,
                           rng=rng) for c in sphere_in_camera(cell, name, q)]
+
+
+def hand_held_pose(board, rng, xy=(15.0, 10.0), z=(540.0, 600.0)):
+    """``(rvec, tvec)`` of a hand-held view of `board`: tilted 15-40 deg about a random, mostly
+    in-plane axis, its centre up to `xy` [mm] off the optical axis at `z` [mm]."""
+    import cv2
+
+    x0, y0, x1, y1 = board.extent()
+    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
+    axis = rng.normal(size=3)
+    axis[2] *= 0.3
+    rv = axis / np.linalg.norm(axis) * np.radians(rng.uniform(15, 40))
+    R = cv2.Rodrigues(rv)[0]
+    tv = np.array([rng.uniform(-xy[0], xy[0]), rng.uniform(-xy[1], xy[1]),
+                   rng.uniform(*z)]) - R @ centre
+    return rv, tv
+
+
+def gauge_far_ends(P, kind, group, length) -> np.ndarray:
+    """`P` (m, 3) [mm] with the second point of every gauge pair (``distance`` rows, one
+    group each) moved to the gauge's `length` from the first, towards where it was: the
+    gauge has its length exactly."""
+    P = np.array(P, float)
+    kind, group = np.asarray(kind), np.asarray(group)
+    for g in dict.fromkeys(group[kind == "distance"]):
+        i, j = np.flatnonzero((group == g) & (kind == "distance"))[:2]
+        u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
+        P[j] = P[i] + float(length[i]) * u
+    return P

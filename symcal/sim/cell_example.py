@@ -38,19 +38,12 @@ def _joints_csv(path, names, q, groups=None):
 
 
 def _hand_held(cell, rng, n):
-    import cv2
-
     from ..vision.boards import render_board
+    from .cell import hand_held_pose
 
-    x0, y0, x1, y1 = cell.board.extent()
-    centre = np.array([(x0 + x1) / 2, (y0 + y1) / 2, 0.0])
     out = []
     for _ in range(n):
-        axis = rng.normal(size=3)
-        axis[2] *= 0.3
-        rv = axis / np.linalg.norm(axis) * np.radians(rng.uniform(15, 40))
-        tv = np.array([rng.uniform(-15, 15), rng.uniform(-10, 10), rng.uniform(540, 600)]) \
-            - cv2.Rodrigues(rv)[0] @ centre
+        rv, tv = hand_held_pose(cell.board, rng)
         out.append(render_board(cell.camera, cell.board, rv, tv, supersample=2, noise=1.0,
                                 rng=rng))
     return out
@@ -84,6 +77,7 @@ def record_planned_images(poses_csv, folder, seed: int = 0) -> list:
 
     from ..errors import InputError
     from ..vision.render import render_sphere
+    from .cell import gauge_far_ends
 
     _, cell, _ = _example_cell(seed)
     with open(poses_csv, newline="") as fh:
@@ -100,10 +94,8 @@ def record_planned_images(poses_csv, folder, seed: int = 0) -> list:
     for k, r in enumerate(rows):
         if r["kind"] == "point":
             P[k] = cell.spheres[r["group"]]
-    for g in dict.fromkeys(r["group"] for r in rows if r["kind"] == "distance"):
-        i, j = [k for k, r in enumerate(rows) if r["group"] == g][:2]
-        u = (P[j] - P[i]) / np.linalg.norm(P[j] - P[i])
-        P[j] = P[i] + float(rows[i]["length"]) * u
+    P = gauge_far_ends(P, [r["kind"] for r in rows], [r["group"] for r in rows],
+                       [float(r["length"] or "nan") for r in rows])
     rng = np.random.default_rng(seed + 7)
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
