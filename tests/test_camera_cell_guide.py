@@ -40,3 +40,35 @@ def test_the_guide_runs_as_written(tmp_path):
 def test_every_step_of_the_guide_is_a_command_that_runs():
     text = DOC.read_text()
     assert len(shell_commands(DOC)) == 11
+
+
+def test_an_interrupted_recording_leaves_the_folder_as_it_was(tmp_path, monkeypatch, capsys):
+    """example-cell --record writes its images together at the end: Ctrl-C after two images
+    is exit 130 with no image written and the good one already there untouched."""
+    import cv2
+
+    from symcal.cli.main import main
+
+    q = "0,10,90,0,45,0"
+    (tmp_path / "p.csv").write_text("image,kind,group,q1,q2,q3,q4,q5,q6,length\n" + "".join(
+        f"step{k:03d}.png,point,S{k % 4 + 1},{q},\n" for k in range(1, 6)))
+    (tmp_path / "images").mkdir()
+    (tmp_path / "images" / "step001.png").write_text("the good one")
+    calls, real = [], cv2.imwrite
+
+    def imwrite(path, img):
+        calls.append(path)
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        return real(path, img)
+
+    monkeypatch.setattr(cv2, "imwrite", imwrite)
+    assert main(["example-cell", "--record", str(tmp_path / "p.csv"), "--out",
+                 str(tmp_path / "images")]) == 130
+    assert "interrupted" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "images").iterdir()) == ["step001.png"]
+    assert (tmp_path / "images" / "step001.png").read_text() == "the good one"
+    monkeypatch.setattr(cv2, "imwrite", real)
+    assert main(["example-cell", "--record", str(tmp_path / "p.csv"), "--out",
+                 str(tmp_path / "images")]) == 0
+    assert len(list((tmp_path / "images").glob("step*.png"))) == 5

@@ -196,14 +196,16 @@ def cmd_locate(args) -> int:
 
 
 def cmd_example_cell(args) -> int:
+    from .._io import staged_folder
     from ..sim.cell_example import record_planned_images, write_cell_example
 
+    with staged_folder(args.out) as stage:  # the files appear together, at the end of the run
+        written = (record_planned_images(args.record, stage, args.seed) if args.record
+                   else write_cell_example(stage, args.seed))
     if args.record:
-        written = record_planned_images(args.record, args.out, args.seed)
         print(f"wrote {len(written)} images in {args.out}/: the example cell's robot ran "
               f"{args.record}")
         return EXIT_OK
-    written = write_cell_example(args.out, args.seed)
     print(f"wrote {len(written)} files in {args.out}/: board/ (hand-held chessboard views), "
           "handeye/ and handeye_joints.csv (the board seen from the robot), locate/ and "
           "locate_joints.csv (views of each sphere), cell_truth.json")
