@@ -43,7 +43,7 @@ were run after, at those thresholds)::
         --model-error 0 --seed 3
 
     python studies/group_outliers.py [--draws 300] [--moved-draws 60] [--sigma 0.05,0.1]
-        [--model-error 0.15] [--checks] [--compare] [--seed 0] [--out paper_figures]
+        [--model-error 0.15] [--coupled 0.5] [--checks] [--seed 0] [--out paper_figures]
 """
 
 from __future__ import annotations
@@ -67,14 +67,26 @@ SHARED = Path(os.environ.get("SYMCAL_MUKCA")
 #: gear-error amplitude sd [deg] per mm of model error: 0.1 mm at 0.01 deg (the median
 #: residual RMS of 16 draws at no seating noise was 0.104 mm)
 DEG_PER_MM = 0.1
+#: The share of the model error's variance (in the joint angles) that follows the other
+#: joints' angles (:func:`gear_error`'s `coupled`), out of reach of any joint-error term.
+COUPLED = 0.5
 
 
-def gear_error(q, amp):
+def gear_error(q, amp, coupled=None):
     """The joint angle error [deg], shape like `q` (n, joints): ``amp`` is (joints, 3, 2):
-    amplitude [deg] and phase [rad] of orders 1..3."""
+    amplitude [deg] and phase [rad] of orders 1..3 of each joint's own angle (what symcal's
+    harmonic terms model, up to their order); ``coupled`` (joints, joints, 2), optional:
+    amplitude [deg] and phase of ``sin(q_i - q_j + phase)``, an error of joint ``j`` that
+    follows the other joints' angles ``i`` (a load or a cable that pulls with the
+    configuration), which no joint-error term of symcal's models."""
     k = np.arange(1, 4)
     ang = np.radians(q)[:, :, None] * k + amp[None, :, :, 1]
-    return np.sum(amp[None, :, :, 0] * np.sin(ang), 2)
+    out = np.sum(amp[None, :, :, 0] * np.sin(ang), 2)
+    if coupled is not None:
+        r = np.radians(q)
+        cross = r[:, :, None] - r[:, None, :] + coupled[None, :, :, 1]  # [n, i, j]
+        out = out + np.sum(coupled[None, :, :, 0] * np.sin(cross), 1)
+    return out
 
 
 def walk(q, rng):
@@ -88,7 +100,8 @@ def walk(q, rng):
     return np.array(order)
 
 
-def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.3):
+def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.3,
+         coupled=COUPLED):
     """One campaign and the name of what is wrong in it (None when clean)."""
     devs = {n: rng.normal(0, 0.05 if model.is_angle(n) else 0.2) for n in model.identified}
     true = model.with_deviations(devs)
@@ -100,12 +113,17 @@ def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.
         q[r] = q[r][walk(q[r], rng)]
     T = Chain(true).tool_pose(np.nan_to_num(q))
     level = model_error * np.exp(rng.uniform(np.log(0.5), np.log(2.0)))
-    amp = np.stack([rng.normal(0, DEG_PER_MM * level, (model.n_joints, 3)),
-                    rng.uniform(0, 2 * np.pi, (model.n_joints, 3))], -1)
+    nj = model.n_joints
+    amp = np.stack([rng.normal(0, DEG_PER_MM * level * np.sqrt(1 - coupled), (nj, 3)),
+                    rng.uniform(0, 2 * np.pi, (nj, 3))], -1)
+    # the coupled part: (joints - 1) terms a joint instead of 3, the same variance in all
+    cpl = np.stack([rng.normal(0, DEG_PER_MM * level * np.sqrt(coupled * 3 / max(nj - 1, 1)),
+                               (nj, nj)) * (1 - np.eye(nj)),
+                    rng.uniform(0, 2 * np.pi, (nj, nj))], -1)
     ok = c.kind == "contact"
     rec = q.copy()
     for _ in range(4):  # the encoder reads rec where the joint is at rec + error(rec) = q
-        rec[ok] = q[ok] - gear_error(rec[ok], amp)
+        rec[ok] = q[ok] - gear_error(rec[ok], amp, cpl)
     xyz = np.array(c.xyz)
     wrong = None
     if kind != "clean":
@@ -132,7 +150,8 @@ def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.
 
 def scores(model, c):
     """The solve's first result (the group rule not applied: `xyz` given) and every unit's
-    scores as ``symcal solve`` judges them (the leading suspect at a fit without it)."""
+    scores as ``symcal solve`` judges them (the shift at the fit with joint-error terms, the
+    leading suspect's scatter at a fit without it)."""
     ident = Identification(model, c)
     r = ident.solve(xyz=c.xyz)
 
@@ -140,7 +159,7 @@ def scores(model, c):
         again = ident.refit_without(groups)
         return again if again.success else None
 
-    return r, unit_scores(model, r, c, refit)["units"]
+    return r, unit_scores(model, r, c, refit, shift=ident.shift_residuals())["units"]
 
 
 def is_wrong(u, wrong) -> bool:
@@ -177,16 +196,10 @@ def run(model, rng, sigma, n, args, kind):
     out = []
     for _ in range(n):
         c, wrong = draw(model, rng, sigma, args.positions, args.rows, args.model_error, kind,
-                        args.shift)
+                        args.shift, args.coupled)
         r, units = scores(model, c)
         if r.success:
             rec = record(units, wrong)
-            if args.compare:  # the shift test on the raw residuals, for comparison
-                import symcal.fit.groups as G
-                G.SHIFT_COVARIATES = False
-                raw = record(scores(model, c)[1], wrong)
-                G.SHIFT_COVARIATES = True
-                rec.update(zs_raw=raw["zs"], zs_raw_wrong=raw["zs_wrong"])
             out.append({**rec, "rms_mm": r.residuals["contact_rms_mm"]})
     return out
 
@@ -199,13 +212,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--shift", type=float, default=0.3, help="the plate's slip [mm]")
     ap.add_argument("--model-error", type=float, default=0.15,
                     help="RMS of the unabsorbed gear errors' residual [mm]; 0: none")
+    ap.add_argument("--coupled", type=float, default=COUPLED,
+                    help="the share of the model error that follows the other joints' angles")
     ap.add_argument("--checks", action="store_true", help="also another tool, mislabelled")
     ap.add_argument("--positions", type=int, default=6)
     ap.add_argument("--rows", type=int, default=30)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="paper_figures")
-    ap.add_argument("--compare", action="store_true",
-                    help="also the shift test without the joint-angle covariates")
     ap.add_argument("--rates", metavar="JSON",
                     help="print the rates of a written JSON at --z-group, --z-shift; no draws")
     ap.add_argument("--z-group", type=float, default=Z_GROUP)
@@ -249,7 +262,7 @@ def print_rates(out, zv, zs) -> dict:
 
 def write(args, rows, t0) -> dict:
     out = {"z_group": Z_GROUP, "z_shift": Z_SHIFT, "shift_mm": args.shift,
-           "model_error_mm": args.model_error, "positions": args.positions,
+           "model_error_mm": args.model_error, "coupled": args.coupled, "positions": args.positions,
            "rows_per_socket": args.rows, "seed": args.seed, "rows": rows,
            "time_s": time.time() - t0}
     Path(args.out).mkdir(parents=True, exist_ok=True)

@@ -7,29 +7,63 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from symcal.fit.groups import _null_sd_log_shift, shift_statistic
+from symcal.fit.groups import shift_statistic
 
 MUKCA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca"
 needs_data = pytest.mark.skipif(not MUKCA.is_dir(), reason="../shared/data/mukca not present")
 
 
-def test_shift_statistic_null_step_and_covariates():
+def _shift_by_loop(e):
+    """The shift statistic split by split, from the two segments' means (independent of the
+    cumulative sums symcal uses)."""
+    n, dim = e.shape
+    best = 0.0
+    for k in range(5, n - 4):
+        d = e[k:].mean(0) - e[:k].mean(0)
+        between = float(d @ d) * k * (n - k) / n
+        within = (np.sum((e - e.mean(0)) ** 2) - between) / (dim * (n - 2))
+        best = max(best, between / within)
+    return best
+
+
+def test_shift_statistic_by_loop_null_and_known_step():
     rng = np.random.default_rng(0)
-    # independent rows: a chi-square(3) at each split, its maximum over the splits; the sd
-    # of its log is the floor the rule uses
+    for n, dim in ((30, 3), (11, 2), (57, 3)):
+        e = rng.normal(size=(n, dim))
+        assert shift_statistic(e) == pytest.approx(_shift_by_loop(e), rel=1e-12)
+    # independent rows: a chi-square(3) at each split, its maximum over the splits
     t = np.array([shift_statistic(rng.normal(size=(30, 3))) for _ in range(600)])
     assert np.all(t >= 0) and 5.6 <= np.median(t) <= 7.1  # 6.33 in 2,000 draws
-    assert abs(np.std(np.log(t)) - _null_sd_log_shift(30, 1)) < 0.05
     # a step of 0.3 mm halfway at 0.05 mm noise: n/4 |d|^2 / sigma^2 = 270 (+ chi2(3))
     e = rng.normal(0, 0.05, (30, 3))
     e[15:, 0] += 0.3
     assert 200 < shift_statistic(e) < 360
-    # a drift that is linear in the joint angles is model error, not a move: with the
-    # angles it is taken out (the null again), without them it is a large "shift"
-    q = np.cumsum(rng.normal(0, 0.05, (30, 7)), 0)  # configurations drifting in time
-    drift = rng.normal(size=(30, 3)) * 0.02 + (q - q.mean(0)) @ rng.normal(0, 2.0, (7, 3))
-    assert shift_statistic(drift) > 25  # far above the null scan's 99% point
-    assert shift_statistic(drift, q) < 18  # the null scan's 99% point (2,000 draws)
+
+
+def test_shift_null_is_calibrated_under_drifting_rows():
+    """Rows whose coordinates drift (AR(1), lag-1 correlation 0.4, as model error does in a
+    hand-guided order): lag1_correlation measures it, and the normal score under the null at
+    that correlation exceeds its 1% and 0.1% points (2.326, 3.090) as often as it should,
+    the 0.1% in the fitted tail, in 20,000 fresh draws (binomial 3 sd: +-0.21%, +-0.067%);
+    the null of independent rows, which ignores the drift, would call far more of them
+    shifts."""
+    from scipy.signal import lfilter
+
+    from symcal.fit.groups import _normal_score, _null_shift, _shift_max, lag1_correlation
+
+    rng = np.random.default_rng(7)
+    rho, s = 0.4, np.sqrt(1 - 0.4 ** 2)
+    w = rng.standard_normal((20000, 30, 3))
+    w[:, 0] /= s
+    x = lfilter([s], [1.0, -rho], w, axis=1)
+    assert lag1_correlation(x[:100].reshape(-1, 3)) == pytest.approx(rho, abs=0.03)
+    null = _null_shift(30, 3, rho)
+    z = np.array([_normal_score(t, null) for t in _shift_max(x)])
+    assert abs(np.mean(z > 2.326) - 0.01) < 0.0021
+    assert abs(np.mean(z > 3.090) - 0.001) < 0.00067
+    white = _null_shift(30, 3, 0.0)
+    assert np.mean([_normal_score(t, white) > 3.090 for t in _shift_max(x[:2000])]) > 0.01
+    assert abs(_normal_score(float(np.median(null)), null)) < 0.05
 
 
 @needs_data

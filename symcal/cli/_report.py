@@ -22,7 +22,8 @@ def format_parameter_table(result, truth: dict | None = None) -> str:
     return "\n".join(rows)
 
 #: How :func:`symcal.fit.groups.outlying_groups` found a group, in the summary's words.
-_TEST_WORDS = {"scatter": ", in scatter", "shift": ", a mean shift in recording order"}
+_TEST_WORDS = {"scatter": " against the other groups, in scatter",
+               "shift": ", a mean shift in recording order"}
 
 
 def _summary(result) -> str:
@@ -38,7 +39,7 @@ def _summary(result) -> str:
                  + (f" (lines {', '.join(map(str, r['rejected_lines']))})" if r['rejected_lines'] else ""))
     for e in r.get("rejected_groups") or []:  # symcal.fit.groups
         parts.append(f"left out as a whole: {e['name']} ({', '.join(e['groups'])}; {e['rows']} "
-                     f"rows, {e['rms_mm']:.3g} mm RMS, z {e['z']:.1f} against the other groups"
+                     f"rows, {e['rms_mm']:.3g} mm RMS, z {e['z']:.1f}"
                      f"{_TEST_WORDS.get(e.get('test'), '')})")
     if a["n_parameters"]:
         parts.append(f"rank {a['rank']} of {a['n_parameters']}, condition number "

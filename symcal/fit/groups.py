@@ -2,40 +2,45 @@
 
 The robust rounds (:mod:`.robust`) judge each row against the scale of its own group, so a
 group whose every row is off together (a plate that moved while it was measured, a socket
-mislabelled, another tool) passes them. Here each group is judged against the other
-groups, by two scores:
+mislabelled, another tool) passes them. Here each group, and each plate position (sockets
+joined by spacing rows, their rows together), is judged by two scores:
 
 - **scatter**: the residual variance of group ``g`` [mm^2 per coordinate],
   ``v_g = sum |r_i|^2 / (k n_g - 3)`` (``k`` = 3 coordinates for contact rows, 2 for point
-  rows; 3 for the centre);
+  rows; 3 for the centre), on a log scale against the median of the other units, in units
+  of the larger of their robust spread (Rousseeuw and Croux's Qn: sockets are seated more
+  or less repeatably, and the arm's own model error differs between them) and the sampling
+  sd of the group's own score (``sqrt(2 / dof)``). Judging against the other groups makes
+  an error every group shares harmless. A group wrong as a whole pulls the fit toward
+  itself and so hides; the leading suspect is therefore scored again at a fit without its
+  position (:func:`unit_scores`).
 - **shift**: the largest mean shift between the rows before and after a split in recording
-  order (:func:`shift_statistic`), taken relative to a linear function of the joint angles,
-  so that model error, which follows the configuration, is not read as a move.
+  order (:func:`shift_statistic`): a plate that moved is a step in time. It is read at a
+  fit with the joint-error terms :data:`SHIFT_TERMS` (when the model has none): the model
+  error that follows the joints' angles drifts while a hand guides the arm, and would read
+  as a shift. What is left drifts too, less; so the score is the normal quantile of the
+  statistic's tail probability under rows that are AR(1) in recording order, at the lag-1
+  correlation the arm's groups share (:func:`_shift_scores`): an absolute score, which a
+  step in one group does not dilute by raising a spread it is judged against.
 
-Each is compared on a log scale with the median of all groups, in units of the larger of
-the groups' robust spread (Rousseeuw and Croux's Qn: sockets are seated more or less
-repeatably, and the arm's own model error differs between them) and the sampling sd of the
-group's own score under independent rows (``sqrt(2 / dof)`` for the variance,
-:func:`_null_sd_log_shift` for the shift). Judging against the other groups makes an error
-every group shares (the model's own drift) harmless. The plate positions (sockets joined by
-spacing rows) are judged the same way on their rows together, against the other positions;
-a position is named when it is an outlier, or when every one of its sockets is. A group
-wrong as a whole pulls the fit toward itself and so hides; the leading suspect is therefore
-scored again at a fit without its position (:func:`unit_scores`).
-
+A position is named when it is an outlier, or when every one of its sockets is.
 :data:`Z_GROUP` and :data:`Z_SHIFT` are calibrated in simulation by
-``studies/group_outliers.py``, on campaigns that carry model error the geometric fit cannot
-absorb (gear errors from an independent engine, at the real robots' residual level) and the
-order a hand-guided arm records its rows in: a false alarm in at most 1% of clean campaigns
+``studies/group_outliers.py``, on campaigns that carry model error from an independent
+engine at the real robots' residual level (gear errors that follow each joint's own angle,
+and errors that follow the other joints', which no joint-error term models) and the order
+a hand-guided arm records its rows in: a false alarm in at most 1% of clean campaigns
 (docs/howto/trust.md gives the figures, and the detection rates).
 """
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
-__all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "group_scatter", "outlying_groups",
-           "shift_statistic", "unit_scores", "without_groups"]
+__all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "SHIFT_TERMS", "enough_groups", "group_scatter",
+           "lag1_correlation", "outlying_groups", "shift_statistic", "unit_scores",
+           "without_groups"]
 
 #: A group whose log residual variance is this many robust sds above the groups' median is
 #: wrong as a whole (studies/group_outliers.py: the smallest of the thresholds tried with at
@@ -48,8 +53,13 @@ Z_SHIFT = 5.0
 MIN_GROUPS = 4
 #: A unit whose score is within this of its threshold is scored again at a fit without it.
 REFIT_MARGIN = 3.0
-#: Whether the shift test first takes out a linear function of the joint angles.
-SHIFT_COVARIATES = True
+#: Draws of the shift statistic's null (:func:`_null_shift`), for each group size.
+NULL_DRAWS = 4000
+#: The joint-error terms the shift test reads its residuals at when the model has none
+#: (:func:`symcal.kinematics.terms.with_terms`; the evidence scales them to what the data
+#: support): the model error that follows the joints' angles is taken out before a step in
+#: recording order is looked for.
+SHIFT_TERMS = (2, True)
 #: The shortest segment of a split in recording order [rows].
 MIN_SEGMENT = 5
 
@@ -120,7 +130,7 @@ def _positions(campaign) -> dict:
 
 
 def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
-                    z_shift: float = Z_SHIFT, refit=None) -> list:
+                    z_shift: float = Z_SHIFT, refit=None, shift=None) -> list:
     """The groups (and plate positions) wrong as a whole, worst first.
 
     Returns
@@ -131,9 +141,9 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
         contact rows, lateral for point rows), `z` the largest score, `test` which test gave
         it (``scatter``: the residual variance; ``shift``: a mean shift in recording order).
         With `refit` (see :func:`unit_scores`), the leading suspect is judged at a fit
-        without it.
+        without it; `shift`: the residuals the shift test reads (see :func:`unit_scores`).
     """
-    scores = unit_scores(model, result, campaign, refit, z_crit, z_shift)
+    scores = unit_scores(model, result, campaign, refit, z_crit, z_shift, shift)
     scatter, units = scores["scatter"], scores["units"]
 
     def over(u):
@@ -153,115 +163,178 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
 
 
 def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
-                z_shift: float = Z_SHIFT) -> dict:
+                z_shift: float = Z_SHIFT, shift: dict | None = None) -> dict:
     """Both scores of every group and plate position (the units the rule judges).
 
     A group wrong as a whole pulls the fit, which spreads its error over the other groups
     and hides it. With `refit` (``refit(groups) -> Result or None``: the same solve without
-    `groups`), the unit nearest to a threshold (within :data:`REFIT_MARGIN`) is therefore
-    scored again against the other groups' residuals at the fit without it (without its
-    whole plate position, when it is a socket of one), its own residuals as first fitted:
-    a clean unit scores about the same, and a unit that pulled the fit stands out from
-    groups it no longer spoils. The units left out take those scores.
+    `groups`), the unit whose scatter is nearest to its threshold (within
+    :data:`REFIT_MARGIN`) is therefore scored again against the other groups' residuals at
+    the fit without it (without its whole plate position, when it is a socket of one), its
+    own residuals as first fitted: a clean unit scores about the same, and a unit that
+    pulled the fit stands out from groups it no longer spoils. The units left out take
+    those scores. (A step in recording order is not spread by the fit: the shift is read
+    within each group.)
+
+    Parameters
+    ----------
+    shift : dict, optional
+        :func:`group_scatter` of the fit whose residuals the shift test reads (with the
+        joint-error terms :data:`SHIFT_TERMS`, :meth:`symcal.fit.identify.Identification.
+        shift_residuals`); by default the result's own.
 
     Returns
     -------
     dict
         ``scatter``: :func:`group_scatter`; ``units``: a list of ``{name, groups, kind,
-        position, z_scatter, z_shift}``, a group's or position's log residual variance and
-        log mean-shift statistic (:func:`shift_statistic`), each against the other units of
-        its kind (:func:`_robust_z`); ``refits``: ``{tuple(groups): Result}`` of the fits
-        made. Fewer than :data:`MIN_GROUPS` units of a kind: no scores (``-inf``).
+        position, z_scatter, z_shift}``: a group's or position's log residual variance
+        against the other units of its kind (:func:`_robust_z`), and the normal score of its
+        mean-shift statistic under its null (:func:`_shift_scores`); ``refits``:
+        ``{tuple(groups): Result}`` of the fits made. Fewer than :data:`MIN_GROUPS` units of
+        a kind: no scores (``-inf``).
     """
-    scatter, units = _all_scores(model, result, campaign)
+    scatter, units = _all_scores(model, result, campaign, None, shift)
     refits = {}
     scored = [u for u in units if np.isfinite(u["z_scatter"])]
-    top = max(scored, key=lambda u: _excess(u, z_crit, z_shift), default=None)
-    if refit is not None and top is not None and _excess(top, z_crit, z_shift) > -REFIT_MARGIN:
+    top = max(scored, key=lambda u: u["z_scatter"], default=None)
+    if refit is not None and top is not None and top["z_scatter"] > z_crit - REFIT_MARGIN:
         key = next((tuple(u["groups"]) for u in units if u["position"]
                     and set(top["groups"]) <= set(u["groups"])), tuple(top["groups"]))
         again = refits[key] = refit(list(key))
         if again is not None:  # the others where it did not pull them; it as it was fitted
             merged = {**group_scatter(model, again, campaign), **{g: scatter[g] for g in key}}
-            fresh = {u["name"]: u for u in _all_scores(model, None, campaign, merged)[1]}
+            fresh = {u["name"]: u for u in _all_scores(model, None, campaign, merged, shift)[1]}
             units = [fresh.get(u["name"], u) if set(u["groups"]) <= set(key) else u
                      for u in units]
     return {"scatter": scatter, "units": units, "refits": refits}
 
 
-def _all_scores(model, result, campaign, scatter=None):
+def _all_scores(model, result, campaign, scatter=None, shift=None):
     scatter = group_scatter(model, result, campaign) if scatter is None else scatter
     units = []
     for kind in ("contact", "point"):
         names = [g for g, v in scatter.items() if v[0] == kind]
-        units += _scores({g: [g] for g in names}, scatter, False)
+        units += _scores({g: [g] for g in names}, scatter, False, shift)
     positions = {p: m for p, m in _positions(campaign).items()
                  if len(m) > 1 and all(g in scatter for g in m)}
-    units += _scores(positions, scatter, True)  # a position judged on its rows together
+    units += _scores(positions, scatter, True, shift)  # a position judged on its rows together
     return scatter, units
 
 
-def shift_statistic(e, q=None, min_segment: int = MIN_SEGMENT) -> float:
+def enough_groups(campaign) -> bool:
+    """Whether a kind of rows (contact or point) has :data:`MIN_GROUPS` groups to judge."""
+    return any(len(set(campaign.group[campaign.kind == kind])) >= MIN_GROUPS
+               for kind in ("contact", "point"))
+
+
+def shift_statistic(e, min_segment: int = MIN_SEGMENT) -> float:
     """The largest mean shift between the rows before and after a split in recording order.
 
-    For a split after row ``k`` (both segments at least `min_segment` rows), the squared
-    size of the step ``1[i >= k]`` in the residuals, ``|s'^T e'|^2 / |s'|^2``, over the
-    variance per coordinate left after it, ``s^2``: a chi-square with `dim` dof at each split
-    for independent rows; the maximum over the splits is returned. With `q`, the step and
-    the residuals (``s'``, ``e'``) are first made orthogonal to a linear function of the
-    joint angles: model error the geometric fit cannot absorb is a smooth function of the
-    configuration, nearly linear over one socket's configurations, and it drifts in
-    recording order when the configurations do; a plate that moved is a step in time.
+    For a split before row ``k`` (both segments at least `min_segment` rows), the squared
+    size of the step ``1[i >= k]`` in the residuals about their mean, ``|s'^T e'|^2 /
+    |s'|^2``, over the variance per coordinate left after it: a chi-square with `dim` dof
+    at each split for independent rows; the maximum over the splits is returned.
 
     Parameters
     ----------
     e : array_like, shape (n, dim), [mm]
         A group's residuals in recording order.
-    q : array_like, shape (n, joints), [rad], optional
-        The rows' joint angles.
     """
-    e = np.asarray(e, float)
-    n, dim = e.shape
+    return float(_shift_max(np.asarray(e, float)[None], min_segment)[0])
+
+
+def _shift_max(E, min_segment: int = MIN_SEGMENT) -> np.ndarray:
+    """:func:`shift_statistic` of each of `E`'s (draws, n, dim) residual sets, by cumulative
+    sums (the step's contrast with the centred rows is the sum of the rows after it)."""
+    m, n, dim = E.shape
     k = np.arange(min_segment, n - min_segment + 1)
-    X = np.ones((n, 1))
-    if q is not None:
-        X = np.hstack([X, np.asarray(q, float) - np.mean(q, 0)])
-    U, sv, _ = np.linalg.svd(X, full_matrices=False)
-    U = U[:, sv > 1e-9 * sv[0]]
-    if len(k) == 0 or n - U.shape[1] - 1 < 2:
-        return 0.0
-    S = (np.arange(n)[:, None] >= k[None, :]).astype(float)  # the steps, one a column
-    S -= U @ (U.T @ S)
-    E = e - U @ (U.T @ e)
-    ss = np.maximum(np.sum(S ** 2, 0), 1e-12)
-    between = np.sum((S.T @ E) ** 2, 1) / ss
-    within = (np.sum(E ** 2) - between) / (dim * (n - U.shape[1] - 1))
-    return float(np.max(between / np.maximum(within, 1e-300)))
+    if len(k) == 0 or n < 4:
+        return np.zeros(m)
+    E = E - E.mean(1, keepdims=True)
+    after = np.cumsum(E[:, ::-1], 1)[:, ::-1]  # after[:, i] = sum of rows i..n-1
+    between = np.sum(after[:, k] ** 2, 2) / (k * (n - k) / n)
+    within = (np.sum(E ** 2, (1, 2))[:, None] - between) / (dim * (n - 2))
+    return np.max(between / np.maximum(within, 1e-300), 1)
 
 
-def _null_sd_log_shift(rows: float, groups: int) -> float:
-    """The sd of ``log`` of a sum of `groups` :func:`shift_statistic` of independent
-    Gaussian rows, `rows` a group: ``rows^-0.22 / sqrt(groups)``, a fit to the sds measured
-    in 2,000 draws each (0.52, 0.47, 0.43, 0.41 at 20, 30, 45, 60 rows of 3 coordinates; of
-    two groups of 20 and 30 rows, 0.39 and 0.34), within 0.02 (tests/test_groups.py checks
-    30 rows)."""
-    return float(rows) ** -0.22 / np.sqrt(groups)
+def lag1_correlation(e) -> float:
+    """The lag-1 autocorrelation of a group's residuals in recording order (about their mean,
+    pooled over the coordinates)."""
+    e = np.asarray(e, float)
+    e = e - e.mean(0)
+    den = float(np.sum(e * e))
+    return float(np.sum(e[1:] * e[:-1]) / den) if den > 0 and len(e) > 2 else 0.0
 
 
-def _scores(units: dict, scatter: dict, position: bool) -> list:
-    """Both scores of each unit (``{name: [groups]}``) against the others (see
-    :func:`unit_scores`)."""
+def _null_shift(n: int, dim: int, rho: float, draws: int = NULL_DRAWS) -> np.ndarray:
+    """Sorted :func:`shift_statistic` of `draws` residual sets of `n` rows whose coordinates
+    are stationary AR(1) in recording order with lag-1 correlation `rho` (fewer draws for
+    large groups: at most ``2e7`` numbers)."""
+    return _null_shift_cached(int(n), int(dim), int(round(100 * rho)), int(draws))
+
+
+@functools.lru_cache(maxsize=512)
+def _null_shift_cached(n, dim, rho_pct, draws):
+    from scipy.signal import lfilter
+
+    rho = rho_pct / 100.0
+    m = int(max(50, min(draws, 2e7 // max(n * dim, 1))))
+    rng = np.random.default_rng([n, dim, rho_pct, draws])  # the same null every run
+    w = rng.standard_normal((m, n, dim))
+    s = np.sqrt(1.0 - rho ** 2)
+    w[:, 0] /= s  # a stationary start
+    x = lfilter([s], [1.0, -rho], w, axis=1)
+    return np.sort(_shift_max(x))
+
+
+def _normal_score(t: float, null: np.ndarray) -> float:
+    """The standard-normal quantile of `t`'s upper-tail probability under the sorted `null`
+    draws; beyond the top tenth of them, an exponential tail fitted to it (a maximum of
+    chi-squares has one), so that scores are finite and ordered far out."""
+    from scipy.stats import norm
+
+    m = len(null)
+    q = null[int(0.9 * m)]
+    if t > q:
+        top = null[null > q]
+        p = 0.1 * np.exp(-(t - q) / max(float(np.mean(top - q)) if len(top) else 1.0, 1e-12))
+    else:
+        p = (m - np.searchsorted(null, t, side="right") + 1) / (m + 1)
+    return float(norm.isf(max(p, 1e-300)))
+
+
+def _shift_scores(units: dict, shift: dict) -> np.ndarray:
+    """Each unit's shift score: the normal score of its shift statistic (summed over its
+    groups) under independent AR(1) rows at the units' pooled lag-1 correlation (the median
+    over the groups, clipped to [0, 0.9]: the part of the model error that drifts in
+    recording order, shared by the arm's groups, is not a move)."""
+    rho = float(np.clip(np.median([lag1_correlation(shift[g][4]) for u in units.values()
+                                   for g in u]), 0.0, 0.9))
+    out = []
+    for name, groups in units.items():
+        t = sum(shift_statistic(shift[g][4]) for g in groups)
+        nulls = [_null_shift(len(shift[g][4]), shift[g][4].shape[1], rho) for g in groups]
+        if len(nulls) > 1:  # the null of the sum: independent draws of each group's
+            rng = np.random.default_rng(len(nulls))
+            m = min(len(v) for v in nulls)
+            nulls = [np.sort(sum(rng.permutation(v)[:m] for v in nulls))]
+        out.append(_normal_score(t, nulls[0]))
+    return np.array(out)
+
+
+def _scores(units: dict, scatter: dict, position: bool, shift: dict | None = None) -> list:
+    """Both scores of each unit (``{name: [groups]}``; see :func:`unit_scores`): the scatter
+    against the other units, the shift (:func:`_shift_scores`, at `shift`'s residuals, by
+    default `scatter`'s) against its null."""
     if not units:
         return []
+    shift = scatter if shift is None else shift
     names = list(units)
     dof = np.array([max(1, sum(scatter[g][2] - 3 for g in units[u])) for u in names], float)
     v = np.array([sum(scatter[g][1] for g in units[u]) for u in names]) / dof
-    t = np.array([sum(shift_statistic(scatter[g][4], scatter[g][5] if SHIFT_COVARIATES else None)
-                      for g in units[u]) for u in names])
-    rows = np.array([np.mean([scatter[g][3] for g in units[u]]) for u in names])
-    floor_t = [_null_sd_log_shift(r, len(units[u])) for r, u in zip(rows, names)]
     z_v = _robust_z(v, np.sqrt(2.0 / dof))
-    z_t = _robust_z(t, np.array(floor_t))
+    z_t = _shift_scores(units, shift) if all(g in shift for u in names for g in units[u]) \
+        else np.full(len(names), -np.inf)
     if len(units) < MIN_GROUPS:
         z_v = z_t = np.full(len(names), -np.inf)
     return [{"name": u, "groups": list(units[u]), "kind": scatter[units[u][0]][0],

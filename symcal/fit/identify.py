@@ -181,6 +181,28 @@ class Identification:
         return Identification(self.model, reduced, compiled=self.rows.compiled,
                               keep_absorbed=True)._solve(options or SolveOptions(), None, None)
 
+    def shift_residuals(self, options: SolveOptions | None = None) -> dict | None:
+        """The residuals the group test's shift reads (:func:`symcal.fit.groups.group_scatter`)
+        at a fit with the joint-error terms :data:`symcal.fit.groups.SHIFT_TERMS`, when the
+        model has none: model error that follows the joints' angles drifts in the order a
+        hand-guided arm records its rows, and is taken out before a step is looked for.
+        None (the result's own residuals) when the model has terms, a kind of rows has too
+        few groups to judge, or that fit does not converge."""
+        from ..kinematics.terms import Terms, with_terms
+        from .groups import SHIFT_TERMS, enough_groups, group_scatter
+
+        if self.model.terms or not enough_groups(self.campaign):
+            return None
+        try:
+            m = with_terms(self.model, Terms(*SHIFT_TERMS))
+            if not m.terms:  # no revolute joint to carry a term
+                return None
+            r = Identification(m, self.campaign, compiled=self.rows.compiled,
+                               keep_absorbed=True)._solve(options or SolveOptions(), None, None)
+        except InputError:  # the terms are not a model of these rows: the result's own
+            return None
+        return group_scatter(m, r, self.campaign) if r.success else None
+
     def _without_outlying_groups(self, result, options) -> Result:
         """Leave out the groups (sockets, spheres, plate positions) wrong as a whole
         (:func:`symcal.fit.groups.outlying_groups`) and solve again, naming them."""
@@ -196,7 +218,8 @@ class Identification:
                 return None
             return made[tuple(groups)] if made[tuple(groups)].success else None
 
-        bad = outlying_groups(self.model, result, self.campaign, refit=refit)
+        bad = outlying_groups(self.model, result, self.campaign, refit=refit,
+                              shift=self.shift_residuals(options))
         if not bad:
             return result
         groups = [g for e in bad for g in e["groups"]]
