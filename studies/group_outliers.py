@@ -150,16 +150,17 @@ def draw(model, rng, sigma, positions, rows, model_error, kind="clean", shift=0.
 
 def scores(model, c):
     """The solve's first result (the group rule not applied: `xyz` given) and every unit's
-    scores as ``symcal solve`` judges them (the shift at the fit with joint-error terms, the
-    leading suspect's scatter at a fit without it)."""
+    scores as ``symcal solve`` judges them (at the fit with joint-error terms, the leading
+    suspect's scatter at a fit without it)."""
     ident = Identification(model, c)
     r = ident.solve(xyz=c.xyz)
+    judge, first = ident.group_judge(r)
 
     def refit(groups):
-        again = ident.refit_without(groups)
+        again = judge.refit_without(groups)
         return again if again.success else None
 
-    return r, unit_scores(model, r, c, refit, shift=ident.shift_residuals())["units"]
+    return r, unit_scores(judge.model, first, c, refit)["units"]
 
 
 def is_wrong(u, wrong) -> bool:

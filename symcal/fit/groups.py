@@ -15,15 +15,20 @@ joined by spacing rows, their rows together), is judged by two scores:
   itself and so hides; the leading suspect is therefore scored again at a fit without its
   position (:func:`unit_scores`).
 - **shift**: the largest mean shift between the rows before and after a split in recording
-  order (:func:`shift_statistic`): a plate that moved is a step in time. It is read at a
-  fit with the joint-error terms :data:`SHIFT_TERMS` (when the model has none): the model
-  error that follows the joints' angles drifts while a hand guides the arm, and would read
-  as a shift. What is left drifts too, less; so the score is the normal quantile of the
-  statistic's tail probability under rows that are AR(1) in recording order, at the lag-1
-  correlation the arm's groups share (:func:`_shift_scores`): an absolute score, which a
-  step in one group does not dilute by raising a spread it is judged against.
+  order (:func:`shift_statistic`): a plate that moved is a step in time. The model error
+  that follows the joints' angles drifts while a hand guides the arm, and would read as a
+  shift; what is left after the joint-error terms drifts too, less. So the score is the
+  normal quantile of the statistic's tail probability under rows that are AR(1) in
+  recording order, at the lag-1 correlation the arm's groups share (:func:`_shift_scores`):
+  an absolute score, which a step in one group does not dilute by raising a spread it is
+  judged against.
 
-A position is named when it is an outlier, or when every one of its sockets is.
+Both are read at a fit with the joint-error terms :data:`JUDGE_TERMS` when the model has
+none (:meth:`symcal.fit.identify.Identification.group_judge`): the model error that follows
+the joints' angles differs from socket to socket and drifts in recording order; taken out,
+it no longer hides a group that is wrong, nor looks like one. A position is named when it
+is an outlier, or when every one of its sockets is.
+
 :data:`Z_GROUP` and :data:`Z_SHIFT` are calibrated in simulation by
 ``studies/group_outliers.py``, on campaigns that carry model error from an independent
 engine at the real robots' residual level (gear errors that follow each joint's own angle,
@@ -38,7 +43,7 @@ import functools
 
 import numpy as np
 
-__all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "SHIFT_TERMS", "enough_groups", "group_scatter",
+__all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "JUDGE_TERMS", "enough_groups", "group_scatter",
            "lag1_correlation", "outlying_groups", "shift_statistic", "unit_scores",
            "without_groups"]
 
@@ -55,11 +60,11 @@ MIN_GROUPS = 4
 REFIT_MARGIN = 3.0
 #: Draws of the shift statistic's null (:func:`_null_shift`), for each group size.
 NULL_DRAWS = 4000
-#: The joint-error terms the shift test reads its residuals at when the model has none
-#: (:func:`symcal.kinematics.terms.with_terms`; the evidence scales them to what the data
-#: support): the model error that follows the joints' angles is taken out before a step in
-#: recording order is looked for.
-SHIFT_TERMS = (2, True)
+#: The joint-error terms (harmonic order, compliance) of the fit the groups are judged at
+#: when the model has none (:meth:`symcal.fit.identify.Identification.group_judge`; the
+#: evidence scales them to what the data support): the model error that follows the
+#: joints' angles is taken out before a group is judged.
+JUDGE_TERMS = (2, True)
 #: The shortest segment of a split in recording order [rows].
 MIN_SEGMENT = 5
 
@@ -130,7 +135,7 @@ def _positions(campaign) -> dict:
 
 
 def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
-                    z_shift: float = Z_SHIFT, refit=None, shift=None) -> list:
+                    z_shift: float = Z_SHIFT, refit=None) -> list:
     """The groups (and plate positions) wrong as a whole, worst first.
 
     Returns
@@ -141,9 +146,9 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
         contact rows, lateral for point rows), `z` the largest score, `test` which test gave
         it (``scatter``: the residual variance; ``shift``: a mean shift in recording order).
         With `refit` (see :func:`unit_scores`), the leading suspect is judged at a fit
-        without it; `shift`: the residuals the shift test reads (see :func:`unit_scores`).
+        without it.
     """
-    scores = unit_scores(model, result, campaign, refit, z_crit, z_shift, shift)
+    scores = unit_scores(model, result, campaign, refit, z_crit, z_shift)
     scatter, units = scores["scatter"], scores["units"]
 
     def over(u):
@@ -163,7 +168,7 @@ def outlying_groups(model, result, campaign, z_crit: float = Z_GROUP,
 
 
 def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
-                z_shift: float = Z_SHIFT, shift: dict | None = None) -> dict:
+                z_shift: float = Z_SHIFT) -> dict:
     """Both scores of every group and plate position (the units the rule judges).
 
     A group wrong as a whole pulls the fit, which spreads its error over the other groups
@@ -176,13 +181,6 @@ def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
     those scores. (A step in recording order is not spread by the fit: the shift is read
     within each group.)
 
-    Parameters
-    ----------
-    shift : dict, optional
-        :func:`group_scatter` of the fit whose residuals the shift test reads (with the
-        joint-error terms :data:`SHIFT_TERMS`, :meth:`symcal.fit.identify.Identification.
-        shift_residuals`); by default the result's own.
-
     Returns
     -------
     dict
@@ -193,7 +191,7 @@ def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
         ``{tuple(groups): Result}`` of the fits made. Fewer than :data:`MIN_GROUPS` units of
         a kind: no scores (``-inf``).
     """
-    scatter, units = _all_scores(model, result, campaign, None, shift)
+    scatter, units = _all_scores(model, result, campaign)
     refits = {}
     scored = [u for u in units if np.isfinite(u["z_scatter"])]
     top = max(scored, key=lambda u: u["z_scatter"], default=None)
@@ -203,21 +201,21 @@ def unit_scores(model, result, campaign, refit=None, z_crit: float = Z_GROUP,
         again = refits[key] = refit(list(key))
         if again is not None:  # the others where it did not pull them; it as it was fitted
             merged = {**group_scatter(model, again, campaign), **{g: scatter[g] for g in key}}
-            fresh = {u["name"]: u for u in _all_scores(model, None, campaign, merged, shift)[1]}
+            fresh = {u["name"]: u for u in _all_scores(model, None, campaign, merged)[1]}
             units = [fresh.get(u["name"], u) if set(u["groups"]) <= set(key) else u
                      for u in units]
     return {"scatter": scatter, "units": units, "refits": refits}
 
 
-def _all_scores(model, result, campaign, scatter=None, shift=None):
+def _all_scores(model, result, campaign, scatter=None):
     scatter = group_scatter(model, result, campaign) if scatter is None else scatter
     units = []
     for kind in ("contact", "point"):
         names = [g for g, v in scatter.items() if v[0] == kind]
-        units += _scores({g: [g] for g in names}, scatter, False, shift)
+        units += _scores({g: [g] for g in names}, scatter, False)
     positions = {p: m for p, m in _positions(campaign).items()
                  if len(m) > 1 and all(g in scatter for g in m)}
-    units += _scores(positions, scatter, True, shift)  # a position judged on its rows together
+    units += _scores(positions, scatter, True)  # a position judged on its rows together
     return scatter, units
 
 
@@ -322,19 +320,16 @@ def _shift_scores(units: dict, shift: dict) -> np.ndarray:
     return np.array(out)
 
 
-def _scores(units: dict, scatter: dict, position: bool, shift: dict | None = None) -> list:
+def _scores(units: dict, scatter: dict, position: bool) -> list:
     """Both scores of each unit (``{name: [groups]}``; see :func:`unit_scores`): the scatter
-    against the other units, the shift (:func:`_shift_scores`, at `shift`'s residuals, by
-    default `scatter`'s) against its null."""
+    against the other units, the shift (:func:`_shift_scores`) against its null."""
     if not units:
         return []
-    shift = scatter if shift is None else shift
     names = list(units)
     dof = np.array([max(1, sum(scatter[g][2] - 3 for g in units[u])) for u in names], float)
     v = np.array([sum(scatter[g][1] for g in units[u]) for u in names]) / dof
     z_v = _robust_z(v, np.sqrt(2.0 / dof))
-    z_t = _shift_scores(units, shift) if all(g in shift for u in names for g in units[u]) \
-        else np.full(len(names), -np.inf)
+    z_t = _shift_scores(units, scatter)
     if len(units) < MIN_GROUPS:
         z_v = z_t = np.full(len(names), -np.inf)
     return [{"name": u, "groups": list(units[u]), "kind": scatter[units[u][0]][0],

@@ -181,50 +181,55 @@ class Identification:
         return Identification(self.model, reduced, compiled=self.rows.compiled,
                               keep_absorbed=True)._solve(options or SolveOptions(), None, None)
 
-    def shift_residuals(self, options: SolveOptions | None = None) -> dict | None:
-        """The residuals the group test's shift reads (:func:`symcal.fit.groups.group_scatter`)
-        at a fit with the joint-error terms :data:`symcal.fit.groups.SHIFT_TERMS`, when the
-        model has none: model error that follows the joints' angles drifts in the order a
-        hand-guided arm records its rows, and is taken out before a step is looked for.
-        None (the result's own residuals) when the model has terms, a kind of rows has too
-        few groups to judge, or that fit does not converge."""
+    def group_judge(self, result, options: SolveOptions | None = None):
+        """The fit the group test (:mod:`symcal.fit.groups`) reads: ``(identification,
+        result)``. When the model has no joint-error terms, a fit with the terms
+        :data:`symcal.fit.groups.JUDGE_TERMS` (the evidence scales them to what the data
+        support): model error that follows the joints' angles differs from socket to socket
+        and drifts in the order a hand-guided arm records its rows, and would read as a group
+        wrong as a whole. Otherwise (or when a kind of rows has too few groups to judge, the
+        terms are no model of these rows, or that fit does not converge): this one and
+        `result`."""
         from ..kinematics.terms import Terms, with_terms
-        from .groups import SHIFT_TERMS, enough_groups, group_scatter
+        from .groups import JUDGE_TERMS, enough_groups
 
         if self.model.terms or not enough_groups(self.campaign):
-            return None
+            return self, result
         try:
-            m = with_terms(self.model, Terms(*SHIFT_TERMS))
+            m = with_terms(self.model, Terms(*JUDGE_TERMS))
             if not m.terms:  # no revolute joint to carry a term
-                return None
-            r = Identification(m, self.campaign, compiled=self.rows.compiled,
-                               keep_absorbed=True)._solve(options or SolveOptions(), None, None)
-        except InputError:  # the terms are not a model of these rows: the result's own
-            return None
-        return group_scatter(m, r, self.campaign) if r.success else None
+                return self, result
+            judge = Identification(m, self.campaign, compiled=self.rows.compiled,
+                                   keep_absorbed=True)
+            first = judge._solve(options or SolveOptions(), None, None)
+        except InputError:
+            return self, result
+        return (judge, first) if first.success else (self, result)
 
     def _without_outlying_groups(self, result, options) -> Result:
         """Leave out the groups (sockets, spheres, plate positions) wrong as a whole
-        (:func:`symcal.fit.groups.outlying_groups`) and solve again, naming them."""
+        (:func:`symcal.fit.groups.outlying_groups`, at :meth:`group_judge`'s fit) and solve
+        again, naming them."""
         from .belongs import solved_on
         from .groups import outlying_groups
 
+        judge, first = self.group_judge(result, options)
         made = {}
 
         def refit(groups):  # the suspect judged at a fit it did not pull (groups.unit_scores)
             try:
-                made[tuple(groups)] = self.refit_without(groups, options)
+                made[tuple(groups)] = judge.refit_without(groups, options)
             except InputError:
                 return None
             return made[tuple(groups)] if made[tuple(groups)].success else None
 
-        bad = outlying_groups(self.model, result, self.campaign, refit=refit,
-                              shift=self.shift_residuals(options))
+        bad = outlying_groups(judge.model, first, self.campaign, refit=refit)
         if not bad:
             return result
         groups = [g for e in bad for g in e["groups"]]
         try:
-            again = made.get(tuple(groups)) or self.refit_without(groups, options)
+            again = (made.get(tuple(groups)) if judge is self else None) \
+                or self.refit_without(groups, options)
         except InputError as exc:  # what is left is not a campaign: say so, keep the fit
             result.warnings.append(f"groups wrong as a whole, kept (without them: {exc}): "
                                    + ", ".join(e["name"] for e in bad))
