@@ -110,3 +110,31 @@ def test_qn_scale_by_hand_and_at_gaussian_data():
     rng = np.random.default_rng(1)
     for n in (5, 8, 12, 18):  # the sd at Gaussian data: mean of 3,000 draws within 3%
         assert abs(np.mean([qn_scale(rng.normal(0, 2.0, n)) for _ in range(3000)]) / 2 - 1) < 0.03
+
+
+@needs_data
+def test_groups_are_judged_at_a_fit_with_joint_error_terms():
+    """A geometric model's groups are judged at a fit with the terms JUDGE_TERMS (its contact
+    RMS no larger than the geometric fit's, the same rows); a model with terms, or a campaign
+    with fewer than MIN_GROUPS groups of each kind, at its own fit."""
+    from symcal.analysis.selection import select_identified, synthetic_contact_campaign
+    from symcal.fit.groups import JUDGE_TERMS, MIN_GROUPS
+    from symcal.fit.identify import Identification
+    from symcal.kinematics.terms import Terms, with_terms
+    from symcal.robots.urdf import model_from_urdf
+
+    model = select_identified(model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")[0])[0]
+    c = synthetic_contact_campaign(model, n_positions=3, rows=20, seed=2, sigma=0.05)
+    ident = Identification(model, c)
+    r = ident.solve(xyz=c.xyz)
+    judge, first = ident.group_judge(r)
+    terms = with_terms(model, Terms(*JUDGE_TERMS)).terms
+    assert judge is not ident and set(judge.model.terms) == set(terms) and first.success
+    assert first.residuals["contact_rms_mm"] <= r.residuals["contact_rms_mm"] * (1 + 1e-6)
+    assert first.residuals["rows_rejected"] == r.residuals["rows_rejected"]
+    with_t = Identification(judge.model, c)
+    assert with_t.group_judge(r) == (with_t, r)
+    few = c.subset(np.flatnonzero(np.isin(c.group, ["P1/0", "P1/1", "P2/0"])))
+    assert len(set(few.group[few.kind == "contact"])) < MIN_GROUPS
+    small = Identification(model, few)
+    assert small.group_judge(r) == (small, r)

@@ -48,11 +48,13 @@ __all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "JUDGE_TERMS", "enough_groups", "
            "without_groups"]
 
 #: A group whose log residual variance is this many robust sds above the groups' median is
-#: wrong as a whole (studies/group_outliers.py: the smallest of the thresholds tried with at
-#: most 0.5% false alarms over 600 clean campaigns with model error, seed 0).
+#: wrong as a whole; and (:data:`Z_SHIFT`) a group or position whose mean-shift statistic in
+#: recording order has a normal score above this moved while it was measured. The pair is
+#: the smallest on a grid (5, 6, 7 x 3.5, 4, 4.5, 5, 5.5) with at most 0.5% false alarms over
+#: 600 clean campaigns of studies/group_outliers.py (seed 0: 0.05 and 0.1 mm seating noise,
+#: model error at the real robots' level), so that another seed's 1% has a margin.
 Z_GROUP = 6.0
-#: A group or position whose log mean-shift statistic in recording order is this many robust
-#: sds above the units' median moved while it was measured (chosen with Z_GROUP).
+#: See :data:`Z_GROUP`.
 Z_SHIFT = 5.0
 #: Fewer groups than this of one kind: no spread to judge a group against; nothing is tested.
 MIN_GROUPS = 4
