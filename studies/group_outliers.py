@@ -3,13 +3,15 @@ r"""Calibration of the group-outlier rule (symcal.fit.groups) in simulation.
 A Panda (the MUKCa nominal URDF, perturbed at random) seats a ball in the sockets of
 `--positions` plate positions (two sockets each, 50 mm apart, `--rows` configurations per
 socket), with Gaussian seating noise of sd `--sigma` per coordinate. To be as hard as the
-real robots, every campaign also carries **model error the geometric fit cannot absorb**,
-from an engine independent of symcal's: gear errors, ``sum_k a_jk sin(k q_j + phi_jk)`` on
-every joint (orders 1..3), added to the angle the encoder records, with amplitudes drawn so
-that the geometric fit's residual from them alone is ``--model-error`` mm RMS (3-D, per row;
-each campaign draws its level log-uniformly within a factor 2 of it). And the rows of a
-socket are in the order a hand-guided arm records them: a nearest-neighbour walk through
-the configurations, so the model error drifts in recording order as on the real robots.
+real robots, every campaign also carries **model error**, from an engine independent of
+symcal's, added to the angle the encoder records: half of it (by variance in the joint
+angles; `--coupled`) gear errors ``sum_k a_jk sin(k q_j + phi_jk)`` that follow each joint's
+own angle (orders 1..3), the other half errors ``b_ij sin(q_i - q_j + psi_ij)`` that follow
+the other joints' angles, which no joint-error term of symcal's models. The level is
+``--model-error`` (the geometric fit's residual RMS from it alone, about; each campaign
+draws it log-uniformly within a factor 2). And the rows of a socket are in the order a
+hand-guided arm records them: a nearest-neighbour walk through the configurations, so the
+model error drifts in recording order as on the real robots.
 
 Draws:
 
@@ -21,8 +23,9 @@ Draws:
   tool frame), and a socket **mislabelled** (its second half recorded in the other socket
   of its position), found when the rule names them.
 
-Each draw is solved as ``symcal solve`` solves it (robust rounds included; the leading
-suspect judged against the others at a fit without it), and the largest scatter and shift
+Each draw is solved and judged as ``symcal solve`` does it (robust rounds included; the
+groups judged at the fit with joint-error terms, the leading suspect's scatter at a fit
+without it), and the largest scatter and shift
 scores, of all groups and positions and of what is wrong, are kept
 (:func:`symcal.fit.groups.unit_scores`), so the rates of any threshold pair can be read
 from the JSON (``--rates FILE --z-group Z --z-shift Z``); the rule's own thresholds
@@ -35,12 +38,10 @@ The figures in docs/howto/trust.md came from (seed 0 chose the thresholds; seeds
 were run after, at those thresholds)::
 
     python studies/group_outliers.py --draws 300 --moved-draws 60 --sigma 0.05,0.1 --seed 0
-    python studies/group_outliers.py --draws 300 --moved-draws 60 --sigma 0.05,0.1 \
+    python studies/group_outliers.py --draws 250 --moved-draws 40 --sigma 0.1,0.05 \
         --checks --seed 1
-    python studies/group_outliers.py --draws 150 --moved-draws 60 --sigma 0.05 \
+    python studies/group_outliers.py --draws 150 --moved-draws 60 --sigma 0.05,0.1 \
         --model-error 0 --seed 2
-    python studies/group_outliers.py --draws 100 --moved-draws 40 --sigma 0.1,0.15,0.2 \
-        --model-error 0 --seed 3
 
     python studies/group_outliers.py [--draws 300] [--moved-draws 60] [--sigma 0.05,0.1]
         [--model-error 0.15] [--coupled 0.5] [--checks] [--seed 0] [--out paper_figures]
@@ -64,8 +65,10 @@ from symcal.robots.urdf import model_from_urdf
 
 SHARED = Path(os.environ.get("SYMCAL_MUKCA")
               or Path(__file__).resolve().parents[2] / "shared" / "data" / "mukca")
-#: gear-error amplitude sd [deg] per mm of model error: 0.1 mm at 0.01 deg (the median
-#: residual RMS of 16 draws at no seating noise was 0.104 mm)
+#: joint-error amplitude sd [deg] per mm of model error (own-angle gear errors only: the
+#: median geometric residual of 16 draws at no seating noise was 0.104 mm at 0.1 mm; with
+#: the coupled half, 0.128 mm at 0.15 mm over 10 draws, and 0.074 mm at the fit with
+#: compliance+h2 terms)
 DEG_PER_MM = 0.1
 #: The share of the model error's variance (in the joint angles) that follows the other
 #: joints' angles (:func:`gear_error`'s `coupled`), out of reach of any joint-error term.

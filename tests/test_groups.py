@@ -135,6 +135,6 @@ def test_groups_are_judged_at_a_fit_with_joint_error_terms():
     with_t = Identification(judge.model, c)
     assert with_t.group_judge(r) == (with_t, r)
     few = c.subset(np.flatnonzero(np.isin(c.group, ["P1/0", "P1/1", "P2/0"])))
-    assert len(set(few.group[few.kind == "contact"])) < MIN_GROUPS
+    assert len(set(few.group[few.kind == "contact"])) < MIN_GROUPS  # too few sockets
     small = Identification(model, few)
     assert small.group_judge(r) == (small, r)

@@ -23,10 +23,11 @@ joined by spacing rows, their rows together), is judged by two scores:
   an absolute score, which a step in one group does not dilute by raising a spread it is
   judged against.
 
-Both are read at a fit with the joint-error terms :data:`JUDGE_TERMS` when the model has
-none (:meth:`symcal.fit.identify.Identification.group_judge`): the model error that follows
-the joints' angles differs from socket to socket and drifts in recording order; taken out,
-it no longer hides a group that is wrong, nor looks like one. A position is named when it
+In a contact campaign, both are read at a fit with the joint-error terms :data:`JUDGE_TERMS`
+when the model has none (:meth:`symcal.fit.identify.Identification.group_judge`,
+:func:`judged_with_terms`): the model error that follows the joints' angles differs from
+socket to socket and drifts in recording order; taken out, it no longer hides a group that
+is wrong, nor looks like one. A position is named when it
 is an outlier, or when every one of its sockets is.
 
 :data:`Z_GROUP` and :data:`Z_SHIFT` are calibrated in simulation by
@@ -43,9 +44,9 @@ import functools
 
 import numpy as np
 
-__all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "JUDGE_TERMS", "enough_groups", "group_scatter",
-           "lag1_correlation", "outlying_groups", "shift_statistic", "unit_scores",
-           "without_groups"]
+__all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "JUDGE_TERMS", "group_scatter",
+           "judged_with_terms", "lag1_correlation", "outlying_groups", "shift_statistic",
+           "unit_scores", "without_groups"]
 
 #: A group whose log residual variance is this many robust sds above the groups' median is
 #: wrong as a whole; and (:data:`Z_SHIFT`) a group or position whose mean-shift statistic in
@@ -221,10 +222,15 @@ def _all_scores(model, result, campaign, scatter=None):
     return scatter, units
 
 
-def enough_groups(campaign) -> bool:
-    """Whether a kind of rows (contact or point) has :data:`MIN_GROUPS` groups to judge."""
-    return any(len(set(campaign.group[campaign.kind == kind])) >= MIN_GROUPS
-               for kind in ("contact", "point"))
+def judged_with_terms(campaign) -> bool:
+    """Whether the groups are judged at a fit with joint-error terms: a campaign of contact
+    rows (and their spacings) only, with :data:`MIN_GROUPS` sockets or more. Sockets are
+    visited by a hand guiding the arm, so the model error drifts in recording order; this is
+    the case the rule was calibrated on (studies/group_outliers.py). Spheres seen by a
+    camera from planned poses are judged at the solve's own fit."""
+    kinds = set(np.unique(campaign.kind))
+    return kinds <= {"contact", "spacing"} and \
+        len(set(campaign.group[campaign.kind == "contact"])) >= MIN_GROUPS
 
 
 def shift_statistic(e, min_segment: int = MIN_SEGMENT) -> float:

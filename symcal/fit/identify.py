@@ -187,13 +187,13 @@ class Identification:
         :data:`symcal.fit.groups.JUDGE_TERMS` (the evidence scales them to what the data
         support): model error that follows the joints' angles differs from socket to socket
         and drifts in the order a hand-guided arm records its rows, and would read as a group
-        wrong as a whole. Otherwise (or when a kind of rows has too few groups to judge, the
-        terms are no model of these rows, or that fit does not converge): this one and
-        `result`."""
+        wrong as a whole. Otherwise (a campaign that is not of contact rows alone, or has
+        fewer than MIN_GROUPS sockets; the terms are no model of these rows; or that fit does
+        not converge): this one and `result`."""
         from ..kinematics.terms import Terms, with_terms
-        from .groups import JUDGE_TERMS, enough_groups
+        from .groups import JUDGE_TERMS, judged_with_terms
 
-        if self.model.terms or not enough_groups(self.campaign):
+        if self.model.terms or not judged_with_terms(self.campaign):
             return self, result
         try:
             m = with_terms(self.model, Terms(*JUDGE_TERMS))
