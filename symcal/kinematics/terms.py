@@ -1,7 +1,7 @@
 """Which joint-error terms a model carries (:class:`Terms`), and a model with them
 (:func:`with_terms`): what ``--nongeometric h<k> | compliance`` builds
-(:mod:`symcal.analysis.nongeometric`) and what the group test's shift reads its residuals
-at (:mod:`symcal.fit.groups`)."""
+(:mod:`symcal.analysis.nongeometric`), and the fit a contact campaign's groups are judged
+at (:meth:`symcal.fit.identify.Identification.group_judge`)."""
 
 from __future__ import annotations
 
