@@ -138,3 +138,36 @@ def test_groups_are_judged_at_a_fit_with_joint_error_terms():
     assert len(set(few.group[few.kind == "contact"])) < MIN_GROUPS  # too few sockets
     small = Identification(model, few)
     assert small.group_judge(r) == (small, r)
+
+
+@needs_data
+def test_auto_compares_its_candidates_without_the_group_the_geometric_fit_left_out():
+    """``--nongeometric auto`` on a campaign with a moved plate: the geometric fit names P3;
+    every later candidate is solved without it (it crashed: a warm start of the fit without
+    P3's centres on the whole campaign), and the chosen result names P3 and records the
+    whole campaign it was given."""
+    from symcal.analysis.nongeometric import solve_nongeometric
+    from symcal.analysis.selection import select_identified, synthetic_contact_campaign
+    from symcal.fit.belongs import solved_on
+    from symcal.fit.identify import SolveOptions
+    from symcal.kinematics.chain import Chain
+    from symcal.robots.urdf import model_from_urdf
+
+    model = select_identified(model_from_urdf(MUKCA / "urdf" / "panda.urdf", "ball_link")[0])[0]
+    rng = np.random.default_rng(3)
+    true = model.with_deviations({n: rng.normal(0, 0.05 if model.is_angle(n) else 0.2)
+                                  for n in model.identified})
+    c = synthetic_contact_campaign(true, n_positions=5, rows=24, seed=4, sigma=0.05)
+    T = Chain(true).tool_pose(np.nan_to_num(c.q))
+    xyz = np.array(c.xyz)
+    d = np.array([0.2, -0.2, 0.1]) * 0.3 / np.linalg.norm([0.2, -0.2, 0.1])
+    for h in (0, 1):
+        late = np.flatnonzero(c.group == f"P3/{h}")[12:]
+        xyz[late] = np.einsum("nji,j->ni", T[late, :3, :3], -d)
+    c = c.with_xyz(xyz)
+    m, r = solve_nongeometric(model, c, SolveOptions(), "auto")
+    assert r.success and [e["name"] for e in r.residuals["rejected_groups"]][:1] == ["P3"]
+    assert "P3/0" not in r.spheres and len(r.solver["nongeometric"]["candidates"]) >= 2
+    assert r.solver["solved_on"] == solved_on(m, c)
+    lines = set(int(v) for v in c.line[np.isin(c.group, ["P3/0", "P3/1"])])
+    assert lines <= set(r.residuals["rejected_lines"])

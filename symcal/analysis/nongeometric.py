@@ -32,6 +32,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..errors import InputError
+from ..fit.groups import without_groups
 from ..kinematics.model import COMPLIANCE_PRIOR_DEG_PER_NM, HARMONIC_PRIOR_DEG, MAX_HARMONIC
 from ..kinematics.terms import Terms, with_terms
 
@@ -140,11 +141,12 @@ def solve_nongeometric(model, campaign, options, mode, *, progress=None, solve=N
     if solve is None:
         def solve(m, c, o, x0=None):
             return _default_solve(m, c, o, x0, compiled=False)
-    table, tried = _auto_candidates(model, campaign, options, solve, progress)
+    table, tried, geometric = _auto_candidates(model, campaign, options, solve, progress)
     if not tried:
         raise InputError("--nongeometric auto: the geometric solve did not converge; solve "
                          "with --nongeometric none to see why")
     ev, m, r, terms, dropped = max(tried, key=lambda t: t[0])
+    r = _with_groups_left_out(r, geometric, m, campaign)
     ev0 = table[0]["log_evidence"]
     gain = [f"{t['terms']}: {t['log_evidence'] - ev0:+.1f}" for t in table[1:]
             if t["log_evidence"] is not None and ev0 is not None]
@@ -214,8 +216,8 @@ def _solve_candidate(model, terms, campaign, options, solve, prev):
     `dropped` ``{term: [what it is confused with]}`` (``["undetermined"]`` for those)."""
     m, dropped = _separable(with_terms(model, terms), campaign)
     x0 = None
-    if prev is not None and prev[1].success:
-        m, x0 = _warm_start(m, *prev)
+    if prev is not None and prev[1].success and not prev[1].residuals.get("rejected_groups"):
+        m, x0 = _warm_start(m, *prev)  # (a fit without some groups has other centres)
     r = solve(m, campaign, options, x0)
     bad = _undetermined(r) if r.success else []
     if bad and len(bad) < len(m.terms):
@@ -226,8 +228,10 @@ def _solve_candidate(model, terms, campaign, options, solve, prev):
 
 
 def _auto_candidates(model, campaign, options, solve, progress):
-    """Solve the candidates of ``auto`` in order; ``(table, tried)``, `tried` the
-    identifiable candidates as ``(log evidence, model, result, terms, dropped)``."""
+    """Solve the candidates of ``auto`` in order; ``(table, tried, geometric)``, `tried` the
+    identifiable candidates as ``(log evidence, model, result, terms, dropped)``,
+    `geometric` the geometric fit's result (None if there was none). The candidates after
+    it are solved without the groups it left out as wrong as a whole."""
     table, tried, prev, geometric = [], [], None, None
     for compliance in (False, True):
         # each chain starts from the geometric fit, and must beat it
@@ -239,6 +243,10 @@ def _auto_candidates(model, campaign, options, solve, progress):
             prev = (m, r)
             if geometric is None:
                 geometric = prev
+                # every candidate is judged on the rows the geometric fit kept: without the
+                # groups it left out as wrong as a whole (their evidences compare)
+                gone = [g for e in r.residuals.get("rejected_groups") or [] for g in e["groups"]]
+                campaign = without_groups(campaign, gone) if gone else campaign
             prior = r.solver.get("prior") or {}
             ev = prior.get("log_evidence") if r.success else None
             row = {"terms": terms.label, "n_terms": len(m.terms), "success": bool(r.success),
@@ -259,7 +267,28 @@ def _auto_candidates(model, campaign, options, solve, progress):
                 break
             best_here = ev
             tried.append((ev, m, r, terms, dropped))
-    return table, tried
+    return table, tried, None if geometric is None else geometric[1]
+
+
+def _with_groups_left_out(r, geometric, m, campaign):
+    """`r`, a candidate solved without the groups the geometric fit left out as wrong as a
+    whole, saying so as that fit does (``rejected_groups``, their lines) and recording the
+    campaign it was given (``solved_on``)."""
+    import numpy as np
+
+    from ..fit.belongs import solved_on
+
+    bad = (geometric.residuals.get("rejected_groups") or []) if geometric is not None else []
+    if r is geometric or not bad:
+        return r
+    groups = [g for e in bad for g in e["groups"]]
+    gone = sorted(int(v) for v in campaign.line[np.isin(campaign.group, groups)])
+    res = {**r.residuals, "rejected_groups": bad + list(r.residuals.get("rejected_groups") or []),
+           "rows_rejected": r.residuals["rows_rejected"] + len(gone),
+           "rejected_lines": sorted(list(r.residuals["rejected_lines"]) + gone)}
+    said = [w for w in geometric.warnings if w.startswith("left out as wrong as a whole")]
+    return replace(r, residuals=res, warnings=said + list(r.warnings),
+                   solver={**r.solver, "solved_on": solved_on(m, campaign)})
 
 
 def _separable(model, campaign):
