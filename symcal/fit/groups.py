@@ -73,15 +73,15 @@ MIN_SEGMENT = 5
 
 
 def group_scatter(model, result, campaign) -> dict:
-    """``{group: (kind, sum of squared residuals [mm^2], coordinates, rows, e, q)}`` of the rows
+    """``{group: (kind, sum of squared residuals [mm^2], coordinates, rows, e)}`` of the rows
     the solve kept, at the result's parameters and centres (contact: the ball centre against
     the socket centre; point: the sphere centre's lateral offset in the camera frame; a group
     the solve left out: at its least-squares centre at those parameters); `e`,
-    shape (rows, 3 or 2) [mm], the residuals in recording (file) order, and `q`, shape (rows,
-    joints) [rad], the rows' joint angles."""
+    shape (rows, 3 or 2) [mm], the residuals in recording (file) order."""
     from ..kinematics.chain import Chain
 
     cal = model.with_deviations(result.deviations())
+    chain, x = Chain(cal), cal.nominal_vector()  # one chain for every group
     rejected = set(int(v) for v in result.residuals.get("rejected_lines", []) or [])
     out = {}
     for kind, dim in (("contact", 3), ("point", 2)):
@@ -90,7 +90,7 @@ def group_scatter(model, result, campaign) -> dict:
                                   & ~np.isin(campaign.line, list(rejected)))
             if len(rows) < 2:
                 continue
-            T = Chain(cal).tool_pose(campaign.q[rows], cal.nominal_vector())
+            T = chain.tool_pose(campaign.q[rows], x)
             c = (np.asarray(result.spheres[g], float) if g in result.spheres
                  else _centre(kind, T, campaign.xyz[rows]))  # a group the solve left out
             if kind == "point":
@@ -99,8 +99,7 @@ def group_scatter(model, result, campaign) -> dict:
             else:  # the contact point: the tool point plus the row's offset in the tool frame
                 e = T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3],
                                             campaign.xyz[rows]) - c
-            out[str(g)] = (kind, float(np.sum(e ** 2)), dim * len(rows), len(rows), e,
-                           np.radians(campaign.q[rows]))
+            out[str(g)] = (kind, float(np.sum(e ** 2)), dim * len(rows), len(rows), e)
     return out
 
 
