@@ -15,6 +15,12 @@ while it runs, so Python never sees the Ctrl-C; SCS stops with the status
 ``unpack_results``), reads the native status before cvxpy maps it to an error, and raises
 ``KeyboardInterrupt`` when the solver was interrupted.
 
+Other code swallows a Ctrl-C too (an import that catches every exception, a native
+library that turns it into a ``SystemError``). :func:`watch_interrupts` therefore records,
+for a whole command, every SIGINT that arrives (and still raises, at once): the command
+calls :meth:`InterruptWatch.check` before it writes its outputs, and takes an exception
+that arrives after a recorded Ctrl-C as the interrupt it is.
+
 Signal handlers belong to the main thread: in any other thread (a Monte-Carlo
 worker) the block runs unchanged, as it does when the program has its own
 SIGINT handler.
@@ -26,21 +32,58 @@ import signal
 import threading
 from contextlib import contextmanager
 
-__all__ = ["interrupt_recorded", "Interruptible", "solve_conic"]
+__all__ = ["interrupt_recorded", "Interruptible", "solve_conic", "watch_interrupts",
+           "InterruptWatch"]
+
+
+class InterruptWatch:
+    """The SIGINTs of a command (:func:`watch_interrupts`): ``hits``, and :meth:`check`."""
+
+    def __init__(self):
+        self.hits = []
+
+    def __call__(self, signum, frame):  # the SIGINT handler
+        self.hits.append(signum)
+        raise KeyboardInterrupt
+
+    def check(self) -> None:
+        """Raise ``KeyboardInterrupt`` if a Ctrl-C came, even one that was swallowed."""
+        if self.hits:
+            raise KeyboardInterrupt
+
+
+@contextmanager
+def watch_interrupts():
+    """Record every Ctrl-C during the block (see the module); yields the
+    :class:`InterruptWatch`. Outside the main thread, or when the program has its own
+    SIGINT handler, it records nothing."""
+    watch = InterruptWatch()
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield watch
+        return
+    previous = signal.signal(signal.SIGINT, watch)
+    try:
+        yield watch
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 @contextmanager
 def interrupt_recorded():
     """Raise ``KeyboardInterrupt`` after the block if Ctrl-C came during it, even if
     the code inside swallowed it (see the module)."""
-    if (threading.current_thread() is not threading.main_thread()
-            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+    outer = signal.getsignal(signal.SIGINT) if \
+        threading.current_thread() is threading.main_thread() else None
+    if not (outer is signal.default_int_handler or isinstance(outer, InterruptWatch)):
         yield
         return
     hits = []
 
     def handler(signum, frame):
         hits.append(signum)
+        if isinstance(outer, InterruptWatch):
+            outer.hits.append(signum)
         raise KeyboardInterrupt
 
     previous = signal.signal(signal.SIGINT, handler)

@@ -145,3 +145,72 @@ def test_ctrl_c_inside_scs_is_an_interrupt(tmp_path):
         assert p.read_text() == f"the good {p.name}"
     assert sorted(x.name for x in tmp_path.iterdir()) == ["marker", "plan.csv", "plan.json",
                                                           "s.csv"]
+
+
+def _command_parser(func):
+    """A ``symcal`` parser with one command, ``x OUT``, run by `func(args)`."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="symcal")
+    sub = p.add_subparsers(dest="command", required=True)
+    x = sub.add_parser("x")
+    x.add_argument("out")
+    x.set_defaults(func=func)
+    return p
+
+
+@pytest.mark.parametrize("swallowed_as", ["caught", "SystemError"])
+def test_a_ctrl_c_that_a_library_swallows_writes_nothing(tmp_path, monkeypatch, capsys,
+                                                         swallowed_as):
+    """An import that catches every exception (yourdfpy's), a native call that turns the
+    KeyboardInterrupt into a SystemError (CasADi's outside a solve): the run is still
+    interrupted, exit 130, and the existing output is as it was."""
+    import symcal.cli.main as cli
+    from symcal._io import atomic_write
+
+    if signal.getsignal(signal.SIGINT) is not signal.default_int_handler:
+        pytest.skip("SIGINT is not Python's default here")
+    out = tmp_path / "good.json"
+    out.write_text("good")
+
+    def command(args):
+        try:
+            signal.raise_signal(signal.SIGINT)
+        except KeyboardInterrupt:
+            if swallowed_as == "SystemError":
+                raise SystemError("returned a result with an exception set") from None
+        with atomic_write(args.out) as fh:  # the run goes on as if nothing came
+            fh.write("overwritten")
+        return 0
+
+    monkeypatch.setattr(cli, "build_parser", lambda: _command_parser(command))
+    assert cli.main(["x", str(out)]) == 130
+    assert out.read_text() == "good"
+    assert capsys.readouterr().err.strip() == "symcal: interrupted"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_an_error_without_a_ctrl_c_is_not_an_interrupt(tmp_path, monkeypatch):
+    import symcal.cli.main as cli
+
+    def command(args):
+        raise SystemError("a bug")
+
+    monkeypatch.setattr(cli, "build_parser", lambda: _command_parser(command))
+    with pytest.raises(SystemError, match="a bug"):
+        cli.main(["x", str(tmp_path / "o")])
+
+
+def test_output_to_a_closed_pipe_still_writes_the_files(tmp_path):
+    """``symcal ... | head``: the printing stops, the run goes on and writes its outputs,
+    and the exit status is the run's."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.Popen([sys.executable, "-m", "symcal", "simulate", "--model", "tx60",
+                             "--out", "c.csv", "--truth", "t.json", "--seed", "0"],
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env=env)
+    proc.stdout.close()  # the reader is gone before the first line
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 0, err
+    assert "Traceback" not in err and "BrokenPipe" not in err
+    assert (tmp_path / "c.csv").stat().st_size > 1000 and (tmp_path / "t.json").exists()
