@@ -44,6 +44,22 @@ def test_a_plan_that_was_never_measured_is_not_measured(tmp_path, capsys):
     assert "estimated from the data" not in r["verdict_reason"] + err
 
 
+
+@pytest.mark.parametrize("kind", ["tracker", "tracker_pose"])
+def test_a_noise_free_tracker_campaign_is_not_measured(tmp_path, capsys, kind):
+    """Tracker rows computed from a model (no noise): 'not measured', exit 1; the tracker
+    RMS is judged with the other kinds' (it was not, and such a solve said 'calibrated')."""
+    data, out = tmp_path / "t.csv", tmp_path / "r.json"
+    extra = ["--sigma-angle", "0"] if kind == "tracker_pose" else []
+    assert main(["simulate", "--model", "tx60", "--kind", kind, "--sigma", "0", "--ppm", "0",
+                 *extra, "--out", str(data), "--truth", str(tmp_path / "truth.json")]) == 0
+    capsys.readouterr()
+    rc = main(["solve", "--model", "tx60", "--data", str(data), "--out", str(out), "--quiet"])
+    r = json.loads(out.read_text())
+    assert rc == 1 and r["verdict"] == "not measured", r["verdict_reason"]
+    assert r["residuals"]["tracker_rms_mm"] < 1e-6 and "tracker" in r["verdict_reason"]
+
+
 import os
 from pathlib import Path
 

@@ -240,7 +240,8 @@ def assemble_result(problem, names, x, data, keep, options, run: SolveRun, white
         n_at_bound=int(at_bound.sum()), n_identified=nid, hints=hints,
         contact_sigma=((options.sigma_contact, options.max_sigma_contact, shown)
                        if shown is not None else None),
-        rms={k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")})
+        rms={**{k: residuals[f"{k}_rms_mm"] for k in ("point", "distance", "contact")},
+             **({"tracker": tracker["residuals"]["tracker_rms_mm"]} if tracker else {})})
     centres = data["C0"] + x[nid:nid + 3 * len(lay.groups)].reshape(-1, 3)
     solver = {**_solver_info(run, options, problem.rows.compiled), "solved_on": solved_on(model, c)}
     solver["sigma_contact_estimated"] &= verdict != "not measured"  # no scatter to estimate

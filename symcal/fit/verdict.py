@@ -26,7 +26,7 @@ def not_measured(rms: dict | None) -> str | None:
     ----------
     rms : dict or None
         ``{kind: residual RMS [mm] or None}`` of the measured kinds (point, distance,
-        contact); None or empty: not judged.
+        contact, tracker: positions); None or empty: not judged.
 
     Returns
     -------
