@@ -234,3 +234,32 @@ def test_calibrated_with_other_joints_or_names_is_refused(tmp_path, capsys, mode
     assert main(["compensate", "--model", "tx60", "--result", str(res), "--table"]) == 2
     err = capsys.readouterr().err  # one line naming both files
     assert str(res) in err and "parameter 'a9' is not in tx60" in err
+
+
+def test_verify_refuses_readings_copied_from_the_plan(tmp_path, noisy_result, capsys):
+    """A plan whose reading columns were filled with its own planned values (the gauge
+    length, the commanded x, y, z) is no measurement: exit 2, one line (it printed figures of
+    0.0000 mm, exit 0)."""
+    import csv
+
+    res, plan, copied = tmp_path / "r.json", tmp_path / "plan.csv", tmp_path / "copied.csv"
+    noisy_result.to_json(res)
+    assert main(["verify", "--model", "tx60", "--result", str(res), "--plan-moves", str(plan)]) == 0
+    lines = plan.read_text().splitlines()
+    comments = [l for l in lines if l.startswith("#")]
+    rows = list(csv.reader([l for l in lines if not l.startswith("#")]))
+    at = {c: i for i, c in enumerate(rows[0])}
+    for r in rows[1:]:
+        if r[at["protocol"]] == "gauge" and r[at["point"]] == "end":
+            r[at["measured_length"]] = r[at["length"]]
+        elif r[at["protocol"]] == "configuration":
+            for a in "xyz":
+                r[at[f"measured_{a}"]] = r[at[a]]
+    with open(copied, "w", newline="") as fh:
+        fh.write("\n".join(comments) + "\n")
+        csv.writer(fh).writerows(rows)
+    capsys.readouterr()
+    assert main(["verify", "--measured", str(copied), "--json", str(tmp_path / "m.json")]) == 2
+    err = capsys.readouterr().err
+    assert "not measurements" in err and str(copied) in err and err.count("\n") == 1
+    assert not (tmp_path / "m.json").exists()

@@ -154,9 +154,19 @@ def _check_reading_units(gauge, conf, commanded, file) -> None:
     """Readings in the wrong unit are refused: the moved lengths against the commanded
     ones, and the distances between the poses' measured centroids against those between
     their commanded positions (in any fixed frame, distances are the same)."""
+    from ..fit.verdict import PHYSICAL_FLOOR_MM
     from ..measurements.units import check_scale
 
     L = [r for m in gauge.values() for rows in m.values() for r in rows]
+    gaps = [abs(r[1] - r[0]) for r in L] + [
+        float(np.max(np.abs(np.subtract(P, commanded[m][k]))))
+        for m, poses in conf.items() for k, pts in poses.items() if k in commanded.get(m, {})
+        for P in (p for ps in pts.values() for p in ps)]
+    if gaps and max(gaps) < PHYSICAL_FLOOR_MM:
+        raise CampaignError(
+            "every reading equals the plan's own value (the planned gauge length, the "
+            f"commanded x, y, z) to within {PHYSICAL_FLOOR_MM:g} mm: these are not "
+            "measurements; fill in what the instrument read", file)
     if L:
         check_scale([r[1] for r in L], [r[0] for r in L], "measured gauge lengths", file)
     for model, poses in conf.items():
