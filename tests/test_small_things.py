@@ -77,7 +77,14 @@ def test_urdf_export_and_compensate_on_the_seven_axis_panda(tmp_path, capsys):
     urdf = MUKCA / "urdf" / "panda.urdf"
     assert main(["urdf", "import", str(urdf), "--tip", "ball_link", "--out",
                  str(tmp_path / "p.toml"), "--check", "20"]) == 0
+    from symcal.kinematics.model_toml import load_model, model_to_toml
+
+    nominal = load_model(tmp_path / "p.toml")  # a calibration of it: 0.2 mm off in a3
+    model_to_toml(nominal.with_deviations({"a3": 0.2}), tmp_path / "cal.toml")
     assert main(["urdf", "export", "--model", str(tmp_path / "p.toml"), "--urdf", str(urdf),
+                 "--out", str(tmp_path / "p.urdf")]) == 2  # the nominal itself: no calibration
+    assert "not a calibration" in capsys.readouterr().err
+    assert main(["urdf", "export", "--model", str(tmp_path / "cal.toml"), "--urdf", str(urdf),
                  "--out", str(tmp_path / "p.urdf")]) == 0  # no --tip: the model's own
     out = capsys.readouterr().out
     assert "ball_joint changed" in out
@@ -85,7 +92,7 @@ def test_urdf_export_and_compensate_on_the_seven_axis_panda(tmp_path, capsys):
     assert err < 1e-6
     (tmp_path / "t.csv").write_text("x,y,z,rx,ry,rz\n400,0,300,180,0,0\n450,100,250,180,10,30\n")
     assert main(["compensate", "--model", str(tmp_path / "p.toml"), "--calibrated",
-                 str(tmp_path / "p.toml"), "--targets", str(tmp_path / "t.csv"), "--out",
+                 str(tmp_path / "cal.toml"), "--targets", str(tmp_path / "t.csv"), "--out",
                  str(tmp_path / "j.csv")]) == 0
     rows = [x.split(",") for x in (tmp_path / "j.csv").read_text().splitlines()
             if not x.startswith("#")]
@@ -93,7 +100,7 @@ def test_urdf_export_and_compensate_on_the_seven_axis_panda(tmp_path, capsys):
     from symcal.kinematics.chain import Chain
     from symcal.kinematics.model_toml import load_model
 
-    m = load_model(tmp_path / "p.toml")
+    m = load_model(tmp_path / "cal.toml")  # the commands reach the targets on the calibration
     q = np.array([[float(v) for v in r[-7:]] for r in rows[1:]])
     P = Chain(m).tool_pose(q)[:, :3, 3]  # an independent check: FK of the commands
     assert np.allclose(P, [[400, 0, 300], [450, 100, 250]], atol=1e-6)

@@ -196,6 +196,10 @@ def check_compatible(nominal: RobotModel, calibrated: RobotModel, what: str) -> 
     if np.abs(dev[:, [1, 2]]).max() > 50 or np.abs(dev[:, [0, 3, 4]]).max() > 10:
         raise InputError(f"{what}: differs from the nominal model by more than 50 mm or 10 deg; "
                          "it is not a calibration of this model")
+    if np.abs(dev).max() < 1e-9 and not getattr(calibrated, "terms", None):
+        raise InputError(f"{what}: every parameter equals the nominal model's, so it is not a "
+                         "calibration (a copy of the nominal?): give the model that symcal "
+                         "solve --model-out wrote, or --result")
 
 
 def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
