@@ -37,15 +37,17 @@ def plan_spheres(args, model):
 
 
 
-def task_poses(path, n):
-    """Joint angles [deg] from a CSV whose header has q1..qn (other columns are ignored)."""
+def task_poses(path, model):
+    """Joint angles [deg] of `model` from a CSV whose header has q1..qn (other columns are
+    ignored); angles that look like radians are refused."""
     import numpy as np
 
     from ..measurements.campaign import CampaignError
     from ..measurements.campaign_csv import _number
     from ..measurements.campaign_csv import csv_table
     line0, header, rows = csv_table(path, "a task-poses file (q1..qn)")
-    want = [f"q{k + 1}" for k in range(n)]
+    from ..measurements.units import check_joint_units
+    want = [f"q{k + 1}" for k in range(model.n_joints)]
     missing = [w for w in want if w not in header]
     if missing:
         raise CampaignError(f"the header has no {', '.join(missing)}", str(path), line0)
@@ -58,4 +60,5 @@ def task_poses(path, n):
         out.append([_number(fields[c], str(path), line, c + 1, want[k]) for k, c in enumerate(cols)])
     if not out:
         raise CampaignError("no task poses", str(path))
+    check_joint_units(out, model, str(path))
     return np.array(out)

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..measurements.units import check_joint_units
 from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _warn
 from ._paths import FileRoles
 
@@ -49,6 +50,7 @@ def cmd_camera_handeye(args) -> int:
     camera = camera_from_file(args.camera)
     _images_exist(args.images)
     joints = read_joints(args.joints, model.n_joints)
+    check_joint_units(list(joints.values()) or [[0.0] * model.n_joints], model, args.joints)
     views, failed = views_from_images(args.images, joints, board, camera)
     for why in failed:
         _warn(why)
@@ -159,6 +161,8 @@ def cmd_locate(args) -> int:
               "(a start for plan; the solve finds the spheres itself)")
     _images_exist(args.images)
     joints = read_joints(args.joints, model.n_joints, groups=True)
+    check_joint_units([q for q, _ in joints.values()] or [[0.0] * model.n_joints], model,
+                      args.joints)
     results = measure_images(args.images, camera, args.diameter)
     by_group = {}
     for name, m in results:

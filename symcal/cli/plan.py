@@ -43,7 +43,7 @@ def cmd_plan(args) -> int:
     spheres, augment = _plan_spheres(args, model)
     q_task = None
     if args.task_poses:
-        q_task = _task_poses(args.task_poses, model.n_joints)
+        q_task = _task_poses(args.task_poses, model)
     cs = CandidateSettings(views_per_sphere=120 if args.candidates is None else args.candidates,
                            standoffs=_floats(args.standoffs, "--standoffs"),
                            max_tilt=40.0 if args.max_tilt is None else args.max_tilt,
@@ -115,7 +115,7 @@ def _cmd_contact(args, model) -> int:
         raise InputError("--kind contact needs --sockets SOCKETS.csv (name,x,y,z in mm)")
     if args.rows is None:
         raise InputError("--kind contact needs --rows N: how many contact rows to plan")
-    sockets = spheres_from_csv(args.sockets)
+    sockets = spheres_from_csv(args.sockets, "socket")
     spacings = parse_spacings(args.spacings, sockets)
     st = ContactSettings(candidates=500 if args.candidates is None else args.candidates,
                          max_tilt=30.0 if args.max_tilt is None else args.max_tilt,
@@ -314,7 +314,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--z-min", type=float, help="table plane [mm]: flange and camera stay above "
                                                "(default: the lowest sphere centre)")
     s.add_argument("--min-wrist", type=float, default=10.0,
-                   help="smallest |q5| [deg] (wrist singularity)")
+                   help="smallest |q5| [deg] (wrist singularity; default 10, 0 for none)")
     s.add_argument("--min-per-sphere", type=int, default=5)
     s.add_argument("--sigma", type=float, default=0.02, help="centring noise [mm]")
     s.add_argument("--task-poses", help="CSV with q1..qn [deg]: task poses of --criterion task")

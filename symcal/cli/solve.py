@@ -292,9 +292,9 @@ def _tracker_simulate_args(s) -> None:
                    help="instrument stations, each with its own frame (tracker)")
     s.add_argument("--targets", type=int, default=1, help="targets on the flange (tracker)")
     s.add_argument("--ppm", type=float, default=5.0,
-                   help="instrument noise proportional to distance [um/m] (tracker)")
+                   help="instrument noise proportional to distance [um/m] (tracker; default 5)")
     s.add_argument("--sigma-angle", type=float, default=0.01,
-                   help="orientation noise [deg] (tracker_pose)")
+                   help="orientation noise [deg] (tracker_pose; default 0.01)")
 
 
 def _tracker_solve_args(s) -> None:

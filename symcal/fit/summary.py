@@ -11,6 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..kinematics.model import RobotModel
 from ..measurements import checks
 from . import information
 from .belongs import solved_on
@@ -85,7 +86,8 @@ def _held_against_data(problem, names, J, r, dev, lo, hi, at_bound, std_free) ->
         angle = unit == "deg"
         scale, other, reads = ((np.pi / 180.0, "radians", "degrees") if angle else
                                (1e-3, "metres", "mm"))
-        typical = problem.model.default_bounds[1 if angle else 0]
+        # the library's default half-widths, not the model's: those may be the slip
+        typical = RobotModel.default_bounds[1 if angle else 0]
         read_as = lo[k] / scale <= free <= hi[k] / scale and \
             max(abs(lo[k]), abs(hi[k])) / scale <= 10 * typical  # a plausible bound then
         hint = (f"a bound in {other}? symcal reads bounds in {reads}" if read_as else

@@ -151,9 +151,13 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
     _check_keys(bounds, {"length", "angle", "parameter"}, file, "bounds")
     default = (_number(bounds.get("length", 5.0), file, "bounds.length"),
                _number(bounds.get("angle", 2.0), file, "bounds.angle"))
-    for w, key in zip(default, ("bounds.length", "bounds.angle")):
+    for w, key, low, slip in zip(default, ("bounds.length", "bounds.angle"), MIN_HALF_WIDTH,
+                                 ("metres? symcal reads mm", "radians? symcal reads degrees")):
         if w <= 0:
             raise ModelError("expected a positive half-width", file, key)
+        if w < low:
+            raise ModelError(f"a half-width of {w:g} holds every parameter tighter than any "
+                             f"arm is made ({low:g}): {slip}", file, key)
     model = RobotModel(name=name, nominal=np.array(rows), limits=np.array(limits),
                        identified=(), default_bounds=default, source=source, base=base,
                        joint_types=tuple(types))
@@ -177,6 +181,11 @@ def model_from_dict(data: dict, source: str = "<dict>") -> RobotModel:
                     prior_measured=measured,
                     masses=_masses_from_tables(data.get("mass"), n, file))
     return _nongeometric_from_table(data.get("nongeometric"), model, file)
+
+
+#: Narrowest [bounds] half-widths [mm, deg]: links are machined to ~0.05 mm, joint zeros
+#: mastered to 0.01-0.1 deg; narrower is metres (3 mm: 0.003) or radians (0.5 deg: 0.0087).
+MIN_HALF_WIDTH = (0.01, 0.05)
 
 
 def _masses_from_tables(tables, n, file) -> tuple:

@@ -31,6 +31,7 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
     - every joint angle within +-pi while the model's limits are wider: radians;
     - camera stand-offs (z of point and distance rows) with a median of a few
       units: metres;
+    - tracker targets that move within a few units: metres;
     - distance (gauge) or spacing lengths outside what a gauge or a plate can be:
       metres or micrometres.
     """
@@ -56,6 +57,7 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
         elif 0 < abs(z) < METRES_STANDOFF:
             out.append(f"the camera stand-offs (z) have a median of {z:.4g}: metres? symcal "
                        "reads positions in mm")
+    out += _tracker_metres(campaign)
     for kind, quantity in (("distance", "gauge"), ("spacing", "spacing")):
         L = np.asarray(campaign.length, float)[campaign.kind == kind]
         L = L[np.isfinite(L)]
@@ -66,6 +68,21 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
             out.append(f"the {kind} lengths have a median of {med:.4g}, not {what} in mm "
                        f"({low:g}-{high:g}): {unit}? symcal reads lengths in mm")
     return out
+
+
+def _tracker_metres(campaign) -> list[str]:
+    """Tracker rows whose targets, seen from each station, all lie in a box smaller than
+    METRES_STANDOFF: a robot carries a target over far more than 5 mm in any campaign, so
+    the positions are in metres."""
+    rows = np.flatnonzero(np.isin(campaign.kind, ("tracker", "tracker_pose")))
+    if not rows.size:
+        return []
+    xyz, group = np.asarray(campaign.xyz, float)[rows], np.asarray(campaign.group)[rows]
+    span = max(float(np.linalg.norm(np.ptp(xyz[group == g], axis=0))) for g in set(group))
+    if not 0 < span < METRES_STANDOFF:
+        return []
+    return [f"the tracker targets move within a box of {span:.3g} (diagonal): metres? symcal "
+            "reads positions in mm"]
 
 
 def campaign_warnings(model, campaign) -> list[str]:

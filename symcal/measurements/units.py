@@ -16,29 +16,57 @@ import numpy as np
 from ..errors import InputError
 
 __all__ = ["RANGES", "check_value", "check_cli_units", "check_targets_units", "check_box",
-           "check_scale"]
+           "check_scale", "check_joint_units"]
 
 #: ``{quantity: (low, high, what)}``: plausible values in mm (angles: degrees).
 RANGES = {
     "standoff": (5.0, 5000.0, "a camera stand-off"),
-    "sigma": (1e-5, 5.0, "a measurement sd"),
+    # No instrument used to calibrate a robot arm has an sd below 1 um (0.001 mm): a
+    # smaller value is a sigma typed in metres (0.02 mm -> 0.00002).
+    "sigma": (1e-3, 5.0, "a measurement sd"),
+    # an orientation sd [deg]: a 6-DoF tracker probe reaches ~0.003 deg; 0.001 deg
+    # (3.6 arcsec) is below any, and 0.01 deg in radians is 0.000175
+    "sigma_angle": (1e-3, 5.0, "an orientation sd"),
+    # a tracker's distance term [um/m]: the best reach ~0.3, a poor one ~50; 0 is
+    # no distance term. A fraction (5e-6) or mm/m (0.005) falls below, nm/m above.
+    "ppm": (0.1, 100.0, "a distance-proportional sd"),
+    # a back-off along the optical axis shorter than the closest stand-off is no approach
+    "approach": (5.0, 5000.0, "an approach distance"),
+    # a printed calibration board's square: below 1 mm no camera resolves the corners, a
+    # 1 m square is no board (25 mm in metres is 0.025, in micrometres 25000)
+    "square": (1.0, 1000.0, "a board square"),
+    # corner noise of a sharp board: sub-pixel corner detection is never below 0.01 px,
+    # and more than 10 px is no corner at all
+    "corner_noise": (0.01, 10.0, "a corner noise"),
     "spacing": (1.0, 5000.0, "a socket spacing"),
     "gauge": (5.0, 5000.0, "a gauge length"),
     "diameter": (0.5, 1000.0, "a sphere diameter"),
     "bound": (0.0, 1000.0, "a deviation bound"),
     # a cone of less than 5 deg gives a plan no orientations to choose from
     "tilt": (5.0, 90.0, "a tool tilt"),
-    "wrist": (0.0, 90.0, "a wrist angle"),
-    "margin": (0.0, 45.0, "a joint-limit margin"),
+    # a positive wrist angle or margin below 1 deg is a number in radians (10 deg is
+    # 0.17 rad, 5 deg 0.087): no one keeps the wrist 0.5 deg from its singularity
+    "wrist": (1.0, 90.0, "a wrist angle"),
+    "margin": (1.0, 45.0, "a joint-limit margin"),
 }
 #: Quantities in degrees: their slip is radians.
-ANGLES = ("tilt", "wrist", "margin")
+ANGLES = ("tilt", "wrist", "margin", "sigma_angle")
+#: Quantities whose 0 is a legal choice below their plausible range (no wrist limit, no
+#: margin, no distance term of the tracker).
+ZERO_OK = ("wrist", "margin", "ppm")
+#: Quantities in another unit than mm or degrees.
+UNITS = {"ppm": "um/m", "corner_noise": "px"}
 #: Command-line options (argparse ``dest``) and their quantity.
 OPTIONS = {"standoffs": "standoff", "standoff_range": "standoff", "sigma": "sigma",
            "sigma_z": "sigma", "sigma_distance": "sigma", "sigma_contact": "sigma",
            "sigma_spacing": "sigma", "max_sigma_contact": "sigma", "spacing": "spacing",
            "gauges": "gauge", "diameter": "diameter", "max_std": "sigma", "max_tilt": "tilt",
-           "min_wrist": "wrist", "margin": "margin"}
+           "min_wrist": "wrist", "margin": "margin", "tracker_sigma": "sigma",
+           "sigma_angle": "sigma_angle", "tracker_sigma_angle": "sigma_angle",
+           "ppm": "ppm", "tracker_ppm": "ppm", "approach": "approach",
+           "corner_noise": "corner_noise"}
+#: Noise scales a simulation may set to 0 (noise-free).
+NOISE = ("sigma", "sigma_angle", "ppm")
 #: Counts on the command line: ``{dest: (smallest, largest)}``. The largest is more than
 #: any campaign, plan, test or map needs, and what one machine computes in minutes.
 COUNTS = {"moves": (1, 10_000), "n_poses": (1, 10_000), "poses_per_sphere": (1, 100_000),
@@ -46,12 +74,20 @@ COUNTS = {"moves": (1, 10_000), "n_poses": (1, 10_000), "poses_per_sphere": (1, 
           "min_per_sphere": (1, 100_000), "rows": (1, 1_000_000), "n_spheres": (1, 1_000),
           "grid": (2, 200), "check": (1, 1_000_000), "cycles": (1, 100),
           "pairs": (0, 100_000), "random_draws": (0, 10_000), "spheres": (0, 1_000),
-          "seed": (0, 2 ** 63)}
+          "seed": (0, 2 ** 63), "min_frames": (1, 1_000_000)}
 #: No robot cell reaches this far from its base [mm] (100 m).
 MAX_REACH = 1e5
 
 
-def _hint(value: float, low: float, high: float, angle: bool = False) -> str:
+def _hint(value: float, low: float, high: float, angle: bool = False, unit: str = "mm") -> str:
+    if unit == "um/m":
+        if value < low:
+            return ("mm/m? symcal reads um/m (ppm)" if value * 1e3 >= low else
+                    "a fraction? symcal reads um/m (ppm)" if value * 1e6 >= low else
+                    "a unit far too large?")
+        return "nm/m? symcal reads um/m (ppm)" if value / 1e3 <= high else "a unit far too small?"
+    if unit != "mm":
+        return f"symcal reads {unit}"
     if angle:
         return "radians? symcal reads degrees" if value < low else f"at most {high:g} deg"
     if value < low:
@@ -70,11 +106,14 @@ def check_value(value, quantity: str, flag: str) -> None:
             raise InputError(f"{flag}: {v:g} mm is not {what} in mm: {_hint(abs(v), 0, high)}")
         return
     angle = quantity in ANGLES
-    if not (v >= 0 if low == 0 else v > 0):
-        raise InputError(f"{flag} {v:g}: must be {'0 or more' if low == 0 else 'positive'}")
-    if not low <= v <= high:
-        raise InputError(f"{flag} {v:g}: not {what} in {'degrees' if angle else 'mm'} "
-                         f"({low:g}-{high:g}): {_hint(v, low, high, angle)}")
+    zero = quantity in ZERO_OK
+    if not (v >= 0 if zero else v > 0):
+        raise InputError(f"{flag} {v:g}: must be {'0 or more' if zero else 'positive'}")
+    unit = UNITS.get(quantity, "degrees" if angle else "mm")
+    if not (low <= v <= high or (zero and v == 0)):
+        raise InputError(f"{flag} {v:g}: not {what} in {unit} ({low:g}-{high:g}"
+                         f"{', or 0' if zero else ''}): "
+                         f"{_hint(v, low, high, angle, UNITS.get(quantity, 'mm'))}")
 
 
 def check_cli_units(args) -> None:
@@ -91,7 +130,7 @@ def check_cli_units(args) -> None:
         v = getattr(args, dest, None)
         if v is None or isinstance(v, bool) or v == "auto":
             continue
-        if noise and quantity == "sigma" and v == 0:
+        if noise and quantity in NOISE and v == 0:
             setattr(args, dest, 0.0)  # -0 is 0 (numpy refuses a noise scale of -0.0)
             continue
         flag = "--" + dest.replace("_", "-")
@@ -113,6 +152,9 @@ def check_cli_units(args) -> None:
             except ValueError:
                 continue  # the bound reader names the malformed value
             check_value(v, "bound", f"--bound {text}")
+    z_min = getattr(args, "z_min", None)
+    if isinstance(z_min, float):
+        check_box([z_min], f"--z-min {z_min:g}")  # a plane within +-5 mm of the base: metres
     for dest, n in (("box", 6), ("sphere_grid", 5)):
         text = getattr(args, dest, None)
         if isinstance(text, str) and text.strip().lower() != "auto":
@@ -189,3 +231,37 @@ def check_targets_units(xyz, angles, file: str, angle_names) -> None:
         if 0.5 < big <= np.pi + 1e-9:
             raise InputError(f"{file}: every target angle ({', '.join(angle_names)}) lies "
                              f"within +-{big:.3g}: radians? symcal reads angles in degrees")
+
+
+#: No joint turns beyond two turns either way [deg].
+MAX_JOINT_DEG = 720.0
+
+
+def check_joint_units(q, model, where: str) -> None:
+    """Joint angles `q` (n, n_joints) [deg] a user typed or wrote: finite, none beyond
+    :data:`MAX_JOINT_DEG`, and not all within the radians a joint can take (+-2 pi, or
+    the largest limit in radians) with some beyond 0.5 while the limits reach further:
+    radians. Prismatic joints [mm] are left out.
+
+    Raises
+    ------
+    InputError
+        Naming `where` (the option or file).
+    """
+    q = np.atleast_2d(np.asarray(q, float))
+    bad = ~np.isfinite(q)
+    if bad.any():
+        raise InputError(f"{where}: {q[bad][0]} is not finite")
+    revolute = ~np.array(getattr(model, "prismatic", (False,) * q.shape[1]), bool)
+    a = np.abs(q[:, revolute])
+    if not a.size:
+        return
+    if a.max() > MAX_JOINT_DEG:
+        raise InputError(f"{where}: a joint angle of {a.max():g} deg is beyond any joint "
+                         f"(at most {MAX_JOINT_DEG:g}): symcal reads joint angles in degrees")
+    span = float(np.max(np.abs(np.asarray(model.limits, float)[revolute])))
+    bound = max(2 * np.pi, float(np.radians(span))) + 1e-9
+    if 0.5 < a.max() <= bound and 2 * bound < span:
+        raise InputError(f"{where}: every joint angle lies within +-{a.max():.3g} although "
+                         f"the joint limits reach +-{span:g} deg: radians? symcal reads "
+                         "joint angles in degrees")

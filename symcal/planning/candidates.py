@@ -146,9 +146,10 @@ class Candidates:
                         np.arange(2, n + 2 * m + 2), "<plan>")
 
 
-def spheres_from_csv(path) -> dict:
+def spheres_from_csv(path, what: str = "sphere") -> dict:
     """``{name: (x, y, z)}`` [mm] from a CSV with the header ``name,x,y,z``.
 
+    `what` names the rows in the errors (``"sphere"``, or ``"socket"`` for a contact plan).
     ``symcal locate`` adds ``std_x,std_y,std_z`` [mm], each centre's std: read
     and checked (finite, not negative), not needed by the plan.
     """
@@ -156,7 +157,7 @@ def spheres_from_csv(path) -> dict:
     from ..measurements.campaign_csv import _number
     from ..measurements.campaign_csv import csv_table
 
-    line0, header, rows = csv_table(path, "a spheres file (name,x,y,z)")
+    line0, header, rows = csv_table(path, f"a {what}s file (name,x,y,z)")
     want = ["name", "x", "y", "z"]
     stds = ["std_x", "std_y", "std_z"]
     if [h.lower() for h in header] not in (want, want + stds):
@@ -173,15 +174,15 @@ def spheres_from_csv(path) -> dict:
                 raise CampaignError(f"{stds[k - 4]} must not be negative", str(path), line, k + 1)
         name = fields[0].strip()
         if not name:
-            raise CampaignError("empty sphere name", str(path), line, 1)
+            raise CampaignError(f"empty {what} name", str(path), line, 1)
         if name in out:
-            raise CampaignError(f"sphere {_show(name)} is listed twice", str(path), line, 1)
+            raise CampaignError(f"{what} {_show(name)} is listed twice", str(path), line, 1)
         out[name] = np.array([_number(fields[k], str(path), line, k + 1, want[k])
                               for k in (1, 2, 3)])
     if not out:
-        raise CampaignError("no spheres listed", str(path))
+        raise CampaignError(f"no {what}s listed", str(path))
     if max(float(np.abs(c).max()) for c in out.values()) < 5.0:
-        raise CampaignError("every sphere lies within 5 mm of the base origin; the coordinates "
+        raise CampaignError(f"every {what} lies within 5 mm of the base origin; the coordinates "
                             "are in mm (metres?)", str(path))
     return out
 

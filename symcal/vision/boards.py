@@ -203,6 +203,8 @@ def _positive(text, spec, what) -> float:
         raise InputError(f"--board {spec!r}: {what} must be a number (mm), got {text!r}") from None
     if not (np.isfinite(v) and v > 0):
         raise InputError(f"--board {spec!r}: {what} must be positive (mm)")
+    from ..measurements.units import check_value
+    check_value(v, "square", f"--board {spec}: {what}")
     return v
 
 
