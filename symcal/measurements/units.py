@@ -24,6 +24,9 @@ RANGES = {
     # No instrument used to calibrate a robot arm has an sd below 1 um (0.001 mm): a
     # smaller value is a sigma typed in metres (0.02 mm -> 0.00002).
     "sigma": (1e-3, 5.0, "a measurement sd"),
+    # the most a seated ball can scatter: a cap below 0.01 mm is below any seating noise
+    # (so every contact fit would fail it); 3 mm in metres is 0.003
+    "sigma_cap": (0.01, 50.0, "a largest contact sd"),
     # an orientation sd [deg]: a 6-DoF tracker probe reaches ~0.003 deg; 0.001 deg
     # (3.6 arcsec) is below any, and 0.01 deg in radians is 0.000175
     "sigma_angle": (1e-3, 5.0, "an orientation sd"),
@@ -59,7 +62,7 @@ UNITS = {"ppm": "um/m", "corner_noise": "px"}
 #: Command-line options (argparse ``dest``) and their quantity.
 OPTIONS = {"standoffs": "standoff", "standoff_range": "standoff", "sigma": "sigma",
            "sigma_z": "sigma", "sigma_distance": "sigma", "sigma_contact": "sigma",
-           "sigma_spacing": "sigma", "max_sigma_contact": "sigma", "spacing": "spacing",
+           "sigma_spacing": "sigma", "max_sigma_contact": "sigma_cap", "spacing": "spacing",
            "gauges": "gauge", "diameter": "diameter", "max_std": "sigma", "max_tilt": "tilt",
            "min_wrist": "wrist", "margin": "margin", "tracker_sigma": "sigma",
            "sigma_angle": "sigma_angle", "tracker_sigma_angle": "sigma_angle",
