@@ -109,3 +109,14 @@ def test_demo(tmp_path, capsys):
     assert v["after"]["gauge"]["mean_mm"] <= 0.03
     assert v["after"]["configuration"]["mean_mm"] <= 0.03
     assert v["before"]["gauge"]["mean_mm"] > 0.3
+
+
+def test_a_folder_where_a_file_is_read_is_one_line(tmp_path, capsys):
+    """--bounds FOLDER gave an IsADirectoryError traceback."""
+    (tmp_path / "d").mkdir()
+    assert main(["solve", "--model", "tx60", "--data", str(tmp_path / "d"), "--out",
+                 str(tmp_path / "r.json")]) == 2
+    assert main(["solve", "--model", "tx60", "--data", str(tmp_path / "c.csv"), "--bounds",
+                 str(tmp_path / "d"), "--out", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert err[-1] == f"symcal: error: --bounds {tmp_path / 'd'} is a folder: give a file"

@@ -85,6 +85,10 @@ def _example_name(dest: str, raw: str) -> str:
     return ext.get(dest, "out" + (Path(raw).suffix or ".csv"))
 
 
+#: Inputs that are folders (a MUKCa robot folder).
+FOLDER_INPUTS = ("folder",)
+
+
 def check_files(args, roles: FileRoles | None):
     """Refuse, before any work, a command line that could harm a file (see the module)."""
     if roles is None:
@@ -110,6 +114,10 @@ def check_files(args, roles: FileRoles | None):
         if p.exists() and not p.is_file() and not p.is_dir():
             raise InputError(f"{role} {p}: not a regular file (a pipe or a device); give the "
                              "file itself")
+    for d in roles.inputs:
+        for p in values(d):
+            if d not in FOLDER_INPUTS and p.is_dir():
+                raise InputError(f"{name(d)} {p} is a folder: give a file")
     outputs = [(name(d), p) for d in roles.outputs + roles.plots for p in values(d)]
     for d in roles.plots:
         for p in values(d):
