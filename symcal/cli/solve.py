@@ -7,6 +7,7 @@ from dataclasses import replace
 
 from ..errors import InputError
 from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn, provenance
+from ._belongs import write_truth
 from ._paths import FileRoles
 from ._report import _summary, _write_calibrated, format_parameter_table
 
@@ -45,7 +46,6 @@ def cmd_simulate(args) -> int:
     from ..measurements.campaign_csv import campaign_to_csv
     from ..kinematics.model_toml import load_model
     from ..sim.simulate import SimulationSettings, simulate_campaign
-    from ..sim.truth import truth_to_json
 
     model = load_model(args.model)
     if args.kind == "contact":
@@ -66,7 +66,7 @@ def cmd_simulate(args) -> int:
               "identifiable (the paper's Fig. 8)")
     campaign, truth = simulate_campaign(model, _deviations(args, model), settings)
     campaign_to_csv(campaign, args.out)
-    truth_to_json(truth, args.truth)
+    write_truth(truth, args.truth, args.out, model)
     n_point = int((campaign.kind == "point").sum())
     print(f"wrote {args.out}: {n_point} point rows on {len(campaign.sphere_groups)} spheres, "
           f"{len(campaign.distance_pairs)} distance pairs; truth in {args.truth}")
@@ -79,7 +79,6 @@ def _simulate_from_plan(args, model) -> int:
 
     from ..measurements.campaign_csv import campaign_from_csv, campaign_to_csv
     from ..sim.simulate import contact_measurements_for_plan, measurements_for_plan
-    from ..sim.truth import truth_to_json
 
     plan = campaign_from_csv(args.from_plan, model.n_joints)
     if np.any(plan.kind == "contact"):  # a contact plan: the ball seated by the true robot
@@ -94,7 +93,7 @@ def _simulate_from_plan(args, model) -> int:
     campaign_to_csv(campaign, args.out, comments=[
         f"simulated measurements of the plan {args.from_plan}: {model.name}, sigma "
         f"{args.sigma} mm, sigma_z {args.sigma_z} mm, seed {args.seed}"])
-    truth_to_json(truth, args.truth)
+    write_truth(truth, args.truth, args.out, model)
     print(f"wrote {args.out}: the {plan.n_rows} rows of {args.from_plan} measured on the true "
           f"robot; truth in {args.truth}")
     return EXIT_OK
@@ -105,7 +104,7 @@ def _simulate_contact(args, model) -> int:
     import numpy as np
 
     from ..measurements.campaign_csv import campaign_to_csv
-    from ..sim.truth import Truth, truth_to_json
+    from ..sim.truth import Truth
     from ..analysis.selection import synthetic_contact_campaign
 
     if args.deviations == "paper":
@@ -121,8 +120,9 @@ def _simulate_contact(args, model) -> int:
     campaign_to_csv(campaign, args.out, comments=[
         f"simulated by symcal: {model.name}, {args.spheres} plates x 2 sockets, "
         f"seating noise {args.sigma} mm, spacing {args.spacing} mm, seed {args.seed}"])
-    truth_to_json(Truth(model.name, {k: float(v) for k, v in devs.items()}, sockets,
-                        {"kind": "contact", "sigma": args.sigma, "seed": args.seed}), args.truth)
+    write_truth(Truth(model.name, {k: float(v) for k, v in devs.items()}, sockets,
+                      {"kind": "contact", "sigma": args.sigma, "seed": args.seed}), args.truth,
+                args.out, model)
     n = int(np.sum(campaign.kind == "contact"))
     print(f"wrote {args.out}: {n} contact rows in {len(campaign.contact_groups)} sockets, "
           f"{len(campaign.spacing_rows)} spacings; truth in {args.truth}")
@@ -133,7 +133,6 @@ def _simulate_tracker(args, model) -> int:
     """An external instrument's rows (stations, a target nest), with known truth."""
     from ..measurements.campaign_csv import campaign_to_csv
     from ..sim.tracker import TrackerSettings, simulate_tracker_campaign
-    from ..sim.truth import truth_to_json
 
     if args.deviations == "paper" and (model.n_joints != 6 or "Staubli" not in model.name):
         args.deviations = "random"
@@ -145,7 +144,7 @@ def _simulate_tracker(args, model) -> int:
         f"simulated by symcal: {model.name}, {args.kind} rows, {args.poses} poses x "
         f"{args.stations} station(s) x {args.targets} target(s), noise {args.sigma} mm + "
         f"{args.ppm} ppm, seed {args.seed}"])
-    truth_to_json(truth, args.truth)
+    write_truth(truth, args.truth, args.out, model)
     print(f"wrote {args.out}: {campaign.n_rows} {args.kind} rows from {args.stations} "
           f"station(s) on {args.targets} target(s); truth in {args.truth}")
     return EXIT_OK

@@ -169,9 +169,12 @@ def cmd_errormap(args) -> int:
     cal, _, _ = _calibrated(args, nominal)
     truth = None
     if args.truth:
-        from ..fit.belongs import check_truth
+        from ..fit.belongs import check_truth, check_truth_campaign
+        from ..fit.result import result_from_json
         t = truth_from_json(args.truth)
         check_truth(nominal, t, args.model, args.truth)
+        if args.result:
+            check_truth_campaign(result_from_json(args.result), t, args.result, args.truth)
         truth = nominal.with_deviations(t.deviations)
     covariance = None
     if args.uncertainty:

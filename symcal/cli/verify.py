@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 from ..errors import InputError
+from ._belongs import result_record
 from ._common import EXIT_OK, _warn
 from ._paths import FileRoles
 from ._report import _verify, format_verification
@@ -22,12 +23,12 @@ def cmd_verify(args) -> int:
                              "calibrated) as written by --plan-moves")
         before, after = stats["nominal"], stats["calibrated"]
         print(format_verification(before, after))
-        _write_verify(args, before, after)
+        _write_verify(args, before, after, _measured_for(args))
         return EXIT_OK
     model = load_model(args.model)
     if not args.result:
         raise InputError("give --result RESULT.json (or --measured FILE)")
-    from ..fit.belongs import check_truth, model_of_result
+    from ..fit.belongs import check_truth, check_truth_campaign, model_of_result
 
     result = result_from_json(args.result)
     model = model_of_result(result, model, args.result, args.model)  # with its terms
@@ -36,6 +37,7 @@ def cmd_verify(args) -> int:
     settings = VerifySettings(n_moves=args.moves, n_poses=args.n_poses, seed=args.seed,
                               box=_verify_box(args.box, model))
     if args.plan_moves:
+        from .._io import file_sha256
         from ..use.verify_plan import write_plan
         if args.cycles < 1:
             raise InputError(f"--cycles {args.cycles}: must be 1 or more")
@@ -44,7 +46,9 @@ def cmd_verify(args) -> int:
                                                       "calibrated": calibrated.nominal_vector()},
                             settings, comments=[f"symcal verify plan for {model.name}, result "
                                                 f"{args.result}, seed {args.seed}, "
-                                                f"{args.cycles} cycle(s)"], cycles=args.cycles)
+                                                f"{args.cycles} cycle(s)",
+                                                f"result sha256 {file_sha256(args.result)}"],
+                        cycles=args.cycles)
         print(f"wrote {args.plan_moves}: " + "; ".join(
             f"{k}: {v['moves']} gauge moves, {v['poses']} poses" for k, v in counts.items())
               + (f", each {args.cycles} times" if args.cycles > 1 else ""))
@@ -55,9 +59,10 @@ def cmd_verify(args) -> int:
     from ..sim.truth import truth_from_json
     truth = truth_from_json(args.truth)
     check_truth(model, truth, args.model, args.truth)
+    check_truth_campaign(result, truth, args.result, args.truth)
     before, after = _verify(model, result.deviations(), truth.deviations, settings)
     print(format_verification(before, after))
-    _write_verify(args, before, after)
+    _write_verify(args, before, after, result_record(args.result))
     return EXIT_OK
 
 
@@ -81,12 +86,34 @@ def _verify_box(text, model):
     return ((v[0], v[1]), (v[2], v[3]), (v[4], v[5]))
 
 
-def _write_verify(args, before, after):
+def _measured_for(args) -> dict | None:
+    """The result a measured plan was made for (its header's ``result sha256``), checked
+    against ``--result`` when given: refused, naming both files, when another."""
+    import re
+
+    from .._io import file_sha256
+
+    with open(args.measured, encoding="utf-8", errors="replace") as fh:
+        head = [line for line in fh if line.startswith("#")]
+    said = next((m for line in head if (m := re.match(r"#\s*result sha256 ([0-9a-f]{64})", line))),
+                None)
+    named = next((m.group(1) for line in head
+                  if (m := re.search(r"verify plan for .*, result (.+), seed", line))), None)
+    if args.result is None:
+        return result_record(named, said.group(1)) if said else None
+    if said and said.group(1) != file_sha256(args.result):
+        raise InputError(f"{args.measured} is the plan of another result ({named}) than "
+                         f"{args.result}: measure the plan of --plan-moves with this result")
+    return result_record(args.result)
+
+
+def _write_verify(args, before, after, result=None):
     from .._io import atomic_write
 
     if args.json:
         with atomic_write(args.json) as fh:
-            json.dump({"before": before, "after": after}, fh, indent=2)
+            json.dump({"before": before, "after": after,
+                       **({"result": result} if result else {})}, fh, indent=2)
     if args.plot:
         from ..plots import verify_figure
         verify_figure(before, after, args.plot)

@@ -17,7 +17,8 @@ from ..errors import InputError
 from ..kinematics.model import is_term
 
 __all__ = ["campaign_fingerprint", "solved_on", "model_of_result", "check_campaign",
-           "check_truth", "calibration_record", "check_evaluation"]
+           "check_truth", "truth_campaign_record", "check_truth_campaign",
+           "calibration_record", "check_evaluation"]
 
 
 def campaign_fingerprint(campaign) -> str:
@@ -149,6 +150,30 @@ def check_truth(model, truth, model_path, truth_path) -> None:
         why = (f"its deviation {foreign[0]!r} is not a parameter of it" if foreign else
                f"it is of {truth.model_name!r}")
         raise InputError(f"{truth_path} is not a truth of {model_path} ({model.name!r}): {why}")
+
+
+def truth_campaign_record(model, campaign, path, sha256) -> dict:
+    """What a truth is the truth of: ``{path, sha256, fingerprint, rows, model, parameters}``
+    (the campaign file as written, its rows' :func:`campaign_fingerprint`, the model's name and
+    parameter names as :func:`solved_on` records them), for :func:`check_truth_campaign`."""
+    return {"path": str(path), "sha256": sha256, "fingerprint": campaign_fingerprint(campaign),
+            "rows": int(campaign.n_rows), "model": model.name,
+            "parameters": list(model.parameter_names)}
+
+
+def check_truth_campaign(result, truth, result_path, truth_path) -> None:
+    """An InputError (naming both files) unless `truth` is the truth of the campaign `result`
+    was solved on: the rows' fingerprint, or the file's SHA-256, the same. A truth or a result
+    written before either was recorded cannot be checked and passes."""
+    rec = truth.campaign or {}
+    data = (result.provenance.get("files") or {}).get("data") or {}
+    same = [a == b for a, b in ((rec.get("fingerprint"), _record(result).get("campaign_sha256")),
+                                (rec.get("sha256"), data.get("sha256"))) if a and b]
+    if same and not any(same):
+        solved = data.get("path") or "the campaign"
+        raise InputError(f"truth {truth_path} is not the truth of {solved}, which {result_path} "
+                         f"was solved on (it is the truth of {rec.get('path') or 'another'}): "
+                         "give the truth of that campaign")
 
 
 def calibration_record(model, source) -> dict:

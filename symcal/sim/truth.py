@@ -34,12 +34,17 @@ class Truth:
         ``{group: [x, y, z]}`` sphere centres in the base frame [mm].
     settings : dict
         The :class:`SimulationSettings` used.
+    campaign : dict
+        The campaign it is the truth of, as ``symcal simulate`` wrote it: ``{path, sha256,
+        fingerprint, rows, model, parameters}`` (the file's SHA-256, the
+        :func:`symcal.fit.belongs.campaign_fingerprint` of its rows); empty in older files.
     """
 
     model_name: str
     deviations: dict
     spheres: dict
     settings: dict = field(default_factory=dict)
+    campaign: dict = field(default_factory=dict)
 
     def parameters(self, model: RobotModel) -> np.ndarray:
         """The true full parameter vector [mm, deg]."""
@@ -82,6 +87,8 @@ def random_deviations(model: RobotModel, rng, length_sd: float = 0.3,
 def truth_to_json(truth: Truth, path) -> None:
     data = {"model": truth.model_name, "deviations": truth.deviations,
             "spheres": truth.spheres, "settings": truth.settings}
+    if truth.campaign:
+        data["campaign"] = truth.campaign
     with atomic_write(path) as fh:
         json.dump(data, fh, indent=2)
         fh.write("\n")
@@ -101,4 +108,6 @@ def truth_from_json(path) -> Truth:
     spheres = data.get("spheres", {})
     if not isinstance(spheres, dict):
         raise InputError(f"{path}: 'spheres' must be a table")
-    return Truth(str(data.get("model", "")), devs, spheres, data.get("settings", {}))
+    campaign = data.get("campaign", {})
+    return Truth(str(data.get("model", "")), devs, spheres, data.get("settings", {}),
+                 campaign if isinstance(campaign, dict) else {})

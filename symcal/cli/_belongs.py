@@ -1,0 +1,88 @@
+"""The command line's side of "one result, one model, one campaign": the records the
+commands write (a truth's campaign, a verify's result, a plan's model) and the checks of
+them (:mod:`symcal.fit.belongs` holds the result's own)."""
+
+from __future__ import annotations
+
+from ..errors import InputError
+
+
+def write_truth(truth, truth_path, campaign_path, model) -> None:
+    """Write the truth JSON with the record of the campaign just written to `campaign_path`
+    (read back as written, so that its fingerprint is the one a solve of it records)."""
+    from dataclasses import replace
+
+    from .._io import file_sha256, staged
+    from ..fit.belongs import truth_campaign_record
+    from ..measurements.campaign_csv import campaign_from_csv
+    from ..sim.truth import truth_to_json
+
+    written = campaign_from_csv(staged(campaign_path), model.n_joints)
+    rec = truth_campaign_record(model, written, campaign_path, file_sha256(campaign_path))
+    truth_to_json(replace(truth, campaign=rec), truth_path)
+
+
+def result_record(path, sha256=None) -> dict:
+    """Which result a verification verified: ``{path, sha256}`` (of the result file)."""
+    from .._io import file_sha256
+
+    return {"path": str(path), "sha256": sha256 or file_sha256(path)}
+
+
+def check_verify(verify: dict, result_path, verify_path) -> None:
+    """An InputError (naming both files) unless the verify JSON verified `result_path`; a
+    verify JSON of an older symcal (no record) passes with a warning."""
+    from .._io import file_sha256
+    from ._common import _warn
+
+    rec = verify.get("result")
+    if not isinstance(rec, dict) or not rec.get("sha256"):
+        _warn(f"{verify_path} does not say which result it verified (written by an older "
+              f"symcal, or from readings without --result): shown as {result_path}'s")
+        return
+    if rec["sha256"] != file_sha256(result_path):
+        raise InputError(f"{verify_path} verified another result ({rec.get('path')}) than "
+                         f"{result_path}: give the verify JSON of this result")
+
+
+def plan_record(model, kind: str) -> dict:
+    """What a plan was made for: ``{model, n_joints, parameters, kind}``."""
+    return {"model": model.name, "n_joints": int(model.n_joints),
+            "parameters": list(model.parameter_names), "kind": kind}
+
+
+def result_kind(result) -> str:
+    """The kind of campaign a result was solved on: contact, tracker or camera."""
+    res = result.residuals or {}
+    if result.instruments:
+        return "tracker"
+    if res.get("contact_rms_mm") is not None and res.get("point_rms_mm") is None:
+        return "contact"
+    return "camera"
+
+
+def check_plan(plan: dict, result, result_path, plan_path) -> None:
+    """An InputError (naming both files) unless the plan report is of the result's model
+    (name, joints, parameters) and of its campaign kind; an older plan report passes."""
+    rec = plan.get("made_for")
+    if not isinstance(rec, dict):
+        return
+    solved = (result.solver or {}).get("solved_on") or {}
+    name = solved.get("model") or result.model or ""
+    what = f"{plan_path} is a plan for another robot or campaign than {result_path}'s"
+    base = (lambda n: str(n).split(" (")[0])
+    if name and rec.get("model") and base(name) != base(rec["model"]):
+        raise InputError(f"{what} (it plans {rec['model']!r}, the result is of {name!r})")
+    n = solved.get("n_joints")
+    if n is not None and rec.get("n_joints") is not None and n != rec["n_joints"]:
+        raise InputError(f"{what} ({rec['n_joints']} joints, the result's model {n})")
+    from ..kinematics.model import is_term
+
+    names = set(rec.get("parameters") or ())
+    foreign = [k for k in result.parameters if names and k not in names and not is_term(k)]
+    if foreign:
+        raise InputError(f"{what} (the result's parameter {foreign[0]!r} is not in the plan's "
+                         "model)")
+    kind = result_kind(result)
+    if rec.get("kind") and rec["kind"] != kind:
+        raise InputError(f"{what} (a {rec['kind']} plan, the result is of {kind} rows)")
