@@ -51,14 +51,12 @@ def plan_record(model, kind: str) -> dict:
             "parameters": list(model.parameter_names), "kind": kind}
 
 
-def result_kind(result) -> str:
-    """The kind of campaign a result was solved on: contact, tracker or camera."""
+def result_kinds(result) -> list:
+    """The kinds of rows a result was solved on, of camera, contact and tracker."""
     res = result.residuals or {}
-    if result.instruments:
-        return "tracker"
-    if res.get("contact_rms_mm") is not None and res.get("point_rms_mm") is None:
-        return "contact"
-    return "camera"
+    return [k for k, there in (("camera", res.get("point_rms_mm") is not None),
+                               ("contact", res.get("contact_rms_mm") is not None),
+                               ("tracker", bool(result.instruments))) if there]
 
 
 def check_plan(plan: dict, result, result_path, plan_path) -> None:
@@ -83,6 +81,7 @@ def check_plan(plan: dict, result, result_path, plan_path) -> None:
     if foreign:
         raise InputError(f"{what} (the result's parameter {foreign[0]!r} is not in the plan's "
                          "model)")
-    kind = result_kind(result)
-    if rec.get("kind") and rec["kind"] != kind:
-        raise InputError(f"{what} (a {rec['kind']} plan, the result is of {kind} rows)")
+    kinds = result_kinds(result)
+    if rec.get("kind") and kinds and rec["kind"] not in kinds:
+        raise InputError(f"{what} (a {rec['kind']} plan, the result is of {' and '.join(kinds)} "
+                         "rows)")

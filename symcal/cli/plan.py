@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+from ._belongs import plan_record
 from ._paths import FileRoles
 from ._common import EXIT_OK, _floats, _warn
 from ..errors import InputError
@@ -69,7 +70,7 @@ def cmd_plan(args) -> int:
         from ..plots import plan_figure
         plan_figure(plan, path)
 
-    _write_outputs(args, plan.campaign, comments, r, figure)
+    _write_outputs(args, plan.campaign, comments, r, figure, plan_record(model, "camera"))
     if args.poses_out:
         from ..planning.poses import pose_files_for_plan
         print(pose_files_for_plan(plan.model, plan.campaign, args.camera, args.diameter,
@@ -85,15 +86,16 @@ def _centres(centres: dict) -> str:
     return "; ".join(f"{k} {', '.join(f'{c:g}' for c in v)}" for k, v in centres.items())
 
 
-def _write_outputs(args, campaign, comments, report, figure) -> None:
-    """The plan CSV, then the JSON report and the figure when asked for (each atomic)."""
+def _write_outputs(args, campaign, comments, report, figure, made_for) -> None:
+    """The plan CSV, then the JSON report (with `made_for`, the model and campaign kind the
+    plan is for) and the figure when asked for (each atomic)."""
     from .._io import atomic_write
     from ..measurements.campaign_csv import campaign_to_csv
 
     campaign_to_csv(campaign, args.out, comments=comments)
     if args.report:
         with atomic_write(args.report) as fh:
-            json.dump(report, fh, indent=1, default=_json_default)
+            json.dump({**report, "made_for": made_for}, fh, indent=1, default=_json_default)
             fh.write("\n")
     if args.plot:
         figure(args.plot)
@@ -134,7 +136,7 @@ def _cmd_contact(args, model) -> int:
         from ..plots import contact_plan_figure
         contact_plan_figure(plan, model, path)
 
-    _write_outputs(args, plan.campaign, comments, r, figure)
+    _write_outputs(args, plan.campaign, comments, r, figure, plan_record(model, "contact"))
     print(_contact_summary(r, args))
     return EXIT_OK
 
@@ -200,7 +202,8 @@ def _cmd_choose(args, model) -> int:
         from ..plots import choose_figure
         choose_figure(r, path)
 
-    _write_outputs(args, sub, comments, r, figure)
+    _write_outputs(args, sub, comments, r, figure,
+                   plan_record(model, {"point": "camera"}.get(r["kind"], r["kind"])))
     print(_choose_summary(r, args))
     return EXIT_OK
 

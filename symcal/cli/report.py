@@ -48,13 +48,19 @@ def cmd_report(args) -> int:
         from ..measurements.campaign_csv import campaign_from_csv
         campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
         check_campaign(result, campaign, args.result, args.data)
+    from ._belongs import check_plan, check_verify
+
     verify = _verify_json(args.verify) if args.verify else None
+    if verify is not None:
+        check_verify(verify, args.result, args.verify)
     evaluate = [(Path(p).name, _json(p, "a symcal evaluate JSON (evaluate --json)",
                                      ("consistency_rms_mm",))) for p in args.evaluate or []]
     for p, (_, e) in zip(args.evaluate or [], evaluate):
         check_evaluation(result, e, args.result, p)
     plan = _json(args.plan, "a symcal plan report (plan --report)", ("criterion",)) \
         if args.plan else None
+    if plan is not None:
+        check_plan(plan, result, args.result, args.plan)
     size = write_report(Inputs(result, args.result, model, campaign, args.data, args.model,
                                verify, evaluate, plan, " ".join(args.argv)), out)
     print(f"verdict: {result.verdict}: {result.verdict_reason}")
