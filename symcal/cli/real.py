@@ -7,6 +7,7 @@ from pathlib import Path
 
 from ._paths import FileRoles
 from ._common import EXIT_OK, _warn
+from ._evaluate import cmd_evaluate
 from ..errors import InputError
 
 
@@ -225,70 +226,6 @@ def cmd_split(args) -> int:
     return EXIT_OK
 
 
-def cmd_evaluate(args) -> int:
-    from ..measurements.campaign_csv import campaign_from_csv
-    from ..use.evaluate import evaluate_contacts
-    from ..kinematics.model_toml import load_model
-
-    if args.model is not None and args.urdf is not None:
-        raise InputError("give only one of --model MODEL.toml and --urdf ROBOT.urdf")
-    if args.model is None and args.urdf is None:
-        raise InputError("give --model MODEL.toml or --urdf ROBOT.urdf (with --tip)")
-    if args.urdf:
-        from ..robots.urdf import model_from_urdf
-        model, _ = model_from_urdf(_urdf(args), args.tip, args.base, tool="point")
-    else:
-        model = load_model(args.model)
-    c = campaign_from_csv(args.data, n_joints=model.n_joints)
-    if len(c.tracker_rows):
-        return _evaluate_tracker(args, model, c)
-    e = evaluate_contacts(model, c)
-    from ..fit.belongs import calibration_record
-    e["calibration"] = calibration_record(model, args.model or args.urdf)  # what was judged
-    print(f"{'socket':<24}{'rows':>6}{'rms [mm]':>11}")
-    for g, v in e["per_socket"].items():
-        print(f"{g:<24}{v['rows']:>6}{v['rms_mm']:>11.4f}")
-    print(f"consistency (pooled RMS of |x - mean|): {e['consistency_rms_mm']:.4f} mm over "
-          f"{e['rows']} rows")
-    for g, v in e["spacing"].items():
-        print(f"spacing error {g}: {v:.4f} mm")
-    if e["spacing_mean_mm"] is not None:
-        print(f"mean spacing error: {e['spacing_mean_mm']:.4f} mm")
-    return _write_figures(args.json, e)
-
-
-def _write_figures(path, figures: dict) -> int:
-    """``evaluate --json``: the figures written (when asked for); the exit code."""
-    if path:
-        from .._io import atomic_write
-
-        with atomic_write(path) as fh:
-            json.dump(figures, fh, indent=2)
-        print(f"wrote {path}")
-    return EXIT_OK
-
-
-def _evaluate_tracker(args, model, c) -> int:
-    """``symcal evaluate`` on tracker rows: the calibrated model and the result's targets."""
-    from ..fit.result import result_from_json
-    from ..use.tracker_eval import calibrated_for, evaluate_tracker
-
-    if not args.result:
-        raise InputError("tracker rows: give --result RESULT.json (its targets' offsets and "
-                         "stations' frames) with its --model (nominal or calibrated)")
-    r = result_from_json(args.result)
-    if not r.instruments:
-        raise InputError(f"{args.result}: not a result of tracker rows (no 'instruments')")
-    e = evaluate_tracker(calibrated_for(model, r, args.model or args.urdf, args.result),
-                         r.instruments, c)
-    print(f"{'station':<16}{'rows':>6}{'rms [mm]':>11}{'max [mm]':>11}  frame")
-    for s, v in e["per_station"].items():
-        how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"
-        print(f"{s:<16}{v['rows']:>6}{v['rms_mm']:>11.4f}{v['max_mm']:>11.4f}  {how}")
-    print(f"held-out position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
-    return _write_figures(args.json, e)
-
-
 def _motive_parser(isub) -> None:
     """``symcal import motive``."""
     s = isub.add_parser("motive", help="OptiTrack Motive CSV takes and the robot's joint logs "
@@ -393,7 +330,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--tip", default="ball_link", help="tip link of --urdf (ball_link)")
     s.add_argument("--base", help="base link of --urdf")
     s.add_argument("--data", required=True, help="campaign CSV (held-out rows)")
-    s.add_argument("--result", help="tracker rows: the result JSON (targets, stations)")
+    s.add_argument("--result", help="the result JSON: with the nominal --model, the "
+                   "calibration it holds is evaluated (tracker rows: also its targets, stations)")
     s.add_argument("--json", help="write the figures here")
     s.set_defaults(func=cmd_evaluate,
                     files=FileRoles(inputs=("model", "urdf", "data", "result"),
