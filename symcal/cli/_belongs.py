@@ -85,3 +85,33 @@ def check_plan(plan: dict, result, result_path, plan_path) -> None:
     if rec.get("kind") and kinds and rec["kind"] not in kinds:
         raise InputError(f"{what} (a {rec['kind']} plan, the result is of {' and '.join(kinds)} "
                          "rows)")
+
+
+def check_urdf_of(calibrated, nominal, model_path, urdf_path) -> None:
+    """An InputError (naming both files) unless `calibrated` is a calibration of the chain
+    `nominal` imported from `urdf_path`: the robot's name the same (as ``urdf import`` names
+    it, ``STEM (BASE -> TIP)``; a model named otherwise is not judged by its name), and every
+    parameter the calibration did not identify at the URDF's value (a solve leaves them at
+    their nominal to the written digits, 1e-6 mm or deg)."""
+    import re
+
+    def stem(name):
+        m = re.fullmatch(r"(.+?) \([^()]+ -> [^()]+\)( \(calibrated\))?", str(name))
+        return m.group(1) if m else None
+
+    what = f"{model_path} is not a calibration of {urdf_path}"
+    mine, theirs = stem(calibrated.name), stem(nominal.name)
+    if mine and theirs and mine != theirs:
+        raise InputError(f"{what} (it was imported from {mine!r}, not {theirs!r}): export into "
+                         "the URDF the model was imported from")
+    if not calibrated.identified:
+        return
+    ident = set(calibrated.identified)
+    for n in nominal.parameter_names:
+        d = calibrated.value(n) - nominal.value(n)
+        d = (d + 180.0) % 360.0 - 180.0 if nominal.is_angle(n) else d
+        if n not in ident and abs(d) > 1e-6:
+            unit = "deg" if nominal.is_angle(n) else "mm"
+            raise InputError(f"{what}: {n}, which the calibration holds at its nominal, is "
+                             f"{calibrated.value(n):.6g} {unit} there and {nominal.value(n):.6g} "
+                             "in the URDF: export into the URDF the model was imported from")

@@ -123,6 +123,7 @@ def cmd_urdf_export(args) -> int:
     from ..kinematics.model_toml import load_model
     from ..robots.urdf import chain_from_urdf, model_from_urdf
     from ..robots.urdf_export import export_urdf, joint_errors_path, write_joint_errors
+    from ._belongs import check_urdf_of
 
     side = joint_errors_path(args.out)
     for role, p in (("--urdf", args.urdf), ("--model", args.model)):
@@ -138,6 +139,7 @@ def cmd_urdf_export(args) -> int:
         raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
                          f"{ch.base} -> {ch.tip} of {args.urdf} has {nominal.n_joints}")
     check_compatible(nominal, calibrated, f"{args.model} (against {args.urdf}, --tool {args.tool})")
+    check_urdf_of(calibrated, nominal, args.model, args.urdf)
     info = export_urdf(nominal, calibrated, urdf, args.out, args.tip, args.base, args.tool)
     rng = np.random.default_rng(0)
     q = rng.uniform(calibrated.limits[:, 0], calibrated.limits[:, 1], (200, calibrated.n_joints))
