@@ -115,3 +115,22 @@ def check_urdf_of(calibrated, nominal, model_path, urdf_path) -> None:
             raise InputError(f"{what}: {n}, which the calibration holds at its nominal, is "
                              f"{calibrated.value(n):.6g} {unit} there and {nominal.value(n):.6g} "
                              "in the URDF: export into the URDF the model was imported from")
+
+
+#: ``simulate``'s options a ``--from-plan`` plan decides, with their defaults without one.
+PLAN_DECIDES = {"kind": "camera", "spheres": 4, "poses_per_sphere": 50, "standoffs": "150,200",
+                "pairs": 10, "branches": "random", "spacing": 50.0}
+
+
+def plan_decides(args) -> None:
+    """``simulate --from-plan``: an InputError naming the options the plan decides (its rows'
+    kind, spheres, poses, stand-offs, pairs, spacings) when they are given; else their
+    defaults (the options parse to None, so that a given one is told from a default)."""
+    given = [k for k in PLAN_DECIDES if getattr(args, k, None) is not None]
+    if args.from_plan and given:
+        flags = ", ".join("--" + k.replace("_", "-") for k in given)
+        raise InputError(f"--from-plan {args.from_plan}: the plan decides {flags} (its rows "
+                         "are measured as planned); drop " + ("it" if len(given) == 1 else "them"))
+    for k, v in PLAN_DECIDES.items():
+        if getattr(args, k, None) is None:
+            setattr(args, k, v)

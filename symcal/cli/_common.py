@@ -81,9 +81,10 @@ COMMON_HELP = {
 }
 #: Help of options particular to one command: ``{(command, dest): text}``.
 SPECIFIC_HELP = {
-    ("simulate", "spheres"): "number of spheres",
-    ("simulate", "poses_per_sphere"): "camera poses per sphere",
-    ("simulate", "branches"): "IK branch of each pose: random, or the one nearest the home pose",
+    ("simulate", "spheres"): "number of spheres (default 4)",
+    ("simulate", "poses_per_sphere"): "camera poses per sphere (default 50)",
+    ("simulate", "branches"): "IK branch of each pose: random (default), or the one nearest "
+                              "the home pose",
     ("verify", "moves"): "gauge moves of the distance protocol (80-440 mm)",
     ("verify", "n_poses"): "poses of the configuration test (each in every reachable branch)",
     ("plan", "criterion"): "design criterion: ds (log det of the Schur complement, D-optimal on "

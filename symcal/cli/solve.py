@@ -7,7 +7,7 @@ from dataclasses import replace
 
 from ..errors import InputError
 from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn, provenance
-from ._belongs import write_truth
+from ._belongs import plan_decides, write_truth
 from ._paths import FileRoles
 from ._report import _summary, _write_calibrated, format_parameter_table
 
@@ -47,6 +47,7 @@ def cmd_simulate(args) -> int:
     from ..kinematics.model_toml import load_model
     from ..sim.simulate import SimulationSettings, simulate_campaign
 
+    plan_decides(args)
     model = load_model(args.model)
     if args.kind == "contact":
         return _simulate_contact(args, model)
@@ -278,7 +279,8 @@ def cmd_solve(args) -> int:
 
 
 KIND_CHOICES = ("camera", "contact", "tracker", "tracker_pose")
-KIND_HELP = ("camera: spheres and gauge pairs (the paper); contact: a ball in pairs of sockets, "
+KIND_HELP = ("camera (default): spheres and gauge pairs (the paper); contact: a ball in pairs "
+             "of sockets, "
              "for any chain (--spheres plates, --poses-per-sphere rows per socket, --sigma "
              "seating noise); tracker, tracker_pose: an external instrument (--poses, "
              "--stations, --targets, --sigma + --ppm, --sigma-angle)")
@@ -316,16 +318,16 @@ def add_parsers(sub) -> None:
     s.add_argument("--deviations", default="paper",
                    help="'paper' (Table 2, default), 'random' (drawn with --seed) or a JSON file")
     s.add_argument("--seed", type=int, default=0)
-    s.add_argument("--spheres", type=int, default=4)
-    s.add_argument("--poses-per-sphere", type=int, default=50)
-    s.add_argument("--standoffs", default="150,200", help="mm, comma-separated")
+    s.add_argument("--spheres", type=int)
+    s.add_argument("--poses-per-sphere", type=int)
+    s.add_argument("--standoffs", help="mm, comma-separated (default 150,200)")
     s.add_argument("--sigma", type=float, default=0.02, help="centring noise on x, y [mm]")
     s.add_argument("--sigma-z", type=float, default=0.05, help="noise on z [mm]")
-    s.add_argument("--pairs", type=int, default=10, help="distance pairs")
-    s.add_argument("--branches", choices=("random", "home"), default="random")
-    s.add_argument("--kind", choices=KIND_CHOICES, default="camera", help=KIND_HELP)
+    s.add_argument("--pairs", type=int, help="distance pairs (default 10)")
+    s.add_argument("--branches", choices=("random", "home"))
+    s.add_argument("--kind", choices=KIND_CHOICES, help=KIND_HELP)
     _tracker_simulate_args(s)
-    s.add_argument("--spacing", type=float, default=50.0, help="socket spacing [mm] (contact)")
+    s.add_argument("--spacing", type=float, help="socket spacing [mm] (contact, default 50)")
     s.add_argument("--from-plan", metavar="PLAN.csv",
                    help="measure the rows of a `symcal plan` CSV instead of drawing poses")
     s.set_defaults(func=cmd_simulate,
