@@ -17,13 +17,14 @@ def cmd_verify(args) -> int:
 
     if args.measured:
         from ..use.verify_plan import statistics_from_measured
+        made_for = _measured_for(args)  # refused first when the plan is of another result
         stats = statistics_from_measured(args.measured, base_frame=args.base_frame)
         if not {"nominal", "calibrated"} <= set(stats):
             raise InputError(f"{args.measured}: needs the rows of both models (nominal and "
                              "calibrated) as written by --plan-moves")
         before, after = stats["nominal"], stats["calibrated"]
         print(format_verification(before, after))
-        _write_verify(args, before, after, _measured_for(args))
+        _write_verify(args, before, after, made_for)
         return EXIT_OK
     model = load_model(args.model)
     if not args.result:
