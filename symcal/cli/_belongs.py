@@ -9,7 +9,9 @@ from ..errors import InputError
 
 def write_truth(truth, truth_path, campaign_path, model) -> None:
     """Write the truth JSON with the record of the campaign just written to `campaign_path`
-    (read back as written, so that its fingerprint is the one a solve of it records)."""
+    (read back as written, so that its fingerprint is the one a solve of it records; its path
+    relative to the truth's folder, so that the same simulation gives the same bytes)."""
+    import os
     from dataclasses import replace
 
     from .._io import file_sha256, staged
@@ -18,7 +20,9 @@ def write_truth(truth, truth_path, campaign_path, model) -> None:
     from ..sim.truth import truth_to_json
 
     written = campaign_from_csv(staged(campaign_path), model.n_joints)
-    rec = truth_campaign_record(model, written, campaign_path, file_sha256(campaign_path))
+    where = os.path.relpath(os.path.abspath(campaign_path),
+                            os.path.dirname(os.path.abspath(truth_path)))
+    rec = truth_campaign_record(model, written, where, file_sha256(campaign_path))
     truth_to_json(replace(truth, campaign=rec), truth_path)
 
 
