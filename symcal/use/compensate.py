@@ -198,8 +198,7 @@ def check_compatible(nominal: RobotModel, calibrated: RobotModel, what: str) -> 
                          "it is not a calibration of this model")
     if np.abs(dev).max() < 1e-9 and not getattr(calibrated, "terms", None):
         raise InputError(f"{what}: every parameter equals the nominal model's, so it is not a "
-                         "calibration (a copy of the nominal?): give the model that symcal "
-                         "solve --model-out wrote, or --result")
+                         "calibration (a copy of the nominal?): give solve's --model-out")
 
 
 def compensate(nominal: RobotModel, calibrated: RobotModel, targets: Targets,
