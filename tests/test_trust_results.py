@@ -42,6 +42,11 @@ def test_a_plan_that_was_never_measured_is_not_measured(tmp_path, capsys):
     assert rc == 1 and r["verdict"] == "not measured", r["verdict_reason"]
     assert "not measurements" in r["verdict_reason"] and not cal.exists()
     assert "estimated from the data" not in r["verdict_reason"] + err
+    # plan refuses it too, without advising a --force that plan does not have
+    assert main(["plan", "--model", "tx60", "--out", str(tmp_path / "p.csv"), "--result",
+                 str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "not a calibration" in err and "--force" not in err
 
 
 

@@ -50,10 +50,11 @@ def _calibrated(args, nominal):
     solved = model_of_result(result, nominal, args.result, args.model)  # with its terms
     forced = None
     if not result.calibrated:
-        if not args.force:
+        if not args.force:  # plan sets force=False and has no --force: it is never forced
+            hint = " (--force uses it anyway)" if getattr(args, "forceable", True) else ""
             raise InputError(f"{args.result}: verdict {result.verdict!r} (success: "
                              f"{str(result.success).lower()}, status {result.status}); it is not "
-                             "a calibration (--force uses it anyway)")
+                             f"a calibration{hint}")
         forced = f"FORCED: {args.result} has the verdict {result.verdict!r}, not a calibration"
         _warn(forced)
     return solved.with_deviations(result.deviations()), args.result, forced

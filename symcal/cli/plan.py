@@ -352,7 +352,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--out", required=True, help="plan CSV (campaign format)")
     s.add_argument("--report", help="JSON report")
     s.add_argument("--plot", help="PNG: predicted std against random, weights, 3D poses")
-    s.set_defaults(func=cmd_plan, force=False,
+    s.set_defaults(func=cmd_plan, force=False, forceable=False,
                     files=FileRoles(inputs=("model", "calibrated", "result", "spheres", "sphere_candidates", "task_poses", "augment", "choose_from", "sockets", "camera"),
                                     outputs=("out", "report", "poses_out"),
                                     plots=("plot",)))  # a plan is never made at a forced result
