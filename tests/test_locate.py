@@ -120,3 +120,33 @@ def test_handeye_and_locate_commands_on_rendered_images(tmp_path, capsys):
     got = spheres_from_csv(out)  # what plan --spheres reads
     for name, P in cell.spheres.items():
         assert np.linalg.norm(got[name] - P) < 0.3, (name, got[name] - P)
+
+
+def test_locate_refuses_spheres_whose_images_disagree(tmp_path, capsys):
+    """--diameter ten times too large (the distance scales with it): the images' centres are
+    metres apart, which the command wrote with exit 0; now it names them, writes nothing of
+    them, and exits 1. The right diameter: written, exit 0."""
+    from symcal.cli.cell import SPREAD_SHARE
+
+    assert main(["example-cell", "--out", str(tmp_path)]) == 0
+    cam, he = tmp_path / "cam.yaml", tmp_path / "he.json"
+    board = sorted(str(p) for p in (tmp_path / "board").glob("*.png"))
+    assert main(["camera", "calibrate", "--board", "chessboard:9x6:25", *board,
+                 "--out", str(cam)]) == 0
+    views = sorted(str(p) for p in (tmp_path / "handeye").glob("*.png"))
+    main(["camera", "handeye", "--model", "tx60", "--camera", str(cam), "--board",
+          "chessboard:9x6:25", "--joints", str(tmp_path / "handeye_joints.csv"), *views,
+          "--out", str(he)])
+    images = sorted(str(p) for p in (tmp_path / "locate").glob("*.png"))
+    args = ["locate", "--model", "tx60", "--camera", str(cam), "--handeye", str(he),
+            "--joints", str(tmp_path / "locate_joints.csv"), *images]
+    capsys.readouterr()
+    assert main([*args, "--diameter", "254", "--out", str(tmp_path / "bad.csv")]) == 1
+    out, err = capsys.readouterr()
+    assert "nothing written" in out and not (tmp_path / "bad.csv").exists()
+    assert err.count("do not agree on one sphere") == 4
+    assert main([*args, "--diameter", "25.4", "--out", str(tmp_path / "ok.csv")]) == 0
+    out = capsys.readouterr().out
+    spreads = [float(l.split("spread ")[1].split()[0]) for l in out.splitlines() if "spread" in l]
+    assert len(spreads) == 4 and max(spreads) < 200 * SPREAD_SHARE  # stand-off ~176 mm
+    assert len(spheres_from_csv(tmp_path / "ok.csv")) == 4

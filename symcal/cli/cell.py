@@ -17,6 +17,13 @@ from ..measurements.units import check_joint_units
 from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _warn
 from ._paths import FileRoles
 
+#: A sphere whose images' centres (in the base frame, on the nominal arm) spread by more than
+#: this share of the distance they see it from is not one sphere: an uncalibrated arm's and
+#: mount's errors move it by a few mm at a stand-off of a few hundred (2-6% in
+#: ``symcal example-cell``, whose nominal arm is off); a quarter is a wrong diameter (the
+#: distance scales with it: 10 times gives 80%), camera file, hand-eye or joint unit.
+SPREAD_SHARE = 0.25
+
 
 def _images_exist(images):
     missing = [p for p in images if not Path(p).is_file()]
@@ -179,24 +186,36 @@ def cmd_locate(args) -> int:
         raise InputError("no image was measured and matched to a row of the joints file; "
                          "nothing written")
     chain = Chain(model)
-    rows, out = [], {}
+    rows, out, bad = [], {}, []
     for g, items in by_group.items():
         F = chain.flange_pose(np.array([q for q, _ in items]))
         loc = locate_sphere(np.array([m.xyz for _, m in items]),
                             np.array([m.std_xyz for _, m in items]), F, he["X"], he["cov"], g)
         out[g] = loc
-        rows.append(f"{g}," + ",".join(f"{v:.4f}" for v in loc.centre) + ","
-                    + ",".join(f"{v:.4f}" for v in loc.std))
         print(f"{g}: {' '.join(f'{v:9.3f}' for v in loc.centre)} mm ± "
               f"{' '.join(f'{v:.3f}' for v in loc.std)} (1 std) from {loc.n_images} images; "
-              f"spread {loc.spread_mm:.3f} mm, chi2/dof {loc.chi2_dof:.2f}")
+              f"spread {loc.spread_mm:.3f} mm (the arm's and the mount's errors)")
+        standoff = float(np.median([np.linalg.norm(m.xyz) for _, m in items]))
+        if loc.spread_mm > SPREAD_SHARE * standoff:
+            bad.append(g)
+            _warn(f"sphere {g}: its images put the centre {loc.spread_mm:.1f} mm apart (RMS), "
+                  f"{loc.spread_mm / standoff:.0%} of the {standoff:.0f} mm they see it from: "
+                  "they do not agree on one sphere (the --diameter, the camera file, the "
+                  "hand-eye or the joints are wrong: a unit? joints in radians?); not written")
+            continue
+        rows.append(f"{g}," + ",".join(f"{v:.4f}" for v in loc.centre) + ","
+                    + ",".join(f"{v:.4f}" for v in loc.std))
+    if not rows:
+        print("verdict: inconsistent: no sphere's images agree on its centre; nothing written")
+        return EXIT_NOT_CONVERGED
     from .._io import atomic_write
 
     with atomic_write(args.out) as fh:
         fh.write(f"# sphere centres in the base frame [mm] from symcal locate ({args.handeye})\n")
         fh.write("name,x,y,z,std_x,std_y,std_z\n" + "\n".join(rows) + "\n")
-    print(f"wrote {args.out} (for symcal plan --spheres)")
-    return EXIT_OK
+    print(f"wrote {args.out} (for symcal plan --spheres)"
+          + (f"; not {', '.join(bad)}" if bad else ""))
+    return EXIT_NOT_CONVERGED if bad else EXIT_OK
 
 
 def cmd_example_cell(args) -> int:
