@@ -61,7 +61,10 @@ def test_missing_board_and_bad_specs(views, tmp_path, capsys):
             board_from_spec(spec)
     good = tmp_path / "keep.yaml"
     good.write_text("keep")
-    assert main(["camera", "calibrate", "--board", "chessboard:9x6:20", str(blank), str(blank),
+    import shutil
+
+    blank2 = shutil.copy(blank, tmp_path / "blank2.png")  # two blank views (one twice: refused)
+    assert main(["camera", "calibrate", "--board", "chessboard:9x6:20", str(blank), str(blank2),
                  "--out", str(good)]) == 2
     assert "found in 0 of 2 images" in capsys.readouterr().err
     assert good.read_text() == "keep"

@@ -120,3 +120,25 @@ def test_a_folder_where_a_file_is_read_is_one_line(tmp_path, capsys):
                  str(tmp_path / "d"), "--out", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err.splitlines()
     assert err[-1] == f"symcal: error: --bounds {tmp_path / 'd'} is a folder: give a file"
+
+
+def test_an_image_given_twice_is_refused(tmp_path, capsys):
+    """camera calibrate with one view twice said '3 of 4 views used', exit 0."""
+    from symcal.sim.examples import write_examples
+
+    write_examples(tmp_path, 0)
+    views = sorted(str(p) for p in (tmp_path / "board").glob("*.png"))[:3]
+    assert main(["camera", "calibrate", "--board", "chessboard:9x6:25", views[0], *views,
+                 "--out", str(tmp_path / "cam.yaml")]) == 2
+    assert capsys.readouterr().err.strip() == (f"symcal: error: IMAGES: {views[0]} is given "
+                                               "twice")
+    assert not (tmp_path / "cam.yaml").exists()
+
+
+def test_demo_writes_its_report_into_the_folder_it_makes(tmp_path):
+    """demo --out D --report D/report.html was refused: 'the folder D does not exist'."""
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--report", str(out / "report.html")]) == 0
+    assert (out / "report.html").stat().st_size > 10000 and (out / "result.json").exists()
+    assert main(["demo", "--out", str(tmp_path / "a"), "--report",
+                 str(tmp_path / "b" / "r.html")]) == 2  # another missing folder: still refused

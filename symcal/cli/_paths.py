@@ -118,6 +118,13 @@ def check_files(args, roles: FileRoles | None):
         for p in values(d):
             if d not in FOLDER_INPUTS and p.is_dir():
                 raise InputError(f"{name(d)} {p} is a folder: give a file")
+        seen = {}
+        for p in values(d):  # one image twice would count as two views of the board
+            key = p.resolve() if p.exists() else p
+            if key in seen:
+                also = "" if str(seen[key]) == str(p) else f" (also as {seen[key]})"
+                raise InputError(f"{name(d)}: {p} is given twice{also}")
+            seen[key] = p
     outputs = [(name(d), p) for d in roles.outputs + roles.plots for p in values(d)]
     for d in roles.plots:
         for p in values(d):
@@ -131,10 +138,13 @@ def check_files(args, roles: FileRoles | None):
             if raw.endswith(("/", os.sep)) or Path(raw).is_dir():
                 raise InputError(f"{name(d)} {raw} is a folder: give a file name in it, e.g. "
                                  f"{Path(raw) / _example_name(d, raw)}")
+    made = [f.absolute() for d in roles.folders for f in values(d)]  # the command makes them
     for role, p in outputs:
         folder = p.parent
         if not folder.is_dir():
-            raise InputError(f"{role} {p}: the folder {folder} does not exist")
+            if not any(folder.absolute() == m or m in folder.absolute().parents for m in made):
+                raise InputError(f"{role} {p}: the folder {folder} does not exist")
+            folder = next(f for f in folder.absolute().parents if f.is_dir())
         _writable(role, p, folder)
     for role, p in [(name(d), p) for d in roles.folders for p in values(d)]:
         if p.exists() and not p.is_dir():
