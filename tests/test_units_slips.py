@@ -84,8 +84,20 @@ def test_a_noise_free_simulation_keeps_its_zeros(tmp_path, capsys):
     assert c.n_rows == 8
 
 
+def test_a_reference_in_radians_is_named_not_refused(tmp_path, capsys, noisy_result):
+    """One pose cannot tell radians from degrees near home: a warning, and the run goes on."""
+    noisy_result.to_json(tmp_path / "r.json")
+    (tmp_path / "t.csv").write_text("x,y,z,rx,ry,rz\n400,0,300,180,0,0\n")
+    for reference in ("0,0.5,1.7,0,0.9,0", "0,0,0,0,3,0"):
+        code = main(["compensate", "--model", "tx60", "--result", str(tmp_path / "r.json"),
+                     "--targets", str(tmp_path / "t.csv"), "--out", str(tmp_path / "j.csv"),
+                     "--reference", reference])
+        err = capsys.readouterr().err
+        assert code == 0 and "--reference: every joint angle lies within" in err, err
+        assert "radians?" in err and (tmp_path / "j.csv").exists()
+
+
 @pytest.mark.parametrize("reference, needle", [
-    ("0,0.5,1.7,0,0.9,0", "radians?"),
     ("0,30,100,0,50,9000", "beyond any joint"),
     ("0,30,100,0,50,nan", "--reference: nan is not finite"),
 ])

@@ -138,7 +138,7 @@ def cmd_urdf_export(args) -> int:
     if calibrated.n_joints != nominal.n_joints:
         raise InputError(f"{args.model}: {calibrated.n_joints} joints, but the chain "
                          f"{ch.base} -> {ch.tip} of {args.urdf} has {nominal.n_joints}")
-    check_compatible(nominal, calibrated, f"{args.model} (against {args.urdf}, --tool {args.tool})")
+    check_compatible(nominal, full, f"{args.model} (against {args.urdf}, --tool {args.tool})")
     check_urdf_of(calibrated, nominal, args.model, args.urdf)
     info = export_urdf(nominal, calibrated, urdf, args.out, args.tip, args.base, args.tool)
     rng = np.random.default_rng(0)

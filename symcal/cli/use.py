@@ -37,7 +37,9 @@ def cmd_compensate(args) -> int:
         if len(q_ref) != nominal.n_joints:
             raise InputError(f"--reference: {len(q_ref)} angles, the model has {nominal.n_joints}")
         from ..measurements.units import check_joint_units
-        check_joint_units(q_ref, nominal, "--reference")
+        slip = check_joint_units(q_ref, nominal, "--reference")
+        if slip:
+            _warn(slip)
     out = compensate(nominal, cal, targets, args.mode, args.branch, q_ref)
     n = nominal.n_joints
     ang_cols = list(CONVENTIONS[args.angles][0])

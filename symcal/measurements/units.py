@@ -240,11 +240,12 @@ def check_targets_units(xyz, angles, file: str, angle_names) -> None:
 MAX_JOINT_DEG = 720.0
 
 
-def check_joint_units(q, model, where: str) -> None:
+def check_joint_units(q, model, where: str) -> str | None:
     """Joint angles `q` (n, n_joints) [deg] a user typed or wrote: finite, none beyond
     :data:`MAX_JOINT_DEG`, and not all within the radians a joint can take (+-2 pi, or
     the largest limit in radians) with some beyond 0.5 while the limits reach further:
-    radians. Prismatic joints [mm] are left out.
+    radians. Prismatic joints [mm] are left out. From fewer than 3 rows (a single pose
+    near home, in degrees, looks the same) the last is a warning, returned.
 
     Raises
     ------
@@ -265,6 +266,9 @@ def check_joint_units(q, model, where: str) -> None:
     span = float(np.max(np.abs(np.asarray(model.limits, float)[revolute])))
     bound = max(2 * np.pi, float(np.radians(span))) + 1e-9
     if 0.5 < a.max() <= bound and 2 * bound < span:
+        if len(a) < 3:  # a pose or two near home, in degrees, look the same: say, not refuse
+            return (f"{where}: every joint angle lies within +-{a.max():.3g} deg: radians? "
+                    "symcal reads joint angles in degrees")
         raise InputError(f"{where}: every joint angle lies within +-{a.max():.3g} although "
                          f"the joint limits reach +-{span:g} deg: radians? symcal reads "
                          "joint angles in degrees")
