@@ -120,6 +120,9 @@ def test_a_folder_where_a_file_is_read_is_one_line(tmp_path, capsys):
                  str(tmp_path / "d"), "--out", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err.splitlines()
     assert err[-1] == f"symcal: error: --bounds {tmp_path / 'd'} is a folder: give a file"
+    assert main(["solve", "--model", "", "--data", str(tmp_path / "c.csv"), "--out",
+                 str(tmp_path / "r.json")]) == 2  # said: --model . is a folder
+    assert capsys.readouterr().err.strip() == "symcal: error: --model is empty: give a file name"
 
 
 def test_an_image_given_twice_is_refused(tmp_path, capsys):

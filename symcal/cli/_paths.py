@@ -109,6 +109,9 @@ def check_files(args, roles: FileRoles | None):
     def name(dest):
         return dest.upper() if dest in roles.positional else "--" + dest.replace("_", "-")
 
+    for d in roles.inputs + roles.outputs + roles.plots + roles.folders:
+        if any(not raw.strip() for raw in values_raw(d)):  # Path("") is the current folder
+            raise InputError(f"{name(d)} is empty: give a file name")
     inputs = [(name(d), p) for d in roles.inputs for p in values(d)]
     for role, p in inputs:  # a pipe or a device would block or never end
         if p.exists() and not p.is_file() and not p.is_dir():

@@ -293,7 +293,8 @@ def add_parsers(sub) -> None:
     s.add_argument("--spheres", help="CSV name,x,y,z [mm] of the sphere centres")
     s.add_argument("--sphere-candidates", help="CSV of candidate sphere positions (with --n-spheres)")
     s.add_argument("--sphere-grid", metavar="XMIN,XMAX,YMIN,YMAX,Z,STEP",
-                   help="candidate sphere positions on a table grid [mm] (with --n-spheres)")
+                   help="candidate sphere positions on a table grid [mm]: x from XMIN to XMAX and y from "
+                   "YMIN to YMAX every STEP, at height Z (with --n-spheres; default: no grid)")
     s.add_argument("--n-spheres", type=int, help="how many of the candidate spheres to use "
                    "(no default: needed with --sphere-candidates and --sphere-grid)")
     s.add_argument("--n-poses", type=int, default=60, help="point rows to plan (default 60)")

@@ -340,7 +340,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--bound", action="append", metavar="NAME=LO:HI",
                    help="bound on a deviation from the nominal [mm for lengths, deg for "
                         "angles], e.g. a2=-3:3 (repeatable); a bound the data push against is "
-                        "named in the verdict")
+                        "named in the verdict (default: the model's [bounds], 5 mm and 2 deg unless it says)")
     s.add_argument("--bounds", metavar="FILE", help="TOML file with a [bounds] table")
     s.add_argument("--no-bounds", action="store_true",
                    help="no bounds at all (reproduces the paper's unbounded behaviour)")

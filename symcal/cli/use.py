@@ -230,7 +230,7 @@ def add_parsers(sub) -> None:
     s.add_argument("--branch", default="nearest",
                    help="nearest (default), all, or a branch label such as front-up-noflip")
     s.add_argument("--reference", metavar="q1,..,qn", help="configuration [deg] the first "
-                   "target's branch is chosen near")
+                   "target's branch is chosen near (default: the home pose, all zeros)")
     s.add_argument("--angles", choices=tuple(CONVENTIONS), default="rpy",
                    help="angle convention of the targets and the output (default rpy)")
     s.add_argument("--table", action="store_true",

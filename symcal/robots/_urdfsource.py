@@ -148,8 +148,12 @@ def _strip(root):
 
 def load_yourdfpy(doc: UrdfDocument):
     """The yourdfpy model of the stripped tree (its scene graph for an independent FK)."""
-    import yourdfpy
     from lxml import etree
+
+    from .._interrupt import interrupt_recorded
+
+    with interrupt_recorded():  # its import (trimesh's) swallows a Ctrl-C: stop here
+        import yourdfpy
 
     try:
         return yourdfpy.URDF.load(io.BytesIO(etree.tostring(doc.tree)), load_meshes=False,
