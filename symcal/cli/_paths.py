@@ -118,11 +118,10 @@ def check_files(args, roles: FileRoles | None):
             raise InputError(f"{role} {p}: not a regular file (a pipe or a device); give the "
                              "file itself")
     for d in roles.inputs:
-        for p in values(d):
-            if d not in FOLDER_INPUTS and p.is_dir():
-                raise InputError(f"{name(d)} {p} is a folder: give a file")
         seen = {}
         for p in values(d):  # one image twice would count as two views of the board
+            if d not in FOLDER_INPUTS and p.is_dir():
+                raise InputError(f"{name(d)} {p} is a folder: give a file")
             key = p.resolve() if p.exists() else p
             if key in seen:
                 also = "" if str(seen[key]) == str(p) else f" (also as {seen[key]})"

@@ -186,12 +186,11 @@ def cmd_locate(args) -> int:
         raise InputError("no image was measured and matched to a row of the joints file; "
                          "nothing written")
     chain = Chain(model)
-    rows, out, bad = [], {}, []
+    rows, bad = [], []
     for g, items in by_group.items():
         F = chain.flange_pose(np.array([q for q, _ in items]))
         loc = locate_sphere(np.array([m.xyz for _, m in items]),
                             np.array([m.std_xyz for _, m in items]), F, he["X"], he["cov"], g)
-        out[g] = loc
         print(f"{g}: {' '.join(f'{v:9.3f}' for v in loc.centre)} mm ± "
               f"{' '.join(f'{v:.3f}' for v in loc.std)} (1 std) from {loc.n_images} images; "
               f"spread {loc.spread_mm:.3f} mm (the arm's and the mount's errors)")
