@@ -66,6 +66,72 @@ def test_shift_null_is_calibrated_under_drifting_rows():
     assert abs(_normal_score(float(np.median(null)), null)) < 0.05
 
 
+def _common_by_grid(ea, eb):
+    """The common-step statistic of two sockets over every pair of splits, from the
+    segments' sums (independent of symcal's coordinate ascent)."""
+    best, n, dim = 0.0, len(ea) + len(eb), ea.shape[1]
+    ss = np.sum((ea - ea.mean(0)) ** 2) + np.sum((eb - eb.mean(0)) ** 2)
+    for ka in range(5, len(ea) - 4):
+        for kb in range(5, len(eb) - 4):
+            c = (ea[ka:] - ea.mean(0)).sum(0) + (eb[kb:] - eb.mean(0)).sum(0)
+            w = ka * (len(ea) - ka) / len(ea) + kb * (len(eb) - kb) / len(eb)
+            between = float(c @ c) / w
+            best = max(best, between / ((ss - between) / (dim * (n - 3))))
+    return best
+
+
+def test_common_shift_statistic_against_the_grid_and_a_known_slip():
+    """A plate position's statistic (one step vector common to its sockets): one socket is
+    the group's own statistic; for two, the coordinate ascent reaches the maximum over every
+    pair of splits in most draws and never exceeds it; a slip of 0.3 mm in both sockets (the
+    same vector) scores about its analytic size, n/4 |d|^2 / sigma^2 summed over the
+    sockets, far above either socket alone; and steps of opposite sign, which no rigid plate
+    makes, score less than the sum of the sockets' own."""
+    from symcal.fit.groups import common_shift_statistic
+
+    rng = np.random.default_rng(3)
+    e = rng.normal(size=(30, 3))
+    assert common_shift_statistic([e]) == pytest.approx(shift_statistic(e), rel=1e-12)
+    hits = 0
+    for _ in range(40):
+        ea, eb = rng.normal(size=(30, 3)), rng.normal(size=(37, 3))
+        t, grid = common_shift_statistic([ea, eb]), _common_by_grid(ea, eb)
+        assert t <= grid * (1 + 1e-12)
+        hits += t == pytest.approx(grid, rel=1e-9)
+    assert hits >= 28  # 82% of 2,000 draws
+    d = np.array([0.2, -0.2, 0.1])
+    ea, eb = rng.normal(0, 0.05, (30, 3)), rng.normal(0, 0.05, (30, 3))
+    ea[15:] += d
+    eb[15:] += d
+    analytic = 2 * 30 / 4 * float(d @ d) / 0.05 ** 2  # 540
+    t = common_shift_statistic([ea, eb])
+    assert 0.8 * analytic < t < 1.2 * analytic
+    assert t > 1.6 * max(shift_statistic(ea), shift_statistic(eb))
+    eb[15:] -= 2 * d
+    assert common_shift_statistic([ea, eb]) < 0.5 * (shift_statistic(ea) + shift_statistic(eb))
+
+
+def test_common_shift_null_is_calibrated_under_drifting_rows():
+    """Two sockets' rows AR(1) at lag-1 correlation 0.5, independent of each other: the
+    normal score under the position's null exceeds its 1% and 0.1% points as often as it
+    should, in 10,000 fresh draws (binomial 3 sd: +-0.30%, +-0.095%)."""
+    from scipy.signal import lfilter
+
+    from symcal.fit.groups import _common_shift_max, _normal_score, _null_common_shift
+
+    rng = np.random.default_rng(11)
+    rho, s = 0.5, np.sqrt(1 - 0.5 ** 2)
+    Es = []
+    for n in (30, 34):
+        w = rng.standard_normal((10000, n, 3))
+        w[:, 0] /= s
+        Es.append(lfilter([s], [1.0, -rho], w, axis=1))
+    null = _null_common_shift([30, 34], 3, rho)
+    z = np.array([_normal_score(t, null) for t in _common_shift_max(Es)])
+    assert abs(np.mean(z > 2.326) - 0.01) < 0.0030
+    assert abs(np.mean(z > 3.090) - 0.001) < 0.00095
+
+
 @needs_data
 def test_a_moved_plate_is_named_and_a_clean_campaign_is_not():
     """A perturbed Panda, 5 plate positions, 0.05 mm seating noise. Clean: no group named,
