@@ -205,3 +205,20 @@ def test_fuzz_contact_campaign():
              b"spacing,P/0~P/1,,,,,,,50\n")
     assert campaign_from_csv(_file(valid, ".csv"), 3).n_rows == 5
     _fuzz(valid, ".csv", lambda p: campaign_from_csv(p, n_joints=3))
+
+
+def test_poses_header_message_names_the_files_header(tmp_path):
+    """A poses file with another file's header: the message shows the header it found (not a
+    joint count invented from its columns), and names a campaign CSV as one."""
+    from symcal.errors import CampaignError
+    from symcal.vision.measure import read_poses
+
+    p = tmp_path / "targets.csv"
+    p.write_text("x,y,z,rx,ry,rz\n1,2,3,0,0,0\n")
+    with pytest.raises(CampaignError) as e:
+        read_poses(p)
+    msg = str(e.value)
+    assert "q1,...,qN" in msg and "'x,y,z,rx,ry,rz'" in msg and "q2" not in msg
+    p.write_text("kind,group,q1,q2,q3,q4,q5,q6,x,y,z,length\npoint,S1,0,0,0,0,0,0,0,0,0,\n")
+    with pytest.raises(CampaignError, match="a campaign CSV, for symcal solve --data"):
+        read_poses(p)

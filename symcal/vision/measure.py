@@ -102,8 +102,11 @@ def read_poses(path, n_joints: int | None = None):
     nq = len(header) - 4
     expected = ["image", "kind", "group", *[f"q{i}" for i in range(1, nq + 1)], "length"]
     if nq < 1 or header != expected:
-        raise CampaignError(f"expected the header {','.join(expected if nq >= 1 else ['image', 'kind', 'group', 'q1', '...', 'length'])}",
-                            str(path), line, 1)
+        got = ",".join(header)
+        why = (": a campaign CSV, for symcal solve --data" if header[:2] == ["kind", "group"]
+               else "")
+        raise CampaignError("expected the header image,kind,group,q1,...,qN,length (N the "
+                            f"robot's joints), got {_show(got, 60)}{why}", str(path), line, 1)
     if n_joints is not None and nq != n_joints:
         raise CampaignError(f"{nq} joint columns but the model has {n_joints} joints",
                             str(path), line)
