@@ -43,6 +43,8 @@ were run after, at those thresholds)::
     python studies/group_outliers.py --draws 150 --moved-draws 60 --sigma 0.05,0.1 \
         --model-error 0 --seed 2
 
+    python studies/group_outliers.py --real     # the rule on every real robot of shared/
+
     python studies/group_outliers.py [--draws 300] [--moved-draws 60] [--sigma 0.05,0.1]
         [--model-error 0.15] [--coupled 0.5] [--checks] [--seed 0] [--out paper_figures]
 """
@@ -228,7 +230,12 @@ def main(argv=None) -> dict:
     ap.add_argument("--z-group", type=float, default=Z_GROUP)
     ap.add_argument("--z-shift", type=float, default=Z_SHIFT)
     ap.add_argument("--name", help="the JSON's file name (default group_outliers[_seedN].json)")
+    ap.add_argument("--real", action="store_true",
+                    help="print the rule's scores on every real robot of shared/ (robots.csv); "
+                         "no draws")
     args = ap.parse_args(argv)
+    if args.real:
+        return real_table()
     if args.rates:
         return print_rates(json.loads(Path(args.rates).read_text()), args.z_group, args.z_shift)
     model, _ = model_from_urdf(SHARED / "urdf" / "panda.urdf", "ball_link")
@@ -249,6 +256,47 @@ def main(argv=None) -> dict:
             f"{k} {'false alarm' if k == 'clean' else 'found'} {row[k]['rate']:.1%} "
             f"± {row[k]['se']:.1%} of {row[k]['draws']}" for k in kinds), flush=True)
     return write(args, rows, t0)
+
+
+def real_table() -> list:
+    """The rule run once on every robot of ``robots.csv`` (its nominal URDF): the largest
+    scatter and shift scores of its units at the judge's fit, what the solve names, and the
+    contact RMS after; printed as the Markdown table of docs/howto/trust.md."""
+    import csv
+
+    from symcal.measurements.importers.mukca import campaign_from_mukca
+
+    print("| robot | largest scatter z | largest shift z | named | contact RMS after |")
+    print("|---|---|---|---|---|")
+    out = []
+    with open(SHARED / "robots.csv", newline="") as f:
+        robots = list(csv.DictReader(f))
+    for rb in robots:
+        model, _ = select_identified(model_from_urdf(SHARED / rb["nominal_urdf"], "ball_link")[0])
+        c, _ = campaign_from_mukca(SHARED / "data" / rb["robot"], 50.0)
+        ident = Identification(model, c)
+        judge, first = ident.group_judge(ident.solve(xyz=c.xyz))
+
+        def refit(groups):
+            again = judge.refit_without(groups)
+            return again if again.success else None
+
+        units = [u for u in unit_scores(judge.model, first, c, refit)["units"]
+                 if np.isfinite(u["z_scatter"])]
+        r = Identification(model, c).solve()
+        named = [f"{e['name']} (z {e['z']:.1f}, {e['test']})"
+                 for e in r.residuals.get("rejected_groups") or []]
+        tv = max(units, key=lambda u: u["z_scatter"], default=None)
+        ts = max(units, key=lambda u: u["z_shift"], default=None)
+        row = {"robot": rb["robot"], "named": named, "rms_mm": r.residuals["contact_rms_mm"],
+               "scatter": tv and (tv["name"], tv["z_scatter"]),
+               "shift": ts and (ts["name"], ts["z_shift"])}
+        out.append(row)
+        cells = (f"{tv['z_scatter']:.1f} ({tv['name']}) | {ts['z_shift']:.1f} ({ts['name']})"
+                 if units else "(fewer than 4 sockets: not tested) |")
+        print(f"| {rb['robot']} | {cells} | {', '.join(named) or 'none'} | "
+              f"{row['rms_mm']:.4f} mm |", flush=True)
+    return out
 
 
 def print_rates(out, zv, zs) -> dict:
