@@ -2,4 +2,4 @@
 
 from .cli.main import main
 
-raise SystemExit(main())
+raise SystemExit(main(process=True))

@@ -41,10 +41,15 @@ class InterruptWatch:
 
     def __init__(self):
         self.hits = []
+        #: Set once the command's work is done and its outputs are being committed: a
+        #: Ctrl-C from then on is recorded and does not stop it (its files are written, and
+        #: its exit status is its own).
+        self.done = False
 
     def __call__(self, signum, frame):  # the SIGINT handler
         self.hits.append(signum)
-        raise KeyboardInterrupt
+        if not self.done:
+            raise KeyboardInterrupt
 
     def check(self) -> None:
         """Raise ``KeyboardInterrupt`` if a Ctrl-C came, even one that was swallowed."""
@@ -53,10 +58,13 @@ class InterruptWatch:
 
 
 @contextmanager
-def watch_interrupts():
+def watch_interrupts(process: bool = False):
     """Record every Ctrl-C during the block (see the module); yields the
     :class:`InterruptWatch`. Outside the main thread, or when the program has its own
-    SIGINT handler, it records nothing."""
+    SIGINT handler, it records nothing. With `process` (the block is the whole program: the
+    ``symcal`` command), a block whose work was done (``watch.done``) leaves SIGINT ignored,
+    so that a Ctrl-C while the interpreter exits cannot turn a finished run's status into
+    130."""
     watch = InterruptWatch()
     if (threading.current_thread() is not threading.main_thread()
             or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
@@ -66,7 +74,8 @@ def watch_interrupts():
     try:
         yield watch
     finally:
-        signal.signal(signal.SIGINT, previous)
+        signal.signal(signal.SIGINT,
+                      signal.SIG_IGN if process and watch.done else previous)
 
 
 @contextmanager

@@ -214,3 +214,30 @@ def test_output_to_a_closed_pipe_still_writes_the_files(tmp_path):
     assert proc.wait(timeout=120) == 0, err
     assert "Traceback" not in err and "BrokenPipe" not in err
     assert (tmp_path / "c.csv").stat().st_size > 1000 and (tmp_path / "t.json").exists()
+
+
+_AFTER_COMMIT = """
+import atexit, os, signal, sys
+from symcal import _io
+commit = _io._Batch.commit
+def late(self):  # a Ctrl-C just after the outputs were renamed into place
+    commit(self)
+    os.kill(os.getpid(), signal.SIGINT)
+_io._Batch.commit = late
+atexit.register(lambda: os.kill(os.getpid(), signal.SIGINT))  # and one while Python exits
+from symcal.cli.main import main
+raise SystemExit(main(sys.argv[1:], process=True))
+"""
+
+
+def test_a_ctrl_c_after_the_outputs_are_written_keeps_the_runs_status(tmp_path):
+    """A Ctrl-C that comes once the outputs are renamed into place, or while the interpreter
+    exits, cannot undo them: the run's own status (0), no 'interrupted', the files there
+    (it was exit 130 with the files replaced: 130 must mean nothing was written)."""
+    env = {**os.environ, "PYTHONPATH": str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", "")}
+    proc = subprocess.run([sys.executable, "-c", _AFTER_COMMIT, "simulate", "--model", "tx60",
+                           "--out", "c.csv", "--truth", "t.json", "--seed", "0"],
+                          cwd=tmp_path, capture_output=True, text=True, env=env, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert "interrupted" not in proc.stderr and "wrote" in proc.stdout
+    assert (tmp_path / "c.csv").stat().st_size > 1000 and (tmp_path / "t.json").exists()

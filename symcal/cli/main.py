@@ -49,8 +49,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def main(argv=None) -> int:
-    with watch_interrupts() as watch, _pipe_safe_stdout():
+def main(argv=None, process: bool = False) -> int:
+    """The ``symcal`` command on `argv` (default: ``sys.argv[1:]``); returns its exit status.
+    `process`: this call is the whole program (the console script, ``python -m symcal``),
+    so that a Ctrl-C after a run's outputs were written leaves them and its status alone."""
+    with watch_interrupts(process) as watch, _pipe_safe_stdout():
         try:
             return _run(argv, watch)
         except KeyboardInterrupt:
@@ -78,11 +81,17 @@ def _run(argv, watch) -> int:
         with output_batch():  # every output renamed into place together, at the end
             code = args.func(args)
             watch.check()  # a Ctrl-C that something swallowed: nothing is written
+            watch.done = True  # the outputs are committed now: a Ctrl-C no longer stops it
             return code
     except SymcalError as exc:
         watch.check()
         print(f"symcal: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+
+
+def entry() -> int:
+    """The console script ``symcal``: :func:`main` as the whole program."""
+    return main(process=True)
 
 
 class _PipeSafe:
