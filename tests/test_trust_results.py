@@ -282,3 +282,31 @@ def test_the_example_images_carry_the_cells_scatter():
     r = Identification(load_model("tx60"), example_campaign()).solve()
     assert r.verdict == "calibrated" and 0.5 < r.analysis["sigma_posterior"] < 2.0
     assert "smaller than the stated sigma" not in r.verdict_reason
+
+
+def test_handeye_on_a_result_with_joint_error_terms(tmp_path, monkeypatch, capsys):
+    """`camera handeye --result` of a `--nongeometric h1` solve: the flange of the arm with
+    its terms (it was a CasADi shape traceback), the same mount as `--model` of the solve's
+    calibrated model (which carries the terms), to 1e-6 (mm, deg), with stds no smaller
+    (the result's covariance is propagated into the mount's)."""
+    from pathlib import Path
+
+    monkeypatch.chdir(tmp_path)
+    assert main(["example-cell", "--out", "."]) == 0
+    assert main(["camera", "calibrate", "--board", "chessboard:9x6:25", "--out", "cam.yaml",
+                 *sorted(str(p) for p in Path("board").glob("*.png"))]) == 0
+    assert main(["simulate", "--model", "tx60", "--out", "c.csv", "--truth", "t.json",
+                 "--seed", "0"]) == 0
+    assert main(["solve", "--model", "tx60", "--data", "c.csv", "--out", "h1.json",
+                 "--model-out", "h1.toml", "--nongeometric", "h1", "--quiet"]) == 0
+    views = sorted(str(p) for p in Path("handeye").glob("*.png"))
+    common = ["--camera", "cam.yaml", "--board", "chessboard:9x6:25",
+              "--joints", "handeye_joints.csv", *views]
+    assert main(["camera", "handeye", "--model", "tx60", "--result", "h1.json",
+                 "--out", "a.json", *common]) in (0, 1)
+    assert main(["camera", "handeye", "--model", "h1.toml", "--out", "b.json", *common]) in (0, 1)
+    assert "Traceback" not in capsys.readouterr().err
+    a, b = (json.loads(Path(f).read_text())["tool"] for f in ("a.json", "b.json"))
+    for k in ("a6", "theta7", "d7", "a7", "alpha7", "beta7"):
+        assert abs(a[k] - b[k]) < 1e-6, (k, a[k], b[k])
+        assert a["std"][k] >= b["std"][k]  # --result: the arm's own uncertainty inherited

@@ -61,7 +61,7 @@ def cmd_camera_handeye(args) -> int:
     views, failed = views_from_images(args.images, joints, board, camera)
     for why in failed:
         _warn(why)
-    r = hand_eye(views, camera, model, p_file, corner_noise=args.corner_noise,
+    r = hand_eye(views, camera, arm, p_file, corner_noise=args.corner_noise,  # its own terms
                  focal_std=focal_std, arm_cov=arm_cov)
     data = handeye_to_dict(r, arm, Chain(model).tool_transform())
     tool, sd = data["tool"], data["tool"]["std"]
