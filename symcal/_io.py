@@ -199,10 +199,15 @@ def atomic_write(path, mode: str = "w", newline: str | None = None):
 
 
 @contextlib.contextmanager
-def staged_folder(folder):
+def staged_folder(folder, replace: bool = True, option: str = "--out"):
     """A temporary folder inside `folder` for code that writes many files by name; at the
     end every file in it becomes the same path under `folder` (through :func:`atomic_path`,
-    so inside an output batch with the batch's other outputs)."""
+    so inside an output batch with the batch's other outputs).
+
+    With ``replace=False`` (a command that writes fixed names into a folder the user may
+    keep their own files in), nothing is written, and an InputError says why, when a file
+    of `folder` would be replaced by a different one, or when a subfolder it fills holds
+    other files (``board/*.png`` would mix them in)."""
     folder = Path(folder)
     _make_folder(folder)
     try:
@@ -213,6 +218,8 @@ def staged_folder(folder):
     try:
         yield stage
         _STAGES.remove(stage.absolute())
+        if not replace:
+            _check_no_clash(folder, stage, option)
         for f in sorted(p for p in stage.rglob("*") if p.is_file()):
             with atomic_path(folder / f.relative_to(stage)) as tmp:
                 os.replace(f, tmp)
@@ -220,6 +227,33 @@ def staged_folder(folder):
         if stage.absolute() in _STAGES:
             _STAGES.remove(stage.absolute())
         shutil.rmtree(stage, ignore_errors=True)
+
+
+def _check_no_clash(folder: Path, stage: Path, option: str) -> None:
+    """InputError if moving `stage`'s files into `folder` would replace a different file
+    or mix them with others in a subfolder they fill (see :func:`staged_folder`)."""
+    import filecmp
+
+    from .errors import InputError
+
+    new = {f.relative_to(stage): f for f in stage.rglob("*") if f.is_file()}
+    clash = sorted(str(r) for r, f in new.items() if (folder / r).exists()
+                   and not ((folder / r).is_file() and filecmp.cmp(folder / r, f, shallow=False)))
+    tops = sorted({r.parts[0] for r in new if len(r.parts) > 1})
+    others = [p for t in tops if (folder / t).is_dir() for p in sorted((folder / t).rglob("*"))
+              if p.is_file() and p.relative_to(folder) not in new
+              and not p.name.startswith(".symcal-")]
+    if not (clash or others):
+        return
+    what = []
+    if clash:
+        what.append(f"{len(clash)} file(s) it would replace ({clash[0]}"
+                    + (", ..." if len(clash) > 1 else "") + ")")
+    if others:
+        what.append(f"{len(others)} other file(s) in the folders it fills "
+                    f"({others[0].relative_to(folder)}), which its files would be mixed with")
+    raise InputError(f"{option} {folder} holds {' and '.join(what)}: nothing written; give "
+                     f"an empty folder as {option}, or --force to write there anyway")
 
 
 def check_writable(folder) -> str | None:

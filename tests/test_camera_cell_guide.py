@@ -44,7 +44,8 @@ def test_every_step_of_the_guide_is_a_command_that_runs():
 
 def test_an_interrupted_recording_leaves_the_folder_as_it_was(tmp_path, monkeypatch, capsys):
     """example-cell --record writes its images together at the end: Ctrl-C after two images
-    is exit 130 with no image written and the good one already there untouched."""
+    is exit 130 with no image written and the good one already there untouched; a folder
+    that holds another file of one of its names is refused without --force."""
     import cv2
 
     from symcal.cli.main import main
@@ -69,6 +70,11 @@ def test_an_interrupted_recording_leaves_the_folder_as_it_was(tmp_path, monkeypa
     assert sorted(p.name for p in (tmp_path / "images").iterdir()) == ["step001.png"]
     assert (tmp_path / "images" / "step001.png").read_text() == "the good one"
     monkeypatch.setattr(cv2, "imwrite", real)
+    # the folder holds another step001.png: refused (nothing written) unless --force
     assert main(["example-cell", "--record", str(tmp_path / "p.csv"), "--out",
-                 str(tmp_path / "images")]) == 0
+                 str(tmp_path / "images")]) == 2
+    assert "step001.png" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "images").iterdir()) == ["step001.png"]
+    assert main(["example-cell", "--record", str(tmp_path / "p.csv"), "--out",
+                 str(tmp_path / "images"), "--force"]) == 0
     assert len(list((tmp_path / "images").glob("step*.png"))) == 5

@@ -165,3 +165,38 @@ def test_the_example_files_appear_together(tmp_path, monkeypatch):
     monkeypatch.setattr(examples, "_sphere_images", interrupted)
     assert main(["example", "--out", str(tmp_path / "ex")]) == 130
     assert list(tmp_path.iterdir()) == []
+
+
+
+def test_a_folder_of_fixed_names_does_not_replace_a_users_files(tmp_path, capsys):
+    """A command that writes fixed names into a folder (``staged_folder(replace=False)``:
+    `example`, `example-cell`): a different file of one of those names, or other files in a
+    subfolder it fills, and nothing is written (InputError naming the file); the same files
+    again are no clash; `symcal example` into a folder with the user's spheres.csv: exit 2,
+    the file kept."""
+    from symcal._io import output_batch, staged_folder
+    from symcal.cli.main import main
+    from symcal.errors import InputError
+
+    def write(replace=False):
+        with output_batch(), staged_folder(tmp_path, replace) as stage:
+            (stage / "board").mkdir()
+            (stage / "board" / "v0.png").write_text("view 0")
+            (stage / "spheres.csv").write_text("name,x,y,z\n")
+
+    (tmp_path / "spheres.csv").write_text("my spheres\n")
+    with pytest.raises(InputError, match=r"1 file\(s\) it would replace \(spheres.csv\)"):
+        write()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["spheres.csv"]
+    assert (tmp_path / "spheres.csv").read_text() == "my spheres\n"
+    write(replace=True)
+    assert (tmp_path / "spheres.csv").read_text() == "name,x,y,z\n"
+    write()  # the same files: no clash
+    (tmp_path / "board" / "mine.png").write_text("x")
+    with pytest.raises(InputError, match="board/mine.png"):
+        write()
+    (tmp_path / "board" / "mine.png").unlink()
+    (tmp_path / "spheres.csv").write_text("my spheres\n")
+    assert main(["example", "--out", str(tmp_path)]) == 2
+    assert "spheres.csv" in capsys.readouterr().err
+    assert (tmp_path / "spheres.csv").read_text() == "my spheres\n"

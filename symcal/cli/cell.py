@@ -221,7 +221,7 @@ def cmd_example_cell(args) -> int:
     from .._io import staged_folder
     from ..sim.cell_example import record_planned_images, write_cell_example
 
-    with staged_folder(args.out) as stage:  # the files appear together, at the end of the run
+    with staged_folder(args.out, args.force) as stage:  # together, at the end of the run
         written = (record_planned_images(args.record, stage, args.seed) if args.record
                    else write_cell_example(stage, args.seed))
     if args.record:
@@ -288,6 +288,9 @@ def add_parsers(sub) -> None:
     s = sub.add_parser("example-cell", help="example inputs of a camera cell from nothing: "
                        "board views, hand-eye views and sphere views with their joints")
     s.add_argument("--out", default=".", help="folder to write into (default: the current one)")
+    s.add_argument("--force", action="store_true",
+                   help="replace files of the same names in --out (without it, a folder that "
+                        "holds other files of those names is refused)")
     s.add_argument("--seed", type=int, default=0, help="seed of the cell and the noise")
     s.add_argument("--record", metavar="POSES.csv", help="the example cell's robot runs this "
                    "pose file of plan --poses-out: its images into --out (the same --seed)")

@@ -66,7 +66,7 @@ def cmd_example(args) -> int:
     from ..sim.examples import write_examples
 
     out = Path(args.out)
-    with staged_folder(out) as stage:  # the files appear together, at the end of the run
+    with staged_folder(out, args.force) as stage:  # together, at the end of the run
         written = write_examples(stage, args.seed)
     print(f"wrote {len(written)} files in {out}/: board/ (chessboard views), images/ and "
           "poses.csv (sphere images and their joints), targets.csv, spheres.csv, "
@@ -117,6 +117,9 @@ def add_parsers(sub) -> None:
                        epilog="example: symcal example --out . && symcal camera calibrate "
                        "--board chessboard:9x6:25 board/*.png --out cam.yaml")
     s.add_argument("--out", default=".", help="folder to write into (default: the current one)")
+    s.add_argument("--force", action="store_true",
+                   help="replace files of the same names in --out (without it, a folder that "
+                        "holds other files of those names is refused)")
     s.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     s.set_defaults(func=cmd_example, files=FileRoles(folders=("out",)))
     s = sub.add_parser("data", help="where the public example data is (the MUKCa robots)")
