@@ -174,3 +174,56 @@ def test_poor_fit_when_the_richer_set_wins_but_is_no_calibration():
     ours_close = type(ours)(**{**ours.__dict__, "solver": {"prior": {"log_evidence": -403.0}}})
     _, r3 = check_richer(poor, c, SolveOptions(), ours_close, solve)
     assert r3.verdict == "calibrated" and "stands" in r3.solver["selection"]["reason"]
+
+
+_THREE_R = """<robot name="three_r"><link name="base"/><link name="l1"/><link name="l2"/>
+<link name="l3"/><link name="tip"/>
+<joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+<origin xyz="0 0 0.3" rpy="0 0 0"/><axis xyz="0 0 1"/>
+<limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+<origin xyz="0 0 0" rpy="1.5708 0 0"/><axis xyz="0 0 1"/>
+<limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+<joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+<origin xyz="0.4 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>
+<limit lower="-2" upper="2" effort="1" velocity="1"/></joint>
+<joint name="tj" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+
+
+def test_a_socket_lost_at_a_generic_geometry_takes_its_spacing_with_it(tmp_path):
+    """The selection moves the synthetic campaign onto geometries near the nominal; a socket
+    whose every configuration fails there leaves with its spacing rows (a 3R arm's import
+    stopped with an internal 'P2/0 is not a contact group' error, exit 2), and the set
+    chosen for the 3R arm has 7 parameters, without d1 and theta1 (the base's height along
+    and rotation about the first axis move every socket alike, which free socket centres
+    and spacings cannot see)."""
+    from symcal.analysis.selection import _moved_campaign, synthetic_contact_campaign
+    from symcal.cli.main import main
+    from symcal.kinematics.numik import NumericalIK
+    from symcal.robots.urdf import model_from_urdf
+
+    (tmp_path / "r.urdf").write_text(_THREE_R)
+    model, _ = model_from_urdf(tmp_path / "r.urdf", "tip", base="base")
+    c = synthetic_contact_campaign(model)
+    real = NumericalIK.refine
+
+    def refine(self, q, T):  # every row of P2/0 fails
+        q2, ok = real(self, q, T)
+        return q2, ok & (c.group[c.kind == "contact"] != "P2/0")
+
+    NumericalIK.refine = refine
+    try:
+        moved = _moved_campaign(model, model, c)
+    finally:
+        NumericalIK.refine = real
+    assert "P2/0" not in set(moved.group) and "P2/0~P2/1" not in set(moved.group)
+    assert "P1/0~P1/1" in set(moved.group) and "P2/1" in set(moved.group)
+    moved.validate(model.n_joints)
+    assert main(["urdf", "import", str(tmp_path / "r.urdf"), "--base", "base", "--tip", "tip",
+                 "--out", str(tmp_path / "r.toml")]) == 0
+    from symcal.kinematics.model_toml import load_model
+
+    ident = set(load_model(tmp_path / "r.toml").identified)
+    assert len(ident) == 7 and not ident & {"d1", "theta1"}

@@ -223,7 +223,9 @@ def _generic_additions(model, base, n_generic, seed, campaign) -> tuple:
 def _moved_campaign(model, true, campaign):
     """`campaign`'s contact rows moved onto the geometry `true`: each configuration refined
     by the numerical IK (from where it was) until `true` puts the ball where `model` did,
-    so that every socket's rows meet at one point again; rows that do not converge leave."""
+    so that every socket's rows meet at one point again; rows that do not converge leave
+    (and a socket whose every row left takes its spacing rows with it)."""
+    from ..fit.groups import without_groups
     from ..kinematics.chain import Chain
     from ..kinematics.numik import NumericalIK
 
@@ -234,7 +236,9 @@ def _moved_campaign(model, true, campaign):
     qs[rows] = q
     keep = np.ones(campaign.n_rows, bool)
     keep[rows[~ok]] = False
-    return replace(campaign, q=qs).subset(np.flatnonzero(keep))
+    gone = set(campaign.group[rows]) - set(campaign.group[rows[ok]])
+    moved = replace(campaign, q=qs).subset(np.flatnonzero(keep))
+    return without_groups(moved, sorted(gone)) if gone else moved
 
 
 def _rank(R, cols, rtol: float = STRUCTURAL_RTOL) -> int:
