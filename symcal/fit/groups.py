@@ -55,7 +55,9 @@ __all__ = ["Z_GROUP", "Z_SHIFT", "MIN_GROUPS", "JUDGE_TERMS", "common_shift_stat
 #: recording order has a normal score above this moved while it was measured. The pair is
 #: the smallest on a grid (5, 6, 7 x 3.5, 4, 4.5, 5, 5.5) with at most 0.5% false alarms over
 #: 600 clean campaigns of studies/group_outliers.py (seed 0: 0.05 and 0.1 mm seating noise,
-#: model error at the real robots' level), so that another seed's 1% has a margin.
+#: model error at the real robots' level), so that another seed's 1% has a margin; chosen
+#: when a position's shift was the sum of its sockets', and kept for the common step
+#: (fresh seeds: at most 1% false alarms; docs/howto/trust.md).
 Z_GROUP = 6.0
 #: See :data:`Z_GROUP`.
 Z_SHIFT = 5.0
