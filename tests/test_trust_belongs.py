@@ -156,6 +156,28 @@ def test_evaluate_applies_the_result_on_contact_rows(tmp_path, capsys):
     assert figures["result"] == pytest.approx(figures["cal"], rel=1e-9)
     assert figures["cal+result"] == pytest.approx(figures["cal"], rel=1e-9)
     assert figures["result"] < 0.5 * figures["nominal"], figures
+    capsys.readouterr()
+    # held-out, or not: the test rows are; the training rows, and a file holding them, not
+    e = json.loads((d / "e_result.json").read_text())
+    assert e["held_out"] is True and e["rows_solved_on"] == 0
+    lines = (d / "train.csv").read_text().splitlines()
+    body = [x for x in lines if x and not x.startswith("#")]
+    tests = [x for x in (d / "test.csv").read_text().splitlines()
+             if x and not x.startswith("#")][1:]
+    (d / "both.csv").write_text("\n".join(body + tests) + "\n")
+    n_train = sum(1 for x in body[1:] if not x.startswith("spacing"))
+    for name, solved_on in (("train.csv", n_train), ("both.csv", n_train)):
+        assert main(["evaluate", "--model", "tx60", "--result", str(d / "r.json"), "--data",
+                     str(d / name), "--json", str(d / "e_in.json")]) == 0
+        out = capsys.readouterr()
+        assert f"{solved_on} of the" in out.err and "not held-out" in out.err
+        e = json.loads((d / "e_in.json").read_text())
+        assert e["held_out"] is False and e["rows_solved_on"] == solved_on
+    # the report names it for what it is
+    assert main(["report", "--result", str(d / "r.json"), "--evaluate", str(d / "e_in.json"),
+                 "--out", str(d / "rep.html")]) == 0
+    page = (d / "rep.html").read_text()
+    assert "In-sample evaluation, not held-out" in page and "Held-out evaluation" not in page
 
 
 @needs_data

@@ -24,19 +24,22 @@ def cmd_evaluate(args) -> int:
     else:
         model = load_model(args.model)
     c = campaign_from_csv(args.data, n_joints=model.n_joints)
+    seen = _rows_solved_on(args, c)
     if len(c.tracker_rows):
-        return _evaluate_tracker(args, model, c)
+        return _evaluate_tracker(args, model, c, seen)
     source = args.model or args.urdf
     if args.result:
         model, source = _calibrated_by(args, model), f"{source} with {args.result}"
     e = evaluate_contacts(model, c)
     from ..fit.belongs import calibration_record
     e["calibration"] = calibration_record(model, source)  # what was judged
+    _mark_in_sample(e, seen, c, args)
     print(f"{'socket':<24}{'rows':>6}{'rms [mm]':>11}")
     for g, v in e["per_socket"].items():
         print(f"{g:<24}{v['rows']:>6}{v['rms_mm']:>11.4f}")
     print(f"consistency (pooled RMS of |x - mean|): {e['consistency_rms_mm']:.4f} mm over "
-          f"{e['rows']} rows")
+          f"{e['rows']} rows" + ("" if e["held_out"] is not False else
+                                 " (in-sample: not held-out)"))
     for g, v in e["spacing"].items():
         print(f"spacing error {g}: {v:.4f} mm")
     if e["spacing_mean_mm"] is not None:
@@ -55,7 +58,62 @@ def _write_figures(path, figures: dict) -> int:
     return EXIT_OK
 
 
-def _evaluate_tracker(args, model, c) -> int:
+def _row_keys(c) -> list:
+    """One key per measurement row of campaign `c` (its kind, group, joints and reading, to
+    1e-6), to find the rows two campaigns share."""
+    import numpy as np
+
+    rows = np.flatnonzero(c.kind != "spacing")
+    q = np.round(np.nan_to_num(np.asarray(c.q, float)[rows], nan=1e300), 6)
+    xyz = np.round(np.nan_to_num(np.asarray(c.xyz, float)[rows], nan=1e300), 6)
+    return [(str(c.kind[i]), str(c.group[i]), *a, *b) for i, a, b in zip(rows, q, xyz)]
+
+
+def _rows_solved_on(args, c) -> int | None:
+    """How many of `c`'s measurement rows the ``--result`` was solved on: all when `--data`
+    is the file it records (its sha256), else those shared with that file where it still
+    is (found and unchanged); None when that cannot be told (no result, no record, the file
+    gone)."""
+    from pathlib import Path
+
+    from .._io import file_sha256
+    from ..fit.result import result_from_json
+    from ..measurements.campaign_csv import campaign_from_csv
+
+    if not args.result:
+        return None
+    rec = (result_from_json(args.result).provenance.get("files") or {}).get("data") or {}
+    sha = rec.get("sha256") if isinstance(rec, dict) else None
+    if not sha:
+        return None
+    mine = _row_keys(c)
+    if file_sha256(args.data) == sha:
+        return len(mine)
+    name = str(rec.get("path") or "")
+    for where in (Path(name), Path(args.result).parent / name):
+        if name and where.is_file() and file_sha256(where) == sha:
+            try:
+                train = set(_row_keys(campaign_from_csv(where)))
+            except InputError:
+                return None
+            return sum(k in train for k in mine)
+    return None
+
+
+def _mark_in_sample(e: dict, seen, c, args) -> None:
+    """Record in the figures `e` whether they are held-out (``held_out``: True, False, or
+    None when it cannot be told; ``rows_solved_on``), and warn when they are not."""
+    e["data"] = {"path": str(args.data)}
+    e["rows_solved_on"] = seen
+    e["held_out"] = None if seen is None else seen == 0
+    if seen:
+        n = len(_row_keys(c))
+        _warn(f"{seen} of the {n} rows of {args.data} are rows {args.result} was solved on: "
+              "these figures are in-sample, not held-out (evaluate on rows split off before "
+              "the solve: symcal split)")
+
+
+def _evaluate_tracker(args, model, c, seen=None) -> int:
     """``symcal evaluate`` on tracker rows: the calibrated model and the result's targets."""
     from ..fit.result import result_from_json
     from ..use.tracker_eval import calibrated_for, evaluate_tracker
@@ -66,13 +124,18 @@ def _evaluate_tracker(args, model, c) -> int:
     r = result_from_json(args.result)
     if not r.instruments:
         raise InputError(f"{args.result}: not a result of tracker rows (no 'instruments')")
-    e = evaluate_tracker(calibrated_for(model, r, args.model or args.urdf, args.result),
-                         r.instruments, c)
+    from ..fit.belongs import calibration_record
+
+    cal = calibrated_for(model, r, args.model or args.urdf, args.result)
+    e = evaluate_tracker(cal, r.instruments, c)
+    e["calibration"] = calibration_record(cal, f"{args.model or args.urdf} with {args.result}")
+    _mark_in_sample(e, seen, c, args)
     print(f"{'station':<16}{'rows':>6}{'rms [mm]':>11}{'max [mm]':>11}  frame")
     for s, v in e["per_station"].items():
         how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"
         print(f"{s:<16}{v['rows']:>6}{v['rms_mm']:>11.4f}{v['max_mm']:>11.4f}  {how}")
-    print(f"held-out position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
+    what = "held-out" if e["held_out"] is not False else "in-sample (not held-out)"
+    print(f"{what} position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
     return _write_figures(args.json, e)
 
 

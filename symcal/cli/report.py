@@ -19,6 +19,19 @@ def _json(path, what: str, need: tuple) -> dict:
     return data
 
 
+def _evaluation_json(path) -> dict:
+    """``evaluate --json`` of contact rows (``consistency_rms_mm``) or of tracker rows
+    (``rms_mm`` and ``per_station``)."""
+    from .._io import read_json
+
+    data = read_json(path, "a symcal evaluate JSON")
+    if isinstance(data, dict) and ("consistency_rms_mm" in data
+                                   or {"rms_mm", "per_station"} <= set(data)):
+        return data
+    raise InputError(f"{path}: not a symcal evaluate JSON (evaluate --json): no "
+                     "'consistency_rms_mm' (contact rows) or 'rms_mm' (tracker rows)")
+
+
 def _verify_json(path) -> dict:
     v = _json(path, "a symcal verify JSON (verify --json)", ("before", "after"))
     for side in ("before", "after"):
@@ -53,8 +66,7 @@ def cmd_report(args) -> int:
     verify = _verify_json(args.verify) if args.verify else None
     if verify is not None:
         check_verify(verify, args.result, args.verify)
-    evaluate = [(Path(p).name, _json(p, "a symcal evaluate JSON (evaluate --json)",
-                                     ("consistency_rms_mm",))) for p in args.evaluate or []]
+    evaluate = [(Path(p).name, _evaluation_json(p)) for p in args.evaluate or []]
     for p, (_, e) in zip(args.evaluate or [], evaluate):
         check_evaluation(result, e, args.result, p)
     plan = _json(args.plan, "a symcal plan report (plan --report)", ("criterion",)) \

@@ -216,9 +216,13 @@ def _accuracy(inp) -> str:
         out.append('<p class="note">Give --model for the predicted accuracy over the '
                    "workspace.</p>")
     for label, ev in inp.evaluate:
-        out.append(f"<p>Held-out evaluation ({_e(label)}, {_e(ev.get('rows', '?'))} rows): "
-                   f"consistency {_num(ev.get('consistency_rms_mm'))} mm, mean spacing error "
-                   f"{_num(ev.get('spacing_mean_mm'))} mm.</p>")
+        what = ("In-sample evaluation, not held-out (its rows are rows this result was solved "
+                "on)" if ev.get("held_out") is False else "Held-out evaluation")
+        figures_ = (f"position error RMS {_num(ev.get('rms_mm'))} mm (tracker rows)"
+                    if "consistency_rms_mm" not in ev else
+                    f"consistency {_num(ev.get('consistency_rms_mm'))} mm, mean spacing error "
+                    f"{_num(ev.get('spacing_mean_mm'))} mm")
+        out.append(f"<p>{what} ({_e(label)}, {_e(ev.get('rows', '?'))} rows): {figures_}.</p>")
     if inp.verify is not None:
         out.append(_verification(inp.verify))
     return "\n".join(out)
