@@ -208,3 +208,27 @@ def test_urdf_export_refuses_a_urdf_the_model_was_not_imported_from(tmp_path, ca
     assert not out.exists()
     assert main(["urdf", "export", "--model", str(tmp_path / "cal.toml"), "--urdf", str(plain),
                  "--out", str(out)]) == 0 and out.exists()
+
+
+def test_a_tracker_evaluation_goes_into_the_report(tmp_path, capsys):
+    """`evaluate --json` of tracker rows (a station left out) is one `report --evaluate`
+    takes (it was refused as 'not a symcal evaluate JSON'), shown with its RMS; the same
+    evaluation on the training station is in-sample."""
+    d = tmp_path
+    assert main(["simulate", "--model", "tx60", "--kind", "tracker", "--stations", "2",
+                 "--targets", "2", "--poses", "30", "--seed", "1", "--out", str(d / "t.csv"),
+                 "--truth", str(d / "tt.json")]) == 0
+    assert main(["split", str(d / "t.csv"), "--leave-out", "S2", "--out-train",
+                 str(d / "s1.csv"), "--out-test", str(d / "s2.csv")]) == 0
+    assert main(["solve", "--model", "tx60", "--data", str(d / "s1.csv"), "--out",
+                 str(d / "r.json"), "--quiet"]) == 0
+    for name, held in (("s2", True), ("s1", False)):
+        assert main(["evaluate", "--model", "tx60", "--result", str(d / "r.json"), "--data",
+                     str(d / f"{name}.csv"), "--json", str(d / f"e_{name}.json")]) == 0
+        assert json.loads((d / f"e_{name}.json").read_text())["held_out"] is held
+    e = json.loads((d / "e_s2.json").read_text())
+    assert main(["report", "--result", str(d / "r.json"), "--evaluate", str(d / "e_s2.json"),
+                 "--out", str(d / "rep.html")]) == 0
+    page = (d / "rep.html").read_text()
+    assert f"Held-out evaluation (e_s2.json, {e['rows']} rows)" in page
+    assert f"{e['rms_mm']:.4g}"[:5] in page
