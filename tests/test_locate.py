@@ -120,6 +120,16 @@ def test_handeye_and_locate_commands_on_rendered_images(tmp_path, capsys):
     got = spheres_from_csv(out)  # what plan --spheres reads
     for name, P in cell.spheres.items():
         assert np.linalg.norm(got[name] - P) < 0.3, (name, got[name] - P)
+    # the model handeye wrote already carries the mount: it would count twice (the sphere
+    # errors doubled, exit 0); refused, naming both files, nothing written
+    capsys.readouterr()
+    code = main(["locate", "--model", str(tool), "--camera", str(tmp_path / "cam.yaml"),
+                 "--handeye", str(he), "--diameter", "25.4", "--joints",
+                 str(tmp_path / "loc_joints.csv"), *[str(tmp_path / "loc" / n) for n in names],
+                 "--out", str(tmp_path / "twice.csv")])
+    err = capsys.readouterr().err
+    assert code == 2 and "already carries the camera mount" in err
+    assert str(tool) in err and str(he) in err and not (tmp_path / "twice.csv").exists()
 
 
 def test_locate_refuses_spheres_whose_images_disagree(tmp_path, capsys):

@@ -147,6 +147,19 @@ def _focal_std(args):
     return (v[0], v[-1])
 
 
+def _check_not_mounted(model, he, model_path, handeye_path) -> None:
+    """InputError when `model` already carries the hand-eye's mount (``camera handeye
+    --out-model`` wrote it: each of the mount's values is the model's, to 1e-6): locate puts
+    the mount on the model's flange, so it would count twice."""
+    tool = (he.get("data") or {}).get("tool") or {}
+    vals = {k: v for k, v in tool.items() if k not in ("std", "along_mm")
+            and isinstance(v, (int, float)) and k in model.parameter_names}
+    if vals and all(abs(model.value(k) - v) <= 1e-6 * max(1.0, abs(v)) for k, v in vals.items()):
+        raise InputError(f"{model_path} already carries the camera mount of {handeye_path} "
+                         f"({', '.join(vals)} are its values): locate adds the mount to the "
+                         "arm's flange, so give the model of the arm the hand-eye was found on")
+
+
 def cmd_locate(args) -> int:
     from ..kinematics.chain import Chain
     from ..kinematics.model_toml import load_model
@@ -166,6 +179,7 @@ def cmd_locate(args) -> int:
     if he["verdict"] != "ok":
         _warn(f"{args.handeye}: verdict {he['verdict']!r}: the centres carry the arm's errors "
               "(a start for plan; the solve finds the spheres itself)")
+    _check_not_mounted(model, he, args.model, args.handeye)
     _images_exist(args.images)
     joints = read_joints(args.joints, model.n_joints, groups=True)
     check_joint_units([q for q, _ in joints.values()] or [[0.0] * model.n_joints], model,
