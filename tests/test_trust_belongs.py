@@ -62,6 +62,24 @@ def test_a_truth_of_another_campaign_is_refused(two, capsys):
                  str(d / "old_t.json")]) == 0
 
 
+def test_a_truth_of_another_campaign_is_refused_beside_a_calibrated_model(two, capsys):
+    """`errormap --calibrated CAL.toml --truth T`: CAL's first line names its campaign and
+    result (solve --model-out), so another simulation's truth is refused as with --result
+    (it was accepted: 1.68 mm 'against the truth'); with the result gone, by the campaign's
+    name; its own truth passes."""
+    d = two
+    assert main(["solve", "--model", "tx60", "--data", str(d / "c.csv"), "--out",
+                 str(d / "c_r2.json"), "--model-out", str(d / "c_cal.toml"), "--quiet"]) == 0
+    capsys.readouterr()
+    args = ["errormap", "--model", "tx60", "--calibrated", str(d / "c_cal.toml"), "--truth"]
+    assert main([*args, str(d / "o_t.json")]) == 2
+    assert "is not the truth of" in _error(capsys, d / "o_t.json", d / "c_cal.toml")
+    assert main([*args, str(d / "c_t.json")]) == 0
+    (d / "c_r2.json").unlink()
+    assert main([*args, str(d / "o_t.json")]) == 2
+    assert "calibrated from" in _error(capsys, d / "o_t.json", d / "c.csv")
+
+
 def test_report_refuses_a_verification_of_another_result(two, capsys):
     d = two
     for tag in ("c", "o"):

@@ -163,6 +163,41 @@ def _table(nominal, cal, cal_name, args, forced) -> int:
     return EXIT_OK
 
 
+def _check_truth_of_calibrated(cal_path, truth, truth_path) -> None:
+    """``--calibrated CAL.toml --truth T.json``: CAL's first line (``solve --model-out``:
+    ``# Calibrated by symcal from DATA (result RESULT).``) names its campaign and result; an
+    InputError (naming the files) when the result is still there and the truth is not of its
+    campaign, or when the truth names another campaign file. Nothing to check in a model
+    file symcal's solve did not write, or a truth without its campaign."""
+    import re
+    from pathlib import Path
+
+    from ..fit.belongs import check_truth_campaign
+    from ..fit.result import result_from_json
+
+    try:
+        first = Path(cal_path).read_text(errors="replace").split("\n", 1)[0]
+    except OSError:
+        return
+    m = re.match(r"# Calibrated by symcal from (.+) \(result (.+)\)\.$", first.strip())
+    if not m or not truth.campaign:
+        return
+    data, result = m.groups()
+    for where in (Path(result), Path(cal_path).parent / result):
+        if where.is_file():
+            try:
+                r = result_from_json(where)
+            except InputError:
+                break
+            check_truth_campaign(r, truth, f"{cal_path} (result {where})", truth_path)
+            return
+    other = truth.campaign.get("path")
+    if other and Path(other).name != Path(data).name:
+        raise InputError(f"truth {truth_path} is not the truth of {data}, which {cal_path} was "
+                         f"calibrated from (it is the truth of {other}): give the truth of "
+                         "that campaign")
+
+
 def cmd_errormap(args) -> int:
     from .._io import atomic_write
     from ..use.errormap import error_map
@@ -179,6 +214,8 @@ def cmd_errormap(args) -> int:
         check_truth(nominal, t, args.model, args.truth)
         if args.result:
             check_truth_campaign(result_from_json(args.result), t, args.result, args.truth)
+        else:
+            _check_truth_of_calibrated(args.calibrated, t, args.truth)
         truth = nominal.with_deviations(t.deviations)
     covariance = None
     if args.uncertainty:
