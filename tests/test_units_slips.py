@@ -160,3 +160,44 @@ def test_a_sockets_file_error_says_socket(tmp_path, capsys):
                  str(tmp_path / "s.csv"), "--rows", "20", "--out", str(tmp_path / "p.csv")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "socket 'P1' is listed twice" in err[0], err
+
+
+def _three_joint_urdf(j1_type="revolute", j1_axis="0 0 1", lim1=("-3", "3"), lim23=("-2", "2")):
+    return f"""<robot name="r"><link name="base"/><link name="l1"/><link name="l2"/>
+<link name="l3"/><link name="tip"/>
+<joint name="j1" type="{j1_type}"><parent link="base"/><child link="l1"/>
+<origin xyz="0 0 0.3"/><axis xyz="{j1_axis}"/>
+<limit lower="{lim1[0]}" upper="{lim1[1]}" effort="1" velocity="1"/></joint>
+<joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/>
+<origin xyz="0 0 0" rpy="1.5708 0 0"/><axis xyz="0 0 1"/>
+<limit lower="{lim23[0]}" upper="{lim23[1]}" effort="1" velocity="1"/></joint>
+<joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/>
+<origin xyz="0.4 0 0"/><axis xyz="0 0 1"/>
+<limit lower="{lim23[0]}" upper="{lim23[1]}" effort="1" velocity="1"/></joint>
+<joint name="tj" type="fixed"><parent link="l3"/><child link="tip"/><origin xyz="0.3 0 0"/></joint>
+</robot>
+"""
+
+
+def test_urdf_limits_in_degrees_or_mm_are_refused(tmp_path):
+    """A URDF's angles are radians and its lengths metres: revolute limits of +-170 (54
+    turns read as radians) and a rail's travel of 2000 (2 km read as metres) are refused,
+    naming the joint and the likely unit; the public files' +-999999 (no limit) is not a
+    unit slip (a revolute joint then gets +-360 deg, as a continuous one)."""
+    from symcal.errors import InputError
+    from symcal.robots.urdf import model_from_urdf
+
+    p = tmp_path / "r.urdf"
+    p.write_text(_three_joint_urdf(lim1=("-170", "170"), lim23=("-120", "120")))
+    with pytest.raises(InputError, match=r"joint 'j1': limits -170 to 170 rad are 54 turns: "
+                                         "they look like degrees"):
+        model_from_urdf(p, "tip", base="base")
+    p.write_text(_three_joint_urdf("prismatic", "1 0 0", ("0", "2000")))
+    with pytest.raises(InputError, match=r"prismatic joint 'j1'.*travel of 2000 m.*look like mm"):
+        model_from_urdf(p, "tip", base="base")
+    p.write_text(_three_joint_urdf(lim1=("-999999", "999999")))
+    model, _ = model_from_urdf(p, "tip", base="base")
+    assert list(model.limits[0]) == [-360.0, 360.0]
+    p.write_text(_three_joint_urdf(lim1=("-6.2832", "6.2832")))  # +-2 pi: one turn each way
+    model, _ = model_from_urdf(p, "tip", base="base")
+    assert model.limits[0][1] == pytest.approx(360.0, abs=0.01)

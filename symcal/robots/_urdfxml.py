@@ -24,6 +24,14 @@ M_TO_MM = 1000.0
 #: offsets add up to less than twice that; an arm written in mm instead reads 1000 times
 #: too long, so that even a 2 cm one passes this.
 MAX_CHAIN_MM = 20000.0
+#: A revolute joint whose limits span more than this [deg] (four turns: no arm's joint
+#: travels as far, multi-turn wrists included, where a URDF has them at all) has limits in
+#: degrees, read as radians.
+MAX_TRAVEL_DEG = 4 * 360.0
+#: A limit this large (in the URDF's radians or metres; public files write +-999999) says
+#: "no limit": a revolute joint then gets a continuous one's +-360 deg, and neither check
+#: of the limits' units applies (a slip in degrees or mm stays far below it).
+UNLIMITED = 1e5
 #: The joint types a chain may move by (a continuous joint is a revolute one).
 MOVING = ("revolute", "continuous", "prismatic")
 _LOADED: dict = {}
@@ -196,18 +204,32 @@ def _limits(j, path) -> tuple:
     without them, +-360), [mm] for a prismatic joint (which must have them: its travel is
     what the URDF gives, and there is no default length)."""
     lim = None if j.limit is None else (j.limit.lower, j.limit.upper)
+    unlimited = lim is not None and any(v is not None and abs(float(v)) >= UNLIMITED
+                                        for v in lim)
     if j.type == "prismatic":
         if lim is None or lim[0] is None or lim[1] is None:
             raise InputError(f"{_where(path, j.name)}: prismatic joint {j.name!r} has no "
                              "<limit lower=... upper=...> (its travel, in metres)")
         lim, unit = (float(lim[0]) * M_TO_MM, float(lim[1]) * M_TO_MM), "mm"
-    elif j.type == "continuous" or lim is None or lim[0] is None or lim[1] is None:
+    elif (j.type == "continuous" or lim is None or lim[0] is None or lim[1] is None
+          or unlimited):
         return (-360.0, 360.0)
     else:
         lim, unit = (np.degrees(float(lim[0])), np.degrees(float(lim[1]))), "deg"
     if not lim[0] < lim[1]:
         raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: lower limit {lim[0]:g} "
                          f"{unit} is not below the upper {lim[1]:g} {unit}")
+    if unit == "deg" and lim[1] - lim[0] > MAX_TRAVEL_DEG:
+        raise InputError(f"{_where(path, j.name)}: joint {j.name!r}: limits "
+                         f"{float(j.limit.lower):g} to {float(j.limit.upper):g} rad are "
+                         f"{(lim[1] - lim[0]) / 360:.0f} turns: they look like degrees, but a "
+                         "URDF's angles are radians (multiply by pi/180)")
+    if unit == "mm" and lim[1] - lim[0] > MAX_CHAIN_MM and not unlimited:
+        raise InputError(f"{_where(path, j.name)}: prismatic joint {j.name!r}: limits "
+                         f"{float(j.limit.lower):g} to {float(j.limit.upper):g} m, a travel of "
+                         f"{(lim[1] - lim[0]) / M_TO_MM:.4g} m, longer than any axis "
+                         f"({MAX_CHAIN_MM / M_TO_MM:g} m): they look like mm, but a URDF's "
+                         "lengths are metres (divide by 1000)")
     return lim
 
 
