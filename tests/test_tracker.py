@@ -366,3 +366,34 @@ def test_choosing_tracker_rows_beats_random_and_solves():
     assert r.verdict == "calibrated", r.verdict_reason
     z = [(e["identified"] - true.value(n)) / e["std"] for n, e in r.parameters.items()]
     assert max(map(abs, z)) < 3.0
+
+
+def test_analyze_weighs_tracker_rows_by_the_instruments_sigma(tmp_path, capsys):
+    """`analyze` of tracker rows: the solve's --tracker-sigma (from --result) or its own, so
+    that the predicted std scales with the instrument (it said sigma 0.02 mm for a 0.1 mm
+    solve: 4-5x too small); `--sigma`, which weighs camera rows, is refused there, naming
+    the tracker options, and `solve --sigma` on tracker rows says it has no effect."""
+    from symcal.cli.main import main
+
+    d = tmp_path
+    assert main(["simulate", "--model", "tx60", "--kind", "tracker", "--stations", "2",
+                 "--targets", "2", "--poses", "30", "--seed", "1", "--out", str(d / "t.csv"),
+                 "--truth", str(d / "tt.json")]) == 0
+    assert main(["solve", "--model", "tx60", "--data", str(d / "t.csv"), "--out",
+                 str(d / "r.json"), "--tracker-sigma", "0.1", "--sigma", "0.5",
+                 "--quiet"]) in (0, 1)
+    assert "--sigma: " in capsys.readouterr().err
+    rms = {}
+    for tag, extra in (("default", []), ("result", ["--result", str(d / "r.json")]),
+                       ("given", ["--tracker-sigma", "0.1"])):
+        assert main(["analyze", "--model", "tx60", "--data", str(d / "t.csv"), "--json",
+                     str(d / f"a_{tag}.json"), *extra]) == 0
+        a = json.loads((d / f"a_{tag}.json").read_text())
+        rms[tag] = a["tool_position_std"]["rms_mm"]
+        assert a["settings"]["sigma_mm"] == (0.02 if tag == "default" else 0.1)
+    # the std of a weighted least squares scales with the sigma (the ppm part stays: < 5x)
+    assert 3.0 < rms["given"] / rms["default"] < 5.0, rms
+    assert main(["analyze", "--model", "tx60", "--data", str(d / "t.csv"), "--sigma",
+                 "0.5"]) == 2
+    err = capsys.readouterr().err
+    assert "--sigma: " in err and "--tracker-sigma" in err

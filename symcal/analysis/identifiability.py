@@ -82,6 +82,9 @@ class AnalysisSettings:
         Contact-row and spacing sigmas. None: 0.2 and 0.01 mm at the nominal
         parameters, or the sigmas the solve used (the contact sigma perhaps
         estimated) when a result is given.
+    sigma_tracker, tracker_ppm, sigma_tracker_angle : float or None, [mm], [um/m], [deg]
+        The instrument of tracker rows (:class:`symcal.fit.options.SolveOptions`'). None:
+        the solve's, when a result is given, else SolveOptions' defaults.
 
     With a result, the rows it rejected are left out and the covariance is
     scaled by the solve's ``max(1, sigma_0)``, so that the standard deviations
@@ -99,6 +102,9 @@ class AnalysisSettings:
     sigma: float | None = None
     sigma_contact: float | None = None
     sigma_spacing: float | None = None
+    sigma_tracker: float | None = None
+    tracker_ppm: float | None = None
+    sigma_tracker_angle: float | None = None
     scaling: str = "norm"
     length_range: float = 1.0
     angle_range: float = 0.1

@@ -53,13 +53,27 @@ def _note(model, campaign, absorbed) -> str:
     return ("note: " + "; ".join(parts) + ".") if parts else ""
 
 
+def _tracker_options(st, result) -> SolveOptions:
+    """The instrument's sigmas the analysis weighs tracker rows by: each given one, else the
+    solve's (when a result is given), else SolveOptions' defaults."""
+    used = result.solver if result is not None else {}
+    out = {}
+    for name, key in (("sigma_tracker", "sigma_tracker_mm"), ("tracker_ppm", "tracker_ppm"),
+                      ("sigma_tracker_angle", "sigma_tracker_angle_deg")):
+        v = getattr(st, name, None) if st is not None else None
+        v = used.get(key) if v is None else v
+        if v is not None:
+            out[name] = float(v)
+    return SolveOptions(**out)
+
+
 def analyze_tracker(model, campaign, result=None, settings=None) -> dict:
     """The analysis of a tracker campaign (the keys of ``analyze_campaign``, and
     ``absorbed``)."""
     from .identifiability import _covariance_figures, _tool_uncertainty, describe_direction
 
     st = settings
-    options = SolveOptions()
+    options = _tracker_options(st, result)
     ident = Identification(model, campaign)
     tl = ident.layout.tracker
     names, nid = list(ident.names), ident.nid

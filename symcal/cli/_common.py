@@ -200,3 +200,31 @@ def provenance(files: dict, argv=None) -> dict:
     return {"symcal": __version__, "command": shlex.join(argv) if argv else "",
             "date_utc": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "python": platform.python_version(), "files": entries}
+
+
+#: The sigma options of solve and analyze, and the row kinds each one weighs.
+SIGMA_ROWS = {"--sigma": ("point", "distance"), "--sigma-distance": ("distance",),
+              "--sigma-contact": ("contact",), "--sigma-spacing": ("spacing",),
+              "--tracker-sigma": ("tracker",), "--tracker-ppm": ("tracker",),
+              "--tracker-sigma-angle": ("tracker_pose",)}
+
+
+def sigmas_without_rows(args, campaign, given) -> list:
+    """One line for each sigma option `given` (``given(flag) -> bool``) that weighs no row of
+    `campaign` (the run would ignore it), naming the options that weigh the rows it has."""
+    import numpy as np
+
+    kinds = {str(k) for k in np.unique(campaign.kind)}
+    have = {k for k in kinds if k != "spacing"}
+    if len(campaign.tracker_rows):
+        have |= {"tracker"}
+    out = []
+    for flag, rows in SIGMA_ROWS.items():
+        if given(flag) and not any(r in kinds or r in have for r in rows):
+            right = [f for f, r in SIGMA_ROWS.items()
+                     if any(x in kinds or x in have for x in r)]
+            out.append(f"{flag}: {args.data} has no rows it weighs (its rows: "
+                       f"{', '.join(sorted(have)) or 'none'}); "
+                       + (f"these are weighed by {', '.join(right)}" if right else
+                          "nothing to weigh"))
+    return out

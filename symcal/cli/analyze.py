@@ -27,10 +27,20 @@ def cmd_analyze(args) -> int:
             campaign = without_groups(campaign, left_out)
             _warn(f"{args.result} left out {', '.join(left_out)} as wrong as a whole: "
                   "analysed without them")
+    from ..errors import InputError
+    from ._common import sigmas_without_rows
+
+    unused = sigmas_without_rows(args, campaign,
+                                 lambda f: getattr(args, f[2:].replace("-", "_"), None) is not None)
+    if unused:
+        raise InputError(unused[0])
     a = analyze_campaign(model, campaign, result,
                          AnalysisSettings(sigma=args.sigma, scaling=args.scaling,
                                           sigma_contact=args.sigma_contact,
-                                          sigma_spacing=args.sigma_spacing))
+                                          sigma_spacing=args.sigma_spacing,
+                                          sigma_tracker=args.tracker_sigma,
+                                          tracker_ppm=args.tracker_ppm,
+                                          sigma_tracker_angle=args.tracker_sigma_angle))
     print(format_analysis(a, {n: model.unit(n) for n in model.identified}))
     from ..measurements.checks import campaign_warnings, likely_unit_mistakes
     for w in likely_unit_mistakes(model, campaign) + campaign_warnings(model, campaign):
@@ -65,6 +75,14 @@ def add_parsers(sub) -> None:
                         "used, perhaps estimated)")
     s.add_argument("--sigma-spacing", type=float, default=None,
                    help="socket-spacing sigma [mm] (default 0.01, or the result's)")
+    s.add_argument("--tracker-sigma", type=float, default=None,
+                   help="tracker-row sigma [mm] per coordinate (default 0.02, or the "
+                        "result's)")
+    s.add_argument("--tracker-ppm", type=float, default=None,
+                   help="tracker sigma proportional to the distance [um/m] (default 5, or "
+                        "the result's)")
+    s.add_argument("--tracker-sigma-angle", type=float, default=None,
+                   help="tracker orientation sigma [deg] (default 0.01, or the result's)")
     s.add_argument("--scaling", choices=("norm", "range"), default="norm",
                    help="column scaling: unit norm (default) or expected deviation ranges")
     s.add_argument("--json", help="write the figures as JSON here")

@@ -220,6 +220,12 @@ def cmd_solve(args) -> int:
 
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
+    from ._common import sigmas_without_rows
+
+    typed = getattr(args, "argv", [])
+    for line in sigmas_without_rows(args, campaign, lambda f: any(
+            a == f or a.startswith(f + "=") for a in typed)):
+        _warn(line + ": it has no effect here")
     if len(campaign.tracker_rows):
         return _solve_tracker(args, model, campaign)
     options = SolveOptions(sigma_point=args.sigma, sigma_distance=args.sigma_distance,
