@@ -110,3 +110,35 @@ def test_camera_calibrate_labels_the_distortion():
     from symcal.cli.measure import DISTORTION_NAMES
 
     assert DISTORTION_NAMES[:5] == ("k1", "k2", "p1", "p2", "k3")  # OpenCV's order
+
+
+def test_messages_for_common_slips(tmp_path, capsys):
+    """A chessboard counted by its squares (10x7 squares, 9x6 inner corners) is named as
+    that; a MUKCa position folder given for the robot's folder says to give its parent;
+    --calibrated beside --result says 'not both'."""
+    import cv2
+    import numpy as np
+
+    from symcal.cli.main import main
+
+    sq, cols, rows = 40, 10, 7  # squares
+    img = np.full((rows * sq + 160, cols * sq + 160), 255, np.uint8)
+    for i in range(rows):
+        for j in range(cols):
+            if (i + j) % 2 == 0:
+                img[80 + i * sq:80 + (i + 1) * sq, 80 + j * sq:80 + (j + 1) * sq] = 0
+    names = []
+    for k in range(3):
+        names.append(str(tmp_path / f"b{k}.png"))
+        cv2.imwrite(names[-1], img)
+    assert main(["camera", "calibrate", "--board", "chessboard:10x7:25", *names,
+                 "--out", str(tmp_path / "c.yaml")]) == 2
+    assert "they show a 9x6 chessboard" in capsys.readouterr().err
+    pos = tmp_path / "robot" / "front"
+    pos.mkdir(parents=True)
+    (pos / "hole_0.csv").write_text("0,0,0,0,0,0,0\n")
+    assert main(["import", "mukca", str(pos), "--out", str(tmp_path / "m.csv")]) == 2
+    assert "it is a position folder" in capsys.readouterr().err
+    assert main(["errormap", "--model", "tx60", "--calibrated", str(tmp_path / "x.toml"),
+                 "--result", str(tmp_path / "x.json")]) == 2
+    assert "not both" in capsys.readouterr().err

@@ -38,7 +38,9 @@ def _calibrated(args, nominal):
     from ..kinematics.model_toml import load_model
     from ..fit.result import result_from_json
 
-    if (args.calibrated is None) == (args.result is None):
+    if args.calibrated is not None and args.result is not None:
+        raise InputError("give --calibrated CAL.toml or --result RESULT.json, not both")
+    if args.calibrated is None and args.result is None:
         raise InputError("give --calibrated CAL.toml or --result RESULT.json")
     if args.calibrated:
         cal = load_model(args.calibrated)

@@ -91,7 +91,8 @@ def calibrate_camera(images, board: Board, k3: bool = False,
     if len(names) < 3:
         raise InputError(f"the board was found in {len(names)} of {len(items)} images; "
                          "calibration needs at least 3 views (10 to 20 at varied tilts are usual)"
-                         + (f"; first: {failed[0]}" if failed else ""))
+                         + (f"; first: {failed[0]}" if failed else "")
+                         + (_squares_hint(board, img) if not names and items else ""))
     flags = 0 if k3 else cv2.CALIB_FIX_K3
     rms, K, dist, rvecs, tvecs, sd, _, _ = cv2.calibrateCameraExtended(
         object_points, image_points, size, None, None, flags=flags)
@@ -121,3 +122,21 @@ def write_camera_file(camera: Camera, path, comment: str = "") -> None:
         fs.write("camera_matrix", camera.K)
         fs.write("distortion_coefficients", camera.dist.reshape(1, -1))
         fs.release()
+
+
+def _squares_hint(board, img) -> str:
+    """When no view showed a chessboard of `board`'s size: whether `img` shows one with a
+    corner fewer each way (the squares counted, not the inner corners: a 10x7-square board
+    is 9x6), as a hint for the message."""
+    from dataclasses import replace
+
+    from .boards import Board
+
+    if type(board) is not Board or min(board.cols, board.rows) < 3:
+        return ""
+    fewer = replace(board, cols=board.cols - 1, rows=board.rows - 1)
+    if isinstance(fewer.find(img), str):
+        return ""
+    return (f" (they show a {fewer.cols}x{fewer.rows} chessboard: its size is the inner "
+            f"corners, one fewer than the squares each way: --board "
+            f"chessboard:{fewer.cols}x{fewer.rows}:...)")

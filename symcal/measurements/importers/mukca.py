@@ -108,7 +108,9 @@ def campaign_from_mukca(folder, spacing: float | None = 50.0):
     if not used:
         nested = sorted(p.name for p in positions if any(p.glob("*/hole_*.csv")))
         hint = (f"; it holds robot folders ({', '.join(nested[:4])}): give one of them"
-                if nested else "")
+                if nested else "; it is a position folder (it holds hole_h.csv files): give "
+                "its parent, the robot's folder" if any(Path(folder).glob("hole_*.csv"))
+                else "")
         raise InputError(f"{folder}: no <position>/hole_h.csv files found{hint}")
     if spacing is not None:
         for name, (h0, h1) in used:
