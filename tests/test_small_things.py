@@ -142,3 +142,16 @@ def test_messages_for_common_slips(tmp_path, capsys):
     assert main(["errormap", "--model", "tx60", "--calibrated", str(tmp_path / "x.toml"),
                  "--result", str(tmp_path / "x.json")]) == 2
     assert "not both" in capsys.readouterr().err
+
+
+def test_a_camera_simulation_of_an_arm_without_the_closed_form_names_the_other_kinds(
+        tmp_path, capsys):
+    """`simulate --model tx60_rail` (7 joints) with the default camera kind: one line naming
+    the model and the kinds it can simulate (it named an internal model path and reason)."""
+    from symcal.cli.main import main
+
+    assert main(["simulate", "--model", "tx60_rail", "--out", str(tmp_path / "c.csv"),
+                 "--truth", str(tmp_path / "t.json")]) == 2
+    err = capsys.readouterr().err
+    assert "--model tx60_rail" in err and "--kind contact, tracker or tracker_pose" in err
+    assert "symcal/models" not in err and not (tmp_path / "c.csv").exists()

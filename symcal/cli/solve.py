@@ -55,6 +55,13 @@ def cmd_simulate(args) -> int:
         return _simulate_tracker(args, model)
     if args.from_plan:
         return _simulate_from_plan(args, model)
+    from ..kinematics.ik import closed_form_problem
+
+    why = closed_form_problem(model)
+    if why:
+        raise InputError(f"--model {args.model}: a camera campaign (--kind point, the default) "
+                         f"is simulated for a 6R arm with a spherical wrist ({why}); for this "
+                         "arm, simulate --kind contact, tracker or tracker_pose")
     settings = SimulationSettings(
         n_spheres=args.spheres, poses_per_sphere=args.poses_per_sphere,
         standoffs=_floats(args.standoffs, "--standoffs"), sigma=args.sigma,
