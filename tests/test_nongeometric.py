@@ -310,6 +310,14 @@ def test_urdf_export_writes_the_terms_beside_the_urdf(tmp_path, panda):
              cwd=tmp_path)
     assert p.returncode == 0, p.stderr
     assert "cal.joint_errors.yaml: the 35 joint-error terms" in p.stdout
+    # the FK check is against the geometric part, and the terms' share is stated, as the
+    # independent difference of the full model's FK and the URDF's
+    assert "exported URDF against the geometric part of cal.toml" in p.stdout
+    line = next(x for x in p.stdout.splitlines() if "with its 35 joint-error terms" in x)
+    qq = np.random.default_rng(0).uniform(cal.limits[:, 0], cal.limits[:, 1], (200, 7))
+    d = np.linalg.norm(Chain(cal).tool_pose(qq)[:, :3, 3]
+                       - chain_from_urdf(tmp_path / "cal.urdf", "ball_link").fk(qq)[:, :3, 3], axis=1)
+    assert f"{float(np.max(d)):.3g} mm largest" in line and float(np.max(d)) > 0.01
     side = yaml.safe_load((tmp_path / "cal.joint_errors.yaml").read_text())
     assert side["format"] == "symcal-joint-errors-1" and len(side["terms"]) == 35
     q = np.random.default_rng(4).uniform(cal.limits[:, 0], cal.limits[:, 1], (30, 7))

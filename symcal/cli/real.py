@@ -155,8 +155,14 @@ def cmd_urdf_export(args) -> int:
     elif side.exists():
         _warn(f"{side} is from an earlier export: this model has no joint-error terms, so it "
               f"does not belong to {args.out}")
-    print(f"largest FK difference, exported URDF against {args.model}, over 200 random "
+    part = f"the geometric part of {args.model}" if full.terms else args.model
+    print(f"largest FK difference, exported URDF against {part}, over 200 random "
           f"configurations: {err:.3g} mm")
+    if full.terms:  # what the URDF alone gives up: the terms
+        d = np.linalg.norm(Chain(full).tool_pose(q)[:, :3, 3] - exported.fk(q)[:, :3, 3], axis=1)
+        print(f"against {args.model} with its {len(full.terms)} joint-error terms: "
+              f"{float(np.sqrt(np.mean(d ** 2))):.3g} mm RMS, {float(np.max(d)):.3g} mm largest "
+              "(what the URDF alone, without the terms, gives up)")
     return EXIT_OK
 
 
