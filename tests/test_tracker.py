@@ -397,3 +397,34 @@ def test_analyze_weighs_tracker_rows_by_the_instruments_sigma(tmp_path, capsys):
                  "0.5"]) == 2
     err = capsys.readouterr().err
     assert "--sigma: " in err and "--tracker-sigma" in err
+
+
+def test_evaluate_names_an_instrument_that_moved(tmp_path, capsys):
+    """Held-out rows of a station the result knows, in its frame: no warning (their error
+    in the result's frame is within a few tens of percent of a frame of their own); another
+    session's rows under an old station name (every Motive import is S1 by default): the
+    figures are metres, and a warning names the move and the fix."""
+    from symcal.cli.main import main
+
+    d = tmp_path
+    assert main(["simulate", "--model", "tx60", "--kind", "tracker", "--stations", "2",
+                 "--targets", "2", "--poses", "30", "--seed", "1", "--out", str(d / "t.csv"),
+                 "--truth", str(d / "tt.json")]) == 0
+    assert main(["split", str(d / "t.csv"), "--out-train", str(d / "tr.csv"), "--out-test",
+                 str(d / "te.csv")]) == 0
+    assert main(["solve", "--model", "tx60", "--data", str(d / "tr.csv"), "--out",
+                 str(d / "r.json"), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--model", "tx60", "--result", str(d / "r.json"), "--data",
+                 str(d / "te.csv"), "--json", str(d / "e.json")]) == 0
+    assert "moved" not in capsys.readouterr().err
+    for v in json.loads((d / "e.json").read_text())["per_station"].values():
+        assert v["rms_mm"] < 2 * v["own_frame_rms_mm"]
+    # station S2's rows, called S1: S2 is another frame (another session)
+    lines = (d / "te.csv").read_text().splitlines()
+    (d / "moved.csv").write_text("\n".join(x for x in lines if ",S1/" not in x)
+                                 .replace(",S2/", ",S1/") + "\n")
+    assert main(["evaluate", "--model", "tx60", "--result", str(d / "r.json"), "--data",
+                 str(d / "moved.csv")]) == 0
+    err = capsys.readouterr().err
+    assert "station S1" in err and "the instrument moved" in err and "--station" in err

@@ -8,6 +8,13 @@ from ._common import EXIT_OK, _warn
 from ..errors import InputError
 
 
+#: A station whose rows sit this many times closer to a frame of their own than to the
+#: result's frame of that station: the instrument moved. A calibration's held-out error
+#: in its own frame is its prediction error plus the noise (about as large as the frame's
+#: own fit, a few tens of percent more); a moved instrument adds the move itself.
+MOVED_RATIO = 10.0
+
+
 def cmd_evaluate(args) -> int:
     from ..measurements.campaign_csv import campaign_from_csv
     from ..use.evaluate import evaluate_contacts
@@ -134,6 +141,12 @@ def _evaluate_tracker(args, model, c, seen=None) -> int:
     for s, v in e["per_station"].items():
         how = "fitted to these rows (a new session)" if v["refitted"] else "from the result"
         print(f"{s:<16}{v['rows']:>6}{v['rms_mm']:>11.4f}{v['max_mm']:>11.4f}  {how}")
+        own = v.get("own_frame_rms_mm")
+        if own is not None and v["rms_mm"] > MOVED_RATIO * max(own, 1e-3):
+            _warn(f"station {s}: its rows are {v['rms_mm']:.4g} mm RMS from {args.result}'s "
+                  f"frame of {s}, and {own:.4g} mm from a frame of their own: the instrument "
+                  f"moved (a new session under the name {s}?); import it under a new --station "
+                  "name, and evaluate fits its frame")
     what = "held-out" if e["held_out"] is not False else "in-sample (not held-out)"
     print(f"{what} position error: rms {e['rms_mm']:.4f} mm over {e['rows']} rows")
     return _write_figures(args.json, e)

@@ -82,7 +82,9 @@ def evaluate_tracker(model, instruments: dict, campaign, p_file=None) -> dict:
     A station the result does not know (a session no fit has seen: the instrument
     moved) gets its frame from its own rows, by the closed-form rigid fit (Kabsch) of
     the predicted target positions onto the measured ones, the robot and the targets
-    held as identified: only its 6 unknowns are fitted, and ``refitted`` says so.
+    held as identified: only its 6 unknowns are fitted, and ``refitted`` says so. A station
+    the result knows also gets that fit's RMS (``own_frame_rms_mm``): far below the error
+    in the result's frame, the instrument moved (a new session under an old name).
     """
     from ..measurements.tracker import kabsch
 
@@ -111,5 +113,9 @@ def evaluate_tracker(model, instruments: dict, campaign, p_file=None) -> dict:
         sq.append(e ** 2)
         out[str(s)] = {"rows": int(sel.sum()), "rms_mm": float(np.sqrt(np.mean(e ** 2))),
                        "max_mm": float(e.max()), "refitted": not known}
+        if known and sel.sum() >= 3:  # the rows' own frame: did the instrument move?
+            R2, t2 = kabsch(P[sel], campaign.xyz[rows[sel]])
+            own = np.linalg.norm(P[sel] @ R2.T + t2 - campaign.xyz[rows[sel]], axis=1)
+            out[str(s)]["own_frame_rms_mm"] = float(np.sqrt(np.mean(own ** 2)))
     return {"per_station": out, "rows": int(len(rows)),
             "rms_mm": float(np.sqrt(np.mean(np.concatenate(sq))))}
