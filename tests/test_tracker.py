@@ -428,3 +428,33 @@ def test_evaluate_names_an_instrument_that_moved(tmp_path, capsys):
                  str(d / "moved.csv")]) == 0
     err = capsys.readouterr().err
     assert "station S1" in err and "the instrument moved" in err and "--station" in err
+
+
+def test_scalar_last_quaternions_are_named(tmp_path):
+    """tracker_pose quaternions written x, y, z, w (ROS, scipy): the rotations between rows
+    match the nominal arm's, turned by one rotation, only when read in the written order, so
+    the likely cause names the order; the same rows as simulated (qw first) name nothing.
+    (The angle between two quaternions alone cannot tell: any permutation of the components
+    keeps it.)"""
+    import csv
+
+    from symcal.cli.main import main
+    from symcal.kinematics.model_toml import load_model
+    from symcal.measurements.campaign_csv import campaign_from_csv
+    from symcal.measurements.checks import likely_unit_mistakes
+
+    d = tmp_path
+    assert main(["simulate", "--model", "tx60", "--kind", "tracker_pose", "--poses", "40",
+                 "--seed", "2", "--out", str(d / "p.csv"), "--truth", str(d / "t.json")]) == 0
+    lines = (d / "p.csv").read_text().splitlines()
+    rows = list(csv.reader(x for x in lines if not x.startswith("#")))
+    col = {k: i for i, k in enumerate(rows[0])}
+    for r in rows[1:]:
+        w, x, y, z = (r[col[k]] for k in ("qw", "qx", "qy", "qz"))
+        r[col["qw"]], r[col["qx"]], r[col["qy"]], r[col["qz"]] = x, y, z, w
+    with open(d / "xyzw.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    model = load_model("tx60")
+    assert likely_unit_mistakes(model, campaign_from_csv(d / "p.csv", n_joints=6)) == []
+    hint = likely_unit_mistakes(model, campaign_from_csv(d / "xyzw.csv", n_joints=6))
+    assert len(hint) == 1 and "scalar-last (x, y, z, w)" in hint[0]

@@ -58,6 +58,7 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
             out.append(f"the camera stand-offs (z) have a median of {z:.4g}: metres? symcal "
                        "reads positions in mm")
     out += _tracker_metres(campaign)
+    out += _quaternion_order(model, campaign)
     for kind, quantity in (("distance", "gauge"), ("spacing", "spacing")):
         L = np.asarray(campaign.length, float)[campaign.kind == kind]
         L = L[np.isfinite(L)]
@@ -68,6 +69,58 @@ def likely_unit_mistakes(model, campaign) -> list[str]:
             out.append(f"the {kind} lengths have a median of {med:.4g}, not {what} in mm "
                        f"({low:g}-{high:g}): {unit}? symcal reads lengths in mm")
     return out
+
+
+#: Quaternions whose rows' relative rotations miss the arm's by more than this [deg]
+#: (median), and match them this many times better read scalar-last: written x, y, z, w.
+QUAT_ORDER_DEG, QUAT_ORDER_RATIO = 1.0, 10.0
+
+
+def _quaternion_order(model, campaign) -> list[str]:
+    """tracker_pose quaternions written scalar-last (x, y, z, w: ROS, scipy, Eigen's
+    coeffs). The rotation between two rows of one station and target, ``M_i^T M_j``, is the
+    flange's ``F_i^T F_j`` seen in the target's frame: ``O^T F_i^T F_j O``, whatever the
+    station's frame. So the measured relative rotations (as rotation vectors) are the nominal
+    arm's turned by one rotation ``O`` (to the arm's model error, a fraction of a degree), in
+    the right order only. (Their angles alone cannot tell: a permutation of a quaternion's
+    components keeps the angle between two of them.)"""
+    rows = np.flatnonzero(campaign.kind == "tracker_pose")
+    if campaign.quat is None or len(rows) < 4:
+        return []
+    from scipy.spatial.transform import Rotation
+
+    from ..kinematics.chain import Chain
+
+    quat = np.asarray(campaign.quat, float)[rows]
+    ok = np.all(np.isfinite(quat), 1) & (np.linalg.norm(quat, axis=1) > 0.5)
+    rows, quat = rows[ok], quat[ok]
+    if len(rows) < 4:
+        return []
+    F = Rotation.from_matrix(Chain(model).flange_pose(np.asarray(campaign.q, float)[rows])
+                             [:, :3, :3])
+    station, target = campaign.station_target(rows)
+    groups = {}
+    for k, g in enumerate(zip(station, target)):
+        groups.setdefault(g, []).append(k)
+    pairs = [(a, b) for idx in groups.values() for a, b in zip(idx[:-1], idx[1:])]
+    if len(pairs) < 3:
+        return []
+    i, j = np.array(pairs).T
+    arm = (F[i].inv() * F[j]).as_rotvec()
+
+    def miss(R):  # the median misfit [deg] of the relative rotations after the best O
+        rel = (R[i].inv() * R[j]).as_rotvec()
+        O, _ = Rotation.align_vectors(rel, arm)
+        return float(np.degrees(np.median(np.linalg.norm(rel - O.apply(arm), axis=1))))
+
+    given = miss(Rotation.from_quat(np.roll(quat, -1, axis=1)))  # qw,qx,qy,qz -> scipy's
+    last = miss(Rotation.from_quat(quat))  # the columns read as x, y, z, w
+    if given > QUAT_ORDER_DEG and last * QUAT_ORDER_RATIO < given:
+        return [f"the tracker_pose quaternions look scalar-last (x, y, z, w): the rotations "
+                f"between rows miss the arm's by {given:.3g} deg (median) read as qw,qx,qy,qz, "
+                f"and by {last:.3g} deg with qw taken from the last column; symcal reads the "
+                "columns qw,qx,qy,qz, scalar first"]
+    return []
 
 
 def _tracker_metres(campaign) -> list[str]:
