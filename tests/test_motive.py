@@ -140,3 +140,27 @@ def test_cli_import_motive(tmp_path, capsys):
     assert main(["import", "motive", "--take", str(tmp_path / "take.csv"), "--out",
                  str(tmp_path / "c2.csv"), "--poses", str(tmp_path / "log.csv"), "--poses",
                  str(tmp_path / "log.csv")]) == 2
+
+
+def test_a_window_that_reaches_into_the_next_pose_is_named(tmp_path):
+    """Joint-log windows 0.7 s too wide each way reach into the neighbouring poses: their
+    frames' positions spread by the distance between the poses (metres), far beyond the
+    camera's noise in the other windows, and the import names the line instead of averaging
+    two poses into one (the solve then said poor fit, tracker RMS 164 mm)."""
+    from symcal.errors import CampaignError
+
+    m, c = _campaign(n=12)
+    win = _write_take(tmp_path / "take.csv", c, np.random.default_rng(1))
+    _log(tmp_path / "ok.csv", c.q, win)
+    campaign_from_motive([tmp_path / "take.csv"], [tmp_path / "ok.csv"], n_joints=6)
+    wide = [(a - 0.7, b + 0.7) for a, b in win]
+    _log(tmp_path / "wide.csv", c.q, wide)
+    with pytest.raises(CampaignError, match="the robot moved within the window") as e:
+        campaign_from_motive([tmp_path / "take.csv"], [tmp_path / "wide.csv"], n_joints=6)
+    assert "wide.csv" in str(e.value)
+    one = list(win)
+    one[5] = (win[5][0], win[5][1] + 0.7)  # one window into the next pose: its line named
+    _log(tmp_path / "one.csv", c.q, one)
+    with pytest.raises(CampaignError, match="the robot moved within the window") as e:
+        campaign_from_motive([tmp_path / "take.csv"], [tmp_path / "one.csv"], n_joints=6)
+    assert "one.csv, line 7" in str(e.value)

@@ -147,7 +147,7 @@ def campaign_from_motive(takes, poses, stations=None, units=None, min_frames: in
     for take, log, st in zip(takes, poses, stations):
         t = read_motive_csv(take, units)
         q, windows, lines = _joint_log(log, n_joints)
-        skipped = 0
+        skipped, spreads = 0, []
         for qi, (a, b), ln in zip(q, windows, lines):
             sel = (t["time"] >= a) & (t["time"] <= b)
             for name, o in t["objects"].items():
@@ -159,10 +159,22 @@ def campaign_from_motive(takes, poses, stations=None, units=None, min_frames: in
                     continue
                 quat = None if position_only or o["quaternion"] is None else o["quaternion"][ok]
                 p, qq = _mean_pose(o["position"][ok], quat)
+                spreads.append((float(np.sqrt(np.mean(np.sum((o["position"][ok] - p) ** 2, 1)))),
+                                ln, name))
                 rows["kind"].append("tracker" if quat is None else "tracker_pose")
                 for k, v in (("group", f"{st}{TRACKER_SEP}{name}"), ("q", qi), ("xyz", p),
                              ("quat", qq), ("line", ln)):
                     rows[k].append(v)
+        moved = _moving_windows(spreads)
+        if moved:
+            s, ln, name = moved[0]
+            more = f" (and {len(moved) - 1} more)" if len(moved) > 1 else ""
+            raise CampaignError(
+                f"{name}: its positions in this pose's window spread by {s:.3g} mm RMS "
+                f"(the take's median window: "
+                f"{np.median([v for v, _, _ in spreads]):.3g} mm){more}: the robot moved "
+                "within the window (a window that reaches into the next pose, or times of "
+                "another clock?)", str(log), ln)
         comments.append(f"station {st}: Motive take {take} ({t['header'].get('Take Name', '')}),"
                         f" joint log {log}: {len(q)} poses, {skipped} (pose, object) pairs seen "
                         f"in fewer than {min_frames} frames left out")
@@ -175,6 +187,24 @@ def campaign_from_motive(takes, poses, stations=None, units=None, min_frames: in
                  None, quat if np.isfinite(quat).any() else None)
     validate_structure(c, n_joints)
     return c, comments
+
+
+#: A pose's window whose positions spread (RMS about their mean) by more than MOVED_MM, or
+#: by more than MOVING_RATIO times the take's median window and MOVING_MM: the robot moved
+#: in it. A robot at rest gives the camera system's own noise (a few tenths of a mm at
+#: most) in every window, alike; frames from two poses spread by the distance between them
+#: (tens to hundreds of mm), in one window or, when every window is too wide, in all.
+MOVED_MM, MOVING_RATIO, MOVING_MM = 5.0, 20.0, 1.0
+
+
+def _moving_windows(spreads) -> list:
+    """The (spread [mm], line, object) of windows where the robot moved, worst first."""
+    if not spreads:
+        return []
+    med = float(np.median([s for s, _, _ in spreads]))
+    return sorted((x for x in spreads if x[0] > MOVED_MM
+                   or (len(spreads) >= 3 and x[0] > MOVING_RATIO * med and x[0] > MOVING_MM)),
+                  key=lambda x: -x[0])
 
 
 def _joint_log(path, n_joints):
