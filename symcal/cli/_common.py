@@ -211,6 +211,13 @@ SIGMA_ROWS = {"--sigma": ("point", "distance"), "--sigma-distance": ("distance",
               "--tracker-sigma-angle": ("tracker_pose",)}
 
 
+def typed(args):
+    """``given(flag) -> bool``: whether the user typed option `flag` (in ``args.argv``, the
+    command line main() records), for options whose default cannot tell."""
+    argv = getattr(args, "argv", None) or []
+    return lambda flag: any(a == flag or a.startswith(flag + "=") for a in argv)
+
+
 def sigmas_without_rows(args, campaign, given) -> list:
     """One line for each sigma option `given` (``given(flag) -> bool``) that weighs no row of
     `campaign` (the run would ignore it), naming the options that weigh the rows it has."""

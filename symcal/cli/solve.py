@@ -6,7 +6,8 @@ import argparse
 from dataclasses import replace
 
 from ..errors import InputError
-from ._common import EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn, provenance
+from ._common import (EXIT_NOT_CONVERGED, EXIT_OK, _floats, _warn, provenance,
+                      sigmas_without_rows, typed)
 from ._belongs import plan_decides, write_truth
 from ._paths import FileRoles
 from ._report import _summary, _write_calibrated, format_parameter_table
@@ -56,7 +57,6 @@ def cmd_simulate(args) -> int:
     if args.from_plan:
         return _simulate_from_plan(args, model)
     from ..kinematics.ik import closed_form_problem
-
     why = closed_form_problem(model)
     if why:
         raise InputError(f"--model {args.model}: a camera campaign (--kind point, the default) "
@@ -227,11 +227,7 @@ def cmd_solve(args) -> int:
 
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
-    from ._common import sigmas_without_rows
-
-    typed = getattr(args, "argv", [])
-    for line in sigmas_without_rows(args, campaign, lambda f: any(
-            a == f or a.startswith(f + "=") for a in typed)):
+    for line in sigmas_without_rows(args, campaign, typed):
         _warn(line + ": it has no effect here")
     if len(campaign.tracker_rows):
         return _solve_tracker(args, model, campaign)
