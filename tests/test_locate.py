@@ -120,6 +120,13 @@ def test_handeye_and_locate_commands_on_rendered_images(tmp_path, capsys):
     got = spheres_from_csv(out)  # what plan --spheres reads
     for name, P in cell.spheres.items():
         assert np.linalg.norm(got[name] - P) < 0.3, (name, got[name] - P)
+    # images of S1 only, with the joints of both: S2 is named as not located
+    capsys.readouterr()
+    s1 = [str(tmp_path / "loc" / n) for n in names if n.startswith("S1_")]
+    assert main(["locate", "--model", "tx60", "--camera", str(tmp_path / "cam.yaml"),
+                 "--handeye", str(he), "--diameter", "25.4", "--joints",
+                 str(tmp_path / "loc_joints.csv"), *s1, "--out", str(tmp_path / "s1.csv")]) == 0
+    assert "sphere(s) S2, of which no image was given" in capsys.readouterr().err
     # the model handeye wrote already carries the mount: it would count twice (the sphere
     # errors doubled, exit 0); refused, naming both files, nothing written
     capsys.readouterr()

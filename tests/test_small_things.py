@@ -155,3 +155,16 @@ def test_a_camera_simulation_of_an_arm_without_the_closed_form_names_the_other_k
     err = capsys.readouterr().err
     assert "--model tx60_rail" in err and "--kind contact, tracker or tracker_pose" in err
     assert "symcal/models" not in err and not (tmp_path / "c.csv").exists()
+
+
+def test_a_station_name_with_a_slash_is_named(tmp_path, capsys):
+    """`import motive --station a/b`: the option is named (it blamed the take's line 2)."""
+    from symcal.cli.main import main
+
+    for f in ("t.csv", "l.csv"):
+        (tmp_path / f).write_text("x\n")
+    for bad in ("a/b", ""):
+        assert main(["import", "motive", "--take", str(tmp_path / "t.csv"), "--poses",
+                     str(tmp_path / "l.csv"), "--station", bad, "--out",
+                     str(tmp_path / "m.csv")]) == 2
+        assert f"--station {bad!r}" in capsys.readouterr().err

@@ -199,6 +199,10 @@ def cmd_locate(args) -> int:
     if not by_group:
         raise InputError("no image was measured and matched to a row of the joints file; "
                          "nothing written")
+    unseen = sorted({g for _, g in joints.values()} - set(by_group))
+    if unseen:
+        _warn(f"{args.joints} lists sphere(s) {', '.join(unseen)}, of which no image was "
+              "given and measured: not located")
     chain = Chain(model)
     rows, bad = [], []
     for g, items in by_group.items():

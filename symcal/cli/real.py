@@ -201,6 +201,10 @@ def cmd_import_motive(args) -> int:
     stations = args.station or None
     if stations and len(stations) != len(args.take):
         raise InputError("give one --station name per --take, or none (S1, S2, ...)")
+    bad = next((s for s in stations or [] if not s.strip() or "/" in s or "," in s), None)
+    if bad is not None:
+        raise InputError(f"--station {bad!r}: a station name is not empty and holds no '/' or "
+                         "',' (a row's group is STATION/TARGET)")
     c, comments = campaign_from_motive(args.take, args.poses, stations, args.units,
                                        args.min_frames, args.position_only)
     campaign_to_csv(c, args.out, comments=comments)
