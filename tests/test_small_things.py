@@ -168,3 +168,15 @@ def test_a_station_name_with_a_slash_is_named(tmp_path, capsys):
                      str(tmp_path / "l.csv"), "--station", bad, "--out",
                      str(tmp_path / "m.csv")]) == 2
         assert f"--station {bad!r}" in capsys.readouterr().err
+
+
+def test_evaluate_of_camera_rows_points_to_verify(tmp_path, capsys):
+    """`evaluate` of a camera campaign: the message says what it takes and where camera
+    campaigns are judged (it said only 'no contact rows to evaluate')."""
+    from symcal.cli.main import main
+
+    (tmp_path / "c.csv").write_text("kind,group,q1,q2,q3,q4,q5,q6,x,y,z,length\n"
+                                    + "point,S1,0,10,90,0,45,0,0.1,0.2,150,\n" * 3)
+    assert main(["evaluate", "--model", "tx60", "--data", str(tmp_path / "c.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "its rows: point" in err and "symcal verify" in err

@@ -36,7 +36,10 @@ def evaluate_contacts(model, campaign: Campaign) -> dict:
     """
     rows = np.flatnonzero(campaign.kind == "contact")
     if not len(rows):
-        raise InputError(f"{campaign.source}: no contact rows to evaluate")
+        kinds = ", ".join(sorted({str(k) for k in campaign.kind}))
+        raise InputError(f"{campaign.source}: no contact rows to evaluate (its rows: {kinds}); "
+                         "evaluate takes contact or tracker rows; a camera campaign is judged "
+                         "by symcal verify (gauge and configuration protocols)")
     campaign.validate(model.n_joints)
     T = Chain(model).tool_pose(campaign.q[rows])
     x = np.einsum("nij,nj->ni", T[:, :3, :3], campaign.xyz[rows]) + T[:, :3, 3]
