@@ -382,7 +382,9 @@ def test_analyze_weighs_tracker_rows_by_the_instruments_sigma(tmp_path, capsys):
     assert main(["solve", "--model", "tx60", "--data", str(d / "t.csv"), "--out",
                  str(d / "r.json"), "--tracker-sigma", "0.1", "--sigma", "0.5",
                  "--quiet"]) in (0, 1)
-    assert "--sigma: " in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--sigma: " in err and "no effect" in err
+    assert "--tracker-sigma:" not in err and "--sigma-contact:" not in err  # typed, or apply
     rms = {}
     for tag, extra in (("default", []), ("result", ["--result", str(d / "r.json")]),
                        ("given", ["--tracker-sigma", "0.1"])):

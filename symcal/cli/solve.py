@@ -227,7 +227,7 @@ def cmd_solve(args) -> int:
 
     model = _solve_model(args)
     campaign = campaign_from_csv(args.data, n_joints=model.n_joints)
-    for line in sigmas_without_rows(args, campaign, typed):
+    for line in sigmas_without_rows(args, campaign, typed(args)):
         _warn(line + ": it has no effect here")
     if len(campaign.tracker_rows):
         return _solve_tracker(args, model, campaign)
