@@ -433,9 +433,10 @@ def test_evaluate_names_an_instrument_that_moved(tmp_path, capsys):
 
 
 def test_scalar_last_quaternions_are_named(tmp_path):
-    """tracker_pose quaternions written x, y, z, w (ROS, scipy): the rotations between rows
-    match the nominal arm's, turned by one rotation, only when read in the written order, so
-    the likely cause names the order; the same rows as simulated (qw first) name nothing.
+    """tracker_pose quaternions written x, y, z, w (ROS, scipy), or conjugated: the rotations
+    between rows match the nominal arm's, turned by one rotation, only when read the way they
+    were written, so the likely cause names the two mistakes (the rows cannot tell them
+    apart); the same rows as simulated (qw first) name nothing.
     (The angle between two quaternions alone cannot tell: any permutation of the components
     keeps it.)"""
     import csv
@@ -459,4 +460,12 @@ def test_scalar_last_quaternions_are_named(tmp_path):
     model = load_model("tx60")
     assert likely_unit_mistakes(model, campaign_from_csv(d / "p.csv", n_joints=6)) == []
     hint = likely_unit_mistakes(model, campaign_from_csv(d / "xyzw.csv", n_joints=6))
-    assert len(hint) == 1 and "scalar-last (x, y, z, w)" in hint[0]
+    assert len(hint) == 1 and "look scalar-last (x, y, z, w) or inverted" in hint[0]
+    for r in rows[1:]:  # back to qw first, conjugated: the inverse rotations
+        w, x, y, z = (r[col[k]] for k in ("qx", "qy", "qz", "qw"))
+        r[col["qw"]], r[col["qx"]], r[col["qy"]], r[col["qz"]] = w, f"{-float(x)!r}", \
+            f"{-float(y)!r}", f"{-float(z)!r}"
+    with open(d / "inv.csv", "w", newline="") as fh:
+        csv.writer(fh).writerows(rows)
+    hint = likely_unit_mistakes(model, campaign_from_csv(d / "inv.csv", n_joints=6))
+    assert len(hint) == 1 and "look scalar-last (x, y, z, w) or inverted" in hint[0], hint

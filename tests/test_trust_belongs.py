@@ -191,6 +191,12 @@ def test_evaluate_applies_the_result_on_contact_rows(tmp_path, capsys):
         assert f"{solved_on} of the" in out.err and "not held-out" in out.err
         e = json.loads((d / "e_in.json").read_text())
         assert e["held_out"] is False and e["rows_solved_on"] == solved_on
+    # the calibrated model alone (no --result): its first line names the result it came from
+    assert main(["evaluate", "--model", str(d / "cal.toml"), "--data", str(d / "train.csv"),
+                 "--json", str(d / "e_cal_in.json")]) == 0
+    assert "not held-out" in capsys.readouterr().err
+    assert json.loads((d / "e_cal_in.json").read_text())["rows_solved_on"] == n_train
+    assert json.loads((d / "e_cal.json").read_text())["held_out"] is True
     # the report names it for what it is
     assert main(["report", "--result", str(d / "r.json"), "--evaluate", str(d / "e_in.json"),
                  "--out", str(d / "rep.html")]) == 0

@@ -237,3 +237,29 @@ def sigmas_without_rows(args, campaign, given) -> list:
                        + (f"these are weighed by {', '.join(right)}" if right else
                           "nothing to weigh"))
     return out
+
+
+def calibrated_from(cal_path):
+    """``(campaign, result)`` as a model file's header names them (``solve --model-out``
+    writes ``# Calibrated by symcal from DATA (result RESULT).``), the result as found (as
+    written, or beside the model file; None if gone); None for a file symcal's solve did not
+    write."""
+    import re
+    from pathlib import Path
+
+    m = None
+    try:
+        with open(cal_path, errors="replace") as fh:
+            for line in fh:  # the header's comment lines (a forced solve's comes first)
+                if not line.startswith("#"):
+                    break
+                m = m or re.match(r"# Calibrated by symcal from (.+) \(result (.+)\)\.$",
+                                  line.strip())
+    except OSError:
+        return None
+    if not m:
+        return None
+    data, result = m.groups()
+    found = next((w for w in (Path(result), Path(cal_path).parent / result) if w.is_file()),
+                 None)
+    return data, found

@@ -87,9 +87,18 @@ def _rows_solved_on(args, c) -> int | None:
     from ..fit.result import result_from_json
     from ..measurements.campaign_csv import campaign_from_csv
 
-    if not args.result:
+    from ._common import calibrated_from
+
+    result = args.result
+    if not result and args.model:  # a calibrated model names the result it came from
+        made = calibrated_from(args.model)
+        result = made[1] if made else None
+    if not result:
         return None
-    rec = (result_from_json(args.result).provenance.get("files") or {}).get("data") or {}
+    try:
+        rec = (result_from_json(result).provenance.get("files") or {}).get("data") or {}
+    except InputError:
+        return None
     sha = rec.get("sha256") if isinstance(rec, dict) else None
     if not sha:
         return None
@@ -97,7 +106,7 @@ def _rows_solved_on(args, c) -> int | None:
     if file_sha256(args.data) == sha:
         return len(mine)
     name = str(rec.get("path") or "")
-    for where in (Path(name), Path(args.result).parent / name):
+    for where in (Path(name), Path(result).parent / name):
         if name and where.is_file() and file_sha256(where) == sha:
             try:
                 train = set(_row_keys(campaign_from_csv(where)))
@@ -115,7 +124,8 @@ def _mark_in_sample(e: dict, seen, c, args) -> None:
     e["held_out"] = None if seen is None else seen == 0
     if seen:
         n = len(_row_keys(c))
-        _warn(f"{seen} of the {n} rows of {args.data} are rows {args.result} was solved on: "
+        by = args.result or f"{args.model} (its result)"
+        _warn(f"{seen} of the {n} rows of {args.data} are rows {by} was solved on: "
               "these figures are in-sample, not held-out (evaluate on rows split off before "
               "the solve: symcal split)")
 

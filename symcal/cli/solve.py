@@ -59,7 +59,7 @@ def cmd_simulate(args) -> int:
     from ..kinematics.ik import closed_form_problem
     why = closed_form_problem(model)
     if why:
-        raise InputError(f"--model {args.model}: a camera campaign (--kind point, the default) "
+        raise InputError(f"--model {args.model}: a camera campaign (--kind camera, the default) "
                          f"is simulated for a 6R arm with a spherical wrist ({why}); for this "
                          "arm, simulate --kind contact, tracker or tracker_pose")
     settings = SimulationSettings(

@@ -164,32 +164,28 @@ def _table(nominal, cal, cal_name, args, forced) -> int:
 
 
 def _check_truth_of_calibrated(cal_path, truth, truth_path) -> None:
-    """``--calibrated CAL.toml --truth T.json``: CAL's first line (``solve --model-out``:
-    ``# Calibrated by symcal from DATA (result RESULT).``) names its campaign and result; an
-    InputError (naming the files) when the result is still there and the truth is not of its
-    campaign, or when the truth names another campaign file. Nothing to check in a model
-    file symcal's solve did not write, or a truth without its campaign."""
-    import re
+    """``--calibrated CAL.toml --truth T.json``: CAL's first line names its campaign and
+    result (:func:`~symcal.cli._common.calibrated_from`); an InputError (naming the files)
+    when the result is still there and the truth is not of its campaign, or when the truth
+    names another campaign file. Nothing to check in a model file symcal's solve did not
+    write, or a truth without its campaign."""
     from pathlib import Path
 
     from ..fit.belongs import check_truth_campaign
     from ..fit.result import result_from_json
+    from ._common import calibrated_from
 
-    try:
-        first = Path(cal_path).read_text(errors="replace").split("\n", 1)[0]
-    except OSError:
+    made = calibrated_from(cal_path)
+    if made is None or not truth.campaign:
         return
-    m = re.match(r"# Calibrated by symcal from (.+) \(result (.+)\)\.$", first.strip())
-    if not m or not truth.campaign:
-        return
-    data, result = m.groups()
-    for where in (Path(result), Path(cal_path).parent / result):
-        if where.is_file():
-            try:
-                r = result_from_json(where)
-            except InputError:
-                break
-            check_truth_campaign(r, truth, f"{cal_path} (result {where})", truth_path)
+    data, result = made
+    if result is not None:
+        try:
+            r = result_from_json(result)
+        except InputError:
+            r = None
+        if r is not None:
+            check_truth_campaign(r, truth, f"{cal_path} (result {result})", truth_path)
             return
     other = truth.campaign.get("path")
     if other and Path(other).name != Path(data).name:

@@ -113,13 +113,18 @@ def _quaternion_order(model, campaign) -> list[str]:
         O, _ = Rotation.align_vectors(rel, arm)
         return float(np.degrees(np.median(np.linalg.norm(rel - O.apply(arm), axis=1))))
 
-    given = miss(Rotation.from_quat(np.roll(quat, -1, axis=1)))  # qw,qx,qy,qz -> scipy's
-    last = miss(Rotation.from_quat(quat))  # the columns read as x, y, z, w
-    if given > QUAT_ORDER_DEG and last * QUAT_ORDER_RATIO < given:
-        return [f"the tracker_pose quaternions look scalar-last (x, y, z, w): the rotations "
-                f"between rows miss the arm's by {given:.3g} deg (median) read as qw,qx,qy,qz, "
-                f"and by {last:.3g} deg with qw taken from the last column; symcal reads the "
-                "columns qw,qx,qy,qz, scalar first"]
+    first = Rotation.from_quat(np.roll(quat, -1, axis=1))  # qw,qx,qy,qz -> scipy's order
+    last = Rotation.from_quat(quat)  # the columns read as x, y, z, w
+    given = miss(first)
+    # (read scalar-last, and read inverted, fit these rotations alike: the rows cannot tell
+    # which of the two mistakes it is, only that it is one of them)
+    best = min(miss(last), miss(first.inv()))
+    if given > QUAT_ORDER_DEG and best * QUAT_ORDER_RATIO < given:
+        return [f"the tracker_pose quaternions look scalar-last (x, y, z, w) or inverted (the "
+                f"station's orientation in the target's frame, or conjugated): the rotations "
+                f"between rows miss the arm's by {given:.3g} deg (median) read as written, and "
+                f"by {best:.3g} deg read either way; symcal reads the columns qw,qx,qy,qz "
+                "(scalar first), the target's orientation in the station's frame"]
     return []
 
 
