@@ -171,9 +171,13 @@ def check_truth_campaign(result, truth, result_path, truth_path) -> None:
                                 (rec.get("sha256"), data.get("sha256"))) if a and b]
     if same and not any(same):
         solved = data.get("path") or "the campaign"
+        other = rec.get("path") or "another"
+        if str(other) == str(solved) or str(other).rsplit("/", 1)[-1] == \
+                str(solved).rsplit("/", 1)[-1]:
+            other = f"another file called {other}: another simulation's"
         raise InputError(f"truth {truth_path} is not the truth of {solved}, which {result_path} "
-                         f"was solved on (it is the truth of {rec.get('path') or 'another'}): "
-                         "give the truth of that campaign")
+                         f"was solved on (it is the truth of {other}): give the truth of that "
+                         "campaign")
 
 
 def calibration_record(model, source) -> dict:
