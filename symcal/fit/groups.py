@@ -23,7 +23,7 @@ joined by spacing rows, their rows together), is judged by two scores:
   an absolute score, which a step in one group does not dilute by raising a spread it is
   judged against. A plate position's shift is one step common to its sockets
   (:func:`common_shift_statistic`): a plate is rigid, so its sockets move by the same
-  vector, and a common step has 3 dof where the sum of the sockets' own has 3 a socket.
+  vector, and a common step has 3 dof where the sum of the sockets' own has 3 per socket.
 
 In a contact campaign, both are read at a fit with the joint-error terms :data:`JUDGE_TERMS`
 when the model has none (:meth:`symcal.fit.identify.Identification.group_judge`,
