@@ -180,3 +180,19 @@ def test_evaluate_of_camera_rows_points_to_verify(tmp_path, capsys):
     assert main(["evaluate", "--model", "tx60", "--data", str(tmp_path / "c.csv")]) == 2
     err = capsys.readouterr().err
     assert "its rows: point" in err and "symcal verify" in err
+
+
+def test_a_chain_the_selection_cannot_seat_points_to_all(tmp_path, capsys):
+    """A valid URDF whose chain cannot reach one point in many configurations (3 joints, the
+    first axis along y): the selection's synthetic campaign fails, and the message names the
+    file and suggests --all, which imports it."""
+    from symcal.cli.main import main
+    from test_identified_set import _THREE_R
+
+    (tmp_path / "y.urdf").write_text(_THREE_R.replace('axis xyz="0 0 1"', 'axis xyz="0 1 0"', 1))
+    args = ["urdf", "import", str(tmp_path / "y.urdf"), "--base", "base", "--tip", "tip",
+            "--out", str(tmp_path / "y.toml")]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "y.urdf" in err and "--all marks every candidate parameter" in err
+    assert main([*args, "--all"]) == 0

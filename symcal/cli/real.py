@@ -39,7 +39,13 @@ def cmd_urdf_import(args) -> int:
         raise InputError(f"--out {args.out} is the input URDF")
     model, ch = model_from_urdf(_urdf(args), args.tip, args.base, tool=args.tool, name=args.name)
     if not args.all:
-        model, b = select_identified(model)
+        try:
+            model, b = select_identified(model)
+        except InputError as exc:  # no synthetic campaign to choose the set on
+            raise InputError(f"{args.urdf}: {exc}: the identified set is chosen on a "
+                             "simulated ball-in-socket campaign, and this chain cannot reach "
+                             "one point in enough configurations (too few joints, or parallel "
+                             "axes?); --all marks every candidate parameter instead") from None
         red = ", ".join(sorted(b["redundant"]))
         weak = _weak_text(b["weak"])
         faint = _faint_text(b.get("faint") or {})
