@@ -223,17 +223,16 @@ def sigmas_without_rows(args, campaign, given) -> list:
     `campaign` (the run would ignore it), naming the options that weigh the rows it has."""
     import numpy as np
 
-    kinds = {str(k) for k in np.unique(campaign.kind)}
-    have = {k for k in kinds if k != "spacing"}
-    if len(campaign.tracker_rows):
-        have |= {"tracker"}
+    present = {str(k) for k in np.unique(campaign.kind)}
+    if len(campaign.tracker_rows):  # a tracker_pose row's position is a tracker row's
+        present.add("tracker")
+    weighs = {f: bool(present.intersection(r)) for f, r in SIGMA_ROWS.items()}
+    right = [f for f, ok in weighs.items() if ok]
     out = []
-    for flag, rows in SIGMA_ROWS.items():
-        if given(flag) and not any(r in kinds or r in have for r in rows):
-            right = [f for f, r in SIGMA_ROWS.items()
-                     if any(x in kinds or x in have for x in r)]
+    for flag, ok in weighs.items():
+        if given(flag) and not ok:
             out.append(f"{flag}: {args.data} has no rows it weighs (its rows: "
-                       f"{', '.join(sorted(have)) or 'none'}); "
+                       f"{', '.join(sorted(present - {'spacing'})) or 'none'}); "
                        + (f"these are weighed by {', '.join(right)}" if right else
                           "nothing to weigh"))
     return out

@@ -123,7 +123,7 @@ def _mark_in_sample(e: dict, seen, c, args) -> None:
     e["rows_solved_on"] = seen
     e["held_out"] = None if seen is None else seen == 0
     if seen:
-        n = len(_row_keys(c))
+        n = int((c.kind != "spacing").sum())
         by = args.result or f"{args.model} (its result)"
         _warn(f"{seen} of the {n} rows of {args.data} are rows {by} was solved on: "
               "these figures are in-sample, not held-out (evaluate on rows split off before "

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import hashlib
 
+from pathlib import Path
+
 import numpy as np
 
 from ..errors import InputError
@@ -172,8 +174,7 @@ def check_truth_campaign(result, truth, result_path, truth_path) -> None:
     if same and not any(same):
         solved = data.get("path") or "the campaign"
         other = rec.get("path") or "another"
-        if str(other) == str(solved) or str(other).rsplit("/", 1)[-1] == \
-                str(solved).rsplit("/", 1)[-1]:
+        if Path(str(other)).name == Path(str(solved)).name:
             other = f"another file called {other}: another simulation's"
         raise InputError(f"truth {truth_path} is not the truth of {solved}, which {result_path} "
                          f"was solved on (it is the truth of {other}): give the truth of that "

@@ -100,22 +100,29 @@ def evaluate_tracker(model, instruments: dict, campaign, p_file=None) -> dict:
     out, sq = {}, []
     for s in dict.fromkeys(station):
         sel = station == s
+        P_s, X_s = P[sel], campaign.xyz[rows[sel]]
+        own = kabsch(P_s, X_s) if sel.sum() >= 3 else None  # the rows' own frame
         known = s in instruments.get("stations", {})
         if known:
-            R = np.array(instruments["stations"][s]["rotation"], float)
-            t = np.array(instruments["stations"][s]["translation_mm"], float)
-        elif sel.sum() >= 3:
-            R, t = kabsch(P[sel], campaign.xyz[rows[sel]])
+            frame = (np.array(instruments["stations"][s]["rotation"], float),
+                     np.array(instruments["stations"][s]["translation_mm"], float))
+        elif own is not None:
+            frame = own
         else:
             raise InputError(f"{campaign.source}: station {s!r} is not in the result and has "
                              f"{int(sel.sum())} row(s): its frame needs at least 3")
-        e = np.linalg.norm(P[sel] @ R.T + t - campaign.xyz[rows[sel]], axis=1)
+        e = _frame_errors(P_s, X_s, *frame)
         sq.append(e ** 2)
         out[str(s)] = {"rows": int(sel.sum()), "rms_mm": float(np.sqrt(np.mean(e ** 2))),
                        "max_mm": float(e.max()), "refitted": not known}
-        if known and sel.sum() >= 3:  # the rows' own frame: did the instrument move?
-            R2, t2 = kabsch(P[sel], campaign.xyz[rows[sel]])
-            own = np.linalg.norm(P[sel] @ R2.T + t2 - campaign.xyz[rows[sel]], axis=1)
-            out[str(s)]["own_frame_rms_mm"] = float(np.sqrt(np.mean(own ** 2)))
+        if known and own is not None:  # did the instrument move?
+            out[str(s)]["own_frame_rms_mm"] = float(np.sqrt(np.mean(
+                _frame_errors(P_s, X_s, *own) ** 2)))
     return {"per_station": out, "rows": int(len(rows)),
             "rms_mm": float(np.sqrt(np.mean(np.concatenate(sq))))}
+
+
+def _frame_errors(P, X, R, t) -> np.ndarray:
+    """|R P + t - X| per row [mm]: predicted positions `P` in a station frame (R, t) against
+    the measured `X`."""
+    return np.linalg.norm(P @ R.T + t - X, axis=1)
